@@ -1,0 +1,12 @@
+//! Constrained spectral uplifting: RGB → reflectance spectra that honour measured constraints.
+//!
+//! Modules, from the ground up:
+//! - [`spectrum`]: the 380–780 nm / 5 nm grid and resampling.
+//! - [`colour`]: colorimetry (observer, illuminants, RGB spaces, CIELAB, ΔE).
+//! - [`moments`]: trigonometric moments and the bounded MESE reconstruction.
+//! - [`sigmoid`]: the Jakob & Hanika sigmoid baseline and its fitted table.
+//! - [`fit`]: nonlinear least squares (argmin) for moment coefficients.
+
+pub mod colour;
+pub mod moments;
+pub mod spectrum;

@@ -1,0 +1,197 @@
+//! The spectral grid every stored and returned spectrum uses: 380–780 nm at 5 nm (81 samples).
+//!
+//! Between samples a spectrum is the straight line joining them (the moment integration in
+//! [`crate::moments`] assumes the same), so resampling to another grid is linear interpolation.
+
+use serde::{Deserialize, Serialize};
+
+/// First wavelength of the grid, in nm.
+pub const LAMBDA_MIN: f64 = 380.0;
+/// Last wavelength of the grid, in nm.
+pub const LAMBDA_MAX: f64 = 780.0;
+/// Spacing of the grid, in nm.
+pub const LAMBDA_STEP: f64 = 5.0;
+/// Number of samples on the grid.
+pub const N_SAMPLES: usize = 81;
+
+/// A reflectance (or any spectral quantity) sampled on the standard grid, in `f64` for arithmetic.
+pub type Samples = [f64; N_SAMPLES];
+
+/// Wavelength in nm of sample `i` of the standard grid.
+#[inline]
+pub fn wavelength(i: usize) -> f64 {
+    LAMBDA_MIN + LAMBDA_STEP * i as f64
+}
+
+/// All wavelengths of the standard grid, in nm.
+pub fn wavelengths() -> [f64; N_SAMPLES] {
+    std::array::from_fn(wavelength)
+}
+
+/// A regular wavelength grid a caller asks for, e.g. `400:700:10`; must lie inside 380–780 nm.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WavelengthGrid {
+    /// First wavelength, nm.
+    pub start: f64,
+    /// Last wavelength (inclusive when the step lands on it), nm.
+    pub end: f64,
+    /// Spacing, nm (> 0).
+    pub step: f64,
+}
+
+/// Why a requested wavelength grid cannot be served.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GridError {
+    #[error("wavelength grid must be written start:end:step (e.g. 380:780:5), got {0:?}")]
+    Syntax(String),
+    #[error("wavelength grid {start}:{end}:{step} must satisfy 380 <= start <= end <= 780 and step > 0")]
+    Range { start: f64, end: f64, step: f64 },
+    #[error("wavelength grid has {0} samples; at most 4001 are allowed")]
+    TooMany(usize),
+}
+
+impl Default for WavelengthGrid {
+    fn default() -> Self {
+        WavelengthGrid { start: LAMBDA_MIN, end: LAMBDA_MAX, step: LAMBDA_STEP }
+    }
+}
+
+impl WavelengthGrid {
+    /// Checks the range and builds the grid.
+    pub fn new(start: f64, end: f64, step: f64) -> Result<Self, GridError> {
+        let ok = start.is_finite() && end.is_finite() && step.is_finite();
+        if !ok || start < LAMBDA_MIN || end > LAMBDA_MAX || start > end || step <= 0.0 {
+            return Err(GridError::Range { start, end, step });
+        }
+        let grid = WavelengthGrid { start, end, step };
+        let n = grid.len();
+        if n > 4001 {
+            return Err(GridError::TooMany(n));
+        }
+        Ok(grid)
+    }
+
+    /// Parses `start:end:step`.
+    pub fn parse(text: &str) -> Result<Self, GridError> {
+        let parts: Vec<&str> = text.split(':').collect();
+        if parts.len() != 3 {
+            return Err(GridError::Syntax(text.to_string()));
+        }
+        let num = |s: &str| s.trim().parse::<f64>().map_err(|_| GridError::Syntax(text.to_string()));
+        Self::new(num(parts[0])?, num(parts[1])?, num(parts[2])?)
+    }
+
+    /// Number of samples (the end is included when it falls on the grid, within 1e-9 nm).
+    pub fn len(&self) -> usize {
+        ((self.end - self.start) / self.step + 1e-9).floor() as usize + 1
+    }
+
+    /// Always false: a valid grid has at least one sample.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// True when this is the standard 380:780:5 grid (no resampling needed).
+    pub fn is_standard(&self) -> bool {
+        *self == WavelengthGrid::default()
+    }
+
+    /// The wavelengths of this grid, nm.
+    pub fn wavelengths(&self) -> Vec<f64> {
+        (0..self.len()).map(|i| self.start + self.step * i as f64).collect()
+    }
+
+    /// Resamples a standard-grid spectrum onto this grid by linear interpolation, appending to `out`.
+    pub fn resample_into(&self, spectrum: &[f32; N_SAMPLES], out: &mut Vec<f32>) {
+        if self.is_standard() {
+            out.extend_from_slice(spectrum);
+            return;
+        }
+        for i in 0..self.len() {
+            let lambda = self.start + self.step * i as f64;
+            out.push(sample_at(spectrum, lambda));
+        }
+    }
+}
+
+/// Linear interpolation of a standard-grid spectrum at `lambda` (clamped to 380–780 nm).
+pub fn sample_at(spectrum: &[f32; N_SAMPLES], lambda: f64) -> f32 {
+    let x = ((lambda - LAMBDA_MIN) / LAMBDA_STEP).clamp(0.0, (N_SAMPLES - 1) as f64);
+    let i = (x.floor() as usize).min(N_SAMPLES - 2);
+    let t = (x - i as f64) as f32;
+    spectrum[i] * (1.0 - t) + spectrum[i + 1] * t
+}
+
+/// Resamples arbitrary `(wavelength, value)` data onto the standard grid by linear interpolation.
+///
+/// Returns `None` when the data does not cover 380–780 nm (within half a step) or is not increasing.
+pub fn resample_to_standard(lambdas: &[f64], values: &[f64]) -> Option<Samples> {
+    if lambdas.len() != values.len() || lambdas.len() < 2 {
+        return None;
+    }
+    if lambdas.windows(2).any(|w| w[1] <= w[0]) {
+        return None;
+    }
+    let tol = LAMBDA_STEP / 2.0;
+    if lambdas[0] > LAMBDA_MIN + tol || *lambdas.last()? < LAMBDA_MAX - tol {
+        return None;
+    }
+    let mut out = [0.0; N_SAMPLES];
+    let mut j = 0;
+    for (i, o) in out.iter_mut().enumerate() {
+        let l = wavelength(i);
+        if l <= lambdas[0] {
+            *o = values[0];
+            continue;
+        }
+        if l >= *lambdas.last()? {
+            *o = *values.last()?;
+            continue;
+        }
+        while lambdas[j + 1] < l {
+            j += 1;
+        }
+        let t = (l - lambdas[j]) / (lambdas[j + 1] - lambdas[j]);
+        *o = values[j] * (1.0 - t) + values[j + 1] * t;
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn standard_grid_has_81_samples() {
+        assert_eq!(WavelengthGrid::default().len(), 81);
+        assert_eq!(wavelengths()[80], 780.0);
+    }
+
+    #[test]
+    fn parse_rejects_bad_grids() {
+        assert!(WavelengthGrid::parse("380:780").is_err());
+        assert!(WavelengthGrid::parse("300:780:5").is_err());
+        assert!(WavelengthGrid::parse("400:700:0").is_err());
+        assert!(WavelengthGrid::parse("700:400:5").is_err());
+        assert!(WavelengthGrid::parse("a:b:c").is_err());
+        assert_eq!(WavelengthGrid::parse("400:700:10").unwrap().len(), 31);
+    }
+
+    #[test]
+    fn resampling_hits_samples_and_midpoints() {
+        let s: [f32; N_SAMPLES] = std::array::from_fn(|i| i as f32);
+        let g = WavelengthGrid::parse("382.5:392.5:5").unwrap();
+        let mut out = vec![];
+        g.resample_into(&s, &mut out);
+        assert_eq!(out, vec![0.5, 1.5, 2.5]);
+    }
+
+    #[test]
+    fn resample_to_standard_from_10nm() {
+        let l: Vec<f64> = (0..41).map(|i| 380.0 + 10.0 * i as f64).collect();
+        let v: Vec<f64> = l.iter().map(|x| x / 1000.0).collect();
+        let s = resample_to_standard(&l, &v).unwrap();
+        assert!((s[1] - 0.385).abs() < 1e-12);
+        assert!(resample_to_standard(&l[..20], &v[..20]).is_none());
+    }
+}
