@@ -329,6 +329,59 @@ pub fn srgb_decode(c: f64) -> f64 {
     }
 }
 
+/// How the numbers of an RGB triple relate to light: as stored in 8-bit textures or linear.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Encoding {
+    /// Values in [0, 1] through the sRGB transfer curve (PNG, TIFF, JPEG).
+    #[default]
+    Srgb,
+    /// Linear values in [0, 1] (OpenEXR, renderers).
+    Linear,
+}
+
+impl Encoding {
+    /// Parses `srgb` or `linear`.
+    pub fn parse(text: &str) -> Option<Encoding> {
+        match name_key(text).as_str() {
+            "SRGB" | "ENCODED" => Some(Encoding::Srgb),
+            "LINEAR" => Some(Encoding::Linear),
+            _ => None,
+        }
+    }
+
+    /// Converts one channel value to linear.
+    #[inline]
+    pub fn to_linear(self, v: f64) -> f64 {
+        match self {
+            Encoding::Srgb => srgb_decode(v),
+            Encoding::Linear => v,
+        }
+    }
+}
+
+/// An RGB triple that is not a colour of the unit cube.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RgbError {
+    #[error("channel {channel} is not a number ({value})")]
+    NotFinite { channel: &'static str, value: f64 },
+    #[error("channel {channel} = {value} lies outside [0, 1]")]
+    OutOfRange { channel: &'static str, value: f64 },
+}
+
+/// Checks that every channel is finite and inside `[0, 1]`.
+pub fn check_rgb(rgb: [f64; 3]) -> Result<[f64; 3], RgbError> {
+    for (v, channel) in rgb.iter().zip(["r", "g", "b"]) {
+        if !v.is_finite() {
+            return Err(RgbError::NotFinite { channel, value: *v });
+        }
+        if !(0.0..=1.0).contains(v) {
+            return Err(RgbError::OutOfRange { channel, value: *v });
+        }
+    }
+    Ok(rgb)
+}
+
 /// A CIELAB colour.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Lab {

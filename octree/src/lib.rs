@@ -8,5 +8,16 @@
 //! - [`fit`]: nonlinear least squares (argmin) for moment coefficients.
 
 pub mod colour;
+pub mod constraints;
 pub mod moments;
+pub mod sigmoid;
 pub mod spectrum;
+pub mod fit;
+pub mod family;
+pub mod model;
+pub mod represent;
+pub mod tree;
+
+pub use colour::{Encoding, Gamut};
+pub use model::{FitConfig, Hit, Model, ModelError};
+pub mod evaluate;

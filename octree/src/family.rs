@@ -1,0 +1,108 @@
+//! The metameric family of a measured constraint: spectra that keep its shape while their RGB
+//! moves, so a constraint can be honoured exactly at its own RGB and smoothly around it.
+//!
+//! For a constraint spectrum `S` with linear RGB `p`, the family member at RGB `x` is
+//!
+//! `F(x) = S + Σ_j (x − p)_j D_j`,   `D_j = w ⊙ Gᵀ A⁻¹ e_j`,   `w = S (1 − S)`,   `A = G diag(w) Gᵀ`
+//!
+//! where `G` holds the three reflectance → RGB weight rows. `D_j` is the smallest change of `S`,
+//! in the norm weighted by the headroom `S(1 − S)`, that moves its RGB by one unit in channel `j`;
+//! so `rgb(F(x)) = x` exactly, `F(p) = S`, and the change vanishes where `S` touches 0 or 1.
+//! `F` is affine in `x`: trilinear interpolation of family members is again a family member.
+
+use crate::colour::RgbSpace;
+use crate::spectrum::{Samples, N_SAMPLES};
+use glam::{DMat3, DVec3};
+
+/// A constraint's family `F(x) = S + J (x − p)`.
+#[derive(Clone, Debug)]
+pub struct Family {
+    /// RGB of the constraint spectrum.
+    pub p: DVec3,
+    /// The constraint spectrum.
+    pub s: Samples,
+    /// The three directions `D_R, D_G, D_B`.
+    pub d: [Samples; 3],
+}
+
+impl Family {
+    /// Builds the family of `s` in `space`.
+    pub fn new(space: &RgbSpace, s: &Samples) -> Family {
+        let g = &space.rgb_weights;
+        let w: Samples = std::array::from_fn(|i| (s[i] * (1.0 - s[i])).max(1e-9));
+        let mut a = DMat3::ZERO;
+        for i in 0..N_SAMPLES {
+            let gi = DVec3::new(g[0][i], g[1][i], g[2][i]);
+            a += DMat3::from_cols(gi * gi.x, gi * gi.y, gi * gi.z) * w[i];
+        }
+        let ainv = a.inverse();
+        let d = std::array::from_fn(|j| {
+            let m = ainv.col(j);
+            std::array::from_fn(|i| w[i] * (m.x * g[0][i] + m.y * g[1][i] + m.z * g[2][i]))
+        });
+        Family { p: space.rgb(s), s: *s, d }
+    }
+
+    /// The family member at RGB `x` (may leave `[0, 1]` far from `p`; see [`Family::fits_at`]).
+    pub fn at(&self, x: DVec3) -> Samples {
+        let dx = x - self.p;
+        std::array::from_fn(|i| self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i])
+    }
+
+    /// Whether the family member at `x` is a valid reflectance (inside `[0, 1]`).
+    pub fn fits_at(&self, x: DVec3) -> bool {
+        self.at(x).iter().all(|v| (0.0..=1.0).contains(v))
+    }
+}
+
+/// Moves from `base` towards `target` as far as the result stays inside `[0, 1]`:
+/// returns `base + s (target − base)` with the largest `s ∈ [0, 1]` that does, and `s`.
+///
+/// When both spectra have the same RGB, so does the result (RGB is linear).
+pub fn bounded_mix(base: &Samples, target: &Samples) -> (Samples, f64) {
+    let mut s: f64 = 1.0;
+    for i in 0..N_SAMPLES {
+        let (b, t) = (base[i].clamp(0.0, 1.0), target[i]);
+        if t > 1.0 && t > b {
+            s = s.min((1.0 - b) / (t - b));
+        } else if t < 0.0 && t < b {
+            s = s.min(b / (b - t));
+        }
+    }
+    let s = s.max(0.0);
+    (std::array::from_fn(|i| (base[i] + s * (target[i] - base[i])).clamp(0.0, 1.0)), s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::colour::Gamut;
+
+    fn chip() -> Samples {
+        std::array::from_fn(|i| 0.1 + 0.6 / (1.0 + (-(i as f64 - 50.0) / 6.0).exp()))
+    }
+
+    #[test]
+    fn family_is_exact_in_rgb_and_at_its_centre() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        let f = Family::new(&space, &chip());
+        assert!(f.at(f.p).iter().zip(chip().iter()).all(|(a, b)| (a - b).abs() < 1e-15));
+        for x in [f.p + DVec3::new(0.01, -0.005, 0.002), f.p - DVec3::splat(0.02)] {
+            assert!((space.rgb(&f.at(x)) - x).length() < 1e-12);
+            assert!(f.fits_at(x));
+        }
+    }
+
+    #[test]
+    fn bounded_mix_keeps_rgb_and_bounds() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        let f = Family::new(&space, &chip());
+        let x = f.p + DVec3::new(0.3, -0.2, 0.1);
+        let far = f.at(x);
+        let base = crate::moments::reconstruct(&crate::fit::fit_coefficients(&space, x, &[0.5, 0.0, 0.0], &Default::default()).coeffs).unwrap();
+        let (m, s) = bounded_mix(&base, &far);
+        assert!(s < 1.0);
+        assert!(m.iter().all(|v| (0.0..=1.0).contains(v)));
+        assert!((space.rgb(&m) - x).length() < 1e-5);
+    }
+}

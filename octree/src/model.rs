@@ -1,0 +1,908 @@
+//! The uplift model: an adaptive octree over linear RGB with one spectrum per vertex, fitted
+//! offline, stored compactly, queried like rgb2spec (load, fetch, eval).
+//!
+//! ```text
+//! let model = Model::load(path)?;               // load: rebuilds the cached vertex spectra
+//! let hit = model.uplift([0.2, 0.4, 0.6], &mut spectrum);   // fetch + eval: 81 samples
+//! ```
+//!
+//! **Coordinates are linear RGB.** A query interpolates the spectra of its leaf's 8 corners
+//! trilinearly. RGB is linear in the spectrum, so when every vertex spectrum has its vertex's RGB,
+//! the interpolated spectrum has *exactly* the query's RGB: the D65 round trip is as good as the
+//! vertex fits, at any resolution. In sRGB-encoded coordinates the interpolated RGB would be the
+//! linear blend of encoded corners and miss the query (see the README for the figures).
+//!
+//! **What makes the field.** Three layers, each keeping RGB exact:
+//! 1. a *base*: the regular grid of depth `base_depth`, 3 moment coefficients per vertex, fitted
+//!    outward from mid grey ([`crate::fit::fit_grid`]);
+//! 2. per constraint `k`, its *metameric family* `F_k(x)` ([`crate::family`]) on the corners of
+//!    its own leaf (so its measured spectrum comes back exactly at its RGB), blended into the base
+//!    with weights `K_k = smoothstep(1 − d_k/R_k)` that fall from 1 on its leaf to 0 at distance
+//!    `R_k` (at most the gap to the next constraint's leaf, so leaves never share a corner);
+//! 3. *seams*: a vertex on the face or edge of a coarser leaf (hanging) takes the coarse leaf's
+//!    interpolation, so both sides agree and the uplift is continuous across every face.
+//!
+//! **Stored vs cached.** The file holds the base coefficients, the constraints (moments at their
+//! sufficient count, or samples) and the tree's shape; loading rebuilds the `f32` vertex spectra.
+
+use crate::colour::{check_rgb, srgb_decode, srgb_encode, Gamut, RgbError, RgbSpace};
+use crate::constraints::Constraint;
+use crate::family::{bounded_mix, Family};
+use crate::fit::{fit_grid, FitOptions};
+use crate::moments::Mese;
+use crate::represent::{judges, sufficient, Representation};
+use crate::spectrum::{Samples, N_SAMPLES};
+use crate::tree::{cell_of, trilinear_weights, Lattice, Octree, MAX_DEPTH, SCALE};
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// First bytes of every model file.
+pub const MAGIC: [u8; 8] = *b"UPLIFTOC";
+/// Version of the layout after the magic; bumped on any change.
+pub const FORMAT_VERSION: u32 = 1;
+/// Constraints whose RGBs lie closer than this (linear RGB, per channel) are true metamers here.
+pub const METAMER_DISTANCE: f64 = 4.0 / SCALE as f64;
+/// Sentinel for "no constraint".
+const NONE: u32 = u32::MAX;
+
+/// Settings of a fit, stored in the model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FitConfig {
+    /// Primaries of the RGB cube.
+    pub gamut: Gamut,
+    /// Depth of the regular base grid (`2^depth` cells per axis).
+    pub base_depth: u32,
+    /// Vertex fitting threshold and iteration cap.
+    pub fit: FitOptions,
+    /// Sufficient-coefficient threshold: worst ΔE76 over all shipped illuminants.
+    pub coefficient_threshold: f64,
+    /// Largest coefficient count tried before storing exact samples.
+    pub coefficient_cap: usize,
+    /// Largest influence radius of a constraint, linear RGB (per channel).
+    pub influence: f64,
+    /// Names preferred when true metamers collide (else the first in input order is kept).
+    pub prefer: Vec<String>,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            gamut: Gamut::Srgb,
+            base_depth: 5,
+            fit: FitOptions::default(),
+            coefficient_threshold: 0.05,
+            coefficient_cap: 31,
+            influence: 1.0 / 16.0,
+            prefer: vec![],
+        }
+    }
+}
+
+/// A constraint left out of the model, and why.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Rejection {
+    /// Constraint name.
+    pub name: String,
+    /// Reason, in words.
+    pub reason: String,
+}
+
+/// Two constraints with (nearly) the same RGB but different spectra: only one can be honoured.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Metamer {
+    /// The one kept.
+    pub kept: String,
+    /// The one left out.
+    pub dropped: String,
+    /// Their RGB distance (linear, per channel max).
+    pub distance: f64,
+}
+
+/// Constraints that round to the same 8-bit sRGB value: a texture can honour one of them there.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RoundingCollision {
+    /// The shared 8-bit sRGB value.
+    pub rgb8: [u8; 3],
+    /// The constraints that round to it.
+    pub names: Vec<String>,
+    /// The one an 8-bit texel of that value uplifts to (nearest to the value).
+    pub honoured: String,
+}
+
+/// What a fit did, stored in the model and shown by `uplift inspect`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct FitReport {
+    /// Base grid vertices fitted.
+    pub base_vertices: usize,
+    /// Base vertices whose fitting distance exceeds the threshold.
+    pub base_failures: usize,
+    /// Largest base fitting distance (linear RGB).
+    pub base_worst_distance: f64,
+    /// Outward fitting rounds.
+    pub base_rounds: u32,
+    /// Constraints given.
+    pub constraints_given: usize,
+    /// Constraints in the model.
+    pub constraints_kept: usize,
+    /// Left out: outside the gamut or invalid.
+    pub rejected: Vec<Rejection>,
+    /// True metamers (one of each pair left out).
+    pub metamers: Vec<Metamer>,
+    /// 8-bit rounding collisions among kept constraints.
+    pub rounding_collisions: Vec<RoundingCollision>,
+    /// Histogram of stored coefficient counts (`0` = exact samples).
+    pub coefficient_histogram: BTreeMap<usize, usize>,
+    /// Largest representation error (ΔE76, worst illuminant) and its constraint.
+    pub worst_representation: Option<(String, f64, String)>,
+    /// Seconds for the base fit.
+    pub base_seconds: f64,
+    /// Seconds for everything.
+    pub seconds: f64,
+}
+
+/// A constraint as stored.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StoredConstraint {
+    /// Name (unique in the model).
+    pub name: String,
+    /// Where it came from (file or built-in set).
+    pub source: String,
+    /// Its spectrum.
+    pub representation: Representation,
+    /// Depth of its leaf.
+    pub depth: u8,
+    /// Influence radius `R_k`.
+    pub radius: f64,
+}
+
+/// Everything a model file holds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ModelData {
+    /// The fit's settings.
+    pub config: FitConfig,
+    /// Three coefficients per base vertex (`x + (n+1)(y + (n+1) z)`); `c_0 ≤ 0` is black, `≥ 1` white.
+    pub base_coeffs: Vec<[f64; 3]>,
+    /// Fitting distance per base vertex.
+    pub base_distance: Vec<f32>,
+    /// Tree topology, [`Octree::shape`].
+    pub shape: Vec<u8>,
+    /// Constraints in the model.
+    pub constraints: Vec<StoredConstraint>,
+    /// The fit report.
+    pub report: FitReport,
+}
+
+/// Failures of fitting, loading or saving a model.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("not an uplift model file (magic bytes differ)")]
+    NotAModel,
+    #[error("model format version {found}; this build reads version {FORMAT_VERSION}")]
+    Version { found: u32 },
+    #[error("model file truncated: {0}")]
+    Truncated(String),
+    #[error("model file corrupted: checksum mismatch")]
+    Checksum,
+    #[error("model file inconsistent: {0}")]
+    Inconsistent(String),
+    #[error("invalid fit settings: {0}")]
+    Config(String),
+}
+
+/// Which constraint's leaf a query fell into, if any.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Hit {
+    /// Index of the constraint (see [`Model::constraint_name`]).
+    pub constraint: Option<u32>,
+}
+
+/// Stage names passed to progress callbacks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Fitting the base grid.
+    Base,
+    /// Representing and placing constraints.
+    Constraints,
+    /// Building the tree and its vertex spectra.
+    Tree,
+}
+
+/// Progress callback: stage, done, total.
+pub type Progress<'a> = &'a (dyn Fn(Stage, usize, usize) + Sync);
+
+/// A loaded model with its cached vertex spectra.
+pub struct Model {
+    data: ModelData,
+    space: Arc<RgbSpace>,
+    tree: Octree,
+    spectra: Vec<f32>,
+    leaf_constraint: Vec<u32>,
+    families: Vec<Family>,
+    snap: HashMap<[u8; 3], u32>,
+}
+
+/// L∞ distance between two closed lattice boxes, in lattice units (0 when they touch).
+fn box_distance(a: (Lattice, u32), b: (Lattice, u32)) -> u32 {
+    (0..3)
+        .map(|i| {
+            let (a0, a1) = (a.0[i], a.0[i] + a.1);
+            let (b0, b1) = (b.0[i], b.0[i] + b.1);
+            b0.saturating_sub(a1).max(a0.saturating_sub(b1))
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// The lattice box (origin, size) of the depth-`d` cell containing `p`.
+fn cell_box(p: DVec3, depth: u32) -> (Lattice, u32) {
+    let s = MAX_DEPTH - depth;
+    let c = cell_of(p.to_array());
+    (c.map(|v| (v >> s) << s), SCALE >> depth)
+}
+
+/// Rounds a linear RGB to 8-bit sRGB.
+pub fn to_srgb8(p: DVec3) -> [u8; 3] {
+    p.to_array().map(|v| (srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8)
+}
+
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+struct Prepared {
+    name: String,
+    source: String,
+    represented: crate::represent::Represented,
+    p: DVec3,
+}
+
+impl Model {
+    /// Fits a model: the base grid, then the constraints (possibly none).
+    pub fn fit(config: &FitConfig, constraints: &[Constraint], progress: Progress) -> Result<Model, ModelError> {
+        let start = Instant::now();
+        if !(1..=8).contains(&config.base_depth) {
+            return Err(ModelError::Config(format!("base depth {} must be within 1..=8", config.base_depth)));
+        }
+        if !(config.fit.threshold > 0.0 && config.fit.threshold.is_finite()) {
+            return Err(ModelError::Config(format!("threshold {} must be positive", config.fit.threshold)));
+        }
+        if !(config.influence > 0.0 && config.influence <= 0.5) {
+            return Err(ModelError::Config(format!("influence {} must be in (0, 0.5]", config.influence)));
+        }
+        if !(4..=64).contains(&config.coefficient_cap) {
+            return Err(ModelError::Config(format!("coefficient cap {} must be within 4..=64", config.coefficient_cap)));
+        }
+        let space = RgbSpace::shared(config.gamut);
+        let cells = 1u32 << config.base_depth;
+        let grid = fit_grid(&space, cells, &config.fit, &|d, t| progress(Stage::Base, d, t));
+        let mut report = FitReport {
+            base_vertices: grid.coeffs.len(),
+            base_failures: grid.failures(config.fit.threshold),
+            base_worst_distance: grid.distance.iter().cloned().fold(0.0, f64::max),
+            base_rounds: grid.rounds,
+            constraints_given: constraints.len(),
+            base_seconds: start.elapsed().as_secs_f64(),
+            ..Default::default()
+        };
+
+        let stored = place_constraints(config, &space, constraints, &mut report, progress);
+        progress(Stage::Tree, 0, 1);
+        let shape = build_shape(&space, config.base_depth, &stored);
+        let data = ModelData {
+            config: config.clone(),
+            base_coeffs: grid.coeffs,
+            base_distance: grid.distance.iter().map(|&d| d as f32).collect(),
+            shape,
+            constraints: stored,
+            report,
+        };
+        let mut model = Model::from_data(data)?;
+        find_rounding_collisions(&mut model);
+        model.data.report.seconds = start.elapsed().as_secs_f64();
+        progress(Stage::Tree, 1, 1);
+        Ok(model)
+    }
+
+    /// Rebuilds the runtime model (tree, cached spectra, families) from stored data, checking it.
+    pub fn from_data(data: ModelData) -> Result<Model, ModelError> {
+        let bad = |m: String| ModelError::Inconsistent(m);
+        let depth = data.config.base_depth;
+        if !(1..=8).contains(&depth) {
+            return Err(bad(format!("base depth {depth}")));
+        }
+        let side = (1usize << depth) + 1;
+        if data.base_coeffs.len() != side * side * side || data.base_distance.len() != data.base_coeffs.len() {
+            return Err(bad(format!("{} base vertices for depth {depth}", data.base_coeffs.len())));
+        }
+        let tree = Octree::from_shape(&data.shape).ok_or_else(|| bad("tree shape does not decode".into()))?;
+        if tree.leaves().iter().any(|l| (l.depth as u32) < depth) {
+            return Err(bad("tree is coarser than its base grid".into()));
+        }
+        let space = RgbSpace::shared(data.config.gamut);
+
+        // Base spectra on the regular grid.
+        let base: Vec<Samples> = data
+            .base_coeffs
+            .par_iter()
+            .map(|c| {
+                if c[0] <= 0.0 {
+                    Ok([0.0; N_SAMPLES])
+                } else if c[0] >= 1.0 {
+                    Ok([1.0; N_SAMPLES])
+                } else {
+                    Mese::new(c).map(|m| m.eval_grid()).map_err(|_| ())
+                }
+            })
+            .collect::<Result<_, ()>>()
+            .map_err(|_| bad("a base vertex has unbounded coefficients".into()))?;
+
+        // Constraint families and leaves.
+        let mut families = Vec::with_capacity(data.constraints.len());
+        let mut leaf_constraint = vec![NONE; tree.leaves().len()];
+        let mut boxes = Vec::with_capacity(data.constraints.len());
+        for (k, c) in data.constraints.iter().enumerate() {
+            let s = c.representation.spectrum().map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
+            let fam = Family::new(&space, &s);
+            if check_rgb(fam.p.to_array()).is_err() || !(c.radius > 0.0) || c.depth as u32 > MAX_DEPTH {
+                return Err(bad(format!("constraint {} lies outside the cube or has no radius", c.name)));
+            }
+            let b = cell_box(fam.p, c.depth as u32);
+            let (leaf, origin) = tree.leaf_of_cell(cell_of(fam.p.to_array()));
+            if origin != b.0 || tree.leaves()[leaf as usize].depth != c.depth || leaf_constraint[leaf as usize] != NONE {
+                return Err(bad(format!("constraint {} does not own its leaf", c.name)));
+            }
+            leaf_constraint[leaf as usize] = k as u32;
+            families.push(fam);
+            boxes.push(b);
+        }
+
+        let spectra = vertex_spectra(&tree, depth, &base, &data.constraints, &families, &boxes);
+        let mut model = Model { data, space, tree, spectra, leaf_constraint, families, snap: HashMap::new() };
+        model.snap = snap_table(&model);
+        Ok(model)
+    }
+
+    /// Linear RGB → spectrum on the standard grid (into `out`); RGB must be in `[0, 1]`.
+    #[inline]
+    pub fn uplift(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
+        let loc = self.tree.locate(rgb);
+        let leaf = &self.tree.leaves()[loc.leaf as usize];
+        let w = trilinear_weights(loc.t);
+        let s = &self.spectra;
+        let c: [&[f32]; 8] = std::array::from_fn(|i| {
+            let o = leaf.corners[i] as usize * N_SAMPLES;
+            &s[o..o + N_SAMPLES]
+        });
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = w[0] * c[0][i]
+                + w[1] * c[1][i]
+                + w[2] * c[2][i]
+                + w[3] * c[3][i]
+                + w[4] * c[4][i]
+                + w[5] * c[5][i]
+                + w[6] * c[6][i]
+                + w[7] * c[7][i];
+        }
+        let k = self.leaf_constraint[loc.leaf as usize];
+        Hit { constraint: (k != NONE).then_some(k) }
+    }
+
+    /// Checked form of [`Model::uplift`]: rejects NaN and values outside `[0, 1]`.
+    pub fn uplift_checked(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Result<Hit, RgbError> {
+        Ok(self.uplift(check_rgb(rgb)?, out))
+    }
+
+    /// An 8-bit sRGB texel → spectrum. A texel whose value is a constraint's rounded RGB uplifts
+    /// into that constraint's metameric family (as far as it stays a valid reflectance there).
+    pub fn uplift_srgb8(&self, q: [u8; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
+        let x = q.map(|v| srgb_decode(v as f64 / 255.0));
+        let hit = self.uplift(x, out);
+        let Some(&k) = self.snap.get(&q) else { return hit };
+        let here: Samples = std::array::from_fn(|i| out[i] as f64);
+        let (mixed, _) = bounded_mix(&here, &self.families[k as usize].at(DVec3::from_array(x)));
+        for (o, v) in out.iter_mut().zip(mixed) {
+            *o = v as f32;
+        }
+        Hit { constraint: Some(k) }
+    }
+
+    /// Name of constraint `k`.
+    pub fn constraint_name(&self, k: u32) -> Option<&str> {
+        self.data.constraints.get(k as usize).map(|c| c.name.as_str())
+    }
+
+    /// The stored constraints.
+    pub fn constraints(&self) -> &[StoredConstraint] {
+        &self.data.constraints
+    }
+
+    /// Linear RGB of constraint `k` (where its spectrum comes back exactly).
+    pub fn constraint_rgb(&self, k: u32) -> Option<DVec3> {
+        self.families.get(k as usize).map(|f| f.p)
+    }
+
+    /// The RGB space of the cube.
+    pub fn space(&self) -> &RgbSpace {
+        &self.space
+    }
+
+    /// Stored data (settings, report).
+    pub fn data(&self) -> &ModelData {
+        &self.data
+    }
+
+    /// The tree.
+    pub fn tree(&self) -> &Octree {
+        &self.tree
+    }
+
+    /// Bytes of the cached vertex spectra in memory.
+    pub fn cache_bytes(&self) -> usize {
+        self.spectra.len() * 4
+    }
+
+    /// Serialises to the file layout: magic, version (u32 LE), payload length (u64 LE),
+    /// CRC-32 of the payload (u32 LE), payload (bincode 2, standard config).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ModelError> {
+        let payload = bincode::serde::encode_to_vec(&self.data, bincode::config::standard())
+            .map_err(|e| ModelError::Inconsistent(format!("cannot encode: {e}")))?;
+        let mut out = Vec::with_capacity(payload.len() + 24);
+        out.extend_from_slice(&MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        out.extend_from_slice(&payload);
+        Ok(out)
+    }
+
+    /// Parses the file layout written by [`Model::to_bytes`], checking everything.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Model, ModelError> {
+        if bytes.len() < 8 || bytes[..8] != MAGIC {
+            return Err(ModelError::NotAModel);
+        }
+        let header = bytes.get(8..24).ok_or_else(|| ModelError::Truncated("header".into()))?;
+        let version = u32::from_le_bytes([header[0], header[1], header[2], header[3]]);
+        if version != FORMAT_VERSION {
+            return Err(ModelError::Version { found: version });
+        }
+        let mut len8 = [0u8; 8];
+        len8.copy_from_slice(&header[4..12]);
+        let len = u64::from_le_bytes(len8);
+        let crc = u32::from_le_bytes([header[12], header[13], header[14], header[15]]);
+        let payload = &bytes[24..];
+        if (payload.len() as u64) < len {
+            return Err(ModelError::Truncated(format!("payload has {} of {len} bytes", payload.len())));
+        }
+        if payload.len() as u64 > len {
+            return Err(ModelError::Inconsistent(format!("{} bytes after the payload", payload.len() as u64 - len)));
+        }
+        if crc32fast::hash(payload) != crc {
+            return Err(ModelError::Checksum);
+        }
+        let config = bincode::config::standard().with_limit::<{ 1 << 30 }>();
+        let (data, used): (ModelData, usize) = bincode::serde::decode_from_slice(payload, config)
+            .map_err(|e| ModelError::Inconsistent(format!("payload does not decode: {e}")))?;
+        if used != payload.len() {
+            return Err(ModelError::Inconsistent("payload has trailing bytes".into()));
+        }
+        Model::from_data(data)
+    }
+
+    /// Writes the model to `path` atomically (temporary file, then rename); returns bytes written.
+    pub fn save(&self, path: &Path) -> Result<usize, ModelError> {
+        let bytes = self.to_bytes()?;
+        let io = |e| ModelError::Io { path: path.display().to_string(), source: e };
+        let tmp = path.with_extension("tmp-partial");
+        std::fs::write(&tmp, &bytes).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)?;
+        Ok(bytes.len())
+    }
+
+    /// Reads a model from `path`.
+    pub fn load(path: &Path) -> Result<Model, ModelError> {
+        let bytes = std::fs::read(path).map_err(|e| ModelError::Io { path: path.display().to_string(), source: e })?;
+        Model::from_bytes(&bytes)
+    }
+}
+
+/// Represents, checks and places the constraints: gamut, metamers, leaf depth, radius.
+fn place_constraints(
+    config: &FitConfig,
+    space: &RgbSpace,
+    constraints: &[Constraint],
+    report: &mut FitReport,
+    progress: Progress,
+) -> Vec<StoredConstraint> {
+    let judges = judges();
+    let total = constraints.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let prepared: Vec<Result<Prepared, Rejection>> = constraints
+        .par_iter()
+        .map(|c| {
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            if n % 64 == 0 {
+                progress(Stage::Constraints, n, total);
+            }
+            let reject = |reason: String| Rejection { name: c.name.clone(), reason };
+            if let Some((i, v)) = c.reflectance.iter().enumerate().find(|(_, v)| !(0.0..=1.0).contains(*v)) {
+                return Err(reject(format!("reflectance {v} at {} nm is not in [0, 1]", crate::spectrum::wavelength(i))));
+            }
+            let represented = sufficient(&c.reflectance, &judges, config.coefficient_threshold, config.coefficient_cap);
+            let p = space.rgb(&represented.spectrum);
+            if check_rgb(p.to_array()).is_err() {
+                return Err(reject(format!(
+                    "outside the {} gamut (linear rgb {:.4} {:.4} {:.4}); a wider gamut keeps it",
+                    config.gamut.name(),
+                    p.x,
+                    p.y,
+                    p.z
+                )));
+            }
+            Ok(Prepared { name: c.name.clone(), source: c.source.clone(), represented, p })
+        })
+        .collect();
+    let mut kept: Vec<Prepared> = vec![];
+    for r in prepared {
+        match r {
+            Ok(p) => kept.push(p),
+            Err(rej) => report.rejected.push(rej),
+        }
+    }
+
+    // True metamers: nearly the same RGB, different spectra. Keep the preferred, else the first.
+    let preferred = |name: &str| config.prefer.iter().any(|p| p == name);
+    let mut alive = vec![true; kept.len()];
+    let order = spatial_order(&kept);
+    for (a_pos, &a) in order.iter().enumerate() {
+        for &b in &order[a_pos + 1..] {
+            if kept[b].p.x - kept[a].p.x >= METAMER_DISTANCE {
+                break;
+            }
+            if !alive[a] || !alive[b] {
+                continue;
+            }
+            let d = (kept[a].p - kept[b].p).abs().max_element();
+            if d < METAMER_DISTANCE {
+                let (first, second) = if a < b { (a, b) } else { (b, a) };
+                let (keep, drop) = if preferred(&kept[second].name) && !preferred(&kept[first].name) {
+                    (second, first)
+                } else {
+                    (first, second)
+                };
+                alive[drop] = false;
+                report.metamers.push(Metamer { kept: kept[keep].name.clone(), dropped: kept[drop].name.clone(), distance: d });
+            }
+        }
+    }
+    let kept: Vec<Prepared> = kept.into_iter().zip(alive).filter(|(_, a)| *a).map(|(p, _)| p).collect();
+
+    // Leaf depth: the cell holding p must stay clear of every other constraint's cell (h ≤ nn/3),
+    // and the family must be a valid reflectance on the cell's corners.
+    let nn = nearest_distances(&kept);
+    let depths: Vec<u32> = kept
+        .par_iter()
+        .zip(&nn)
+        .map(|(c, &d)| {
+            let fam = Family::new(space, &c.represented.spectrum);
+            let mut depth = config.base_depth;
+            while depth < MAX_DEPTH && (1.0 / (1u64 << depth) as f64) > d / 3.0 {
+                depth += 1;
+            }
+            while depth < MAX_DEPTH && !corners_fit(&fam, c.p, depth) {
+                depth += 1;
+            }
+            depth
+        })
+        .collect();
+    let boxes: Vec<(Lattice, u32)> = kept.iter().zip(&depths).map(|(c, &d)| cell_box(c.p, d)).collect();
+    let gaps = nearest_box_gaps(&boxes);
+
+    for c in &kept {
+        let count = c.represented.representation.coefficient_count().unwrap_or(0);
+        *report.coefficient_histogram.entry(count).or_default() += 1;
+        let worse = report.worst_representation.as_ref().is_none_or(|w| c.represented.worst_delta_e > w.1);
+        if worse {
+            report.worst_representation =
+                Some((c.name.clone(), c.represented.worst_delta_e, c.represented.worst_illuminant.to_string()));
+        }
+    }
+    report.constraints_kept = kept.len();
+    progress(Stage::Constraints, total, total);
+    kept.into_iter()
+        .zip(depths)
+        .zip(gaps)
+        .map(|((c, depth), gap)| StoredConstraint {
+            name: c.name,
+            source: c.source,
+            representation: c.represented.representation,
+            depth: depth as u8,
+            radius: config.influence.min(gap as f64 / SCALE as f64),
+        })
+        .collect()
+}
+
+/// Indices sorted by red channel, for sweep-and-prune neighbour searches.
+fn spatial_order(kept: &[Prepared]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..kept.len()).collect();
+    order.sort_by(|&a, &b| kept[a].p.x.total_cmp(&kept[b].p.x));
+    order
+}
+
+/// L∞ distance from each constraint's RGB to its nearest neighbour's (∞ when alone).
+fn nearest_distances(kept: &[Prepared]) -> Vec<f64> {
+    let order = spatial_order(kept);
+    let mut nn = vec![f64::INFINITY; kept.len()];
+    for (i, &a) in order.iter().enumerate() {
+        for &b in &order[i + 1..] {
+            let dx = kept[b].p.x - kept[a].p.x;
+            if dx >= nn[a] {
+                break;
+            }
+            let d = (kept[a].p - kept[b].p).abs().max_element();
+            nn[a] = nn[a].min(d);
+            nn[b] = nn[b].min(d);
+        }
+        for &b in order[..i].iter().rev() {
+            let dx = kept[a].p.x - kept[b].p.x;
+            if dx >= nn[a] {
+                break;
+            }
+            let d = (kept[a].p - kept[b].p).abs().max_element();
+            nn[a] = nn[a].min(d);
+        }
+    }
+    nn
+}
+
+/// L∞ lattice gap from each box to the nearest other box (`SCALE` when alone).
+fn nearest_box_gaps(boxes: &[(Lattice, u32)]) -> Vec<u32> {
+    let mut order: Vec<usize> = (0..boxes.len()).collect();
+    order.sort_by_key(|&i| boxes[i].0[0]);
+    let largest = boxes.iter().map(|b| b.1).max().unwrap_or(0);
+    (0..order.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = boxes[order[i]];
+            let mut gap = SCALE;
+            // Later origins: the x gap grows with the origin.
+            for &b in &order[i + 1..] {
+                if boxes[b].0[0].saturating_sub(a.0[0] + a.1) >= gap {
+                    break;
+                }
+                gap = gap.min(box_distance(a, boxes[b]));
+            }
+            // Earlier origins: bound the x gap with the largest box size.
+            for &b in order[..i].iter().rev() {
+                if a.0[0].saturating_sub(boxes[b].0[0] + largest) >= gap {
+                    break;
+                }
+                gap = gap.min(box_distance(a, boxes[b]));
+            }
+            (order[i], gap)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![SCALE; boxes.len()], |mut acc, (k, g)| {
+            acc[k] = g;
+            acc
+        })
+}
+
+/// Whether the family is a valid reflectance on all 8 corners of the depth-`d` cell holding `p`.
+fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
+    let (o, size) = cell_box(p, depth);
+    (0..8u32).all(|c| {
+        let v = [o[0] + (c & 1) * size, o[1] + ((c >> 1) & 1) * size, o[2] + ((c >> 2) & 1) * size];
+        fam.fits_at(DVec3::from_array(v.map(|x| x as f64 / SCALE as f64)))
+    })
+}
+
+/// The tree: regular to `base_depth`; around each constraint, cells touching its leaf as small
+/// as the leaf, cells within its radius no larger than the radius; its own leaf never split.
+fn build_shape(space: &RgbSpace, base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
+    // RGB recomputed from the stored representation, exactly as `from_data` will.
+    let geo: Vec<((Lattice, u32), u32)> = constraints
+        .iter()
+        .filter_map(|c| {
+            let s = c.representation.spectrum().ok()?;
+            let p = space.rgb(&s);
+            Some((cell_box(p, c.depth as u32), (c.radius * SCALE as f64) as u32))
+        })
+        .collect();
+    // Bucket constraints by the base cells their influence box overlaps.
+    let cells = 1u32 << base_depth;
+    let unit = SCALE >> base_depth;
+    let mut buckets: HashMap<u32, Vec<usize>> = HashMap::new();
+    for (k, &((o, size), r)) in geo.iter().enumerate() {
+        let lo = o.map(|v| v.saturating_sub(r) / unit);
+        let hi = o.map(|v| ((v + size + r).min(SCALE - 1)) / unit);
+        for z in lo[2]..=hi[2].min(cells - 1) {
+            for y in lo[1]..=hi[1].min(cells - 1) {
+                for x in lo[0]..=hi[0].min(cells - 1) {
+                    buckets.entry(x + cells * (y + cells * z)).or_default().push(k);
+                }
+            }
+        }
+    }
+    let split = |o: Lattice, d: u32| -> bool {
+        if d < base_depth {
+            return true;
+        }
+        let b = o.map(|v| v / unit);
+        let Some(list) = buckets.get(&(b[0] + cells * (b[1] + cells * b[2]))) else { return false };
+        let size = SCALE >> d;
+        let node = (o, size);
+        if list.iter().any(|&k| geo[k].0 == node) {
+            return false;
+        }
+        list.iter().any(|&k| {
+            let (bx, r) = geo[k];
+            let dist = box_distance(node, bx);
+            (dist == 0 && size > bx.1) || (dist < r && size > bx.1.max(r))
+        })
+    };
+    Octree::build(&split).shape()
+}
+
+/// Spectra of every vertex: base, constraint families blended in, hanging vertices resolved.
+fn vertex_spectra(
+    tree: &Octree,
+    base_depth: u32,
+    base: &[Samples],
+    constraints: &[StoredConstraint],
+    families: &[Family],
+    boxes: &[(Lattice, u32)],
+) -> Vec<f32> {
+    let n = 1usize << base_depth;
+    let unit = SCALE >> base_depth;
+    let side = n + 1;
+    let base_at = |v: Lattice| -> Samples {
+        let cell = v.map(|x| ((x / unit) as usize).min(n - 1));
+        let t = std::array::from_fn(|a| ((v[a] - cell[a] as u32 * unit) as f64 / unit as f64) as f32);
+        let w = trilinear_weights(t);
+        let mut out = [0.0; N_SAMPLES];
+        for (c, &wc) in w.iter().enumerate() {
+            if wc == 0.0 {
+                continue;
+            }
+            let (dx, dy, dz) = (c & 1, (c >> 1) & 1, (c >> 2) & 1);
+            let s = &base[(cell[0] + dx) + side * ((cell[1] + dy) + side * (cell[2] + dz))];
+            for i in 0..N_SAMPLES {
+                out[i] += wc as f64 * s[i];
+            }
+        }
+        out
+    };
+
+    // Influence weights K_k(v) of constraints on vertices.
+    let mut contributions: Vec<(u32, u32, f64)> = constraints
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(k, c)| {
+            let (o, size) = boxes[k];
+            let r = (c.radius * SCALE as f64) as u32;
+            let lo = o.map(|v| v.saturating_sub(r));
+            let hi = o.map(|v| (v + size + r).min(SCALE));
+            let mut verts: Vec<u32> = tree
+                .leaves_in(lo, hi)
+                .into_iter()
+                .flat_map(|l| tree.leaves()[l as usize].corners)
+                .collect();
+            verts.sort_unstable();
+            verts.dedup();
+            verts
+                .into_iter()
+                .filter_map(move |v| {
+                    let d = box_distance((tree.vertices()[v as usize], 0), (o, size)) as f64;
+                    let weight = smoothstep(1.0 - d / r.max(1) as f64);
+                    (weight > 0.0).then_some((v, k as u32, weight))
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    contributions.par_sort_unstable_by_key(|c| c.0);
+    let mut influenced: HashMap<u32, Vec<(u32, f64)>> = HashMap::new();
+    for (v, k, w) in contributions {
+        influenced.entry(v).or_default().push((k, w));
+    }
+
+    let verts = tree.vertices();
+    let mut spectra = vec![0f32; verts.len() * N_SAMPLES];
+    spectra.par_chunks_mut(N_SAMPLES).enumerate().for_each(|(v, out)| {
+        let pos = verts[v];
+        let b = base_at(pos);
+        let value = match influenced.get(&(v as u32)) {
+            None => b,
+            Some(list) => {
+                let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
+                let total: f64 = list.iter().map(|(_, w)| w).sum();
+                let norm = total.max(1.0);
+                let mut target = b;
+                for &(k, w) in list {
+                    let f = families[k as usize].at(x);
+                    for i in 0..N_SAMPLES {
+                        target[i] += (w / norm) * (f[i] - b[i]);
+                    }
+                }
+                bounded_mix(&b, &target).0
+            }
+        };
+        for i in 0..N_SAMPLES {
+            out[i] = value[i] as f32;
+        }
+    });
+
+    // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on.
+    let mut min_depth = vec![u8::MAX; verts.len()];
+    for l in tree.leaves() {
+        for &c in &l.corners {
+            min_depth[c as usize] = min_depth[c as usize].min(l.depth);
+        }
+    }
+    let mut order: Vec<u32> = (0..verts.len() as u32).filter(|&v| min_depth[v as usize] as u32 > base_depth).collect();
+    order.sort_by_key(|&v| min_depth[v as usize]);
+    for v in order {
+        let pos = verts[v as usize];
+        let coarse = tree
+            .leaves_around(pos)
+            .into_iter()
+            .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
+            .min_by_key(|&l| tree.leaves()[l as usize].depth);
+        let Some(l) = coarse else { continue };
+        let leaf = tree.leaves()[l as usize];
+        let o = tree.leaf_origin(l);
+        let size = (SCALE >> leaf.depth) as f64;
+        let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
+        let w = trilinear_weights(t);
+        let mut value = [0f32; N_SAMPLES];
+        for (c, &wc) in w.iter().enumerate() {
+            let off = leaf.corners[c] as usize * N_SAMPLES;
+            for i in 0..N_SAMPLES {
+                value[i] += wc * spectra[off + i];
+            }
+        }
+        spectra[v as usize * N_SAMPLES..(v as usize + 1) * N_SAMPLES].copy_from_slice(&value);
+    }
+    spectra
+}
+
+/// 8-bit sRGB value → constraint honoured there (the nearest when several round to it).
+fn snap_table(model: &Model) -> HashMap<[u8; 3], u32> {
+    let mut best: HashMap<[u8; 3], (u32, f64)> = HashMap::new();
+    for (k, f) in model.families.iter().enumerate() {
+        let q = to_srgb8(f.p);
+        let centre = DVec3::from_array(q.map(|v| srgb_decode(v as f64 / 255.0)));
+        let d = (f.p - centre).length();
+        let e = best.entry(q).or_insert((k as u32, d));
+        if d < e.1 {
+            *e = (k as u32, d);
+        }
+    }
+    best.into_iter().map(|(q, (k, _))| (q, k)).collect()
+}
+
+fn find_rounding_collisions(model: &mut Model) {
+    let mut groups: BTreeMap<[u8; 3], Vec<u32>> = BTreeMap::new();
+    for (k, f) in model.families.iter().enumerate() {
+        groups.entry(to_srgb8(f.p)).or_default().push(k as u32);
+    }
+    let names = |k: u32| model.data.constraints[k as usize].name.clone();
+    let collisions = groups
+        .into_iter()
+        .filter(|(_, ks)| ks.len() > 1)
+        .map(|(q, ks)| RoundingCollision {
+            rgb8: q,
+            names: ks.iter().map(|&k| names(k)).collect(),
+            honoured: model.snap.get(&q).map(|&k| names(k)).unwrap_or_default(),
+        })
+        .collect();
+    model.data.report.rounding_collisions = collisions;
+}

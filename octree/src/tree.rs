@@ -1,0 +1,336 @@
+//! An octree over the unit RGB cube with variable leaf sizes: topology, point location and
+//! vertices. It holds no spectra; [`crate::model`] attaches one spectrum to every vertex.
+//!
+//! Positions are fixed-point integers at [`MAX_DEPTH`] bits per axis: a leaf at depth `d` spans
+//! `2^(MAX_DEPTH − d)` units, and a vertex is a lattice point of that finest grid. A regular grid
+//! with `2^d` cells per axis is the tree refined uniformly to depth `d`.
+
+use std::collections::HashMap;
+
+/// Deepest level a leaf may have (cells of 2⁻²⁰ ≈ 9.5e-7 per axis).
+pub const MAX_DEPTH: u32 = 20;
+/// Fixed-point units per axis.
+pub const SCALE: u32 = 1 << MAX_DEPTH;
+
+/// Integer position on the finest lattice, `0..=SCALE` per axis.
+pub type Lattice = [u32; 3];
+
+/// Packs a lattice position into a hash key.
+#[inline]
+fn key(p: Lattice) -> u64 {
+    (p[0] as u64) | ((p[1] as u64) << 21) | ((p[2] as u64) << 42)
+}
+
+/// Converts a point of the unit cube to the finest cell containing it (coordinates `< SCALE`).
+#[inline]
+pub fn cell_of(x: [f64; 3]) -> Lattice {
+    x.map(|v| ((v * SCALE as f64) as i64).clamp(0, SCALE as i64 - 1) as u32)
+}
+
+/// A leaf: its 8 corner vertices (bit 0 = +x, bit 1 = +y, bit 2 = +z) and depth.
+#[derive(Clone, Copy, Debug)]
+pub struct Leaf {
+    /// Vertex indices of the corners.
+    pub corners: [u32; 8],
+    /// Depth of the leaf (0 = the whole cube).
+    pub depth: u8,
+}
+
+/// Node encoding: leaves have the top bit set and hold a leaf index; internal nodes hold the index
+/// of the first of their 8 consecutive children.
+const LEAF_BIT: u32 = 1 << 31;
+
+/// The octree.
+#[derive(Clone, Debug, Default)]
+pub struct Octree {
+    nodes: Vec<u32>,
+    leaves: Vec<Leaf>,
+    vertices: Vec<Lattice>,
+}
+
+/// Where a point lies: the leaf, its origin and the point's position inside it (each in [0, 1]).
+#[derive(Clone, Copy, Debug)]
+pub struct Location {
+    /// Index of the leaf.
+    pub leaf: u32,
+    /// Fractional position inside the leaf per axis.
+    pub t: [f32; 3],
+}
+
+impl Octree {
+    /// Builds a tree top-down: `split(origin, depth)` says whether the cell at `origin`
+    /// (lattice units) and `depth` must be divided. Cells at [`MAX_DEPTH`] are never split.
+    pub fn build(split: &dyn Fn(Lattice, u32) -> bool) -> Octree {
+        let mut shape = vec![];
+        fn walk(o: Lattice, d: u32, split: &dyn Fn(Lattice, u32) -> bool, shape: &mut Vec<u8>) {
+            if d < MAX_DEPTH && split(o, d) {
+                shape.push(1);
+                let h = SCALE >> (d + 1);
+                for c in 0..8u32 {
+                    let child = [o[0] + (c & 1) * h, o[1] + ((c >> 1) & 1) * h, o[2] + ((c >> 2) & 1) * h];
+                    walk(child, d + 1, split, shape);
+                }
+            } else {
+                shape.push(0);
+            }
+        }
+        walk([0; 3], 0, split, &mut shape);
+        // `shape` came from a well-formed walk, so it always decodes.
+        Self::from_shape(&shape).unwrap_or_default()
+    }
+
+    /// A tree refined uniformly to `depth` (a regular grid of `2^depth` cells per axis).
+    pub fn uniform(depth: u32) -> Octree {
+        Self::build(&|_, d| d < depth)
+    }
+
+    /// The topology as pre-order bytes: 1 for an internal node (its 8 children follow), 0 for a leaf.
+    pub fn shape(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.nodes.len());
+        let mut stack = vec![0usize];
+        while let Some(n) = stack.pop() {
+            let v = self.nodes[n];
+            if v & LEAF_BIT != 0 {
+                out.push(0);
+            } else {
+                out.push(1);
+                for c in (0..8).rev() {
+                    stack.push(v as usize + c);
+                }
+            }
+        }
+        out
+    }
+
+    /// Rebuilds a tree from [`Octree::shape`] bytes; `None` when they are not a well-formed shape
+    /// (wrong length, bytes other than 0/1, or deeper than [`MAX_DEPTH`]).
+    pub fn from_shape(shape: &[u8]) -> Option<Octree> {
+        let mut t = Octree { nodes: vec![0], leaves: vec![], vertices: vec![] };
+        let mut vmap: HashMap<u64, u32> = HashMap::new();
+        // Stack of (node index, origin, depth) still to be read, in pre-order.
+        let mut stack = vec![(0usize, [0u32; 3], 0u32)];
+        let mut pos = 0usize;
+        while let Some((n, o, d)) = stack.pop() {
+            let b = *shape.get(pos)?;
+            pos += 1;
+            match b {
+                0 => {
+                    let size = SCALE >> d;
+                    let mut corners = [0u32; 8];
+                    for (c, slot) in corners.iter_mut().enumerate() {
+                        let c = c as u32;
+                        let p = [o[0] + (c & 1) * size, o[1] + ((c >> 1) & 1) * size, o[2] + ((c >> 2) & 1) * size];
+                        let next = t.vertices.len() as u32;
+                        *slot = *vmap.entry(key(p)).or_insert_with(|| {
+                            t.vertices.push(p);
+                            next
+                        });
+                    }
+                    t.nodes[n] = LEAF_BIT | t.leaves.len() as u32;
+                    t.leaves.push(Leaf { corners, depth: d as u8 });
+                }
+                1 if d < MAX_DEPTH => {
+                    let first = t.nodes.len();
+                    t.nodes[n] = first as u32;
+                    t.nodes.extend([0; 8]);
+                    let h = SCALE >> (d + 1);
+                    for c in (0..8u32).rev() {
+                        let child = [o[0] + (c & 1) * h, o[1] + ((c >> 1) & 1) * h, o[2] + ((c >> 2) & 1) * h];
+                        stack.push((first + c as usize, child, d + 1));
+                    }
+                }
+                _ => return None,
+            }
+        }
+        (pos == shape.len()).then_some(t)
+    }
+
+    /// The leaves.
+    pub fn leaves(&self) -> &[Leaf] {
+        &self.leaves
+    }
+
+    /// Lattice positions of the vertices.
+    pub fn vertices(&self) -> &[Lattice] {
+        &self.vertices
+    }
+
+    /// Number of nodes, internal and leaves.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Leaf containing the finest cell `c` (coordinates `< SCALE`), with its lattice origin.
+    #[inline]
+    pub fn leaf_of_cell(&self, c: Lattice) -> (u32, Lattice) {
+        let mut n = self.nodes[0];
+        let mut d = 0;
+        while n & LEAF_BIT == 0 {
+            d += 1;
+            let s = MAX_DEPTH - d;
+            let child = ((c[0] >> s) & 1) | (((c[1] >> s) & 1) << 1) | (((c[2] >> s) & 1) << 2);
+            n = self.nodes[(n + child) as usize];
+        }
+        let s = MAX_DEPTH - d;
+        (n & !LEAF_BIT, c.map(|v| (v >> s) << s))
+    }
+
+    /// Locates a point of the unit cube (clamped into it).
+    #[inline]
+    pub fn locate(&self, x: [f64; 3]) -> Location {
+        let cell = cell_of(x);
+        let (leaf, origin) = self.leaf_of_cell(cell);
+        let size = (SCALE >> self.leaves[leaf as usize].depth) as f64;
+        let t = std::array::from_fn(|a| {
+            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin[a] as f64) / size).clamp(0.0, 1.0) as f32
+        });
+        Location { leaf, t }
+    }
+
+    /// Leaves whose closed box contains vertex `v` (up to 8, one per octant around it).
+    pub fn leaves_around(&self, v: Lattice) -> Vec<u32> {
+        let mut out = Vec::with_capacity(8);
+        for oct in 0..8u32 {
+            let mut c = [0u32; 3];
+            let mut inside = true;
+            for a in 0..3 {
+                let neg = (oct >> a) & 1 == 0;
+                if neg {
+                    if v[a] == 0 {
+                        inside = false;
+                    } else {
+                        c[a] = v[a] - 1;
+                    }
+                } else if v[a] >= SCALE {
+                    inside = false;
+                } else {
+                    c[a] = v[a];
+                }
+            }
+            if inside {
+                let (l, _) = self.leaf_of_cell(c);
+                if !out.contains(&l) {
+                    out.push(l);
+                }
+            }
+        }
+        out
+    }
+
+    /// Leaves whose closed box meets the closed lattice box `[lo, hi]`.
+    pub fn leaves_in(&self, lo: Lattice, hi: Lattice) -> Vec<u32> {
+        let mut out = vec![];
+        let mut stack = vec![(0usize, [0u32; 3], 0u32)];
+        while let Some((n, o, d)) = stack.pop() {
+            let size = SCALE >> d;
+            if (0..3).any(|a| o[a] > hi[a] || o[a] + size < lo[a]) {
+                continue;
+            }
+            let v = self.nodes[n];
+            if v & LEAF_BIT != 0 {
+                out.push(v & !LEAF_BIT);
+            } else {
+                let h = size / 2;
+                for c in 0..8u32 {
+                    let child = [o[0] + (c & 1) * h, o[1] + ((c >> 1) & 1) * h, o[2] + ((c >> 2) & 1) * h];
+                    stack.push((v as usize + c as usize, child, d + 1));
+                }
+            }
+        }
+        out
+    }
+
+    /// Lattice origin of a leaf (its corner 0).
+    pub fn leaf_origin(&self, leaf: u32) -> Lattice {
+        self.vertices[self.leaves[leaf as usize].corners[0] as usize]
+    }
+
+    /// Number of leaves per depth, index = depth.
+    pub fn depth_histogram(&self) -> Vec<usize> {
+        let mut h = vec![0; MAX_DEPTH as usize + 1];
+        for l in &self.leaves {
+            h[l.depth as usize] += 1;
+        }
+        while h.len() > 1 && h[h.len() - 1] == 0 {
+            h.pop();
+        }
+        h
+    }
+}
+
+/// Trilinear weights of the 8 corners (bit 0 = +x, bit 1 = +y, bit 2 = +z) at `t`.
+#[inline]
+pub fn trilinear_weights(t: [f32; 3]) -> [f32; 8] {
+    let [x, y, z] = t;
+    let (ix, iy, iz) = (1.0 - x, 1.0 - y, 1.0 - z);
+    [
+        ix * iy * iz,
+        x * iy * iz,
+        ix * y * iz,
+        x * y * iz,
+        ix * iy * z,
+        x * iy * z,
+        ix * y * z,
+        x * y * z,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_tree_is_a_grid() {
+        let t = Octree::uniform(3);
+        assert_eq!(t.leaves().len(), 512);
+        assert_eq!(t.vertices().len(), 9 * 9 * 9);
+        assert_eq!(t.depth_histogram()[3], 512);
+    }
+
+    #[test]
+    fn shape_round_trips_and_rejects_garbage() {
+        let t = Octree::build(&|o, d| d < 2 || (d < 6 && o == [0, 0, 0]));
+        let s = t.shape();
+        let u = Octree::from_shape(&s).unwrap();
+        assert_eq!(u.leaves().len(), t.leaves().len());
+        assert_eq!(u.vertices().len(), t.vertices().len());
+        assert!(Octree::from_shape(&s[..s.len() - 1]).is_none());
+        let mut bad = s.clone();
+        bad[3] = 7;
+        assert!(Octree::from_shape(&bad).is_none());
+        let mut long = s;
+        long.push(0);
+        assert!(Octree::from_shape(&long).is_none());
+        assert!(Octree::from_shape(&[]).is_none());
+    }
+
+    #[test]
+    fn locate_finds_the_deep_leaf() {
+        let t = Octree::build(&|o, d| d < 1 || (d < 8 && o == [0, 0, 0]));
+        let loc = t.locate([1e-4, 1e-4, 1e-4]);
+        assert_eq!(t.leaves()[loc.leaf as usize].depth, 8);
+        let loc = t.locate([0.9, 0.9, 0.9]);
+        assert_eq!(t.leaves()[loc.leaf as usize].depth, 1);
+        assert!((loc.t[0] - 0.8).abs() < 1e-5);
+        // Out-of-cube points clamp.
+        let loc = t.locate([2.0, -1.0, 0.5]);
+        assert!(loc.t[0] == 1.0 && loc.t[1] == 0.0);
+    }
+
+    #[test]
+    fn leaves_around_a_hanging_vertex() {
+        // Split only the first octant once more: its corner (1/4,0,0) lies on the big leaf's edge? no:
+        let t = Octree::build(&|o, d| d < 1 || (d < 2 && o == [0, 0, 0]));
+        // Vertex at (1/2, 1/4, 1/4) lies on the face between the fine octant and a coarse leaf.
+        let v = [SCALE / 2, SCALE / 4, SCALE / 4];
+        let around = t.leaves_around(v);
+        let depths: Vec<u8> = around.iter().map(|&l| t.leaves()[l as usize].depth).collect();
+        assert!(depths.contains(&1) && depths.contains(&2), "{depths:?}");
+    }
+
+    #[test]
+    fn weights_sum_to_one() {
+        let w = trilinear_weights([0.3, 0.7, 0.1]);
+        assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+    }
+}
