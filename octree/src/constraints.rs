@@ -27,7 +27,9 @@
 //! Whole-file problems (unreadable, empty, no header, broken structure, a grid not covering
 //! 380–780 nm, no usable entry at all) are [`ConstraintError`]s. No input makes these readers panic.
 
-use crate::spectrum::{resample_to_standard, wavelengths, Samples, LAMBDA_MAX, LAMBDA_MIN, N_SAMPLES};
+use crate::spectrum::{
+    resample_to_standard, wavelengths, Samples, LAMBDA_MAX, LAMBDA_MIN, N_SAMPLES,
+};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -78,11 +80,17 @@ pub struct ReadReport {
 
 impl ReadReport {
     fn new(source: &str) -> ReadReport {
-        ReadReport { source: source.to_string(), ..Default::default() }
+        ReadReport {
+            source: source.to_string(),
+            ..Default::default()
+        }
     }
 
     fn skip(&mut self, entry: impl Into<String>, reason: impl Into<String>) {
-        self.skipped.push(Skipped { entry: entry.into(), reason: reason.into() });
+        self.skipped.push(Skipped {
+            entry: entry.into(),
+            reason: reason.into(),
+        });
     }
 
     fn note(&mut self, note: impl Into<String>) {
@@ -190,11 +198,26 @@ struct RawEntry {
     line: usize,
     lambdas: Vec<f64>,
     values: Vec<f64>,
+    /// The values are divided by this (100 for percent, the ART maximum sample value).
+    scale: f64,
+}
+
+/// One entry in file order: its numbers, or why it was skipped.
+type Item = Result<RawEntry, Skipped>;
+
+fn skipped(entry: impl Into<String>, reason: impl Into<String>) -> Item {
+    Err(Skipped {
+        entry: entry.into(),
+        reason: reason.into(),
+    })
 }
 
 impl RawEntry {
     fn max_value(&self) -> f64 {
-        self.values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        self.values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
@@ -222,7 +245,11 @@ fn parse_value(cell: &str, lambda: f64, decimal_comma: bool) -> Result<f64, Stri
     if t.is_empty() {
         return Err(format!("empty value at {lambda} nm"));
     }
-    let parsed = if decimal_comma { t.replace(',', ".").parse::<f64>() } else { t.parse::<f64>() };
+    let parsed = if decimal_comma {
+        t.replace(',', ".").parse::<f64>()
+    } else {
+        t.parse::<f64>()
+    };
     match parsed {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err(format!("non-finite value {t:?} at {lambda} nm")),
@@ -232,7 +259,11 @@ fn parse_value(cell: &str, lambda: f64, decimal_comma: bool) -> Result<f64, Stri
 
 /// Parses every cell against its wavelength (the counts must already agree).
 fn parse_values(cells: &[&str], lambdas: &[f64], decimal_comma: bool) -> Result<Vec<f64>, String> {
-    cells.iter().zip(lambdas).map(|(c, &l)| parse_value(c, l, decimal_comma)).collect()
+    cells
+        .iter()
+        .zip(lambdas)
+        .map(|(c, &l)| parse_value(c, l, decimal_comma))
+        .collect()
 }
 
 /// Wavelengths `start + i·step` for `n` samples.
@@ -241,30 +272,31 @@ fn regular_grid(start: f64, step: f64, n: usize) -> Vec<f64> {
 }
 
 /// 100 when the largest value of the set exceeds [`PERCENT_THRESHOLD`] (with a note), else 1.
-fn detect_percent(raws: &[RawEntry], what: &str, report: &mut ReadReport) -> f64 {
+fn detect_percent(items: &mut [Item], report: &mut ReadReport) {
     let mut max = f64::NEG_INFINITY;
-    let mut at_entry = "";
-    for r in raws {
+    let mut at_entry = String::new();
+    for r in items.iter().flatten() {
         let m = r.max_value();
         if m > max {
             max = m;
-            at_entry = &r.name;
+            at_entry.clone_from(&r.name);
         }
     }
     if max > PERCENT_THRESHOLD {
         report.note(format!(
-            "{what} in percent: values up to {max} (entry {at_entry:?}) exceed {PERCENT_THRESHOLD}; \
+            "file in percent: values up to {max} (entry {at_entry:?}) exceed {PERCENT_THRESHOLD}; \
              divided by 100"
         ));
-        100.0
-    } else {
-        1.0
+        for r in items.iter_mut().flatten() {
+            r.scale = 100.0;
+        }
     }
 }
 
 /// Scales by `1/scale`, checks the range (clamping a hair outside `[0, 1]`), resamples to the
 /// standard grid. On failure the entry is recorded as skipped and `None` returned.
-fn finish(raw: RawEntry, scale: f64, source: &str, report: &mut ReadReport) -> Option<Constraint> {
+fn finish(raw: RawEntry, source: &str, report: &mut ReadReport) -> Option<Constraint> {
+    let scale = raw.scale;
     let label = entry_label(&raw.name, raw.line);
     let (first, last) = match (raw.lambdas.first(), raw.lambdas.last()) {
         (Some(&f), Some(&l)) => (f, l),
@@ -279,7 +311,11 @@ fn finish(raw: RawEntry, scale: f64, source: &str, report: &mut ReadReport) -> O
     for (&lambda, &v) in raw.lambdas.iter().zip(&raw.values) {
         let r = v / scale;
         if !(CLAMP_LOW..=CLAMP_HIGH).contains(&r) {
-            let shown = if scale == 1.0 { format!("{v}") } else { format!("{v} (= {r} after dividing by {scale})") };
+            let shown = if scale == 1.0 {
+                format!("{v}")
+            } else {
+                format!("{v} (= {r} after dividing by {scale})")
+            };
             report.skip(
                 label,
                 format!(
@@ -316,14 +352,25 @@ fn finish(raw: RawEntry, scale: f64, source: &str, report: &mut ReadReport) -> O
             if clamped == 1 { "" } else { "s" }
         ));
     }
-    Some(Constraint { name: raw.name, source: source.to_string(), reflectance: samples })
+    Some(Constraint {
+        name: raw.name,
+        source: source.to_string(),
+        reflectance: samples,
+    })
 }
 
 /// Scales, validates, resamples, drops repeated names, and fails when nothing is left.
-fn conclude(raws: Vec<RawEntry>, scales: Vec<f64>, file: &str, mut report: ReadReport) -> ReadResult {
-    let mut out = Vec::with_capacity(raws.len());
+fn conclude(items: Vec<Item>, file: &str, mut report: ReadReport) -> ReadResult {
+    let mut out = Vec::with_capacity(items.len());
     let mut first_line: HashMap<String, usize> = HashMap::new();
-    for (raw, scale) in raws.into_iter().zip(scales) {
+    for item in items {
+        let raw = match item {
+            Ok(raw) => raw,
+            Err(s) => {
+                report.skipped.push(s);
+                continue;
+            }
+        };
         if let Some(&first) = first_line.get(&raw.name) {
             let reason = if first == 0 {
                 format!("duplicate name{}", at(raw.line))
@@ -334,16 +381,28 @@ fn conclude(raws: Vec<RawEntry>, scales: Vec<f64>, file: &str, mut report: ReadR
             continue;
         }
         let (name, line) = (raw.name.clone(), raw.line);
-        if let Some(c) = finish(raw, scale, file, &mut report) {
+        if let Some(c) = finish(raw, file, &mut report) {
             first_line.insert(name, line);
             out.push(c);
         }
     }
     if out.is_empty() {
-        let reasons: Vec<String> =
-            report.skipped.iter().take(3).map(|s| format!("{}: {}", s.entry, s.reason)).collect();
-        let detail = if reasons.is_empty() { String::new() } else { format!(": {}", reasons.join("; ")) };
-        return Err(ConstraintError::NoEntries { file: file.to_string(), skipped: report.skipped.len(), detail });
+        let reasons: Vec<String> = report
+            .skipped
+            .iter()
+            .take(3)
+            .map(|s| format!("{}: {}", s.entry, s.reason))
+            .collect();
+        let detail = if reasons.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", reasons.join("; "))
+        };
+        return Err(ConstraintError::NoEntries {
+            file: file.to_string(),
+            skipped: report.skipped.len(),
+            detail,
+        });
     }
     report.read = out.len();
     Ok((out, report))
@@ -355,13 +414,20 @@ fn strip_bom(text: &str) -> &str {
 
 /// Lowercase with all whitespace removed: `Sta r t` → `start`, `Entry ID` → `entryid`.
 fn squash(key: &str) -> String {
-    key.chars().filter(|c| !c.is_whitespace()).flat_map(char::to_lowercase).collect()
+    key.chars()
+        .filter(|c| !c.is_whitespace())
+        .flat_map(char::to_lowercase)
+        .collect()
 }
 
 /// A number with an optional `nm` unit: `380.0 nm`, `5nm`, `100.0`.
 fn parse_number_with_unit(text: &str) -> Option<f64> {
     let t = text.trim();
-    let t = t.strip_suffix("nm").or_else(|| t.strip_suffix("NM")).unwrap_or(t).trim();
+    let t = t
+        .strip_suffix("nm")
+        .or_else(|| t.strip_suffix("NM"))
+        .unwrap_or(t)
+        .trim();
     t.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
@@ -432,7 +498,9 @@ fn split_csv(line: &str, delim: char) -> Result<Vec<String>, String> {
 /// is in percent and divided by 100 (noted). Blank lines and `#` lines are ignored.
 pub fn read_csv(text: &str, source: &str) -> ReadResult {
     let text = strip_bom(text);
-    let empty = || ConstraintError::Empty { file: source.to_string() };
+    let empty = || ConstraintError::Empty {
+        file: source.to_string(),
+    };
     let mut report = ReadReport::new(source);
     let mut lines = text
         .lines()
@@ -441,7 +509,11 @@ pub fn read_csv(text: &str, source: &str) -> ReadResult {
         .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let (hline, header) = lines.next().ok_or_else(empty)?;
     let delim = sniff_delimiter(header);
-    let no_header = |detail: String| ConstraintError::NoHeader { file: source.to_string(), line: hline, detail };
+    let no_header = |detail: String| ConstraintError::NoHeader {
+        file: source.to_string(),
+        line: hline,
+        detail,
+    };
     let cells = split_csv(header, delim).map_err(no_header)?;
     if cells.len() < 3 {
         return Err(no_header(format!(
@@ -454,7 +526,13 @@ pub fn read_csv(text: &str, source: &str) -> ReadResult {
     for (k, c) in cells.iter().enumerate().skip(1) {
         match parse_number_with_unit(c) {
             Some(l) if (200.0..=2000.0).contains(&l) => lambdas.push(l),
-            _ => return Err(no_header(format!("column {} is {:?}, not a wavelength in nm", k + 1, c.trim()))),
+            _ => {
+                return Err(no_header(format!(
+                    "column {} is {:?}, not a wavelength in nm",
+                    k + 1,
+                    c.trim()
+                )))
+            }
         }
     }
     for (k, w) in lambdas.windows(2).enumerate() {
@@ -462,54 +540,80 @@ pub fn read_csv(text: &str, source: &str) -> ReadResult {
             return Err(ConstraintError::Malformed {
                 file: source.to_string(),
                 line: hline,
-                detail: format!("wavelengths must increase: {} nm follows {} nm in column {}", w[1], w[0], k + 3),
+                detail: format!(
+                    "wavelengths must increase: {} nm follows {} nm in column {}",
+                    w[1],
+                    w[0],
+                    k + 3
+                ),
             });
         }
     }
     let (first, last) = (lambdas[0], lambdas[lambdas.len() - 1]);
     if resample_to_standard(&lambdas, &vec![0.0; lambdas.len()]).is_none() {
-        return Err(ConstraintError::GridRange { file: source.to_string(), first, last });
+        return Err(ConstraintError::GridRange {
+            file: source.to_string(),
+            first,
+            last,
+        });
     }
     if lambdas[..] != wavelengths()[..] {
         let steps: Vec<f64> = lambdas.windows(2).map(|w| w[1] - w[0]).collect();
         let regular = steps.iter().all(|s| (s - steps[0]).abs() < 1e-9);
-        let grid = if regular { format!("at {} nm", steps[0]) } else { "irregular".to_string() };
+        let grid = if regular {
+            format!("at {} nm", steps[0])
+        } else {
+            "irregular".to_string()
+        };
         report.note(format!(
             "resampled from {} wavelengths {first}-{last} nm ({grid}) to 380-780 nm at 5 nm by linear interpolation",
             lambdas.len()
         ));
     }
     let decimal_comma = delim == ';';
-    let mut raws = Vec::new();
+    let mut items: Vec<Item> = Vec::new();
     for (line, l) in lines {
         let cells = match split_csv(l, delim) {
             Ok(c) => c,
             Err(e) => {
-                report.skip(format!("line {line}"), format!("{e}{}", at(line)));
+                items.push(skipped(format!("line {line}"), format!("{e}{}", at(line))));
                 continue;
             }
         };
         let name = cells.first().map(|s| s.trim()).unwrap_or("").to_string();
         if name.is_empty() {
-            report.skip(format!("line {line}"), format!("empty name{}", at(line)));
+            items.push(skipped(
+                format!("line {line}"),
+                format!("empty name{}", at(line)),
+            ));
             continue;
         }
         let values: Vec<&str> = cells.iter().skip(1).map(String::as_str).collect();
         if values.len() != lambdas.len() {
-            report.skip(
+            items.push(skipped(
                 name,
-                format!("wrong sample count: {} values for {} wavelengths{}", values.len(), lambdas.len(), at(line)),
-            );
+                format!(
+                    "wrong sample count: {} values for {} wavelengths{}",
+                    values.len(),
+                    lambdas.len(),
+                    at(line)
+                ),
+            ));
             continue;
         }
         match parse_values(&values, &lambdas, decimal_comma) {
-            Ok(values) => raws.push(RawEntry { name, line, lambdas: lambdas.clone(), values }),
-            Err(reason) => report.skip(name, format!("{reason}{}", at(line))),
+            Ok(values) => items.push(Ok(RawEntry {
+                name,
+                line,
+                lambdas: lambdas.clone(),
+                values,
+                scale: 1.0,
+            })),
+            Err(reason) => items.push(skipped(name, format!("{reason}{}", at(line)))),
         }
     }
-    let scale = detect_percent(&raws, "file", &mut report);
-    let scales = vec![scale; raws.len()];
-    conclude(raws, scales, source, report)
+    detect_percent(&mut items, &mut report);
+    conclude(items, source, report)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -529,7 +633,10 @@ struct ArtBlock {
 
 impl ArtBlock {
     fn field(&self, key: &str) -> Option<&str> {
-        self.fields.iter().find(|(k, _, _)| k == key).map(|(_, v, _)| v.as_str())
+        self.fields
+            .iter()
+            .find(|(k, _, _)| k == key)
+            .map(|(_, v, _)| v.as_str())
     }
 }
 
@@ -540,18 +647,31 @@ fn art_key_value(line: &str) -> Option<(String, &str)> {
 }
 
 /// Turns one block into numbers at its wavelengths, or the reason it cannot be used.
-fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<(RawEntry, f64), String> {
+fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> {
     let l = at(b.line);
-    if let Some(kind) = b.fields.iter().filter(|(k, _, _)| k == "type").map(|(_, v, _)| squash(v)).find(|v| v.contains("spectrum")) {
-        if !kind.contains("reflect") {
+    let kind = b
+        .fields
+        .iter()
+        .filter(|(k, _, _)| k == "type")
+        .map(|(_, v, _)| v)
+        .find(|v| squash(v).contains("spectrum"));
+    if let Some(kind) = kind {
+        if !squash(kind).contains("reflect") {
             return Err(format!("not a reflectance spectrum (Type: {kind}){l}"));
         }
     }
-    if b.fields.iter().any(|(k, v, _)| k == "type" && squash(v) == "irregular") {
-        return Err(format!("irregular sampling is not supported (give Start and Increment){l}"));
+    if b.fields
+        .iter()
+        .any(|(k, v, _)| k == "type" && squash(v) == "irregular")
+    {
+        return Err(format!(
+            "irregular sampling is not supported (give Start and Increment){l}"
+        ));
     }
     let number = |key: &str, label: &str| -> Result<f64, String> {
-        let v = b.field(key).ok_or_else(|| format!("no `{label} :` field{l}"))?;
+        let v = b
+            .field(key)
+            .ok_or_else(|| format!("no `{label} :` field{l}"))?;
         parse_number_with_unit(v).ok_or_else(|| format!("invalid {label} {v:?}{l}"))
     };
     let start = number("start", "Start")?;
@@ -563,13 +683,22 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<(RawEntry, f64), S
         None => None,
         Some(v) => match parse_number_with_unit(v) {
             Some(m) if m > 0.0 => Some(m),
-            _ => return Err(format!("invalid Maximum sample value {v:?} (must be a number > 0){l}")),
+            _ => {
+                return Err(format!(
+                    "invalid Maximum sample value {v:?} (must be a number > 0){l}"
+                ))
+            }
         },
     };
     if b.extra_data {
-        return Err(format!("more than one sample data block between {{ and }}{l}"));
+        return Err(format!(
+            "more than one sample data block between {{ and }}{l}"
+        ));
     }
-    let (data, _) = b.data.as_ref().ok_or_else(|| format!("no sample data between {{ and }}{l}"))?;
+    let (data, _) = b
+        .data
+        .as_ref()
+        .ok_or_else(|| format!("no sample data between {{ and }}{l}"))?;
     // Comma separated (whitespace and newlines tolerated, a trailing comma too); an empty item
     // between two commas is an empty value.
     let parts: Vec<&str> = data.split(',').collect();
@@ -590,11 +719,16 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<(RawEntry, f64), S
     }
     let lambdas = regular_grid(start, step, n);
     if let Some(i) = empty_at {
-        return Err(format!("empty value at {} nm{l}", lambdas.get(i).copied().unwrap_or(start)));
+        return Err(format!(
+            "empty value at {} nm{l}",
+            lambdas.get(i).copied().unwrap_or(start)
+        ));
     }
     if let Some(v) = b.field("numberofsamples") {
         if parse_number_with_unit(v) != Some(n as f64) {
-            return Err(format!("wrong sample count: {n} values, `Number of samples` says {v}{l}"));
+            return Err(format!(
+                "wrong sample count: {n} values, `Number of samples` says {v}{l}"
+            ));
         }
     }
     if let Some(v) = b.field("end") {
@@ -607,8 +741,14 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<(RawEntry, f64), S
         }
     }
     let values = parse_values(&tokens, &lambdas, false).map_err(|e| format!("{e}{l}"))?;
-    let raw = RawEntry { name: b.name.clone(), line: b.line, lambdas, values };
-    let scale = match max_sample {
+    let mut raw = RawEntry {
+        name: b.name.clone(),
+        line: b.line,
+        lambdas,
+        values,
+        scale: 1.0,
+    };
+    raw.scale = match max_sample {
         Some(m) => m,
         None if raw.max_value() > PERCENT_THRESHOLD => {
             report.note(format!(
@@ -620,7 +760,7 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<(RawEntry, f64), S
         }
         None => 1.0,
     };
-    Ok((raw, scale))
+    Ok(raw)
 }
 
 /// Reads ART-style text entries (the thesis's figure 3.1):
@@ -643,9 +783,15 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<(RawEntry, f64), S
 pub fn read_art(text: &str, source: &str) -> ReadResult {
     let text = strip_bom(text);
     if text.trim().is_empty() {
-        return Err(ConstraintError::Empty { file: source.to_string() });
+        return Err(ConstraintError::Empty {
+            file: source.to_string(),
+        });
     }
-    let malformed = |line: usize, detail: String| ConstraintError::Malformed { file: source.to_string(), line, detail };
+    let malformed = |line: usize, detail: String| ConstraintError::Malformed {
+        file: source.to_string(),
+        line,
+        detail,
+    };
     let mut report = ReadReport::new(source);
     let mut blocks: Vec<ArtBlock> = Vec::new();
     let mut open: Option<(String, usize)> = None;
@@ -656,7 +802,10 @@ pub fn read_art(text: &str, source: &str) -> ReadResult {
         loop {
             if let Some((buf, opened)) = open.as_mut() {
                 if art_key_value(rest).is_some_and(|(k, _)| k == "entryid") {
-                    return Err(malformed(*opened, format!("`{{` is not closed before the next `Entry ID` at line {ln}")));
+                    return Err(malformed(
+                        *opened,
+                        format!("`{{` is not closed before the next `Entry ID` at line {ln}"),
+                    ));
                 }
                 match rest.find('}') {
                     Some(p) => {
@@ -680,7 +829,10 @@ pub fn read_art(text: &str, source: &str) -> ReadResult {
             }
             if let Some(p) = rest.find('{') {
                 if blocks.is_empty() {
-                    return Err(malformed(ln, "sample data `{` before the first `Entry ID :` line".to_string()));
+                    return Err(malformed(
+                        ln,
+                        "sample data `{` before the first `Entry ID :` line".to_string(),
+                    ));
                 }
                 if rest[..p].contains('}') {
                     return Err(malformed(ln, "`}` without a matching `{`".to_string()));
@@ -694,8 +846,17 @@ pub fn read_art(text: &str, source: &str) -> ReadResult {
             }
             if let Some((key, value)) = art_key_value(rest) {
                 if key == "entryid" {
-                    let name = value.trim_matches(|c| c == '"' || c == '\'').trim().to_string();
-                    blocks.push(ArtBlock { name, line: ln, fields: Vec::new(), data: None, extra_data: false });
+                    let name = value
+                        .trim_matches(|c| c == '"' || c == '\'')
+                        .trim()
+                        .to_string();
+                    blocks.push(ArtBlock {
+                        name,
+                        line: ln,
+                        fields: Vec::new(),
+                        data: None,
+                        extra_data: false,
+                    });
                 } else if let Some(b) = blocks.last_mut() {
                     b.fields.push((key, value.to_string(), ln));
                 } else {
@@ -706,7 +867,10 @@ pub fn read_art(text: &str, source: &str) -> ReadResult {
         }
     }
     if let Some((_, opened)) = open {
-        return Err(malformed(opened, "`{` is not closed before the end of the file".to_string()));
+        return Err(malformed(
+            opened,
+            "`{` is not closed before the end of the file".to_string(),
+        ));
     }
     if blocks.is_empty() {
         return Err(ConstraintError::NoEntries {
@@ -716,24 +880,25 @@ pub fn read_art(text: &str, source: &str) -> ReadResult {
         });
     }
     if preamble > 0 {
-        report.note(format!("ignored {preamble} field line(s) before the first `Entry ID`"));
+        report.note(format!(
+            "ignored {preamble} field line(s) before the first `Entry ID`"
+        ));
     }
-    let mut raws = Vec::new();
-    let mut scales = Vec::new();
+    let mut items: Vec<Item> = Vec::new();
     for b in &blocks {
         if b.name.is_empty() {
-            report.skip(format!("line {}", b.line), format!("empty Entry ID{}", at(b.line)));
+            items.push(skipped(
+                format!("line {}", b.line),
+                format!("empty Entry ID{}", at(b.line)),
+            ));
             continue;
         }
-        match art_entry(b, &mut report) {
-            Ok((raw, scale)) => {
-                raws.push(raw);
-                scales.push(scale);
-            }
-            Err(reason) => report.skip(b.name.clone(), reason),
-        }
+        items.push(art_entry(b, &mut report).map_err(|reason| Skipped {
+            entry: b.name.clone(),
+            reason,
+        }));
     }
-    conclude(raws, scales, source, report)
+    conclude(items, source, report)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -763,7 +928,10 @@ struct CxfObject {
 /// 1-based line of a byte offset.
 fn line_at(text: &str, pos: u64) -> usize {
     let end = usize::try_from(pos).unwrap_or(usize::MAX).min(text.len());
-    1 + text.as_bytes().get(..end).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count())
+    1 + text
+        .as_bytes()
+        .get(..end)
+        .map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count())
 }
 
 /// The attributes of a tag by local name (entities resolved).
@@ -796,7 +964,9 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
     use quick_xml::events::Event;
     let text = strip_bom(text);
     if text.trim().is_empty() {
-        return Err(ConstraintError::Empty { file: source.to_string() });
+        return Err(ConstraintError::Empty {
+            file: source.to_string(),
+        });
     }
     let mut report = ReadReport::new(source);
     let mut reader = quick_xml::Reader::from_str(text);
@@ -815,7 +985,11 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
     loop {
         let event = reader.read_event();
         let line = line_at(text, reader.buffer_position());
-        let malformed = |detail: String| ConstraintError::Malformed { file: source.to_string(), line, detail };
+        let malformed = |detail: String| ConstraintError::Malformed {
+            file: source.to_string(),
+            line,
+            detail,
+        };
         let event = match event {
             Ok(e) => e,
             Err(err) => {
@@ -877,7 +1051,13 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
                 _ => {}
             }
             if empty {
-                close_cxf_element(&name, &mut open_objects, &mut objects, &mut spectrum, &mut color_spec);
+                close_cxf_element(
+                    &name,
+                    &mut open_objects,
+                    &mut objects,
+                    &mut spectrum,
+                    &mut color_spec,
+                );
             } else {
                 stack.push(name);
             }
@@ -886,26 +1066,39 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
         match event {
             Event::End(_) => {
                 if let Some(name) = stack.pop() {
-                    close_cxf_element(&name, &mut open_objects, &mut objects, &mut spectrum, &mut color_spec);
+                    close_cxf_element(
+                        &name,
+                        &mut open_objects,
+                        &mut objects,
+                        &mut spectrum,
+                        &mut color_spec,
+                    );
                 }
             }
             Event::Text(t) => {
                 if let Some(s) = spectrum.as_mut() {
-                    let decoded = t.decode().map_err(|err| malformed(format!("XML text: {err}")))?;
+                    let decoded = t
+                        .decode()
+                        .map_err(|err| malformed(format!("XML text: {err}")))?;
                     s.text.push_str(&decoded);
                     s.text.push(' ');
                 }
             }
             Event::CData(t) => {
                 if let Some(s) = spectrum.as_mut() {
-                    let decoded = t.decode().map_err(|err| malformed(format!("XML CDATA: {err}")))?;
+                    let decoded = t
+                        .decode()
+                        .map_err(|err| malformed(format!("XML CDATA: {err}")))?;
                     s.text.push_str(&decoded);
                     s.text.push(' ');
                 }
             }
             Event::GeneralRef(r) => {
                 if let Some(s) = spectrum.as_mut() {
-                    let name = r.decode().map_err(|err| malformed(format!("XML reference: {err}")))?.into_owned();
+                    let name = r
+                        .decode()
+                        .map_err(|err| malformed(format!("XML reference: {err}")))?
+                        .into_owned();
                     match r.resolve_char_ref() {
                         Ok(Some(c)) => s.text.push(c),
                         _ => match quick_xml::escape::resolve_predefined_entity(&name) {
@@ -929,10 +1122,14 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
         }
     }
     if let Some(r) = root.as_deref().filter(|r| *r != "CxF") {
-        report.note(format!("root element is <{r}>, not <CxF>; read its Object elements anyway"));
+        report.note(format!(
+            "root element is <{r}>, not <CxF>; read its Object elements anyway"
+        ));
     }
     if stray_spectra > 0 {
-        report.note(format!("ignored {stray_spectra} ReflectanceSpectrum element(s) outside any Object"));
+        report.note(format!(
+            "ignored {stray_spectra} ReflectanceSpectrum element(s) outside any Object"
+        ));
     }
     if objects.is_empty() {
         return Err(ConstraintError::NoEntries {
@@ -942,7 +1139,7 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
         });
     }
 
-    let mut raws = Vec::new();
+    let mut items: Vec<Item> = Vec::new();
     let mut default_increment = 0usize;
     for o in &objects {
         let base = match (&o.name, &o.id) {
@@ -956,17 +1153,27 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
             } else {
                 "no ReflectanceSpectrum"
             };
-            report.skip(entry_label(&base, o.line), format!("{why}{}", at(o.line)));
+            items.push(skipped(
+                entry_label(&base, o.line),
+                format!("{why}{}", at(o.line)),
+            ));
             continue;
         }
         if base.is_empty() {
-            report.skip(format!("line {}", o.line), format!("Object without Name or Id{}", at(o.line)));
+            items.push(skipped(
+                format!("line {}", o.line),
+                format!("Object without Name or Id{}", at(o.line)),
+            ));
             continue;
         }
         let several = o.spectra.len() > 1;
         for (k, s) in o.spectra.iter().enumerate() {
             let name = if several {
-                let tag = s.color_spec.clone().or_else(|| s.name.clone()).unwrap_or_else(|| format!("{}", k + 1));
+                let tag = s
+                    .color_spec
+                    .clone()
+                    .or_else(|| s.name.clone())
+                    .unwrap_or_else(|| format!("{}", k + 1));
                 format!("{base} [{tag}]")
             } else {
                 base.clone()
@@ -975,18 +1182,22 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
             let range = s.color_spec.as_ref().and_then(|id| ranges.get(id));
             let start_text = s.start.clone().or_else(|| range.and_then(|r| r.0.clone()));
             let Some(start_text) = start_text else {
-                report.skip(name, format!("no StartWL (on the spectrum or its ColorSpecification's WavelengthRange){l}"));
+                items.push(skipped(name, format!("no StartWL (on the spectrum or its ColorSpecification's WavelengthRange){l}")));
                 continue;
             };
             let Some(start) = parse_number_with_unit(&start_text) else {
-                report.skip(name, format!("invalid StartWL {start_text:?}{l}"));
+                items.push(skipped(name, format!("invalid StartWL {start_text:?}{l}")));
                 continue;
             };
-            let step = match s.increment.clone().or_else(|| range.and_then(|r| r.1.clone())) {
+            let step = match s
+                .increment
+                .clone()
+                .or_else(|| range.and_then(|r| r.1.clone()))
+            {
                 Some(t) => match parse_number_with_unit(&t) {
                     Some(v) if v > 0.0 => v,
                     _ => {
-                        report.skip(name, format!("invalid Increment {t:?}{l}"));
+                        items.push(skipped(name, format!("invalid Increment {t:?}{l}")));
                         continue;
                     }
                 },
@@ -997,13 +1208,19 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
             };
             let tokens: Vec<&str> = s.text.split_whitespace().collect();
             if tokens.is_empty() {
-                report.skip(name, format!("no sample values{l}"));
+                items.push(skipped(name, format!("no sample values{l}")));
                 continue;
             }
             let lambdas = regular_grid(start, step, tokens.len());
             match parse_values(&tokens, &lambdas, false) {
-                Ok(values) => raws.push(RawEntry { name, line: s.line, lambdas, values }),
-                Err(e) => report.skip(name, format!("{e}{l}")),
+                Ok(values) => items.push(Ok(RawEntry {
+                    name,
+                    line: s.line,
+                    lambdas,
+                    values,
+                    scale: 1.0,
+                })),
+                Err(e) => items.push(skipped(name, format!("{e}{l}"))),
             }
         }
     }
@@ -1013,9 +1230,8 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
             if default_increment == 1 { "um" } else { "a" }
         ));
     }
-    let scale = detect_percent(&raws, "file", &mut report);
-    let scales = vec![scale; raws.len()];
-    conclude(raws, scales, source, report)
+    detect_percent(&mut items, &mut report);
+    conclude(items, source, report)
 }
 
 /// Bookkeeping when a CxF element closes.
@@ -1059,10 +1275,14 @@ fn sniff(text: &str) -> Option<Format> {
     if t.starts_with('<') {
         return Some(Format::Cxf);
     }
-    if t.lines().any(|l| art_key_value(l).is_some_and(|(k, _)| k == "entryid")) {
+    if t.lines()
+        .any(|l| art_key_value(l).is_some_and(|(k, _)| k == "entryid"))
+    {
         return Some(Format::Art);
     }
-    let first = t.lines().find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))?;
+    let first = t
+        .lines()
+        .find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))?;
     first.contains([',', ';', '\t']).then_some(Format::Csv)
 }
 
@@ -1073,13 +1293,25 @@ fn decode_text(bytes: &[u8]) -> (String, Option<String>) {
             .get(2..)
             .unwrap_or(&[])
             .chunks_exact(2)
-            .map(|c| if be { u16::from_be_bytes([c[0], c[1]]) } else { u16::from_le_bytes([c[0], c[1]]) })
+            .map(|c| {
+                if be {
+                    u16::from_be_bytes([c[0], c[1]])
+                } else {
+                    u16::from_le_bytes([c[0], c[1]])
+                }
+            })
             .collect();
         String::from_utf16_lossy(&units)
     };
     match bytes {
-        [0xFF, 0xFE, ..] => (utf16(false), Some("decoded from UTF-16 (little endian)".to_string())),
-        [0xFE, 0xFF, ..] => (utf16(true), Some("decoded from UTF-16 (big endian)".to_string())),
+        [0xFF, 0xFE, ..] => (
+            utf16(false),
+            Some("decoded from UTF-16 (little endian)".to_string()),
+        ),
+        [0xFE, 0xFF, ..] => (
+            utf16(true),
+            Some("decoded from UTF-16 (big endian)".to_string()),
+        ),
         _ => match std::str::from_utf8(bytes) {
             Ok(s) => (strip_bom(s).to_string(), None),
             Err(_) => (
@@ -1095,13 +1327,19 @@ fn decode_text(bytes: &[u8]) -> (String, Option<String>) {
 /// plainly a table or XML; any other extension → by content (XML, `Entry ID :` blocks, delimited).
 /// The report's source is the path as given.
 pub fn read_path(path: &Path) -> ReadResult {
-    let bytes = std::fs::read(path).map_err(|source| ConstraintError::Io { path: path.to_path_buf(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| ConstraintError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let file = path.display().to_string();
     let (text, decode_note) = decode_text(&bytes);
     if text.trim().is_empty() {
         return Err(ConstraintError::Empty { file });
     }
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     let format = match ext.as_deref() {
         Some("csv" | "tsv") => Format::Csv,
         Some("cxf" | "xml") => Format::Cxf,
@@ -1130,7 +1368,9 @@ pub fn read_path(path: &Path) -> ReadResult {
 
 /// Every 5th value of a 401-sample (1 nm, 380–780 nm) `colorimetry` spectrum: the 5 nm grid.
 fn every_fifth(one_nm: &[f64]) -> Vec<f64> {
-    (0..N_SAMPLES).map(|i| one_nm.get(5 * i).copied().unwrap_or(f64::NAN)).collect()
+    (0..N_SAMPLES)
+        .map(|i| one_nm.get(5 * i).copied().unwrap_or(f64::NAN))
+        .collect()
 }
 
 /// A set the `colorimetry` crate ships, by name (case-insensitive, see [`BUILTIN_SETS`]):
@@ -1175,12 +1415,19 @@ pub fn builtin(name: &str) -> ReadResult {
     let mut report = ReadReport::new(&source);
     report.note(note);
     let grid = wavelengths().to_vec();
-    let raws: Vec<RawEntry> = entries
+    let items: Vec<Item> = entries
         .into_iter()
-        .map(|(name, values)| RawEntry { name, line: 0, lambdas: grid.clone(), values })
+        .map(|(name, values)| {
+            Ok(RawEntry {
+                name,
+                line: 0,
+                lambdas: grid.clone(),
+                values,
+                scale: 1.0,
+            })
+        })
         .collect();
-    let scales = vec![1.0; raws.len()];
-    conclude(raws, scales, &source, report)
+    conclude(items, &source, report)
 }
 
 /// An `f64` ordered by [`f64::total_cmp`], to index spectra by their mean.
@@ -1205,7 +1452,9 @@ impl Ord for Key {
 }
 
 fn identical(a: &Samples, b: &Samples) -> bool {
-    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= IDENTICAL_TOLERANCE)
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= IDENTICAL_TOLERANCE)
 }
 
 /// Combines constraint sets in order. A later entry whose name is already taken is skipped
@@ -1233,7 +1482,10 @@ pub fn merge(sets: Vec<(Vec<Constraint>, ReadReport)>) -> (Vec<Constraint>, Vec<
                     .range(Key(mean - window)..=Key(mean + window))
                     .flat_map(|(_, v)| v.iter())
                     .copied()
-                    .find(|&j| out.get(j).is_some_and(|o| identical(&o.reflectance, &c.reflectance)))
+                    .find(|&j| {
+                        out.get(j)
+                            .is_some_and(|o| identical(&o.reflectance, &c.reflectance))
+                    })
             } else {
                 None
             };
@@ -1242,7 +1494,10 @@ pub fn merge(sets: Vec<(Vec<Constraint>, ReadReport)>) -> (Vec<Constraint>, Vec<
                     "merged {:?} into {:?} (from {}): identical spectra",
                     c.name, earlier.name, earlier.source
                 ));
-                report.skip(c.name, format!("identical spectrum to {}; merged", earlier.name));
+                report.skip(
+                    c.name,
+                    format!("identical spectrum to {}; merged", earlier.name),
+                );
                 report.read = report.read.saturating_sub(1);
                 continue;
             }
@@ -1284,7 +1539,12 @@ mod tests {
 
     #[test]
     fn csv_reads_a_standard_grid() {
-        let text = format!("{}\n{}\n{}\n", header(), row("ramp", ramp), row("grey", |_| 0.5));
+        let text = format!(
+            "{}\n{}\n{}\n",
+            header(),
+            row("ramp", ramp),
+            row("grey", |_| 0.5)
+        );
         let (c, r) = read_csv(&text, "t.csv").unwrap();
         assert_eq!(c.len(), 2);
         assert_eq!(r.read, 2);
@@ -1306,7 +1566,9 @@ mod tests {
     #[test]
     fn csv_resamples_an_irregular_grid() {
         // 370, 390, 400, 403, …: irregular, wider than 380–780.
-        let lambdas = [370.0, 390.0, 400.0, 403.0, 500.0, 600.0, 650.0, 700.0, 790.0];
+        let lambdas = [
+            370.0, 390.0, 400.0, 403.0, 500.0, 600.0, 650.0, 700.0, 790.0,
+        ];
         let mut text = String::from("sample");
         for l in lambdas {
             text.push_str(&format!(",{l} nm"));
@@ -1342,7 +1604,15 @@ mod tests {
             row("nan", |i| if i == 34 { f64::NAN } else { 0.5 }),
             row("neg", |i| if i == 2 { -0.2 } else { 0.5 }),
             row("bright", |i| if i == 80 { 1.3 } else { 0.5 }),
-            row("slightly", |i| if i == 0 { -0.01 } else if i == 1 { 1.015 } else { 0.5 }),
+            row("slightly", |i| {
+                if i == 0 {
+                    -0.01
+                } else if i == 1 {
+                    1.015
+                } else {
+                    0.5
+                }
+            }),
             "short,0.1,0.2".to_string(),
             row("text", |_| 0.5).replacen("0.5", "abc", 1),
             row("empty", |_| 0.5).replacen(",0.5", ",", 1),
@@ -1352,19 +1622,40 @@ mod tests {
         let (c, r) = read_csv(&text, "bad.csv").unwrap();
         let names: Vec<&str> = c.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["good", "slightly"]);
-        let reason = |e: &str| r.skipped.iter().find(|s| s.entry == e).map(|s| s.reason.clone()).unwrap();
-        assert!(reason("nan").contains("non-finite") && reason("nan").contains("550 nm"), "{r:?}");
-        assert!(reason("neg").contains("-0.2") && reason("neg").contains("390 nm"), "{r:?}");
-        assert!(reason("bright").contains("1.3") && reason("bright").contains("780 nm"), "{r:?}");
+        let reason = |e: &str| {
+            r.skipped
+                .iter()
+                .find(|s| s.entry == e)
+                .map(|s| s.reason.clone())
+                .unwrap()
+        };
+        assert!(
+            reason("nan").contains("non-finite") && reason("nan").contains("550 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("neg").contains("-0.2") && reason("neg").contains("390 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("bright").contains("1.3") && reason("bright").contains("780 nm"),
+            "{r:?}"
+        );
         assert!(reason("short").contains("wrong sample count"), "{r:?}");
-        assert!(reason("text").contains("non-numeric") && reason("text").contains("380 nm"), "{r:?}");
+        assert!(
+            reason("text").contains("non-numeric") && reason("text").contains("380 nm"),
+            "{r:?}"
+        );
         assert!(reason("empty").contains("empty value at 380 nm"), "{r:?}");
         assert!(reason("line 10").contains("empty name"), "{r:?}");
         assert_eq!(r.read, 2);
         assert_eq!(r.skipped.len(), 7);
         assert_eq!(c[1].reflectance[0], 0.0);
         assert_eq!(c[1].reflectance[1], 1.0);
-        assert!(r.notes.iter().any(|n| n.contains("clamped 2 values")), "{r:?}");
+        assert!(
+            r.notes.iter().any(|n| n.contains("clamped 2 values")),
+            "{r:?}"
+        );
     }
 
     #[test]
@@ -1372,12 +1663,17 @@ mod tests {
         let text = format!("{}\n{}\n{}\n", header(), row("a", ramp), row("a", |_| 0.3));
         let (c, r) = read_csv(&text, "d.csv").unwrap();
         assert_eq!(c.len(), 1);
-        assert_eq!(r.skipped[0].reason, "duplicate name, first at line 2 (line 3)");
+        assert_eq!(
+            r.skipped[0].reason,
+            "duplicate name, first at line 2 (line 3)"
+        );
 
         let semi = format!(
             "{}\n{}\n",
             header().replace(',', ";"),
-            row("\"Pantone; 100 C\"", |_| 0.25).replace(',', ";").replace("0.25", "0,25")
+            row("\"Pantone; 100 C\"", |_| 0.25)
+                .replace(',', ";")
+                .replace("0.25", "0,25")
         );
         let (c, _) = read_csv(&semi, "s.csv").unwrap();
         assert_eq!(c[0].name, "Pantone; 100 C");
@@ -1386,19 +1682,39 @@ mod tests {
 
     #[test]
     fn csv_whole_file_errors() {
-        assert!(matches!(read_csv("", "e"), Err(ConstraintError::Empty { .. })));
-        assert!(matches!(read_csv(" \n# only a comment\n", "e"), Err(ConstraintError::Empty { .. })));
-        assert!(matches!(read_csv("a,0.1,0.2\n", "e"), Err(ConstraintError::NoHeader { .. })));
-        assert!(matches!(read_csv("name,380,abc,780\n", "e"), Err(ConstraintError::NoHeader { .. })));
-        assert!(matches!(read_csv("name\n", "e"), Err(ConstraintError::NoHeader { .. })));
+        assert!(matches!(
+            read_csv("", "e"),
+            Err(ConstraintError::Empty { .. })
+        ));
+        assert!(matches!(
+            read_csv(" \n# only a comment\n", "e"),
+            Err(ConstraintError::Empty { .. })
+        ));
+        assert!(matches!(
+            read_csv("a,0.1,0.2\n", "e"),
+            Err(ConstraintError::NoHeader { .. })
+        ));
+        assert!(matches!(
+            read_csv("name,380,abc,780\n", "e"),
+            Err(ConstraintError::NoHeader { .. })
+        ));
+        assert!(matches!(
+            read_csv("name\n", "e"),
+            Err(ConstraintError::NoHeader { .. })
+        ));
         match read_csv("name,380,600,500,780\n", "e") {
             Err(ConstraintError::Malformed { line: 1, .. }) => {}
             other => panic!("{other:?}"),
         }
-        assert!(matches!(read_csv(&header(), "e"), Err(ConstraintError::NoEntries { .. })));
+        assert!(matches!(
+            read_csv(&header(), "e"),
+            Err(ConstraintError::NoEntries { .. })
+        ));
         let all_bad = format!("{}\n{}\n", header(), row("n", |_| f64::INFINITY));
         match read_csv(&all_bad, "e") {
-            Err(e @ ConstraintError::NoEntries { skipped: 1, .. }) => assert!(e.to_string().contains("non-finite")),
+            Err(e @ ConstraintError::NoEntries { skipped: 1, .. }) => {
+                assert!(e.to_string().contains("non-finite"))
+            }
             other => panic!("{other:?}"),
         }
     }
@@ -1410,7 +1726,7 @@ mod tests {
             lines.push_str(&chunk.join(" , "));
             lines.push_str(" ,\n");
         }
-        let lines = lines.trim_end().trim_end_matches(',');
+        let lines = lines.trim_end().trim_end_matches(',').trim_end();
         format!(
             "Entry ID : {name}\n\
              ------------------------------------------------------------------------\n\
@@ -1437,7 +1753,8 @@ mod tests {
     #[test]
     fn art_reads_figure_3_1_entries() {
         let orange: Vec<f64> = (0..N_SAMPLES).map(|i| 6.143748 + 0.7 * i as f64).collect();
-        let text = art_entry_text("orange", "100.0", &orange) + &art_entry_text("half", "1.0", &[0.5; N_SAMPLES]);
+        let text = art_entry_text("orange", "100.0", &orange)
+            + &art_entry_text("half", "1.0", &[0.5; N_SAMPLES]);
         let (c, r) = read_art(&text, "macbeth.txt").unwrap();
         assert_eq!(r.read, 2, "{r:?}");
         assert!(r.skipped.is_empty());
@@ -1451,15 +1768,26 @@ mod tests {
     fn art_resamples_other_grids_and_checks_counts() {
         // 10 nm from 380: 41 samples.
         let vals: Vec<f64> = (0..41).map(|i| 20.0 + i as f64).collect();
-        let ten = art_entry_text("ten", "100", &vals).replace("Increment : 5.0 nm", "Increment : 10 nm");
+        let ten =
+            art_entry_text("ten", "100", &vals).replace("Increment : 5.0 nm", "Increment : 10 nm");
         // 81 values declared at 10 nm would run to 1180 nm: fine (covers); 30 at 5 nm: too short.
         let short = art_entry_text("short", "100", &[50.0; 30]);
         let counted = art_entry_text("counted", "100", &[50.0; N_SAMPLES])
             .replace("Type : regular", "Type : regular\nNumber of samples : 80");
         let (c, r) = read_art(&(ten + &short + &counted), "g.art").unwrap();
         assert_eq!(c.len(), 1);
-        assert!((c[0].reflectance[1] - 0.205).abs() < 1e-12, "{}", c[0].reflectance[1]);
-        let reason = |e: &str| r.skipped.iter().find(|s| s.entry == e).map(|s| s.reason.clone()).unwrap();
+        assert!(
+            (c[0].reflectance[1] - 0.205).abs() < 1e-12,
+            "{}",
+            c[0].reflectance[1]
+        );
+        let reason = |e: &str| {
+            r.skipped
+                .iter()
+                .find(|s| s.entry == e)
+                .map(|s| s.reason.clone())
+                .unwrap()
+        };
         assert!(reason("short").contains("wrong sample count"), "{r:?}");
         assert!(reason("counted").contains("Number of samples"), "{r:?}");
     }
@@ -1479,21 +1807,45 @@ mod tests {
             art_entry_text("bright", "100", &bright),
             art_entry_text("ok", "100", &[30.0; N_SAMPLES]),
             art_entry_text("dots", "100", &[30.0; 5]).replace("30.000000}", "30.000000, ...}"),
-            art_entry_text("emit", "100", &[30.0; N_SAMPLES]).replace("reflectance spectrum", "emission spectrum"),
+            art_entry_text("emit", "100", &[30.0; N_SAMPLES])
+                .replace("reflectance spectrum", "emission spectrum"),
             art_entry_text("nomax", "0", &[30.0; N_SAMPLES]),
             art_entry_text("nostart", "100", &[30.0; N_SAMPLES]).replace("Start : 380.0 nm\n", ""),
-            art_entry_text("nodata", "100", &[30.0; N_SAMPLES]).replace('{', "").replace('}', ""),
+            art_entry_text("nodata", "100", &[30.0; N_SAMPLES])
+                .replace('{', "")
+                .replace('}', ""),
         ]
         .concat();
         let (c, r) = read_art(&text, "bad.txt").unwrap();
         assert_eq!(c.len(), 1, "{r:?}");
         assert_eq!(c[0].reflectance, [0.4; N_SAMPLES]);
-        let reason = |e: &str| r.skipped.iter().find(|s| s.entry == e).map(|s| s.reason.clone()).unwrap();
-        assert!(reason("nan").contains("non-finite") && reason("nan").contains("400 nm"), "{r:?}");
-        assert!(reason("neg").contains("-0.05") && reason("neg").contains("385 nm"), "{r:?}");
-        assert!(reason("bright").contains("110") && reason("bright").contains("780 nm"), "{r:?}");
-        assert!(reason("ok").starts_with("duplicate name, first at line 1"), "{r:?}");
-        assert!(reason("dots").contains("non-numeric") && reason("dots").contains("\"...\""), "{r:?}");
+        let reason = |e: &str| {
+            r.skipped
+                .iter()
+                .find(|s| s.entry == e)
+                .map(|s| s.reason.clone())
+                .unwrap()
+        };
+        assert!(
+            reason("nan").contains("non-finite") && reason("nan").contains("400 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("neg").contains("-0.05") && reason("neg").contains("385 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("bright").contains("110") && reason("bright").contains("780 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("ok").starts_with("duplicate name, first at line 1"),
+            "{r:?}"
+        );
+        assert!(
+            reason("dots").contains("non-numeric") && reason("dots").contains("\"...\""),
+            "{r:?}"
+        );
         assert!(reason("emit").contains("not a reflectance"), "{r:?}");
         assert!(reason("nomax").contains("Maximum sample value"), "{r:?}");
         assert!(reason("nostart").contains("Start"), "{r:?}");
@@ -1503,8 +1855,14 @@ mod tests {
 
     #[test]
     fn art_whole_file_errors() {
-        assert!(matches!(read_art("\n\n", "a"), Err(ConstraintError::Empty { .. })));
-        assert!(matches!(read_art("just some text\n", "a"), Err(ConstraintError::NoEntries { .. })));
+        assert!(matches!(
+            read_art("\n\n", "a"),
+            Err(ConstraintError::Empty { .. })
+        ));
+        assert!(matches!(
+            read_art("just some text\n", "a"),
+            Err(ConstraintError::NoEntries { .. })
+        ));
         let unclosed = art_entry_text("a", "100", &[1.0; N_SAMPLES]).replace('}', "");
         match read_art(&unclosed, "a") {
             Err(ConstraintError::Malformed { line, detail, .. }) => {
@@ -1514,9 +1872,18 @@ mod tests {
             other => panic!("{other:?}"),
         }
         let twice = unclosed.clone() + &art_entry_text("b", "100", &[1.0; N_SAMPLES]);
-        assert!(matches!(read_art(&twice, "a"), Err(ConstraintError::Malformed { line: 19, .. })));
-        assert!(matches!(read_art("{1,2}\nEntry ID : x\n", "a"), Err(ConstraintError::Malformed { line: 1, .. })));
-        assert!(matches!(read_art("Entry ID : x\n1,2}\n", "a"), Err(ConstraintError::Malformed { line: 2, .. })));
+        assert!(matches!(
+            read_art(&twice, "a"),
+            Err(ConstraintError::Malformed { line: 19, .. })
+        ));
+        assert!(matches!(
+            read_art("{1,2}\nEntry ID : x\n", "a"),
+            Err(ConstraintError::Malformed { line: 1, .. })
+        ));
+        assert!(matches!(
+            read_art("Entry ID : x\n1,2}\n", "a"),
+            Err(ConstraintError::Malformed { line: 2, .. })
+        ));
     }
 
     fn cxf_doc(objects: &str) -> String {
@@ -1572,14 +1939,21 @@ mod tests {
         .concat();
         let (c, r) = read_cxf(&cxf_doc(&objects), "lib.cxf").unwrap();
         let names: Vec<&str> = c.iter().map(|c| c.name.as_str()).collect();
-        assert_eq!(names, ["PANTONE 100 C & co", "five", "own", "default"], "{r:?}");
+        assert_eq!(
+            names,
+            ["PANTONE 100 C & co", "five", "own", "default"],
+            "{r:?}"
+        );
         assert!((c[0].reflectance[1] - 0.11).abs() < 1e-12);
         assert_eq!(c[1].reflectance, [0.3; N_SAMPLES]);
         assert_eq!(c[2].reflectance, c[0].reflectance);
         assert_eq!(c[3].reflectance, c[0].reflectance);
         assert!(r.notes.iter().any(|n| n.contains("assumed 10 nm")), "{r:?}");
         assert_eq!(r.skipped.len(), 1);
-        assert!(r.skipped[0].reason.contains("only other colour values"), "{r:?}");
+        assert!(
+            r.skipped[0].reason.contains("only other colour values"),
+            "{r:?}"
+        );
     }
 
     #[test]
@@ -1611,28 +1985,65 @@ mod tests {
         assert_eq!(names, ["pct", "two [CS_M0]", "two [CS_5]"], "{r:?}");
         assert_eq!(c[0].reflectance, [0.45; N_SAMPLES]);
         assert!(r.notes.iter().any(|n| n.contains("percent")), "{r:?}");
-        let reason = |e: &str| r.skipped.iter().find(|s| s.entry == e).map(|s| s.reason.clone()).unwrap();
-        assert!(reason("nan").contains("non-finite") && reason("nan").contains("580 nm"), "{r:?}");
-        assert!(reason("bright").contains("150") && reason("bright").contains("410 nm"), "{r:?}");
-        assert!(reason("short").contains("wrong sample count") && reason("short").contains("380-680"), "{r:?}");
+        let reason = |e: &str| {
+            r.skipped
+                .iter()
+                .find(|s| s.entry == e)
+                .map(|s| s.reason.clone())
+                .unwrap()
+        };
+        assert!(
+            reason("nan").contains("non-finite") && reason("nan").contains("580 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("bright").contains("150") && reason("bright").contains("410 nm"),
+            "{r:?}"
+        );
+        assert!(
+            reason("short").contains("wrong sample count") && reason("short").contains("380-680"),
+            "{r:?}"
+        );
         assert!(reason("pct").starts_with("duplicate name"), "{r:?}");
         assert!(reason("nostart").contains("StartWL"), "{r:?}");
-        assert!(reason("word").contains("non-numeric") && reason("word").contains("380 nm"), "{r:?}");
+        assert!(
+            reason("word").contains("non-numeric") && reason("word").contains("380 nm"),
+            "{r:?}"
+        );
     }
 
     #[test]
     fn cxf_whole_file_errors() {
-        assert!(matches!(read_cxf("  ", "x"), Err(ConstraintError::Empty { .. })));
-        assert!(matches!(read_cxf("<CxF><Resources></CxF>", "x"), Err(ConstraintError::Malformed { .. })));
+        assert!(matches!(
+            read_cxf("  ", "x"),
+            Err(ConstraintError::Empty { .. })
+        ));
+        assert!(matches!(
+            read_cxf("<CxF><Resources></CxF>", "x"),
+            Err(ConstraintError::Malformed { .. })
+        ));
         match read_cxf("<CxF>\n<Resources>\n<Object Name='a'>\n", "x") {
-            Err(ConstraintError::Malformed { detail, .. }) => assert!(detail.contains("end of file"), "{detail}"),
+            Err(ConstraintError::Malformed { detail, .. }) => {
+                assert!(detail.contains("end of file"), "{detail}")
+            }
             other => panic!("{other:?}"),
         }
-        assert!(matches!(read_cxf("<CxF><Resources/></CxF>", "x"), Err(ConstraintError::NoEntries { .. })));
-        assert!(matches!(read_cxf("not xml at all", "x"), Err(ConstraintError::NoEntries { .. })));
-        assert!(matches!(read_cxf("<CxF><Object Name='a' Name='b'/></CxF>", "x"), Err(ConstraintError::Malformed { .. })));
+        assert!(matches!(
+            read_cxf("<CxF><Resources/></CxF>", "x"),
+            Err(ConstraintError::NoEntries { .. })
+        ));
+        assert!(matches!(
+            read_cxf("not xml at all", "x"),
+            Err(ConstraintError::NoEntries { .. })
+        ));
+        assert!(matches!(
+            read_cxf("<CxF><Object Name='a' Name='b'/></CxF>", "x"),
+            Err(ConstraintError::Malformed { .. })
+        ));
         match read_cxf("<CxF>\n<Object Name='a'/>\n</CxF>", "x") {
-            Err(e @ ConstraintError::NoEntries { skipped: 1, .. }) => assert!(e.to_string().contains("no ReflectanceSpectrum")),
+            Err(e @ ConstraintError::NoEntries { skipped: 1, .. }) => {
+                assert!(e.to_string().contains("no ReflectanceSpectrum"))
+            }
             other => panic!("{other:?}"),
         }
     }
@@ -1643,7 +2054,11 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let csv = format!("{}\n{}\n", header(), row("a", ramp));
         let art = art_entry_text("b", "100", &[50.0; N_SAMPLES]);
-        let cxf = cxf_doc(&cxf_object("c", r#"ColorSpecification="CS_5""#, &[0.2; N_SAMPLES]));
+        let cxf = cxf_doc(&cxf_object(
+            "c",
+            r#"ColorSpecification="CS_5""#,
+            &[0.2; N_SAMPLES],
+        ));
         let cases = [
             ("a.csv", csv.clone(), "a"),
             ("a.txt", csv.clone(), "a"),
@@ -1667,7 +2082,10 @@ mod tests {
         assert_eq!(read_path(&bom).unwrap().0.len(), 1);
         let unknown = dir.join("x.bin");
         std::fs::write(&unknown, "hello").unwrap();
-        assert!(matches!(read_path(&unknown), Err(ConstraintError::UnknownFormat { .. })));
+        assert!(matches!(
+            read_path(&unknown),
+            Err(ConstraintError::UnknownFormat { .. })
+        ));
         let missing = dir.join("missing.csv");
         match read_path(&missing) {
             Err(e @ ConstraintError::Io { .. }) => assert!(e.to_string().contains("missing.csv")),
@@ -1675,7 +2093,10 @@ mod tests {
         }
         let empty = dir.join("empty.csv");
         std::fs::write(&empty, "").unwrap();
-        assert!(matches!(read_path(&empty), Err(ConstraintError::Empty { .. })));
+        assert!(matches!(
+            read_path(&empty),
+            Err(ConstraintError::Empty { .. })
+        ));
         std::fs::remove_dir_all(&dir).ok();
     }
 
@@ -1696,10 +2117,17 @@ mod tests {
         assert_eq!(c[98].name, "CES99");
         for set in [&m, &t, &c] {
             for k in set.iter() {
-                assert!(k.reflectance.iter().all(|v| (0.0..=1.0).contains(v)), "{}", k.name);
+                assert!(
+                    k.reflectance.iter().all(|v| (0.0..=1.0).contains(v)),
+                    "{}",
+                    k.name
+                );
             }
         }
-        assert!(matches!(builtin("pantone"), Err(ConstraintError::UnknownBuiltin { .. })));
+        assert!(matches!(
+            builtin("pantone"),
+            Err(ConstraintError::UnknownBuiltin { .. })
+        ));
         assert_eq!(BUILTIN_SETS.len(), 3);
     }
 
@@ -1718,9 +2146,19 @@ mod tests {
 
     #[test]
     fn merge_skips_duplicate_names_across_sources() {
-        let a = read_csv(&format!("{}\n{}\n{}\n", header(), row("x", ramp), row("y", |_| 0.2)), "a.csv").unwrap();
+        let a = read_csv(
+            &format!("{}\n{}\n{}\n", header(), row("x", ramp), row("y", |_| 0.2)),
+            "a.csv",
+        )
+        .unwrap();
         let b = read_csv(
-            &format!("{}\n{}\n{}\n{}\n", header(), row("x", |_| 0.7), row("z", |_| 0.2 + 1e-10), row("w", |_| 0.9)),
+            &format!(
+                "{}\n{}\n{}\n{}\n",
+                header(),
+                row("x", |_| 0.7),
+                row("z", |_| 0.2 + 1e-10),
+                row("w", |_| 0.9)
+            ),
             "b.csv",
         )
         .unwrap();
@@ -1729,8 +2167,14 @@ mod tests {
         assert_eq!(names, ["x", "y", "w"]);
         assert_eq!(reports[0].read, 2);
         assert_eq!(reports[1].read, 1);
-        assert_eq!(reports[1].skipped[0].reason, "duplicate name, first from a.csv");
-        assert_eq!(reports[1].skipped[1].reason, "identical spectrum to y; merged");
+        assert_eq!(
+            reports[1].skipped[0].reason,
+            "duplicate name, first from a.csv"
+        );
+        assert_eq!(
+            reports[1].skipped[1].reason,
+            "identical spectrum to y; merged"
+        );
         assert_eq!(all[2].source, "b.csv");
     }
 

@@ -21,3 +21,4 @@ pub mod tree;
 pub use colour::{Encoding, Gamut};
 pub use model::{FitConfig, Hit, Model, ModelError};
 pub mod evaluate;
+pub mod defaults;

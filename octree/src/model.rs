@@ -217,6 +217,46 @@ pub enum Stage {
 /// Progress callback: stage, done, total.
 pub type Progress<'a> = &'a (dyn Fn(Stage, usize, usize) + Sync);
 
+/// Stored and in-memory sizes by kind.
+#[derive(Clone, Debug, Serialize)]
+pub struct ByteCounts {
+    /// Base grid coefficients (f64).
+    pub base_coefficients: usize,
+    /// Constraint moments or samples.
+    pub constraint_spectra: usize,
+    /// Tree topology.
+    pub tree_shape: usize,
+    /// Vertex spectra cached in memory (f32, 81 per vertex).
+    pub cached_spectra: usize,
+}
+
+/// Parameters, counts and sizes of a model.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelSummary {
+    /// File format version.
+    pub format_version: u32,
+    /// RGB primaries.
+    pub gamut: Gamut,
+    /// Cells per axis of the base grid.
+    pub base_cells: u32,
+    /// Constraints honoured.
+    pub constraints: usize,
+    /// Tree nodes.
+    pub nodes: usize,
+    /// Tree leaves.
+    pub leaves: usize,
+    /// Vertices (one cached spectrum each).
+    pub vertices: usize,
+    /// Leaves per depth.
+    pub depth_histogram: Vec<usize>,
+    /// Sizes by kind.
+    pub bytes: ByteCounts,
+    /// Fit settings.
+    pub config: FitConfig,
+    /// Fit report.
+    pub report: FitReport,
+}
+
 /// A loaded model with its cached vertex spectra.
 pub struct Model {
     data: ModelData,
@@ -500,10 +540,36 @@ impl Model {
     pub fn save(&self, path: &Path) -> Result<usize, ModelError> {
         let bytes = self.to_bytes()?;
         let io = |e| ModelError::Io { path: path.display().to_string(), source: e };
-        let tmp = path.with_extension("tmp-partial");
+        let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
+        tmp_name.push(format!(".{}.partial", std::process::id()));
+        let tmp = path.with_file_name(tmp_name);
         std::fs::write(&tmp, &bytes).map_err(io)?;
         std::fs::rename(&tmp, path).map_err(io)?;
         Ok(bytes.len())
+    }
+
+    /// What `uplift inspect` and the service show about the model.
+    pub fn summary(&self) -> ModelSummary {
+        let d = &self.data;
+        let stored = d.constraints.iter().map(|c| c.representation.len()).sum::<usize>();
+        ModelSummary {
+            format_version: FORMAT_VERSION,
+            gamut: d.config.gamut,
+            base_cells: 1 << d.config.base_depth,
+            constraints: d.constraints.len(),
+            nodes: self.tree.node_count(),
+            leaves: self.tree.leaves().len(),
+            vertices: self.tree.vertices().len(),
+            depth_histogram: self.tree.depth_histogram(),
+            bytes: ByteCounts {
+                base_coefficients: d.base_coeffs.len() * 3 * 8,
+                constraint_spectra: stored * 8,
+                tree_shape: d.shape.len(),
+                cached_spectra: self.cache_bytes(),
+            },
+            config: d.config.clone(),
+            report: d.report.clone(),
+        }
     }
 
     /// Reads a model from `path`.
