@@ -1,1 +1,73 @@
-fn main() {}
+//! `uplift`: fit, query, evaluate and inspect constrained spectral uplift models.
+//!
+//! Exit codes: 0 success, 1 failure (I/O, model), 2 bad input (usage, malformed data).
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "uplift", version, about = "Constrained spectral uplifting: RGB → reflectance spectra that honour measured atlases.")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fit a model: the regular base, then the constraints (atlases and files), and save it.
+    Fit(cmd::fit::FitArgs),
+    /// Uplift `r g b` lines from standard input to CSV spectra on standard output.
+    Query(cmd::query::QueryArgs),
+    /// Measure a model: D65 round trip, bounds, continuity, constraint reproduction.
+    Eval(cmd::eval::EvalArgs),
+    /// Print a model's parameters, counts and sizes as JSON.
+    Inspect {
+        /// Model file.
+        model: PathBuf,
+    },
+}
+
+/// An error with the exit code it deserves.
+pub struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+impl Failure {
+    /// Bad input: exit code 2.
+    pub fn input(error: impl Into<anyhow::Error>) -> Failure {
+        Failure { code: 2, error: error.into() }
+    }
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Failure {
+        Failure { code: 1, error: e.into() }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Fit(a) => cmd::fit::run(a),
+        Command::Query(a) => cmd::query::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Inspect { model } => cmd::inspect(&model),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) if is_broken_pipe(&f.error) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("uplift: error: {:#}", f.error);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+/// A closed downstream pipe (`uplift query … | head`) ends the run quietly.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+}

@@ -1,0 +1,110 @@
+//! `uplift eval`: the measurements of [`octree::evaluate`] on a model, as a table or JSON.
+
+use super::{load_constraints, load_model, say};
+use crate::Failure;
+use anyhow::anyhow;
+use clap::Args;
+use octree::colour::{check_rgb, Colorimeter, Illuminant};
+use octree::evaluate::{continuity, reproduction, round_trip, Target};
+use std::path::PathBuf;
+
+/// Options of `uplift eval`.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Model file; the embedded default when omitted.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Illuminants for constraint reproduction, comma-separated, or `all` (every shipped one).
+    #[arg(long, default_value = "all")]
+    illuminants: String,
+    /// Illuminant of the continuity walk.
+    #[arg(long, default_value = "FL11")]
+    continuity_illuminant: String,
+    /// Random linear RGB values for the D65 round trip.
+    #[arg(long, default_value_t = 5000)]
+    samples: usize,
+    /// Random lines for the continuity walk (steps of 1/1024).
+    #[arg(long, default_value_t = 200)]
+    lines: usize,
+    /// Seed of the random samples and lines.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Built-in constraint sets to check reproduction of; repeatable.
+    #[arg(long)]
+    atlas: Vec<String>,
+    /// Constraint files to check reproduction of; repeatable.
+    #[arg(long, num_args = 1..)]
+    constraints: Vec<PathBuf>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn illuminants(list: &str) -> Result<Vec<Illuminant>, Failure> {
+    if list.eq_ignore_ascii_case("all") {
+        return Ok(Illuminant::all());
+    }
+    list.split(',').map(|n| Illuminant::by_name(n.trim()).map_err(Failure::input)).collect()
+}
+
+/// Runs `uplift eval`.
+pub fn run(a: EvalArgs) -> Result<(), Failure> {
+    let judges: Vec<Colorimeter> = illuminants(&a.illuminants)?.iter().map(Colorimeter::new).collect();
+    let walk = Colorimeter::new(&Illuminant::by_name(&a.continuity_illuminant).map_err(Failure::input)?);
+    if a.samples == 0 || a.lines == 0 {
+        return Err(Failure::input(anyhow!("--samples and --lines must be positive")));
+    }
+    let model = load_model(a.model.as_deref())?;
+    let space = model.space();
+    let rt = round_trip(&model, space, a.samples, a.seed);
+    let cont = continuity(&model, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
+
+    let (constraints, _) = load_constraints(&a.atlas, &a.constraints, a.json)?;
+    let mut outside = 0;
+    let targets: Vec<Target> = constraints
+        .iter()
+        .filter_map(|c| {
+            let p = space.rgb(&c.reflectance);
+            if check_rgb(p.to_array()).is_err() {
+                outside += 1;
+                return None;
+            }
+            Some(Target { name: &c.name, measured: &c.reflectance, rgb: p.to_array() })
+        })
+        .collect();
+    let repro = if targets.is_empty() { vec![] } else { reproduction(&model, &targets, &judges) };
+
+    if a.json {
+        let v = serde_json::json!({
+            "round_trip_d65": rt,
+            "continuity": cont,
+            "constraints": { "in_gamut": targets.len(), "outside_gamut": outside, "reproduction": repro },
+        });
+        return say(&serde_json::to_string_pretty(&v)?);
+    }
+    let d = &rt.delta_e2000;
+    say(&format!("D65 round trip over {} random linear RGB: CIEDE2000 avg {:.2e}  p99 {:.2e}  max {:.2e}", d.count, d.avg, d.p99, d.max))?;
+    say(&format!("reflectance range [{:.4}, {:.4}], spectra out of [0, 1]: {}", rt.min_reflectance, rt.max_reflectance, rt.out_of_bounds))?;
+    let c = &cont.delta_e2000;
+    say(&format!(
+        "continuity under {} ({} steps of 1/1024 on {} lines): CIEDE2000 max {:.3}  p99.9 {:.3}  p99 {:.3}  (worst near rgb {:.4} {:.4} {:.4})",
+        cont.illuminant, c.count, a.lines, c.max, c.p999, c.p99, cont.worst_at[0], cont.worst_at[1], cont.worst_at[2]
+    ))?;
+    if !repro.is_empty() {
+        say(&format!("constraint reproduction: {} in gamut ({} outside left out)", targets.len(), outside))?;
+        say(&format!("{:<10} {:>8} {:>8} {:>8} {:>5} | {:>8} {:>8} | 8-bit {:>7} {:>7} {:>5} | worst", "illum", "dE76avg", "p99", "max", ">1", "dE00avg", "max", "dE76avg", "max", ">1"))?;
+        let mut worst = ("", 0.0);
+        for r in &repro {
+            let (e, q) = (&r.delta_e76, &r.delta_e76_8bit);
+            say(&format!(
+                "{:<10} {:>8.4} {:>8.4} {:>8.4} {:>5} | {:>8.4} {:>8.4} |       {:>7.3} {:>7.3} {:>5} | {}",
+                r.illuminant, e.avg, e.p99, e.max, e.above_1, r.delta_e2000.avg, r.delta_e2000.max, q.avg, q.max, q.above_1, r.worst
+            ))?;
+            if e.max > worst.1 {
+                worst = (&r.illuminant, e.max);
+            }
+        }
+        say(&format!("worst illuminant (exact, ΔE76 max): {} {:.4}", worst.0, worst.1))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,118 @@
+//! The subcommands, and what they share: loading models and constraint sets, progress bars.
+
+pub mod eval;
+pub mod fit;
+pub mod query;
+
+use crate::Failure;
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use octree::constraints::{builtin, merge, read_path, Constraint, ReadReport};
+use octree::defaults::{cache_dir, default_model};
+use octree::model::{Model, Stage};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Loads `path`, or the embedded default model (fitted and cached on first use) when `None`.
+pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
+    match path {
+        Some(p) => Model::load(p).with_context(|| format!("cannot load model {}", p.display())).map_err(Failure::input),
+        None => {
+            let dir = cache_dir();
+            let bar = StageBars::new();
+            let (model, path, fitted) = default_model(&dir, &|s, d, t| bar.update(s, d, t))?;
+            bar.finish();
+            if fitted {
+                eprintln!("uplift: fitted the default model into {}", path.display());
+            }
+            Ok(model)
+        }
+    }
+}
+
+/// Reads built-in atlases and constraint files, merges them, and prints each reader's report.
+pub fn load_constraints(atlases: &[String], files: &[PathBuf], quiet: bool) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
+    let mut sets = vec![];
+    for a in atlases {
+        sets.push(builtin(a).map_err(Failure::input)?);
+    }
+    for f in files {
+        sets.push(read_path(f).map_err(Failure::input)?);
+    }
+    let (all, reports) = merge(sets);
+    if !quiet {
+        for r in &reports {
+            eprintln!("{}", r.summary());
+            for s in &r.skipped {
+                eprintln!("  skipped {}: {}", s.entry, s.reason);
+            }
+            for n in &r.notes {
+                eprintln!("  note: {n}");
+            }
+        }
+    }
+    Ok((all, reports))
+}
+
+/// `uplift inspect MODEL`: the summary as JSON.
+pub fn inspect(path: &Path) -> Result<(), Failure> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let model = Model::from_bytes(&bytes).with_context(|| format!("cannot load model {}", path.display())).map_err(Failure::input)?;
+    let mut v = serde_json::to_value(model.summary())?;
+    v["file"] = serde_json::json!({ "path": path.display().to_string(), "bytes": bytes.len() });
+    say(&serde_json::to_string_pretty(&v)?)
+}
+
+/// Writes a line to standard output, reporting (rather than panicking on) a closed pipe.
+pub fn say(text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    writeln!(std::io::stdout().lock(), "{text}")?;
+    Ok(())
+}
+
+/// One progress bar per fitting stage, on standard error.
+pub struct StageBars {
+    current: Mutex<Option<(Stage, ProgressBar)>>,
+}
+
+impl StageBars {
+    /// No bar until the first update.
+    pub fn new() -> StageBars {
+        StageBars { current: Mutex::new(None) }
+    }
+
+    /// Moves the bar of `stage` to `done` of `total`, starting a new bar when the stage changes.
+    pub fn update(&self, stage: Stage, done: usize, total: usize) {
+        let Ok(mut cur) = self.current.lock() else { return };
+        if cur.as_ref().map(|c| c.0) != Some(stage) {
+            if let Some((_, b)) = cur.take() {
+                b.finish();
+            }
+            let label = match stage {
+                Stage::Base => "base grid   ",
+                Stage::Constraints => "constraints ",
+                Stage::Tree => "tree        ",
+            };
+            let bar = ProgressBar::new(total as u64);
+            let style = ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> ");
+            bar.set_style(style);
+            bar.set_prefix(label);
+            *cur = Some((stage, bar));
+        }
+        if let Some((_, b)) = cur.as_ref() {
+            b.set_length(total as u64);
+            b.set_position(done as u64);
+        }
+    }
+
+    /// Finishes the last bar.
+    pub fn finish(&self) {
+        if let Ok(mut cur) = self.current.lock() {
+            if let Some((_, b)) = cur.take() {
+                b.finish();
+            }
+        }
+    }
+}
