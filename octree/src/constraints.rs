@@ -328,7 +328,7 @@ fn finish(raw: RawEntry, source: &str, report: &mut ReadReport) -> Option<Constr
         if !(0.0..=1.0).contains(&r) {
             clamped += 1;
             let off = if r < 0.0 { -r } else { r - 1.0 };
-            if furthest.map_or(true, |(_, _, f)| off > f) {
+            if !furthest.is_some_and(|(_, _, f)| off <= f) {
                 furthest = Some((lambda, r, off));
             }
         }
@@ -1811,9 +1811,7 @@ mod tests {
                 .replace("reflectance spectrum", "emission spectrum"),
             art_entry_text("nomax", "0", &[30.0; N_SAMPLES]),
             art_entry_text("nostart", "100", &[30.0; N_SAMPLES]).replace("Start : 380.0 nm\n", ""),
-            art_entry_text("nodata", "100", &[30.0; N_SAMPLES])
-                .replace('{', "")
-                .replace('}', ""),
+            art_entry_text("nodata", "100", &[30.0; N_SAMPLES]).replace(['{', '}'], ""),
         ]
         .concat();
         let (c, r) = read_art(&text, "bad.txt").unwrap();

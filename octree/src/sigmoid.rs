@@ -601,38 +601,32 @@ mod tests {
 #[cfg(test)]
 mod diag_tmp {
     use super::*;
-    use crate::colour::{delta_e2000, Gamut, Lab};
-    use rand::{Rng, SeedableRng};
+    use crate::colour::Gamut;
     #[test]
     #[ignore]
     fn diag() {
         let space = RgbSpace::new(Gamut::Srgb);
-        for res in [16usize, 24, 32] {
-            let st = std::time::Instant::now();
-            let t = SigmoidTable::fit(&space, res);
-            let el = st.elapsed().as_secs_f64();
-            let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
-            let mut out = [0.0f32; N_SAMPLES];
-            let mut des = vec![];
-            for _ in 0..2000 {
-                let rgb: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>());
-                t.eval_into(rgb, &mut out);
-                let spectrum: Samples = std::array::from_fn(|i| out[i] as f64);
-                let want = space.lab_of_rgb(DVec3::from_array(rgb));
-                let got = Lab::from_xyz(space.d65.xyz(&spectrum), space.d65.white());
-                des.push((delta_e2000(want, got), rgb));
-            }
-            des.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let avg: f64 = des.iter().map(|d| d.0).sum::<f64>() / des.len() as f64;
-            let med = des[des.len() / 2].0;
-            println!("res {res}: {el:.2}s fail>1e-6 {} >1e-4 {} >1e-3 {} worst {:.3e} avg {avg:.4} med {med:.4}", t.failures(1e-6), t.failures(1e-4), t.failures(1e-3), t.worst_distance());
-            for d in des.iter().take(5) { println!("   {:.3} {:?} c={:?}", d.0, d.1, t.coefficients(d.1)); }
-            // worst entries
-            let mut w: Vec<(f32, usize)> = t.distance.iter().cloned().zip(0..).collect();
-            w.sort_by(|a, b| b.0.total_cmp(&a.0));
-            for (d, e) in w.iter().take(5) {
-                let i = e % res; let j = (e / res) % res; let k = (e / res / res) % res; let l = e / res / res / res;
-                println!("   entry l{l} k{k} j{j} i{i} d {d:.3e} c {:?}", &t.data[3*e..3*e+3]);
+        let res = 64;
+        let t = SigmoidTable::fit(&space, res);
+        let mut w: Vec<(f32, usize)> = t.distance.iter().cloned().zip(0..).collect();
+        w.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let n = (res - 1) as f64;
+        let mut hist = [0usize; 64];
+        for (d, e) in w.iter().filter(|w| w.0 > 1e-6) { hist[(e / res / res) % res] += 1; let _ = d; }
+        println!("fail>1e-6 by k: {:?}", &hist[..16]);
+        for (d, e) in w.iter().take(4) {
+            let i = e % res; let j = (e / res) % res; let k = (e / res / res) % res; let l = e / res / res / res;
+            let b = t.scale[k];
+            let mut rgb = [0.0; 3];
+            rgb[l] = b; rgb[(l + 1) % 3] = i as f64 / n * b; rgb[(l + 2) % 3] = j as f64 / n * b;
+            let target = DVec3::from_array(rgb);
+            let pe = e + res * res; // k+1
+            let prior: [f64; 3] = std::array::from_fn(|c| t.data[3 * pe + c] as f64);
+            println!("l{l} k{k} j{j} i{i} b {b:.3e} d {d:.2e} prior {prior:?}");
+            for p in [prior, prior.map(|v| v * 1.33), prior.map(|v| v * 2.0), [0.0, 0.0, -80.0], [0.0, 0.0, 0.0], [800.0, -800.0, -10.0], [2000.0, -2000.0, -20.0]] {
+                let (s, dd) = fit_sigmoid(&space, target, p);
+                let sol = least_squares(SigmoidProblem { space: &space, target }, p.to_vec(), 1e-14, 100);
+                println!("   from {p:?}: dist {dd:.3e} iters {} c {:?}", sol.iterations, s.c);
             }
         }
     }

@@ -1,0 +1,108 @@
+//! Command line and environment configuration (`clap`); every flag has an `UPLIFT_*` variable.
+
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Environment variable holding the optional bearer token (never a flag: flags show in `ps`).
+pub const TOKEN_ENV: &str = "UPLIFT_TOKEN";
+
+/// `uplift-server`: serves RGB → reflectance spectrum queries over HTTP.
+#[derive(Parser, Debug, Clone)]
+#[command(name = "uplift-server", version, about, long_about = None)]
+pub struct Config {
+    /// A model file to serve (repeatable; id = file stem). Env: comma-separated list.
+    #[arg(long = "model", value_name = "FILE", env = "UPLIFT_MODEL", value_delimiter = ',')]
+    pub models: Vec<PathBuf>,
+    /// Serve every `*.uplift` file in this directory (id = file stem).
+    #[arg(long, value_name = "DIR", env = "UPLIFT_MODELS_DIR")]
+    pub models_dir: Option<PathBuf>,
+    /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
+    #[arg(long, value_name = "ADDR", env = "UPLIFT_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// Where the default model is fitted and cached when no model is given.
+    #[arg(long, value_name = "DIR", env = "UPLIFT_CACHE_DIR")]
+    pub cache_dir: Option<PathBuf>,
+    /// Largest request body accepted, bytes (larger → 413).
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_BODY_BYTES", default_value_t = 16 << 20)]
+    pub max_body_bytes: usize,
+    /// Most colours in one request (more → 413); output is also capped at N × 81 samples.
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_COLOURS", default_value_t = 100_000)]
+    pub max_colours: usize,
+    /// Longest time to answer a /v1 request, milliseconds (longer → 503 timeout).
+    #[arg(long, value_name = "N", env = "UPLIFT_TIMEOUT_MS", default_value_t = 10_000)]
+    pub timeout_ms: u64,
+    /// Most /v1 requests in flight at once (more → 503 overloaded, with Retry-After).
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_CONCURRENT", default_value_t = 1024)]
+    pub max_concurrent: usize,
+    /// Threads computing large batches (default: the number of cores).
+    #[arg(long, value_name = "N", env = "UPLIFT_COMPUTE_THREADS")]
+    pub compute_threads: Option<usize>,
+    /// After SIGTERM/SIGINT, how long in-flight requests may take before the server exits anyway.
+    #[arg(long, value_name = "N", env = "UPLIFT_SHUTDOWN_GRACE_MS", default_value_t = 30_000)]
+    pub shutdown_grace_ms: u64,
+    /// Log JSON lines instead of text (logs go to stderr; filter with RUST_LOG).
+    #[arg(long, env = "UPLIFT_LOG_JSON")]
+    pub log_json: bool,
+    /// Bearer token required on every route except /healthz and /readyz (from `UPLIFT_TOKEN`).
+    #[arg(skip)]
+    pub token: Option<String>,
+}
+
+impl Config {
+    /// Parses flags and environment, reading the token from `UPLIFT_TOKEN` (empty = none).
+    pub fn from_env_and_args() -> Config {
+        let mut c = Config::parse();
+        c.token = std::env::var(TOKEN_ENV).ok().filter(|t| !t.is_empty());
+        c
+    }
+
+    /// Checks values that clap cannot.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.max_body_bytes == 0 {
+            return Err("--max-body-bytes must be at least 1".into());
+        }
+        if self.max_colours == 0 {
+            return Err("--max-colours must be at least 1".into());
+        }
+        if self.timeout_ms == 0 {
+            return Err("--timeout-ms must be at least 1".into());
+        }
+        if self.max_concurrent == 0 {
+            return Err("--max-concurrent must be at least 1".into());
+        }
+        if self.compute_threads == Some(0) {
+            return Err("--compute-threads must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// The request timeout.
+    pub fn timeout(&self) -> Duration {
+        Duration::from_millis(self.timeout_ms)
+    }
+
+    /// Compute threads to use.
+    pub fn threads(&self) -> usize {
+        self.compute_threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2))
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            models: vec![],
+            models_dir: None,
+            listen: "127.0.0.1:8080".into(),
+            cache_dir: None,
+            max_body_bytes: 16 << 20,
+            max_colours: 100_000,
+            timeout_ms: 10_000,
+            max_concurrent: 1024,
+            compute_threads: None,
+            shutdown_grace_ms: 30_000,
+            log_json: false,
+            token: None,
+        }
+    }
+}

@@ -1,0 +1,220 @@
+//! Prometheus metrics, kept in atomics: request counts and latency histograms per method, route
+//! and status, requests in flight, colours uplifted per model, model info, readiness.
+
+use axum::extract::{MatchedPath, Request, State};
+use axum::middleware::Next;
+use axum::response::Response;
+use std::collections::HashMap;
+use std::fmt::Write;
+use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::{Arc, RwLock};
+use std::time::Instant;
+
+/// Upper bounds of the latency histogram buckets, seconds.
+pub const BUCKETS: [f64; 16] =
+    [0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0];
+
+/// Label of requests that matched no route.
+pub const UNMATCHED: &str = "unmatched";
+
+/// One (method, route, status) series: a count and a latency histogram.
+#[derive(Default)]
+struct Series {
+    count: AtomicU64,
+    sum_ns: AtomicU64,
+    buckets: [AtomicU64; BUCKETS.len()],
+}
+
+impl Series {
+    fn observe(&self, seconds: f64) {
+        self.count.fetch_add(1, Ordering::Relaxed);
+        self.sum_ns.fetch_add((seconds * 1e9) as u64, Ordering::Relaxed);
+        if let Some(i) = BUCKETS.iter().position(|&b| seconds <= b) {
+            self.buckets[i].fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+type Key = (&'static str, u16);
+
+/// Every series of one route.
+#[derive(Default)]
+struct RouteSeries(RwLock<Vec<(Key, Arc<Series>)>>);
+
+impl RouteSeries {
+    fn get(&self, key: Key) -> Arc<Series> {
+        if let Ok(v) = self.0.read() {
+            if let Some((_, s)) = v.iter().find(|(k, _)| *k == key) {
+                return s.clone();
+            }
+        }
+        let mut v = self.0.write().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, s)) = v.iter().find(|(k, _)| *k == key) {
+            return s.clone();
+        }
+        let s = Arc::new(Series::default());
+        v.push((key, s.clone()));
+        s
+    }
+}
+
+/// The service's metrics.
+#[derive(Default)]
+pub struct Metrics {
+    routes: RwLock<HashMap<String, Arc<RouteSeries>>>,
+    in_flight: AtomicI64,
+}
+
+/// A model's line in the exposition, supplied by the state when rendering.
+pub struct ModelLine<'a> {
+    /// Model id.
+    pub id: &'a str,
+    /// Gamut name.
+    pub gamut: &'a str,
+    /// Constraints honoured.
+    pub constraints: usize,
+    /// Tree nodes.
+    pub nodes: usize,
+    /// Bytes of cached spectra.
+    pub cached_bytes: usize,
+    /// Colours uplifted so far.
+    pub colours: u64,
+    /// Uplift requests answered successfully so far.
+    pub requests: u64,
+}
+
+fn method_label(m: &axum::http::Method) -> &'static str {
+    match m.as_str() {
+        "GET" => "GET",
+        "POST" => "POST",
+        "HEAD" => "HEAD",
+        "PUT" => "PUT",
+        "DELETE" => "DELETE",
+        "PATCH" => "PATCH",
+        "OPTIONS" => "OPTIONS",
+        _ => "OTHER",
+    }
+}
+
+/// Keeps the in-flight gauge right even when a request is dropped mid-way.
+struct InFlight<'a>(&'a AtomicI64);
+
+impl Drop for InFlight<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+impl Metrics {
+    fn route(&self, route: &str) -> Arc<RouteSeries> {
+        if let Ok(m) = self.routes.read() {
+            if let Some(r) = m.get(route) {
+                return r.clone();
+            }
+        }
+        let mut m = self.routes.write().unwrap_or_else(|e| e.into_inner());
+        m.entry(route.to_string()).or_default().clone()
+    }
+
+    /// Records one finished request.
+    pub fn observe(&self, method: &'static str, route: &str, status: u16, seconds: f64) {
+        self.route(route).get((method, status)).observe(seconds);
+    }
+
+    /// Requests in flight now.
+    pub fn in_flight(&self) -> i64 {
+        self.in_flight.load(Ordering::Relaxed)
+    }
+
+    /// The text exposition format (version 0.0.4).
+    pub fn render(&self, ready: bool, models: &[ModelLine]) -> String {
+        let mut out = String::with_capacity(8192);
+        let _ = writeln!(out, "# HELP uplift_http_requests_total HTTP requests answered, by method, route and status.");
+        let _ = writeln!(out, "# TYPE uplift_http_requests_total counter");
+        let mut rows: Vec<(String, Key, Arc<Series>)> = Vec::new();
+        if let Ok(m) = self.routes.read() {
+            for (route, rs) in m.iter() {
+                if let Ok(v) = rs.0.read() {
+                    rows.extend(v.iter().map(|(k, s)| (route.clone(), *k, s.clone())));
+                }
+            }
+        }
+        rows.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
+        for (route, (method, status), s) in &rows {
+            let _ = writeln!(
+                out,
+                "uplift_http_requests_total{{method=\"{method}\",route=\"{}\",status=\"{status}\"}} {}",
+                escape(route),
+                s.count.load(Ordering::Relaxed)
+            );
+        }
+        let _ = writeln!(out, "# HELP uplift_http_request_duration_seconds Time from request head to response head.");
+        let _ = writeln!(out, "# TYPE uplift_http_request_duration_seconds histogram");
+        for (route, (method, status), s) in &rows {
+            let labels = format!("method=\"{method}\",route=\"{}\",status=\"{status}\"", escape(route));
+            let mut cumulative = 0;
+            for (b, n) in BUCKETS.iter().zip(&s.buckets) {
+                cumulative += n.load(Ordering::Relaxed);
+                let _ = writeln!(out, "uplift_http_request_duration_seconds_bucket{{{labels},le=\"{b}\"}} {cumulative}");
+            }
+            let count = s.count.load(Ordering::Relaxed);
+            let _ = writeln!(out, "uplift_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {count}");
+            let sum = s.sum_ns.load(Ordering::Relaxed) as f64 / 1e9;
+            let _ = writeln!(out, "uplift_http_request_duration_seconds_sum{{{labels}}} {sum}");
+            let _ = writeln!(out, "uplift_http_request_duration_seconds_count{{{labels}}} {count}");
+        }
+        let _ = writeln!(out, "# HELP uplift_http_requests_in_flight HTTP requests being served now.");
+        let _ = writeln!(out, "# TYPE uplift_http_requests_in_flight gauge");
+        let _ = writeln!(out, "uplift_http_requests_in_flight {}", self.in_flight());
+        let _ = writeln!(out, "# HELP uplift_ready 1 when every model is loaded.");
+        let _ = writeln!(out, "# TYPE uplift_ready gauge");
+        let _ = writeln!(out, "uplift_ready {}", ready as u8);
+        let _ = writeln!(out, "# HELP uplift_colours_served_total Colours uplifted to spectra, by model.");
+        let _ = writeln!(out, "# TYPE uplift_colours_served_total counter");
+        for m in models {
+            let _ = writeln!(out, "uplift_colours_served_total{{model=\"{}\"}} {}", escape(m.id), m.colours);
+        }
+        let _ = writeln!(out, "# HELP uplift_queries_served_total Uplift requests answered with spectra, by model.");
+        let _ = writeln!(out, "# TYPE uplift_queries_served_total counter");
+        for m in models {
+            let _ = writeln!(out, "uplift_queries_served_total{{model=\"{}\"}} {}", escape(m.id), m.requests);
+        }
+        let _ = writeln!(out, "# HELP uplift_model_info Models served (value 1), with their gamut and sizes as labels.");
+        let _ = writeln!(out, "# TYPE uplift_model_info gauge");
+        for m in models {
+            let _ = writeln!(
+                out,
+                "uplift_model_info{{model=\"{}\",gamut=\"{}\",constraints=\"{}\",nodes=\"{}\"}} 1",
+                escape(m.id),
+                m.gamut,
+                m.constraints,
+                m.nodes
+            );
+        }
+        let _ = writeln!(out, "# HELP uplift_model_cached_bytes Bytes of cached vertex spectra, by model.");
+        let _ = writeln!(out, "# TYPE uplift_model_cached_bytes gauge");
+        for m in models {
+            let _ = writeln!(out, "uplift_model_cached_bytes{{model=\"{}\"}} {}", escape(m.id), m.cached_bytes);
+        }
+        out
+    }
+}
+
+/// Escapes a label value (backslash, quote, newline).
+fn escape(s: &str) -> String {
+    s.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+}
+
+/// Middleware: counts and times each request by its matched route (inside the router).
+pub async fn track(State(metrics): State<Arc<Metrics>>, req: Request, next: Next) -> Response {
+    let start = Instant::now();
+    let method = method_label(req.method());
+    let route = req.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string());
+    metrics.in_flight.fetch_add(1, Ordering::Relaxed);
+    let guard = InFlight(&metrics.in_flight);
+    let res = next.run(req).await;
+    drop(guard);
+    let route = route.as_deref().unwrap_or(UNMATCHED);
+    metrics.observe(method, route, res.status().as_u16(), start.elapsed().as_secs_f64());
+    res
+}
