@@ -527,11 +527,25 @@ pub fn read_csv(text: &str, source: &str) -> ReadResult {
         match parse_number_with_unit(c) {
             Some(l) if (200.0..=2000.0).contains(&l) => lambdas.push(l),
             _ => {
+                // One wavelength per row (`wavelength,chip1,chip2`) is a common layout: say so.
+                let transposed = text
+                    .lines()
+                    .skip(hline)
+                    .find(|l| !l.trim().is_empty())
+                    .and_then(|l| split_csv(l, delim).ok())
+                    .and_then(|cells| cells.first().and_then(|c| parse_number_with_unit(c)))
+                    .is_some_and(|l| (200.0..=2000.0).contains(&l));
+                let hint = if transposed {
+                    "; the file looks transposed (one wavelength per row): \
+                     one spectrum per row is expected"
+                } else {
+                    ""
+                };
                 return Err(no_header(format!(
-                    "column {} is {:?}, not a wavelength in nm",
+                    "column {} is {:?}, not a wavelength in nm{hint}",
                     k + 1,
                     c.trim()
-                )))
+                )));
             }
         }
     }
@@ -1702,6 +1716,12 @@ mod tests {
             read_csv("name\n", "e"),
             Err(ConstraintError::NoHeader { .. })
         ));
+        match read_csv("nm,chip1,chip2\n380,0.1,0.2\n385,0.1,0.2\n", "t") {
+            Err(e @ ConstraintError::NoHeader { .. }) => {
+                assert!(e.to_string().contains("transposed"), "{e}")
+            }
+            other => panic!("{other:?}"),
+        }
         match read_csv("name,380,600,500,780\n", "e") {
             Err(ConstraintError::Malformed { line: 1, .. }) => {}
             other => panic!("{other:?}"),

@@ -200,6 +200,9 @@ impl SigmoidTable {
     /// As rgb2spec: for each table and each `(x, y)` column (columns in parallel), the fit starts
     /// at `z` index `res/5` from the prior `(0, 0, 0)` (grey ½), walks up through `z` using each
     /// solution as the next prior, then restarts from `(0, 0, 0)` at `res/5` and walks down to 0.
+    /// One addition: an entry that misses [`FIT_TOLERANCE`] from the walked prior is refitted from
+    /// the grey of its mean and from `(0, 0, 0)`, keeping the closest (the shared LM stalls on a
+    /// few hundred near-black entries otherwise).
     pub fn fit(space: &RgbSpace, res: usize) -> SigmoidTable {
         let res = res.max(2);
         let n = (res - 1) as f64;
@@ -221,19 +224,35 @@ impl SigmoidTable {
                     rgb[(l + 2) % 3] = y * b;
                     DVec3::from_array(rgb)
                 };
+                let fit = |k: usize, prior: [f64; 3]| {
+                    let target = target(k);
+                    let mut best = fit_sigmoid(space, target, prior);
+                    // Not in rgb2spec: LM can stall from the walked prior (seen near black); retry
+                    // from the grey of the target's mean, then from (0, 0, 0); keep the closest.
+                    let grey =
+                        Sigmoid::constant((target.element_sum() / 3.0).clamp(1e-6, 1.0 - 1e-6));
+                    for retry in [grey.c, [0.0; 3]] {
+                        if best.1 <= FIT_TOLERANCE {
+                            break;
+                        }
+                        let other = fit_sigmoid(space, target, retry);
+                        if other.1 < best.1 {
+                            best = other;
+                        }
+                    }
+                    (best.0.c, best.1)
+                };
                 let mut out = vec![([0.0; 3], f64::INFINITY); res];
                 let start = res / 5;
                 let mut prior = [0.0; 3];
                 for k in start..res {
-                    let (s, d) = fit_sigmoid(space, target(k), prior);
-                    prior = s.c;
-                    out[k] = (s.c, d);
+                    out[k] = fit(k, prior);
+                    prior = out[k].0;
                 }
                 prior = [0.0; 3];
                 for k in (0..=start).rev() {
-                    let (s, d) = fit_sigmoid(space, target(k), prior);
-                    prior = s.c;
-                    out[k] = (s.c, d);
+                    out[k] = fit(k, prior);
+                    prior = out[k].0;
                 }
                 out
             })
@@ -549,11 +568,21 @@ mod tests {
 
     #[test]
     fn small_table_round_trips_under_d65() {
+        // Trilinear interpolation of the coefficients is the error here, falling ~4× per doubling
+        // of res: measured avg 0.20 at res 16, 0.085 at 24, 0.046 at 32, 0.011 at 64.
         let t = table16();
         assert_eq!(t.res(), 16);
         assert_eq!(t.bytes(), 3 * 16 * 16 * 16 * 3 * 4 + 16 * 8);
-        assert!(t.worst_distance().is_finite());
+        assert!(t.worst_distance() < 1e-5, "{}", t.worst_distance());
         let (avg, max) = round_trip(t, 500, 1);
+        assert!(avg < 0.25 && max < 4.0, "avg {avg}, max {max}");
+    }
+
+    #[test]
+    fn res32_table_round_trips_under_d65_within_a_tenth() {
+        let t = SigmoidTable::fit(space(), 32);
+        assert!(t.worst_distance() < 1e-5, "{}", t.worst_distance());
+        let (avg, max) = round_trip(&t, 500, 1);
         assert!(avg < 0.1, "avg {avg}, max {max}");
     }
 
@@ -596,38 +625,5 @@ mod tests {
             t.failures(1e-3),
             t.worst_distance()
         );
-    }
-}
-#[cfg(test)]
-mod diag_tmp {
-    use super::*;
-    use crate::colour::Gamut;
-    #[test]
-    #[ignore]
-    fn diag() {
-        let space = RgbSpace::new(Gamut::Srgb);
-        let res = 64;
-        let t = SigmoidTable::fit(&space, res);
-        let mut w: Vec<(f32, usize)> = t.distance.iter().cloned().zip(0..).collect();
-        w.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let n = (res - 1) as f64;
-        let mut hist = [0usize; 64];
-        for (d, e) in w.iter().filter(|w| w.0 > 1e-6) { hist[(e / res / res) % res] += 1; let _ = d; }
-        println!("fail>1e-6 by k: {:?}", &hist[..16]);
-        for (d, e) in w.iter().take(4) {
-            let i = e % res; let j = (e / res) % res; let k = (e / res / res) % res; let l = e / res / res / res;
-            let b = t.scale[k];
-            let mut rgb = [0.0; 3];
-            rgb[l] = b; rgb[(l + 1) % 3] = i as f64 / n * b; rgb[(l + 2) % 3] = j as f64 / n * b;
-            let target = DVec3::from_array(rgb);
-            let pe = e + res * res; // k+1
-            let prior: [f64; 3] = std::array::from_fn(|c| t.data[3 * pe + c] as f64);
-            println!("l{l} k{k} j{j} i{i} b {b:.3e} d {d:.2e} prior {prior:?}");
-            for p in [prior, prior.map(|v| v * 1.33), prior.map(|v| v * 2.0), [0.0, 0.0, -80.0], [0.0, 0.0, 0.0], [800.0, -800.0, -10.0], [2000.0, -2000.0, -20.0]] {
-                let (s, dd) = fit_sigmoid(&space, target, p);
-                let sol = least_squares(SigmoidProblem { space: &space, target }, p.to_vec(), 1e-14, 100);
-                println!("   from {p:?}: dist {dd:.3e} iters {} c {:?}", sol.iterations, s.c);
-            }
-        }
     }
 }

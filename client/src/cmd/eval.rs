@@ -59,7 +59,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let rt = round_trip(&model, space, a.samples, a.seed);
     let cont = continuity(&model, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
 
-    let (constraints, _) = load_constraints(&a.atlas, &a.constraints, a.json)?;
+    let (constraints, _) = load_constraints(&a.atlas, &a.constraints)?;
     let mut outside = 0;
     let targets: Vec<Target> = constraints
         .iter()

@@ -53,7 +53,7 @@ pub struct FitArgs {
 /// Runs `uplift fit`.
 pub fn run(a: FitArgs) -> Result<(), Failure> {
     let gamut = Gamut::parse(&a.gamut).ok_or_else(|| Failure::input(anyhow!("unknown gamut {:?}: use srgb, p3 or rec2020", a.gamut)))?;
-    let (constraints, reports) = load_constraints(&a.atlas, &a.constraints, a.quiet)?;
+    let (constraints, reports) = load_constraints(&a.atlas, &a.constraints)?;
     let config = FitConfig {
         gamut,
         base_depth: a.depth,

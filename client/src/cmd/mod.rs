@@ -30,8 +30,9 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
     }
 }
 
-/// Reads built-in atlases and constraint files, merges them, and prints each reader's report.
-pub fn load_constraints(atlases: &[String], files: &[PathBuf], quiet: bool) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
+/// Reads built-in atlases and constraint files, merges them, and prints each reader's report
+/// (read, skipped and why) on standard error: never silently.
+pub fn load_constraints(atlases: &[String], files: &[PathBuf]) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
     let mut sets = vec![];
     for a in atlases {
         sets.push(builtin(a).map_err(Failure::input)?);
@@ -40,7 +41,7 @@ pub fn load_constraints(atlases: &[String], files: &[PathBuf], quiet: bool) -> R
         sets.push(read_path(f).map_err(Failure::input)?);
     }
     let (all, reports) = merge(sets);
-    if !quiet {
+    {
         for r in &reports {
             eprintln!("{}", r.summary());
             for s in &r.skipped {

@@ -1,0 +1,524 @@
+//! The uplift query: parsing (JSON body or query string), validation with messages that name
+//! the element, and computing spectra straight into the response bytes (JSON text or
+//! little-endian `f32` rows), in parallel chunks for large batches.
+
+use crate::problem::{Kind, Problem};
+use crate::state::{Cancel, Limits, Served};
+use octree::spectrum::{WavelengthGrid, N_SAMPLES};
+use octree::Encoding;
+use rayon::prelude::*;
+use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::sync::LazyLock;
+use utoipa::{IntoParams, ToSchema};
+
+/// Colours per parallel chunk.
+const CHUNK: usize = 512;
+/// Output samples below which a batch is computed on one thread.
+const PARALLEL_SAMPLES: usize = 8 * CHUNK * N_SAMPLES;
+/// Output samples up to which a request is answered inline on the async thread (tens of µs).
+pub const INLINE_SAMPLES: usize = 64 * N_SAMPLES;
+/// Body bytes up to which a JSON body is parsed inline.
+pub const INLINE_BODY_BYTES: usize = 8 * 1024;
+
+/// How the numbers of `rgb` are to be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum RgbEncoding {
+    /// Values in [0, 1] through the sRGB transfer curve (PNG, JPEG, TIFF texels as fractions).
+    #[default]
+    Srgb,
+    /// Linear values in [0, 1] (OpenEXR, renderers).
+    Linear,
+    /// Integer 8-bit sRGB values 0..=255; texels equal to a constraint's rounded value snap to
+    /// that constraint's metameric family.
+    Srgb8,
+}
+
+impl RgbEncoding {
+    /// Name as written in requests.
+    pub fn name(self) -> &'static str {
+        match self {
+            RgbEncoding::Srgb => "srgb",
+            RgbEncoding::Linear => "linear",
+            RgbEncoding::Srgb8 => "srgb8",
+        }
+    }
+}
+
+/// A wavelength grid `start:end:step` in nm, within 380–780 (default 380:780:5, 81 samples).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Wavelengths {
+    /// First wavelength, nm (≥ 380).
+    pub start: f64,
+    /// Last wavelength, nm (≤ 780; included when the step lands on it).
+    pub end: f64,
+    /// Spacing, nm (> 0).
+    pub step: f64,
+}
+
+/// `POST /v1/models/{id}/uplift` body.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"rgb": [[0.2, 0.4, 0.6], [1.0, 0.5, 0.0]], "encoding": "srgb", "wavelengths": {"start": 380, "end": 780, "step": 5}}))]
+pub struct UpliftRequest {
+    /// Colours, each `[r, g, b]`: in [0, 1] for `srgb` and `linear`, integers 0..=255 for `srgb8`.
+    #[serde(deserialize_with = "deserialize_rgb")]
+    #[schema(schema_with = rgb_schema)]
+    pub rgb: Vec<[f64; 3]>,
+    /// How to read `rgb` (default `srgb`).
+    #[serde(default)]
+    pub encoding: RgbEncoding,
+    /// Wavelengths of the returned spectra (default 380:780:5).
+    #[serde(default)]
+    pub wavelengths: Option<Wavelengths>,
+}
+
+fn rgb_schema() -> utoipa::openapi::schema::Array {
+    use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+    let triple = ArrayBuilder::new()
+        .items(ObjectBuilder::new().schema_type(Type::Number))
+        .min_items(Some(3))
+        .max_items(Some(3))
+        .description(Some("[r, g, b]"));
+    ArrayBuilder::new()
+        .items(triple)
+        .description(Some("Colours, each [r, g, b]: in [0, 1] for srgb and linear, integers 0..=255 for srgb8"))
+        .build()
+}
+
+/// Query of `GET /v1/models/{id}/uplift`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct UpliftQuery {
+    /// One colour as `r,g,b`, e.g. `0.2,0.4,0.6` (or `51,102,153` with `encoding=srgb8`).
+    #[param(example = "0.2,0.4,0.6")]
+    pub rgb: String,
+    /// How to read `rgb`: `srgb` (default), `linear` or `srgb8`.
+    #[param(inline)]
+    pub encoding: Option<RgbEncoding>,
+    /// Wavelengths as `start:end:step` in nm (default `380:780:5`).
+    #[param(example = "380:780:5")]
+    pub wavelengths: Option<String>,
+}
+
+/// JSON response of the uplift endpoints (written directly by [`compute`]; this type documents
+/// it and is what the tests read it back into).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UpliftResponse {
+    /// Model id that answered.
+    pub model: String,
+    /// Wavelength of each spectrum sample, nm.
+    pub wavelengths: Vec<f64>,
+    /// One reflectance spectrum per colour, sampled at `wavelengths`.
+    pub spectra: Vec<Vec<f32>>,
+    /// Per colour: the name of the constraint whose voxel it fell in (its measured spectrum or
+    /// metameric family shaped the result), or null.
+    pub constraints: Vec<Option<String>>,
+}
+
+/// A checked query, ready to compute.
+#[derive(Debug)]
+pub struct Job {
+    /// Colours as given.
+    pub rgb: Vec<[f64; 3]>,
+    /// How to read them.
+    pub encoding: RgbEncoding,
+    /// Output grid.
+    pub grid: WavelengthGrid,
+}
+
+/// Response format, from `Accept`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// `application/json`.
+    Json,
+    /// `application/octet-stream`: little-endian f32 rows.
+    Binary,
+}
+
+/// A computed answer.
+pub struct Output {
+    /// The body.
+    pub body: Vec<u8>,
+    /// Colours answered.
+    pub rows: usize,
+    /// Samples per row.
+    pub samples: usize,
+    /// Rows that fell in a constraint's voxel.
+    pub hits: usize,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parsing
+// ---------------------------------------------------------------------------------------------
+
+/// Parses a JSON body into a checked job.
+pub fn parse_body(body: &[u8], limits: &Limits) -> Result<Job, Problem> {
+    let req: UpliftRequest = serde_json::from_slice(body).map_err(|e| {
+        let kind = match e.classify() {
+            serde_json::error::Category::Data => Kind::InvalidValue,
+            _ => Kind::MalformedJson,
+        };
+        Problem::new(kind, e.to_string())
+    })?;
+    let grid = match req.wavelengths {
+        None => WavelengthGrid::default(),
+        Some(w) => WavelengthGrid::new(w.start, w.end, w.step).map_err(|e| Problem::invalid(format!("wavelengths: {e}")))?,
+    };
+    let job = Job { rgb: req.rgb, encoding: req.encoding, grid };
+    check(&job, limits, true)?;
+    Ok(job)
+}
+
+/// Builds a checked single-colour job from the query string's fields.
+pub fn parse_query(q: UpliftQuery, limits: &Limits) -> Result<Job, Problem> {
+    let parts: Vec<&str> = q.rgb.split(',').collect();
+    if parts.len() != 3 {
+        return Err(Problem::invalid(format!(
+            "rgb must be 3 comma-separated numbers r,g,b; got {} value{} in {:?}",
+            parts.len(),
+            if parts.len() == 1 { "" } else { "s" },
+            shorten(&q.rgb)
+        )));
+    }
+    let mut rgb = [0.0; 3];
+    for (i, p) in parts.iter().enumerate() {
+        rgb[i] = p
+            .trim()
+            .parse::<f64>()
+            .map_err(|_| Problem::invalid(format!("rgb[{i}] = {:?} is not a number", shorten(p))))?;
+    }
+    let grid = match &q.wavelengths {
+        None => WavelengthGrid::default(),
+        Some(w) => WavelengthGrid::parse(w).map_err(|e| Problem::invalid(format!("wavelengths: {e}")))?,
+    };
+    let job = Job { rgb: vec![rgb], encoding: q.encoding.unwrap_or_default(), grid };
+    check(&job, limits, false)?;
+    Ok(job)
+}
+
+fn shorten(s: &str) -> String {
+    if s.chars().count() <= 40 {
+        s.to_string()
+    } else {
+        s.chars().take(40).chain("…".chars()).collect()
+    }
+}
+
+/// Checks sizes and every value; `batch` selects `rgb[i][j]` (body) or `rgb[j]` (query) naming.
+pub fn check(job: &Job, limits: &Limits, batch: bool) -> Result<(), Problem> {
+    let n = job.rgb.len();
+    if n > limits.max_colours {
+        return Err(Problem::new(
+            Kind::TooManyColours,
+            format!("rgb has {n} colours; at most {} are allowed per request (--max-colours)", limits.max_colours),
+        ));
+    }
+    let samples = n.saturating_mul(job.grid.len());
+    if samples > limits.max_samples() {
+        return Err(Problem::new(
+            Kind::TooManyColours,
+            format!(
+                "{n} colours × {} wavelengths = {samples} samples; at most {} are allowed per request (--max-colours × 81)",
+                job.grid.len(),
+                limits.max_samples()
+            ),
+        ));
+    }
+    let name = |i: usize, j: usize| if batch { format!("rgb[{i}][{j}]") } else { format!("rgb[{j}]") };
+    for (i, c) in job.rgb.iter().enumerate() {
+        for (j, &v) in c.iter().enumerate() {
+            let ok = match job.encoding {
+                RgbEncoding::Srgb | RgbEncoding::Linear => (0.0..=1.0).contains(&v),
+                RgbEncoding::Srgb8 => (0.0..=255.0).contains(&v) && v.fract() == 0.0,
+            };
+            if ok {
+                continue;
+            }
+            let what = if !v.is_finite() {
+                "is not a finite number".to_string()
+            } else if job.encoding == RgbEncoding::Srgb8 {
+                "is not an integer in 0..=255 (encoding srgb8)".to_string()
+            } else {
+                "lies outside [0, 1]".to_string()
+            };
+            return Err(Problem::invalid(format!("{} = {v} {what}", name(i, j))));
+        }
+    }
+    Ok(())
+}
+
+/// Deserializes `rgb` into one flat allocation, naming the colour in length and type errors.
+fn deserialize_rgb<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
+    struct Outer;
+    impl<'de> Visitor<'de> for Outer {
+        type Value = Vec<[f64; 3]>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("an array of [r, g, b] arrays")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(1 << 16));
+            while let Some(t) = seq.next_element_seed(Triple(out.len()))? {
+                out.push(t);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(Outer)
+}
+
+struct Triple(usize);
+
+impl<'de> DeserializeSeed<'de> for Triple {
+    type Value = [f64; 3];
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<[f64; 3], D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de> Visitor<'de> for Triple {
+    type Value = [f64; 3];
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "an array of 3 numbers [r, g, b] at rgb[{}]", self.0)
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; 3], A::Error> {
+        let i = self.0;
+        let mut out = [0.0; 3];
+        for (j, o) in out.iter_mut().enumerate() {
+            match seq.next_element_seed(Channel(i, j))? {
+                Some(v) => *o = v,
+                None => return Err(de::Error::custom(format!("rgb[{i}] has {j} values; expected 3 (r, g, b)"))),
+            }
+        }
+        let mut extra = 0;
+        while seq.next_element::<IgnoredAny>()?.is_some() {
+            extra += 1;
+        }
+        if extra > 0 {
+            return Err(de::Error::custom(format!("rgb[{i}] has {} values; expected 3 (r, g, b)", 3 + extra)));
+        }
+        Ok(out)
+    }
+}
+
+struct Channel(usize, usize);
+
+impl<'de> DeserializeSeed<'de> for Channel {
+    type Value = f64;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<f64, D::Error> {
+        d.deserialize_f64(self)
+    }
+}
+
+impl Visitor<'_> for Channel {
+    type Value = f64;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "a number at rgb[{}][{}]", self.0, self.1)
+    }
+    fn visit_f64<E: de::Error>(self, v: f64) -> Result<f64, E> {
+        Ok(v)
+    }
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<f64, E> {
+        Ok(v as f64)
+    }
+    fn visit_i64<E: de::Error>(self, v: i64) -> Result<f64, E> {
+        Ok(v as f64)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Computing
+// ---------------------------------------------------------------------------------------------
+
+/// Output samples of a job.
+pub fn job_samples(job: &Job) -> usize {
+    job.rgb.len().saturating_mul(job.grid.len())
+}
+
+/// Uplifts colour `c` (already checked) into `out`; returns the constraint index, if any.
+#[inline]
+fn uplift_one(served: &Served, encoding: RgbEncoding, c: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Option<u32> {
+    let m = &served.model;
+    match encoding {
+        RgbEncoding::Linear => m.uplift(c.map(|v| v.clamp(0.0, 1.0)), out),
+        RgbEncoding::Srgb => m.uplift(c.map(|v| Encoding::Srgb.to_linear(v).clamp(0.0, 1.0)), out),
+        RgbEncoding::Srgb8 => m.uplift_srgb8(c.map(|v| v.clamp(0.0, 255.0) as u8), out),
+    }
+    .constraint
+}
+
+/// The standard grid's wavelengths as a JSON array.
+static STANDARD_WAVELENGTHS_JSON: LazyLock<String> = LazyLock::new(|| wavelengths_json(&WavelengthGrid::default()));
+
+fn wavelengths_json(grid: &WavelengthGrid) -> String {
+    let mut s = String::with_capacity(grid.len() * 8 + 2);
+    s.push('[');
+    let mut b = ryu::Buffer::new();
+    for (i, w) in grid.wavelengths().into_iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        s.push_str(b.format(w));
+    }
+    s.push(']');
+    s
+}
+
+#[inline]
+fn push_f32(out: &mut Vec<u8>, b: &mut ryu::Buffer, v: f32) {
+    if v.is_finite() {
+        out.extend_from_slice(b.format_finite(v).as_bytes());
+    } else {
+        out.extend_from_slice(b"null");
+    }
+}
+
+/// Writes rows `range` of the job: spectra JSON into `spectra`, constraint names into `names`,
+/// each element preceded by a comma unless it is row 0.
+fn json_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, spectra: &mut Vec<u8>, names: &mut Vec<u8>) -> usize {
+    let mut buf = [0f32; N_SAMPLES];
+    let mut resampled = Vec::with_capacity(if job.grid.is_standard() { 0 } else { job.grid.len() });
+    let mut b = ryu::Buffer::new();
+    let mut hits = 0;
+    for i in range {
+        let k = uplift_one(served, job.encoding, job.rgb[i], &mut buf);
+        if i > 0 {
+            spectra.push(b',');
+            names.push(b',');
+        }
+        spectra.push(b'[');
+        let row: &[f32] = if job.grid.is_standard() {
+            &buf
+        } else {
+            resampled.clear();
+            job.grid.resample_into(&buf, &mut resampled);
+            &resampled
+        };
+        for (j, &v) in row.iter().enumerate() {
+            if j > 0 {
+                spectra.push(b',');
+            }
+            push_f32(spectra, &mut b, v);
+        }
+        spectra.push(b']');
+        match k.and_then(|k| served.constraint_json.get(k as usize)) {
+            Some(n) => {
+                hits += 1;
+                names.extend_from_slice(n.as_bytes());
+            }
+            None => names.extend_from_slice(b"null"),
+        }
+    }
+    hits
+}
+
+/// Writes rows `range` as little-endian f32 into `out` (exactly `range.len() × samples × 4` bytes).
+fn binary_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, out: &mut [u8]) -> usize {
+    let mut buf = [0f32; N_SAMPLES];
+    let mut resampled = Vec::with_capacity(if job.grid.is_standard() { 0 } else { job.grid.len() });
+    let row_bytes = job.grid.len() * 4;
+    let mut hits = 0;
+    for (i, dst) in range.zip(out.chunks_exact_mut(row_bytes)) {
+        if uplift_one(served, job.encoding, job.rgb[i], &mut buf).is_some() {
+            hits += 1;
+        }
+        let row: &[f32] = if job.grid.is_standard() {
+            &buf
+        } else {
+            resampled.clear();
+            job.grid.resample_into(&buf, &mut resampled);
+            &resampled
+        };
+        for (d, v) in dst.chunks_exact_mut(4).zip(row) {
+            d.copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    hits
+}
+
+/// Computes the answer. With `parallel`, large batches are split into chunks over the current
+/// rayon pool (call it only from a pool thread); the batch stops early when `cancel` is set.
+pub fn compute(served: &Served, job: &Job, format: Format, parallel: bool, cancel: Option<&Cancel>) -> Result<Output, Problem> {
+    let n = job.rgb.len();
+    let samples = job.grid.len();
+    let parallel = parallel && n * samples >= PARALLEL_SAMPLES;
+    let cancelled = || cancel.is_some_and(|c| c.is_cancelled());
+    let gone = || Problem::new(Kind::Timeout, "the request was abandoned before its batch finished");
+    let hits;
+    let body = match format {
+        Format::Binary => {
+            let mut body = vec![0u8; n * samples * 4];
+            if parallel {
+                hits = body
+                    .par_chunks_mut(CHUNK * samples * 4)
+                    .enumerate()
+                    .map(|(c, out)| {
+                        if cancelled() {
+                            return 0;
+                        }
+                        let start = c * CHUNK;
+                        binary_rows(served, job, start..(start + CHUNK).min(n), out)
+                    })
+                    .sum();
+            } else {
+                hits = binary_rows(served, job, 0..n, &mut body);
+            }
+            body
+        }
+        Format::Json => {
+            let wl = if job.grid.is_standard() { STANDARD_WAVELENGTHS_JSON.clone() } else { wavelengths_json(&job.grid) };
+            let est = n * (samples * 11 + 24) + wl.len() + 64;
+            let mut body = Vec::with_capacity(est);
+            body.extend_from_slice(b"{\"model\":");
+            body.extend_from_slice(served.id_json.as_bytes());
+            body.extend_from_slice(b",\"wavelengths\":");
+            body.extend_from_slice(wl.as_bytes());
+            body.extend_from_slice(b",\"spectra\":[");
+            let mut names = Vec::with_capacity(n * 6);
+            if parallel {
+                let parts: Vec<(Vec<u8>, Vec<u8>, usize)> = (0..n.div_ceil(CHUNK))
+                    .into_par_iter()
+                    .map(|c| {
+                        let (mut s, mut k) = (Vec::new(), Vec::new());
+                        if cancelled() {
+                            return (s, k, 0);
+                        }
+                        let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                        s.reserve(range.len() * (samples * 11 + 4));
+                        k.reserve(range.len() * 6);
+                        let h = json_rows(served, job, range, &mut s, &mut k);
+                        (s, k, h)
+                    })
+                    .collect();
+                let mut h = 0;
+                body.reserve(parts.iter().map(|p| p.0.len()).sum());
+                for (s, k, hc) in parts {
+                    body.extend_from_slice(&s);
+                    names.extend_from_slice(&k);
+                    h += hc;
+                }
+                hits = h;
+            } else {
+                hits = json_rows(served, job, 0..n, &mut body, &mut names);
+            }
+            body.extend_from_slice(b"],\"constraints\":[");
+            body.extend_from_slice(&names);
+            body.extend_from_slice(b"]}");
+            body
+        }
+    };
+    if cancelled() {
+        return Err(gone());
+    }
+    Ok(Output { body, rows: n, samples, hits })
+}
+
+/// The `X-Wavelengths` header value, `start:end:step`.
+pub fn grid_header(grid: &WavelengthGrid) -> String {
+    format!("{}:{}:{}", grid.start, grid.end, grid.step)
+}

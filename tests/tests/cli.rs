@@ -1,0 +1,244 @@
+//! The `uplift` command line as users script it: fit, query (streaming, errors), inspect, eval,
+//! damaged model files and bad constraint files.
+
+use integration_tests::{binary, Scratch};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+
+fn uplift(args: &[&str]) -> Output {
+    Command::new(binary("uplift")).args(args).output().expect("run uplift")
+}
+
+fn uplift_stdin(args: &[&str], input: &str) -> Output {
+    let mut child = Command::new(binary("uplift"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn uplift");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let text = input.to_string();
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(text.as_bytes());
+    });
+    let out = child.wait_with_output().expect("wait");
+    writer.join().expect("writer");
+    out
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A small constrained model (depth 3, the 14 CIE test colours), fitted once for all tests.
+fn model() -> &'static Path {
+    static MODEL: OnceLock<(Scratch, PathBuf)> = OnceLock::new();
+    let (_, path) = MODEL.get_or_init(|| {
+        let dir = Scratch::new("cli-model");
+        let path = dir.0.join("tcs.uplift");
+        let out = uplift(&["fit", "--out", path.to_str().unwrap(), "--depth", "3", "--atlas", "tcs", "--quiet"]);
+        assert!(out.status.success(), "fit failed: {}", text(&out.stderr));
+        (dir, path)
+    });
+    path
+}
+
+#[test]
+fn fit_reports_and_inspect_describes_the_model() {
+    let dir = Scratch::new("fit");
+    let path = dir.0.join("m.uplift");
+    let report = dir.0.join("report.json");
+    let out = uplift(&[
+        "fit", "--out", path.to_str().unwrap(), "--depth", "2", "--atlas", "tcs", "--report", report.to_str().unwrap(), "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("fitted 125 base points"), "{err}");
+    let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(rep["report"]["constraints_given"], 14);
+    assert!(rep["file_bytes"].as_u64().unwrap() > 1000);
+
+    let out = uplift(&["inspect", path.to_str().unwrap()]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["base_cells"], 4);
+    let kept = v["constraints"].as_u64().unwrap();
+    let rejected = v["report"]["rejected"].as_array().unwrap().len() as u64;
+    assert_eq!(kept + rejected, 14, "every test colour is kept or reported");
+    assert!(v["leaves"].as_u64().unwrap() >= 64);
+    assert!(v["bytes"]["cached_spectra"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn query_answers_each_line_in_order() {
+    let m = model().to_str().unwrap();
+    let out = uplift_stdin(&["query", "--model", m, "--encoding", "linear"], "0.2 0.4 0.6\n\n# grey next\n0.5,0.5,0.5\n1 1 1\n0 0 0\n");
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let lines: Vec<Vec<f32>> = text(&out.stdout).lines().map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(lines.len(), 4);
+    assert!(lines.iter().all(|l| l.len() == 81 && l.iter().all(|v| (0.0..=1.0).contains(v))));
+    assert!(lines[1].iter().all(|v| (v - 0.5).abs() < 1e-3), "grey uplifts to a flat spectrum");
+    assert!(lines[2].iter().all(|v| (v - 1.0).abs() < 1e-6));
+    assert!(lines[3].iter().all(|v| v.abs() < 1e-6));
+
+    let out = uplift_stdin(&["query", "--model", m, "--wavelengths", "400:700:10", "--header"], "0.2 0.4 0.6\n");
+    let t = text(&out.stdout);
+    let mut it = t.lines();
+    assert_eq!(it.next().unwrap().split(',').count(), 31);
+    assert_eq!(it.next().unwrap().split(',').count(), 31);
+}
+
+#[test]
+fn query_names_the_bad_line() {
+    let m = model().to_str().unwrap();
+    for (input, needle) in [
+        ("0.1 0.2 0.3\n0.2 0.4\n", "line 2: expected 3 values"),
+        ("0.2 nan 0.3\n", "line 1: NaN"),
+        ("0.1 0.1 0.1\n0.1 0.1 0.1\n1.2 0 0\n", "line 3: r = 1.2 lies outside"),
+        ("0.1 x 0.3\n", "line 1: \"x\" is not a number"),
+        ("-0.5 0 0\n", "line 1: r = -0.5"),
+    ] {
+        let out = uplift_stdin(&["query", "--model", m], input);
+        assert_eq!(out.status.code(), Some(2), "{input:?}");
+        let err = text(&out.stderr);
+        assert!(err.contains(needle), "{input:?}: {err}");
+        // Lines before the bad one were answered.
+        let good = input.lines().take_while(|l| !l.contains(needle.split(':').next().unwrap())).count();
+        assert!(text(&out.stdout).lines().count() <= good);
+    }
+    let out = uplift_stdin(&["query", "--model", m, "--clamp"], "1.2 0 0\n0.5 0.5 0.5\n");
+    assert!(out.status.success());
+    assert_eq!(text(&out.stdout).lines().count(), 2);
+    assert!(text(&out.stderr).contains("clamped 1 line"));
+    let out = uplift_stdin(&["query", "--model", m, "--encoding", "srgb8"], "255 0 0\n12 200 7\n");
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = uplift_stdin(&["query", "--model", m, "--encoding", "srgb8"], "2.5 0 0\n");
+    assert_eq!(out.status.code(), Some(2));
+    let out = uplift_stdin(&["query", "--model", m, "--encoding", "cmyk"], "");
+    assert_eq!(out.status.code(), Some(2));
+    let out = uplift_stdin(&["query", "--model", m, "--wavelengths", "300:800:5"], "");
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn query_streams_a_long_pipe() {
+    let m = model().to_str().unwrap();
+    let n = 200_000usize;
+    let mut child = Command::new(binary("uplift"))
+        .args(["query", "--model", m])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || {
+        let mut w = std::io::BufWriter::new(&mut stdin);
+        for i in 0..n {
+            let v = (i % 1000) as f64 / 999.0;
+            writeln!(w, "{v} {} {}", 1.0 - v, (v * 7.0).fract()).unwrap();
+        }
+    });
+    let reader = BufReader::new(child.stdout.take().unwrap());
+    let mut count = 0;
+    for line in reader.lines() {
+        let line = line.unwrap();
+        if count == 0 {
+            assert_eq!(line.split(',').count(), 81);
+        }
+        count += 1;
+    }
+    writer.join().unwrap();
+    assert!(child.wait().unwrap().success());
+    assert_eq!(count, n);
+}
+
+#[test]
+fn damaged_model_files_are_clear_errors() {
+    let dir = Scratch::new("damage");
+    let bytes = std::fs::read(model()).unwrap();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("truncated", bytes[..bytes.len() / 3].to_vec(), "truncated"),
+        ("flipped", {
+            let mut b = bytes.clone();
+            let i = b.len() - 100;
+            b[i] ^= 1;
+            b
+        }, "checksum"),
+        ("foreign", b"{\"not\": \"a model\"}".to_vec(), "not an uplift model file"),
+        ("empty", vec![], "not an uplift model file"),
+    ];
+    for (name, data, needle) in cases {
+        let p = dir.0.join(name);
+        std::fs::write(&p, data).unwrap();
+        let out = uplift(&["inspect", p.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        assert!(text(&out.stderr).contains(needle), "{name}: {}", text(&out.stderr));
+        let out = uplift_stdin(&["query", "--model", p.to_str().unwrap()], "0.1 0.2 0.3\n");
+        assert_eq!(out.status.code(), Some(2), "{name}");
+    }
+    let out = uplift(&["inspect", dir.0.join("missing").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+}
+
+#[test]
+fn bad_constraint_files_are_reported_or_refused() {
+    let dir = Scratch::new("constraints");
+    let header: Vec<String> = (0..81).map(|i| (380 + 5 * i).to_string()).collect();
+    let row = |name: &str, f: &dyn Fn(usize) -> String| -> String {
+        let v: Vec<String> = (0..81).map(f).collect();
+        format!("{name},{}", v.join(","))
+    };
+    let csv = [
+        format!("name,{}", header.join(",")),
+        row("good", &|i| format!("{:.4}", 0.2 + 0.5 * i as f64 / 80.0)),
+        row("has-nan", &|i| if i == 40 { "nan".into() } else { "0.3".into() }),
+        row("negative", &|i| if i == 3 { "-0.4".into() } else { "0.3".into() }),
+        row("too-bright", &|i| if i == 60 { "1.3".into() } else { "0.3".into() }),
+    ]
+    .join("\n");
+    let file = dir.0.join("set.csv");
+    std::fs::write(&file, csv).unwrap();
+    let out_model = dir.0.join("m.uplift");
+    let out = uplift(&["fit", "--out", out_model.to_str().unwrap(), "--depth", "2", "--constraints", file.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    for name in ["has-nan", "negative", "too-bright"] {
+        assert!(err.contains(&format!("skipped {name}")), "{name} not reported: {err}");
+    }
+    let out = uplift(&["inspect", out_model.to_str().unwrap()]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["constraints"], 1);
+
+    for (name, content) in [("empty.csv", ""), ("header-only.csv", "name,380,385\n"), ("garbage.csv", "\u{0}\u{1}binary")] {
+        let p = dir.0.join(name);
+        std::fs::write(&p, content).unwrap();
+        let out = uplift(&["fit", "--out", dir.0.join("x.uplift").to_str().unwrap(), "--depth", "2", "--constraints", p.to_str().unwrap(), "--quiet"]);
+        assert_eq!(out.status.code(), Some(2), "{name}: {}", text(&out.stderr));
+        assert!(!text(&out.stderr).is_empty());
+        assert!(!dir.0.join("x.uplift").exists(), "{name}: no model written on error");
+    }
+    let out = uplift(&["fit", "--out", dir.0.join("y.uplift").to_str().unwrap(), "--atlas", "pantone"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = uplift(&["fit", "--out", dir.0.join("y.uplift").to_str().unwrap(), "--gamut", "cmyk"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn eval_measures_round_trip_continuity_and_reproduction() {
+    let m = model().to_str().unwrap();
+    let out = uplift(&["eval", "--model", m, "--atlas", "tcs", "--samples", "500", "--lines", "20", "--illuminants", "D65,FL11,FL2,A", "--json"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["round_trip_d65"]["delta_e2000"]["max"].as_f64().unwrap() < 0.1);
+    assert_eq!(v["round_trip_d65"]["out_of_bounds"], 0);
+    assert!(v["continuity"]["delta_e2000"]["count"].as_u64().unwrap() > 1000);
+    let repro = v["constraints"]["reproduction"].as_array().unwrap();
+    assert_eq!(repro.len(), 4);
+    let fl11 = repro.iter().find(|r| r["illuminant"] == "F11").unwrap();
+    assert!(fl11["delta_e76"]["max"].as_f64().unwrap() < 0.5, "{fl11}");
+    let out = uplift(&["eval", "--model", m, "--illuminants", "F13"]);
+    assert_eq!(out.status.code(), Some(2));
+}
