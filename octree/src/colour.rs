@@ -124,10 +124,25 @@ impl Illuminant {
         Self::from_cie("D65", CieIlluminant::D65)
     }
 
+    /// Takes the crate's 1 nm data onto the 5 nm grid.
+    ///
+    /// Smooth sources (D, A, E, LED) are sampled every 5 nm. The fluorescent lamps carry their
+    /// mercury lines as 1 nm spikes, so point samples would miss or overweight them; for those the
+    /// 5 nm value is the 1 nm data under a triangular 5 nm bandpass (weights 1–5–1 over ±4 nm),
+    /// which reproduces CIE's published 5 nm F tables (F2 at 405 nm: 15.69). Where the window
+    /// would leave the range (380 and 780 nm) the point sample is used.
     fn from_cie(name: &'static str, cie: CieIlluminant) -> Illuminant {
         let one_nm: &colorimetry::spectrum::Spectrum = cie.illuminant().as_ref();
         let data = one_nm.as_array();
-        Illuminant { name, spd: std::array::from_fn(|i| data[5 * i]) }
+        let lines = name.starts_with('F');
+        let spd = std::array::from_fn(|i| {
+            let c = 5 * i;
+            if !lines || c < 4 || c + 4 >= data.len() {
+                return data[c];
+            }
+            (0..9).map(|k| data[c + k - 4] * (5.0 - (k as f64 - 4.0).abs())).sum::<f64>() / 25.0
+        });
+        Illuminant { name, spd }
     }
 }
 

@@ -271,7 +271,8 @@ fn regular_grid(start: f64, step: f64, n: usize) -> Vec<f64> {
     (0..n).map(|i| start + step * i as f64).collect()
 }
 
-/// 100 when the largest value of the set exceeds [`PERCENT_THRESHOLD`] (with a note), else 1.
+/// Reads the whole set as percent (scale 100, with a note) when its largest value exceeds
+/// [`PERCENT_THRESHOLD`].
 fn detect_percent(items: &mut [Item], report: &mut ReadReport) {
     let mut max = f64::NEG_INFINITY;
     let mut at_entry = String::new();

@@ -96,13 +96,18 @@ mod tests {
     #[test]
     fn bounded_mix_keeps_rgb_and_bounds() {
         let space = RgbSpace::new(Gamut::Srgb);
-        let f = Family::new(&space, &chip());
-        let x = f.p + DVec3::new(0.3, -0.2, 0.1);
-        let far = f.at(x);
-        let base = crate::moments::reconstruct(&crate::fit::fit_coefficients(&space, x, &[0.5, 0.0, 0.0], &Default::default()).coeffs).unwrap();
-        let (m, s) = bounded_mix(&base, &far);
-        assert!(s < 1.0);
+        // Target: mid grey plus a large wiggle whose RGB is projected out, so it leaves [0, 1].
+        let f = Family::new(&space, &[0.5; N_SAMPLES]);
+        let wiggle: Samples = std::array::from_fn(|i| 0.9 * (i as f64 / 3.0).sin());
+        let x = f.p + space.rgb(&wiggle);
+        let wild: Samples = std::array::from_fn(|i| 0.5 + wiggle[i] - (f.at(x)[i] - 0.5));
+        assert!((space.rgb(&wild) - f.p).length() < 1e-9);
+        assert!(wild.iter().any(|v| *v < 0.0 || *v > 1.0));
+        let (m, s) = bounded_mix(&[0.5; N_SAMPLES], &wild);
+        assert!(s > 0.0 && s < 1.0, "{s}");
         assert!(m.iter().all(|v| (0.0..=1.0).contains(v)));
-        assert!((space.rgb(&m) - x).length() < 1e-5);
+        assert!(m.iter().any(|v| *v == 0.0 || *v == 1.0), "goes as far as the bounds allow");
+        assert!((space.rgb(&m) - f.p).length() < 1e-9);
     }
+
 }

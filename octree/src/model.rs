@@ -154,6 +154,8 @@ pub struct StoredConstraint {
     pub source: String,
     /// Its spectrum.
     pub representation: Representation,
+    /// Linear RGB of the measurement: where it is placed and comes back exactly.
+    pub rgb: [f64; 3],
     /// Depth of its leaf.
     pub depth: u8,
     /// Influence radius `R_k`.
@@ -301,7 +303,17 @@ struct Prepared {
     name: String,
     source: String,
     represented: crate::represent::Represented,
+    /// Linear RGB of the measurement.
     p: DVec3,
+    /// The stored spectrum moved onto `p` within its family ([`placed_spectrum`]).
+    spectrum: Samples,
+}
+
+/// A stored spectrum moved within its metameric family onto the measurement's RGB `p`, so the
+/// constraint's RGB is exact even when its moments round the shape (as far as `[0, 1]` allows).
+pub fn placed_spectrum(space: &RgbSpace, stored: &Samples, p: DVec3) -> Samples {
+    let fam = Family::new(space, stored);
+    bounded_mix(stored, &fam.at(p)).0
 }
 
 impl Model {
@@ -335,7 +347,7 @@ impl Model {
 
         let stored = place_constraints(config, &space, constraints, &mut report, progress);
         progress(Stage::Tree, 0, 1);
-        let shape = build_shape(&space, config.base_depth, &stored);
+        let shape = build_shape(config.base_depth, &stored);
         let data = ModelData {
             config: config.clone(),
             base_coeffs: grid.coeffs,
@@ -389,13 +401,15 @@ impl Model {
         let mut leaf_constraint = vec![NONE; tree.leaves().len()];
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
-            let s = c.representation.spectrum().map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
-            let fam = Family::new(&space, &s);
-            if check_rgb(fam.p.to_array()).is_err() || !(c.radius > 0.0) || c.depth as u32 > MAX_DEPTH {
+            let stored = c.representation.spectrum().map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
+            if check_rgb(c.rgb).is_err() || !(c.radius > 0.0) || c.depth as u32 > MAX_DEPTH {
                 return Err(bad(format!("constraint {} lies outside the cube or has no radius", c.name)));
             }
-            let b = cell_box(fam.p, c.depth as u32);
-            let (leaf, origin) = tree.leaf_of_cell(cell_of(fam.p.to_array()));
+            let p = DVec3::from_array(c.rgb);
+            let mut fam = Family::new(&space, &placed_spectrum(&space, &stored, p));
+            fam.p = p;
+            let b = cell_box(p, c.depth as u32);
+            let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
             if origin != b.0 || tree.leaves()[leaf as usize].depth != c.depth || leaf_constraint[leaf as usize] != NONE {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
             }
@@ -601,8 +615,7 @@ fn place_constraints(
             if let Some((i, v)) = c.reflectance.iter().enumerate().find(|(_, v)| !(0.0..=1.0).contains(*v)) {
                 return Err(reject(format!("reflectance {v} at {} nm is not in [0, 1]", crate::spectrum::wavelength(i))));
             }
-            let represented = sufficient(&c.reflectance, &judges, config.coefficient_threshold, config.coefficient_cap);
-            let p = space.rgb(&represented.spectrum);
+            let p = space.rgb(&c.reflectance);
             if check_rgb(p.to_array()).is_err() {
                 return Err(reject(format!(
                     "outside the {} gamut (linear rgb {:.4} {:.4} {:.4}); a wider gamut keeps it",
@@ -612,7 +625,9 @@ fn place_constraints(
                     p.z
                 )));
             }
-            Ok(Prepared { name: c.name.clone(), source: c.source.clone(), represented, p })
+            let represented = sufficient(&c.reflectance, &judges, config.coefficient_threshold, config.coefficient_cap);
+            let spectrum = placed_spectrum(space, &represented.spectrum, p);
+            Ok(Prepared { name: c.name.clone(), source: c.source.clone(), represented, p, spectrum })
         })
         .collect();
     let mut kept: Vec<Prepared> = vec![];
@@ -657,7 +672,7 @@ fn place_constraints(
         .par_iter()
         .zip(&nn)
         .map(|(c, &d)| {
-            let fam = Family::new(space, &c.represented.spectrum);
+            let fam = Family::new(space, &c.spectrum);
             let mut depth = config.base_depth;
             while depth < MAX_DEPTH && (1.0 / (1u64 << depth) as f64) > d / 3.0 {
                 depth += 1;
@@ -689,6 +704,7 @@ fn place_constraints(
             name: c.name,
             source: c.source,
             representation: c.represented.representation,
+            rgb: c.p.to_array(),
             depth: depth as u8,
             radius: config.influence.min(gap as f64 / SCALE as f64),
         })
@@ -773,15 +789,10 @@ fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
 
 /// The tree: regular to `base_depth`; around each constraint, cells touching its leaf as small
 /// as the leaf, cells within its radius no larger than the radius; its own leaf never split.
-fn build_shape(space: &RgbSpace, base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
-    // RGB recomputed from the stored representation, exactly as `from_data` will.
+fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
     let geo: Vec<((Lattice, u32), u32)> = constraints
         .iter()
-        .filter_map(|c| {
-            let s = c.representation.spectrum().ok()?;
-            let p = space.rgb(&s);
-            Some((cell_box(p, c.depth as u32), (c.radius * SCALE as f64) as u32))
-        })
+        .map(|c| (cell_box(DVec3::from_array(c.rgb), c.depth as u32), (c.radius * SCALE as f64) as u32))
         .collect();
     // Bucket constraints by the base cells their influence box overlaps.
     let cells = 1u32 << base_depth;

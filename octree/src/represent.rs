@@ -110,7 +110,8 @@ mod tests {
 
     #[test]
     fn smooth_spectrum_needs_few_coefficients() {
-        let s: Samples = std::array::from_fn(|i| 0.3 + 0.2 * (i as f64 / 80.0));
+        // A smooth bump; a linear ramp would not do: mirrored, it has kinks at both ends.
+        let s: Samples = std::array::from_fn(|i| 0.4 + 0.15 * (std::f64::consts::PI * i as f64 / 80.0).cos());
         let r = sufficient(&s, &judges(), 0.05, 31);
         assert!(r.representation.coefficient_count().unwrap() <= 8, "{:?}", r.representation.len());
         assert!(r.worst_delta_e <= 0.05);

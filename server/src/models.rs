@@ -52,7 +52,7 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
         let entries = std::fs::read_dir(dir).map_err(|e| bad(format!("--models-dir {}: {e}", dir.display())))?;
         let mut found: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == MODEL_EXTENSION))
+            .filter(|p| p.is_file() && is_model_file(p))
             .collect();
         if found.is_empty() {
             return Err(bad(format!("--models-dir {}: no *.{MODEL_EXTENSION} files", dir.display())));

@@ -265,14 +265,16 @@ pub async fn finish_problems(State(ctx): State<Arc<ProblemContext>>, req: Reques
             if is_problem {
                 return res;
             }
-            Arc::new(problem_for_status(status, &method, &instance, &ctx, &res))
+            Arc::new(problem_for_status(status, &method, &instance, &ctx))
         }
         None => return res,
     };
     let body = problem.body(&instance, &request_id);
     let bytes = serde_json::to_vec(&body).unwrap_or_default();
-    if status.is_server_error() {
-        tracing::warn!(request_id = %request_id, status = status.as_u16(), detail = %problem.detail, "request failed");
+    if problem.kind == Kind::Internal {
+        tracing::error!(request_id = %request_id, status = status.as_u16(), detail = %problem.detail, "request failed");
+    } else if status.is_server_error() {
+        tracing::info!(request_id = %request_id, status = status.as_u16(), detail = %problem.detail, "request refused");
     } else {
         tracing::debug!(request_id = %request_id, status = status.as_u16(), detail = %problem.detail, "request rejected");
     }
@@ -283,15 +285,14 @@ pub async fn finish_problems(State(ctx): State<Arc<ProblemContext>>, req: Reques
 }
 
 /// A problem for an error response some layer made without one.
-fn problem_for_status(status: StatusCode, method: &axum::http::Method, path: &str, ctx: &ProblemContext, res: &Response) -> Problem {
+fn problem_for_status(status: StatusCode, method: &axum::http::Method, path: &str, ctx: &ProblemContext) -> Problem {
     match status {
         StatusCode::PAYLOAD_TOO_LARGE => Problem::new(
             Kind::BodyTooLarge,
             format!("request body exceeds {} bytes (--max-body-bytes)", ctx.max_body_bytes),
         ),
         StatusCode::METHOD_NOT_ALLOWED => {
-            let allow = res.headers().get(header::ALLOW).and_then(|v| v.to_str().ok()).unwrap_or("");
-            Problem::new(Kind::MethodNotAllowed, format!("{method} is not allowed on {path}; allowed: {allow}"))
+            Problem::new(Kind::MethodNotAllowed, format!("{method} is not allowed on {path}; the Allow header lists the methods"))
         }
         StatusCode::NOT_FOUND => Problem::new(Kind::NotFound, format!("no route {method} {path}; see /openapi.json")),
         StatusCode::INTERNAL_SERVER_ERROR => Problem::new(Kind::Internal, "the server hit a bug handling this request"),

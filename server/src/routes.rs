@@ -216,7 +216,7 @@ fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
     } else {
         Err(Problem::new(
             Kind::UnsupportedMediaType,
-            format!("Content-Type {media:?} is not JSON; send the body as application/json"),
+            format!("Content-Type {media:?} is not JSON; send the body as application/json (curl: -H 'Content-Type: application/json')"),
         ))
     }
 }
@@ -311,7 +311,7 @@ pub async fn uplift_get(
     let Query(q) = query.map_err(|e| {
         let text = e.body_text();
         let text = text.strip_prefix("Failed to deserialize query string: ").unwrap_or(&text);
-        let kind = if text.starts_with("unknown variant") { Kind::InvalidValue } else { Kind::MalformedQuery };
+        let kind = if text.contains("unknown variant") { Kind::InvalidValue } else { Kind::MalformedQuery };
         Problem::new(kind, format!("query: {text}"))
     })?;
     let job = uplift::parse_query(q, &st.limits)?;
