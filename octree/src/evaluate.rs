@@ -243,3 +243,9 @@ pub fn reproduction(u: &dyn Uplifter, targets: &[Target], judges: &[Colorimeter]
         })
         .collect()
 }
+
+impl Uplifter for crate::sigmoid::SigmoidTable {
+    fn uplift_linear(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) {
+        self.eval_into(rgb, out);
+    }
+}

@@ -228,7 +228,7 @@ pub struct ByteCounts {
     pub constraint_spectra: usize,
     /// Tree topology.
     pub tree_shape: usize,
-    /// Vertex spectra cached in memory (f32, 81 per vertex).
+    /// Vertex spectra cached in memory (16-bit fixed point, 81 per vertex).
     pub cached_spectra: usize,
 }
 
@@ -264,7 +264,7 @@ pub struct Model {
     data: ModelData,
     space: Arc<RgbSpace>,
     tree: Octree,
-    spectra: Vec<f32>,
+    spectra: Vec<Stored>,
     leaf_constraint: Vec<u32>,
     families: Vec<Family>,
     snap: HashMap<[u8; 3], u32>,
@@ -430,21 +430,7 @@ impl Model {
         let loc = self.tree.locate(rgb);
         let leaf = &self.tree.leaves()[loc.leaf as usize];
         let w = trilinear_weights(loc.t);
-        let s = &self.spectra;
-        let c: [&[f32]; 8] = std::array::from_fn(|i| {
-            let o = leaf.corners[i] as usize * N_SAMPLES;
-            &s[o..o + N_SAMPLES]
-        });
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = w[0] * c[0][i]
-                + w[1] * c[1][i]
-                + w[2] * c[2][i]
-                + w[3] * c[3][i]
-                + w[4] * c[4][i]
-                + w[5] * c[5][i]
-                + w[6] * c[6][i]
-                + w[7] * c[7][i];
-        }
+        blend8(&self.spectra, &leaf.corners, &w, out);
         let k = self.leaf_constraint[loc.leaf as usize];
         Hit { constraint: (k != NONE).then_some(k) }
     }
@@ -500,7 +486,7 @@ impl Model {
 
     /// Bytes of the cached vertex spectra in memory.
     pub fn cache_bytes(&self) -> usize {
-        self.spectra.len() * 4
+        self.spectra.len() * std::mem::size_of::<Stored>()
     }
 
     /// Serialises to the file layout: magic, version (u32 LE), payload length (u64 LE),
@@ -837,7 +823,7 @@ fn vertex_spectra(
     constraints: &[StoredConstraint],
     families: &[Family],
     boxes: &[(Lattice, u32)],
-) -> Vec<f32> {
+) -> Vec<Stored> {
     let n = 1usize << base_depth;
     let unit = SCALE >> base_depth;
     let side = n + 1;
@@ -892,8 +878,8 @@ fn vertex_spectra(
     }
 
     let verts = tree.vertices();
-    let mut spectra = vec![0f32; verts.len() * N_SAMPLES];
-    spectra.par_chunks_mut(N_SAMPLES).enumerate().for_each(|(v, out)| {
+    let mut spectra = vec![[0u16; N_SAMPLES]; verts.len()];
+    spectra.par_iter_mut().enumerate().for_each(|(v, out)| {
         let pos = verts[v];
         let b = base_at(pos);
         let value = match influenced.get(&(v as u32)) {
@@ -912,9 +898,7 @@ fn vertex_spectra(
                 bounded_mix(&b, &target).0
             }
         };
-        for i in 0..N_SAMPLES {
-            out[i] = value[i] as f32;
-        }
+        *out = quantize(&value);
     });
 
     // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on.
@@ -938,17 +922,36 @@ fn vertex_spectra(
         let o = tree.leaf_origin(l);
         let size = (SCALE >> leaf.depth) as f64;
         let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
-        let w = trilinear_weights(t);
         let mut value = [0f32; N_SAMPLES];
-        for (c, &wc) in w.iter().enumerate() {
-            let off = leaf.corners[c] as usize * N_SAMPLES;
-            for i in 0..N_SAMPLES {
-                value[i] += wc * spectra[off + i];
-            }
-        }
-        spectra[v as usize * N_SAMPLES..(v as usize + 1) * N_SAMPLES].copy_from_slice(&value);
+        blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
+        spectra[v as usize] = quantize(&value.map(|x| x as f64));
     }
     spectra
+}
+
+/// A cached vertex spectrum: reflectance in 16-bit fixed point, `v / 65535` (steps of 1.5e-5).
+///
+/// Half the bytes of `f32` (random queries are bound by memory traffic, not arithmetic), exact
+/// bounds by construction, and an RGB error below 1e-6 after averaging over 81 samples.
+pub type Stored = [u16; N_SAMPLES];
+
+/// Largest stored value, reflectance 1.
+const UNIT: f32 = 65535.0;
+
+/// Rounds a spectrum in `[0, 1]` to [`Stored`].
+fn quantize(s: &Samples) -> Stored {
+    s.map(|v| (v.clamp(0.0, 1.0) * UNIT as f64).round() as u16)
+}
+
+/// `out = Σ w_c · spectra[corners[c]]`: the trilinear blend of a leaf's corner spectra.
+#[inline]
+fn blend8(spectra: &[Stored], corners: &[u32; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
+    let w = w.map(|x| x / UNIT);
+    let c: [&Stored; 8] = std::array::from_fn(|i| &spectra[corners[i] as usize]);
+    for i in 0..N_SAMPLES {
+        let v = |k: usize| c[k][i] as f32;
+        out[i] = (w[0] * v(0) + w[1] * v(1)) + (w[2] * v(2) + w[3] * v(3)) + ((w[4] * v(4) + w[5] * v(5)) + (w[6] * v(6) + w[7] * v(7)));
+    }
 }
 
 /// 8-bit sRGB value → constraint honoured there (the nearest when several round to it).

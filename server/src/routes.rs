@@ -170,7 +170,7 @@ pub fn negotiate(headers: &HeaderMap) -> Result<Format, Problem> {
 
 fn respond(served: &crate::state::Served, job: &Job, out: Output, format: Format) -> Response {
     served.count(out.rows);
-    let mut res = Response::new(Body::from(out.body));
+    let mut res = Response::new(Body::new(uplift::ChunkBody::new(out.chunks)));
     let h = res.headers_mut();
     let model = HeaderValue::from_str(&served.id).unwrap_or(HeaderValue::from_static("?"));
     match format {

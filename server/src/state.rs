@@ -120,7 +120,8 @@ impl Drop for CancelOnDrop {
     }
 }
 
-/// The pool large batches run on: rayon threads at lower priority, at most `threads` batches at once.
+/// The pool large batches run on: rayon threads apart from the async runtime's, at most
+/// `threads` batches at once (more wait for a permit, within the request timeout).
 pub struct Compute {
     pool: rayon::ThreadPool,
     permits: Semaphore,
@@ -128,12 +129,11 @@ pub struct Compute {
 }
 
 impl Compute {
-    /// A pool of `threads` threads (niced, so health checks and small queries come first).
+    /// A pool of `threads` threads.
     pub fn new(threads: usize) -> Result<Compute, rayon::ThreadPoolBuildError> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .thread_name(|i| format!("uplift-compute-{i}"))
-            .start_handler(|_| lower_thread_priority())
             .build()?;
         Ok(Compute { pool, permits: Semaphore::new(threads), threads })
     }
@@ -166,15 +166,6 @@ impl Compute {
             Ok(Ok(r)) => r,
             Ok(Err(_)) | Err(_) => Err(Problem::new(Kind::Internal, "the computation failed (a bug); see the server log")),
         }
-    }
-}
-
-/// Lowers the calling thread's scheduling priority (Linux: nice is per thread).
-fn lower_thread_priority() {
-    #[cfg(target_os = "linux")]
-    // SAFETY: setpriority has no memory-safety preconditions; `who = 0` is the calling thread.
-    unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, 5);
     }
 }
 

@@ -4,6 +4,7 @@
 
 use crate::problem::{Kind, Problem};
 use crate::state::{Cancel, Limits, Served};
+use bytes::Bytes;
 use octree::spectrum::{WavelengthGrid, N_SAMPLES};
 use octree::Encoding;
 use rayon::prelude::*;
@@ -141,16 +142,72 @@ pub enum Format {
     Binary,
 }
 
-/// A computed answer.
+/// A computed answer: the body as chunks (written without copying them together).
 pub struct Output {
-    /// The body.
-    pub body: Vec<u8>,
+    /// The body, in order.
+    pub chunks: Vec<Bytes>,
     /// Colours answered.
     pub rows: usize,
     /// Samples per row.
     pub samples: usize,
     /// Rows that fell in a constraint's voxel.
     pub hits: usize,
+}
+
+impl Output {
+    /// Body length in bytes.
+    pub fn len(&self) -> usize {
+        self.chunks.iter().map(|c| c.len()).sum()
+    }
+
+    /// True for an empty body (never: JSON always has braces; binary of zero rows is empty).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The body joined (for tests and small answers).
+    pub fn to_vec(&self) -> Vec<u8> {
+        self.chunks.concat()
+    }
+}
+
+/// An HTTP body of ready chunks with an exact length (so `Content-Length` is set and each chunk
+/// is written as is).
+pub struct ChunkBody {
+    chunks: std::collections::VecDeque<Bytes>,
+    remaining: u64,
+}
+
+impl ChunkBody {
+    /// A body of these chunks.
+    pub fn new(chunks: Vec<Bytes>) -> ChunkBody {
+        let remaining = chunks.iter().map(|c| c.len() as u64).sum();
+        ChunkBody { chunks: chunks.into_iter().filter(|c| !c.is_empty()).collect(), remaining }
+    }
+}
+
+impl http_body::Body for ChunkBody {
+    type Data = Bytes;
+    type Error = std::convert::Infallible;
+
+    fn poll_frame(
+        mut self: std::pin::Pin<&mut Self>,
+        _cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<Option<Result<http_body::Frame<Bytes>, Self::Error>>> {
+        let next = self.chunks.pop_front();
+        if let Some(b) = &next {
+            self.remaining -= b.len() as u64;
+        }
+        std::task::Poll::Ready(next.map(|b| Ok(http_body::Frame::data(b))))
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.chunks.is_empty()
+    }
+
+    fn size_hint(&self) -> http_body::SizeHint {
+        http_body::SizeHint::with_exact(self.remaining)
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -417,13 +474,12 @@ fn json_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, spectra:
     hits
 }
 
-/// Writes rows `range` as little-endian f32 into `out` (exactly `range.len() × samples × 4` bytes).
-fn binary_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, out: &mut [u8]) -> usize {
+/// Appends rows `range` as little-endian f32 to `out`.
+fn binary_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, out: &mut Vec<u8>) -> usize {
     let mut buf = [0f32; N_SAMPLES];
     let mut resampled = Vec::with_capacity(if job.grid.is_standard() { 0 } else { job.grid.len() });
-    let row_bytes = job.grid.len() * 4;
     let mut hits = 0;
-    for (i, dst) in range.zip(out.chunks_exact_mut(row_bytes)) {
+    for i in range {
         if uplift_one(served, job.encoding, job.rgb[i], &mut buf).is_some() {
             hits += 1;
         }
@@ -434,8 +490,12 @@ fn binary_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, out: &
             job.grid.resample_into(&buf, &mut resampled);
             &resampled
         };
-        for (d, v) in dst.chunks_exact_mut(4).zip(row) {
-            d.copy_from_slice(&v.to_le_bytes());
+        let mut bytes = [0u8; N_SAMPLES * 4];
+        for part in row.chunks(N_SAMPLES) {
+            for (d, v) in bytes.chunks_exact_mut(4).zip(part) {
+                d.copy_from_slice(&v.to_le_bytes());
+            }
+            out.extend_from_slice(&bytes[..part.len() * 4]);
         }
     }
     hits
@@ -448,74 +508,57 @@ pub fn compute(served: &Served, job: &Job, format: Format, parallel: bool, cance
     let samples = job.grid.len();
     let parallel = parallel && n * samples >= PARALLEL_SAMPLES;
     let cancelled = || cancel.is_some_and(|c| c.is_cancelled());
-    let gone = || Problem::new(Kind::Timeout, "the request was abandoned before its batch finished");
-    let hits;
-    let body = match format {
-        Format::Binary => {
-            let mut body = vec![0u8; n * samples * 4];
-            if parallel {
-                hits = body
-                    .par_chunks_mut(CHUNK * samples * 4)
-                    .enumerate()
-                    .map(|(c, out)| {
-                        if cancelled() {
-                            return 0;
-                        }
-                        let start = c * CHUNK;
-                        binary_rows(served, job, start..(start + CHUNK).min(n), out)
-                    })
-                    .sum();
-            } else {
-                hits = binary_rows(served, job, 0..n, &mut body);
-            }
-            body
+    let chunk_rows = if parallel { CHUNK } else { n.max(1) };
+    let n_chunks = n.div_ceil(chunk_rows);
+    // One chunk of rows: (spectra bytes, constraint-name bytes, hits).
+    let work = |c: usize| -> (Vec<u8>, Vec<u8>, usize) {
+        let range = c * chunk_rows..((c + 1) * chunk_rows).min(n);
+        if cancelled() {
+            return (Vec::new(), Vec::new(), 0);
         }
-        Format::Json => {
-            let wl = if job.grid.is_standard() { STANDARD_WAVELENGTHS_JSON.clone() } else { wavelengths_json(&job.grid) };
-            let est = n * (samples * 11 + 24) + wl.len() + 64;
-            let mut body = Vec::with_capacity(est);
-            body.extend_from_slice(b"{\"model\":");
-            body.extend_from_slice(served.id_json.as_bytes());
-            body.extend_from_slice(b",\"wavelengths\":");
-            body.extend_from_slice(wl.as_bytes());
-            body.extend_from_slice(b",\"spectra\":[");
-            let mut names = Vec::with_capacity(n * 6);
-            if parallel {
-                let parts: Vec<(Vec<u8>, Vec<u8>, usize)> = (0..n.div_ceil(CHUNK))
-                    .into_par_iter()
-                    .map(|c| {
-                        let (mut s, mut k) = (Vec::new(), Vec::new());
-                        if cancelled() {
-                            return (s, k, 0);
-                        }
-                        let range = c * CHUNK..((c + 1) * CHUNK).min(n);
-                        s.reserve(range.len() * (samples * 11 + 4));
-                        k.reserve(range.len() * 6);
-                        let h = json_rows(served, job, range, &mut s, &mut k);
-                        (s, k, h)
-                    })
-                    .collect();
-                let mut h = 0;
-                body.reserve(parts.iter().map(|p| p.0.len()).sum());
-                for (s, k, hc) in parts {
-                    body.extend_from_slice(&s);
-                    names.extend_from_slice(&k);
-                    h += hc;
-                }
-                hits = h;
-            } else {
-                hits = json_rows(served, job, 0..n, &mut body, &mut names);
+        match format {
+            Format::Binary => {
+                let mut out = Vec::with_capacity(range.len() * samples * 4);
+                let h = binary_rows(served, job, range, &mut out);
+                (out, Vec::new(), h)
             }
-            body.extend_from_slice(b"],\"constraints\":[");
-            body.extend_from_slice(&names);
-            body.extend_from_slice(b"]}");
-            body
+            Format::Json => {
+                let mut s = Vec::with_capacity(range.len() * (samples * 11 + 4));
+                let mut k = Vec::with_capacity(range.len() * 6);
+                let h = json_rows(served, job, range, &mut s, &mut k);
+                (s, k, h)
+            }
         }
     };
+    let parts: Vec<(Vec<u8>, Vec<u8>, usize)> =
+        if parallel { (0..n_chunks).into_par_iter().map(work).collect() } else { (0..n_chunks).map(work).collect() };
     if cancelled() {
-        return Err(gone());
+        return Err(Problem::new(Kind::Timeout, "the request was abandoned before its batch finished"));
     }
-    Ok(Output { body, rows: n, samples, hits })
+    let hits = parts.iter().map(|p| p.2).sum();
+    let mut chunks = Vec::with_capacity(2 * parts.len() + 3);
+    match format {
+        Format::Binary => chunks.extend(parts.into_iter().map(|p| Bytes::from(p.0))),
+        Format::Json => {
+            let wl = if job.grid.is_standard() { STANDARD_WAVELENGTHS_JSON.as_str() } else { &wavelengths_json(&job.grid) };
+            let mut head = Vec::with_capacity(wl.len() + served.id_json.len() + 32);
+            head.extend_from_slice(b"{\"model\":");
+            head.extend_from_slice(served.id_json.as_bytes());
+            head.extend_from_slice(b",\"wavelengths\":");
+            head.extend_from_slice(wl.as_bytes());
+            head.extend_from_slice(b",\"spectra\":[");
+            chunks.push(Bytes::from(head));
+            let mut names = Vec::with_capacity(parts.iter().map(|p| p.1.len()).sum::<usize>() + 20);
+            names.extend_from_slice(b"],\"constraints\":[");
+            for (s, k, _) in parts {
+                chunks.push(Bytes::from(s));
+                names.extend_from_slice(&k);
+            }
+            names.extend_from_slice(b"]}");
+            chunks.push(Bytes::from(names));
+        }
+    }
+    Ok(Output { chunks, rows: n, samples, hits })
 }
 
 /// The `X-Wavelengths` header value, `start:end:step`.
