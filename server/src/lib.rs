@@ -238,9 +238,13 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
     let mut rx = stop_rx.clone();
     let stop = tokio::select! {
         r = &mut server => {
-            return match r {
-                Ok(r) => r.map_err(ServeError::Io),
-                Err(e) => Err(ServeError::Io(std::io::Error::other(e.to_string()))),
+            // The server only ends by itself on an I/O error, or when a stop raced this select.
+            let stop = stop_rx.borrow().clone();
+            return match (r, stop) {
+                (_, Some(Stop::Fatal(msg))) => Err(ServeError::Models(models::ModelSetupError::Load(msg))),
+                (Ok(Ok(())), _) => Ok(()),
+                (Ok(Err(e)), _) => Err(ServeError::Io(e)),
+                (Err(e), _) => Err(ServeError::Io(std::io::Error::other(e.to_string()))),
             };
         }
         s = rx.wait_for(|s| s.is_some()) => s.ok().and_then(|s| s.clone()),

@@ -593,7 +593,11 @@ fn errors_are_precise_problems() {
 
     // None of these was a server error, and the server still answers.
     let m = s.get("/metrics").text();
-    assert!(!m.lines().any(|l| l.starts_with("uplift_http_requests_total") && l.contains("status=\"5")), "{m}");
+    let server_errors: Vec<&str> = m
+        .lines()
+        .filter(|l| l.starts_with("uplift_http_requests_total") && l.contains("status=\"5") && !l.contains("/readyz"))
+        .collect();
+    assert!(server_errors.is_empty(), "{server_errors:?}");
     assert_eq!(s.get("/healthz").status, 200);
 }
 

@@ -5,7 +5,9 @@ use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
 use octree::colour::{check_rgb, Colorimeter, Illuminant};
-use octree::evaluate::{continuity, reproduction, round_trip, Target};
+use octree::colour::{Gamut, RgbSpace};
+use octree::evaluate::{continuity, reproduction, round_trip, Target, Uplifter};
+use octree::sigmoid::SigmoidTable;
 use std::path::PathBuf;
 
 /// Options of `uplift eval`.
@@ -35,6 +37,9 @@ pub struct EvalArgs {
     /// Constraint files to check reproduction of; repeatable.
     #[arg(long, num_args = 1..)]
     constraints: Vec<PathBuf>,
+    /// Measure the Jakob–Hanika sigmoid table of this resolution (fitted now) instead of a model.
+    #[arg(long, conflicts_with = "model")]
+    sigmoid: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -54,10 +59,24 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     if a.samples == 0 || a.lines == 0 {
         return Err(Failure::input(anyhow!("--samples and --lines must be positive")));
     }
-    let model = load_model(a.model.as_deref())?;
-    let space = model.space();
-    let rt = round_trip(&model, space, a.samples, a.seed);
-    let cont = continuity(&model, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
+    // Sigmoid tables are sRGB; a model brings its own gamut.
+    let (model, table, space);
+    let uplifter: &dyn Uplifter = match a.sigmoid {
+        Some(res) if !(2..=256).contains(&res) => return Err(Failure::input(anyhow!("--sigmoid resolution {res} must be within 2..=256"))),
+        Some(res) => {
+            space = RgbSpace::shared(Gamut::Srgb);
+            table = SigmoidTable::fit(&space, res);
+            &table
+        }
+        None => {
+            model = load_model(a.model.as_deref())?;
+            space = RgbSpace::shared(model.space().gamut);
+            &model
+        }
+    };
+    let space = &*space;
+    let rt = round_trip(uplifter, space, a.samples, a.seed);
+    let cont = continuity(uplifter, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
 
     let (constraints, _) = load_constraints(&a.atlas, &a.constraints)?;
     let mut outside = 0;
@@ -72,7 +91,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
             Some(Target { name: &c.name, measured: &c.reflectance, rgb: p.to_array() })
         })
         .collect();
-    let repro = if targets.is_empty() { vec![] } else { reproduction(&model, &targets, &judges) };
+    let repro = if targets.is_empty() { vec![] } else { reproduction(uplifter, &targets, &judges) };
 
     if a.json {
         let v = serde_json::json!({
