@@ -17,6 +17,8 @@ pub mod family;
 pub mod model;
 pub mod represent;
 pub mod tree;
+#[cfg(feature = "texture")]
+pub mod texture;
 
 pub use colour::{Encoding, Gamut};
 pub use model::{FitConfig, Hit, Model, ModelError};

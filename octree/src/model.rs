@@ -133,6 +133,8 @@ pub struct FitReport {
     pub rejected: Vec<Rejection>,
     /// True metamers (one of each pair left out).
     pub metamers: Vec<Metamer>,
+    /// Exact duplicates merged into an earlier constraint: `(merged, kept)`.
+    pub merged: Vec<(String, String)>,
     /// 8-bit rounding collisions among kept constraints.
     pub rounding_collisions: Vec<RoundingCollision>,
     /// Histogram of stored coefficient counts (`0` = exact samples).
@@ -474,6 +476,11 @@ impl Model {
         &self.space
     }
 
+    /// The fit report, for callers that add what they learnt before fitting (merged inputs).
+    pub fn report_mut(&mut self) -> &mut FitReport {
+        &mut self.data.report
+    }
+
     /// Stored data (settings, report).
     pub fn data(&self) -> &ModelData {
         &self.data
@@ -639,6 +646,12 @@ fn place_constraints(
             let d = (kept[a].p - kept[b].p).abs().max_element();
             if d < METAMER_DISTANCE {
                 let (first, second) = if a < b { (a, b) } else { (b, a) };
+                let same = constraints_identical(&constraints, &kept[first].name, &kept[second].name);
+                if same {
+                    alive[second] = false;
+                    report.merged.push((kept[second].name.clone(), kept[first].name.clone()));
+                    continue;
+                }
                 let (keep, drop) = if preferred(&kept[second].name) && !preferred(&kept[first].name) {
                     (second, first)
                 } else {
@@ -695,6 +708,15 @@ fn place_constraints(
             radius: config.influence.min(gap as f64 / SCALE as f64),
         })
         .collect()
+}
+
+/// Whether the named inputs carry the same spectrum (to 1e-9): duplicates, not metamers.
+fn constraints_identical(constraints: &[Constraint], a: &str, b: &str) -> bool {
+    let find = |n: &str| constraints.iter().find(|c| c.name == n).map(|c| c.reflectance);
+    match (find(a), find(b)) {
+        (Some(x), Some(y)) => x.iter().zip(&y).all(|(p, q)| (p - q).abs() <= 1e-9),
+        _ => false,
+    }
 }
 
 /// Indices sorted by red channel, for sweep-and-prune neighbour searches.

@@ -70,17 +70,25 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         Model::fit(&config, &constraints, &|s, d, t| bars.update(s, d, t))
     };
     bars.finish();
-    let model = model.map_err(|e| match e {
+    let mut model = model.map_err(|e| match e {
         octree::ModelError::Config(_) => Failure::input(e),
         other => Failure::from(other),
     })?;
+    // Duplicates the readers merged belong in the model's own record.
+    for r in &reports {
+        for s in &r.skipped {
+            if let Some(kept) = s.reason.strip_prefix("identical spectrum to ").and_then(|k| k.strip_suffix("; merged")) {
+                model.report_mut().merged.push((s.entry.clone(), kept.to_string()));
+            }
+        }
+    }
     let bytes = model.save(&a.out).with_context(|| format!("cannot write {}", a.out.display()))?;
     let s = model.summary();
     let r = &s.report;
     eprintln!(
-        "fitted {} base points ({} above threshold {:.1e}, worst {:.2e}) in {:.2} s; constraints: {} given, {} kept, {} rejected, {} metamers, {} 8-bit collisions",
+        "fitted {} base points ({} above threshold {:.1e}, worst {:.2e}) in {:.2} s; constraints: {} given, {} kept, {} merged, {} rejected, {} metamers, {} 8-bit collisions",
         r.base_vertices, r.base_failures, config.fit.threshold, r.base_worst_distance, r.seconds,
-        r.constraints_given, r.constraints_kept, r.rejected.len(), r.metamers.len(), r.rounding_collisions.len()
+        r.constraints_given, r.constraints_kept, r.merged.len(), r.rejected.len(), r.metamers.len(), r.rounding_collisions.len()
     );
     for m in &r.metamers {
         eprintln!("  true metamers: kept {}, dropped {} (rgb distance {:.2e})", m.kept, m.dropped, m.distance);

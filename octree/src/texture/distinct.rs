@@ -1,0 +1,183 @@
+//! Distinct colours of a texture and the per-pixel index into them.
+//!
+//! Textures repeat colours heavily, so everything downstream works on the distinct colours and
+//! writes pixels by index. 8-bit RGB uses a 2^24-bit bitmap (2 MiB): one parallel pass marks the
+//! colours present, a prefix count over the bitmap words gives each colour its rank (so the
+//! palette comes out sorted by `r·2^16 + g·2^8 + b`), and a second parallel pass writes each
+//! pixel's rank. 16-bit and float RGB are deduplicated by exact value with a hash map.
+
+use super::decode::Samples;
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// The distinct RGB triples of a texture, at their stored depth.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Colours {
+    /// 8-bit triples, sorted by `r·2^16 + g·2^8 + b`.
+    U8(Vec<[u8; 3]>),
+    /// 16-bit triples, in order of first appearance.
+    U16(Vec<[u16; 3]>),
+    /// Float triples (distinct bit patterns), in order of first appearance.
+    F32(Vec<[f32; 3]>),
+}
+
+impl Colours {
+    /// Number of distinct colours.
+    pub fn len(&self) -> usize {
+        match self {
+            Colours::U8(v) => v.len(),
+            Colours::U16(v) => v.len(),
+            Colours::F32(v) => v.len(),
+        }
+    }
+
+    /// True when there are none (only for an empty image).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Distinct colours plus, per pixel, the index of its colour.
+#[derive(Clone, Debug)]
+pub struct Palette {
+    /// The distinct colours.
+    pub colours: Colours,
+    /// `index[p]` is the colour of pixel `p` (row-major).
+    pub index: Vec<u32>,
+}
+
+/// The run was cancelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cancelled;
+
+/// Pixels per parallel work item (and between cancellation checks).
+const CHUNK: usize = 1 << 16;
+
+/// Finds the distinct colours of interleaved RGB samples and indexes every pixel.
+///
+/// `progress` receives the fraction done (0..1); `cancel` is polled between chunks.
+pub fn distinct(rgb: &Samples, progress: &(dyn Fn(f64) + Sync), cancel: &AtomicBool) -> Result<Palette, Cancelled> {
+    match rgb {
+        Samples::U8(v) => distinct_u8(v, progress, cancel),
+        Samples::U16(v) => {
+            let (colours, index) = distinct_hashed(v, |p| [p[0], p[1], p[2]], |c| {
+                (c[0] as u128) << 32 | (c[1] as u128) << 16 | c[2] as u128
+            }, progress, cancel)?;
+            Ok(Palette { colours: Colours::U16(colours), index })
+        }
+        Samples::F32(v) => {
+            let (colours, index) = distinct_hashed(v, |p| [p[0], p[1], p[2]], |c| {
+                (c[0].to_bits() as u128) << 64 | (c[1].to_bits() as u128) << 32 | c[2].to_bits() as u128
+            }, progress, cancel)?;
+            Ok(Palette { colours: Colours::F32(colours), index })
+        }
+    }
+}
+
+fn distinct_u8(rgb: &[u8], progress: &(dyn Fn(f64) + Sync), cancel: &AtomicBool) -> Result<Palette, Cancelled> {
+    const WORDS: usize = (1 << 24) / 64;
+    let n = rgb.len() / 3;
+    let bitmap: Vec<AtomicU64> = (0..WORDS).map(|_| AtomicU64::new(0)).collect();
+    let key = |p: &[u8]| (p[0] as usize) << 16 | (p[1] as usize) << 8 | p[2] as usize;
+    rgb.par_chunks(3 * CHUNK).for_each(|chunk| {
+        if cancel.load(Ordering::Relaxed) {
+            return;
+        }
+        for p in chunk.chunks_exact(3) {
+            let k = key(p);
+            let (w, bit) = (k >> 6, 1u64 << (k & 63));
+            let word = &bitmap[w];
+            if word.load(Ordering::Relaxed) & bit == 0 {
+                word.fetch_or(bit, Ordering::Relaxed);
+            }
+        }
+    });
+    if cancel.load(Ordering::Relaxed) {
+        return Err(Cancelled);
+    }
+    progress(0.4);
+    let words: Vec<u64> = bitmap.into_iter().map(AtomicU64::into_inner).collect();
+    let mut rank = Vec::with_capacity(WORDS);
+    let mut colours = Vec::new();
+    let mut total = 0u32;
+    for (w, &bits) in words.iter().enumerate() {
+        rank.push(total);
+        total += bits.count_ones();
+        let mut b = bits;
+        while b != 0 {
+            let k = (w << 6) | b.trailing_zeros() as usize;
+            colours.push([(k >> 16) as u8, (k >> 8) as u8, k as u8]);
+            b &= b - 1;
+        }
+    }
+    progress(0.5);
+    let mut index = vec![0u32; n];
+    index.par_chunks_mut(CHUNK).zip(rgb.par_chunks(3 * CHUNK)).for_each(|(out, chunk)| {
+        if cancel.load(Ordering::Relaxed) {
+            return;
+        }
+        for (o, p) in out.iter_mut().zip(chunk.chunks_exact(3)) {
+            let k = key(p);
+            let (w, b) = (k >> 6, k & 63);
+            *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
+        }
+    });
+    if cancel.load(Ordering::Relaxed) {
+        return Err(Cancelled);
+    }
+    progress(1.0);
+    Ok(Palette { colours: Colours::U8(colours), index })
+}
+
+/// A multiply–rotate hash for packed integer keys (the std SipHash is 3–4× slower here).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+    fn write_u128(&mut self, v: u128) {
+        self.write_u64(v as u64);
+        self.write_u64((v >> 64) as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+fn distinct_hashed<T: Copy, C: Copy>(
+    samples: &[T],
+    triple: impl Fn(&[T]) -> C,
+    pack: impl Fn(&C) -> u128,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<(Vec<C>, Vec<u32>), Cancelled> {
+    let n = samples.len() / 3;
+    let mut map: HashMap<u128, u32, BuildHasherDefault<KeyHasher>> = HashMap::default();
+    let mut colours = Vec::new();
+    let mut index = Vec::with_capacity(n);
+    for (c, chunk) in samples.chunks(3 * CHUNK).enumerate() {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Cancelled);
+        }
+        for p in chunk.chunks_exact(3) {
+            let t = triple(p);
+            let next = colours.len() as u32;
+            let i = *map.entry(pack(&t)).or_insert_with(|| {
+                colours.push(t);
+                next
+            });
+            index.push(i);
+        }
+        progress(((c + 1) * CHUNK).min(n.max(1)) as f64 / n.max(1) as f64);
+    }
+    Ok((colours, index))
+}

@@ -1,0 +1,380 @@
+//! The spectral OpenEXR: the layout of Fichet, Pacanowski and Wilkie ("An OpenEXR Layout for
+//! Spectral Images", JCGT 10(3), 2021), as `shared/notes/formats.md` describes it.
+//!
+//! One single-part scan-line image with
+//! - a reflective, non-polarised band per wavelength, named `M00.<λ>nm` with the wavelength
+//!   written with six decimals and a comma as the decimal separator (`M00.550,000000nm`);
+//! - plain `R`, `G`, `B` (linear, in the model's RGB space, whose primaries and white are in the
+//!   standard `chromaticities` attribute) so that ordinary viewers show the texture, and `A` when
+//!   the input has alpha;
+//! - the header attribute `spectralLayoutVersion = "1.0"`. The layout's `emissiveUnits` and
+//!   `polarisationHandedness` apply to emissive and polarised images only and are not written.
+//!
+//! The file is streamed block by block from the per-colour tables and the per-pixel index (it is
+//! never held in memory whole: 4096² texels × 81 half-float bands alone are 2.7 GB); blocks are
+//! generated and compressed in parallel and written in order.
+
+use super::TextureError;
+use crate::spectrum::{WavelengthGrid, N_SAMPLES};
+use exr::block::writer::ChunksWriter;
+use exr::block::{BlockIndex, UncompressedBlock};
+use exr::meta::attribute::{ChannelDescription, Chromaticities, SampleType, Text};
+use exr::meta::header::Header;
+use exr::meta::BlockDescription;
+use exr::prelude::{f16, AttributeValue, LineOrder, Vec2};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::io::{Seek, Write};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Prefix of a reflective, non-polarised band in the layout (the first Mueller-matrix element).
+pub const REFLECTIVE_PREFIX: &str = "M00";
+
+/// Value of the `spectralLayoutVersion` header attribute.
+pub const LAYOUT_VERSION: &str = "1.0";
+
+/// Channel name of the reflective band at `lambda` nm: `M00.550,000000nm`.
+pub fn band_channel_name(lambda: f64) -> String {
+    let number = format!("{lambda:.6}").replace('.', ",");
+    format!("{REFLECTIVE_PREFIX}.{number}nm")
+}
+
+/// Wavelength in nm of a reflective band channel (`M00.550,000000nm`; also the published
+/// reference implementation's later spelling `T.550,000000nm`), or `None` for other channels.
+pub fn parse_band_channel(name: &str) -> Option<f64> {
+    let rest = name.strip_prefix("M00.").or_else(|| name.strip_prefix("T."))?;
+    let number = rest.strip_suffix("nm")?;
+    if number.is_empty() || !number.chars().all(|c| c.is_ascii_digit() || c == ',' || c == '.') {
+        return None;
+    }
+    let v: f64 = number.replace(',', ".").parse().ok()?;
+    v.is_finite().then_some(v)
+}
+
+/// Compression of the spectral OpenEXR (all lossless).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ExrCompression {
+    /// No compression: the largest files, the fastest to write.
+    None,
+    /// Run-length encoding.
+    Rle,
+    /// zlib per scan line (`ZIPS`).
+    Zips,
+    /// zlib per 16 scan lines (`ZIP`), the common default of OpenEXR tools.
+    #[default]
+    Zip,
+    /// Wavelet + Huffman per 32 scan lines (`PIZ`).
+    Piz,
+}
+
+impl ExrCompression {
+    /// Parses `none`, `rle`, `zips`, `zip` or `piz`.
+    pub fn parse(text: &str) -> Option<ExrCompression> {
+        match text.to_ascii_lowercase().as_str() {
+            "none" | "uncompressed" => Some(ExrCompression::None),
+            "rle" => Some(ExrCompression::Rle),
+            "zips" | "zip1" => Some(ExrCompression::Zips),
+            "zip" | "zip16" => Some(ExrCompression::Zip),
+            "piz" => Some(ExrCompression::Piz),
+            _ => None,
+        }
+    }
+
+    fn exr(self) -> exr::compression::Compression {
+        use exr::compression::Compression as C;
+        match self {
+            ExrCompression::None => C::Uncompressed,
+            ExrCompression::Rle => C::RLE,
+            ExrCompression::Zips => C::ZIP1,
+            ExrCompression::Zip => C::ZIP16,
+            ExrCompression::Piz => C::PIZ,
+        }
+    }
+}
+
+/// Where one channel's samples come from.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    Alpha,
+    Rgb(usize),
+    Band(usize),
+}
+
+/// What the writer needs per pixel and per colour.
+pub(crate) struct ExrInput<'a> {
+    pub width: usize,
+    pub height: usize,
+    /// Colour index per pixel.
+    pub index: &'a [u32],
+    /// Linear RGB per colour.
+    pub rgb: &'a [[f32; 3]],
+    /// Alpha per pixel as a fraction (already converted), if any.
+    pub alpha: Option<&'a super::decode::Samples>,
+    /// Spectral bands per colour.
+    pub spectra: &'a SpectraTable,
+    /// Wavelengths of the bands, nm.
+    pub wavelengths: &'a [f64],
+    /// f16 (true) or f32 samples.
+    pub half: bool,
+    pub compression: ExrCompression,
+    /// Chromaticities (red, green, blue, white xy) of the RGB channels.
+    pub chromaticities: [[f64; 2]; 4],
+    /// Computes a standard-grid spectrum for a colour when the table holds none.
+    pub uplift: &'a (dyn Fn(u32, &mut [f32; N_SAMPLES]) + Sync),
+}
+
+/// Writes the spectral OpenEXR to `w`; `progress` gets the fraction of blocks written.
+pub(crate) fn write_spectral_exr<W: Write + Seek>(
+    w: W,
+    input: &ExrInput,
+    path: &Path,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<(), TextureError> {
+    let sample_type = if input.half { SampleType::F16 } else { SampleType::F32 };
+    let mut chans: Vec<(String, Source)> = vec![
+        ("R".into(), Source::Rgb(0)),
+        ("G".into(), Source::Rgb(1)),
+        ("B".into(), Source::Rgb(2)),
+    ];
+    if input.alpha.is_some() {
+        chans.push(("A".into(), Source::Alpha));
+    }
+    for (k, &l) in input.wavelengths.iter().enumerate() {
+        chans.push((band_channel_name(l), Source::Band(k)));
+    }
+    chans.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
+    let encode_err = |m: String| TextureError::Encode { path: path.to_path_buf(), message: m };
+    let mut list = exr::prelude::SmallVec::<[ChannelDescription; 5]>::new();
+    for (name, src) in &chans {
+        let text = Text::new_or_none(name).ok_or_else(|| encode_err(format!("channel name {name:?}")))?;
+        // Alpha is quantised linearly, colour and reflectance perceptually (lossless here anyway).
+        list.push(ChannelDescription::new(text, sample_type, matches!(src, Source::Alpha)));
+    }
+    let mut header = Header::new(Text::from("spectral"), Vec2(input.width, input.height), list).with_encoding(
+        input.compression.exr(),
+        BlockDescription::ScanLines,
+        LineOrder::Increasing,
+    );
+    header.own_attributes.layer_name = None;
+    header.own_attributes.software_name = Some(Text::from("uplift (octree::texture)"));
+    header
+        .own_attributes
+        .other
+        .insert(Text::from("spectralLayoutVersion"), AttributeValue::Text(Text::from(LAYOUT_VERSION)));
+    let c = input.chromaticities.map(|p| Vec2(p[0] as f32, p[1] as f32));
+    header.shared_attributes.chromaticities = Some(Chromaticities { red: c[0], green: c[1], blue: c[2], white: c[3] });
+
+    let layout: Vec<Source> = chans.iter().map(|c| c.1).collect();
+    let bytes_per_sample = if input.half { 2 } else { 4 };
+    let exr_err = |e: exr::error::Error| match e {
+        exr::error::Error::Io(io) => TextureError::Io { path: path.to_path_buf(), source: io },
+        other => encode_err(other.to_string()),
+    };
+    let mut cancelled = false;
+    exr::block::write(w, exr::prelude::smallvec![header], true, |meta, writer| {
+        let blocks: Vec<(usize, BlockIndex)> =
+            exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
+        let total = blocks.len().max(1);
+        let batch = 4 * rayon::current_num_threads().max(1);
+        let mut done = 0usize;
+        for group in blocks.chunks(batch) {
+            if cancel.load(Ordering::Relaxed) {
+                cancelled = true;
+                return Err(exr::error::Error::Aborted);
+            }
+            let chunks: Vec<exr::error::Result<(usize, exr::block::chunk::Chunk)>> = group
+                .par_iter()
+                .map(|&(i, index)| {
+                    let data = block_bytes(input, &layout, bytes_per_sample, index);
+                    UncompressedBlock { index, data }.compress_to_chunk(&meta.headers).map(|c| (i, c))
+                })
+                .collect();
+            for c in chunks {
+                let (i, chunk) = c?;
+                writer.write_chunk(i, chunk)?;
+            }
+            done += group.len();
+            progress(done as f64 / total as f64);
+        }
+        Ok(())
+    })
+    .map_err(|e| if cancelled { TextureError::Cancelled } else { exr_err(e) })
+}
+
+/// The uncompressed bytes of one scan-line block: per line, per channel (in header order), the
+/// line's samples, native-endian.
+fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockIndex) -> Vec<u8> {
+    let w = index.pixel_size.x();
+    let lines = index.pixel_size.y();
+    let y0 = index.pixel_position.y();
+    let x0 = index.pixel_position.x();
+    let nch = layout.len();
+    let line_bytes = w * nch * bps;
+    let mut data = vec![0u8; line_bytes * lines];
+    let bands = input.wavelengths.len();
+    let first_band = layout.iter().position(|s| matches!(s, Source::Band(0))).unwrap_or(0);
+    let mut spectrum = [0f32; N_SAMPLES];
+    let mut resampled: Vec<f32> = Vec::with_capacity(bands);
+    let grid = input.spectra.grid;
+    for ly in 0..lines {
+        let y = y0 + ly;
+        let line = &mut data[ly * line_bytes..(ly + 1) * line_bytes];
+        let row = y * input.width + x0;
+        // Non-band channels.
+        for (c, src) in layout.iter().enumerate() {
+            let off = c * w * bps;
+            match *src {
+                Source::Band(_) => {}
+                Source::Rgb(k) => {
+                    for x in 0..w {
+                        let ci = input.index[row + x] as usize;
+                        put(line, off + x * bps, input.rgb[ci][k], bps);
+                    }
+                }
+                Source::Alpha => {
+                    if let Some(a) = input.alpha {
+                        for x in 0..w {
+                            put(line, off + x * bps, a.unit(row + x), bps);
+                        }
+                    }
+                }
+            }
+        }
+        // Bands: contiguous channels from `first_band`, in wavelength order.
+        let band_off = first_band * w * bps;
+        for x in 0..w {
+            let ci = input.index[row + x];
+            match &input.spectra.data {
+                SpectraData::F16(t) if bps == 2 => {
+                    let s = &t[ci as usize * bands..(ci as usize + 1) * bands];
+                    for (k, &v) in s.iter().enumerate() {
+                        let o = band_off + (k * w + x) * 2;
+                        line[o..o + 2].copy_from_slice(&v.to_ne_bytes());
+                    }
+                }
+                SpectraData::F32(t) => {
+                    let s = &t[ci as usize * bands..(ci as usize + 1) * bands];
+                    for (k, &v) in s.iter().enumerate() {
+                        put(line, band_off + (k * w + x) * bps, v, bps);
+                    }
+                }
+                SpectraData::F16(t) => {
+                    let s = &t[ci as usize * bands..(ci as usize + 1) * bands];
+                    for (k, &v) in s.iter().enumerate() {
+                        put(line, band_off + (k * w + x) * bps, f16::from_bits(v).to_f32(), bps);
+                    }
+                }
+                SpectraData::OnTheFly => {
+                    (input.uplift)(ci, &mut spectrum);
+                    resampled.clear();
+                    grid.resample_into(&spectrum, &mut resampled);
+                    for (k, &v) in resampled.iter().enumerate() {
+                        put(line, band_off + (k * w + x) * bps, v, bps);
+                    }
+                }
+            }
+        }
+    }
+    data
+}
+
+#[inline]
+fn put(line: &mut [u8], at: usize, v: f32, bps: usize) {
+    if bps == 2 {
+        line[at..at + 2].copy_from_slice(&f16::from_f32(v).to_bits().to_ne_bytes());
+    } else {
+        line[at..at + 4].copy_from_slice(&v.to_ne_bytes());
+    }
+}
+
+/// The per-colour spectral bands on the output grid.
+pub(crate) struct SpectraTable {
+    /// The output grid (used when spectra are computed on the fly).
+    pub grid: WavelengthGrid,
+    /// The bands, `grid.len()` per colour.
+    pub data: SpectraData,
+}
+
+/// Storage of the per-colour spectral bands.
+pub(crate) enum SpectraData {
+    /// Half floats, as bits.
+    F16(Vec<u16>),
+    /// Floats.
+    F32(Vec<f32>),
+    /// Not stored (the table would exceed the memory budget): computed per pixel when writing.
+    OnTheFly,
+}
+
+/// Reads a spectral OpenEXR written in this layout: `(width, height, wavelengths in nm, one
+/// spectrum per texel in row-major order)`. Bands are the `M00.<λ>nm` channels (the later
+/// `T.<λ>nm` spelling is accepted too), sorted by wavelength; other channels are ignored.
+pub fn read_spectral_exr(path: &Path) -> Result<(u32, u32, Vec<f64>, Vec<Vec<f32>>), TextureError> {
+    use exr::prelude::*;
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| TextureError::Io { path: path.to_path_buf(), source: e })?;
+    let decode_err = |m: String| TextureError::Decode { name: name.clone(), message: m };
+    let read = std::panic::catch_unwind(|| {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(std::io::Cursor::new(&bytes))
+    });
+    let image = match read {
+        Ok(Ok(i)) => i,
+        Ok(Err(e)) => return Err(decode_err(e.to_string())),
+        Err(_) => return Err(decode_err("OpenEXR decoder failed on malformed data".into())),
+    };
+    let layer = image.layer_data;
+    let (w, h) = (layer.size.width(), layer.size.height());
+    let mut bands: Vec<(f64, &FlatSamples)> = layer
+        .channel_data
+        .list
+        .iter()
+        .filter_map(|c| parse_band_channel(&c.name.to_string()).map(|l| (l, &c.sample_data)))
+        .collect();
+    if bands.is_empty() {
+        return Err(TextureError::Unsupported {
+            name,
+            message: "no reflective spectral channels (M00.<λ>nm) in this OpenEXR".into(),
+        });
+    }
+    bands.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = w * h;
+    let mut spectra = vec![Vec::with_capacity(bands.len()); n];
+    for (_, samples) in &bands {
+        for (p, s) in spectra.iter_mut().enumerate() {
+            let v = match samples {
+                FlatSamples::F16(v) => v.get(p).map(|x| x.to_f32()),
+                FlatSamples::F32(v) => v.get(p).copied(),
+                FlatSamples::U32(v) => v.get(p).map(|&x| x as f32),
+            };
+            s.push(v.ok_or_else(|| decode_err("channel shorter than the image".into()))?);
+        }
+    }
+    let wl = bands.iter().map(|b| b.0).collect();
+    let to_u32 = |v: usize| u32::try_from(v).map_err(|_| decode_err("image too large".into()));
+    Ok((to_u32(w)?, to_u32(h)?, wl, spectra))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channel_names_follow_the_layout() {
+        assert_eq!(band_channel_name(550.0), "M00.550,000000nm");
+        assert_eq!(band_channel_name(382.5), "M00.382,500000nm");
+        assert_eq!(parse_band_channel("M00.550,000000nm"), Some(550.0));
+        assert_eq!(parse_band_channel("T.382,5nm"), Some(382.5));
+        assert_eq!(parse_band_channel("S0.550,000000nm"), None);
+        assert_eq!(parse_band_channel("R"), None);
+        assert_eq!(parse_band_channel("M00.nm"), None);
+        assert_eq!(parse_band_channel("M00.5e2nm"), None);
+    }
+}
