@@ -257,6 +257,11 @@ impl GridFit {
     pub fn failures(&self, threshold: f64) -> usize {
         self.distance.iter().filter(|d| **d > threshold).count()
     }
+
+    /// Vertices fitted (the others were not needed).
+    pub fn fitted(&self) -> usize {
+        self.distance.iter().filter(|d| !d.is_nan()).count()
+    }
 }
 
 /// Prior of the centre vertex, mid grey (thesis 3.1.2).
@@ -269,6 +274,43 @@ pub const CENTRE_PRIOR: [f64; 3] = [0.5, 0.0, 0.0];
 /// others while the threshold is missed), in parallel within the round. `progress(done, total)` is
 /// called after each round.
 pub fn fit_grid(space: &RgbSpace, cells: u32, opts: &FitOptions, progress: &(dyn Fn(usize, usize) + Sync)) -> GridFit {
+    fit_grid_where(space, cells, opts, None, progress)
+}
+
+/// Vertex index `x + (n+1)(y + (n+1) z)` of the regular grid with `cells` cells per axis.
+pub fn grid_index(cells: u32, x: u32, y: u32, z: u32) -> usize {
+    let s = cells as usize + 1;
+    x as usize + s * (y as usize + s * z as usize)
+}
+
+/// The vertices a fit of `wanted` needs: `wanted` and, for each, the chain of neighbours towards
+/// the centre whose coefficients seed it. Fitting just these reproduces the full grid's values
+/// there (the fit is deterministic and the first prior is always the neighbour towards the centre).
+pub fn with_prior_chains(cells: u32, wanted: &[bool]) -> Vec<bool> {
+    let n = cells as i64;
+    let centre = n / 2;
+    let side = (n + 1) as usize;
+    let mut need = wanted.to_vec();
+    for i in 0..wanted.len() {
+        if !wanted[i] {
+            continue;
+        }
+        let mut v = [(i % side) as i64, ((i / side) % side) as i64, (i / side / side) as i64];
+        while v != [centre; 3] {
+            v = v.map(|c| c - (c - centre).signum());
+            let j = grid_index(cells, v[0] as u32, v[1] as u32, v[2] as u32);
+            if need[j] {
+                break;
+            }
+            need[j] = true;
+        }
+    }
+    need
+}
+
+/// [`fit_grid`] restricted to the vertices marked in `only` (all when `None`); the others keep
+/// NaN coefficients and distances. `only` should be closed under prior chains ([`with_prior_chains`]).
+pub fn fit_grid_where(space: &RgbSpace, cells: u32, opts: &FitOptions, only: Option<&[bool]>, progress: &(dyn Fn(usize, usize) + Sync)) -> GridFit {
     let n = cells as i64;
     let side = (n + 1) as usize;
     let total = side * side * side;
@@ -276,15 +318,17 @@ pub fn fit_grid(space: &RgbSpace, cells: u32, opts: &FitOptions, progress: &(dyn
     let centre = n / 2;
     let cheb = |x: i64, y: i64, z: i64| (x - centre).abs().max((y - centre).abs()).max((z - centre).abs());
     let max_round = centre.max(n - centre);
-    let mut coeffs = vec![[0.0; 3]; total];
-    let mut distance = vec![f64::INFINITY; total];
+    let mut coeffs = vec![[f64::NAN; 3]; total];
+    let mut distance = vec![f64::NAN; total];
+    let wanted = |i: usize| only.is_none_or(|m| m.get(i).copied().unwrap_or(false));
+    let report_total = only.map_or(total, |m| m.iter().filter(|b| **b).count());
     let mut done = 0usize;
     for round in 0..=max_round {
         let mut members = vec![];
         for z in 0..=n {
             for y in 0..=n {
                 for x in 0..=n {
-                    if cheb(x, y, z) == round {
+                    if cheb(x, y, z) == round && wanted(idx(x, y, z)) {
                         members.push((x, y, z));
                     }
                 }
@@ -322,7 +366,7 @@ pub fn fit_grid(space: &RgbSpace, cells: u32, opts: &FitOptions, progress: &(dyn
                 let mut best = ([0.5, 0.0, 0.0], f64::INFINITY);
                 for p in priors {
                     let prior = coeffs[p];
-                    if prior[0] <= 0.0 || prior[0] >= 1.0 {
+                    if !(prior[0] > 0.0 && prior[0] < 1.0) {
                         continue;
                     }
                     let f = fit_coefficients(space, target, &prior, opts);
@@ -345,7 +389,7 @@ pub fn fit_grid(space: &RgbSpace, cells: u32, opts: &FitOptions, progress: &(dyn
             coeffs[i] = c;
             distance[i] = d;
         }
-        progress(done, total);
+        progress(done, report_total);
     }
     GridFit { cells, coeffs, distance, rounds: max_round as u32 + 1 }
 }

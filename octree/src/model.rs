@@ -28,7 +28,7 @@
 use crate::colour::{check_rgb, srgb_decode, srgb_encode, Gamut, RgbError, RgbSpace};
 use crate::constraints::Constraint;
 use crate::family::{bounded_mix, Family};
-use crate::fit::{fit_grid, FitOptions};
+use crate::fit::{fit_grid_where, grid_index, with_prior_chains, FitOptions};
 use crate::moments::Mese;
 use crate::represent::{judges, sufficient, Representation};
 use crate::spectrum::{Samples, N_SAMPLES};
@@ -44,11 +44,29 @@ use std::time::Instant;
 /// First bytes of every model file.
 pub const MAGIC: [u8; 8] = *b"UPLIFTOC";
 /// Version of the layout after the magic; bumped on any change.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Constraints whose RGBs lie closer than this (linear RGB, per channel) are true metamers here.
 pub const METAMER_DISTANCE: f64 = 4.0 / SCALE as f64;
-/// Sentinel for "no constraint".
+/// Sentinel for "no constraint" in the per-leaf table.
 const NONE: u32 = u32::MAX;
+/// Sentinel for "outside the modelled region" in the per-leaf table.
+const UNMODELLED: u32 = u32::MAX - 1;
+
+/// Index `x + n(y + n z)` of the base cell holding lattice point `c`.
+fn base_cell(base_depth: u32, c: Lattice) -> u32 {
+    let n = 1u32 << base_depth;
+    let b = c.map(|v| (v >> (MAX_DEPTH - base_depth)).min(n - 1));
+    b[0] + n * (b[1] + n * b[2])
+}
+
+/// Base cells met by a box dilated by `r` lattice units and then by `extra` base cells.
+fn influence_cells(base_depth: u32, b: (Lattice, u32), r: u32, extra: u32) -> impl Iterator<Item = u32> {
+    let n = 1u32 << base_depth;
+    let unit = SCALE >> base_depth;
+    let lo = b.0.map(|v| (v.saturating_sub(r) / unit).saturating_sub(extra));
+    let hi = b.0.map(|v| (((v + b.1 + r).min(SCALE - 1)) / unit + extra).min(n - 1));
+    (lo[2]..=hi[2]).flat_map(move |z| (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| x + n * (y + n * z))))
+}
 
 /// Settings of a fit, stored in the model.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -135,6 +153,8 @@ pub struct FitReport {
     pub metamers: Vec<Metamer>,
     /// Exact duplicates merged into an earlier constraint: `(merged, kept)`.
     pub merged: Vec<(String, String)>,
+    /// For scene models: what is modelled.
+    pub scene: Option<SceneReport>,
     /// 8-bit rounding collisions among kept constraints.
     pub rounding_collisions: Vec<RoundingCollision>,
     /// Histogram of stored coefficient counts (`0` = exact samples).
@@ -177,6 +197,10 @@ pub struct ModelData {
     pub shape: Vec<u8>,
     /// Constraints in the model.
     pub constraints: Vec<StoredConstraint>,
+    /// Base cells modelled (sorted `x + n(y + n z)`), `None` for the whole cube.
+    pub modelled_cells: Option<Vec<u32>>,
+    /// Answer outside the modelled cells.
+    pub outside: OutsidePolicy,
     /// The fit report.
     pub report: FitReport,
 }
@@ -205,6 +229,67 @@ pub enum ModelError {
 pub struct Hit {
     /// Index of the constraint (see [`Model::constraint_name`]).
     pub constraint: Option<u32>,
+    /// False when the colour lies outside a scene model's modelled region (the answer then
+    /// follows the model's [`OutsidePolicy`]).
+    pub modelled: bool,
+}
+
+/// What a scene model answers for colours outside the region it models.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutsidePolicy {
+    /// A sigmoid (Jakob & Hanika) fitted to the colour on the spot: right RGB, slower query.
+    #[default]
+    Sigmoid,
+    /// No spectrum: the checked queries fail with [`Unmodelled`], the spectrum is all zeros.
+    Error,
+}
+
+/// A colour outside a scene model's modelled region, under [`OutsidePolicy::Error`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("rgb {0:?} lies outside the region this scene model covers")]
+pub struct Unmodelled(pub [f64; 3]);
+
+/// A scene to fit for: the colours it uses (linear RGB of the model's gamut).
+pub struct Scene<'a> {
+    /// Distinct colours of the scene's textures.
+    pub colours: &'a [[f64; 3]],
+    /// 8-bit sRGB texels among them (they snap to constraint families).
+    pub texels8: &'a [[u8; 3]],
+    /// Keep every given constraint instead of those the colours touch.
+    pub keep_all_constraints: bool,
+    /// Answer outside the modelled region.
+    pub outside: OutsidePolicy,
+}
+
+/// Coverage of a scene model.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SceneReport {
+    /// Distinct colours the scene uses.
+    pub colours: usize,
+    /// Base cells modelled, of `total_cells`.
+    pub modelled_cells: usize,
+    /// Base cells of the cube.
+    pub total_cells: usize,
+    /// Base vertices fitted.
+    pub fitted_vertices: usize,
+    /// Constraints the scene's colours touch (kept), of those given.
+    pub constraints_touched: usize,
+    /// The same figures for the full model of the same constraints, when measured.
+    pub full_model: Option<FullModelFigures>,
+}
+
+/// Size and cost of a full model, for comparison with a scene model.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct FullModelFigures {
+    /// Fit seconds.
+    pub seconds: f64,
+    /// File bytes.
+    pub file_bytes: usize,
+    /// Tree nodes.
+    pub nodes: usize,
+    /// Cached spectra bytes.
+    pub cached_bytes: usize,
 }
 
 /// Stage names passed to progress callbacks.
@@ -267,6 +352,7 @@ pub struct Model {
     space: Arc<RgbSpace>,
     tree: Octree,
     spectra: Vec<Stored>,
+    /// Per leaf: its constraint, [`NONE`], or [`UNMODELLED`].
     leaf_constraint: Vec<u32>,
     families: Vec<Family>,
     snap: HashMap<[u8; 3], u32>,
@@ -301,14 +387,13 @@ fn smoothstep(t: f64) -> f64 {
     t * t * (3.0 - 2.0 * t)
 }
 
-struct Prepared {
+/// A valid, in-gamut constraint being placed.
+struct Candidate {
     name: String,
     source: String,
-    represented: crate::represent::Represented,
     /// Linear RGB of the measurement.
     p: DVec3,
-    /// The stored spectrum moved onto `p` within its family ([`placed_spectrum`]).
-    spectrum: Samples,
+    measured: Samples,
 }
 
 /// A stored spectrum moved within its metameric family onto the measurement's RGB `p`, so the
@@ -319,8 +404,21 @@ pub fn placed_spectrum(space: &RgbSpace, stored: &Samples, p: DVec3) -> Samples 
 }
 
 impl Model {
-    /// Fits a model: the base grid, then the constraints (possibly none).
+    /// Fits a model of the whole cube: the constraints (possibly none), then the base grid.
     pub fn fit(config: &FitConfig, constraints: &[Constraint], progress: Progress) -> Result<Model, ModelError> {
+        Self::fit_inner(config, constraints, None, progress)
+    }
+
+    /// Fits a model of no more than a scene needs: only the base cells its colours fall in, and
+    /// the constraints whose influence reaches them (or all, by flag), are modelled and fitted;
+    /// the rest of the cube stays coarse and unfitted and answers by `scene.outside`. Inside, the
+    /// answers equal the full model's: constraints are placed against the whole set and base
+    /// vertices are fitted along the same prior chains.
+    pub fn fit_scene(config: &FitConfig, constraints: &[Constraint], scene: &Scene, progress: Progress) -> Result<Model, ModelError> {
+        Self::fit_inner(config, constraints, Some(scene), progress)
+    }
+
+    fn fit_inner(config: &FitConfig, constraints: &[Constraint], scene: Option<&Scene>, progress: Progress) -> Result<Model, ModelError> {
         let start = Instant::now();
         if !(1..=8).contains(&config.base_depth) {
             return Err(ModelError::Config(format!("base depth {} must be within 1..=8", config.base_depth)));
@@ -334,28 +432,79 @@ impl Model {
         if !(4..=64).contains(&config.coefficient_cap) {
             return Err(ModelError::Config(format!("coefficient cap {} must be within 4..=64", config.coefficient_cap)));
         }
+        if let Some(sc) = scene {
+            if let Some(c) = sc.colours.iter().find(|c| check_rgb(**c).is_err()) {
+                return Err(ModelError::Config(format!("scene colour {c:?} is not a linear RGB in [0, 1]")));
+            }
+        }
         let space = RgbSpace::shared(config.gamut);
-        let cells = 1u32 << config.base_depth;
-        let grid = fit_grid(&space, cells, &config.fit, &|d, t| progress(Stage::Base, d, t));
-        let mut report = FitReport {
-            base_vertices: grid.coeffs.len(),
-            base_failures: grid.failures(config.fit.threshold),
-            base_worst_distance: grid.distance.iter().cloned().fold(0.0, f64::max),
-            base_rounds: grid.rounds,
-            constraints_given: constraints.len(),
-            base_seconds: start.elapsed().as_secs_f64(),
-            ..Default::default()
-        };
+        let depth = config.base_depth;
+        let cells = 1u32 << depth;
+        let mut report = FitReport { constraints_given: constraints.len(), ..Default::default() };
 
-        let stored = place_constraints(config, &space, constraints, &mut report, progress);
+        // Base cells the scene's colours fall in.
+        let scene_cells: Option<std::collections::HashSet<u32>> = scene.map(|sc| {
+            let mut set: std::collections::HashSet<u32> = sc.colours.iter().map(|c| base_cell(depth, cell_of(*c))).collect();
+            set.extend(sc.texels8.iter().map(|q| base_cell(depth, cell_of(q.map(|v| srgb_decode(v as f64 / 255.0))))));
+            set
+        });
+        let keep_all = scene.is_none_or(|sc| sc.keep_all_constraints);
+        let keep = |b: (Lattice, u32), r: u32| -> bool {
+            let Some(set) = &scene_cells else { return true };
+            keep_all || influence_cells(depth, b, r, 1).any(|c| set.contains(&c))
+        };
+        let stored = place_constraints(config, &space, constraints, &mut report, progress, &keep);
+
+        // Modelled cells: the scene's, and wherever a kept constraint reaches.
+        let modelled: Option<Vec<u32>> = scene_cells.map(|mut set| {
+            for c in &stored {
+                let b = cell_box(DVec3::from_array(c.rgb), c.depth as u32);
+                set.extend(influence_cells(depth, b, (c.radius * SCALE as f64) as u32, 0));
+            }
+            let mut v: Vec<u32> = set.into_iter().collect();
+            v.sort_unstable();
+            v
+        });
+        let mask = modelled.as_ref().map(|cells_in| {
+            let side = cells as usize + 1;
+            let mut want = vec![false; side * side * side];
+            for &c in cells_in {
+                let (x, y, z) = (c % cells, (c / cells) % cells, c / cells / cells);
+                for k in 0..8u32 {
+                    want[grid_index(cells, x + (k & 1), y + ((k >> 1) & 1), z + ((k >> 2) & 1))] = true;
+                }
+            }
+            with_prior_chains(cells, &want)
+        });
+
+        let base_start = Instant::now();
+        let grid = fit_grid_where(&space, cells, &config.fit, mask.as_deref(), &|d, t| progress(Stage::Base, d, t));
+        report.base_vertices = grid.fitted();
+        report.base_failures = grid.failures(config.fit.threshold);
+        report.base_worst_distance = grid.distance.iter().cloned().fold(0.0, f64::max);
+        report.base_rounds = grid.rounds;
+        report.base_seconds = base_start.elapsed().as_secs_f64();
+        if let (Some(sc), Some(m)) = (scene, &modelled) {
+            report.scene = Some(SceneReport {
+                colours: sc.colours.len() + sc.texels8.len(),
+                modelled_cells: m.len(),
+                total_cells: (cells as usize).pow(3),
+                fitted_vertices: grid.fitted(),
+                constraints_touched: stored.len(),
+                full_model: None,
+            });
+        }
+
         progress(Stage::Tree, 0, 1);
-        let shape = build_shape(config.base_depth, &stored);
+        let shape = build_shape(depth, &stored);
         let data = ModelData {
             config: config.clone(),
             base_coeffs: grid.coeffs,
             base_distance: grid.distance.iter().map(|&d| d as f32).collect(),
             shape,
             constraints: stored,
+            modelled_cells: modelled,
+            outside: scene.map(|s| s.outside).unwrap_or_default(),
             report,
         };
         let mut model = Model::from_data(data)?;
@@ -382,12 +531,18 @@ impl Model {
         }
         let space = RgbSpace::shared(data.config.gamut);
 
-        // Base spectra on the regular grid.
+        // Base spectra on the regular grid (unfitted vertices of scene models: NaN, kept as zeros).
+        let unfitted: Vec<bool> = data.base_coeffs.iter().map(|c| c[0].is_nan()).collect();
+        if data.modelled_cells.is_none() && unfitted.iter().any(|u| *u) {
+            return Err(bad("a full model has unfitted base vertices".into()));
+        }
         let base: Vec<Samples> = data
             .base_coeffs
             .par_iter()
             .map(|c| {
-                if c[0] <= 0.0 {
+                if c[0].is_nan() {
+                    Ok([0.0; N_SAMPLES])
+                } else if c[0] <= 0.0 {
                     Ok([0.0; N_SAMPLES])
                 } else if c[0] >= 1.0 {
                     Ok([1.0; N_SAMPLES])
@@ -398,9 +553,32 @@ impl Model {
             .collect::<Result<_, ()>>()
             .map_err(|_| bad("a base vertex has unbounded coefficients".into()))?;
 
+        // Which leaves are modelled: those in modelled base cells, whose base corners are fitted.
+        let cells = 1u32 << depth;
+        let modelled_set: Option<std::collections::HashSet<u32>> = data.modelled_cells.as_ref().map(|v| v.iter().copied().collect());
+        if let Some(set) = &modelled_set {
+            for &c in set {
+                let (x, y, z) = (c % cells, (c / cells) % cells, c / cells / cells);
+                if c >= cells * cells * cells || (0..8u32).any(|k| unfitted[grid_index(cells, x + (k & 1), y + ((k >> 1) & 1), z + ((k >> 2) & 1))]) {
+                    return Err(bad(format!("modelled cell {c} lacks fitted corners")));
+                }
+            }
+        }
+        let mut leaf_constraint: Vec<u32> = tree
+            .leaves()
+            .iter()
+            .enumerate()
+            .map(|(l, _)| {
+                let cell = base_cell(depth, tree.leaf_origin(l as u32));
+                match &modelled_set {
+                    Some(set) if !set.contains(&cell) => UNMODELLED,
+                    _ => NONE,
+                }
+            })
+            .collect();
+
         // Constraint families and leaves.
         let mut families = Vec::with_capacity(data.constraints.len());
-        let mut leaf_constraint = vec![NONE; tree.leaves().len()];
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
             let stored = c.representation.spectrum().map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
@@ -420,7 +598,15 @@ impl Model {
             boxes.push(b);
         }
 
-        let spectra = vertex_spectra(&tree, depth, &base, &data.constraints, &families, &boxes);
+        let mut needed = vec![false; tree.vertices().len()];
+        for (l, leaf) in tree.leaves().iter().enumerate() {
+            if leaf_constraint[l] != UNMODELLED {
+                for &c in &leaf.corners {
+                    needed[c as usize] = true;
+                }
+            }
+        }
+        let spectra = vertex_spectra(&tree, depth, &base, &data.constraints, &families, &boxes, &needed);
         let mut model = Model { data, space, tree, spectra, leaf_constraint, families, snap: HashMap::new() };
         model.snap = snap_table(&model);
         Ok(model)
@@ -430,11 +616,13 @@ impl Model {
     #[inline]
     pub fn uplift(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
         let loc = self.tree.locate(rgb);
-        let leaf = &self.tree.leaves()[loc.leaf as usize];
-        let w = trilinear_weights(loc.t);
-        blend8(&self.spectra, &leaf.corners, &w, out);
         let k = self.leaf_constraint[loc.leaf as usize];
-        Hit { constraint: (k != NONE).then_some(k) }
+        if k == UNMODELLED {
+            return self.outside(rgb, out);
+        }
+        let leaf = &self.tree.leaves()[loc.leaf as usize];
+        blend8(&self.spectra, &leaf.corners, &trilinear_weights(loc.t), out);
+        Hit { constraint: (k != NONE).then_some(k), modelled: true }
     }
 
     /// Checked form of [`Model::uplift`]: rejects NaN and values outside `[0, 1]`.
@@ -447,13 +635,38 @@ impl Model {
     pub fn uplift_srgb8(&self, q: [u8; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
         let x = q.map(|v| srgb_decode(v as f64 / 255.0));
         let hit = self.uplift(x, out);
-        let Some(&k) = self.snap.get(&q) else { return hit };
+        let Some(&k) = self.snap.get(&q).filter(|_| hit.modelled) else { return hit };
         let here: Samples = std::array::from_fn(|i| out[i] as f64);
         let (mixed, _) = bounded_mix(&here, &self.families[k as usize].at(DVec3::from_array(x)));
         for (o, v) in out.iter_mut().zip(mixed) {
             *o = v as f32;
         }
-        Hit { constraint: Some(k) }
+        Hit { constraint: Some(k), modelled: true }
+    }
+
+    /// The answer outside a scene model's region, by its [`OutsidePolicy`].
+    #[cold]
+    fn outside(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
+        match self.data.outside {
+            OutsidePolicy::Sigmoid => {
+                let (sig, _) = crate::sigmoid::fit_sigmoid(&self.space, DVec3::from_array(rgb), [0.0; 3]);
+                for (o, v) in out.iter_mut().zip(sig.eval_grid()) {
+                    *o = v as f32;
+                }
+            }
+            OutsidePolicy::Error => out.fill(0.0),
+        }
+        Hit { constraint: None, modelled: false }
+    }
+
+    /// What this model answers outside its modelled region (only scene models have one).
+    pub fn outside_policy(&self) -> OutsidePolicy {
+        self.data.outside
+    }
+
+    /// Whether every colour of the cube is modelled (not a scene model).
+    pub fn is_full(&self) -> bool {
+        self.data.modelled_cells.is_none()
     }
 
     /// Name of constraint `k`.
@@ -586,52 +799,40 @@ impl Model {
     }
 }
 
-/// Represents, checks and places the constraints: gamut, metamers, leaf depth, radius.
+/// Checks and places the constraints (gamut, duplicates, metamers, leaf depth, radius), then
+/// represents those `keep(box, radius)` accepts. Placement always uses every valid constraint, so
+/// a scene model places the constraints it keeps exactly as the full model does.
 fn place_constraints(
     config: &FitConfig,
     space: &RgbSpace,
     constraints: &[Constraint],
     report: &mut FitReport,
     progress: Progress,
+    keep: &(dyn Fn((Lattice, u32), u32) -> bool + Sync),
 ) -> Vec<StoredConstraint> {
-    let judges = judges();
-    let total = constraints.len();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let prepared: Vec<Result<Prepared, Rejection>> = constraints
-        .par_iter()
-        .map(|c| {
-            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            if n % 64 == 0 {
-                progress(Stage::Constraints, n, total);
-            }
-            let reject = |reason: String| Rejection { name: c.name.clone(), reason };
-            if let Some((i, v)) = c.reflectance.iter().enumerate().find(|(_, v)| !(0.0..=1.0).contains(*v)) {
-                return Err(reject(format!("reflectance {v} at {} nm is not in [0, 1]", crate::spectrum::wavelength(i))));
-            }
-            let p = space.rgb(&c.reflectance);
-            if check_rgb(p.to_array()).is_err() {
-                return Err(reject(format!(
-                    "outside the {} gamut (linear rgb {:.4} {:.4} {:.4}); a wider gamut keeps it",
-                    config.gamut.name(),
-                    p.x,
-                    p.y,
-                    p.z
-                )));
-            }
-            let represented = sufficient(&c.reflectance, &judges, config.coefficient_threshold, config.coefficient_cap);
-            let spectrum = placed_spectrum(space, &represented.spectrum, p);
-            Ok(Prepared { name: c.name.clone(), source: c.source.clone(), represented, p, spectrum })
-        })
-        .collect();
-    let mut kept: Vec<Prepared> = vec![];
-    for r in prepared {
-        match r {
-            Ok(p) => kept.push(p),
-            Err(rej) => report.rejected.push(rej),
+    let mut kept: Vec<Candidate> = vec![];
+    for c in constraints {
+        let reject = |reason: String| Rejection { name: c.name.clone(), reason };
+        if let Some((i, v)) = c.reflectance.iter().enumerate().find(|(_, v)| !(0.0..=1.0).contains(*v)) {
+            report.rejected.push(reject(format!("reflectance {v} at {} nm is not in [0, 1]", crate::spectrum::wavelength(i))));
+            continue;
         }
+        let p = space.rgb(&c.reflectance);
+        if check_rgb(p.to_array()).is_err() {
+            report.rejected.push(reject(format!(
+                "outside the {} gamut (linear rgb {:.4} {:.4} {:.4}); a wider gamut keeps it",
+                config.gamut.name(),
+                p.x,
+                p.y,
+                p.z
+            )));
+            continue;
+        }
+        kept.push(Candidate { name: c.name.clone(), source: c.source.clone(), p, measured: c.reflectance });
     }
 
-    // True metamers: nearly the same RGB, different spectra. Keep the preferred, else the first.
+    // Same RGB: identical spectra merge; different ones are true metamers (keep the preferred,
+    // else the first in input order).
     let preferred = |name: &str| config.prefer.iter().any(|p| p == name);
     let mut alive = vec![true; kept.len()];
     let order = spatial_order(&kept);
@@ -646,8 +847,7 @@ fn place_constraints(
             let d = (kept[a].p - kept[b].p).abs().max_element();
             if d < METAMER_DISTANCE {
                 let (first, second) = if a < b { (a, b) } else { (b, a) };
-                let same = constraints_identical(&constraints, &kept[first].name, &kept[second].name);
-                if same {
+                if kept[first].measured.iter().zip(&kept[second].measured).all(|(x, y)| (x - y).abs() <= 1e-9) {
                     alive[second] = false;
                     report.merged.push((kept[second].name.clone(), kept[first].name.clone()));
                     continue;
@@ -662,16 +862,16 @@ fn place_constraints(
             }
         }
     }
-    let kept: Vec<Prepared> = kept.into_iter().zip(alive).filter(|(_, a)| *a).map(|(p, _)| p).collect();
+    let kept: Vec<Candidate> = kept.into_iter().zip(alive).filter(|(_, a)| *a).map(|(p, _)| p).collect();
 
     // Leaf depth: the cell holding p must stay clear of every other constraint's cell (h ≤ nn/3),
-    // and the family must be a valid reflectance on the cell's corners.
+    // and the measured spectrum's family must be a valid reflectance on the cell's corners.
     let nn = nearest_distances(&kept);
     let depths: Vec<u32> = kept
         .par_iter()
         .zip(&nn)
         .map(|(c, &d)| {
-            let fam = Family::new(space, &c.spectrum);
+            let fam = Family::new(space, &c.measured);
             let mut depth = config.base_depth;
             while depth < MAX_DEPTH && (1.0 / (1u64 << depth) as f64) > d / 3.0 {
                 depth += 1;
@@ -684,50 +884,54 @@ fn place_constraints(
         .collect();
     let boxes: Vec<(Lattice, u32)> = kept.iter().zip(&depths).map(|(c, &d)| cell_box(c.p, d)).collect();
     let gaps = nearest_box_gaps(&boxes);
+    let radii: Vec<f64> = gaps.iter().map(|&g| config.influence.min(g as f64 / SCALE as f64)).collect();
+    let chosen: Vec<usize> = (0..kept.len()).filter(|&k| keep(boxes[k], (radii[k] * SCALE as f64) as u32)).collect();
 
-    for c in &kept {
-        let count = c.represented.representation.coefficient_count().unwrap_or(0);
-        *report.coefficient_histogram.entry(count).or_default() += 1;
-        let worse = report.worst_representation.as_ref().is_none_or(|w| c.represented.worst_delta_e > w.1);
-        if worse {
-            report.worst_representation =
-                Some((c.name.clone(), c.represented.worst_delta_e, c.represented.worst_illuminant.to_string()));
-        }
-    }
-    report.constraints_kept = kept.len();
-    progress(Stage::Constraints, total, total);
-    kept.into_iter()
-        .zip(depths)
-        .zip(gaps)
-        .map(|((c, depth), gap)| StoredConstraint {
-            name: c.name,
-            source: c.source,
-            representation: c.represented.representation,
-            rgb: c.p.to_array(),
-            depth: depth as u8,
-            radius: config.influence.min(gap as f64 / SCALE as f64),
+    // Representation (sufficient moments or samples) of the kept ones.
+    let judges = judges();
+    let total = chosen.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let represented: Vec<crate::represent::Represented> = chosen
+        .par_iter()
+        .map(|&k| {
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            if n % 64 == 0 {
+                progress(Stage::Constraints, n, total);
+            }
+            sufficient(&kept[k].measured, &judges, config.coefficient_threshold, config.coefficient_cap)
         })
-        .collect()
-}
-
-/// Whether the named inputs carry the same spectrum (to 1e-9): duplicates, not metamers.
-fn constraints_identical(constraints: &[Constraint], a: &str, b: &str) -> bool {
-    let find = |n: &str| constraints.iter().find(|c| c.name == n).map(|c| c.reflectance);
-    match (find(a), find(b)) {
-        (Some(x), Some(y)) => x.iter().zip(&y).all(|(p, q)| (p - q).abs() <= 1e-9),
-        _ => false,
+        .collect();
+    progress(Stage::Constraints, total, total);
+    let mut stored = Vec::with_capacity(total);
+    for (&k, r) in chosen.iter().zip(represented) {
+        let c = &kept[k];
+        let count = r.representation.coefficient_count().unwrap_or(0);
+        *report.coefficient_histogram.entry(count).or_default() += 1;
+        if report.worst_representation.as_ref().is_none_or(|w| r.worst_delta_e > w.1) {
+            report.worst_representation = Some((c.name.clone(), r.worst_delta_e, r.worst_illuminant.to_string()));
+        }
+        stored.push(StoredConstraint {
+            name: c.name.clone(),
+            source: c.source.clone(),
+            representation: r.representation,
+            rgb: c.p.to_array(),
+            depth: depths[k] as u8,
+            radius: radii[k],
+        });
     }
+    report.constraints_kept = stored.len();
+    stored
 }
 
 /// Indices sorted by red channel, for sweep-and-prune neighbour searches.
-fn spatial_order(kept: &[Prepared]) -> Vec<usize> {
+fn spatial_order(kept: &[Candidate]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..kept.len()).collect();
     order.sort_by(|&a, &b| kept[a].p.x.total_cmp(&kept[b].p.x));
     order
 }
 
 /// L∞ distance from each constraint's RGB to its nearest neighbour's (∞ when alone).
-fn nearest_distances(kept: &[Prepared]) -> Vec<f64> {
+fn nearest_distances(kept: &[Candidate]) -> Vec<f64> {
     let order = spatial_order(kept);
     let mut nn = vec![f64::INFINITY; kept.len()];
     for (i, &a) in order.iter().enumerate() {
@@ -845,6 +1049,7 @@ fn vertex_spectra(
     constraints: &[StoredConstraint],
     families: &[Family],
     boxes: &[(Lattice, u32)],
+    needed: &[bool],
 ) -> Vec<Stored> {
     let n = 1usize << base_depth;
     let unit = SCALE >> base_depth;
@@ -885,6 +1090,7 @@ fn vertex_spectra(
             verts.dedup();
             verts
                 .into_iter()
+                .filter(|&v| needed[v as usize])
                 .filter_map(move |v| {
                     let d = box_distance((tree.vertices()[v as usize], 0), (o, size)) as f64;
                     let weight = smoothstep(1.0 - d / r.max(1) as f64);
@@ -901,7 +1107,7 @@ fn vertex_spectra(
 
     let verts = tree.vertices();
     let mut spectra = vec![[0u16; N_SAMPLES]; verts.len()];
-    spectra.par_iter_mut().enumerate().for_each(|(v, out)| {
+    spectra.par_iter_mut().enumerate().filter(|(v, _)| needed[*v]).for_each(|(v, out)| {
         let pos = verts[v];
         let b = base_at(pos);
         let value = match influenced.get(&(v as u32)) {
@@ -930,7 +1136,8 @@ fn vertex_spectra(
             min_depth[c as usize] = min_depth[c as usize].min(l.depth);
         }
     }
-    let mut order: Vec<u32> = (0..verts.len() as u32).filter(|&v| min_depth[v as usize] as u32 > base_depth).collect();
+    let mut order: Vec<u32> =
+        (0..verts.len() as u32).filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth).collect();
     order.sort_by_key(|&v| min_depth[v as usize]);
     for v in order {
         let pos = verts[v as usize];
@@ -1111,6 +1318,46 @@ mod tests {
         let mut extra = bytes;
         extra.push(0);
         assert!(Model::from_bytes(&extra).is_err());
+    }
+
+    #[test]
+    fn scene_model_matches_the_full_model_inside_and_falls_back_outside() {
+        let given = [chip("a", bumpy), chip("b", |l| (bumpy(l) * 0.6).min(1.0)), chip("c", |l| 0.8 - 0.5 * bumpy(l))];
+        let config = FitConfig { base_depth: 4, ..Default::default() };
+        let full = Model::fit(&config, &given, &|_, _, _| {}).unwrap();
+        let pa = full.constraint_rgb(0).unwrap();
+        // A scene around constraint "a": colours within 0.02 of it.
+        let colours: Vec<[f64; 3]> = crate::evaluate::random_rgb(500, 5)
+            .into_iter()
+            .map(|r| (pa + (DVec3::from_array(r) - 0.5) * 0.04).clamp(DVec3::ZERO, DVec3::ONE).to_array())
+            .collect();
+        for outside in [OutsidePolicy::Sigmoid, OutsidePolicy::Error] {
+            let scene = Scene { colours: &colours, texels8: &[], keep_all_constraints: false, outside };
+            let m = Model::fit_scene(&config, &given, &scene, &|_, _, _| {}).unwrap();
+            let rep = m.data().report.scene.clone().unwrap();
+            assert!(rep.modelled_cells < rep.total_cells / 8, "{rep:?}");
+            assert!(m.constraints().len() < given.len());
+            let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+            for c in &colours {
+                let hit = m.uplift(*c, &mut a);
+                full.uplift(*c, &mut b);
+                assert!(hit.modelled);
+                let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+                assert!(d <= 1e-4, "{c:?}: {d}");
+            }
+            // Far away: outside the region.
+            let far = (DVec3::ONE - pa).clamp(DVec3::splat(0.05), DVec3::splat(0.95)).to_array();
+            let hit = m.uplift(far, &mut a);
+            assert!(!hit.modelled);
+            match outside {
+                OutsidePolicy::Sigmoid => assert!((m.space().rgb_f32(&a) - DVec3::from_array(far)).length() < 1e-4),
+                OutsidePolicy::Error => assert!(a.iter().all(|v| *v == 0.0)),
+            }
+            // The file keeps the region and the policy.
+            let back = Model::from_bytes(&m.to_bytes().unwrap()).unwrap();
+            assert_eq!(back.outside_policy(), outside);
+            assert!(!back.uplift(far, &mut a).modelled);
+        }
     }
 
     #[test]
