@@ -190,8 +190,10 @@ pub struct ModelData {
     /// The fit's settings.
     pub config: FitConfig,
     /// Three coefficients per base vertex (`x + (n+1)(y + (n+1) z)`); `c_0 ≤ 0` is black, `≥ 1` white.
+    #[serde(with = "sparse")]
     pub base_coeffs: Vec<[f64; 3]>,
     /// Fitting distance per base vertex.
+    #[serde(with = "sparse")]
     pub base_distance: Vec<f32>,
     /// Tree topology, [`Octree::shape`].
     pub shape: Vec<u8>,
@@ -782,7 +784,7 @@ impl Model {
             vertices: self.tree.vertices().len(),
             depth_histogram: self.tree.depth_histogram(),
             bytes: ByteCounts {
-                base_coefficients: d.base_coeffs.len() * 3 * 8,
+                base_coefficients: d.base_coeffs.iter().filter(|c| !c[0].is_nan()).count() * 3 * 8,
                 constraint_spectra: stored * 8,
                 tree_shape: d.shape.len(),
                 cached_spectra: self.cache_bytes(),
@@ -1370,5 +1372,69 @@ mod tests {
         ] {
             assert!(matches!(Model::fit(&config, &[], &|_, _, _| {}), Err(ModelError::Config(_))));
         }
+    }
+}
+
+/// Serialises a per-vertex array whose unfitted entries are NaN (scene models) as a bitmask of
+/// the fitted ones plus their values, so a scene model's file holds no more than it fitted.
+mod sparse {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// A value that may be "not fitted".
+    pub trait Entry: Copy + Serialize + for<'de> Deserialize<'de> {
+        /// The "not fitted" value.
+        const NONE: Self;
+        /// Whether this is the "not fitted" value.
+        fn is_none(&self) -> bool;
+    }
+    impl Entry for [f64; 3] {
+        const NONE: Self = [f64::NAN; 3];
+        fn is_none(&self) -> bool {
+            self[0].is_nan()
+        }
+    }
+    impl Entry for f32 {
+        const NONE: Self = f32::NAN;
+        fn is_none(&self) -> bool {
+            self.is_nan()
+        }
+    }
+
+    #[derive(Serialize, Deserialize)]
+    struct Packed<T> {
+        len: u64,
+        fitted: Vec<u64>,
+        values: Vec<T>,
+    }
+
+    pub fn serialize<T: Entry, S: Serializer>(v: &[T], s: S) -> Result<S::Ok, S::Error> {
+        let mut fitted = vec![0u64; v.len().div_ceil(64)];
+        let mut values = Vec::with_capacity(v.len());
+        for (i, x) in v.iter().enumerate() {
+            if !x.is_none() {
+                fitted[i / 64] |= 1 << (i % 64);
+                values.push(*x);
+            }
+        }
+        Packed { len: v.len() as u64, fitted, values }.serialize(s)
+    }
+
+    pub fn deserialize<'de, T: Entry, D: Deserializer<'de>>(d: D) -> Result<Vec<T>, D::Error> {
+        let p = Packed::<T>::deserialize(d)?;
+        let len = usize::try_from(p.len).map_err(serde::de::Error::custom)?;
+        if len > 1 << 28 || p.fitted.len() != len.div_ceil(64) {
+            return Err(serde::de::Error::custom("sparse array: bad length"));
+        }
+        let mut out = vec![T::NONE; len];
+        let mut values = p.values.into_iter();
+        for (i, slot) in out.iter_mut().enumerate() {
+            if p.fitted[i / 64] >> (i % 64) & 1 == 1 {
+                *slot = values.next().ok_or_else(|| serde::de::Error::custom("sparse array: too few values"))?;
+            }
+        }
+        if values.next().is_some() {
+            return Err(serde::de::Error::custom("sparse array: too many values"));
+        }
+        Ok(out)
     }
 }

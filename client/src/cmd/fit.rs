@@ -6,7 +6,11 @@ use anyhow::{anyhow, Context};
 use clap::Args;
 use octree::colour::Gamut;
 use octree::fit::FitOptions;
-use octree::model::{FitConfig, Model};
+use octree::model::{FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
+use octree::texture::{decode, distinct::distinct, Colours};
+use serde::Deserialize;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
 use std::path::PathBuf;
 
 /// Options of `uplift fit`.
@@ -42,6 +46,21 @@ pub struct FitArgs {
     /// Largest coefficient count tried before storing exact samples.
     #[arg(long, default_value_t = 31)]
     coefficient_cap: usize,
+    /// Fit for these textures only (scene model): their distinct colours set the modelled region.
+    #[arg(long, num_args = 1..)]
+    texture: Vec<PathBuf>,
+    /// A scene file (JSON: `textures`, optional `atlases` and `constraints`, paths relative to it).
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Scene models: keep every given constraint, not only those the colours touch.
+    #[arg(long)]
+    all_constraints: bool,
+    /// Scene models: answer outside the region with a sigmoid fit (`sigmoid`) or an error (`error`).
+    #[arg(long, default_value = "sigmoid")]
+    outside: String,
+    /// Scene models: also fit the full model of the same constraints and record its figures.
+    #[arg(long)]
+    compare_full: bool,
     /// Write the fit report as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -53,7 +72,20 @@ pub struct FitArgs {
 /// Runs `uplift fit`.
 pub fn run(a: FitArgs) -> Result<(), Failure> {
     let gamut = Gamut::parse(&a.gamut).ok_or_else(|| Failure::input(anyhow!("unknown gamut {:?}: use srgb, p3 or rec2020", a.gamut)))?;
-    let (constraints, reports) = load_constraints(&a.atlas, &a.constraints)?;
+    let outside = match a.outside.as_str() {
+        "sigmoid" => OutsidePolicy::Sigmoid,
+        "error" => OutsidePolicy::Error,
+        other => return Err(Failure::input(anyhow!("--outside {other:?}: use sigmoid or error"))),
+    };
+    let (mut atlases, mut files, mut textures) = (a.atlas.clone(), a.constraints.clone(), a.texture.clone());
+    if let Some(path) = &a.scene {
+        let scene = SceneFile::read(path)?;
+        atlases.extend(scene.atlases);
+        files.extend(scene.constraints);
+        textures.extend(scene.textures);
+    }
+    let (constraints, reports) = load_constraints(&atlases, &files)?;
+    let scene_colours = if textures.is_empty() { None } else { Some(gather_colours(&textures, gamut)?) };
     let config = FitConfig {
         gamut,
         base_depth: a.depth,
@@ -64,10 +96,17 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         prefer: a.prefer,
     };
     let bars = StageBars::new();
-    let model = if a.quiet {
-        Model::fit(&config, &constraints, &|_, _, _| {})
-    } else {
-        Model::fit(&config, &constraints, &|s, d, t| bars.update(s, d, t))
+    let progress = |s, d, t| {
+        if !a.quiet {
+            bars.update(s, d, t)
+        }
+    };
+    let model = match &scene_colours {
+        None => Model::fit(&config, &constraints, &progress),
+        Some((colours, texels8)) => {
+            let scene = Scene { colours, texels8, keep_all_constraints: a.all_constraints, outside };
+            Model::fit_scene(&config, &constraints, &scene, &progress)
+        }
     };
     bars.finish();
     let mut model = model.map_err(|e| match e {
@@ -81,6 +120,15 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
                 model.report_mut().merged.push((s.entry.clone(), kept.to_string()));
             }
         }
+    }
+    if let (true, Some(scene)) = (a.compare_full, model.report_mut().scene.as_mut()) {
+        let full = Model::fit(&config, &constraints, &|_, _, _| {})?;
+        scene.full_model = Some(FullModelFigures {
+            seconds: full.data().report.seconds,
+            file_bytes: full.to_bytes()?.len(),
+            nodes: full.tree().node_count(),
+            cached_bytes: full.cache_bytes(),
+        });
     }
     let bytes = model.save(&a.out).with_context(|| format!("cannot write {}", a.out.display()))?;
     let s = model.summary();
@@ -105,6 +153,19 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         "tree: {} nodes, {} leaves, {} vertices; file {} bytes ({}), {} MB of cached spectra when loaded",
         s.nodes, s.leaves, s.vertices, bytes, a.out.display(), s.bytes.cached_spectra / 1_000_000
     );
+    if let Some(sc) = &r.scene {
+        eprintln!(
+            "scene: {} distinct colours; {} of {} base cells modelled ({:.1}%), {} base vertices fitted, {} constraints touched; outside: {}",
+            sc.colours, sc.modelled_cells, sc.total_cells, 100.0 * sc.modelled_cells as f64 / sc.total_cells as f64,
+            sc.fitted_vertices, sc.constraints_touched, a.outside
+        );
+        if let Some(f) = &sc.full_model {
+            eprintln!(
+                "full model of the same constraints: {:.2} s, {} bytes, {} nodes (scene model: {:.2} s, {} bytes: {:.1}× faster, {:.1}× smaller)",
+                f.seconds, f.file_bytes, f.nodes, r.seconds, bytes, f.seconds / r.seconds.max(1e-9), f.file_bytes as f64 / bytes as f64
+            );
+        }
+    }
     if let Some(path) = &a.report {
         let mut v = serde_json::to_value(&s)?;
         v["file_bytes"] = bytes.into();
@@ -112,4 +173,55 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         std::fs::write(path, serde_json::to_string_pretty(&v)?).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// A scene file: the textures a shot uses and, optionally, its constraint sets.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    textures: Vec<PathBuf>,
+    #[serde(default)]
+    atlases: Vec<String>,
+    #[serde(default)]
+    constraints: Vec<PathBuf>,
+}
+
+impl SceneFile {
+    /// Reads a scene file; relative paths are taken from its folder.
+    fn read(path: &Path) -> Result<SceneFile, Failure> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read scene {}", path.display()))?;
+        let mut scene: SceneFile =
+            serde_json::from_str(&text).with_context(|| format!("scene {} is not a valid scene file", path.display())).map_err(Failure::input)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        for p in scene.textures.iter_mut().chain(scene.constraints.iter_mut()) {
+            if p.is_relative() {
+                *p = base.join(&*p);
+            }
+        }
+        Ok(scene)
+    }
+}
+
+/// Distinct colours of the textures: linear RGB (16-bit and float) and 8-bit sRGB texels.
+fn gather_colours(textures: &[PathBuf], gamut: Gamut) -> Result<(Vec<[f64; 3]>, Vec<[u8; 3]>), Failure> {
+    if gamut != Gamut::Srgb {
+        return Err(Failure::input(anyhow!("scene models read textures as sRGB primaries; use --gamut srgb")));
+    }
+    let (mut linear, mut texels8) = (vec![], vec![]);
+    let never = AtomicBool::new(false);
+    for path in textures {
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read texture {}", path.display()))?;
+        let image = decode(&bytes, &path.display().to_string()).map_err(Failure::input)?;
+        let palette = distinct(&image.rgb, &|_| {}, &never).map_err(|_| anyhow!("cancelled"))?;
+        let enc = image.encoding;
+        match palette.colours {
+            Colours::U8(v) if enc == octree::Encoding::Srgb => texels8.extend(v),
+            Colours::U8(v) => linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear(x as f64 / 255.0)))),
+            Colours::U16(v) => linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear(x as f64 / 65535.0)))),
+            Colours::F32(v) => linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear((x as f64).clamp(0.0, 1.0))))),
+        }
+    }
+    texels8.sort_unstable();
+    texels8.dedup();
+    Ok((linear, texels8))
 }
