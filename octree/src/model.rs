@@ -85,6 +85,15 @@ pub struct FitConfig {
     pub influence: f64,
     /// Names preferred when true metamers collide (else the first in input order is kept).
     pub prefer: Vec<String>,
+    /// Deepest constraint leaf. Below [`MAX_DEPTH`] the tree cannot always separate constraints:
+    /// with `max_depth == base_depth` it is the thesis's regular grid, and a constraint whose
+    /// cell would share a corner with an earlier one's is dropped and reported. For comparisons.
+    #[serde(default = "default_max_depth")]
+    pub max_depth: u32,
+}
+
+fn default_max_depth() -> u32 {
+    MAX_DEPTH
 }
 
 impl Default for FitConfig {
@@ -97,6 +106,7 @@ impl Default for FitConfig {
             coefficient_cap: 31,
             influence: 1.0 / 16.0,
             prefer: vec![],
+            max_depth: MAX_DEPTH,
         }
     }
 }
@@ -881,9 +891,37 @@ fn place_constraints(
             while depth < MAX_DEPTH && !corners_fit(&fam, c.p, depth) {
                 depth += 1;
             }
-            depth
+            depth.min(config.max_depth.max(config.base_depth))
         })
         .collect();
+    // Depth-limited trees (the regular-grid comparison): drop constraints whose cells would share
+    // a corner with an earlier one's; they cannot both be honoured at this resolution.
+    let (kept, depths): (Vec<Candidate>, Vec<u32>) = if config.max_depth >= MAX_DEPTH {
+        (kept, depths)
+    } else {
+        let mut owner: HashMap<u64, usize> = HashMap::new();
+        let mut out: (Vec<Candidate>, Vec<u32>) = (vec![], vec![]);
+        for (c, d) in kept.into_iter().zip(depths) {
+            let (o, size) = cell_box(c.p, d);
+            let corners: Vec<u64> = (0..8u32)
+                .map(|k| {
+                    let v = [o[0] + (k & 1) * size, o[1] + ((k >> 1) & 1) * size, o[2] + ((k >> 2) & 1) * size];
+                    v[0] as u64 | (v[1] as u64) << 21 | (v[2] as u64) << 42
+                })
+                .collect();
+            if let Some(&other) = corners.iter().find_map(|k| owner.get(k)) {
+                let reason = format!("collides with {} at depth {d}", out.0[other].name);
+                report.rejected.push(Rejection { name: c.name.clone(), reason });
+                continue;
+            }
+            for k in corners {
+                owner.insert(k, out.0.len());
+            }
+            out.0.push(c);
+            out.1.push(d);
+        }
+        out
+    };
     let boxes: Vec<(Lattice, u32)> = kept.iter().zip(&depths).map(|(c, &d)| cell_box(c.p, d)).collect();
     let gaps = nearest_box_gaps(&boxes);
     let radii: Vec<f64> = gaps.iter().map(|&g| config.influence.min(g as f64 / SCALE as f64)).collect();
