@@ -94,6 +94,7 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         coefficient_cap: a.coefficient_cap,
         influence: a.influence,
         prefer: a.prefer,
+        ..Default::default()
     };
     let bars = StageBars::new();
     let progress = |s, d, t| {

@@ -10,7 +10,7 @@ use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
 use octree::colour::{check_rgb, Encoding};
-use octree::model::Model;
+use octree::model::{Model, OutsidePolicy};
 use octree::spectrum::WavelengthGrid;
 use rayon::prelude::*;
 use std::io::{BufRead, BufWriter, Write};
@@ -34,6 +34,16 @@ pub struct QueryArgs {
     /// Print the wavelengths as a first CSV line.
     #[arg(long)]
     header: bool,
+    /// Append two columns: `modelled` (1/0) and the constraint whose leaf answered (or empty).
+    #[arg(long)]
+    annotate: bool,
+}
+
+/// One answered line and what it says about the answer.
+struct Answer {
+    text: String,
+    clamped: bool,
+    modelled: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -60,7 +70,7 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
         let w: Vec<String> = grid.wavelengths().iter().map(|l| format!("{l}")).collect();
         writeln!(out, "{}", w.join(","))?;
     }
-    let mut clamped = 0usize;
+    let (mut clamped, mut outside) = (0usize, 0usize);
     let mut lines = stdin.lines().enumerate();
     loop {
         let mut chunk = Vec::with_capacity(CHUNK);
@@ -74,13 +84,14 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
         if chunk.is_empty() {
             break;
         }
-        let results: Vec<Result<Option<(String, bool)>, String>> =
-            chunk.par_iter().map(|(n, l)| answer(&model, input, &grid, *n, l, a.clamp)).collect();
+        let results: Vec<Result<Option<Answer>, String>> =
+            chunk.par_iter().map(|(n, l)| answer(&model, input, &grid, *n, l, a.clamp, a.annotate)).collect();
         for r in results {
             match r {
-                Ok(Some((text, was_clamped))) => {
-                    clamped += was_clamped as usize;
-                    out.write_all(text.as_bytes())?;
+                Ok(Some(ans)) => {
+                    clamped += ans.clamped as usize;
+                    outside += !ans.modelled as usize;
+                    out.write_all(ans.text.as_bytes())?;
                 }
                 Ok(None) => {}
                 Err(msg) => {
@@ -94,11 +105,14 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
     if clamped > 0 {
         eprintln!("uplift: warning: clamped {clamped} line(s) with values outside the valid range");
     }
+    if outside > 0 {
+        eprintln!("uplift: note: {outside} answer(s) lie outside this scene model's region (answered by a sigmoid fit)");
+    }
     Ok(())
 }
 
 /// One input line → one CSV line (with newline), `None` for blank and comment lines.
-fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &str, clamp: bool) -> Result<Option<(String, bool)>, String> {
+fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &str, clamp: bool, annotate: bool) -> Result<Option<Answer>, String> {
     let t = line.trim();
     if t.is_empty() || t.starts_with('#') {
         return Ok(None);
@@ -129,17 +143,20 @@ fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &s
             was_clamped = true;
         }
     }
-    match input {
+    let hit = match input {
         Input::Srgb8 => {
             if v.iter().any(|c| c.fract() != 0.0) {
                 return Err(format!("line {n}: srgb8 values must be integers 0–255"));
             }
-            model.uplift_srgb8(v.map(|c| c as u8), &mut spectrum);
+            model.uplift_srgb8(v.map(|c| c as u8), &mut spectrum)
         }
         Input::Float(enc) => {
             let lin = check_rgb(v.map(|c| enc.to_linear(c))).map_err(|e| format!("line {n}: {e}"))?;
-            model.uplift(lin, &mut spectrum);
+            model.uplift(lin, &mut spectrum)
         }
+    };
+    if !hit.modelled && model.outside_policy() == OutsidePolicy::Error {
+        return Err(format!("line {n}: {t:?} lies outside the region this scene model covers (it was fitted with --outside error)"));
     }
     let mut values = Vec::with_capacity(grid.len());
     grid.resample_into(&spectrum, &mut values);
@@ -151,6 +168,21 @@ fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &s
         }
         text.push_str(buf.format(*x));
     }
+    if annotate {
+        text.push_str(if hit.modelled { ",1," } else { ",0," });
+        if let Some(name) = hit.constraint.and_then(|k| model.constraint_name(k)) {
+            text.push_str(&csv_field(name));
+        }
+    }
     text.push('\n');
-    Ok(Some((text, was_clamped)))
+    Ok(Some(Answer { text, clamped: was_clamped, modelled: hit.modelled }))
+}
+
+/// A CSV field, quoted when it holds a comma, quote or newline.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
 }
