@@ -1,0 +1,453 @@
+#!/usr/bin/env python3
+"""Checks of the rendered Kubernetes manifests that schema validation cannot make.
+
+    check_manifests.py render-fallback KUSTOMIZATION_DIR      # no kustomize here: concatenate
+    check_manifests.py check NAME=RENDERED.yaml ...            # the checks below, per render
+
+`render-fallback` prints the resources a kustomization lists (following directories such as
+../../base, generating configMapGenerator ConfigMaps without the hash suffix, applying
+`namespace:` and `images:`), without its patches, which need a real kustomize.
+
+`check` makes, on every render:
+- every workload's pods run as the image's non-root uid (from deploy/Dockerfile's USER), with
+  a read-only root file system, no privilege escalation, all capabilities dropped, a seccomp
+  profile, no service-account token, and requests and limits for CPU and memory (limit ≥
+  request) on every container;
+- every uplift-server container (args with --listen) passes only flags the server has
+  (server/src/config.rs), listens on 0.0.0.0:8080 with a port named http, has readiness on
+  /readyz, liveness on /healthz and a startup probe of at least 60 s, and a grace period of at
+  least its preStop sleep plus UPLIFT_SHUTDOWN_GRACE_MS; UPLIFT_* variables are ones the
+  server reads (others are reported as notes);
+- mounts name defined volumes; claims, ConfigMaps and Secrets named are defined in the render
+  (or optional); a /models mount of a query server is read-only;
+- an HPA names a Deployment in the render that has no spec.replicas, with min ≤ max; every
+  Service and PodDisruptionBudget selector matches some pod template;
+- an Indexed Job sets SHARDS = completions, parallelism ≤ completions, restartPolicy Never, and
+  its podFailurePolicy names its container; a baked model path it uses exists in the image;
+- a StatefulSet of the job API has exactly one replica and a volume claim template.
+Exit status 1 on any failure.
+"""
+
+import os
+import re
+import sys
+
+import yaml
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEPLOY = os.path.dirname(HERE)
+ROOT = os.path.dirname(DEPLOY)
+
+failures = []
+notes = []
+
+
+def fail(where, msg):
+    failures.append(f"{where}: {msg}")
+
+
+def note(where, msg):
+    notes.append(f"{where}: {msg}")
+
+
+# ------------------------------------------------------------------------------------------
+# Facts from the rest of the repository
+
+
+def dockerfile_facts():
+    text = open(os.path.join(DEPLOY, "Dockerfile"), encoding="utf-8").read()
+    users = re.findall(r"^USER\s+(\d+)(?::(\d+))?", text, re.M)
+    if not users:
+        fail("deploy/Dockerfile", "no numeric USER")
+        uid = None
+    else:
+        uid = int(users[-1][0])
+    baked = set(re.findall(r"--out\s+/out(/models/[\w.-]+\.uplift)", text))
+    if not baked:
+        fail("deploy/Dockerfile", "bakes no model (expected `uplift fit ... --out /out/models/NAME.uplift`)")
+    return uid, baked
+
+
+def server_flags():
+    """Flags and UPLIFT_* variables of uplift-server, read from server/src/config.rs."""
+    path = os.path.join(ROOT, "server", "src", "config.rs")
+    try:
+        text = open(path, encoding="utf-8").read()
+    except OSError as e:
+        fail("server/src/config.rs", f"cannot read it: {e}")
+        return set(), set()
+    flags, envs = set(), set()
+    # `#[arg(...)]` (on one line or several), then doc comments or other attributes, then the field.
+    pattern = re.compile(r"#\[arg\((.*?)\)\]\s*(?:(?:///[^\n]*|#\[[^\n]*\])\s*)*pub\s+(\w+)\s*:", re.S)
+    for m in pattern.finditer(text):
+        attr, field = m.group(1), m.group(2)
+        if not re.search(r"\blong\b", attr):
+            continue
+        explicit = re.search(r'long\s*=\s*"([\w-]+)"', attr)
+        flags.add(explicit.group(1) if explicit else field.replace("_", "-"))
+        env = re.search(r'env\s*=\s*"(\w+)"', attr)
+        if env:
+            envs.add(env.group(1))
+    token = re.search(r'TOKEN_ENV:\s*&str\s*=\s*"(\w+)"', text)
+    if token:
+        envs.add(token.group(1))
+    envs.add("UPLIFT_CACHE_DIR")  # also read by octree::defaults::cache_dir
+    if not flags:
+        fail("server/src/config.rs", "found no #[arg(long ...)] flags")
+    global DEFAULT_DRAIN_S
+    m = re.search(r'env\s*=\s*"UPLIFT_SHUTDOWN_GRACE_MS"[^)]*?default_value_t\s*=\s*([\d_]+)', text, re.S)
+    if m:
+        DEFAULT_DRAIN_S = int(m.group(1).replace("_", "")) / 1000
+    else:
+        note("server/src/config.rs", f"no default for UPLIFT_SHUTDOWN_GRACE_MS found; assuming {DEFAULT_DRAIN_S:g} s")
+    return flags, envs
+
+
+DEFAULT_DRAIN_S = 30.0
+
+
+def check_systemd(envs):
+    """The unit's stop timeout covers the drain; the environment file names real variables."""
+    unit = open(os.path.join(DEPLOY, "systemd", "uplift-server.service"), encoding="utf-8").read()
+    envfile = open(os.path.join(DEPLOY, "systemd", "uplift-server.env"), encoding="utf-8").read()
+    where = "deploy/systemd"
+    drain = DEFAULT_DRAIN_S
+    m = re.search(r"^UPLIFT_SHUTDOWN_GRACE_MS=(\d+)", envfile, re.M)
+    if m:
+        drain = int(m.group(1)) / 1000
+    m = re.search(r"^TimeoutStopSec=(\d+)s?$", unit, re.M)
+    if not m:
+        fail(where, "no TimeoutStopSec=N in the unit")
+    elif int(m.group(1)) <= drain:
+        fail(where, f"TimeoutStopSec={m.group(1)} does not exceed the drain ({drain:g} s)")
+    named = set(re.findall(r"^#?(UPLIFT_\w+)=", envfile, re.M))
+    for v in sorted(named - envs):
+        fail(where, f"uplift-server.env sets {v}, which the server does not read")
+    for v in sorted(envs - named):
+        note(where, f"uplift-server.env does not mention {v}")
+    if "--" in re.search(r"^ExecStart=(.*)$", unit, re.M).group(1):
+        note(where, "ExecStart passes flags; configuration is meant to live in the environment file")
+    return len(named)
+
+
+def shard_script_env():
+    path = os.path.join(DEPLOY, "k8s", "batch", "uplift-shard.sh")
+    text = open(path, encoding="utf-8").read()
+    return set(re.findall(r"\$\{(\w+):[-?]", text))
+
+
+# ------------------------------------------------------------------------------------------
+# Fallback rendering (no kustomize)
+
+
+def load_docs(path):
+    with open(path, encoding="utf-8") as f:
+        return [d for d in yaml.safe_load_all(f) if d]
+
+
+def render_fallback(kdir, seen=None):
+    seen = seen if seen is not None else set()
+    kdir = os.path.abspath(kdir)
+    if kdir in seen:
+        raise SystemExit(f"kustomization cycle at {kdir}")
+    seen.add(kdir)
+    kfile = os.path.join(kdir, "kustomization.yaml")
+    k = load_docs(kfile)[0]
+    docs = []
+    for res in k.get("resources", []):
+        p = os.path.join(kdir, res)
+        if os.path.isdir(p):
+            docs += render_fallback(p, seen)
+        elif os.path.isfile(p):
+            docs += load_docs(p)
+        else:
+            raise SystemExit(f"{kfile}: resource {res} does not exist")
+    for gen in k.get("configMapGenerator", []):
+        data = {}
+        for fname in gen.get("files", []):
+            key, _, src = fname.partition("=")
+            src = src or key
+            with open(os.path.join(kdir, src), encoding="utf-8") as f:
+                data[os.path.basename(key)] = f.read()
+        docs.append({"apiVersion": "v1", "kind": "ConfigMap", "metadata": {"name": gen["name"]}, "data": data})
+    for patch in k.get("patches", []) + k.get("patchesStrategicMerge", []):
+        p = patch.get("path") if isinstance(patch, dict) else patch
+        if p and not os.path.isfile(os.path.join(kdir, p)):
+            raise SystemExit(f"{kfile}: patch {p} does not exist")
+        print(f"# fallback render: patch {p} of {kdir} NOT applied (needs kustomize)", file=sys.stderr)
+    ns = k.get("namespace")
+    images = {i["name"]: i for i in k.get("images", [])}
+    for d in docs:
+        if ns and d.get("kind") not in ("Namespace",):
+            d.setdefault("metadata", {})["namespace"] = ns
+        for c in containers_of(d):
+            name = c.get("image", "")
+            if name in images:
+                i = images[name]
+                c["image"] = i.get("newName", name) + (":" + i["newTag"] if "newTag" in i else "")
+    return docs
+
+
+# ------------------------------------------------------------------------------------------
+# Checks
+
+
+def pod_spec(d):
+    kind = d.get("kind")
+    spec = d.get("spec", {})
+    if kind in ("Deployment", "StatefulSet", "Job", "DaemonSet", "ReplicaSet"):
+        return spec.get("template", {}).get("spec")
+    if kind == "CronJob":
+        return spec.get("jobTemplate", {}).get("spec", {}).get("template", {}).get("spec")
+    if kind == "Pod":
+        return spec
+    return None
+
+
+def template_labels(d):
+    kind = d.get("kind")
+    if kind == "Pod":
+        return d.get("metadata", {}).get("labels", {}) or {}
+    if kind == "CronJob":
+        return d["spec"]["jobTemplate"]["spec"]["template"].get("metadata", {}).get("labels", {}) or {}
+    return d.get("spec", {}).get("template", {}).get("metadata", {}).get("labels", {}) or {}
+
+
+def containers_of(d):
+    ps = pod_spec(d)
+    if not ps:
+        return []
+    return list(ps.get("initContainers", []) or []) + list(ps.get("containers", []) or [])
+
+
+def quantity(q, cpu):
+    s = str(q)
+    if cpu:
+        return float(s[:-1]) / 1000 if s.endswith("m") else float(s)
+    units = {"Ki": 2**10, "Mi": 2**20, "Gi": 2**30, "Ti": 2**40, "k": 1e3, "M": 1e6, "G": 1e9, "T": 1e12}
+    for u, f in units.items():
+        if s.endswith(u):
+            return float(s[: -len(u)]) * f
+    return float(s)
+
+
+def env_value(c, name):
+    for e in c.get("env", []) or []:
+        if e.get("name") == name:
+            return e.get("value")
+    return None
+
+
+def check_render(name, docs, uid, baked, flags, envs, script_env):
+    by_kind = {}
+    for d in docs:
+        by_kind.setdefault(d.get("kind"), {})[d.get("metadata", {}).get("name")] = d
+    names = lambda kind: set(by_kind.get(kind, {}))  # noqa: E731
+    workloads = [d for d in docs if pod_spec(d) is not None]
+    if not workloads:
+        fail(name, "no workload in the render")
+
+    for d in workloads:
+        where = f"{name}: {d['kind']}/{d['metadata']['name']}"
+        ps = pod_spec(d)
+        psc = ps.get("securityContext", {}) or {}
+        if psc.get("runAsNonRoot") is not True:
+            fail(where, "pod securityContext.runAsNonRoot is not true")
+        if uid is not None and psc.get("runAsUser") != uid:
+            fail(where, f"pod runs as uid {psc.get('runAsUser')}, the image's USER is {uid}")
+        if (psc.get("seccompProfile") or {}).get("type") not in ("RuntimeDefault", "Localhost"):
+            fail(where, "no seccompProfile RuntimeDefault")
+        if ps.get("automountServiceAccountToken") is not False:
+            fail(where, "automountServiceAccountToken is not false")
+        volumes = {v["name"]: v for v in ps.get("volumes", []) or []}
+        for v in volumes.values():
+            pvc = v.get("persistentVolumeClaim")
+            if pvc and pvc["claimName"] not in names("PersistentVolumeClaim"):
+                fail(where, f"volume {v['name']}: claim {pvc['claimName']} is not in this render")
+            cm = v.get("configMap")
+            if cm and cm["name"] not in names("ConfigMap") and not cm.get("optional"):
+                fail(where, f"volume {v['name']}: ConfigMap {cm['name']} is not in this render")
+        templates = {t["metadata"]["name"] for t in d.get("spec", {}).get("volumeClaimTemplates", []) or []}
+        for c in containers_of(d):
+            cw = f"{where} container {c['name']}"
+            sc = c.get("securityContext", {}) or {}
+            if sc.get("readOnlyRootFilesystem") is not True:
+                fail(cw, "readOnlyRootFilesystem is not true")
+            if sc.get("allowPrivilegeEscalation") is not False:
+                fail(cw, "allowPrivilegeEscalation is not false")
+            if "ALL" not in ((sc.get("capabilities") or {}).get("drop") or []):
+                fail(cw, "capabilities do not drop ALL")
+            res = c.get("resources", {}) or {}
+            for kind in ("cpu", "memory"):
+                req = (res.get("requests") or {}).get(kind)
+                lim = (res.get("limits") or {}).get(kind)
+                if req is None or lim is None:
+                    fail(cw, f"no {kind} request and limit")
+                elif quantity(lim, kind == "cpu") < quantity(req, kind == "cpu"):
+                    fail(cw, f"{kind} limit {lim} below the request {req}")
+            for m in c.get("volumeMounts", []) or []:
+                if m["name"] not in volumes and m["name"] not in templates:
+                    fail(cw, f"mounts {m['name']}, which is no volume of the pod")
+            for e in c.get("env", []) or []:
+                ref = (e.get("valueFrom") or {}).get("secretKeyRef")
+                if ref and not ref.get("optional") and ref["name"] not in names("Secret"):
+                    fail(cw, f"env {e['name']} needs Secret {ref['name']}, which is not optional nor in the render")
+            args = [str(a) for a in c.get("args", []) or []]
+            if "--listen" in args:
+                check_server_container(cw, d, ps, c, args, flags, envs)
+            elif c.get("command"):
+                for e in c.get("env", []) or []:
+                    n = e["name"]
+                    if n.startswith("UPLIFT_") and n not in envs and n not in script_env:
+                        note(cw, f"env {n} is read by neither uplift-server nor uplift-shard.sh")
+
+    for hpa in by_kind.get("HorizontalPodAutoscaler", {}).values():
+        where = f"{name}: HorizontalPodAutoscaler/{hpa['metadata']['name']}"
+        ref = hpa["spec"]["scaleTargetRef"]
+        target = by_kind.get(ref["kind"], {}).get(ref["name"])
+        if target is None:
+            fail(where, f"targets {ref['kind']}/{ref['name']}, not in this render")
+        elif "replicas" in target.get("spec", {}):
+            fail(where, f"{ref['kind']}/{ref['name']} sets spec.replicas, which would fight the HPA on every apply")
+        lo, hi = hpa["spec"].get("minReplicas", 1), hpa["spec"]["maxReplicas"]
+        if lo > hi:
+            fail(where, f"minReplicas {lo} > maxReplicas {hi}")
+        if not any(m.get("resource", {}).get("name") == "cpu" for m in hpa["spec"].get("metrics", [])):
+            fail(where, "does not scale on CPU")
+
+    def selects(selector):
+        return [w for w in workloads if selector and all(template_labels(w).get(k) == v for k, v in selector.items())]
+
+    for svc in by_kind.get("Service", {}).values():
+        where = f"{name}: Service/{svc['metadata']['name']}"
+        sel = svc["spec"].get("selector")
+        matched = selects(sel)
+        if not matched:
+            fail(where, f"selector {sel} matches no pod template")
+        for p in svc["spec"].get("ports", []):
+            tp = p.get("targetPort")
+            if isinstance(tp, str):
+                if not any(tp in [cp.get("name") for c in containers_of(w) for cp in c.get("ports", []) or []] for w in matched):
+                    fail(where, f"targetPort {tp} is no named port of the selected pods")
+    for pdb in by_kind.get("PodDisruptionBudget", {}).values():
+        where = f"{name}: PodDisruptionBudget/{pdb['metadata']['name']}"
+        if not selects(pdb["spec"].get("selector", {}).get("matchLabels")):
+            fail(where, "selector matches no pod template")
+        if pdb["spec"].get("minAvailable") not in (None, 0, "0%"):
+            note(where, "minAvailable blocks drains of a one-replica overlay; maxUnavailable does not")
+
+    for job in by_kind.get("Job", {}).values():
+        where = f"{name}: Job/{job['metadata']['name']}"
+        spec = job["spec"]
+        ps = pod_spec(job)
+        if spec.get("completionMode") == "Indexed":
+            comp, par = spec.get("completions"), spec.get("parallelism", 1)
+            if comp is None:
+                fail(where, "Indexed without completions")
+            if comp is not None and par > comp:
+                fail(where, f"parallelism {par} > completions {comp}")
+            if ps.get("restartPolicy") != "Never":
+                fail(where, "restartPolicy must be Never (podFailurePolicy, per-index retries)")
+            cnames = {c["name"] for c in ps.get("containers", [])}
+            for rule in (spec.get("podFailurePolicy") or {}).get("rules", []):
+                on = rule.get("onExitCodes")
+                if on and on.get("containerName") not in cnames:
+                    fail(where, f"podFailurePolicy names container {on.get('containerName')}, not in the pod")
+            for c in ps.get("containers", []):
+                shards = env_value(c, "SHARDS")
+                if shards is None:
+                    fail(where, f"container {c['name']}: no SHARDS for the shard script")
+                elif comp is not None and int(shards) != comp:
+                    fail(where, f"SHARDS={shards} but completions={comp}: shards would be lost or fail")
+                model = env_value(c, "TEXTURE_MODEL")
+                if model and model.startswith("/models/") and model not in baked:
+                    fail(where, f"TEXTURE_MODEL {model} is not the model baked into the image ({sorted(baked)})")
+                for e in c.get("env", []) or []:
+                    if e["name"] not in script_env and not e["name"].startswith("UPLIFT_") and e["name"] not in ("TMPDIR", "HOME", "RUST_LOG"):
+                        fail(where, f"env {e['name']} is not read by uplift-shard.sh")
+
+    for sts in by_kind.get("StatefulSet", {}).values():
+        where = f"{name}: StatefulSet/{sts['metadata']['name']}"
+        if sts["spec"].get("replicas", 1) != 1:
+            fail(where, "the job API's embedded store is single-writer: replicas must be 1")
+        if not sts["spec"].get("volumeClaimTemplates"):
+            fail(where, "no volumeClaimTemplates for the store")
+        if sts["spec"].get("serviceName") not in names("Service"):
+            fail(where, f"serviceName {sts['spec'].get('serviceName')} is not in this render")
+    images = {c.get("image") for w in workloads for c in containers_of(w)}
+    if len(images) > 1:
+        note(name, f"several images: {sorted(images)}")
+    return {k: len(v) for k, v in by_kind.items()}
+
+
+def check_server_container(cw, d, ps, c, args, flags, envs):
+    for a in args:
+        if a.startswith("--"):
+            flag = a[2:].split("=", 1)[0]
+            if flag not in flags:
+                fail(cw, f"uplift-server has no flag --{flag} (server/src/config.rs: {sorted(flags)})")
+    listen = args[args.index("--listen") + 1] if args.index("--listen") + 1 < len(args) else ""
+    if listen != "0.0.0.0:8080":
+        fail(cw, f"--listen {listen}: a container must listen on 0.0.0.0:8080")
+    if not any(p.get("containerPort") == 8080 and p.get("name") == "http" for p in c.get("ports", []) or []):
+        fail(cw, "no containerPort 8080 named http")
+    for probe, path in (("readinessProbe", "/readyz"), ("livenessProbe", "/healthz")):
+        got = ((c.get(probe) or {}).get("httpGet") or {}).get("path")
+        if got != path:
+            fail(cw, f"{probe} path is {got}, expected {path}")
+    sp = c.get("startupProbe")
+    if not sp:
+        fail(cw, "no startupProbe (a first fit of the default model takes seconds to minutes)")
+    elif sp.get("periodSeconds", 10) * sp.get("failureThreshold", 3) < 60:
+        fail(cw, "startupProbe allows less than 60 s")
+    for e in c.get("env", []) or []:
+        if e["name"].startswith("UPLIFT_") and e["name"] not in envs:
+            note(cw, f"env {e['name']} is not (yet) read by uplift-server")
+    grace_ms = env_value(c, "UPLIFT_SHUTDOWN_GRACE_MS")
+    drain = int(grace_ms) / 1000 if grace_ms is not None else DEFAULT_DRAIN_S
+    sleep = 0
+    pre = ((c.get("lifecycle") or {}).get("preStop") or {})
+    if "sleep" in pre:
+        sleep = pre["sleep"].get("seconds", 0)
+    elif "exec" in pre:
+        cmd = pre["exec"].get("command", [])
+        if len(cmd) == 2 and cmd[0].endswith("sleep"):
+            sleep = float(cmd[1])
+    if sleep == 0:
+        fail(cw, "no preStop sleep: endpoints may still send traffic after SIGTERM")
+    tgp = ps.get("terminationGracePeriodSeconds", 30)
+    if tgp < sleep + drain:
+        fail(cw, f"terminationGracePeriodSeconds {tgp} < preStop {sleep:g} s + drain {drain:g} s")
+    for m in c.get("volumeMounts", []) or []:
+        if m["mountPath"] == "/models" and d["kind"] == "Deployment" and not m.get("readOnly"):
+            fail(cw, "the models mount of a query Deployment must be readOnly")
+
+
+def main():
+    if len(sys.argv) >= 3 and sys.argv[1] == "render-fallback":
+        docs = render_fallback(sys.argv[2])
+        yaml.safe_dump_all(docs, sys.stdout, sort_keys=False)
+        return 0
+    if len(sys.argv) < 3 or sys.argv[1] != "check":
+        print(__doc__, file=sys.stderr)
+        return 64
+    uid, baked = dockerfile_facts()
+    flags, envs = server_flags()
+    script_env = shard_script_env() | {"JOB_COMPLETION_INDEX"}
+    n = check_systemd(envs)
+    print(f"  systemd: uplift-server.env names {n} variables, all read by the server; TimeoutStopSec covers the drain")
+    for arg in sys.argv[2:]:
+        name, _, path = arg.partition("=")
+        counts = check_render(name, load_docs(path), uid, baked, flags, envs, script_env)
+        summary = ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
+        print(f"  {name}: {summary}")
+    for n in notes:
+        print(f"  note: {n}")
+    for f in failures:
+        print(f"  FAIL: {f}")
+    print(f"  server flags known from server/src/config.rs: {len(flags)}; image uid {uid}; baked models {sorted(baked)}")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
