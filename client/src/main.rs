@@ -23,6 +23,10 @@ enum Command {
     Query(cmd::query::QueryArgs),
     /// Measure a model: D65 round trip, bounds, continuity, constraint reproduction.
     Eval(cmd::eval::EvalArgs),
+    /// Uplift textures to spectral OpenEXR plus re-lit previews (and a ΔE2000 heat map), locally.
+    Texture(cmd::texture::TextureArgs),
+    /// Talk to an `uplift-server`: models, queries, batch texture jobs (UPLIFT_URL, UPLIFT_TOKEN).
+    Remote(cmd::remote::RemoteArgs),
     /// Print a model's parameters, counts and sizes as JSON.
     Inspect {
         /// Model file.
@@ -55,6 +59,8 @@ fn main() -> ExitCode {
         Command::Fit(a) => cmd::fit::run(a),
         Command::Query(a) => cmd::query::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Texture(a) => cmd::texture::run(a),
+        Command::Remote(a) => cmd::remote::run(a),
         Command::Inspect { model } => cmd::inspect(&model),
     };
     match result {

@@ -9,16 +9,34 @@ pub const TOKEN_ENV: &str = "UPLIFT_TOKEN";
 
 /// `uplift-server`: serves RGB → reflectance spectrum queries over HTTP.
 #[derive(Parser, Debug, Clone)]
-#[command(name = "uplift-server", version, about, long_about = None)]
+#[command(
+    name = "uplift-server",
+    version,
+    about,
+    long_about = None,
+    after_help = "Environment: UPLIFT_TOKEN=<token> requires `Authorization: Bearer <token>` on every route \
+                  except /healthz and /readyz. RUST_LOG sets the log filter (default info).\n\
+                  Routes: /healthz /readyz /metrics /openapi.json /v1/models /v1/models/{id} /v1/models/{id}/uplift /v1/jobs /v1/jobs/{id} /v1/jobs/{id}/artifacts/{name}"
+)]
 pub struct Config {
     /// A model file to serve (repeatable; id = file stem). Env: comma-separated list.
-    #[arg(long = "model", value_name = "FILE", env = "UPLIFT_MODEL", value_delimiter = ',')]
+    #[arg(
+        long = "model",
+        value_name = "FILE",
+        env = "UPLIFT_MODEL",
+        value_delimiter = ','
+    )]
     pub models: Vec<PathBuf>,
     /// Serve every `*.uplift` file in this directory (id = file stem).
     #[arg(long, value_name = "DIR", env = "UPLIFT_MODELS_DIR")]
     pub models_dir: Option<PathBuf>,
     /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
-    #[arg(long, value_name = "ADDR", env = "UPLIFT_LISTEN", default_value = "127.0.0.1:8080")]
+    #[arg(
+        long,
+        value_name = "ADDR",
+        env = "UPLIFT_LISTEN",
+        default_value = "127.0.0.1:8080"
+    )]
     pub listen: String,
     /// Where the default model is fitted and cached when no model is given.
     #[arg(long, value_name = "DIR", env = "UPLIFT_CACHE_DIR")]
@@ -27,20 +45,52 @@ pub struct Config {
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_BODY_BYTES", default_value_t = 16 << 20)]
     pub max_body_bytes: usize,
     /// Most colours in one request (more → 413); output is also capped at N × 81 samples.
-    #[arg(long, value_name = "N", env = "UPLIFT_MAX_COLOURS", default_value_t = 100_000)]
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_COLOURS",
+        default_value_t = 100_000
+    )]
     pub max_colours: usize,
     /// Longest time to answer a /v1 request, milliseconds (longer → 503 timeout).
-    #[arg(long, value_name = "N", env = "UPLIFT_TIMEOUT_MS", default_value_t = 10_000)]
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_TIMEOUT_MS",
+        default_value_t = 10_000
+    )]
     pub timeout_ms: u64,
     /// Most /v1 requests in flight at once (more → 503 overloaded, with Retry-After).
-    #[arg(long, value_name = "N", env = "UPLIFT_MAX_CONCURRENT", default_value_t = 1024)]
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_CONCURRENT",
+        default_value_t = 1024
+    )]
     pub max_concurrent: usize,
     /// Threads computing large batches (default: the number of cores).
     #[arg(long, value_name = "N", env = "UPLIFT_COMPUTE_THREADS")]
     pub compute_threads: Option<usize>,
     /// After SIGTERM/SIGINT, how long in-flight requests may take before the server exits anyway.
-    #[arg(long, value_name = "N", env = "UPLIFT_SHUTDOWN_GRACE_MS", default_value_t = 30_000)]
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_SHUTDOWN_GRACE_MS",
+        default_value_t = 30_000
+    )]
     pub shutdown_grace_ms: u64,
+    /// Where jobs keep their database, uploads and artifacts (default: `<cache dir>/jobs`).
+    #[arg(long, value_name = "DIR", env = "UPLIFT_DATA_DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Largest texture upload to `POST /v1/jobs`, bytes (larger → 413).
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_UPLOAD_BYTES", default_value_t = 512 << 20)]
+    pub max_upload_bytes: usize,
+    /// Largest texture a job accepts, pixels (larger → the job fails before decoding).
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = octree::texture::DEFAULT_MAX_PIXELS)]
+    pub max_job_pixels: u64,
+    /// Jobs processed at once; the others wait in the queue.
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_CONCURRENT_JOBS", default_value_t = 1)]
+    pub max_concurrent_jobs: usize,
     /// Log JSON lines instead of text (logs go to stderr; filter with RUST_LOG).
     #[arg(long, env = "UPLIFT_LOG_JSON")]
     pub log_json: bool,
@@ -71,6 +121,15 @@ impl Config {
         if self.max_concurrent == 0 {
             return Err("--max-concurrent must be at least 1".into());
         }
+        if self.max_upload_bytes == 0 {
+            return Err("--max-upload-bytes must be at least 1".into());
+        }
+        if self.max_job_pixels == 0 || self.max_job_pixels > u32::MAX as u64 {
+            return Err("--max-job-pixels must be in 1..=4294967295".into());
+        }
+        if self.max_concurrent_jobs == 0 {
+            return Err("--max-concurrent-jobs must be at least 1".into());
+        }
         if self.compute_threads == Some(0) {
             return Err("--compute-threads must be at least 1".into());
         }
@@ -84,7 +143,11 @@ impl Config {
 
     /// Compute threads to use.
     pub fn threads(&self) -> usize {
-        self.compute_threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2))
+        self.compute_threads.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(2)
+        })
     }
 }
 
@@ -101,6 +164,10 @@ impl Default for Config {
             max_concurrent: 1024,
             compute_threads: None,
             shutdown_grace_ms: 30_000,
+            data_dir: None,
+            max_upload_bytes: 512 << 20,
+            max_job_pixels: octree::texture::DEFAULT_MAX_PIXELS,
+            max_concurrent_jobs: 1,
             log_json: false,
             token: None,
         }

@@ -6,10 +6,14 @@
 //! - [`routes`]: thin handlers; [`openapi`]: the generated OpenAPI 3.1 document.
 //! - [`problem`]: RFC 9457 errors; [`metrics`]: Prometheus; [`request_id`]: `X-Request-Id`.
 //! - [`state`]: shared state, readiness, the bounded compute pool.
+//! - [`jobs`]: durable batch texture jobs (`/v1/jobs`), SQLite records and a data directory.
 //!
 //! [`app`] assembles the router with its layers; [`run`] binds, loads and serves until a signal.
 
+#![warn(missing_docs)]
+
 pub mod config;
+pub mod jobs;
 pub mod metrics;
 pub mod models;
 pub mod openapi;
@@ -28,7 +32,7 @@ use axum::extract::{DefaultBodyLimit, Request, State};
 use axum::http::header;
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::get;
+use axum::routing::{get, post};
 use axum::Router;
 use std::future::IntoFuture;
 use std::io::Write;
@@ -64,19 +68,34 @@ pub enum ServeError {
 
 /// Constant-time comparison of a presented token with the expected one.
 fn token_matches(given: &[u8], expected: &[u8]) -> bool {
-    given.len() == expected.len() && given.iter().zip(expected).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+    given.len() == expected.len()
+        && given
+            .iter()
+            .zip(expected)
+            .fold(0u8, |acc, (a, b)| acc | (a ^ b))
+            == 0
 }
 
 /// Middleware: requires `Authorization: Bearer <token>` on every non-health route when a token is set.
 async fn require_token(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
-    let Some(token) = st.token.as_deref() else { return next.run(req).await };
+    let Some(token) = st.token.as_deref() else {
+        return next.run(req).await;
+    };
     if HEALTH_PATHS.contains(&req.uri().path()) {
         return next.run(req).await;
     }
-    let given = req.headers().get(header::AUTHORIZATION).map(|v| v.as_bytes());
+    let given = req
+        .headers()
+        .get(header::AUTHORIZATION)
+        .map(|v| v.as_bytes());
     let detail = match given {
-        None => "this route needs Authorization: Bearer <token> (the server runs with UPLIFT_TOKEN set)",
-        Some(v) => match v.strip_prefix(b"Bearer ").or_else(|| v.strip_prefix(b"bearer ")) {
+        None => {
+            "this route needs Authorization: Bearer <token> (the server runs with UPLIFT_TOKEN set)"
+        }
+        Some(v) => match v
+            .strip_prefix(b"Bearer ")
+            .or_else(|| v.strip_prefix(b"bearer "))
+        {
             Some(t) if token_matches(t, token.as_bytes()) => return next.run(req).await,
             Some(_) => "the bearer token is wrong",
             None => "the Authorization header must use the Bearer scheme",
@@ -90,10 +109,17 @@ async fn require_token(State(st): State<Arc<AppState>>, req: Request, next: Next
 /// Turns the limit layers' errors into problems (503 with Retry-After for both).
 async fn limit_error(err: BoxError) -> Problem {
     if err.is::<tower::timeout::error::Elapsed>() {
-        Problem::new(Kind::Timeout, "the request took longer than the server's --timeout-ms").with_header(header::RETRY_AFTER, "1")
+        Problem::new(
+            Kind::Timeout,
+            "the request took longer than the server's --timeout-ms",
+        )
+        .with_header(header::RETRY_AFTER, "1")
     } else if err.is::<tower::load_shed::error::Overloaded>() {
-        Problem::new(Kind::Overloaded, "too many requests in flight (--max-concurrent); retry shortly")
-            .with_header(header::RETRY_AFTER, "1")
+        Problem::new(
+            Kind::Overloaded,
+            "too many requests in flight (--max-concurrent); retry shortly",
+        )
+        .with_header(header::RETRY_AFTER, "1")
     } else {
         Problem::new(Kind::Internal, format!("request failed: {err}"))
     }
@@ -106,26 +132,52 @@ pub fn app(state: Arc<AppState>) -> Router {
         .layer(HandleErrorLayer::new(limit_error))
         .layer(TimeoutLayer::new(state.limits.timeout))
         .layer(LoadShedLayer::new())
-        .layer(GlobalConcurrencyLimitLayer::new(state.limits.max_concurrent))
+        .layer(GlobalConcurrencyLimitLayer::new(
+            state.limits.max_concurrent,
+        ))
         .layer(RequestBodyLimitLayer::new(state.limits.max_body_bytes));
     let v1 = Router::new()
         .route("/v1/models", get(routes::list_models))
         .route("/v1/models/{id}", get(routes::get_model))
-        .route("/v1/models/{id}/uplift", get(routes::uplift_get).post(routes::uplift_post))
+        .route(
+            "/v1/models/{id}/uplift",
+            get(routes::uplift_get).post(routes::uplift_post),
+        )
         .route_layer(limits)
         .layer(DefaultBodyLimit::disable());
-    let ctx = Arc::new(ProblemContext { max_body_bytes: state.limits.max_body_bytes });
+    // Jobs: their own body limit (--max-upload-bytes), no request timeout (uploads, downloads).
+    let job_routes = Router::new()
+        .route("/v1/jobs", post(jobs::routes::submit).get(jobs::routes::list))
+        .route(
+            "/v1/jobs/{id}",
+            get(jobs::routes::status).delete(jobs::routes::cancel),
+        )
+        .route(
+            "/v1/jobs/{id}/artifacts/{name}",
+            get(jobs::routes::artifact),
+        )
+        .layer(DefaultBodyLimit::max(state.job_upload_limit()));
+    let ctx = Arc::new(ProblemContext {
+        max_body_bytes: state.limits.max_body_bytes,
+    });
     Router::new()
         .route("/healthz", get(routes::healthz))
         .route("/readyz", get(routes::readyz))
         .route("/metrics", get(routes::metrics))
         .route("/openapi.json", get(routes::openapi_json))
         .merge(v1)
+        .merge(job_routes)
         .fallback(routes::not_found)
         .layer(middleware::from_fn_with_state(state.clone(), require_token))
         .layer(CatchPanicLayer::new())
-        .layer(middleware::from_fn_with_state(state.metrics.clone(), metrics::track))
-        .layer(middleware::from_fn_with_state(ctx, problem::finish_problems))
+        .layer(middleware::from_fn_with_state(
+            state.metrics.clone(),
+            metrics::track,
+        ))
+        .layer(middleware::from_fn_with_state(
+            ctx,
+            problem::finish_problems,
+        ))
         .layer(middleware::from_fn(request_id::request_id))
         .with_state(state)
 }
@@ -134,8 +186,14 @@ pub fn app(state: Arc<AppState>) -> Router {
 pub fn init_logging(json: bool) {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
-    let _ = if json { builder.json().try_init() } else { builder.try_init() };
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    let _ = if json {
+        builder.json().try_init()
+    } else {
+        builder.try_init()
+    };
 }
 
 /// Why serving stops.
@@ -169,15 +227,53 @@ async fn wait_for_signal() -> &'static str {
     }
 }
 
+/// Opens the job system's data directory and starts its dispatcher. An explicit `--data-dir`
+/// that cannot be used is a configuration error; the default one only disables jobs.
+fn open_jobs(config: &Config, state: &Arc<AppState>) -> Result<(), ServeError> {
+    let dir = config
+        .data_dir
+        .clone()
+        .unwrap_or_else(|| {
+            config
+                .cache_dir
+                .clone()
+                .unwrap_or_else(octree::defaults::cache_dir)
+                .join("jobs")
+        });
+    let limits = jobs::JobLimits {
+        max_upload_bytes: config.max_upload_bytes,
+        max_job_pixels: config.max_job_pixels,
+        max_concurrent_jobs: config.max_concurrent_jobs,
+    };
+    match jobs::Jobs::open(&dir, limits) {
+        Ok((j, queue)) => {
+            tracing::info!(data_dir = %dir.display(), max_concurrent_jobs = config.max_concurrent_jobs, "jobs enabled");
+            let _ = state.jobs.set(j.clone());
+            jobs::start(j, queue, state.clone());
+            Ok(())
+        }
+        Err(e) if config.data_dir.is_some() => Err(ServeError::Config(format!("--data-dir: {e}"))),
+        Err(e) => {
+            tracing::warn!(error = %e, "jobs disabled");
+            Ok(())
+        }
+    }
+}
+
 /// Binds, prints `listening on ADDR` on stdout, loads the models in the background and serves
 /// until SIGTERM/SIGINT, then finishes in-flight requests (within the grace period).
 pub async fn run(config: Config) -> Result<(), ServeError> {
     config.validate().map_err(ServeError::Config)?;
     let plan: ModelPlan = models::plan(&config)?;
-    let state = Arc::new(AppState::new(&config).map_err(|e| ServeError::Config(format!("compute pool: {e}")))?);
+    let state = Arc::new(
+        AppState::new(&config).map_err(|e| ServeError::Config(format!("compute pool: {e}")))?,
+    );
+    open_jobs(&config, &state)?;
     let listener = tokio::net::TcpListener::bind(&config.listen)
         .await
-        .map_err(|e| std::io::Error::new(e.kind(), format!("cannot listen on {}: {e}", config.listen)))?;
+        .map_err(|e| {
+            std::io::Error::new(e.kind(), format!("cannot listen on {}: {e}", config.listen))
+        })?;
     let addr = listener.local_addr()?;
     {
         let mut out = std::io::stdout().lock();
@@ -233,7 +329,11 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
         let _ = shutdown_rx.wait_for(|s| s.is_some()).await;
     };
     let app = app(state.clone());
-    let mut server = tokio::spawn(axum::serve(listener, app).with_graceful_shutdown(shutdown).into_future());
+    let mut server = tokio::spawn(
+        axum::serve(listener, app)
+            .with_graceful_shutdown(shutdown)
+            .into_future(),
+    );
 
     let mut rx = stop_rx.clone();
     let stop = tokio::select! {
@@ -252,7 +352,11 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
     state.start_draining();
     let in_flight = state.metrics.in_flight();
     match &stop {
-        Some(Stop::Signal(name)) => tracing::info!(signal = name, in_flight, "shutting down: no new connections, finishing in-flight requests"),
+        Some(Stop::Signal(name)) => tracing::info!(
+            signal = name,
+            in_flight,
+            "shutting down: no new connections, finishing in-flight requests"
+        ),
         Some(Stop::Fatal(msg)) => tracing::error!(error = %msg, "shutting down"),
         None => {}
     }

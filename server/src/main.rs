@@ -5,21 +5,28 @@ use server::config::Config;
 fn main() -> std::process::ExitCode {
     let config = Config::from_env_and_args();
     server::init_logging(config.log_json);
-    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().thread_name("uplift-http").build() {
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("uplift-http")
+        .build()
+    {
         Ok(r) => r,
         Err(e) => {
             eprintln!("uplift-server: cannot start the async runtime: {e}");
             return std::process::ExitCode::from(1);
         }
     };
-    let result: anyhow::Result<()> = runtime.block_on(server::run(config)).map_err(anyhow::Error::from);
+    let result: anyhow::Result<()> = runtime
+        .block_on(server::run(config))
+        .map_err(anyhow::Error::from);
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             tracing::error!(error = %e, "uplift-server stopped");
             eprintln!("uplift-server: {e:#}");
             let code = match e.downcast_ref::<server::ServeError>() {
-                Some(server::ServeError::Config(_)) | Some(server::ServeError::Models(server::models::ModelSetupError::Config(_))) => 2,
+                Some(server::ServeError::Config(_))
+                | Some(server::ServeError::Models(server::models::ModelSetupError::Config(_))) => 2,
                 _ => 1,
             };
             std::process::ExitCode::from(code)

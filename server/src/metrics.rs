@@ -11,8 +11,10 @@ use std::sync::{Arc, RwLock};
 use std::time::Instant;
 
 /// Upper bounds of the latency histogram buckets, seconds.
-pub const BUCKETS: [f64; 16] =
-    [0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0];
+pub const BUCKETS: [f64; 16] = [
+    0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5,
+    5.0, 10.0,
+];
 
 /// Label of requests that matched no route.
 pub const UNMATCHED: &str = "unmatched";
@@ -28,7 +30,8 @@ struct Series {
 impl Series {
     fn observe(&self, seconds: f64) {
         self.count.fetch_add(1, Ordering::Relaxed);
-        self.sum_ns.fetch_add((seconds * 1e9) as u64, Ordering::Relaxed);
+        self.sum_ns
+            .fetch_add((seconds * 1e9) as u64, Ordering::Relaxed);
         if let Some(i) = BUCKETS.iter().position(|&b| seconds <= b) {
             self.buckets[i].fetch_add(1, Ordering::Relaxed);
         }
@@ -148,36 +151,70 @@ impl Metrics {
                 s.count.load(Ordering::Relaxed)
             );
         }
-        let _ = writeln!(out, "# HELP uplift_http_request_duration_seconds Time from request head to response head.");
+        let _ = writeln!(
+            out,
+            "# HELP uplift_http_request_duration_seconds Time from request head to response head."
+        );
         let _ = writeln!(out, "# TYPE uplift_http_request_duration_seconds histogram");
         for (route, (method, status), s) in &rows {
-            let labels = format!("method=\"{method}\",route=\"{}\",status=\"{status}\"", escape(route));
+            let labels = format!(
+                "method=\"{method}\",route=\"{}\",status=\"{status}\"",
+                escape(route)
+            );
             let mut cumulative = 0;
             for (b, n) in BUCKETS.iter().zip(&s.buckets) {
                 cumulative += n.load(Ordering::Relaxed);
                 let _ = writeln!(out, "uplift_http_request_duration_seconds_bucket{{{labels},le=\"{b}\"}} {cumulative}");
             }
             let count = s.count.load(Ordering::Relaxed);
-            let _ = writeln!(out, "uplift_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {count}");
+            let _ = writeln!(
+                out,
+                "uplift_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {count}"
+            );
             let sum = s.sum_ns.load(Ordering::Relaxed) as f64 / 1e9;
-            let _ = writeln!(out, "uplift_http_request_duration_seconds_sum{{{labels}}} {sum}");
-            let _ = writeln!(out, "uplift_http_request_duration_seconds_count{{{labels}}} {count}");
+            let _ = writeln!(
+                out,
+                "uplift_http_request_duration_seconds_sum{{{labels}}} {sum}"
+            );
+            let _ = writeln!(
+                out,
+                "uplift_http_request_duration_seconds_count{{{labels}}} {count}"
+            );
         }
-        let _ = writeln!(out, "# HELP uplift_http_requests_in_flight HTTP requests being served now.");
+        let _ = writeln!(
+            out,
+            "# HELP uplift_http_requests_in_flight HTTP requests being served now."
+        );
         let _ = writeln!(out, "# TYPE uplift_http_requests_in_flight gauge");
         let _ = writeln!(out, "uplift_http_requests_in_flight {}", self.in_flight());
         let _ = writeln!(out, "# HELP uplift_ready 1 when every model is loaded.");
         let _ = writeln!(out, "# TYPE uplift_ready gauge");
         let _ = writeln!(out, "uplift_ready {}", ready as u8);
-        let _ = writeln!(out, "# HELP uplift_colours_served_total Colours uplifted to spectra, by model.");
+        let _ = writeln!(
+            out,
+            "# HELP uplift_colours_served_total Colours uplifted to spectra, by model."
+        );
         let _ = writeln!(out, "# TYPE uplift_colours_served_total counter");
         for m in models {
-            let _ = writeln!(out, "uplift_colours_served_total{{model=\"{}\"}} {}", escape(m.id), m.colours);
+            let _ = writeln!(
+                out,
+                "uplift_colours_served_total{{model=\"{}\"}} {}",
+                escape(m.id),
+                m.colours
+            );
         }
-        let _ = writeln!(out, "# HELP uplift_queries_served_total Uplift requests answered with spectra, by model.");
+        let _ = writeln!(
+            out,
+            "# HELP uplift_queries_served_total Uplift requests answered with spectra, by model."
+        );
         let _ = writeln!(out, "# TYPE uplift_queries_served_total counter");
         for m in models {
-            let _ = writeln!(out, "uplift_queries_served_total{{model=\"{}\"}} {}", escape(m.id), m.requests);
+            let _ = writeln!(
+                out,
+                "uplift_queries_served_total{{model=\"{}\"}} {}",
+                escape(m.id),
+                m.requests
+            );
         }
         let _ = writeln!(out, "# HELP uplift_model_info Models served (value 1), with their gamut and sizes as labels.");
         let _ = writeln!(out, "# TYPE uplift_model_info gauge");
@@ -191,10 +228,18 @@ impl Metrics {
                 m.nodes
             );
         }
-        let _ = writeln!(out, "# HELP uplift_model_cached_bytes Bytes of cached vertex spectra, by model.");
+        let _ = writeln!(
+            out,
+            "# HELP uplift_model_cached_bytes Bytes of cached vertex spectra, by model."
+        );
         let _ = writeln!(out, "# TYPE uplift_model_cached_bytes gauge");
         for m in models {
-            let _ = writeln!(out, "uplift_model_cached_bytes{{model=\"{}\"}} {}", escape(m.id), m.cached_bytes);
+            let _ = writeln!(
+                out,
+                "uplift_model_cached_bytes{{model=\"{}\"}} {}",
+                escape(m.id),
+                m.cached_bytes
+            );
         }
         out
     }
@@ -202,19 +247,29 @@ impl Metrics {
 
 /// Escapes a label value (backslash, quote, newline).
 fn escape(s: &str) -> String {
-    s.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+    s.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
 }
 
 /// Middleware: counts and times each request by its matched route (inside the router).
 pub async fn track(State(metrics): State<Arc<Metrics>>, req: Request, next: Next) -> Response {
     let start = Instant::now();
     let method = method_label(req.method());
-    let route = req.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string());
+    let route = req
+        .extensions()
+        .get::<MatchedPath>()
+        .map(|p| p.as_str().to_string());
     metrics.in_flight.fetch_add(1, Ordering::Relaxed);
     let guard = InFlight(&metrics.in_flight);
     let res = next.run(req).await;
     drop(guard);
     let route = route.as_deref().unwrap_or(UNMATCHED);
-    metrics.observe(method, route, res.status().as_u16(), start.elapsed().as_secs_f64());
+    metrics.observe(
+        method,
+        route,
+        res.status().as_u16(),
+        start.elapsed().as_secs_f64(),
+    );
     res
 }

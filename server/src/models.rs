@@ -49,35 +49,52 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
     let bad = ModelSetupError::Config;
     let mut files: Vec<PathBuf> = config.models.clone();
     if let Some(dir) = &config.models_dir {
-        let entries = std::fs::read_dir(dir).map_err(|e| bad(format!("--models-dir {}: {e}", dir.display())))?;
+        let entries = std::fs::read_dir(dir)
+            .map_err(|e| bad(format!("--models-dir {}: {e}", dir.display())))?;
         let mut found: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.is_file() && is_model_file(p))
             .collect();
         if found.is_empty() {
-            return Err(bad(format!("--models-dir {}: no *.{MODEL_EXTENSION} files", dir.display())));
+            return Err(bad(format!(
+                "--models-dir {}: no *.{MODEL_EXTENSION} files",
+                dir.display()
+            )));
         }
         found.sort();
         files.extend(found);
     }
     if files.is_empty() {
-        let cache_dir = config.cache_dir.clone().unwrap_or_else(octree::defaults::cache_dir);
+        let cache_dir = config
+            .cache_dir
+            .clone()
+            .unwrap_or_else(octree::defaults::cache_dir);
         return Ok(ModelPlan::Default { cache_dir });
     }
     let mut seen = HashSet::new();
     let mut out = Vec::with_capacity(files.len());
     for path in files {
         if !path.is_file() {
-            return Err(bad(format!("model file {} does not exist or is not a file", path.display())));
+            return Err(bad(format!(
+                "model file {} does not exist or is not a file",
+                path.display()
+            )));
         }
         let id = path
             .file_stem()
             .and_then(|s| s.to_str())
             .filter(|s| !s.is_empty())
-            .ok_or_else(|| bad(format!("model file {} has no UTF-8 file stem to use as its id", path.display())))?
+            .ok_or_else(|| {
+                bad(format!(
+                    "model file {} has no UTF-8 file stem to use as its id",
+                    path.display()
+                ))
+            })?
             .to_string();
         if !seen.insert(id.clone()) {
-            return Err(bad(format!("two model files have the id {id:?} (ids are file stems); rename one")));
+            return Err(bad(format!(
+                "two model files have the id {id:?} (ids are file stems); rename one"
+            )));
         }
         out.push((id, path));
     }
@@ -88,10 +105,13 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
 fn progress_logger() -> impl Fn(Stage, usize, usize) + Sync {
     let last: Mutex<Option<(String, usize)>> = Mutex::new(None);
     move |stage, done, total| {
-        let tenth = if total == 0 { 10 } else { done * 10 / total };
+        let tenth = (done * 10).checked_div(total).unwrap_or(10);
         let name = format!("{stage:?}");
         let mut last = last.lock().unwrap_or_else(|e| e.into_inner());
-        if last.as_ref().is_some_and(|(s, t)| *s == name && *t == tenth) {
+        if last
+            .as_ref()
+            .is_some_and(|(s, t)| *s == name && *t == tenth)
+        {
             return;
         }
         *last = Some((name.clone(), tenth));
@@ -106,7 +126,8 @@ pub fn load(plan: &ModelPlan) -> Result<Registry, ModelSetupError> {
         ModelPlan::Files(files) => {
             for (i, (id, path)) in files.iter().enumerate() {
                 let start = Instant::now();
-                let model = Model::load(path).map_err(|e| ModelSetupError::Load(format!("model {id:?}: {e}")))?;
+                let model = Model::load(path)
+                    .map_err(|e| ModelSetupError::Load(format!("model {id:?}: {e}")))?;
                 let file = path.file_name().map(|f| f.to_string_lossy().into_owned());
                 tracing::info!(model = %id, file = ?file, ms = start.elapsed().as_millis() as u64, "model loaded");
                 served.push(make_served(id.clone(), model, i == 0, file));
@@ -131,17 +152,23 @@ pub fn load(plan: &ModelPlan) -> Result<Registry, ModelSetupError> {
         }
     }
     let infos: Vec<&ModelInfo> = served.iter().map(|s| &s.info).collect();
-    let list = serde_json::to_vec(&ModelList { models: infos.into_iter().cloned().collect() })
-        .map_err(|e| ModelSetupError::Load(format!("cannot describe the models: {e}")))?;
+    let list = serde_json::to_vec(&ModelList {
+        models: infos.into_iter().cloned().collect(),
+    })
+    .map_err(|e| ModelSetupError::Load(format!("cannot describe the models: {e}")))?;
     let models: Vec<Arc<Served>> = served.into_iter().map(Arc::new).collect();
-    Registry::new(models, Bytes::from(list)).ok_or_else(|| ModelSetupError::Load("no models to serve".into()))
+    Registry::new(models, Bytes::from(list))
+        .ok_or_else(|| ModelSetupError::Load("no models to serve".into()))
 }
 
 /// Wraps a loaded model with its precomputed descriptions.
 pub fn make_served(id: String, model: Model, is_default: bool, file: Option<String>) -> Served {
     let info = ModelInfo::new(&id, &model, is_default, file);
     let names: Vec<String> = model.constraints().iter().map(|c| c.name.clone()).collect();
-    let detail = ModelDetail { info: info.clone(), constraint_names: names.clone() };
+    let detail = ModelDetail {
+        info: info.clone(),
+        constraint_names: names.clone(),
+    };
     let detail_json = Bytes::from(serde_json::to_vec(&detail).unwrap_or_default());
     let json_str = |s: &str| serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into());
     Served {

@@ -59,10 +59,17 @@ impl Modify for Extras {
         routes::get_model,
         routes::uplift_post,
         routes::uplift_get,
+        crate::jobs::routes::submit,
+        crate::jobs::routes::list,
+        crate::jobs::routes::status,
+        crate::jobs::routes::artifact,
+        crate::jobs::routes::cancel,
     ),
     components(schemas(
         Health, Ready, ProblemBody, ModelList, ModelInfo, ModelDetail, ModelBytes,
         UpliftRequest, UpliftResponse, RgbEncoding, Wavelengths,
+        crate::jobs::routes::Submitted, crate::jobs::routes::JobStatus, crate::jobs::routes::JobList,
+        crate::jobs::routes::JobTimings, crate::jobs::routes::ArtifactLink, crate::jobs::store::JobState,
     )),
     modifiers(&Extras),
     tags(
@@ -70,12 +77,18 @@ impl Modify for Extras {
         (name = "operations", description = "Metrics and this document"),
         (name = "models", description = "The models served"),
         (name = "uplift", description = "RGB → spectrum queries"),
+        (name = "jobs", description = "Batch texture jobs: spectral EXR, re-lit previews, ΔE2000 heat maps"),
     )
 )]
 pub struct ApiDoc;
 
-static DOCUMENT: LazyLock<Bytes> =
-    LazyLock::new(|| Bytes::from(ApiDoc::openapi().to_pretty_json().unwrap_or_else(|_| "{}".into())));
+static DOCUMENT: LazyLock<Bytes> = LazyLock::new(|| {
+    Bytes::from(
+        ApiDoc::openapi()
+            .to_pretty_json()
+            .unwrap_or_else(|_| "{}".into()),
+    )
+});
 
 /// The document as JSON, built once.
 pub fn document_json() -> Bytes {

@@ -31,6 +31,11 @@ pub enum Kind {
     UnknownModel,
     /// 404: no such route.
     NotFound,
+    /// 404: no such job id.
+    UnknownJob,
+    /// 409: the job is not in a state that allows this (cancelling a finished job, downloading
+    /// from an unfinished one).
+    JobState,
     /// 405: the route exists but not with this method.
     MethodNotAllowed,
     /// 406: the `Accept` header allows neither JSON nor binary output.
@@ -59,12 +64,14 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, for documentation.
-    pub const ALL: [Kind; 16] = [
+    pub const ALL: [Kind; 18] = [
         Kind::MalformedJson,
         Kind::MalformedQuery,
         Kind::Unauthorized,
         Kind::UnknownModel,
         Kind::NotFound,
+        Kind::UnknownJob,
+        Kind::JobState,
         Kind::MethodNotAllowed,
         Kind::NotAcceptable,
         Kind::BodyTooLarge,
@@ -86,6 +93,8 @@ impl Kind {
             Kind::Unauthorized => "unauthorized",
             Kind::UnknownModel => "unknown-model",
             Kind::NotFound => "not-found",
+            Kind::UnknownJob => "unknown-job",
+            Kind::JobState => "job-state",
             Kind::MethodNotAllowed => "method-not-allowed",
             Kind::NotAcceptable => "not-acceptable",
             Kind::BodyTooLarge => "body-too-large",
@@ -106,13 +115,16 @@ impl Kind {
         match self {
             Kind::MalformedJson | Kind::MalformedQuery => StatusCode::BAD_REQUEST,
             Kind::Unauthorized => StatusCode::UNAUTHORIZED,
-            Kind::UnknownModel | Kind::NotFound => StatusCode::NOT_FOUND,
+            Kind::UnknownModel | Kind::NotFound | Kind::UnknownJob => StatusCode::NOT_FOUND,
+            Kind::JobState => StatusCode::CONFLICT,
             Kind::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             Kind::NotAcceptable => StatusCode::NOT_ACCEPTABLE,
             Kind::BodyTooLarge | Kind::TooManyColours => StatusCode::PAYLOAD_TOO_LARGE,
             Kind::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             Kind::InvalidValue => StatusCode::UNPROCESSABLE_ENTITY,
-            Kind::NotReady | Kind::Overloaded | Kind::Timeout | Kind::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
+            Kind::NotReady | Kind::Overloaded | Kind::Timeout | Kind::ShuttingDown => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
             Kind::Internal | Kind::Other => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -125,6 +137,8 @@ impl Kind {
             Kind::Unauthorized => "Missing or wrong bearer token",
             Kind::UnknownModel => "No such model",
             Kind::NotFound => "No such route",
+            Kind::UnknownJob => "No such job",
+            Kind::JobState => "The job's state does not allow this",
             Kind::MethodNotAllowed => "Method not allowed on this route",
             Kind::NotAcceptable => "No acceptable response type",
             Kind::BodyTooLarge => "Request body too large",
@@ -162,7 +176,12 @@ pub struct Problem {
 impl Problem {
     /// A problem of `kind` with `detail`.
     pub fn new(kind: Kind, detail: impl Into<String>) -> Problem {
-        Problem { kind, status: kind.status(), detail: detail.into(), headers: Vec::new() }
+        Problem {
+            kind,
+            status: kind.status(),
+            detail: detail.into(),
+            headers: Vec::new(),
+        }
     }
 
     /// Adds a response header.
@@ -173,7 +192,8 @@ impl Problem {
 
     /// 503 while the models load.
     pub fn not_ready() -> Problem {
-        Problem::new(Kind::NotReady, "models are still loading; poll /readyz").with_header(header::RETRY_AFTER, "1")
+        Problem::new(Kind::NotReady, "models are still loading; poll /readyz")
+            .with_header(header::RETRY_AFTER, "1")
     }
 
     /// Shorthand for [`Kind::InvalidValue`].
@@ -186,7 +206,10 @@ impl Problem {
         ProblemBody {
             r#type: self.kind.type_uri(),
             title: if self.kind == Kind::Other {
-                self.status.canonical_reason().unwrap_or("HTTP error").to_string()
+                self.status
+                    .canonical_reason()
+                    .unwrap_or("HTTP error")
+                    .to_string()
             } else {
                 self.kind.title().to_string()
             },
@@ -200,7 +223,13 @@ impl Problem {
 
 impl std::fmt::Display for Problem {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} ({}): {}", self.status.as_u16(), self.kind.slug(), self.detail)
+        write!(
+            f,
+            "{} ({}): {}",
+            self.status.as_u16(),
+            self.kind.slug(),
+            self.detail
+        )
     }
 }
 
@@ -249,9 +278,17 @@ pub struct ProblemContext {
 }
 
 /// Outer middleware: writes every problem body, converting bare error responses into problems.
-pub async fn finish_problems(State(ctx): State<Arc<ProblemContext>>, req: Request, next: Next) -> Response {
+pub async fn finish_problems(
+    State(ctx): State<Arc<ProblemContext>>,
+    req: Request,
+    next: Next,
+) -> Response {
     let instance = req.uri().path().to_string();
-    let request_id = req.extensions().get::<RequestId>().map(|r| r.0.clone()).unwrap_or_default();
+    let request_id = req
+        .extensions()
+        .get::<RequestId>()
+        .map(|r| r.0.clone())
+        .unwrap_or_default();
     let method = req.method().clone();
     let mut res = next.run(req).await;
     let status = res.status();
@@ -279,23 +316,44 @@ pub async fn finish_problems(State(ctx): State<Arc<ProblemContext>>, req: Reques
         tracing::debug!(request_id = %request_id, status = status.as_u16(), detail = %problem.detail, "request rejected");
     }
     let (mut parts, _) = res.into_parts();
-    parts.headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+    parts
+        .headers
+        .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
     parts.headers.remove(header::CONTENT_LENGTH);
     Response::from_parts(parts, Body::from(bytes))
 }
 
 /// A problem for an error response some layer made without one.
-fn problem_for_status(status: StatusCode, method: &axum::http::Method, path: &str, ctx: &ProblemContext) -> Problem {
+fn problem_for_status(
+    status: StatusCode,
+    method: &axum::http::Method,
+    path: &str,
+    ctx: &ProblemContext,
+) -> Problem {
     match status {
         StatusCode::PAYLOAD_TOO_LARGE => Problem::new(
             Kind::BodyTooLarge,
-            format!("request body exceeds {} bytes (--max-body-bytes)", ctx.max_body_bytes),
+            format!(
+                "request body exceeds {} bytes (--max-body-bytes)",
+                ctx.max_body_bytes
+            ),
         ),
-        StatusCode::METHOD_NOT_ALLOWED => {
-            Problem::new(Kind::MethodNotAllowed, format!("{method} is not allowed on {path}; the Allow header lists the methods"))
+        StatusCode::METHOD_NOT_ALLOWED => Problem::new(
+            Kind::MethodNotAllowed,
+            format!("{method} is not allowed on {path}; the Allow header lists the methods"),
+        ),
+        StatusCode::NOT_FOUND => Problem::new(
+            Kind::NotFound,
+            format!("no route {method} {path}; see /openapi.json"),
+        ),
+        StatusCode::INTERNAL_SERVER_ERROR => {
+            Problem::new(Kind::Internal, "the server hit a bug handling this request")
         }
-        StatusCode::NOT_FOUND => Problem::new(Kind::NotFound, format!("no route {method} {path}; see /openapi.json")),
-        StatusCode::INTERNAL_SERVER_ERROR => Problem::new(Kind::Internal, "the server hit a bug handling this request"),
-        s => Problem { kind: Kind::Other, status: s, detail: format!("{method} {path} failed with status {}", s.as_u16()), headers: vec![] },
+        s => Problem {
+            kind: Kind::Other,
+            status: s,
+            detail: format!("{method} {path} failed with status {}", s.as_u16()),
+            headers: vec![],
+        },
     }
 }

@@ -24,6 +24,8 @@ pub static X_WAVELENGTHS: HeaderName = HeaderName::from_static("x-wavelengths");
 pub static X_MODEL: HeaderName = HeaderName::from_static("x-model");
 /// `X-Constraint-Hits`: rows of a binary answer that fell in a constraint's voxel.
 pub static X_CONSTRAINT_HITS: HeaderName = HeaderName::from_static("x-constraint-hits");
+/// Binary answers: rows outside a scene model's region (answered by its sigmoid fallback).
+pub static X_UNMODELLED_ROWS: HeaderName = HeaderName::from_static("x-unmodelled-rows");
 
 /// Shared state as handlers take it.
 pub type St = State<Arc<AppState>>;
@@ -45,7 +47,14 @@ pub struct Ready {
 }
 
 fn json_bytes(bytes: Bytes) -> Response {
-    ([(header::CONTENT_TYPE, HeaderValue::from_static("application/json"))], bytes).into_response()
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
+        bytes,
+    )
+        .into_response()
 }
 
 /// Liveness: answers at once, even while models load or batches run.
@@ -64,15 +73,21 @@ pub async fn healthz() -> Response {
     ))]
 pub async fn readyz(State(st): St) -> Result<Response, Problem> {
     if st.is_draining() {
-        return Err(Problem::new(Kind::ShuttingDown, "the server received a shutdown signal and is finishing in-flight requests"));
+        return Err(Problem::new(
+            Kind::ShuttingDown,
+            "the server received a shutdown signal and is finishing in-flight requests",
+        ));
     }
     let reg = st.registry()?;
-    let body = Ready { status: "ready".into(), models: reg.models.iter().map(|m| m.id.clone()).collect() };
+    let body = Ready {
+        status: "ready".into(),
+        models: reg.models.iter().map(|m| m.id.clone()).collect(),
+    };
     Ok(axum::Json(body).into_response())
 }
 
 /// Prometheus metrics (text format 0.0.4).
-#[utoipa::path(get, path = "/metrics", tag = "operations", security(("bearer" = [])),
+#[utoipa::path(get, path = "/metrics", tag = "operations", security((), ("bearer" = [])),
     responses(
         (status = 200, description = "Request counts and latency histograms per method, route and status; \
             requests in flight; colours and queries served per model; model info; readiness",
@@ -80,12 +95,18 @@ pub async fn readyz(State(st): St) -> Result<Response, Problem> {
         (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn metrics(State(st): St) -> Response {
-    ([(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"))], st.render_metrics())
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+        )],
+        st.render_metrics(),
+    )
         .into_response()
 }
 
 /// This document.
-#[utoipa::path(get, path = "/openapi.json", tag = "operations", security(("bearer" = [])),
+#[utoipa::path(get, path = "/openapi.json", tag = "operations", security((), ("bearer" = [])),
     responses(
         (status = 200, description = "The OpenAPI 3.1 document of this service", body = Object),
         (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
@@ -95,7 +116,7 @@ pub async fn openapi_json() -> Response {
 }
 
 /// Every model served.
-#[utoipa::path(get, path = "/v1/models", tag = "models", security(("bearer" = [])),
+#[utoipa::path(get, path = "/v1/models", tag = "models", security((), ("bearer" = [])),
     responses(
         (status = 200, description = "The models, default first", body = ModelList),
         (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
@@ -107,11 +128,16 @@ pub async fn list_models(State(st): St) -> Result<Response, Problem> {
 }
 
 fn path_id(p: Result<Path<String>, PathRejection>) -> Result<String, Problem> {
-    p.map(|Path(id)| id).map_err(|e| Problem::new(Kind::UnknownModel, format!("model id in the path: {}", e.body_text())))
+    p.map(|Path(id)| id).map_err(|e| {
+        Problem::new(
+            Kind::UnknownModel,
+            format!("model id in the path: {}", e.body_text()),
+        )
+    })
 }
 
 /// One model: parameters, sizes, fit report, constraint names.
-#[utoipa::path(get, path = "/v1/models/{id}", tag = "models", security(("bearer" = [])),
+#[utoipa::path(get, path = "/v1/models/{id}", tag = "models", security((), ("bearer" = [])),
     params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)")),
     responses(
         (status = 200, description = "The model", body = ModelDetail),
@@ -120,7 +146,10 @@ fn path_id(p: Result<Path<String>, PathRejection>) -> Result<String, Problem> {
         (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)",
             body = ProblemBody, content_type = "application/problem+json"),
     ))]
-pub async fn get_model(State(st): St, id: Result<Path<String>, PathRejection>) -> Result<Response, Problem> {
+pub async fn get_model(
+    State(st): St,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, Problem> {
     let m = st.model(&path_id(id)?)?;
     Ok(json_bytes(m.detail_json.clone()))
 }
@@ -139,7 +168,11 @@ pub fn negotiate(headers: &HeaderMap) -> Result<Format, Problem> {
             }
             any = true;
             let q = parts
-                .filter_map(|p| p.trim().strip_prefix("q=").and_then(|q| q.trim().parse::<f32>().ok()))
+                .filter_map(|p| {
+                    p.trim()
+                        .strip_prefix("q=")
+                        .and_then(|q| q.trim().parse::<f32>().ok())
+                })
                 .next()
                 .unwrap_or(1.0);
             // (quality, specificity, format): explicit types beat wildcards at equal quality.
@@ -175,16 +208,23 @@ fn respond(served: &crate::state::Served, job: &Job, out: Output, format: Format
     let model = HeaderValue::from_str(&served.id).unwrap_or(HeaderValue::from_static("?"));
     match format {
         Format::Json => {
-            h.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/json"));
+            h.insert(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/json"),
+            );
         }
         Format::Binary => {
-            h.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/octet-stream"));
+            h.insert(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/octet-stream"),
+            );
             h.insert(X_SPECTRUM_ROWS.clone(), HeaderValue::from(out.rows));
             h.insert(X_SPECTRUM_SAMPLES.clone(), HeaderValue::from(out.samples));
             if let Ok(v) = HeaderValue::from_str(&uplift::grid_header(&job.grid)) {
                 h.insert(X_WAVELENGTHS.clone(), v);
             }
             h.insert(X_CONSTRAINT_HITS.clone(), HeaderValue::from(out.hits));
+            h.insert(X_UNMODELLED_ROWS.clone(), HeaderValue::from(out.unmodelled));
         }
     }
     h.insert(X_MODEL.clone(), model);
@@ -192,7 +232,12 @@ fn respond(served: &crate::state::Served, job: &Job, out: Output, format: Format
 }
 
 /// Computes inline when small, else on the compute pool.
-async fn run_job(st: &AppState, served: Arc<crate::state::Served>, job: Job, format: Format) -> Result<Response, Problem> {
+async fn run_job(
+    st: &AppState,
+    served: Arc<crate::state::Served>,
+    job: Job,
+    format: Format,
+) -> Result<Response, Problem> {
     if uplift::job_samples(&job) <= uplift::INLINE_SAMPLES {
         let out = uplift::compute(&served, &job, format, false, None)?;
         return Ok(respond(&served, &job, out, format));
@@ -209,9 +254,20 @@ async fn run_job(st: &AppState, served: Arc<crate::state::Served>, job: Job, for
 }
 
 fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
-    let Some(ct) = headers.get(header::CONTENT_TYPE) else { return Ok(()) };
-    let media = ct.to_str().unwrap_or("").split(';').next().unwrap_or("").trim().to_ascii_lowercase();
-    if media == "application/json" || (media.starts_with("application/") && media.ends_with("+json")) {
+    let Some(ct) = headers.get(header::CONTENT_TYPE) else {
+        return Ok(());
+    };
+    let media = ct
+        .to_str()
+        .unwrap_or("")
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    if media == "application/json"
+        || (media.starts_with("application/") && media.ends_with("+json"))
+    {
         Ok(())
     } else {
         Err(Problem::new(
@@ -222,7 +278,7 @@ fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
 }
 
 /// Uplifts a batch of colours.
-#[utoipa::path(post, path = "/v1/models/{id}/uplift", tag = "uplift", security(("bearer" = [])),
+#[utoipa::path(post, path = "/v1/models/{id}/uplift", tag = "uplift", security((), ("bearer" = [])),
     params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)")),
     request_body(content = UpliftRequest, content_type = "application/json"),
     responses(
@@ -262,9 +318,18 @@ pub async fn uplift_post(
     check_content_type(&headers)?;
     let body = body.map_err(|e| {
         if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            Problem::new(Kind::BodyTooLarge, format!("request body exceeds {} bytes (--max-body-bytes)", st.limits.max_body_bytes))
+            Problem::new(
+                Kind::BodyTooLarge,
+                format!(
+                    "request body exceeds {} bytes (--max-body-bytes)",
+                    st.limits.max_body_bytes
+                ),
+            )
         } else {
-            Problem::new(Kind::MalformedJson, format!("cannot read the request body: {}", e.body_text()))
+            Problem::new(
+                Kind::MalformedJson,
+                format!("cannot read the request body: {}", e.body_text()),
+            )
         }
     })?;
     if body.len() <= uplift::INLINE_BODY_BYTES {
@@ -286,7 +351,7 @@ pub async fn uplift_post(
 }
 
 /// Uplifts one colour given in the query string, for browsers and curl.
-#[utoipa::path(get, path = "/v1/models/{id}/uplift", tag = "uplift", security(("bearer" = [])),
+#[utoipa::path(get, path = "/v1/models/{id}/uplift", tag = "uplift", security((), ("bearer" = [])),
     params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), UpliftQuery),
     responses(
         (status = 200, description = "The spectrum (same shapes as the POST form, with one row)",
@@ -310,8 +375,14 @@ pub async fn uplift_get(
     let format = negotiate(&headers)?;
     let Query(q) = query.map_err(|e| {
         let text = e.body_text();
-        let text = text.strip_prefix("Failed to deserialize query string: ").unwrap_or(&text);
-        let kind = if text.contains("unknown variant") { Kind::InvalidValue } else { Kind::MalformedQuery };
+        let text = text
+            .strip_prefix("Failed to deserialize query string: ")
+            .unwrap_or(&text);
+        let kind = if text.contains("unknown variant") {
+            Kind::InvalidValue
+        } else {
+            Kind::MalformedQuery
+        };
         Problem::new(kind, format!("query: {text}"))
     })?;
     let job = uplift::parse_query(q, &st.limits)?;
@@ -320,14 +391,84 @@ pub async fn uplift_get(
 
 /// Unknown route.
 pub async fn not_found(req: axum::extract::Request) -> Problem {
-    Problem::new(Kind::NotFound, format!("no route {} {}; see /openapi.json", req.method(), req.uri().path()))
+    Problem::new(
+        Kind::NotFound,
+        format!(
+            "no route {} {}; see /openapi.json",
+            req.method(),
+            req.uri().path()
+        ),
+    )
 }
 
 /// Kinds of problem, as listed in the OpenAPI description.
 pub fn problem_kinds_markdown() -> String {
     Kind::ALL
         .iter()
-        .map(|k| format!("- `{}` ({}): {}", k.type_uri(), k.status().as_u16(), k.title()))
+        .map(|k| {
+            format!(
+                "- `{}` ({}): {}",
+                k.type_uri(),
+                k.status().as_u16(),
+                k.title()
+            )
+        })
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn accept(v: &str) -> Result<Format, Kind> {
+        let mut h = HeaderMap::new();
+        h.insert(header::ACCEPT, HeaderValue::from_str(v).expect("header"));
+        negotiate(&h).map_err(|p| p.kind)
+    }
+
+    #[test]
+    fn accept_negotiation() {
+        assert_eq!(negotiate(&HeaderMap::new()).ok(), Some(Format::Json));
+        assert_eq!(accept("application/octet-stream"), Ok(Format::Binary));
+        assert_eq!(accept("application/json"), Ok(Format::Json));
+        assert_eq!(accept("*/*"), Ok(Format::Json));
+        assert_eq!(
+            accept("text/html, application/xhtml+xml, */*;q=0.8"),
+            Ok(Format::Json)
+        );
+        assert_eq!(
+            accept("application/octet-stream, */*;q=0.1"),
+            Ok(Format::Binary)
+        );
+        assert_eq!(accept("*/*, application/octet-stream"), Ok(Format::Binary));
+        assert_eq!(
+            accept("application/json;q=0.4, application/octet-stream;q=0.9"),
+            Ok(Format::Binary)
+        );
+        assert_eq!(
+            accept("application/octet-stream;q=0"),
+            Err(Kind::NotAcceptable)
+        );
+        assert_eq!(accept("image/png"), Err(Kind::NotAcceptable));
+    }
+
+    #[test]
+    fn problem_kinds_are_distinct() {
+        let mut slugs: Vec<&str> = Kind::ALL.iter().map(|k| k.slug()).collect();
+        slugs.sort();
+        slugs.dedup();
+        assert_eq!(slugs.len(), Kind::ALL.len());
+        assert!(Kind::ALL
+            .iter()
+            .filter(|k| k.status().is_server_error())
+            .all(|k| matches!(
+                k,
+                Kind::NotReady
+                    | Kind::Overloaded
+                    | Kind::Timeout
+                    | Kind::ShuttingDown
+                    | Kind::Internal
+            )));
+    }
 }

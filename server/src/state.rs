@@ -27,10 +27,16 @@ pub struct Limits {
     pub max_concurrent: usize,
 }
 
+/// Output samples no request may exceed whatever the flags say (2^28: 1 GiB of binary rows).
+pub const HARD_MAX_SAMPLES: usize = 1 << 28;
+
 impl Limits {
-    /// Most output samples (colours × wavelengths) per request.
+    /// Most output samples (colours × wavelengths) per request: `max_colours × 81`, at most
+    /// [`HARD_MAX_SAMPLES`].
     pub fn max_samples(&self) -> usize {
-        self.max_colours.saturating_mul(octree::spectrum::N_SAMPLES)
+        self.max_colours
+            .saturating_mul(octree::spectrum::N_SAMPLES)
+            .min(HARD_MAX_SAMPLES)
     }
 }
 
@@ -77,12 +83,21 @@ impl Registry {
     pub fn new(models: Vec<Arc<Served>>, list_json: Bytes) -> Option<Registry> {
         let default = models.first()?.clone();
         let by_id = models.iter().map(|m| (m.id.clone(), m.clone())).collect();
-        Some(Registry { models, by_id, default, list_json })
+        Some(Registry {
+            models,
+            by_id,
+            default,
+            list_json,
+        })
     }
 
     /// The model with this id (`default` is the default model unless one is named so).
     pub fn get(&self, id: &str) -> Option<&Arc<Served>> {
-        self.by_id.get(id).or(if id == "default" { Some(&self.default) } else { None })
+        self.by_id.get(id).or(if id == "default" {
+            Some(&self.default)
+        } else {
+            None
+        })
     }
 
     /// The default model.
@@ -97,7 +112,10 @@ impl Registry {
             known.push("default");
         }
         let shown: String = id.chars().take(80).collect();
-        Problem::new(Kind::UnknownModel, format!("no model {shown:?}; known: {}", known.join(", ")))
+        Problem::new(
+            Kind::UnknownModel,
+            format!("no model {shown:?}; known: {}", known.join(", ")),
+        )
     }
 }
 
@@ -110,13 +128,18 @@ impl Cancel {
     pub fn is_cancelled(&self) -> bool {
         self.0.load(Ordering::Relaxed)
     }
+
+    /// Asks the batch to stop.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
 }
 
 struct CancelOnDrop(Cancel);
 
 impl Drop for CancelOnDrop {
     fn drop(&mut self) {
-        (self.0).0.store(true, Ordering::Relaxed);
+        self.0.cancel();
     }
 }
 
@@ -135,7 +158,11 @@ impl Compute {
             .num_threads(threads)
             .thread_name(|i| format!("uplift-compute-{i}"))
             .build()?;
-        Ok(Compute { pool, permits: Semaphore::new(threads), threads })
+        Ok(Compute {
+            pool,
+            permits: Semaphore::new(threads),
+            threads,
+        })
     }
 
     /// Threads in the pool.
@@ -164,7 +191,10 @@ impl Compute {
         });
         match rx.await {
             Ok(Ok(r)) => r,
-            Ok(Err(_)) | Err(_) => Err(Problem::new(Kind::Internal, "the computation failed (a bug); see the server log")),
+            Ok(Err(_)) | Err(_) => Err(Problem::new(
+                Kind::Internal,
+                "the computation failed (a bug); see the server log",
+            )),
         }
     }
 }
@@ -179,6 +209,9 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// Pool for large batches.
     pub compute: Compute,
+    job_upload_limit: usize,
+    /// The job system, once its data directory is open (unset: jobs disabled).
+    pub jobs: OnceLock<Arc<crate::jobs::Jobs>>,
     registry: OnceLock<Arc<Registry>>,
     draining: AtomicBool,
 }
@@ -196,9 +229,16 @@ impl AppState {
             token: config.token.clone(),
             metrics: Arc::new(Metrics::default()),
             compute: Compute::new(config.threads())?,
+            job_upload_limit: config.max_upload_bytes,
+            jobs: OnceLock::new(),
             registry: OnceLock::new(),
             draining: AtomicBool::new(false),
         })
+    }
+
+    /// Largest job upload, bytes.
+    pub fn job_upload_limit(&self) -> usize {
+        self.job_upload_limit
     }
 
     /// Installs the loaded models; the service is ready from now on.

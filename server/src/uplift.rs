@@ -86,7 +86,9 @@ fn rgb_schema() -> utoipa::openapi::schema::Array {
         .description(Some("[r, g, b]"));
     ArrayBuilder::new()
         .items(triple)
-        .description(Some("Colours, each [r, g, b]: in [0, 1] for srgb and linear, integers 0..=255 for srgb8"))
+        .description(Some(
+            "Colours, each [r, g, b]: in [0, 1] for srgb and linear, integers 0..=255 for srgb8",
+        ))
         .build()
 }
 
@@ -120,6 +122,9 @@ pub struct UpliftResponse {
     /// Per colour: the name of the constraint whose voxel it fell in (its measured spectrum or
     /// metameric family shaped the result), or null.
     pub constraints: Vec<Option<String>>,
+    /// Per colour: whether the model covers it. Always true for full models; a scene model
+    /// answers colours outside its region with a sigmoid fit (false here) or refuses them.
+    pub modelled: Vec<bool>,
 }
 
 /// A checked query, ready to compute.
@@ -152,6 +157,8 @@ pub struct Output {
     pub samples: usize,
     /// Rows that fell in a constraint's voxel.
     pub hits: usize,
+    /// Rows outside a scene model's region (answered by its fallback).
+    pub unmodelled: usize,
 }
 
 impl Output {
@@ -182,7 +189,10 @@ impl ChunkBody {
     /// A body of these chunks.
     pub fn new(chunks: Vec<Bytes>) -> ChunkBody {
         let remaining = chunks.iter().map(|c| c.len() as u64).sum();
-        ChunkBody { chunks: chunks.into_iter().filter(|c| !c.is_empty()).collect(), remaining }
+        ChunkBody {
+            chunks: chunks.into_iter().filter(|c| !c.is_empty()).collect(),
+            remaining,
+        }
     }
 }
 
@@ -225,9 +235,14 @@ pub fn parse_body(body: &[u8], limits: &Limits) -> Result<Job, Problem> {
     })?;
     let grid = match req.wavelengths {
         None => WavelengthGrid::default(),
-        Some(w) => WavelengthGrid::new(w.start, w.end, w.step).map_err(|e| Problem::invalid(format!("wavelengths: {e}")))?,
+        Some(w) => WavelengthGrid::new(w.start, w.end, w.step)
+            .map_err(|e| Problem::invalid(format!("wavelengths: {e}")))?,
     };
-    let job = Job { rgb: req.rgb, encoding: req.encoding, grid };
+    let job = Job {
+        rgb: req.rgb,
+        encoding: req.encoding,
+        grid,
+    };
     check(&job, limits, true)?;
     Ok(job)
 }
@@ -245,16 +260,21 @@ pub fn parse_query(q: UpliftQuery, limits: &Limits) -> Result<Job, Problem> {
     }
     let mut rgb = [0.0; 3];
     for (i, p) in parts.iter().enumerate() {
-        rgb[i] = p
-            .trim()
-            .parse::<f64>()
-            .map_err(|_| Problem::invalid(format!("rgb[{i}] = {:?} is not a number", shorten(p))))?;
+        rgb[i] = p.trim().parse::<f64>().map_err(|_| {
+            Problem::invalid(format!("rgb[{i}] = {:?} is not a number", shorten(p)))
+        })?;
     }
     let grid = match &q.wavelengths {
         None => WavelengthGrid::default(),
-        Some(w) => WavelengthGrid::parse(w).map_err(|e| Problem::invalid(format!("wavelengths: {e}")))?,
+        Some(w) => {
+            WavelengthGrid::parse(w).map_err(|e| Problem::invalid(format!("wavelengths: {e}")))?
+        }
     };
-    let job = Job { rgb: vec![rgb], encoding: q.encoding.unwrap_or_default(), grid };
+    let job = Job {
+        rgb: vec![rgb],
+        encoding: q.encoding.unwrap_or_default(),
+        grid,
+    };
     check(&job, limits, false)?;
     Ok(job)
 }
@@ -273,7 +293,10 @@ pub fn check(job: &Job, limits: &Limits, batch: bool) -> Result<(), Problem> {
     if n > limits.max_colours {
         return Err(Problem::new(
             Kind::TooManyColours,
-            format!("rgb has {n} colours; at most {} are allowed per request (--max-colours)", limits.max_colours),
+            format!(
+                "rgb has {n} colours; at most {} are allowed per request (--max-colours)",
+                limits.max_colours
+            ),
         ));
     }
     let samples = n.saturating_mul(job.grid.len());
@@ -287,7 +310,13 @@ pub fn check(job: &Job, limits: &Limits, batch: bool) -> Result<(), Problem> {
             ),
         ));
     }
-    let name = |i: usize, j: usize| if batch { format!("rgb[{i}][{j}]") } else { format!("rgb[{j}]") };
+    let name = |i: usize, j: usize| {
+        if batch {
+            format!("rgb[{i}][{j}]")
+        } else {
+            format!("rgb[{j}]")
+        }
+    };
     for (i, c) in job.rgb.iter().enumerate() {
         for (j, &v) in c.iter().enumerate() {
             let ok = match job.encoding {
@@ -349,7 +378,11 @@ impl<'de> Visitor<'de> for Triple {
         for (j, o) in out.iter_mut().enumerate() {
             match seq.next_element_seed(Channel(i, j))? {
                 Some(v) => *o = v,
-                None => return Err(de::Error::custom(format!("rgb[{i}] has {j} values; expected 3 (r, g, b)"))),
+                None => {
+                    return Err(de::Error::custom(format!(
+                        "rgb[{i}] has {j} values; expected 3 (r, g, b)"
+                    )))
+                }
             }
         }
         let mut extra = 0;
@@ -357,7 +390,10 @@ impl<'de> Visitor<'de> for Triple {
             extra += 1;
         }
         if extra > 0 {
-            return Err(de::Error::custom(format!("rgb[{i}] has {} values; expected 3 (r, g, b)", 3 + extra)));
+            return Err(de::Error::custom(format!(
+                "rgb[{i}] has {} values; expected 3 (r, g, b)",
+                3 + extra
+            )));
         }
         Ok(out)
     }
@@ -397,20 +433,44 @@ pub fn job_samples(job: &Job) -> usize {
     job.rgb.len().saturating_mul(job.grid.len())
 }
 
-/// Uplifts colour `c` (already checked) into `out`; returns the constraint index, if any.
+/// Uplifts colour `c` (already checked) into `out`; says which constraint and whether modelled.
 #[inline]
-fn uplift_one(served: &Served, encoding: RgbEncoding, c: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Option<u32> {
+fn uplift_one(
+    served: &Served,
+    encoding: RgbEncoding,
+    c: [f64; 3],
+    out: &mut [f32; N_SAMPLES],
+) -> octree::Hit {
     let m = &served.model;
     match encoding {
         RgbEncoding::Linear => m.uplift(c.map(|v| v.clamp(0.0, 1.0)), out),
         RgbEncoding::Srgb => m.uplift(c.map(|v| Encoding::Srgb.to_linear(v).clamp(0.0, 1.0)), out),
         RgbEncoding::Srgb8 => m.uplift_srgb8(c.map(|v| v.clamp(0.0, 255.0) as u8), out),
     }
-    .constraint
+}
+
+/// Rows of one chunk: what was written and what the answers said.
+#[derive(Default)]
+struct Rows {
+    hits: usize,
+    unmodelled: usize,
+    /// First row outside a scene model's region.
+    first_unmodelled: Option<usize>,
+}
+
+impl Rows {
+    fn note(&mut self, i: usize, hit: &octree::Hit) {
+        self.hits += hit.constraint.is_some() as usize;
+        if !hit.modelled {
+            self.unmodelled += 1;
+            self.first_unmodelled.get_or_insert(i);
+        }
+    }
 }
 
 /// The standard grid's wavelengths as a JSON array.
-static STANDARD_WAVELENGTHS_JSON: LazyLock<String> = LazyLock::new(|| wavelengths_json(&WavelengthGrid::default()));
+static STANDARD_WAVELENGTHS_JSON: LazyLock<String> =
+    LazyLock::new(|| wavelengths_json(&WavelengthGrid::default()));
 
 fn wavelengths_json(grid: &WavelengthGrid) -> String {
     let mut s = String::with_capacity(grid.len() * 8 + 2);
@@ -436,18 +496,33 @@ fn push_f32(out: &mut Vec<u8>, b: &mut ryu::Buffer, v: f32) {
 }
 
 /// Writes rows `range` of the job: spectra JSON into `spectra`, constraint names into `names`,
-/// each element preceded by a comma unless it is row 0.
-fn json_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, spectra: &mut Vec<u8>, names: &mut Vec<u8>) -> usize {
+/// modelled flags into `modelled`, each element preceded by a comma unless it is row 0.
+fn json_rows(
+    served: &Served,
+    job: &Job,
+    range: std::ops::Range<usize>,
+    spectra: &mut Vec<u8>,
+    names: &mut Vec<u8>,
+    modelled: &mut Vec<u8>,
+) -> Rows {
     let mut buf = [0f32; N_SAMPLES];
-    let mut resampled = Vec::with_capacity(if job.grid.is_standard() { 0 } else { job.grid.len() });
+    let mut resampled = Vec::with_capacity(if job.grid.is_standard() {
+        0
+    } else {
+        job.grid.len()
+    });
     let mut b = ryu::Buffer::new();
-    let mut hits = 0;
+    let mut rows = Rows::default();
     for i in range {
-        let k = uplift_one(served, job.encoding, job.rgb[i], &mut buf);
+        let hit = uplift_one(served, job.encoding, job.rgb[i], &mut buf);
+        rows.note(i, &hit);
+        let k = hit.constraint;
         if i > 0 {
             spectra.push(b',');
             names.push(b',');
+            modelled.push(b',');
         }
+        modelled.extend_from_slice(if hit.modelled { b"true" } else { b"false" });
         spectra.push(b'[');
         let row: &[f32] = if job.grid.is_standard() {
             &buf
@@ -464,25 +539,30 @@ fn json_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, spectra:
         }
         spectra.push(b']');
         match k.and_then(|k| served.constraint_json.get(k as usize)) {
-            Some(n) => {
-                hits += 1;
-                names.extend_from_slice(n.as_bytes());
-            }
+            Some(n) => names.extend_from_slice(n.as_bytes()),
             None => names.extend_from_slice(b"null"),
         }
     }
-    hits
+    rows
 }
 
 /// Appends rows `range` as little-endian f32 to `out`.
-fn binary_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, out: &mut Vec<u8>) -> usize {
+fn binary_rows(
+    served: &Served,
+    job: &Job,
+    range: std::ops::Range<usize>,
+    out: &mut Vec<u8>,
+) -> Rows {
     let mut buf = [0f32; N_SAMPLES];
-    let mut resampled = Vec::with_capacity(if job.grid.is_standard() { 0 } else { job.grid.len() });
-    let mut hits = 0;
+    let mut resampled = Vec::with_capacity(if job.grid.is_standard() {
+        0
+    } else {
+        job.grid.len()
+    });
+    let mut rows = Rows::default();
     for i in range {
-        if uplift_one(served, job.encoding, job.rgb[i], &mut buf).is_some() {
-            hits += 1;
-        }
+        let hit = uplift_one(served, job.encoding, job.rgb[i], &mut buf);
+        rows.note(i, &hit);
         let row: &[f32] = if job.grid.is_standard() {
             &buf
         } else {
@@ -498,49 +578,75 @@ fn binary_rows(served: &Served, job: &Job, range: std::ops::Range<usize>, out: &
             out.extend_from_slice(&bytes[..part.len() * 4]);
         }
     }
-    hits
+    rows
 }
 
 /// Computes the answer. With `parallel`, large batches are split into chunks over the current
 /// rayon pool (call it only from a pool thread); the batch stops early when `cancel` is set.
-pub fn compute(served: &Served, job: &Job, format: Format, parallel: bool, cancel: Option<&Cancel>) -> Result<Output, Problem> {
+pub fn compute(
+    served: &Served,
+    job: &Job,
+    format: Format,
+    parallel: bool,
+    cancel: Option<&Cancel>,
+) -> Result<Output, Problem> {
     let n = job.rgb.len();
     let samples = job.grid.len();
     let parallel = parallel && n * samples >= PARALLEL_SAMPLES;
     let cancelled = || cancel.is_some_and(|c| c.is_cancelled());
     let chunk_rows = if parallel { CHUNK } else { n.max(1) };
     let n_chunks = n.div_ceil(chunk_rows);
-    // One chunk of rows: (spectra bytes, constraint-name bytes, hits).
-    let work = |c: usize| -> (Vec<u8>, Vec<u8>, usize) {
+    // One chunk of rows: (spectra bytes, constraint-name bytes, modelled-flag bytes, rows).
+    let work = |c: usize| -> (Vec<u8>, Vec<u8>, Vec<u8>, Rows) {
         let range = c * chunk_rows..((c + 1) * chunk_rows).min(n);
         if cancelled() {
-            return (Vec::new(), Vec::new(), 0);
+            return (Vec::new(), Vec::new(), Vec::new(), Rows::default());
         }
         match format {
             Format::Binary => {
                 let mut out = Vec::with_capacity(range.len() * samples * 4);
-                let h = binary_rows(served, job, range, &mut out);
-                (out, Vec::new(), h)
+                let r = binary_rows(served, job, range, &mut out);
+                (out, Vec::new(), Vec::new(), r)
             }
             Format::Json => {
                 let mut s = Vec::with_capacity(range.len() * (samples * 11 + 4));
                 let mut k = Vec::with_capacity(range.len() * 6);
-                let h = json_rows(served, job, range, &mut s, &mut k);
-                (s, k, h)
+                let mut m = Vec::with_capacity(range.len() * 5);
+                let r = json_rows(served, job, range, &mut s, &mut k, &mut m);
+                (s, k, m, r)
             }
         }
     };
-    let parts: Vec<(Vec<u8>, Vec<u8>, usize)> =
-        if parallel { (0..n_chunks).into_par_iter().map(work).collect() } else { (0..n_chunks).map(work).collect() };
+    let parts: Vec<(Vec<u8>, Vec<u8>, Vec<u8>, Rows)> = if parallel {
+        (0..n_chunks).into_par_iter().map(work).collect()
+    } else {
+        (0..n_chunks).map(work).collect()
+    };
     if cancelled() {
-        return Err(Problem::new(Kind::Timeout, "the request was abandoned before its batch finished"));
+        return Err(Problem::new(
+            Kind::Timeout,
+            "the request was abandoned before its batch finished",
+        ));
     }
-    let hits = parts.iter().map(|p| p.2).sum();
+    let hits = parts.iter().map(|p| p.3.hits).sum();
+    let unmodelled = parts.iter().map(|p| p.3.unmodelled).sum();
+    if let Some(i) = parts.iter().find_map(|p| p.3.first_unmodelled) {
+        if served.model.outside_policy() == octree::model::OutsidePolicy::Error {
+            return Err(Problem::new(
+                Kind::InvalidValue,
+                format!("rgb[{i}] lies outside the region this scene model covers (it answers such colours with an error)"),
+            ));
+        }
+    }
     let mut chunks = Vec::with_capacity(2 * parts.len() + 3);
     match format {
         Format::Binary => chunks.extend(parts.into_iter().map(|p| Bytes::from(p.0))),
         Format::Json => {
-            let wl = if job.grid.is_standard() { STANDARD_WAVELENGTHS_JSON.as_str() } else { &wavelengths_json(&job.grid) };
+            let wl = if job.grid.is_standard() {
+                STANDARD_WAVELENGTHS_JSON.as_str()
+            } else {
+                &wavelengths_json(&job.grid)
+            };
             let mut head = Vec::with_capacity(wl.len() + served.id_json.len() + 32);
             head.extend_from_slice(b"{\"model\":");
             head.extend_from_slice(served.id_json.as_bytes());
@@ -548,20 +654,237 @@ pub fn compute(served: &Served, job: &Job, format: Format, parallel: bool, cance
             head.extend_from_slice(wl.as_bytes());
             head.extend_from_slice(b",\"spectra\":[");
             chunks.push(Bytes::from(head));
-            let mut names = Vec::with_capacity(parts.iter().map(|p| p.1.len()).sum::<usize>() + 20);
+            let mut names = Vec::with_capacity(parts.iter().map(|p| p.1.len() + p.2.len()).sum::<usize>() + 40);
+            let mut flags = Vec::with_capacity(parts.iter().map(|p| p.2.len()).sum::<usize>() + 20);
             names.extend_from_slice(b"],\"constraints\":[");
-            for (s, k, _) in parts {
+            for (s, k, m, _) in parts {
                 chunks.push(Bytes::from(s));
                 names.extend_from_slice(&k);
+                flags.extend_from_slice(&m);
             }
+            names.extend_from_slice(b"],\"modelled\":[");
+            names.extend_from_slice(&flags);
             names.extend_from_slice(b"]}");
             chunks.push(Bytes::from(names));
         }
     }
-    Ok(Output { chunks, rows: n, samples, hits })
+    Ok(Output {
+        chunks,
+        rows: n,
+        samples,
+        hits,
+        unmodelled,
+    })
 }
 
 /// The `X-Wavelengths` header value, `start:end:step`.
 pub fn grid_header(grid: &WavelengthGrid) -> String {
     format!("{}:{}:{}", grid.start, grid.end, grid.step)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::make_served;
+    use octree::{FitConfig, Model};
+    use std::time::Duration;
+
+    fn limits(max_colours: usize) -> Limits {
+        Limits {
+            max_body_bytes: 1 << 20,
+            max_colours,
+            timeout: Duration::from_secs(1),
+            max_concurrent: 8,
+        }
+    }
+
+    fn served() -> Served {
+        let model = Model::fit(
+            &FitConfig {
+                base_depth: 2,
+                ..Default::default()
+            },
+            &[],
+            &|_, _, _| {},
+        )
+        .expect("fit");
+        make_served("t\"q".into(), model, true, None)
+    }
+
+    fn detail(r: Result<Job, Problem>) -> (Kind, String) {
+        let p = r.expect_err("a problem");
+        (p.kind, p.detail)
+    }
+
+    #[test]
+    fn scene_models_say_what_they_model() {
+        use octree::model::{OutsidePolicy, Scene};
+        let colours = [[0.2, 0.2, 0.2], [0.21, 0.19, 0.2]];
+        let l = limits(10);
+        let body = br#"{"rgb": [[0.2,0.2,0.2],[0.9,0.1,0.8]], "encoding": "linear"}"#;
+        for outside in [OutsidePolicy::Sigmoid, OutsidePolicy::Error] {
+            let scene = Scene { colours: &colours, texels8: &[], keep_all_constraints: false, outside };
+            let config = FitConfig { base_depth: 3, ..Default::default() };
+            let model = Model::fit_scene(&config, &[], &scene, &|_, _, _| {}).expect("fit");
+            let served = make_served("scene".into(), model, false, None);
+            let job = parse_body(body, &l).expect("valid");
+            match (outside, compute(&served, &job, Format::Json, false, None)) {
+                (OutsidePolicy::Sigmoid, Ok(out)) => {
+                    let text: Vec<u8> = out.chunks.iter().flat_map(|c| c.to_vec()).collect();
+                    let v: UpliftResponse = serde_json::from_slice(&text).expect("json");
+                    assert_eq!(v.modelled, vec![true, false]);
+                    assert_eq!(out.unmodelled, 1);
+                }
+                (OutsidePolicy::Error, Err(p)) => {
+                    assert_eq!(p.kind, Kind::InvalidValue);
+                    assert!(p.detail.starts_with("rgb[1] lies outside the region"), "{}", p.detail);
+                }
+                (policy, other) => panic!("{policy:?}: unexpected {:?}", other.map(|o| o.rows)),
+            }
+        }
+    }
+
+    #[test]
+    fn body_errors_name_the_element() {
+        let l = limits(10);
+        let (k, d) = detail(parse_body(br#"{"rgb": [[0,0,0],[0.5,1.5,0]]}"#, &l));
+        assert_eq!(
+            (k, d.as_str()),
+            (Kind::InvalidValue, "rgb[1][1] = 1.5 lies outside [0, 1]")
+        );
+        let (k, d) = detail(parse_body(br#"{"rgb": [[0,0]]}"#, &l));
+        assert_eq!(k, Kind::InvalidValue);
+        assert!(d.starts_with("rgb[0] has 2 values; expected 3"), "{d}");
+        let (k, _) = detail(parse_body(br#"{"rgb": [[0,0,0]"#, &l));
+        assert_eq!(k, Kind::MalformedJson);
+        let (k, d) = detail(parse_body(
+            br#"{"rgb": [[1,2,3.5]], "encoding": "srgb8"}"#,
+            &l,
+        ));
+        assert_eq!(
+            (k, d.as_str()),
+            (
+                Kind::InvalidValue,
+                "rgb[0][2] = 3.5 is not an integer in 0..=255 (encoding srgb8)"
+            )
+        );
+        let many = format!("{{\"rgb\": [{}]}}", ["[0,0,0]"; 11].join(","));
+        assert_eq!(
+            detail(parse_body(many.as_bytes(), &l)).0,
+            Kind::TooManyColours
+        );
+        let job = parse_body(br#"{"rgb": [[0,128,255]], "encoding": "srgb8", "wavelengths": {"start": 400, "end": 700, "step": 10}}"#, &l)
+            .expect("valid");
+        assert_eq!(
+            (job.rgb[0], job.encoding, job.grid.len()),
+            ([0.0, 128.0, 255.0], RgbEncoding::Srgb8, 31)
+        );
+    }
+
+    #[test]
+    fn query_errors_name_the_channel() {
+        let l = limits(10);
+        let q = |rgb: &str| UpliftQuery {
+            rgb: rgb.into(),
+            encoding: None,
+            wavelengths: None,
+        };
+        assert_eq!(
+            detail(parse_query(q("0.1,inf,0"), &l)).1,
+            "rgb[1] = inf is not a finite number"
+        );
+        assert!(parse_query(q("0.1,0.2,-0"), &l).is_ok(), "-0 is 0");
+        assert!(parse_query(q(" 0.1, 0.2 ,0.3"), &l).is_ok());
+        assert_eq!(detail(parse_query(q("1,2,3,4"), &l)).0, Kind::InvalidValue);
+    }
+
+    #[test]
+    fn parallel_json_and_binary_agree_with_serial() {
+        let s = served();
+        let rgb: Vec<[f64; 3]> = (0..5000)
+            .map(|i| {
+                [
+                    (i % 13) as f64 / 12.0,
+                    (i % 7) as f64 / 6.0,
+                    (i % 5) as f64 / 4.0,
+                ]
+            })
+            .collect();
+        let job = Job {
+            rgb,
+            encoding: RgbEncoding::Srgb,
+            grid: WavelengthGrid::default(),
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("pool");
+        let par = pool
+            .install(|| compute(&s, &job, Format::Json, true, None))
+            .expect("json")
+            .to_vec();
+        let ser = compute(&s, &job, Format::Json, false, None)
+            .expect("json")
+            .to_vec();
+        assert_eq!(par, ser);
+        // The hand-written JSON has exactly the documented shape.
+        let r: UpliftResponse = serde_json::from_slice(&par).expect("documented shape");
+        assert_eq!(
+            (
+                r.model.as_str(),
+                r.spectra.len(),
+                r.constraints.len(),
+                r.wavelengths.len()
+            ),
+            ("t\"q", 5000, 5000, 81)
+        );
+        let bin = pool
+            .install(|| compute(&s, &job, Format::Binary, true, None))
+            .expect("binary");
+        assert_eq!(
+            (bin.rows, bin.samples, bin.len()),
+            (5000, 81, 5000 * 81 * 4)
+        );
+        let floats: Vec<f32> = bin
+            .to_vec()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        for i in [0, 511, 512, 4999] {
+            assert_eq!(&floats[i * 81..(i + 1) * 81], &r.spectra[i][..], "row {i}");
+        }
+        // A resampled grid.
+        let job = Job {
+            grid: WavelengthGrid::new(400.0, 700.0, 2.5).expect("grid"),
+            ..job
+        };
+        let bin = compute(&s, &job, Format::Binary, false, None).expect("binary");
+        assert_eq!(bin.len(), 5000 * 121 * 4);
+        let r: UpliftResponse = serde_json::from_slice(
+            &compute(&s, &job, Format::Json, false, None)
+                .expect("json")
+                .to_vec(),
+        )
+        .expect("shape");
+        assert_eq!(r.wavelengths.len(), 121);
+        assert_eq!(r.wavelengths[1], 402.5);
+    }
+
+    #[test]
+    fn a_cancelled_batch_stops() {
+        let s = served();
+        let job = Job {
+            rgb: vec![[0.5; 3]; 10_000],
+            encoding: RgbEncoding::Linear,
+            grid: WavelengthGrid::default(),
+        };
+        let cancel = Cancel::default();
+        cancel.cancel();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("pool");
+        let r = pool.install(|| compute(&s, &job, Format::Binary, true, Some(&cancel)));
+        assert_eq!(r.err().map(|p| p.kind), Some(Kind::Timeout));
+    }
 }

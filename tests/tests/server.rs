@@ -33,12 +33,19 @@ fn fixture() -> &'static Fixture {
         let dir = Scratch::new("server-model");
         let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
         let constraints: Vec<_> = all.into_iter().take(4).collect();
-        let config = FitConfig { base_depth: 3, ..Default::default() };
+        let config = FitConfig {
+            base_depth: 3,
+            ..Default::default()
+        };
         let model = Model::fit(&config, &constraints, &|_, _, _| {}).expect("fit");
         let path = dir.0.join("tiny.uplift");
         model.save(&path).expect("save");
         let model = Model::load(&path).expect("reload");
-        Fixture { _dir: dir, path, model }
+        Fixture {
+            _dir: dir,
+            path,
+            model,
+        }
     })
 }
 
@@ -51,14 +58,24 @@ fn expected(rgb: [f64; 3], encoding: Option<Encoding>) -> ([f32; N_SAMPLES], Opt
         None => rgb,
     };
     let hit = m.uplift(lin, &mut out);
-    (out, hit.constraint.and_then(|k| m.constraint_name(k)).map(String::from))
+    (
+        out,
+        hit.constraint
+            .and_then(|k| m.constraint_name(k))
+            .map(String::from),
+    )
 }
 
 fn expected_srgb8(q: [u8; 3]) -> ([f32; N_SAMPLES], Option<String>) {
     let m = &fixture().model;
     let mut out = [0f32; N_SAMPLES];
     let hit = m.uplift_srgb8(q, &mut out);
-    (out, hit.constraint.and_then(|k| m.constraint_name(k)).map(String::from))
+    (
+        out,
+        hit.constraint
+            .and_then(|k| m.constraint_name(k))
+            .map(String::from),
+    )
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -96,13 +113,23 @@ impl Server {
         let mut child = cmd.spawn().expect("spawn uplift-server");
         let stdout = child.stdout.take().expect("stdout");
         let mut line = String::new();
-        BufReader::new(stdout).read_line(&mut line).expect("read stdout");
+        BufReader::new(stdout)
+            .read_line(&mut line)
+            .expect("read stdout");
         let Some(addr) = line.trim().strip_prefix("listening on ") else {
             let _ = child.wait();
-            panic!("server did not start: stdout {line:?}, stderr:\n{}", std::fs::read_to_string(&stderr).unwrap_or_default());
+            panic!(
+                "server did not start: stdout {line:?}, stderr:\n{}",
+                std::fs::read_to_string(&stderr).unwrap_or_default()
+            );
         };
         let addr: SocketAddr = addr.parse().expect("bound address");
-        Server { child, addr, stderr, _dir: dir }
+        Server {
+            child,
+            addr,
+            stderr,
+            _dir: dir,
+        }
     }
 
     /// A server on the fixture model (id `tiny`), ready.
@@ -118,10 +145,17 @@ impl Server {
     fn wait_ready(&self, limit: Duration) {
         let start = Instant::now();
         loop {
+            if TcpStream::connect(self.addr).is_err() {
+                panic!("cannot connect to {}; stderr:\n{}", self.addr, self.log());
+            }
             if self.get("/readyz").status == 200 {
                 return;
             }
-            assert!(start.elapsed() < limit, "not ready after {limit:?}; stderr:\n{}", self.log());
+            assert!(
+                start.elapsed() < limit,
+                "not ready after {limit:?}; stderr:\n{}",
+                self.log()
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }
@@ -132,7 +166,13 @@ impl Server {
 
     fn post_json(&self, path: &str, body: &Value) -> Resp {
         let b = serde_json::to_vec(body).expect("json");
-        request(self.addr, "POST", path, &[("Content-Type", "application/json")], Some(&b))
+        request(
+            self.addr,
+            "POST",
+            path,
+            &[("Content-Type", "application/json")],
+            Some(&b),
+        )
     }
 
     fn log(&self) -> String {
@@ -144,7 +184,10 @@ impl Server {
     }
 
     fn signal(&self, sig: &str) {
-        let ok = Command::new("kill").args([sig, &self.pid().to_string()]).status().expect("run kill");
+        let ok = Command::new("kill")
+            .args([sig, &self.pid().to_string()])
+            .status()
+            .expect("run kill");
         assert!(ok.success(), "kill {sig} failed");
     }
 
@@ -155,7 +198,11 @@ impl Server {
             if let Some(status) = self.child.try_wait().expect("try_wait") {
                 return status;
             }
-            assert!(start.elapsed() < limit, "server still running after {limit:?}; stderr:\n{}", self.log());
+            assert!(
+                start.elapsed() < limit,
+                "server still running after {limit:?}; stderr:\n{}",
+                self.log()
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
     }
@@ -181,12 +228,19 @@ struct Resp {
 
 impl Resp {
     fn header(&self, name: &str) -> Option<&str> {
-        self.headers.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, v)| v.as_str())
+        self.headers
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(name))
+            .map(|(_, v)| v.as_str())
     }
 
     fn json(&self) -> Value {
-        serde_json::from_slice(&self.body)
-            .unwrap_or_else(|e| panic!("body is not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
+        serde_json::from_slice(&self.body).unwrap_or_else(|e| {
+            panic!(
+                "body is not JSON ({e}): {}",
+                String::from_utf8_lossy(&self.body)
+            )
+        })
     }
 
     fn text(&self) -> String {
@@ -196,12 +250,20 @@ impl Resp {
     /// Asserts an RFC 9457 problem with this status and slug; returns its detail.
     fn problem(&self, status: u16, slug: &str) -> String {
         assert_eq!(self.status, status, "status; body {}", self.text());
-        assert_eq!(self.header("content-type"), Some("application/problem+json"), "{}", self.text());
+        assert_eq!(
+            self.header("content-type"),
+            Some("application/problem+json"),
+            "{}",
+            self.text()
+        );
         let p = self.json();
         assert_eq!(p["type"], format!("urn:uplift:problem:{slug}"), "{p}");
         assert_eq!(p["status"], status, "{p}");
         assert!(p["title"].as_str().is_some_and(|t| !t.is_empty()), "{p}");
-        assert!(p["instance"].as_str().is_some_and(|t| t.starts_with('/')), "{p}");
+        assert!(
+            p["instance"].as_str().is_some_and(|t| t.starts_with('/')),
+            "{p}"
+        );
         assert_eq!(p["request_id"].as_str(), self.header("x-request-id"), "{p}");
         p["detail"].as_str().expect("detail").to_string()
     }
@@ -209,7 +271,8 @@ impl Resp {
 
 fn connect(addr: SocketAddr) -> TcpStream {
     let s = TcpStream::connect(addr).expect("connect");
-    s.set_read_timeout(Some(Duration::from_secs(30))).expect("timeout");
+    s.set_read_timeout(Some(Duration::from_secs(30)))
+        .expect("timeout");
     s
 }
 
@@ -232,24 +295,52 @@ fn read_response(mut s: TcpStream) -> Resp {
 }
 
 fn parse_response(raw: &[u8]) -> Resp {
-    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").unwrap_or_else(|| panic!("no header end in {raw:?}"));
+    let split = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .unwrap_or_else(|| panic!("no header end in {raw:?}"));
     let head = String::from_utf8_lossy(&raw[..split]).into_owned();
     let mut lines = head.split("\r\n");
     let status_line = lines.next().expect("status line");
-    let status: u16 = status_line.split(' ').nth(1).and_then(|s| s.parse().ok()).expect("status code");
+    let status: u16 = status_line
+        .split(' ')
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .expect("status code");
     let headers: Vec<(String, String)> = lines
-        .filter_map(|l| l.split_once(':').map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string())))
+        .filter_map(|l| {
+            l.split_once(':')
+                .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        })
         .collect();
     let body = raw[split + 4..].to_vec();
-    let r = Resp { status, headers, body };
-    assert_ne!(r.header("transfer-encoding"), Some("chunked"), "responses have a Content-Length");
+    let r = Resp {
+        status,
+        headers,
+        body,
+    };
+    assert_ne!(
+        r.header("transfer-encoding"),
+        Some("chunked"),
+        "responses have a Content-Length"
+    );
     if let Some(n) = r.header("content-length") {
-        assert_eq!(n.parse::<usize>().ok(), Some(r.body.len()), "Content-Length matches the body");
+        assert_eq!(
+            n.parse::<usize>().ok(),
+            Some(r.body.len()),
+            "Content-Length matches the body"
+        );
     }
     r
 }
 
-fn request(addr: SocketAddr, method: &str, path: &str, headers: &[(&str, &str)], body: Option<&[u8]>) -> Resp {
+fn request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Option<&[u8]>,
+) -> Resp {
     let mut s = connect(addr);
     let mut msg = head(method, path, headers, body.map(|b| b.len())).into_bytes();
     if let Some(b) = body {
@@ -262,7 +353,12 @@ fn request(addr: SocketAddr, method: &str, path: &str, headers: &[(&str, &str)],
 /// Sends a POST head announcing `total` body bytes and the first `sent` bytes of `body`.
 fn start_partial(addr: SocketAddr, path: &str, body: &[u8], sent: usize) -> TcpStream {
     let mut s = connect(addr);
-    let h = head("POST", path, &[("Content-Type", "application/json")], Some(body.len()));
+    let h = head(
+        "POST",
+        path,
+        &[("Content-Type", "application/json")],
+        Some(body.len()),
+    );
     s.write_all(h.as_bytes()).expect("send head");
     s.write_all(&body[..sent]).expect("send part");
     s.flush().expect("flush");
@@ -278,11 +374,17 @@ fn padded_body(len: usize) -> Vec<u8> {
 }
 
 fn f32s(v: &Value) -> Vec<f32> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number") as f32).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number") as f32)
+        .collect()
 }
 
 fn le_f32s(b: &[u8]) -> Vec<f32> {
-    b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
 }
 
 const UPLIFT: &str = "/v1/models/tiny/uplift";
@@ -300,7 +402,13 @@ fn routes_answer_like_the_library() {
     std::fs::write(dir.0.join("notes.txt"), "not a model").expect("write");
     let path = fx.path.to_str().expect("utf-8");
     let s = Server::start(
-        &["--model", path, "--models-dir", dir.0.to_str().expect("utf-8"), "--log-json"],
+        &[
+            "--model",
+            path,
+            "--models-dir",
+            dir.0.to_str().expect("utf-8"),
+            "--log-json",
+        ],
         &[("RUST_LOG", "info,server=debug")],
     );
     s.wait_ready(Duration::from_secs(10));
@@ -327,15 +435,27 @@ fn routes_answer_like_the_library() {
     assert_eq!(tiny["base_cells"], 8);
     assert_eq!(tiny["constraints"], summary.constraints);
     assert_eq!(tiny["nodes"], summary.nodes);
-    assert_eq!(tiny["bytes"]["cached_spectra"], summary.bytes.cached_spectra);
+    assert_eq!(
+        tiny["bytes"]["cached_spectra"],
+        summary.bytes.cached_spectra
+    );
     assert!(tiny["report"]["constraints_kept"].is_number(), "{tiny}");
     assert_eq!(models[1]["id"], "second");
     assert_eq!(models[1]["default"], false);
     let detail = s.get("/v1/models/tiny").json();
-    let names: Vec<&str> = fx.model.constraints().iter().map(|c| c.name.as_str()).collect();
+    let names: Vec<&str> = fx
+        .model
+        .constraints()
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect();
     assert_eq!(detail["constraint_names"], json!(names));
     assert_eq!(detail["nodes"], summary.nodes);
-    assert_eq!(s.get("/v1/models/default").json()["id"], "tiny", "`default` names the first model");
+    assert_eq!(
+        s.get("/v1/models/default").json()["id"],
+        "tiny",
+        "`default` names the first model"
+    );
 
     // Single colour, each encoding, against the library.
     let r = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6");
@@ -349,23 +469,42 @@ fn routes_answer_like_the_library() {
     let (want, hit) = expected([0.2, 0.4, 0.6], Some(Encoding::Srgb));
     assert_eq!(f32s(&v["spectra"][0]), want.to_vec());
     assert_eq!(v["constraints"], json!([hit]));
-    let v = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&encoding=linear").json();
-    assert_eq!(f32s(&v["spectra"][0]), expected([0.2, 0.4, 0.6], None).0.to_vec());
-    let v = s.get("/v1/models/default/uplift?rgb=51,102,153&encoding=srgb8").json();
-    assert_eq!(f32s(&v["spectra"][0]), expected_srgb8([51, 102, 153]).0.to_vec());
+    let v = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&encoding=linear")
+        .json();
+    assert_eq!(
+        f32s(&v["spectra"][0]),
+        expected([0.2, 0.4, 0.6], None).0.to_vec()
+    );
+    let v = s
+        .get("/v1/models/default/uplift?rgb=51,102,153&encoding=srgb8")
+        .json();
+    assert_eq!(
+        f32s(&v["spectra"][0]),
+        expected_srgb8([51, 102, 153]).0.to_vec()
+    );
     assert_eq!(v["model"], "tiny");
 
     // Resampled grid.
-    let v = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&wavelengths=400:700:10").json();
+    let v = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&wavelengths=400:700:10")
+        .json();
     let grid = WavelengthGrid::new(400.0, 700.0, 10.0).expect("grid");
     let mut want_rs = Vec::new();
-    grid.resample_into(&expected([0.2, 0.4, 0.6], Some(Encoding::Srgb)).0, &mut want_rs);
+    grid.resample_into(
+        &expected([0.2, 0.4, 0.6], Some(Encoding::Srgb)).0,
+        &mut want_rs,
+    );
     assert_eq!(f32s(&v["spectra"][0]), want_rs);
     assert_eq!(v["wavelengths"].as_array().map(|a| a.len()), Some(31));
 
     // Batch with a constraint's own colour: reported by name.
     let k = 1u32;
-    let p = fx.model.constraint_rgb(k).expect("constraint rgb").to_array();
+    let p = fx
+        .model
+        .constraint_rgb(k)
+        .expect("constraint rgb")
+        .to_array();
     let name = fx.model.constraint_name(k).expect("name");
     let colours = [[0.1, 0.2, 0.3], p, [1.0, 1.0, 1.0], [0.0, 0.0, 0.0]];
     let body = json!({"rgb": colours, "encoding": "linear"});
@@ -378,12 +517,22 @@ fn routes_answer_like_the_library() {
         assert_eq!(f32s(&v["spectra"][i]), want.to_vec(), "colour {i}");
         assert_eq!(v["constraints"][i], json!(hit), "colour {i}");
     }
-    assert_eq!(v["constraints"][1], name, "the constraint's RGB falls in its voxel");
+    assert_eq!(
+        v["constraints"][1], name,
+        "the constraint's RGB falls in its voxel"
+    );
     let measured = &fx.model.constraints()[k as usize];
     let got = f32s(&v["spectra"][1]);
     let spectrum = measured.representation.spectrum().expect("stored spectrum");
-    let worst = got.iter().zip(spectrum.iter()).map(|(a, b)| (*a as f64 - b).abs()).fold(0.0, f64::max);
-    assert!(worst < 0.02, "the constraint's spectrum comes back at its RGB (worst {worst})");
+    let worst = got
+        .iter()
+        .zip(spectrum.iter())
+        .map(|(a, b)| (*a as f64 - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.02,
+        "the constraint's spectrum comes back at its RGB (worst {worst})"
+    );
 
     // Binary rows, equal to the JSON ones.
     let b = serde_json::to_vec(&body).expect("json");
@@ -391,7 +540,10 @@ fn routes_answer_like_the_library() {
         s.addr,
         "POST",
         UPLIFT,
-        &[("Content-Type", "application/json"), ("Accept", "application/octet-stream")],
+        &[
+            ("Content-Type", "application/json"),
+            ("Accept", "application/octet-stream"),
+        ],
         Some(&b),
     );
     assert_eq!(r.status, 200, "{}", r.text());
@@ -404,51 +556,114 @@ fn routes_answer_like_the_library() {
     assert_eq!(r.body.len(), 4 * 81 * 4);
     let rows = le_f32s(&r.body);
     for (i, c) in colours.iter().enumerate() {
-        assert_eq!(&rows[i * 81..(i + 1) * 81], &expected(*c, None).0[..], "binary row {i}");
+        assert_eq!(
+            &rows[i * 81..(i + 1) * 81],
+            &expected(*c, None).0[..],
+            "binary row {i}"
+        );
     }
     // Binary with a custom grid and the GET form.
-    let r = request(s.addr, "GET", "/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&wavelengths=400:700:10", &[("Accept", "application/octet-stream")], None);
+    let r = request(
+        s.addr,
+        "GET",
+        "/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&wavelengths=400:700:10",
+        &[("Accept", "application/octet-stream")],
+        None,
+    );
     assert_eq!(r.header("x-wavelengths"), Some("400:700:10"));
     assert_eq!(le_f32s(&r.body), want_rs);
     // Accept preferences: JSON wins unless binary is preferred.
-    let r = request(s.addr, "GET", "/v1/models/tiny/uplift?rgb=0,0,0", &[("Accept", "application/octet-stream;q=0.5, application/json")], None);
+    let r = request(
+        s.addr,
+        "GET",
+        "/v1/models/tiny/uplift?rgb=0,0,0",
+        &[("Accept", "application/octet-stream;q=0.5, application/json")],
+        None,
+    );
     assert_eq!(r.header("content-type"), Some("application/json"));
-    let r = request(s.addr, "GET", "/v1/models/tiny/uplift?rgb=0,0,0", &[("Accept", "text/html,*/*;q=0.8")], None);
+    let r = request(
+        s.addr,
+        "GET",
+        "/v1/models/tiny/uplift?rgb=0,0,0",
+        &[("Accept", "text/html,*/*;q=0.8")],
+        None,
+    );
     assert_eq!(r.header("content-type"), Some("application/json"));
 
     // A large batch (computed in parallel chunks on the pool) matches colour by colour.
-    let big: Vec<[f64; 3]> = (0..6000).map(|i| [(i % 17) as f64 / 16.0, (i % 29) as f64 / 28.0, (i % 7) as f64 / 6.0]).collect();
+    let big: Vec<[f64; 3]> = (0..6000)
+        .map(|i| {
+            [
+                (i % 17) as f64 / 16.0,
+                (i % 29) as f64 / 28.0,
+                (i % 7) as f64 / 6.0,
+            ]
+        })
+        .collect();
     let b = serde_json::to_vec(&json!({"rgb": big, "encoding": "srgb"})).expect("json");
-    let r = request(s.addr, "POST", UPLIFT, &[("Accept", "application/octet-stream")], Some(&b));
+    let r = request(
+        s.addr,
+        "POST",
+        UPLIFT,
+        &[("Accept", "application/octet-stream")],
+        Some(&b),
+    );
     assert_eq!(r.status, 200, "{}", r.text());
     let rows = le_f32s(&r.body);
     assert_eq!(rows.len(), 6000 * 81);
     for i in [0, 1, 511, 512, 2999, 5999] {
-        assert_eq!(&rows[i * 81..(i + 1) * 81], &expected(big[i], Some(Encoding::Srgb)).0[..], "row {i}");
+        assert_eq!(
+            &rows[i * 81..(i + 1) * 81],
+            &expected(big[i], Some(Encoding::Srgb)).0[..],
+            "row {i}"
+        );
     }
     let r = request(s.addr, "POST", UPLIFT, &[], Some(&b));
     let v = r.json();
     assert_eq!(v["spectra"].as_array().map(|a| a.len()), Some(6000));
-    assert_eq!(f32s(&v["spectra"][5999]), expected(big[5999], Some(Encoding::Srgb)).0.to_vec());
+    assert_eq!(
+        f32s(&v["spectra"][5999]),
+        expected(big[5999], Some(Encoding::Srgb)).0.to_vec()
+    );
     assert_eq!(v["constraints"].as_array().map(|a| a.len()), Some(6000));
     // An empty batch is answered.
     let v = s.post_json(UPLIFT, &json!({"rgb": []})).json();
-    assert_eq!((v["spectra"].clone(), v["constraints"].clone()), (json!([]), json!([])));
+    assert_eq!(
+        (v["spectra"].clone(), v["constraints"].clone()),
+        (json!([]), json!([]))
+    );
 
     // Request ids: echoed, or made.
-    let r = request(s.addr, "GET", "/healthz", &[("X-Request-Id", "trace-abc-123")], None);
+    let r = request(
+        s.addr,
+        "GET",
+        "/healthz",
+        &[("X-Request-Id", "trace-abc-123")],
+        None,
+    );
     assert_eq!(r.header("x-request-id"), Some("trace-abc-123"));
     let r1 = s.get("/healthz");
     let r2 = s.get("/healthz");
-    let (a, b) = (r1.header("x-request-id").expect("id"), r2.header("x-request-id").expect("id"));
+    let (a, b) = (
+        r1.header("x-request-id").expect("id"),
+        r2.header("x-request-id").expect("id"),
+    );
     assert!(!a.is_empty() && a != b, "{a} {b}");
-    let r = request(s.addr, "GET", "/v1/models/tiny/uplift?rgb=9,9,9", &[("X-Request-Id", "trace-err-7")], None);
+    let r = request(
+        s.addr,
+        "GET",
+        "/v1/models/tiny/uplift?rgb=9,9,9",
+        &[("X-Request-Id", "trace-err-7")],
+        None,
+    );
     assert_eq!(r.json()["request_id"], "trace-err-7");
 
     // Metrics.
     let r = s.get("/metrics");
     assert_eq!(r.status, 200);
-    assert!(r.header("content-type").is_some_and(|c| c.starts_with("text/plain")));
+    assert!(r
+        .header("content-type")
+        .is_some_and(|c| c.starts_with("text/plain")));
     let m = r.text();
     for needle in [
         "uplift_http_requests_total{method=\"GET\",route=\"/v1/models/{id}/uplift\",status=\"200\"}",
@@ -463,16 +678,32 @@ fn routes_answer_like_the_library() {
     ] {
         assert!(m.contains(needle), "metrics lack {needle}:\n{m}");
     }
-    let colours_line = m.lines().find(|l| l.starts_with("uplift_colours_served_total{model=\"tiny\"}")).expect("colours");
-    let served: u64 = colours_line.rsplit(' ').next().and_then(|n| n.parse().ok()).expect("count");
+    let colours_line = m
+        .lines()
+        .find(|l| l.starts_with("uplift_colours_served_total{model=\"tiny\"}"))
+        .expect("colours");
+    let served: u64 = colours_line
+        .rsplit(' ')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .expect("count");
     assert!(served >= 12000 + 8 + 6, "colours served {served}");
-    assert!(m.contains("uplift_queries_served_total{model=\"tiny\"}"), "{m}");
+    assert!(
+        m.contains("uplift_queries_served_total{model=\"tiny\"}"),
+        "{m}"
+    );
 
     // OpenAPI covers every route, body and error.
     let r = s.get("/openapi.json");
     assert_eq!(r.status, 200);
     let doc = r.json();
-    assert!(doc["openapi"].as_str().is_some_and(|v| v.starts_with("3.1")), "{}", doc["openapi"]);
+    assert!(
+        doc["openapi"]
+            .as_str()
+            .is_some_and(|v| v.starts_with("3.1")),
+        "{}",
+        doc["openapi"]
+    );
     let paths = doc["paths"].as_object().expect("paths");
     for (path, method) in [
         ("/healthz", "get"),
@@ -484,30 +715,56 @@ fn routes_answer_like_the_library() {
         ("/v1/models/{id}/uplift", "get"),
         ("/v1/models/{id}/uplift", "post"),
     ] {
-        assert!(paths.get(path).and_then(|p| p.get(method)).is_some(), "{method} {path} missing from the document");
+        assert!(
+            paths.get(path).and_then(|p| p.get(method)).is_some(),
+            "{method} {path} missing from the document"
+        );
     }
     assert_eq!(paths.len(), 7);
     let post = &paths["/v1/models/{id}/uplift"]["post"];
-    for code in ["200", "400", "401", "404", "406", "413", "415", "422", "503"] {
-        assert!(post["responses"].get(code).is_some(), "POST uplift documents {code}");
+    for code in [
+        "200", "400", "401", "404", "406", "413", "415", "422", "503",
+    ] {
+        assert!(
+            post["responses"].get(code).is_some(),
+            "POST uplift documents {code}"
+        );
     }
     let ok = &post["responses"]["200"]["content"];
-    assert!(ok.get("application/json").is_some() && ok.get("application/octet-stream").is_some(), "{ok}");
-    assert!(post["responses"]["422"]["content"].get("application/problem+json").is_some());
+    assert!(
+        ok.get("application/json").is_some() && ok.get("application/octet-stream").is_some(),
+        "{ok}"
+    );
+    assert!(post["responses"]["422"]["content"]
+        .get("application/problem+json")
+        .is_some());
     let schemas = doc["components"]["schemas"].as_object().expect("schemas");
-    for name in ["ProblemBody", "UpliftRequest", "UpliftResponse", "ModelList", "ModelInfo", "ModelDetail", "RgbEncoding", "Wavelengths"] {
+    for name in [
+        "ProblemBody",
+        "UpliftRequest",
+        "UpliftResponse",
+        "ModelList",
+        "ModelInfo",
+        "ModelDetail",
+        "RgbEncoding",
+        "Wavelengths",
+    ] {
         assert!(schemas.contains_key(name), "schema {name} missing");
     }
     assert!(doc["components"]["securitySchemes"].get("bearer").is_some());
     let get_params = paths["/v1/models/{id}/uplift"]["get"]["parameters"].to_string();
     for p in ["\"rgb\"", "\"encoding\"", "\"wavelengths\"", "\"id\""] {
-        assert!(get_params.contains(p), "GET uplift documents {p}: {get_params}");
+        assert!(
+            get_params.contains(p),
+            "GET uplift documents {p}: {get_params}"
+        );
     }
 
     // Logs are JSON lines carrying the request id.
     let log = s.log();
     let first = log.lines().next().expect("a log line");
-    let parsed: Value = serde_json::from_str(first).unwrap_or_else(|e| panic!("log line is not JSON ({e}): {first}"));
+    let parsed: Value = serde_json::from_str(first)
+        .unwrap_or_else(|e| panic!("log line is not JSON ({e}): {first}"));
     assert!(parsed.get("level").is_some(), "{parsed}");
     assert!(log.contains("trace-abc-123"), "request id logged:\n{log}");
 }
@@ -515,7 +772,15 @@ fn routes_answer_like_the_library() {
 #[test]
 fn errors_are_precise_problems() {
     let s = Server::tiny(&[]);
-    let post = |body: &[u8]| request(s.addr, "POST", UPLIFT, &[("Content-Type", "application/json")], Some(body));
+    let post = |body: &[u8]| {
+        request(
+            s.addr,
+            "POST",
+            UPLIFT,
+            &[("Content-Type", "application/json")],
+            Some(body),
+        )
+    };
 
     let d = post(b"{\"rgb\": [[0.1, 0.2").problem(400, "malformed-json");
     assert!(d.contains("EOF"), "{d}");
@@ -527,19 +792,26 @@ fn errors_are_precise_problems() {
     assert!(d.starts_with("rgb[1] has 2 values; expected 3"), "{d}");
     let d = post(br#"{"rgb": [[0.1, 0.2, 0.3, 0.4]]}"#).problem(422, "invalid-value");
     assert!(d.starts_with("rgb[0] has 4 values; expected 3"), "{d}");
-    let d = post(br#"{"rgb": [[0,0,0],[0,0,0],[0,0,0],[0.5, 1.2, 0.3]]}"#).problem(422, "invalid-value");
+    let d = post(br#"{"rgb": [[0,0,0],[0,0,0],[0,0,0],[0.5, 1.2, 0.3]]}"#)
+        .problem(422, "invalid-value");
     assert_eq!(d, "rgb[3][1] = 1.2 lies outside [0, 1]");
-    let d = post(br#"{"rgb": [[0.5, -0.25, 0.3]], "encoding": "linear"}"#).problem(422, "invalid-value");
+    let d = post(br#"{"rgb": [[0.5, -0.25, 0.3]], "encoding": "linear"}"#)
+        .problem(422, "invalid-value");
     assert_eq!(d, "rgb[0][1] = -0.25 lies outside [0, 1]");
     let d = post(br#"{"rgb": [[0.1, "red", 0.3]]}"#).problem(422, "invalid-value");
     assert!(d.contains("expected a number at rgb[0][1]"), "{d}");
     let d = post(br#"{"rgb": [[0.1, null, 0.3]]}"#).problem(422, "invalid-value");
     assert!(d.contains("rgb[0][1]"), "{d}");
-    let d = post(br#"{"rgb": [[12, 250.5, 3]], "encoding": "srgb8"}"#).problem(422, "invalid-value");
-    assert_eq!(d, "rgb[0][1] = 250.5 is not an integer in 0..=255 (encoding srgb8)");
+    let d =
+        post(br#"{"rgb": [[12, 250.5, 3]], "encoding": "srgb8"}"#).problem(422, "invalid-value");
+    assert_eq!(
+        d,
+        "rgb[0][1] = 250.5 is not an integer in 0..=255 (encoding srgb8)"
+    );
     let d = post(br#"{"rgb": [[12, 256, 3]], "encoding": "srgb8"}"#).problem(422, "invalid-value");
     assert!(d.starts_with("rgb[0][1] = 256"), "{d}");
-    let d = post(br#"{"rgb": [[0.1, 0.2, 0.3]], "encoding": "rec709"}"#).problem(422, "invalid-value");
+    let d =
+        post(br#"{"rgb": [[0.1, 0.2, 0.3]], "encoding": "rec709"}"#).problem(422, "invalid-value");
     assert!(d.contains("unknown variant `rec709`"), "{d}");
     let d = post(br#"{"rgb": [[0.1, 0.2, 0.3]], "colour": 1}"#).problem(422, "invalid-value");
     assert!(d.contains("unknown field `colour`"), "{d}");
@@ -547,55 +819,105 @@ fn errors_are_precise_problems() {
     assert!(d.contains("missing field `rgb`"), "{d}");
     let d = post(br#"{"rgb": 5}"#).problem(422, "invalid-value");
     assert!(d.contains("an array of [r, g, b] arrays"), "{d}");
-    let d = post(br#"{"rgb": [[0.1, 0.2, 0.3]], "wavelengths": {"start": 300, "end": 700, "step": 5}}"#).problem(422, "invalid-value");
+    let d = post(
+        br#"{"rgb": [[0.1, 0.2, 0.3]], "wavelengths": {"start": 300, "end": 700, "step": 5}}"#,
+    )
+    .problem(422, "invalid-value");
     assert!(d.starts_with("wavelengths: "), "{d}");
-    let d = post(br#"{"rgb": [[0.1, 0.2, 0.3]], "wavelengths": {"start": 400, "end": 700, "step": 0}}"#).problem(422, "invalid-value");
+    let d = post(
+        br#"{"rgb": [[0.1, 0.2, 0.3]], "wavelengths": {"start": 400, "end": 700, "step": 0}}"#,
+    )
+    .problem(422, "invalid-value");
     assert!(d.starts_with("wavelengths: "), "{d}");
 
     // Query form.
-    let d = s.get("/v1/models/tiny/uplift?rgb=0.2,NaN,0.6").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,NaN,0.6")
+        .problem(422, "invalid-value");
     assert_eq!(d, "rgb[1] = NaN is not a finite number");
-    let d = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,1.6").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,0.4,1.6")
+        .problem(422, "invalid-value");
     assert_eq!(d, "rgb[2] = 1.6 lies outside [0, 1]");
-    let d = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,0.4")
+        .problem(422, "invalid-value");
     assert!(d.contains("3 comma-separated numbers"), "{d}");
-    let d = s.get("/v1/models/tiny/uplift?rgb=0.2,abc,0.6").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,abc,0.6")
+        .problem(422, "invalid-value");
     assert_eq!(d, "rgb[1] = \"abc\" is not a number");
-    let d = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&encoding=cmyk").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&encoding=cmyk")
+        .problem(422, "invalid-value");
     assert!(d.contains("unknown variant `cmyk`"), "{d}");
-    let d = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&wavelengths=380:780").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&wavelengths=380:780")
+        .problem(422, "invalid-value");
     assert!(d.starts_with("wavelengths: "), "{d}");
-    let d = s.get("/v1/models/tiny/uplift").problem(400, "malformed-query");
+    let d = s
+        .get("/v1/models/tiny/uplift")
+        .problem(400, "malformed-query");
     assert!(d.contains("missing field `rgb`"), "{d}");
-    let d = s.get("/v1/models/tiny/uplift?rgb=0,0,0&colour=red").problem(400, "malformed-query");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0,0,0&colour=red")
+        .problem(400, "malformed-query");
     assert!(d.contains("unknown field `colour`"), "{d}");
 
     // Unknown model, route, method; content negotiation.
-    let d = s.get("/v1/models/nope/uplift?rgb=0,0,0").problem(404, "unknown-model");
+    let d = s
+        .get("/v1/models/nope/uplift?rgb=0,0,0")
+        .problem(404, "unknown-model");
     assert!(d.contains("\"nope\"") && d.contains("tiny"), "{d}");
     s.get("/v1/models/nope").problem(404, "unknown-model");
-    s.post_json("/v1/models/..%2F..%2Fetc%2Fpasswd/uplift", &json!({"rgb": []})).problem(404, "unknown-model");
+    s.post_json(
+        "/v1/models/..%2F..%2Fetc%2Fpasswd/uplift",
+        &json!({"rgb": []}),
+    )
+    .problem(404, "unknown-model");
     let d = s.get("/v2/everything").problem(404, "not-found");
     assert!(d.contains("/v2/everything"), "{d}");
     let r = request(s.addr, "DELETE", "/v1/models", &[], None);
     r.problem(405, "method-not-allowed");
-    assert!(r.header("allow").is_some_and(|a| a.contains("GET")), "{:?}", r.headers);
-    let r = request(s.addr, "GET", "/v1/models/tiny/uplift?rgb=0,0,0", &[("Accept", "image/png")], None);
+    assert!(
+        r.header("allow").is_some_and(|a| a.contains("GET")),
+        "{:?}",
+        r.headers
+    );
+    let r = request(
+        s.addr,
+        "GET",
+        "/v1/models/tiny/uplift?rgb=0,0,0",
+        &[("Accept", "image/png")],
+        None,
+    );
     let d = r.problem(406, "not-acceptable");
     assert!(d.contains("application/octet-stream"), "{d}");
-    let r = request(s.addr, "POST", UPLIFT, &[("Content-Type", "text/csv")], Some(b"0.1,0.2,0.3"));
+    let r = request(
+        s.addr,
+        "POST",
+        UPLIFT,
+        &[("Content-Type", "text/csv")],
+        Some(b"0.1,0.2,0.3"),
+    );
     let d = r.problem(415, "unsupported-media-type");
     assert!(d.contains("text/csv"), "{d}");
 
     // A grid finer than the library allows.
-    let d = s.get("/v1/models/tiny/uplift?rgb=0,0,0&wavelengths=380:780:0.05").problem(422, "invalid-value");
+    let d = s
+        .get("/v1/models/tiny/uplift?rgb=0,0,0&wavelengths=380:780:0.05")
+        .problem(422, "invalid-value");
     assert!(d.contains("4001"), "{d}");
 
     // None of these was a server error, and the server still answers.
     let m = s.get("/metrics").text();
     let server_errors: Vec<&str> = m
         .lines()
-        .filter(|l| l.starts_with("uplift_http_requests_total") && l.contains("status=\"5") && !l.contains("/readyz"))
+        .filter(|l| {
+            l.starts_with("uplift_http_requests_total")
+                && l.contains("status=\"5")
+                && !l.contains("/readyz")
+        })
         .collect();
     assert!(server_errors.is_empty(), "{server_errors:?}");
     assert_eq!(s.get("/healthz").status, 200);
@@ -607,8 +929,14 @@ fn limits_on_body_colours_and_samples() {
     // Body over the limit, announced by Content-Length.
     let big = format!("{{\"rgb\": [{}]}}", vec!["[0.5,0.5,0.5]"; 30].join(","));
     assert!(big.len() > 300);
-    let d = request(s.addr, "POST", UPLIFT, &[("Content-Type", "application/json")], Some(big.as_bytes()))
-        .problem(413, "body-too-large");
+    let d = request(
+        s.addr,
+        "POST",
+        UPLIFT,
+        &[("Content-Type", "application/json")],
+        Some(big.as_bytes()),
+    )
+    .problem(413, "body-too-large");
     assert!(d.contains("300 bytes"), "{d}");
     // Body over the limit, streamed in chunks without a length.
     let mut st = connect(s.addr);
@@ -625,7 +953,10 @@ fn limits_on_body_colours_and_samples() {
     // Colours over --max-colours (body under the size limit).
     let five = json!({"rgb": [[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0]], "encoding": "linear"});
     let d = s.post_json(UPLIFT, &five).problem(413, "too-many-colours");
-    assert_eq!(d, "rgb has 5 colours; at most 4 are allowed per request (--max-colours)");
+    assert_eq!(
+        d,
+        "rgb has 5 colours; at most 4 are allowed per request (--max-colours)"
+    );
     // Four colours pass, but not on a grid of more samples than 4 × 81.
     let four = json!({"rgb": [[0,0,0],[0,0,0],[0,0,0],[0,0,0]], "encoding": "linear"});
     assert_eq!(s.post_json(UPLIFT, &four).status, 200);
@@ -647,7 +978,8 @@ fn concurrency_limit_sheds_load_but_not_health() {
     let d = r.problem(503, "overloaded");
     assert!(d.contains("--max-concurrent"), "{d}");
     assert_eq!(r.header("retry-after"), Some("1"));
-    s.get("/v1/models/tiny/uplift?rgb=0,0,0").problem(503, "overloaded");
+    s.get("/v1/models/tiny/uplift?rgb=0,0,0")
+        .problem(503, "overloaded");
     // Health, readiness and metrics are not limited.
     assert_eq!(s.get("/healthz").status, 200);
     assert_eq!(s.get("/readyz").status, 200);
@@ -669,7 +1001,11 @@ fn slow_requests_time_out() {
     let r = read_response(slow);
     let d = r.problem(503, "timeout");
     assert!(d.contains("--timeout-ms"), "{d}");
-    assert!(start.elapsed() < Duration::from_secs(5), "{:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        start.elapsed()
+    );
     // Quick requests are unaffected.
     assert_eq!(s.get("/v1/models/tiny/uplift?rgb=0.5,0.5,0.5").status, 200);
 }
@@ -684,34 +1020,98 @@ fn bearer_token_guards_every_non_health_route() {
     let models = format!("{},{}", fx.path.display(), other.display());
     let s = Server::start(
         &[],
-        &[("UPLIFT_TOKEN", "s3cret-token"), ("UPLIFT_MODEL", &models), ("UPLIFT_LISTEN", "127.0.0.1:0")],
+        &[
+            ("UPLIFT_TOKEN", "s3cret-token"),
+            ("UPLIFT_MODEL", &models),
+            ("UPLIFT_LISTEN", "127.0.0.1:0"),
+        ],
     );
     s.wait_ready(Duration::from_secs(10));
     assert_eq!(s.get("/healthz").status, 200);
-    for path in ["/metrics", "/openapi.json", "/v1/models", "/v1/models/tiny", "/v1/models/other/uplift?rgb=0,0,0", "/nowhere"] {
+    for path in [
+        "/metrics",
+        "/openapi.json",
+        "/v1/models",
+        "/v1/models/tiny",
+        "/v1/models/other/uplift?rgb=0,0,0",
+        "/nowhere",
+    ] {
         let r = s.get(path);
         let d = r.problem(401, "unauthorized");
         assert!(d.contains("Bearer"), "{d}");
-        assert_eq!(r.header("www-authenticate"), Some("Bearer realm=\"uplift\""), "{path}");
-        let r = request(s.addr, "GET", path, &[("Authorization", "Bearer wrong-token")], None);
+        assert_eq!(
+            r.header("www-authenticate"),
+            Some("Bearer realm=\"uplift\""),
+            "{path}"
+        );
+        let r = request(
+            s.addr,
+            "GET",
+            path,
+            &[("Authorization", "Bearer wrong-token")],
+            None,
+        );
         assert_eq!(r.problem(401, "unauthorized"), "the bearer token is wrong");
-        let r = request(s.addr, "GET", path, &[("Authorization", "Basic czNjcmV0LXRva2Vu")], None);
+        let r = request(
+            s.addr,
+            "GET",
+            path,
+            &[("Authorization", "Basic czNjcmV0LXRva2Vu")],
+            None,
+        );
         r.problem(401, "unauthorized");
     }
     let auth = [("Authorization", "Bearer s3cret-token")];
     let r = request(s.addr, "GET", "/v1/models", &auth, None);
     assert_eq!(r.status, 200);
-    let ids: Vec<Value> = r.json()["models"].as_array().expect("models").iter().map(|m| m["id"].clone()).collect();
+    let ids: Vec<Value> = r.json()["models"]
+        .as_array()
+        .expect("models")
+        .iter()
+        .map(|m| m["id"].clone())
+        .collect();
     assert_eq!(ids, vec![json!("tiny"), json!("other")]);
-    assert_eq!(request(s.addr, "GET", "/v1/models/other/uplift?rgb=0.1,0.2,0.3", &auth, None).status, 200);
+    assert_eq!(
+        request(
+            s.addr,
+            "GET",
+            "/v1/models/other/uplift?rgb=0.1,0.2,0.3",
+            &auth,
+            None
+        )
+        .status,
+        200
+    );
     assert_eq!(request(s.addr, "GET", "/metrics", &auth, None).status, 200);
-    assert_eq!(request(s.addr, "GET", "/openapi.json", &auth, None).status, 200);
+    assert_eq!(
+        request(s.addr, "GET", "/openapi.json", &auth, None).status,
+        200
+    );
     let b = br#"{"rgb": [[0.1, 0.2, 0.3]]}"#;
-    let r = request(s.addr, "POST", "/v1/models/tiny/uplift", &[("Authorization", "Bearer s3cret-token"), ("Content-Type", "application/json")], Some(b));
+    let r = request(
+        s.addr,
+        "POST",
+        "/v1/models/tiny/uplift",
+        &[
+            ("Authorization", "Bearer s3cret-token"),
+            ("Content-Type", "application/json"),
+        ],
+        Some(b),
+    );
     assert_eq!(r.status, 200, "{}", r.text());
-    request(s.addr, "POST", "/v1/models/tiny/uplift", &[("Content-Type", "application/json")], Some(b)).problem(401, "unauthorized");
+    request(
+        s.addr,
+        "POST",
+        "/v1/models/tiny/uplift",
+        &[("Content-Type", "application/json")],
+        Some(b),
+    )
+    .problem(401, "unauthorized");
     assert_eq!(s.get("/readyz").status, 200, "readiness needs no token");
-    assert!(!s.log().contains("s3cret-token"), "the token is never logged");
+    assert!(
+        !s.log().contains("s3cret-token"),
+        "the token is never logged"
+    );
 }
 
 #[test]
@@ -727,10 +1127,16 @@ fn graceful_shutdown_finishes_the_request_in_flight() {
         if TcpStream::connect_timeout(&s.addr, Duration::from_millis(200)).is_err() {
             break;
         }
-        assert!(start.elapsed() < Duration::from_secs(5), "still accepting connections after SIGTERM");
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "still accepting connections after SIGTERM"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(s.child.try_wait().expect("try_wait").is_none(), "exited with a request in flight");
+    assert!(
+        s.child.try_wait().expect("try_wait").is_none(),
+        "exited with a request in flight"
+    );
     // The in-flight request completes with a full answer, then the server exits 0.
     slow.write_all(&body[100..]).expect("rest of body");
     let r = read_response(slow);
@@ -752,7 +1158,15 @@ fn graceful_shutdown_finishes_the_request_in_flight() {
 fn big_batches_do_not_starve_health_checks() {
     let s = Server::tiny(&["--compute-threads", "1"]);
     let addr = s.addr;
-    let big: Vec<[f64; 3]> = (0..40_000).map(|i| [(i % 101) as f64 / 100.0, (i % 37) as f64 / 36.0, (i % 11) as f64 / 10.0]).collect();
+    let big: Vec<[f64; 3]> = (0..40_000)
+        .map(|i| {
+            [
+                (i % 101) as f64 / 100.0,
+                (i % 37) as f64 / 36.0,
+                (i % 11) as f64 / 10.0,
+            ]
+        })
+        .collect();
     let body = serde_json::to_vec(&json!({"rgb": big})).expect("json");
     let load = std::thread::spawn(move || {
         let mut n = 0;
@@ -774,7 +1188,10 @@ fn big_batches_do_not_starve_health_checks() {
     }
     let batches = load.join().expect("load thread");
     assert!(batches >= 1);
-    assert!(worst < Duration::from_millis(250), "a health check took {worst:?} during big batches");
+    assert!(
+        worst < Duration::from_millis(250),
+        "a health check took {worst:?} during big batches"
+    );
 }
 
 #[test]
@@ -789,25 +1206,42 @@ fn default_model_loads_in_the_background() {
     r.problem(503, "not-ready");
     assert_eq!(r.header("retry-after"), Some("1"));
     s.get("/v1/models").problem(503, "not-ready");
-    s.get("/v1/models/default/uplift?rgb=0,0,0").problem(503, "not-ready");
+    s.get("/v1/models/default/uplift?rgb=0,0,0")
+        .problem(503, "not-ready");
     assert!(s.get("/metrics").text().contains("uplift_ready 0"));
     s.wait_ready(Duration::from_secs(90));
     let fit_time = start.elapsed();
     let v = s.get("/v1/models").json();
     assert_eq!(v["models"][0]["id"], "default");
-    assert!(v["models"][0]["constraints"].as_u64().is_some_and(|n| n > 1000), "Munsell-constrained: {v}");
+    assert!(
+        v["models"][0]["constraints"]
+            .as_u64()
+            .is_some_and(|n| n > 1000),
+        "Munsell-constrained: {v}"
+    );
     let r = s.get("/v1/models/default/uplift?rgb=0.5,0.2,0.1");
     assert_eq!(r.status, 200);
-    assert!(s.log().contains("fitting the default model"), "progress logged:\n{}", s.log());
+    assert!(
+        s.log().contains("fitting the default model"),
+        "progress logged:\n{}",
+        s.log()
+    );
     s.signal("-TERM");
     assert_eq!(s.wait_exit(Duration::from_secs(10)).code(), Some(0));
     // The second start reuses the cached fit.
     let s2 = Server::start(&["--cache-dir", &cache_dir], &[]);
     let start = Instant::now();
     s2.wait_ready(Duration::from_secs(30));
-    assert!(start.elapsed() < fit_time, "reuse ({:?}) is faster than fitting ({fit_time:?})", start.elapsed());
+    assert!(
+        start.elapsed() < fit_time,
+        "reuse ({:?}) is faster than fitting ({fit_time:?})",
+        start.elapsed()
+    );
     assert!(s2.log().contains("reused from cache"), "{}", s2.log());
-    assert_eq!(s2.get("/v1/models/default/uplift?rgb=0.5,0.2,0.1").body, r.body);
+    assert_eq!(
+        s2.get("/v1/models/default/uplift?rgb=0.5,0.2,0.1").body,
+        r.body
+    );
 }
 
 #[test]
@@ -820,7 +1254,10 @@ fn bad_configuration_fails_fast() {
             .env_remove("UPLIFT_MODELS_DIR")
             .output()
             .expect("run");
-        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
     };
     let dir = Scratch::new("server-bad");
     let missing = dir.0.join("missing.uplift");
@@ -833,10 +1270,20 @@ fn bad_configuration_fails_fast() {
     let a = dir.0.join("a");
     std::fs::create_dir_all(&a).expect("mkdir");
     std::fs::copy(&fixture().path, a.join("tiny.uplift")).expect("copy");
-    let (code, err) = run(&["--model", fixture().path.to_str().expect("utf-8"), "--models-dir", a.to_str().expect("utf-8")]);
+    let (code, err) = run(&[
+        "--model",
+        fixture().path.to_str().expect("utf-8"),
+        "--models-dir",
+        a.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("\"tiny\""), "{err}");
-    let (code, err) = run(&["--max-colours", "0", "--model", fixture().path.to_str().expect("utf-8")]);
+    let (code, err) = run(&[
+        "--max-colours",
+        "0",
+        "--model",
+        fixture().path.to_str().expect("utf-8"),
+    ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--max-colours"), "{err}");
     // A damaged model file: the server binds, fails to load it, and exits 1 saying why.

@@ -3,6 +3,8 @@
 pub mod eval;
 pub mod fit;
 pub mod query;
+pub mod remote;
+pub mod texture;
 
 use crate::Failure;
 use anyhow::Context;

@@ -131,7 +131,10 @@ pub const DEFAULT_MAX_PIXELS: u64 = 8192 * 8192;
 
 fn sniff(bytes: &[u8], name_hint: &str) -> Result<InputFormat, TextureError> {
     if bytes.is_empty() {
-        return Err(TextureError::Decode { name: name_hint.to_string(), message: "the file is empty".into() });
+        return Err(TextureError::Decode {
+            name: name_hint.to_string(),
+            message: "the file is empty".into(),
+        });
     }
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
         return Ok(InputFormat::Exr);
@@ -142,7 +145,11 @@ fn sniff(bytes: &[u8], name_hint: &str) -> Result<InputFormat, TextureError> {
     if bytes.starts_with(&[0xff, 0xd8, 0xff]) {
         return Ok(InputFormat::Jpeg);
     }
-    if bytes.starts_with(b"II*\0") || bytes.starts_with(b"MM\0*") || bytes.starts_with(b"II+\0") || bytes.starts_with(b"MM\0+") {
+    if bytes.starts_with(b"II*\0")
+        || bytes.starts_with(b"MM\0*")
+        || bytes.starts_with(b"II+\0")
+        || bytes.starts_with(b"MM\0+")
+    {
         return Ok(InputFormat::Tiff);
     }
     let ext = std::path::Path::new(name_hint)
@@ -156,11 +163,17 @@ fn sniff(bytes: &[u8], name_hint: &str) -> Result<InputFormat, TextureError> {
     } else {
         "not a PNG, JPEG, TIFF or OpenEXR file (no known signature)".to_string()
     };
-    Err(TextureError::Unsupported { name: name_hint.to_string(), message: what })
+    Err(TextureError::Unsupported {
+        name: name_hint.to_string(),
+        message: what,
+    })
 }
 
 fn decode_error(name: &str, message: impl std::fmt::Display) -> TextureError {
-    TextureError::Decode { name: name.to_string(), message: message.to_string() }
+    TextureError::Decode {
+        name: name.to_string(),
+        message: message.to_string(),
+    }
 }
 
 fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
@@ -177,7 +190,10 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
 fn guarded<T>(name: &str, f: impl FnOnce() -> Result<T, TextureError>) -> Result<T, TextureError> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
-        Err(p) => Err(decode_error(name, format!("decoder failed on malformed data: {}", panic_message(p)))),
+        Err(p) => Err(decode_error(
+            name,
+            format!("decoder failed on malformed data: {}", panic_message(p)),
+        )),
     }
 }
 
@@ -191,15 +207,24 @@ fn image_format(f: InputFormat) -> image::ImageFormat {
 
 fn image_error(name: &str, e: image::ImageError) -> TextureError {
     match e {
-        image::ImageError::Unsupported(u) => TextureError::Unsupported { name: name.to_string(), message: u.to_string() },
-        image::ImageError::Limits(l) => TextureError::TooLarge { name: name.to_string(), message: l.to_string() },
+        image::ImageError::Unsupported(u) => TextureError::Unsupported {
+            name: name.to_string(),
+            message: u.to_string(),
+        },
+        image::ImageError::Limits(l) => TextureError::TooLarge {
+            name: name.to_string(),
+            message: l.to_string(),
+        },
         other => decode_error(name, other),
     }
 }
 
 fn exr_error(name: &str, e: exr::error::Error) -> TextureError {
     match e {
-        exr::error::Error::NotSupported(m) => TextureError::Unsupported { name: name.to_string(), message: m.to_string() },
+        exr::error::Error::NotSupported(m) => TextureError::Unsupported {
+            name: name.to_string(),
+            message: m.to_string(),
+        },
         other => decode_error(name, other),
     }
 }
@@ -217,8 +242,10 @@ pub fn probe(bytes: &[u8], name_hint: &str) -> Result<(InputFormat, u32, u32), T
                     .first()
                     .ok_or_else(|| decode_error(name_hint, "OpenEXR file without a header"))?;
                 let s = header.layer_size;
-                let w = u32::try_from(s.width()).map_err(|_| decode_error(name_hint, "width out of range"))?;
-                let h = u32::try_from(s.height()).map_err(|_| decode_error(name_hint, "height out of range"))?;
+                let w = u32::try_from(s.width())
+                    .map_err(|_| decode_error(name_hint, "width out of range"))?;
+                let h = u32::try_from(s.height())
+                    .map_err(|_| decode_error(name_hint, "height out of range"))?;
                 (w, h)
             }
             _ => image::ImageReader::with_format(Cursor::new(bytes), image_format(format))
@@ -232,7 +259,10 @@ pub fn probe(bytes: &[u8], name_hint: &str) -> Result<(InputFormat, u32, u32), T
 /// Checks `width × height` against `max_pixels` (and against zero).
 pub(crate) fn check_size(name: &str, w: u32, h: u32, max_pixels: u64) -> Result<(), TextureError> {
     if w == 0 || h == 0 {
-        return Err(decode_error(name, format!("the image is empty ({w} × {h} pixels)")));
+        return Err(decode_error(
+            name,
+            format!("the image is empty ({w} × {h} pixels)"),
+        ));
     }
     let n = w as u64 * h as u64;
     if n > max_pixels {
@@ -253,7 +283,11 @@ pub fn decode(bytes: &[u8], name_hint: &str) -> Result<DecodedImage, TextureErro
 }
 
 /// [`decode`] with an explicit pixel limit, checked on the header before any pixel is decoded.
-pub fn decode_limited(bytes: &[u8], name_hint: &str, max_pixels: u64) -> Result<DecodedImage, TextureError> {
+pub fn decode_limited(
+    bytes: &[u8],
+    name_hint: &str,
+    max_pixels: u64,
+) -> Result<DecodedImage, TextureError> {
     let (format, w, h) = probe(bytes, name_hint)?;
     check_size(name_hint, w, h, max_pixels)?;
     guarded(name_hint, || match format {
@@ -262,7 +296,13 @@ pub fn decode_limited(bytes: &[u8], name_hint: &str, max_pixels: u64) -> Result<
     })
 }
 
-fn decode_image(bytes: &[u8], name: &str, format: InputFormat, w: u32, h: u32) -> Result<DecodedImage, TextureError> {
+fn decode_image(
+    bytes: &[u8],
+    name: &str,
+    format: InputFormat,
+    w: u32,
+    h: u32,
+) -> Result<DecodedImage, TextureError> {
     let mut reader = image::ImageReader::with_format(Cursor::new(bytes), image_format(format));
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(w);
@@ -310,8 +350,19 @@ fn decode_image(bytes: &[u8], name: &str, format: InputFormat, w: u32, h: u32) -
             }
         }
     };
-    let encoding = if matches!(rgb, Samples::F32(_)) { Encoding::Linear } else { Encoding::Srgb };
-    Ok(DecodedImage { width: w, height: h, format, rgb, alpha, encoding })
+    let encoding = if matches!(rgb, Samples::F32(_)) {
+        Encoding::Linear
+    } else {
+        Encoding::Srgb
+    };
+    Ok(DecodedImage {
+        width: w,
+        height: h,
+        format,
+        rgb,
+        alpha,
+        encoding,
+    })
 }
 
 fn split_alpha<T: Copy>(rgba: Vec<T>) -> (Vec<T>, Vec<T>) {
@@ -352,26 +403,50 @@ struct ExrPixels {
 }
 
 fn decode_exr(bytes: &[u8], name: &str, w: u32, h: u32) -> Result<DecodedImage, TextureError> {
-    use exr::prelude::*;
-    let meta = MetaData::read_from_buffered(Cursor::new(bytes), false).map_err(|e| exr_error(name, e))?;
-    let header = meta.headers.first().ok_or_else(|| decode_error(name, "OpenEXR file without a header"))?;
+    use exr::prelude::{read, MetaData, ReadChannels, ReadLayers, ReadSpecificChannel, Vec2};
+    let meta =
+        MetaData::read_from_buffered(Cursor::new(bytes), false).map_err(|e| exr_error(name, e))?;
+    let header = meta
+        .headers
+        .first()
+        .ok_or_else(|| decode_error(name, "OpenEXR file without a header"))?;
     if header.deep {
-        return Err(TextureError::Unsupported { name: name.to_string(), message: "deep OpenEXR data".into() });
+        return Err(TextureError::Unsupported {
+            name: name.to_string(),
+            message: "deep OpenEXR data".into(),
+        });
     }
-    let names: Vec<String> = header.channels.list.iter().map(|c| c.name.to_string()).collect();
+    let names: Vec<String> = header
+        .channels
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
     for c in ["R", "G", "B"] {
         if !names.iter().any(|n| n == c) {
             return Err(TextureError::Unsupported {
                 name: name.to_string(),
                 message: format!(
                     "OpenEXR without an {c} channel (channels: {}); need R, G, B and optionally A",
-                    if names.is_empty() { "none".to_string() } else { names.join(", ") }
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
                 ),
             });
         }
     }
-    if header.channels.list.iter().any(|c| c.sampling != Vec2(1, 1)) {
-        return Err(TextureError::Unsupported { name: name.to_string(), message: "subsampled OpenEXR channels".into() });
+    if header
+        .channels
+        .list
+        .iter()
+        .any(|c| c.sampling != Vec2(1, 1))
+    {
+        return Err(TextureError::Unsupported {
+            name: name.to_string(),
+            message: "subsampled OpenEXR channels".into(),
+        });
     }
     let has_alpha = names.iter().any(|n| n == "A");
     let image = read()
@@ -413,6 +488,6 @@ fn decode_exr(bytes: &[u8], name: &str, w: u32, h: u32) -> Result<DecodedImage, 
         format: InputFormat::Exr,
         rgb: Samples::F32(px.rgb),
         alpha: px.alpha.map(Samples::F32),
-        encoding: Encoding::Linear,
+        encoding: crate::colour::Encoding::Linear,
     })
 }

@@ -58,25 +58,51 @@ const CHUNK: usize = 1 << 16;
 /// Finds the distinct colours of interleaved RGB samples and indexes every pixel.
 ///
 /// `progress` receives the fraction done (0..1); `cancel` is polled between chunks.
-pub fn distinct(rgb: &Samples, progress: &(dyn Fn(f64) + Sync), cancel: &AtomicBool) -> Result<Palette, Cancelled> {
+pub fn distinct(
+    rgb: &Samples,
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<Palette, Cancelled> {
     match rgb {
         Samples::U8(v) => distinct_u8(v, progress, cancel),
         Samples::U16(v) => {
-            let (colours, index) = distinct_hashed(v, |p| [p[0], p[1], p[2]], |c| {
-                (c[0] as u128) << 32 | (c[1] as u128) << 16 | c[2] as u128
-            }, progress, cancel)?;
-            Ok(Palette { colours: Colours::U16(colours), index })
+            let (colours, index) = distinct_hashed(
+                v,
+                |p| [p[0], p[1], p[2]],
+                |c| (c[0] as u128) << 32 | (c[1] as u128) << 16 | c[2] as u128,
+                progress,
+                cancel,
+            )?;
+            Ok(Palette {
+                colours: Colours::U16(colours),
+                index,
+            })
         }
         Samples::F32(v) => {
-            let (colours, index) = distinct_hashed(v, |p| [p[0], p[1], p[2]], |c| {
-                (c[0].to_bits() as u128) << 64 | (c[1].to_bits() as u128) << 32 | c[2].to_bits() as u128
-            }, progress, cancel)?;
-            Ok(Palette { colours: Colours::F32(colours), index })
+            let (colours, index) = distinct_hashed(
+                v,
+                |p| [p[0], p[1], p[2]],
+                |c| {
+                    (c[0].to_bits() as u128) << 64
+                        | (c[1].to_bits() as u128) << 32
+                        | c[2].to_bits() as u128
+                },
+                progress,
+                cancel,
+            )?;
+            Ok(Palette {
+                colours: Colours::F32(colours),
+                index,
+            })
         }
     }
 }
 
-fn distinct_u8(rgb: &[u8], progress: &(dyn Fn(f64) + Sync), cancel: &AtomicBool) -> Result<Palette, Cancelled> {
+fn distinct_u8(
+    rgb: &[u8],
+    progress: &(dyn Fn(f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<Palette, Cancelled> {
     const WORDS: usize = (1 << 24) / 64;
     let n = rgb.len() / 3;
     let bitmap: Vec<AtomicU64> = (0..WORDS).map(|_| AtomicU64::new(0)).collect();
@@ -114,21 +140,27 @@ fn distinct_u8(rgb: &[u8], progress: &(dyn Fn(f64) + Sync), cancel: &AtomicBool)
     }
     progress(0.5);
     let mut index = vec![0u32; n];
-    index.par_chunks_mut(CHUNK).zip(rgb.par_chunks(3 * CHUNK)).for_each(|(out, chunk)| {
-        if cancel.load(Ordering::Relaxed) {
-            return;
-        }
-        for (o, p) in out.iter_mut().zip(chunk.chunks_exact(3)) {
-            let k = key(p);
-            let (w, b) = (k >> 6, k & 63);
-            *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
-        }
-    });
+    index
+        .par_chunks_mut(CHUNK)
+        .zip(rgb.par_chunks(3 * CHUNK))
+        .for_each(|(out, chunk)| {
+            if cancel.load(Ordering::Relaxed) {
+                return;
+            }
+            for (o, p) in out.iter_mut().zip(chunk.chunks_exact(3)) {
+                let k = key(p);
+                let (w, b) = (k >> 6, k & 63);
+                *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
+            }
+        });
     if cancel.load(Ordering::Relaxed) {
         return Err(Cancelled);
     }
     progress(1.0);
-    Ok(Palette { colours: Colours::U8(colours), index })
+    Ok(Palette {
+        colours: Colours::U8(colours),
+        index,
+    })
 }
 
 /// A multiply–rotate hash for packed integer keys (the std SipHash is 3–4× slower here).

@@ -16,6 +16,7 @@
 
 use super::TextureError;
 use crate::spectrum::{WavelengthGrid, N_SAMPLES};
+use exr::block::chunk::Chunk;
 use exr::block::writer::ChunksWriter;
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::attribute::{ChannelDescription, Chromaticities, SampleType, Text};
@@ -43,9 +44,15 @@ pub fn band_channel_name(lambda: f64) -> String {
 /// Wavelength in nm of a reflective band channel (`M00.550,000000nm`; also the published
 /// reference implementation's later spelling `T.550,000000nm`), or `None` for other channels.
 pub fn parse_band_channel(name: &str) -> Option<f64> {
-    let rest = name.strip_prefix("M00.").or_else(|| name.strip_prefix("T."))?;
+    let rest = name
+        .strip_prefix("M00.")
+        .or_else(|| name.strip_prefix("T."))?;
     let number = rest.strip_suffix("nm")?;
-    if number.is_empty() || !number.chars().all(|c| c.is_ascii_digit() || c == ',' || c == '.') {
+    if number.is_empty()
+        || !number
+            .chars()
+            .all(|c| c.is_ascii_digit() || c == ',' || c == '.')
+    {
         return None;
     }
     let v: f64 = number.replace(',', ".").parse().ok()?;
@@ -62,10 +69,12 @@ pub enum ExrCompression {
     Rle,
     /// zlib per scan line (`ZIPS`).
     Zips,
-    /// zlib per 16 scan lines (`ZIP`), the common default of OpenEXR tools.
-    #[default]
+    /// zlib per 16 scan lines (`ZIP`), the common default of OpenEXR tools (slow on 81 bands:
+    /// about 3× the time of PIZ for a larger file on noisy textures).
     Zip,
-    /// Wavelet + Huffman per 32 scan lines (`PIZ`).
+    /// Wavelet + Huffman per 32 scan lines (`PIZ`): the default, the smallest files and the
+    /// fastest of the compressing codecs here.
+    #[default]
     Piz,
 }
 
@@ -133,7 +142,11 @@ pub(crate) fn write_spectral_exr<W: Write + Seek>(
     progress: &(dyn Fn(f64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<(), TextureError> {
-    let sample_type = if input.half { SampleType::F16 } else { SampleType::F32 };
+    let sample_type = if input.half {
+        SampleType::F16
+    } else {
+        SampleType::F32
+    };
     let mut chans: Vec<(String, Source)> = vec![
         ("R".into(), Source::Rgb(0)),
         ("G".into(), Source::Rgb(1)),
@@ -146,35 +159,58 @@ pub(crate) fn write_spectral_exr<W: Write + Seek>(
         chans.push((band_channel_name(l), Source::Band(k)));
     }
     chans.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
-    let encode_err = |m: String| TextureError::Encode { path: path.to_path_buf(), message: m };
+    let encode_err = |m: String| TextureError::Encode {
+        path: path.to_path_buf(),
+        message: m,
+    };
     let mut list = exr::prelude::SmallVec::<[ChannelDescription; 5]>::new();
     for (name, src) in &chans {
-        let text = Text::new_or_none(name).ok_or_else(|| encode_err(format!("channel name {name:?}")))?;
+        let text =
+            Text::new_or_none(name).ok_or_else(|| encode_err(format!("channel name {name:?}")))?;
         // Alpha is quantised linearly, colour and reflectance perceptually (lossless here anyway).
-        list.push(ChannelDescription::new(text, sample_type, matches!(src, Source::Alpha)));
+        list.push(ChannelDescription::new(
+            text,
+            sample_type,
+            matches!(src, Source::Alpha),
+        ));
     }
-    let mut header = Header::new(Text::from("spectral"), Vec2(input.width, input.height), list).with_encoding(
+    let mut header = Header::new(
+        Text::from("spectral"),
+        Vec2(input.width, input.height),
+        list,
+    )
+    .with_encoding(
         input.compression.exr(),
         BlockDescription::ScanLines,
         LineOrder::Increasing,
     );
     header.own_attributes.layer_name = None;
     header.own_attributes.software_name = Some(Text::from("uplift (octree::texture)"));
-    header
-        .own_attributes
-        .other
-        .insert(Text::from("spectralLayoutVersion"), AttributeValue::Text(Text::from(LAYOUT_VERSION)));
+    header.own_attributes.other.insert(
+        Text::from("spectralLayoutVersion"),
+        AttributeValue::Text(Text::from(LAYOUT_VERSION)),
+    );
     let c = input.chromaticities.map(|p| Vec2(p[0] as f32, p[1] as f32));
-    header.shared_attributes.chromaticities = Some(Chromaticities { red: c[0], green: c[1], blue: c[2], white: c[3] });
+    header.shared_attributes.chromaticities = Some(Chromaticities {
+        red: c[0],
+        green: c[1],
+        blue: c[2],
+        white: c[3],
+    });
 
     let layout: Vec<Source> = chans.iter().map(|c| c.1).collect();
     let bytes_per_sample = if input.half { 2 } else { 4 };
     let exr_err = |e: exr::error::Error| match e {
-        exr::error::Error::Io(io) => TextureError::Io { path: path.to_path_buf(), source: io },
+        exr::error::Error::Io(io) => TextureError::Io {
+            path: path.to_path_buf(),
+            source: io,
+        },
         other => encode_err(other.to_string()),
     };
     let mut cancelled = false;
-    exr::block::write(w, exr::prelude::smallvec![header], true, |meta, writer| {
+    let mut headers = exr::prelude::SmallVec::new();
+    headers.push(header);
+    exr::block::write(w, headers, true, |meta, writer| {
         let blocks: Vec<(usize, BlockIndex)> =
             exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
         let total = blocks.len().max(1);
@@ -185,11 +221,13 @@ pub(crate) fn write_spectral_exr<W: Write + Seek>(
                 cancelled = true;
                 return Err(exr::error::Error::Aborted);
             }
-            let chunks: Vec<exr::error::Result<(usize, exr::block::chunk::Chunk)>> = group
+            let chunks: Vec<exr::error::Result<(usize, Chunk)>> = group
                 .par_iter()
                 .map(|&(i, index)| {
                     let data = block_bytes(input, &layout, bytes_per_sample, index);
-                    UncompressedBlock { index, data }.compress_to_chunk(&meta.headers).map(|c| (i, c))
+                    UncompressedBlock { index, data }
+                        .compress_to_chunk(&meta.headers)
+                        .map(|c| (i, c))
                 })
                 .collect();
             for c in chunks {
@@ -201,8 +239,17 @@ pub(crate) fn write_spectral_exr<W: Write + Seek>(
         }
         Ok(())
     })
-    .map_err(|e| if cancelled { TextureError::Cancelled } else { exr_err(e) })
+    .map_err(|e| {
+        if cancelled {
+            TextureError::Cancelled
+        } else {
+            exr_err(e)
+        }
+    })
 }
+
+/// Pixels per tile when transposing spectra into band-planar lines.
+const TILE: usize = 32;
 
 /// The uncompressed bytes of one scan-line block: per line, per channel (in header order), the
 /// line's samples, native-endian.
@@ -215,9 +262,14 @@ fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockInde
     let line_bytes = w * nch * bps;
     let mut data = vec![0u8; line_bytes * lines];
     let bands = input.wavelengths.len();
-    let first_band = layout.iter().position(|s| matches!(s, Source::Band(0))).unwrap_or(0);
+    let first_band = layout
+        .iter()
+        .position(|s| matches!(s, Source::Band(0)))
+        .unwrap_or(0);
     let mut spectrum = [0f32; N_SAMPLES];
     let mut resampled: Vec<f32> = Vec::with_capacity(bands);
+    let mut tile16 = vec![0u16; TILE * bands];
+    let mut tile32 = vec![0f32; TILE * bands];
     let grid = input.spectra.grid;
     for ly in 0..lines {
         let y = y0 + ly;
@@ -243,39 +295,67 @@ fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockInde
                 }
             }
         }
-        // Bands: contiguous channels from `first_band`, in wavelength order.
+        // Bands: contiguous channels from `first_band`, in wavelength order. Pixels go in tiles:
+        // their spectra are gathered (table rows or computed), then each band's run of the tile
+        // is written contiguously, so writes fill whole cache lines.
         let band_off = first_band * w * bps;
-        for x in 0..w {
-            let ci = input.index[row + x];
-            match &input.spectra.data {
-                SpectraData::F16(t) if bps == 2 => {
-                    let s = &t[ci as usize * bands..(ci as usize + 1) * bands];
-                    for (k, &v) in s.iter().enumerate() {
-                        let o = band_off + (k * w + x) * 2;
-                        line[o..o + 2].copy_from_slice(&v.to_ne_bytes());
+        let mut x0 = 0;
+        while x0 < w {
+            let nt = TILE.min(w - x0);
+            for j in 0..nt {
+                let ci = input.index[row + x0 + j];
+                let dst16 = &mut tile16[j * bands..(j + 1) * bands];
+                let dst32 = &mut tile32[j * bands..(j + 1) * bands];
+                match (&input.spectra.data, bps) {
+                    (SpectraData::F16(t), 2) => {
+                        dst16.copy_from_slice(&t[ci as usize * bands..(ci as usize + 1) * bands])
                     }
-                }
-                SpectraData::F32(t) => {
-                    let s = &t[ci as usize * bands..(ci as usize + 1) * bands];
-                    for (k, &v) in s.iter().enumerate() {
-                        put(line, band_off + (k * w + x) * bps, v, bps);
+                    (SpectraData::F16(t), _) => {
+                        for (d, &v) in dst32
+                            .iter_mut()
+                            .zip(&t[ci as usize * bands..(ci as usize + 1) * bands])
+                        {
+                            *d = f16::from_bits(v).to_f32();
+                        }
                     }
-                }
-                SpectraData::F16(t) => {
-                    let s = &t[ci as usize * bands..(ci as usize + 1) * bands];
-                    for (k, &v) in s.iter().enumerate() {
-                        put(line, band_off + (k * w + x) * bps, f16::from_bits(v).to_f32(), bps);
+                    (SpectraData::F32(t), 2) => {
+                        for (d, &v) in dst16
+                            .iter_mut()
+                            .zip(&t[ci as usize * bands..(ci as usize + 1) * bands])
+                        {
+                            *d = f16::from_f32(v).to_bits();
+                        }
                     }
-                }
-                SpectraData::OnTheFly => {
-                    (input.uplift)(ci, &mut spectrum);
-                    resampled.clear();
-                    grid.resample_into(&spectrum, &mut resampled);
-                    for (k, &v) in resampled.iter().enumerate() {
-                        put(line, band_off + (k * w + x) * bps, v, bps);
+                    (SpectraData::F32(t), _) => {
+                        dst32.copy_from_slice(&t[ci as usize * bands..(ci as usize + 1) * bands])
+                    }
+                    (SpectraData::OnTheFly, _) => {
+                        (input.uplift)(ci, &mut spectrum);
+                        resampled.clear();
+                        grid.resample_into(&spectrum, &mut resampled);
+                        for ((d16, d32), &v) in
+                            dst16.iter_mut().zip(dst32.iter_mut()).zip(&resampled)
+                        {
+                            *d16 = f16::from_f32(v).to_bits();
+                            *d32 = v;
+                        }
                     }
                 }
             }
+            for k in 0..bands {
+                let at = band_off + (k * w + x0) * bps;
+                let dst = &mut line[at..at + nt * bps];
+                if bps == 2 {
+                    for (j, d) in dst.chunks_exact_mut(2).enumerate() {
+                        d.copy_from_slice(&tile16[j * bands + k].to_ne_bytes());
+                    }
+                } else {
+                    for (j, d) in dst.chunks_exact_mut(4).enumerate() {
+                        d.copy_from_slice(&tile32[j * bands + k].to_ne_bytes());
+                    }
+                }
+            }
+            x0 += nt;
         }
     }
     data
@@ -308,14 +388,24 @@ pub(crate) enum SpectraData {
     OnTheFly,
 }
 
+/// A spectral image as read back: width, height, band wavelengths (nm), one spectrum per texel
+/// (row-major).
+pub type SpectralTexels = (u32, u32, Vec<f64>, Vec<Vec<f32>>);
+
 /// Reads a spectral OpenEXR written in this layout: `(width, height, wavelengths in nm, one
 /// spectrum per texel in row-major order)`. Bands are the `M00.<λ>nm` channels (the later
 /// `T.<λ>nm` spelling is accepted too), sorted by wavelength; other channels are ignored.
-pub fn read_spectral_exr(path: &Path) -> Result<(u32, u32, Vec<f64>, Vec<Vec<f32>>), TextureError> {
+pub fn read_spectral_exr(path: &Path) -> Result<SpectralTexels, TextureError> {
     use exr::prelude::*;
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| TextureError::Io { path: path.to_path_buf(), source: e })?;
-    let decode_err = |m: String| TextureError::Decode { name: name.clone(), message: m };
+    let bytes = std::fs::read(path).map_err(|e| TextureError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    let decode_err = |m: String| TextureError::Decode {
+        name: name.clone(),
+        message: m,
+    };
     let read = std::panic::catch_unwind(|| {
         read()
             .no_deep_data()
@@ -328,7 +418,11 @@ pub fn read_spectral_exr(path: &Path) -> Result<(u32, u32, Vec<f64>, Vec<Vec<f32
     let image = match read {
         Ok(Ok(i)) => i,
         Ok(Err(e)) => return Err(decode_err(e.to_string())),
-        Err(_) => return Err(decode_err("OpenEXR decoder failed on malformed data".into())),
+        Err(_) => {
+            return Err(decode_err(
+                "OpenEXR decoder failed on malformed data".into(),
+            ))
+        }
     };
     let layer = image.layer_data;
     let (w, h) = (layer.size.width(), layer.size.height());

@@ -2,7 +2,7 @@
 //!
 //! The local pipeline the `uplift texture` command runs and the service's job system calls:
 //!
-//! 1. **decode** ([`decode`]): PNG 8/16-bit, TIFF, JPEG, OpenEXR half/float (`R`, `G`, `B`,
+//! 1. **decode** ([`decode()`]): PNG 8/16-bit, TIFF, JPEG, OpenEXR half/float (`R`, `G`, `B`,
 //!    optional `A`). The size is read from the header first and checked against
 //!    [`TextureOptions::max_pixels`] before any pixel is decoded.
 //! 2. **distinct** ([`distinct`]): the distinct colours and a per-pixel index, so that all the
@@ -32,9 +32,13 @@ pub mod distinct;
 pub mod exr_out;
 pub mod preview;
 
-pub use decode::{decode, decode_limited, probe, DecodedImage, InputFormat, Samples, DEFAULT_MAX_PIXELS};
+pub use decode::{
+    decode, decode_limited, probe, DecodedImage, InputFormat, Samples, DEFAULT_MAX_PIXELS,
+};
 pub use distinct::{Colours, Palette};
-pub use exr_out::{band_channel_name, parse_band_channel, read_spectral_exr, ExrCompression};
+pub use exr_out::{
+    band_channel_name, parse_band_channel, read_spectral_exr, ExrCompression, SpectralTexels,
+};
 pub use preview::{heat_colour, Relight, HEAT_SCALE, HEAT_SCALE_MAX};
 
 use crate::colour::{delta_e2000, Colorimeter, Encoding, Illuminant, Lab};
@@ -59,6 +63,20 @@ pub const DEFAULT_HEATMAP_RES: usize = 32;
 /// Largest spectral table kept in memory; beyond it spectra are computed per pixel while the
 /// EXR is written (slower, bounded memory: only for textures with tens of millions of colours).
 pub const SPECTRA_BUDGET_BYTES: usize = 1 << 30;
+
+#[cfg(test)]
+thread_local! {
+    /// Tests lower the budget to exercise the per-pixel path.
+    static TEST_BUDGET: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
+}
+
+fn spectra_budget() -> usize {
+    #[cfg(test)]
+    if let Some(b) = TEST_BUDGET.with(|b| b.get()) {
+        return b;
+    }
+    SPECTRA_BUDGET_BYTES
+}
 
 /// What to produce from a texture and how.
 #[derive(Clone, Debug, PartialEq)]
@@ -101,6 +119,38 @@ impl Default for TextureOptions {
             durable: true,
         }
     }
+}
+
+impl TextureOptions {
+    /// Checks the options (illuminant names, grid, limits, at least one output) without any
+    /// texture: the same check every `process_*` function starts with.
+    pub fn validate(&self) -> Result<(), TextureError> {
+        plan(self).map(|_| ())
+    }
+
+    /// File names of the outputs for a texture stem (`wood` → `wood.spectral.exr`,
+    /// `wood.D65.png`, …), in the order they are written.
+    pub fn output_names(&self, stem: &str) -> Result<Vec<String>, TextureError> {
+        let p = plan(self)?;
+        Ok(output_names(&p, self.spectral_exr, stem))
+    }
+}
+
+fn output_names(plan: &Plan, exr: bool, stem: &str) -> Vec<String> {
+    let stem = if stem.is_empty() { "texture" } else { stem };
+    exr.then(|| format!("{stem}.spectral.exr"))
+        .into_iter()
+        .chain(
+            plan.previews
+                .iter()
+                .map(|p| format!("{stem}.{}.png", p.illuminant)),
+        )
+        .chain(
+            plan.heat
+                .iter()
+                .map(|h| format!("{stem}.delta-e2000-{}.png", h.name)),
+        )
+        .collect()
 }
 
 /// Wall-clock seconds per stage.
@@ -246,28 +296,44 @@ struct Plan {
 
 fn plan(opts: &TextureOptions) -> Result<Plan, TextureError> {
     let g = opts.wavelengths;
-    let grid = WavelengthGrid::new(g.start, g.end, g.step).map_err(|e| TextureError::BadOption(e.to_string()))?;
+    let grid = WavelengthGrid::new(g.start, g.end, g.step)
+        .map_err(|e| TextureError::BadOption(e.to_string()))?;
     let mut previews: Vec<Relight> = vec![];
     for name in &opts.previews {
-        let ill = Illuminant::by_name(name.trim()).map_err(|e| TextureError::BadOption(e.to_string()))?;
+        let ill =
+            Illuminant::by_name(name.trim()).map_err(|e| TextureError::BadOption(e.to_string()))?;
         if !previews.iter().any(|p| p.illuminant == ill.name) {
             previews.push(Relight::new(&ill));
         }
     }
     let heat = match &opts.heatmap {
-        Some(n) => Some(Illuminant::by_name(n.trim()).map_err(|e| TextureError::BadOption(e.to_string()))?),
+        Some(n) => Some(
+            Illuminant::by_name(n.trim()).map_err(|e| TextureError::BadOption(e.to_string()))?,
+        ),
         None => None,
     };
     if heat.is_some() && !(2..=64).contains(&opts.heatmap_res) {
-        return Err(TextureError::BadOption(format!("heat-map sigmoid resolution {} is not in 2..=64", opts.heatmap_res)));
+        return Err(TextureError::BadOption(format!(
+            "heat-map sigmoid resolution {} is not in 2..=64",
+            opts.heatmap_res
+        )));
     }
     if opts.max_pixels == 0 || opts.max_pixels > u32::MAX as u64 {
-        return Err(TextureError::BadOption(format!("max pixels {} is not in 1..=2^32-1", opts.max_pixels)));
+        return Err(TextureError::BadOption(format!(
+            "max pixels {} is not in 1..=2^32-1",
+            opts.max_pixels
+        )));
     }
     if !opts.spectral_exr && previews.is_empty() && heat.is_none() {
-        return Err(TextureError::BadOption("nothing to write: no spectral EXR, previews nor heat map".into()));
+        return Err(TextureError::BadOption(
+            "nothing to write: no spectral EXR, previews nor heat map".into(),
+        ));
     }
-    Ok(Plan { grid, previews, heat })
+    Ok(Plan {
+        grid,
+        previews,
+        heat,
+    })
 }
 
 /// Processes the texture file `input` into `out_dir` (created if missing).
@@ -286,10 +352,25 @@ pub fn process_texture(
     plan(opts)?;
     let t = Instant::now();
     progress("decode", 0.0);
-    let bytes = std::fs::read(input).map_err(|e| TextureError::Io { path: input.to_path_buf(), source: e })?;
-    let stem = input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let bytes = std::fs::read(input).map_err(|e| TextureError::Io {
+        path: input.to_path_buf(),
+        source: e,
+    })?;
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let read_s = t.elapsed().as_secs_f64();
-    let mut r = process_named(model, &bytes, &input.display().to_string(), &stem, out_dir, opts, progress, cancel)?;
+    let mut r = process_named(
+        model,
+        &bytes,
+        &input.display().to_string(),
+        &stem,
+        out_dir,
+        opts,
+        progress,
+        cancel,
+    )?;
     r.timings.decode_s += read_s;
     Ok(r)
 }
@@ -305,8 +386,13 @@ pub fn process_bytes(
     progress: &(dyn Fn(&str, f64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<TextureReport, TextureError> {
-    let stem = Path::new(name_hint).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    process_named(model, bytes, name_hint, &stem, out_dir, opts, progress, cancel)
+    let stem = Path::new(name_hint)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    process_named(
+        model, bytes, name_hint, &stem, out_dir, opts, progress, cancel,
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -363,11 +449,7 @@ fn linear_of(colours: &Colours, i: usize, enc: Encoding) -> ([f64; 3], bool) {
     };
     let mut clamped = false;
     let lin = unit.map(|v| {
-        let x = if v.is_nan() {
-            0.0
-        } else {
-            v.clamp(0.0, 1.0)
-        };
+        let x = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
         if x != v {
             clamped = true;
         }
@@ -377,7 +459,12 @@ fn linear_of(colours: &Colours, i: usize, enc: Encoding) -> ([f64; 3], bool) {
 }
 
 /// Pipes a sub-range of the overall progress to a stage.
-fn sub<'a>(progress: &'a (dyn Fn(&str, f64) + Sync), stage: &'a str, from: f64, to: f64) -> impl Fn(f64) + Sync + 'a {
+fn sub<'a>(
+    progress: &'a (dyn Fn(&str, f64) + Sync),
+    stage: &'a str,
+    from: f64,
+    to: f64,
+) -> impl Fn(f64) + Sync + 'a {
     move |f: f64| progress(stage, from + (to - from) * f.clamp(0.0, 1.0))
 }
 
@@ -396,10 +483,25 @@ pub fn process_decoded(
 ) -> Result<TextureReport, TextureError> {
     let plan = plan(opts)?;
     let stem = if stem.is_empty() { "texture" } else { stem };
+    // Workers report from several threads: forward only non-decreasing fractions, one at a time.
+    let last = std::sync::Mutex::new(f64::NEG_INFINITY);
+    let monotone = |stage: &str, f: f64| {
+        if let Ok(mut l) = last.lock() {
+            if f >= *l {
+                *l = f;
+                progress(stage, f);
+            }
+        }
+    };
+    let progress: &(dyn Fn(&str, f64) + Sync) = &monotone;
     decode::check_size(name, image.width, image.height, opts.max_pixels)?;
     let n_pixels = image.pixels() as usize;
-    if image.rgb.len() != 3 * n_pixels || image.alpha.as_ref().is_some_and(|a| a.len() != n_pixels) {
-        return Err(TextureError::Decode { name: name.into(), message: "sample count does not match the size".into() });
+    if image.rgb.len() != 3 * n_pixels || image.alpha.as_ref().is_some_and(|a| a.len() != n_pixels)
+    {
+        return Err(TextureError::Decode {
+            name: name.into(),
+            message: "sample count does not match the size".into(),
+        });
     }
     let enc = opts.encoding.unwrap_or(image.encoding);
     let mut timings = Timings::default();
@@ -425,17 +527,21 @@ pub fn process_decoded(
     let judge = plan.heat.as_ref().map(Colorimeter::new);
     let n = palette.colours.len();
     let bands = plan.grid.len();
-    let store = opts.spectral_exr && n.saturating_mul(bands).saturating_mul(if opts.half { 2 } else { 4 }) <= SPECTRA_BUDGET_BYTES;
+    let store = opts.spectral_exr
+        && n.saturating_mul(bands)
+            .saturating_mul(if opts.half { 2 } else { 4 })
+            <= spectra_budget();
     let layers = plan.previews.len() + plan.heat.is_some() as usize;
     let colours = &palette.colours;
-    let spectrum_of = |i: usize, out: &mut [f32; N_SAMPLES]| -> (crate::model::Hit, [f64; 3], bool) {
-        let (lin, clamped) = linear_of(colours, i, enc);
-        let hit = match (colours, enc) {
-            (Colours::U8(c), Encoding::Srgb) => model.uplift_srgb8(c[i], out),
-            _ => model.uplift(lin, out),
+    let spectrum_of =
+        |i: usize, out: &mut [f32; N_SAMPLES]| -> (crate::model::Hit, [f64; 3], bool) {
+            let (lin, clamped) = linear_of(colours, i, enc);
+            let hit = match (colours, enc) {
+                (Colours::U8(c), Encoding::Srgb) => model.uplift_srgb8(c[i], out),
+                _ => model.uplift(lin, out),
+            };
+            (hit, lin, clamped)
         };
-        (hit, lin, clamped)
-    };
     let mut derived = vec![Derived::default(); n];
     let mut looks = vec![[0u8; 3]; n * layers.max(1)];
     let mut data = match (store, opts.half) {
@@ -475,7 +581,8 @@ pub fn process_decoded(
                     let i = ci * C + j;
                     let (hit, lin, clamped) = spectrum_of(i, &mut s);
                     d.rgb = lin.map(|v| v as f32);
-                    d.flags = (hit.constraint.is_some() as u8 * CONSTRAINED) | (clamped as u8 * CLAMPED);
+                    d.flags =
+                        (hit.constraint.is_some() as u8 * CONSTRAINED) | (clamped as u8 * CLAMPED);
                     for (p, r) in plan.previews.iter().enumerate() {
                         look[j * layers + p] = r.srgb8(&s);
                     }
@@ -528,18 +635,36 @@ pub fn process_decoded(
             }
             acc
         })
-        .reduce(|| (0, 0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3.max(b.3)));
+        .reduce(
+            || (0, 0, 0.0, 0.0),
+            |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3.max(b.3)),
+        );
     timings.uplift_s = t.elapsed().as_secs_f64();
     check_cancel(cancel)?;
 
     // Encode.
     let t = Instant::now();
     progress("encode", 0.5);
-    std::fs::create_dir_all(out_dir).map_err(|e| TextureError::Io { path: out_dir.to_path_buf(), source: e })?;
+    std::fs::create_dir_all(out_dir).map_err(|e| TextureError::Io {
+        path: out_dir.to_path_buf(),
+        source: e,
+    })?;
     let mut outputs = vec![];
     let pngs = layers;
-    let exr_share = if opts.spectral_exr { if pngs == 0 { 1.0 } else { 0.8 } } else { 0.0 };
-    let png_share = if pngs == 0 { 0.0 } else { (1.0 - exr_share) / pngs as f64 };
+    let exr_share = if opts.spectral_exr {
+        if pngs == 0 {
+            1.0
+        } else {
+            0.8
+        }
+    } else {
+        0.0
+    };
+    let png_share = if pngs == 0 {
+        0.0
+    } else {
+        (1.0 - exr_share) / pngs as f64
+    };
     let (w, h) = (image.width as usize, image.height as usize);
     if opts.spectral_exr {
         let path = out_dir.join(format!("{stem}.spectral.exr"));
@@ -547,7 +672,10 @@ pub fn process_decoded(
         let white = space.d65.white();
         let sum = white.x + white.y + white.z;
         let p = space.gamut.primaries();
-        let table = SpectraTable { grid: plan.grid, data };
+        let table = SpectraTable {
+            grid: plan.grid,
+            data,
+        };
         let uplift = |c: u32, out: &mut [f32; N_SAMPLES]| {
             spectrum_of(c as usize, out);
         };
@@ -568,17 +696,18 @@ pub fn process_decoded(
         write_atomic(&path, opts.durable, |file| {
             let mut bw = BufWriter::with_capacity(1 << 20, file);
             exr_out::write_spectral_exr(&mut bw, &input, &path, &f, cancel)?;
-            bw.flush().map_err(|e| TextureError::Io { path: path.clone(), source: e })?;
-            bw.into_inner().map_err(|e| TextureError::Io { path: path.clone(), source: e.into_error() })
+            bw.flush().map_err(|e| TextureError::Io {
+                path: path.clone(),
+                source: e,
+            })?;
+            bw.into_inner().map_err(|e| TextureError::Io {
+                path: path.clone(),
+                source: e.into_error(),
+            })
         })?;
         outputs.push(path);
     }
-    let names: Vec<String> = plan
-        .previews
-        .iter()
-        .map(|p| format!("{stem}.{}.png", p.illuminant))
-        .chain(plan.heat.iter().map(|h| format!("{stem}.delta-e2000-{}.png", h.name)))
-        .collect();
+    let names = output_names(&plan, false, stem);
     for (layer, file_name) in names.iter().enumerate() {
         check_cancel(cancel)?;
         let path = out_dir.join(file_name);
@@ -594,7 +723,9 @@ pub fn process_decoded(
                 }
             }
         });
-        write_atomic(&path, opts.durable, |file| write_png(file, &path, &buf, image.width, image.height, ch))?;
+        write_atomic(&path, opts.durable, |file| {
+            write_png(file, &path, &buf, image.width, image.height, ch)
+        })?;
         outputs.push(path);
         let start = 0.5 + 0.5 * (exr_share + png_share * (layer + 1) as f64);
         progress("encode", start.min(1.0));
@@ -628,18 +759,38 @@ pub fn process_decoded(
     })
 }
 
-fn write_png(file: File, path: &Path, buf: &[u8], w: u32, h: u32, ch: usize) -> Result<File, TextureError> {
+fn write_png(
+    file: File,
+    path: &Path,
+    buf: &[u8],
+    w: u32,
+    h: u32,
+    ch: usize,
+) -> Result<File, TextureError> {
     use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     use image::ImageEncoder;
     let mut bw = BufWriter::with_capacity(1 << 20, file);
-    let colour = if ch == 4 { image::ExtendedColorType::Rgba8 } else { image::ExtendedColorType::Rgb8 };
+    let colour = if ch == 4 {
+        image::ExtendedColorType::Rgba8
+    } else {
+        image::ExtendedColorType::Rgb8
+    };
     PngEncoder::new_with_quality(&mut bw, CompressionType::Fast, FilterType::Adaptive)
         .write_image(buf, w, h, colour)
         .map_err(|e| match e {
-            image::ImageError::IoError(io) => TextureError::Io { path: path.to_path_buf(), source: io },
-            other => TextureError::Encode { path: path.to_path_buf(), message: other.to_string() },
+            image::ImageError::IoError(io) => TextureError::Io {
+                path: path.to_path_buf(),
+                source: io,
+            },
+            other => TextureError::Encode {
+                path: path.to_path_buf(),
+                message: other.to_string(),
+            },
         })?;
-    bw.into_inner().map_err(|e| TextureError::Io { path: path.to_path_buf(), source: e.into_error() })
+    bw.into_inner().map_err(|e| TextureError::Io {
+        path: path.to_path_buf(),
+        source: e.into_error(),
+    })
 }
 
 /// Writes `dest` atomically: `write` fills a new temporary file next to it (hidden, unique),
@@ -651,9 +802,18 @@ pub fn write_atomic(
     write: impl FnOnce(File) -> Result<File, TextureError>,
 ) -> Result<(), TextureError> {
     static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let io = |path: &Path, e: std::io::Error| TextureError::Io { path: path.to_path_buf(), source: e };
-    let dir = dest.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let file_name = dest.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| "output".into());
+    let io = |path: &Path, e: std::io::Error| TextureError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let dir = dest
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let file_name = dest
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
     let tmp = dir.join(format!(
         ".{file_name}.{}.{}.tmp",
         std::process::id(),
@@ -667,7 +827,11 @@ pub fn write_atomic(
             }
         }
     }
-    let file = File::options().write(true).create_new(true).open(&tmp).map_err(|e| io(&tmp, e))?;
+    let file = File::options()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .map_err(|e| io(&tmp, e))?;
     let mut guard = Guard(&tmp, false);
     let file = write(file)?;
     if durable {

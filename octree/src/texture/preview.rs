@@ -48,7 +48,10 @@ impl Relight {
                 v[c]
             })
         });
-        Relight { illuminant: illuminant.name, weights }
+        Relight {
+            illuminant: illuminant.name,
+            weights,
+        }
     }
 
     /// Linear display sRGB (D65-adapted, not clipped) of a reflectance on the standard grid.
@@ -99,11 +102,16 @@ const HEAT_STOPS: [[f64; 3]; 11] = [
 ];
 
 /// Human-readable description of the heat-map scale (also written into reports).
-pub const HEAT_SCALE: &str = "CIEDE2000 0 → black, then the inferno ramp (one stop per 0.5), ≥ 5 → white";
+pub const HEAT_SCALE: &str =
+    "CIEDE2000 0 → black, then the inferno ramp (one stop per 0.5), ≥ 5 → white";
 
 /// Colour of a ΔE2000 value on the heat-map ramp (NaN → white, like the largest differences).
 pub fn heat_colour(de: f64) -> [u8; 3] {
-    let t = if de.is_nan() { 1.0 } else { (de / HEAT_SCALE_MAX).clamp(0.0, 1.0) };
+    let t = if de.is_nan() {
+        1.0
+    } else {
+        (de / HEAT_SCALE_MAX).clamp(0.0, 1.0)
+    };
     let x = t * (HEAT_STOPS.len() - 1) as f64;
     let i = (x.floor() as usize).min(HEAT_STOPS.len() - 2);
     let f = x - i as f64;
@@ -119,7 +127,10 @@ mod tests {
     fn adaptation_to_the_same_white_is_identity() {
         let w = DVec3::new(0.95, 1.0, 1.09);
         let m = bradford_adaptation(w, w);
-        assert!((m - DMat3::IDENTITY).to_cols_array().iter().all(|v| v.abs() < 1e-12));
+        assert!((m - DMat3::IDENTITY)
+            .to_cols_array()
+            .iter()
+            .all(|v| v.abs() < 1e-12));
     }
 
     #[test]
@@ -127,7 +138,10 @@ mod tests {
         for name in ["D65", "A", "F11", "LED-B1"] {
             let r = Relight::new(&Illuminant::by_name(name).unwrap());
             let rgb = r.linear(&[1.0; N_SAMPLES]);
-            assert!(rgb.iter().all(|v| (v - 1.0).abs() < 1e-9), "{name}: {rgb:?}");
+            assert!(
+                rgb.iter().all(|v| (v - 1.0).abs() < 1e-9),
+                "{name}: {rgb:?}"
+            );
             assert_eq!(r.srgb8(&[1.0; N_SAMPLES]), [255; 3]);
         }
     }

@@ -1,0 +1,630 @@
+//! Handlers of `/v1/jobs`: submit, list, status, artifacts, cancel.
+
+use super::store::{Artifact, JobRecord, JobState};
+use super::{JobParams, Jobs};
+use crate::problem::{Kind, Problem, ProblemBody};
+use crate::routes::St;
+use axum::body::{Body, Bytes};
+use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
+use axum::extract::{Path, Query, State};
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use utoipa::{IntoParams, ToSchema};
+
+/// Query parameters of `POST /v1/jobs`.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct SubmitQuery {
+    /// Model id (default `default`).
+    pub model: Option<String>,
+    /// Input encoding, `srgb` or `linear` (default: PNG, TIFF, JPEG sRGB; OpenEXR linear).
+    pub encoding: Option<String>,
+    /// Outputs wanted, comma-separated from `exr`, `previews`, `heatmap` (default `exr,previews`).
+    #[param(example = "exr,previews,heatmap")]
+    pub outputs: Option<String>,
+    /// Bands of the spectral EXR as `start:end:step` nm (default `380:780:5`).
+    #[param(example = "380:780:5")]
+    pub wavelengths: Option<String>,
+    /// f16 channels (default true) or f32 (false).
+    pub half: Option<bool>,
+    /// Preview illuminants, comma-separated (default `D65,FL11,A`).
+    #[param(example = "D65,FL11,A")]
+    pub previews: Option<String>,
+    /// Heat-map illuminant (default `FL11` when `outputs` has `heatmap`).
+    pub heatmap: Option<String>,
+    /// Original file name (format hint and output names), e.g. `wood.png`.
+    pub name: Option<String>,
+}
+
+/// Query parameters of `GET /v1/jobs`.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct ListQuery {
+    /// Page, from 1 (default 1).
+    pub page: Option<u64>,
+    /// Jobs per page, 1..=100 (default 20).
+    pub per_page: Option<u64>,
+}
+
+/// `202` answer of `POST /v1/jobs`.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct Submitted {
+    /// Job id.
+    pub id: String,
+    /// Its status URL (also in `Location`).
+    pub url: String,
+    /// `queued`.
+    pub state: JobState,
+}
+
+/// An artifact with its download URL.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct ArtifactLink {
+    /// File name.
+    pub name: String,
+    /// Size in bytes.
+    pub bytes: u64,
+    /// Media type.
+    pub content_type: String,
+    /// Download URL.
+    pub url: String,
+}
+
+/// Times of a job, Unix milliseconds, and the pipeline's stage times.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobTimings {
+    /// Submission.
+    pub created_ms: i64,
+    /// Start of the last attempt.
+    pub started_ms: Option<i64>,
+    /// End.
+    pub finished_ms: Option<i64>,
+    /// Seconds per stage (`decode_s`, `distinct_s`, `uplift_s`, `encode_s`), once done.
+    #[schema(value_type = Object)]
+    pub stages: Option<serde_json::Value>,
+}
+
+/// `GET /v1/jobs/{id}`: a job's state.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobStatus {
+    /// Job id.
+    pub id: String,
+    /// This URL.
+    pub url: String,
+    /// `queued`, `running`, `done`, `failed` or `cancelled`.
+    pub state: JobState,
+    /// Fraction done, 0..1.
+    pub progress: f64,
+    /// Pipeline stage while running (`decode`, `distinct`, `uplift`, `encode`).
+    pub stage: Option<String>,
+    /// Model id.
+    pub model: String,
+    /// File name of the upload.
+    pub name: String,
+    /// Upload size in bytes.
+    pub input_bytes: u64,
+    /// Times the job was started (more than 1 after a restart).
+    pub attempts: i64,
+    /// Timings.
+    pub timings: JobTimings,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// Artifacts, once done.
+    pub artifacts: Vec<ArtifactLink>,
+    /// Texture figures once done: width, height, distinct colours, constrained texels…
+    #[schema(value_type = Object)]
+    pub report: Option<serde_json::Value>,
+}
+
+/// `GET /v1/jobs`: a page of jobs, newest first.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobList {
+    /// The jobs on this page.
+    pub jobs: Vec<JobStatus>,
+    /// Page number, from 1.
+    pub page: u64,
+    /// Jobs per page.
+    pub per_page: u64,
+    /// Jobs in all.
+    pub total: u64,
+}
+
+fn jobs_of(st: &crate::state::AppState) -> Result<&Arc<Jobs>, Problem> {
+    st.jobs.get().ok_or_else(|| {
+        Problem::new(
+            Kind::NotReady,
+            "jobs are disabled on this server (no usable --data-dir; see the server log)",
+        )
+    })
+}
+
+fn db_error(e: rusqlite::Error) -> Problem {
+    Problem::new(Kind::Internal, format!("job database: {e}"))
+}
+
+fn query_problem(e: QueryRejection) -> Problem {
+    let text = e.body_text();
+    let text = text
+        .strip_prefix("Failed to deserialize query string: ")
+        .unwrap_or(&text)
+        .to_string();
+    Problem::new(Kind::MalformedQuery, format!("query: {text}"))
+}
+
+fn unknown_job(id: &str) -> Problem {
+    let shown: String = id.chars().take(80).collect();
+    Problem::new(Kind::UnknownJob, format!("no job {shown:?}"))
+}
+
+fn list_of(s: &Option<String>, default: &[&str]) -> Vec<String> {
+    match s {
+        None => default.iter().map(|x| x.to_string()).collect(),
+        Some(s) => s
+            .split(',')
+            .map(|x| x.trim())
+            .filter(|x| !x.is_empty())
+            .map(String::from)
+            .collect(),
+    }
+}
+
+/// Keeps the last path component of a client-given file name, with safe characters only.
+fn sanitise_name(name: Option<&str>) -> String {
+    let raw = name.unwrap_or("texture");
+    let last = raw.rsplit(['/', '\\']).next().unwrap_or("");
+    let clean: String = last
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .take(120)
+        .collect();
+    let clean = clean.trim_start_matches('.').to_string();
+    if clean.is_empty() {
+        "texture".into()
+    } else {
+        clean
+    }
+}
+
+/// Checks the submit query and turns it into stored parameters.
+pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Problem> {
+    let outputs = list_of(&q.outputs, &["exr", "previews"]);
+    let mut exr = false;
+    let mut previews = false;
+    let mut heat = false;
+    for o in &outputs {
+        match o.to_ascii_lowercase().as_str() {
+            "exr" => exr = true,
+            "previews" => previews = true,
+            "heatmap" => heat = true,
+            other => {
+                return Err(Problem::invalid(format!(
+                    "outputs: unknown output {other:?}; use exr, previews, heatmap"
+                )))
+            }
+        }
+    }
+    let wavelengths = match &q.wavelengths {
+        None => [380.0, 780.0, 5.0],
+        Some(w) => {
+            let parts: Vec<&str> = w.split(':').collect();
+            let nums: Vec<f64> = parts
+                .iter()
+                .filter_map(|p| p.trim().parse::<f64>().ok())
+                .collect();
+            if parts.len() != 3 || nums.len() != 3 {
+                return Err(Problem::invalid(format!(
+                    "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
+                    w.chars().take(40).collect::<String>()
+                )));
+            }
+            [nums[0], nums[1], nums[2]]
+        }
+    };
+    let params = JobParams {
+        encoding: q.encoding.clone(),
+        wavelengths,
+        half: q.half.unwrap_or(true),
+        exr,
+        previews: if previews {
+            list_of(&q.previews, &octree::texture::DEFAULT_PREVIEWS)
+        } else {
+            vec![]
+        },
+        heatmap: if heat {
+            Some(q.heatmap.clone().unwrap_or_else(|| "FL11".into()))
+        } else {
+            None
+        },
+    };
+    if q.heatmap.is_some() && !heat {
+        return Err(Problem::invalid(
+            "heatmap names an illuminant but outputs does not include heatmap",
+        ));
+    }
+    params.options(max_pixels).map_err(Problem::invalid)?;
+    Ok(params)
+}
+
+fn status_of(jobs: &Jobs, r: JobRecord) -> JobStatus {
+    let url = format!("/v1/jobs/{}", r.id);
+    let (progress, stage) = match (r.state, jobs.live_progress(&r.id)) {
+        (JobState::Running, Some((p, s))) => (p, Some(s)),
+        (JobState::Done, _) => (1.0, None),
+        _ => (r.progress, None),
+    };
+    let report: Option<serde_json::Value> = r
+        .report
+        .as_deref()
+        .and_then(|s| serde_json::from_str(s).ok());
+    let stages = report.as_ref().and_then(|v| v.get("timings").cloned());
+    let report = report.map(|mut v| {
+        if let Some(o) = v.as_object_mut() {
+            o.remove("timings");
+            o.remove("outputs");
+            o.remove("input");
+        }
+        v
+    });
+    JobStatus {
+        artifacts: r
+            .artifacts
+            .iter()
+            .map(|a: &Artifact| ArtifactLink {
+                name: a.name.clone(),
+                bytes: a.bytes,
+                content_type: a.content_type.clone(),
+                url: format!("{url}/artifacts/{}", a.name),
+            })
+            .collect(),
+        id: r.id,
+        url,
+        state: r.state,
+        progress,
+        stage,
+        model: r.model,
+        name: r.name,
+        input_bytes: r.input_bytes,
+        attempts: r.attempts,
+        timings: JobTimings {
+            created_ms: r.created_ms,
+            started_ms: r.started_ms,
+            finished_ms: r.finished_ms,
+            stages,
+        },
+        error: r.error,
+        report,
+    }
+}
+
+fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
+    let body = serde_json::to_vec(v).unwrap_or_default();
+    (
+        status,
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
+        body,
+    )
+        .into_response()
+}
+
+fn job_id(p: Result<Path<String>, PathRejection>) -> Result<String, Problem> {
+    p.map(|Path(id)| id)
+        .map_err(|e| Problem::new(Kind::UnknownJob, format!("job id: {}", e.body_text())))
+}
+
+/// Submits a texture (the raw request body) as a job.
+#[utoipa::path(post, path = "/v1/jobs", tag = "jobs", security((), ("bearer" = [])),
+    params(SubmitQuery),
+    request_body(content = Vec<u8>, content_type = "application/octet-stream",
+        description = "The texture file: PNG 8/16-bit, TIFF, JPEG or OpenEXR"),
+    responses(
+        (status = 202, description = "Queued; `Location` is the job's URL", body = Submitted),
+        (status = 400, description = "Unknown or malformed query parameter (`malformed-query`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 413, description = "Upload larger than --max-upload-bytes (`body-too-large`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 422, description = "A parameter value is wrong (`invalid-value`), or the body is empty", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 503, description = "Jobs disabled (no usable data directory)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn submit(
+    State(st): St,
+    query: Result<Query<SubmitQuery>, QueryRejection>,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Response, Problem> {
+    let jobs = jobs_of(&st)?.clone();
+    let Query(q) = query.map_err(query_problem)?;
+    let params = parse_submit(&q, jobs.limits.max_job_pixels)?;
+    let model = q.model.clone().unwrap_or_else(|| "default".into());
+    if let Ok(reg) = st.registry() {
+        if reg.get(&model).is_none() {
+            return Err(reg.unknown(&model));
+        }
+    }
+    let body = body.map_err(|e| {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            Problem::new(
+                Kind::BodyTooLarge,
+                format!(
+                    "upload exceeds {} bytes (--max-upload-bytes)",
+                    jobs.limits.max_upload_bytes
+                ),
+            )
+        } else {
+            Problem::new(
+                Kind::MalformedQuery,
+                format!("cannot read the upload: {}", e.body_text()),
+            )
+        }
+    })?;
+    if body.is_empty() {
+        return Err(Problem::invalid(
+            "the upload is empty; send the texture file as the request body",
+        ));
+    }
+    let name = sanitise_name(q.name.as_deref());
+    let params_json = serde_json::to_string(&params)
+        .map_err(|e| Problem::new(Kind::Internal, format!("cannot encode the parameters: {e}")))?;
+    let id = super::new_id();
+    let j = jobs.clone();
+    let jid = id.clone();
+    let len = body.len() as u64;
+    tokio::task::spawn_blocking(move || {
+        j.write_upload(&jid, &body)
+            .map_err(|e| format!("cannot store the upload: {e}"))?;
+        j.store
+            .insert(&jid, &model, &name, &params_json, len)
+            .map_err(|e| format!("job database: {e}"))
+    })
+    .await
+    .map_err(|e| Problem::new(Kind::Internal, format!("storing the upload crashed: {e}")))?
+    .map_err(|e| Problem::new(Kind::Internal, e))?;
+    jobs.enqueue(id.clone());
+    let url = format!("/v1/jobs/{id}");
+    tracing::info!(job = %id, bytes = len, "job queued");
+    let mut res = json_response(
+        StatusCode::ACCEPTED,
+        &Submitted {
+            id,
+            url: url.clone(),
+            state: JobState::Queued,
+        },
+    );
+    if let Ok(v) = HeaderValue::from_str(&url) {
+        res.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(res)
+}
+
+/// Lists jobs, newest first, a page at a time.
+#[utoipa::path(get, path = "/v1/jobs", tag = "jobs", security((), ("bearer" = [])),
+    params(ListQuery),
+    responses(
+        (status = 200, description = "A page of jobs", body = JobList),
+        (status = 400, description = "Malformed query (`malformed-query`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 422, description = "page or per_page out of range (`invalid-value`)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn list(
+    State(st): St,
+    query: Result<Query<ListQuery>, QueryRejection>,
+) -> Result<Response, Problem> {
+    let jobs = jobs_of(&st)?.clone();
+    let Query(q) = query.map_err(query_problem)?;
+    let page = q.page.unwrap_or(1);
+    let per_page = q.per_page.unwrap_or(20);
+    if page == 0 {
+        return Err(Problem::invalid("page starts at 1"));
+    }
+    if !(1..=100).contains(&per_page) {
+        return Err(Problem::invalid(format!(
+            "per_page = {per_page} is not in 1..=100"
+        )));
+    }
+    let offset = (page - 1).saturating_mul(per_page);
+    let (rows, total) = jobs.store.list(offset, per_page).map_err(db_error)?;
+    let list = JobList {
+        jobs: rows.into_iter().map(|r| status_of(&jobs, r)).collect(),
+        page,
+        per_page,
+        total,
+    };
+    Ok(json_response(StatusCode::OK, &list))
+}
+
+/// One job's state, progress, timings, error and artifacts.
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", security((), ("bearer" = [])),
+    params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "The job", body = JobStatus),
+        (status = 404, description = "No such job (`unknown-job`)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn status(
+    State(st): St,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, Problem> {
+    let jobs = jobs_of(&st)?.clone();
+    let id = job_id(id)?;
+    let rec = jobs
+        .store
+        .get(&id)
+        .map_err(db_error)?
+        .ok_or_else(|| unknown_job(&id))?;
+    Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
+}
+
+/// Downloads one artifact of a finished job (names from the job's artifact list only).
+#[utoipa::path(get, path = "/v1/jobs/{id}/artifacts/{name}", tag = "jobs", security((), ("bearer" = [])),
+    params(("id" = String, Path, description = "Job id"), ("name" = String, Path, description = "Artifact name from the job's list")),
+    responses(
+        (status = 200, description = "The file", content(
+            (Vec<u8> = "image/x-exr"), (Vec<u8> = "image/png"))),
+        (status = 404, description = "No such job (`unknown-job`) or artifact (`not-found`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 409, description = "The job has not finished successfully (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn artifact(
+    State(st): St,
+    path: Result<Path<(String, String)>, PathRejection>,
+) -> Result<Response, Problem> {
+    let jobs = jobs_of(&st)?.clone();
+    let (id, name) = path
+        .map(|Path(p)| p)
+        .map_err(|e| Problem::new(Kind::NotFound, format!("artifact path: {}", e.body_text())))?;
+    let rec = jobs
+        .store
+        .get(&id)
+        .map_err(db_error)?
+        .ok_or_else(|| unknown_job(&id))?;
+    if rec.state != JobState::Done {
+        return Err(Problem::new(
+            Kind::JobState,
+            format!(
+                "job {id} is {}; artifacts exist once it is done",
+                rec.state.as_str()
+            ),
+        ));
+    }
+    let Some(a) = rec.artifacts.iter().find(|a| a.name == name) else {
+        let known: Vec<&str> = rec.artifacts.iter().map(|a| a.name.as_str()).collect();
+        let shown: String = name.chars().take(80).collect();
+        return Err(Problem::new(
+            Kind::NotFound,
+            format!(
+                "job {id} has no artifact {shown:?}; it has: {}",
+                known.join(", ")
+            ),
+        ));
+    };
+    let path = jobs.artifact_dir(&rec.id).join(&a.name);
+    let file = tokio::fs::File::open(&path).await.map_err(|e| {
+        Problem::new(
+            Kind::Internal,
+            format!(
+                "artifact {} is missing from the data directory: {e}",
+                a.name
+            ),
+        )
+    })?;
+    let len = file.metadata().await.map(|m| m.len()).unwrap_or(a.bytes);
+    let stream = tokio_util::io::ReaderStream::new(file);
+    let mut res = Response::new(Body::from_stream(stream));
+    let h = res.headers_mut();
+    h.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(super::content_type(&a.name)),
+    );
+    h.insert(header::CONTENT_LENGTH, HeaderValue::from(len));
+    if let Ok(v) = HeaderValue::from_str(&format!("attachment; filename=\"{}\"", a.name)) {
+        h.insert(header::CONTENT_DISPOSITION, v);
+    }
+    Ok(res)
+}
+
+/// Cancels a queued or running job.
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", security((), ("bearer" = [])),
+    params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "Cancelled; the job's state", body = JobStatus),
+        (status = 404, description = "No such job (`unknown-job`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 409, description = "The job has already finished (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn cancel(
+    State(st): St,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, Problem> {
+    let jobs = jobs_of(&st)?.clone();
+    let id = job_id(id)?;
+    let was = jobs
+        .store
+        .cancel(&id)
+        .map_err(db_error)?
+        .ok_or_else(|| unknown_job(&id))?;
+    if was.is_finished() {
+        return Err(Problem::new(
+            Kind::JobState,
+            format!(
+                "job {id} is already {}; only queued or running jobs can be cancelled",
+                was.as_str()
+            ),
+        ));
+    }
+    jobs.cancelled(&id, was);
+    tracing::info!(job = %id, was = was.as_str(), "job cancelled");
+    let rec = jobs
+        .store
+        .get(&id)
+        .map_err(db_error)?
+        .ok_or_else(|| unknown_job(&id))?;
+    Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_sanitised() {
+        assert_eq!(sanitise_name(Some("../../etc/passwd")), "passwd");
+        assert_eq!(
+            sanitise_name(Some("C:\\tex\\wood grain.png")),
+            "wood_grain.png"
+        );
+        assert_eq!(sanitise_name(Some("..")), "texture");
+        assert_eq!(sanitise_name(None), "texture");
+    }
+
+    #[test]
+    fn submit_parameters() {
+        let q = SubmitQuery {
+            outputs: Some("exr,previews,heatmap".into()),
+            wavelengths: Some("400:700:10".into()),
+            half: Some(false),
+            previews: Some("D65,A".into()),
+            ..Default::default()
+        };
+        let p = parse_submit(&q, 1 << 20).expect("valid");
+        assert_eq!(p.wavelengths, [400.0, 700.0, 10.0]);
+        assert_eq!(p.previews, vec!["D65", "A"]);
+        assert_eq!(p.heatmap.as_deref(), Some("FL11"));
+        assert!(p.exr && !p.half);
+        let bad = |q: SubmitQuery| parse_submit(&q, 1 << 20).map_err(|p| p.kind).err();
+        assert_eq!(
+            bad(SubmitQuery {
+                outputs: Some("jpeg".into()),
+                ..Default::default()
+            }),
+            Some(Kind::InvalidValue)
+        );
+        assert_eq!(
+            bad(SubmitQuery {
+                wavelengths: Some("1:2".into()),
+                ..Default::default()
+            }),
+            Some(Kind::InvalidValue)
+        );
+        assert_eq!(
+            bad(SubmitQuery {
+                previews: Some("NOPE".into()),
+                ..Default::default()
+            }),
+            Some(Kind::InvalidValue)
+        );
+        assert_eq!(
+            bad(SubmitQuery {
+                encoding: Some("gamma".into()),
+                ..Default::default()
+            }),
+            Some(Kind::InvalidValue)
+        );
+    }
+}

@@ -1,0 +1,538 @@
+//! Batch texture jobs through the real `uplift-server`: submit, poll, download, errors, cancel,
+//! paging, and durability across `kill -9`.
+//!
+//! A small model (depth 3, four CIE test colours) is fitted once per run through the library and
+//! served with `--model`; textures are PNGs generated here with the `image` crate.
+
+use integration_tests::{binary, Scratch};
+use octree::spectrum::N_SAMPLES;
+use octree::{FitConfig, Model};
+use serde_json::Value;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+struct Fixture {
+    _dir: Scratch,
+    path: PathBuf,
+    model: Model,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = Scratch::new("jobs-model");
+        let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
+        let constraints: Vec<_> = all.into_iter().take(4).collect();
+        let config = FitConfig {
+            base_depth: 3,
+            ..Default::default()
+        };
+        let model = Model::fit(&config, &constraints, &|_, _, _| {}).expect("fit");
+        let path = dir.0.join("tiny.uplift");
+        model.save(&path).expect("save");
+        let model = Model::load(&path).expect("reload");
+        Fixture {
+            _dir: dir,
+            path,
+            model,
+        }
+    })
+}
+
+struct Server {
+    child: Child,
+    addr: SocketAddr,
+    stderr: PathBuf,
+}
+
+impl Server {
+    /// Starts the server on the fixture model with `--data-dir data` and `extra` flags; waits
+    /// until it is ready.
+    fn start(data: &Path, log_dir: &Path, extra: &[&str]) -> Server {
+        static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let stderr = log_dir.join(format!("stderr-{n}.log"));
+        let mut cmd = Command::new(binary("uplift-server"));
+        cmd.args(["--listen", "127.0.0.1:0", "--model"])
+            .arg(&fixture().path)
+            .arg("--data-dir")
+            .arg(data)
+            .args(extra);
+        for (k, _) in std::env::vars() {
+            if k.starts_with("UPLIFT_") || k == "RUST_LOG" {
+                cmd.env_remove(k);
+            }
+        }
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(&stderr).expect("stderr file"));
+        let mut child = cmd.spawn().expect("spawn uplift-server");
+        let stdout = child.stdout.take().expect("stdout");
+        let mut line = String::new();
+        BufReader::new(stdout)
+            .read_line(&mut line)
+            .expect("read stdout");
+        let Some(addr) = line.trim().strip_prefix("listening on ") else {
+            let _ = child.wait();
+            panic!(
+                "no `listening on` line: {line:?}; stderr:\n{}",
+                std::fs::read_to_string(&stderr).unwrap_or_default()
+            );
+        };
+        let s = Server {
+            addr: addr.parse().expect("address"),
+            child,
+            stderr,
+        };
+        let start = Instant::now();
+        while s.get("/readyz").status != 200 {
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "not ready:\n{}",
+                s.log()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        s
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+
+    fn get(&self, path: &str) -> Resp {
+        request(self.addr, "GET", path, None)
+    }
+
+    fn delete(&self, path: &str) -> Resp {
+        request(self.addr, "DELETE", path, None)
+    }
+
+    /// Submits `body` with the query `q`; asserts 202 and returns the job id.
+    fn submit(&self, q: &str, body: &[u8]) -> String {
+        let r = request(self.addr, "POST", &format!("/v1/jobs?{q}"), Some(body));
+        assert_eq!(r.status, 202, "{}", r.text());
+        let v = r.json();
+        let id = v["id"].as_str().expect("id").to_string();
+        assert_eq!(v["state"], "queued");
+        assert_eq!(v["url"], format!("/v1/jobs/{id}"));
+        assert_eq!(
+            r.header("location"),
+            Some(format!("/v1/jobs/{id}").as_str())
+        );
+        id
+    }
+
+    fn status(&self, id: &str) -> Value {
+        let r = self.get(&format!("/v1/jobs/{id}"));
+        assert_eq!(r.status, 200, "{}", r.text());
+        r.json()
+    }
+
+    /// Polls until the job is finished; returns its last status.
+    fn wait(&self, id: &str, limit: Duration) -> Value {
+        let start = Instant::now();
+        loop {
+            let v = self.status(id);
+            let p = v["progress"].as_f64().expect("progress");
+            assert!((0.0..=1.0).contains(&p), "{v}");
+            if matches!(v["state"].as_str(), Some("done" | "failed" | "cancelled")) {
+                return v;
+            }
+            assert!(
+                start.elapsed() < limit,
+                "job {id} not finished after {limit:?}: {v}\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn kill9(&mut self) {
+        let ok = Command::new("kill")
+            .args(["-9", &self.child.id().to_string()])
+            .status()
+            .expect("kill");
+        assert!(ok.success());
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[derive(Debug)]
+struct Resp {
+    status: u16,
+    headers: Vec<(String, String)>,
+    body: Vec<u8>,
+}
+
+impl Resp {
+    fn header(&self, name: &str) -> Option<&str> {
+        self.headers
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(name))
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn json(&self) -> Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
+    }
+
+    fn text(&self) -> String {
+        String::from_utf8_lossy(&self.body).into_owned()
+    }
+
+    /// Asserts a problem with this status and slug; returns its detail.
+    fn problem(&self, status: u16, slug: &str) -> String {
+        assert_eq!(self.status, status, "{}", self.text());
+        assert_eq!(
+            self.header("content-type"),
+            Some("application/problem+json")
+        );
+        let p = self.json();
+        assert_eq!(p["type"], format!("urn:uplift:problem:{slug}"), "{p}");
+        p["detail"].as_str().expect("detail").to_string()
+    }
+}
+
+fn request(addr: SocketAddr, method: &str, path: &str, body: Option<&[u8]>) -> Resp {
+    let mut s = TcpStream::connect(addr).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(60))).ok();
+    let mut head = format!("{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n");
+    if let Some(b) = body {
+        head.push_str(&format!(
+            "Content-Type: application/octet-stream\r\nContent-Length: {}\r\n",
+            b.len()
+        ));
+    }
+    head.push_str("\r\n");
+    s.write_all(head.as_bytes()).expect("write head");
+    if let Some(b) = body {
+        // The server may answer early (413) and close; ignore a broken pipe.
+        let _ = s.write_all(b);
+    }
+    let mut raw = Vec::new();
+    let _ = s.read_to_end(&mut raw);
+    let split = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .unwrap_or_else(|| panic!("no header end in {:?}", String::from_utf8_lossy(&raw)));
+    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
+    let mut lines = head.split("\r\n");
+    let status: u16 = lines
+        .next()
+        .and_then(|l| l.split(' ').nth(1))
+        .and_then(|c| c.parse().ok())
+        .expect("status line");
+    let headers: Vec<(String, String)> = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+        .collect();
+    let mut body = raw[split + 4..].to_vec();
+    let chunked = headers
+        .iter()
+        .any(|(k, v)| k.eq_ignore_ascii_case("transfer-encoding") && v.contains("chunked"));
+    if chunked {
+        body = dechunk(&body);
+    }
+    Resp {
+        status,
+        headers,
+        body,
+    }
+}
+
+fn dechunk(mut b: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    loop {
+        let Some(eol) = b.windows(2).position(|w| w == b"\r\n") else {
+            return out;
+        };
+        let size =
+            usize::from_str_radix(String::from_utf8_lossy(&b[..eol]).trim(), 16).unwrap_or(0);
+        if size == 0 {
+            return out;
+        }
+        out.extend_from_slice(&b[eol + 2..eol + 2 + size]);
+        b = &b[eol + 2 + size + 2..];
+    }
+}
+
+/// A `w`×`h` 8-bit RGB PNG: a smooth gradient (few colours) or pseudo-random noise (many).
+fn png(w: u32, h: u32, noise: bool) -> Vec<u8> {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        if noise {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let v = state.to_le_bytes();
+            image::Rgb([v[0], v[1], v[2]])
+        } else {
+            image::Rgb([(x * 255 / w.max(1)) as u8, (y * 255 / h.max(1)) as u8, 128])
+        }
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .expect("encode png");
+    out.into_inner()
+}
+
+fn artifact_names(v: &Value) -> Vec<String> {
+    v["artifacts"]
+        .as_array()
+        .expect("artifacts")
+        .iter()
+        .map(|a| a["name"].as_str().expect("name").to_string())
+        .collect()
+}
+
+#[test]
+fn a_job_runs_to_done_and_serves_its_artifacts() {
+    let dir = Scratch::new("jobs-done");
+    let s = Server::start(&dir.0.join("data"), &dir.0, &[]);
+    let input = png(48, 32, false);
+    let id = s.submit(
+        "model=tiny&name=grad.png&outputs=exr,previews,heatmap&previews=D65,FL11,A&heatmap=FL11&half=false",
+        &input,
+    );
+    let v = s.wait(&id, Duration::from_secs(120));
+    assert_eq!(v["state"], "done", "{v}\n{}", s.log());
+    assert_eq!(v["progress"], 1.0);
+    assert_eq!(v["attempts"], 1);
+    assert_eq!(v["report"]["width"], 48);
+    assert_eq!(v["report"]["height"], 32);
+    assert!(v["timings"]["stages"]["uplift_s"].as_f64().is_some(), "{v}");
+    assert!(v["timings"]["finished_ms"].as_i64() >= v["timings"]["started_ms"].as_i64());
+    let names = artifact_names(&v);
+    assert_eq!(names.len(), 5, "{names:?}");
+    assert_eq!(names[0], "grad.spectral.exr");
+    assert!(
+        names.iter().any(|n| n.starts_with("grad.delta-e2000-")),
+        "{names:?}"
+    );
+
+    // The spectral EXR: its texels are the library's answers.
+    let r = s.get(&format!("/v1/jobs/{id}/artifacts/grad.spectral.exr"));
+    assert_eq!(r.status, 200);
+    assert_eq!(r.header("content-type"), Some("image/x-exr"));
+    assert_eq!(
+        v["artifacts"][0]["bytes"].as_u64(),
+        Some(r.body.len() as u64)
+    );
+    let exr = dir.0.join("back.exr");
+    std::fs::write(&exr, &r.body).expect("write exr");
+    let (w, h, lambdas, spectra) = octree::texture::read_spectral_exr(&exr).expect("read exr");
+    assert_eq!((w, h, lambdas.len()), (48, 32, N_SAMPLES));
+    let decoded = image::load_from_memory(&input).expect("png").to_rgb8();
+    for (x, y) in [(0u32, 0u32), (47, 31), (20, 10)] {
+        let p = decoded.get_pixel(x, y).0;
+        let mut want = [0f32; N_SAMPLES];
+        fixture().model.uplift_srgb8(p, &mut want);
+        let got = &spectra[(y * w + x) as usize];
+        for (g, e) in got.iter().zip(want.iter()) {
+            assert!((g - e).abs() < 1e-5, "texel ({x},{y}) {p:?}: {g} vs {e}");
+        }
+    }
+
+    // A preview is a PNG of the texture's size.
+    let preview = names
+        .iter()
+        .find(|n| n.ends_with(".D65.png"))
+        .expect("D65 preview");
+    let r = s.get(&format!("/v1/jobs/{id}/artifacts/{preview}"));
+    assert_eq!(r.status, 200);
+    assert_eq!(r.header("content-type"), Some("image/png"));
+    let img = image::load_from_memory(&r.body).expect("preview decodes");
+    assert_eq!((img.width(), img.height()), (48, 32));
+
+    // Errors: names outside the list, unknown jobs, finished jobs, bad parameters.
+    s.get(&format!("/v1/jobs/{id}/artifacts/..%2Fjobs.sqlite"))
+        .problem(404, "not-found");
+    s.get(&format!("/v1/jobs/{id}/artifacts/nope.png"))
+        .problem(404, "not-found");
+    s.get("/v1/jobs/jdeadbeef").problem(404, "unknown-job");
+    s.delete("/v1/jobs/jdeadbeef").problem(404, "unknown-job");
+    let d = s
+        .delete(&format!("/v1/jobs/{id}"))
+        .problem(409, "job-state");
+    assert!(d.contains("done"), "{d}");
+    let post = |q: &str, b: &[u8]| request(s.addr, "POST", &format!("/v1/jobs?{q}"), Some(b));
+    post("outputs=jpeg", &input).problem(422, "invalid-value");
+    post("previews=NOPE", &input).problem(422, "invalid-value");
+    post("wavelengths=1:2", &input).problem(422, "invalid-value");
+    post("half=maybe", &input).problem(400, "malformed-query");
+    post("colour=red", &input).problem(400, "malformed-query");
+    post("model=missing", &input).problem(404, "unknown-model");
+    post("", b"").problem(422, "invalid-value");
+    s.get("/v1/jobs?per_page=0").problem(422, "invalid-value");
+
+    // The routes are in the OpenAPI document.
+    let doc = s.get("/openapi.json").json();
+    for p in [
+        "/v1/jobs",
+        "/v1/jobs/{id}",
+        "/v1/jobs/{id}/artifacts/{name}",
+    ] {
+        assert!(doc["paths"][p].is_object(), "{p} missing");
+    }
+}
+
+#[test]
+fn junk_and_oversized_uploads_fail_cleanly() {
+    let dir = Scratch::new("jobs-junk");
+    let s = Server::start(
+        &dir.0.join("data"),
+        &dir.0,
+        &["--max-upload-bytes", "100000", "--max-job-pixels", "4096"],
+    );
+    let id = s.submit("model=tiny&name=junk.png", b"this is not an image at all");
+    let v = s.wait(&id, Duration::from_secs(30));
+    assert_eq!(v["state"], "failed", "{v}");
+    let err = v["error"].as_str().expect("error message");
+    assert!(err.contains("junk.png"), "{err}");
+    assert!(artifact_names(&v).is_empty());
+    s.get(&format!("/v1/jobs/{id}/artifacts/junk.spectral.exr"))
+        .problem(409, "job-state");
+
+    // Too many pixels: the job fails before decoding.
+    let id = s.submit("model=tiny&name=big.png", &png(128, 128, false));
+    let v = s.wait(&id, Duration::from_secs(30));
+    assert_eq!(v["state"], "failed", "{v}");
+    assert!(
+        v["error"].as_str().unwrap_or("").contains("too large"),
+        "{v}"
+    );
+
+    // Larger than --max-upload-bytes: 413 at once.
+    let big = vec![7u8; 200_000];
+    let r = request(s.addr, "POST", "/v1/jobs?model=tiny", Some(&big));
+    let d = r.problem(413, "body-too-large");
+    assert!(d.contains("--max-upload-bytes"), "{d}");
+
+    // The server keeps serving.
+    assert_eq!(s.get("/healthz").status, 200);
+    let id = s.submit(
+        "model=tiny&name=ok.png&outputs=previews&previews=D65",
+        &png(8, 8, false),
+    );
+    assert_eq!(s.wait(&id, Duration::from_secs(60))["state"], "done");
+}
+
+#[test]
+fn queued_jobs_cancel_and_pages_list_them() {
+    let dir = Scratch::new("jobs-cancel");
+    let s = Server::start(&dir.0.join("data"), &dir.0, &["--max-concurrent-jobs", "1"]);
+    let big = s.submit(
+        "model=tiny&name=noise.png&outputs=exr,previews",
+        &png(384, 384, true),
+    );
+    let small = s.submit("model=tiny&name=small.png", &png(8, 8, false));
+    let third = s.submit(
+        "model=tiny&name=third.png&outputs=previews&previews=A",
+        &png(8, 8, false),
+    );
+    let v = s.status(&small);
+    assert_eq!(v["state"], "queued", "{v}");
+    let r = s.delete(&format!("/v1/jobs/{small}"));
+    assert_eq!(r.status, 200, "{}", r.text());
+    assert_eq!(r.json()["state"], "cancelled");
+    s.delete(&format!("/v1/jobs/{small}"))
+        .problem(409, "job-state");
+
+    // Paging, newest first.
+    let p1 = s.get("/v1/jobs?page=1&per_page=2").json();
+    assert_eq!(p1["total"], 3);
+    let ids: Vec<&str> = p1["jobs"]
+        .as_array()
+        .expect("jobs")
+        .iter()
+        .filter_map(|j| j["id"].as_str())
+        .collect();
+    assert_eq!(ids, [third.as_str(), small.as_str()]);
+    let p2 = s.get("/v1/jobs?page=2&per_page=2").json();
+    assert_eq!(p2["jobs"].as_array().map(|a| a.len()), Some(1));
+    assert_eq!(p2["jobs"][0]["id"], big.as_str());
+    let p3 = s.get("/v1/jobs?page=3&per_page=2").json();
+    assert_eq!(p3["jobs"].as_array().map(|a| a.len()), Some(0));
+
+    let vb = s.wait(&big, Duration::from_secs(240));
+    assert_eq!(vb["state"], "done", "{vb}");
+    let vt = s.wait(&third, Duration::from_secs(60));
+    assert_eq!(vt["state"], "done", "{vt}");
+    assert_eq!(s.status(&small)["state"], "cancelled");
+
+    // Cancelling a running job.
+    let running = s.submit(
+        "model=tiny&name=noise2.png&outputs=exr",
+        &png(384, 384, true),
+    );
+    let start = Instant::now();
+    while s.status(&running)["state"] != "running" {
+        assert!(start.elapsed() < Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let r = s.delete(&format!("/v1/jobs/{running}"));
+    if r.status == 200 {
+        let v = s.wait(&running, Duration::from_secs(60));
+        assert_eq!(v["state"], "cancelled", "{v}");
+        assert!(artifact_names(&v).is_empty());
+    } else {
+        // It finished first.
+        r.problem(409, "job-state");
+    }
+}
+
+#[test]
+fn jobs_survive_kill_9() {
+    let dir = Scratch::new("jobs-crash");
+    let data = dir.0.join("data");
+    let mut s = Server::start(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
+    let first = s.submit("model=tiny&name=first.png", &png(16, 16, false));
+    let v = s.wait(&first, Duration::from_secs(60));
+    assert_eq!(v["state"], "done", "{v}");
+    let exr_before = s
+        .get(&format!("/v1/jobs/{first}/artifacts/first.spectral.exr"))
+        .body;
+    assert!(!exr_before.is_empty());
+
+    let big = s.submit(
+        "model=tiny&name=noise.png&outputs=exr,previews",
+        &png(320, 320, true),
+    );
+    let queued = s.submit("model=tiny&name=later.png", &png(16, 16, false));
+    let start = Instant::now();
+    while s.status(&big)["state"] == "queued" && start.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    s.kill9();
+
+    let s = Server::start(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
+    let vb = s.wait(&big, Duration::from_secs(240));
+    assert_eq!(vb["state"], "done", "{vb}\n{}", s.log());
+    assert!(vb["attempts"].as_i64() >= Some(1));
+    let vq = s.wait(&queued, Duration::from_secs(60));
+    assert_eq!(vq["state"], "done", "{vq}");
+    assert_eq!(artifact_names(&vb).len(), 4);
+
+    // Earlier artifacts are intact.
+    let v = s.status(&first);
+    assert_eq!(v["state"], "done");
+    let exr_after = s
+        .get(&format!("/v1/jobs/{first}/artifacts/first.spectral.exr"))
+        .body;
+    assert_eq!(exr_before, exr_after);
+    let list = s.get("/v1/jobs?per_page=10").json();
+    assert_eq!(list["total"], 3);
+}
