@@ -46,7 +46,10 @@ fn bench(c: &mut Criterion) {
         })
     });
     // Queries concentrated on the constraints (a Munsell page texture): the deepest leaves.
-    let at_chips: Vec<[f64; 3]> = (0..munsell.constraints().len() as u32).filter_map(|k| munsell.constraint_rgb(k)).map(|p| p.to_array()).collect();
+    let at_chips: Vec<[f64; 3]> = (0..munsell.constraints().len() as u32)
+        .filter_map(|k| munsell.constraint_rgb(k))
+        .map(|p| p.to_array())
+        .collect();
     g.throughput(Throughput::Elements(at_chips.len() as u64));
     g.bench_function("octree munsell-constrained, at the chips", |b| {
         b.iter(|| {

@@ -59,35 +59,92 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (chips, _) = merge(vec![(chips, report)]);
     let space = RgbSpace::new(Gamut::Srgb);
     let judge = Colorimeter::new(&Illuminant::by_name("FL11")?);
-    let in_gamut: Vec<&Constraint> = chips.iter().filter(|c| check_rgb(space.rgb(&c.reflectance).to_array()).is_ok()).collect();
-    let targets: Vec<Target> =
-        in_gamut.iter().map(|c| Target { name: &c.name, measured: &c.reflectance, rgb: space.rgb(&c.reflectance).to_array() }).collect();
+    let in_gamut: Vec<&Constraint> = chips
+        .iter()
+        .filter(|c| check_rgb(space.rgb(&c.reflectance).to_array()).is_ok())
+        .collect();
+    let targets: Vec<Target> = in_gamut
+        .iter()
+        .map(|c| Target {
+            name: &c.name,
+            measured: &c.reflectance,
+            rgb: space.rgb(&c.reflectance).to_array(),
+        })
+        .collect();
     // Failure series: darkest chips, and the most crowded (smallest distance to another chip).
     let mut by_y: Vec<usize> = (0..targets.len()).collect();
-    by_y.sort_by(|&a, &b| space.d65.xyz(targets[a].measured).y.total_cmp(&space.d65.xyz(targets[b].measured).y));
+    by_y.sort_by(|&a, &b| {
+        space
+            .d65
+            .xyz(targets[a].measured)
+            .y
+            .total_cmp(&space.d65.xyz(targets[b].measured).y)
+    });
     let nn = |i: usize| {
-        targets.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, t)| {
-            (0..3).map(|a| (t.rgb[a] - targets[i].rgb[a]).abs()).fold(0.0, f64::max)
-        }).fold(f64::INFINITY, f64::min)
+        targets
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, t)| {
+                (0..3)
+                    .map(|a| (t.rgb[a] - targets[i].rgb[a]).abs())
+                    .fold(0.0, f64::max)
+            })
+            .fold(f64::INFINITY, f64::min)
     };
     let mut by_nn: Vec<(usize, f64)> = (0..targets.len()).map(|i| (i, nn(i))).collect();
     by_nn.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let pick = |idx: &[usize]| idx.iter().map(|&i| Target { name: targets[i].name, measured: targets[i].measured, rgb: targets[i].rgb }).collect::<Vec<_>>();
+    let pick = |idx: &[usize]| {
+        idx.iter()
+            .map(|&i| Target {
+                name: targets[i].name,
+                measured: targets[i].measured,
+                rgb: targets[i].rgb,
+            })
+            .collect::<Vec<_>>()
+    };
     let dark = pick(&by_y[..60]);
     let crowded = pick(&by_nn[..60].iter().map(|x| x.0).collect::<Vec<_>>());
 
     let mut points = vec![];
     // A scene model is measured on its scene: its chips, and queries at its colours.
     let reds: Vec<usize> = (0..targets.len())
-        .filter(|&i| ["2.5R", "5R", "7.5R", "10R"].iter().any(|h| targets[i].name.starts_with(h) && !targets[i].name[h.len()..].starts_with('P')))
+        .filter(|&i| {
+            ["2.5R", "5R", "7.5R", "10R"].iter().any(|h| {
+                targets[i].name.starts_with(h) && !targets[i].name[h.len()..].starts_with('P')
+            })
+        })
         .collect();
     let red_rgb: Vec<[f64; 3]> = reds.iter().map(|&i| targets[i].rgb).collect();
     let red_targets = pick(&reds);
-    let red_dark = pick(&by_y.iter().copied().filter(|i| reds.contains(i)).take(20).collect::<Vec<_>>());
-    let red_crowded = pick(&by_nn.iter().map(|x| x.0).filter(|i| reds.contains(i)).take(20).collect::<Vec<_>>());
-    let mut measure = |label: String, family: &'static str, u: &dyn Uplifter, fit_s: f64, bytes: usize, kept: usize| {
+    let red_dark = pick(
+        &by_y
+            .iter()
+            .copied()
+            .filter(|i| reds.contains(i))
+            .take(20)
+            .collect::<Vec<_>>(),
+    );
+    let red_crowded = pick(
+        &by_nn
+            .iter()
+            .map(|x| x.0)
+            .filter(|i| reds.contains(i))
+            .take(20)
+            .collect::<Vec<_>>(),
+    );
+    let mut measure = |label: String,
+                       family: &'static str,
+                       u: &dyn Uplifter,
+                       fit_s: f64,
+                       bytes: usize,
+                       kept: usize| {
         let scene = family == "scene model";
-        let (on, on_dark, on_crowded) = if scene { (&red_targets, &red_dark, &red_crowded) } else { (&targets, &dark, &crowded) };
+        let (on, on_dark, on_crowded) = if scene {
+            (&red_targets, &red_dark, &red_crowded)
+        } else {
+            (&targets, &dark, &crowded)
+        };
         let p = Point {
             query_ns: query_ns(u, scene.then_some(&red_rgb[..])),
             all: fl11(u, on, &judge),
@@ -100,7 +157,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             bytes,
             kept,
         };
-        eprintln!("{:<28} {:>7.0} ns  FL11 {:.3}/{:.3}  dark {:.3}/{:.3}  crowded {:.3}/{:.3}", p.label, p.query_ns, p.all.0, p.all.1, p.dark.0, p.dark.1, p.crowded.0, p.crowded.1);
+        eprintln!(
+            "{:<28} {:>7.0} ns  FL11 {:.3}/{:.3}  dark {:.3}/{:.3}  crowded {:.3}/{:.3}",
+            p.label, p.query_ns, p.all.0, p.all.1, p.dark.0, p.dark.1, p.crowded.0, p.crowded.1
+        );
         points.push(p);
     };
 
@@ -108,7 +168,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = Instant::now();
         let table = SigmoidTable::fit(&space, res);
         let s = t.elapsed().as_secs_f64();
-        measure(format!("sigmoid {res}³"), "sigmoid table", &table, s, table.bytes(), 0);
+        measure(
+            format!("sigmoid {res}³"),
+            "sigmoid table",
+            &table,
+            s,
+            table.bytes(),
+            0,
+        );
     }
     let fit = |config: FitConfig| -> Result<(Model, f64, usize), Box<dyn std::error::Error>> {
         let t = Instant::now();
@@ -117,15 +184,49 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let b = m.to_bytes()?.len();
         Ok((m, s, b))
     };
-    let (m, s, b) = fit(FitConfig { max_depth: 5, ..Default::default() })?;
+    let (m, s, b) = fit(FitConfig {
+        max_depth: 5,
+        ..Default::default()
+    })?;
     let kept = m.constraints().len();
-    measure(format!("grid 32³ ({} dropped)", targets.len() - kept), "regular grid", &m, s, b, kept);
+    measure(
+        format!("grid 32³ ({} dropped)", targets.len() - kept),
+        "regular grid",
+        &m,
+        s,
+        b,
+        kept,
+    );
     for (label, config) in [
-        ("octree base 16³", FitConfig { base_depth: 4, ..Default::default() }),
+        (
+            "octree base 16³",
+            FitConfig {
+                base_depth: 4,
+                ..Default::default()
+            },
+        ),
         ("octree base 32³ (default)", FitConfig::default()),
-        ("octree base 64³", FitConfig { base_depth: 6, ..Default::default() }),
-        ("octree influence 1/32", FitConfig { influence: 1.0 / 32.0, ..Default::default() }),
-        ("octree influence 1/8", FitConfig { influence: 1.0 / 8.0, ..Default::default() }),
+        (
+            "octree base 64³",
+            FitConfig {
+                base_depth: 6,
+                ..Default::default()
+            },
+        ),
+        (
+            "octree influence 1/32",
+            FitConfig {
+                influence: 1.0 / 32.0,
+                ..Default::default()
+            },
+        ),
+        (
+            "octree influence 1/8",
+            FitConfig {
+                influence: 1.0 / 8.0,
+                ..Default::default()
+            },
+        ),
     ] {
         let (m, s, b) = fit(config)?;
         let kept = m.constraints().len();
@@ -133,12 +234,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     // A scene model for the chips of one Munsell page region (the reds): modelled where they are.
     let t = Instant::now();
-    let scene = Scene { colours: &red_rgb, texels8: &[], keep_all_constraints: false, outside: OutsidePolicy::Sigmoid };
+    let scene = Scene {
+        colours: &red_rgb,
+        texels8: &[],
+        keep_all_constraints: false,
+        outside: OutsidePolicy::Sigmoid,
+    };
     let m = Model::fit_scene(&FitConfig::default(), &chips, &scene, &|_, _, _| {})?;
     let s = t.elapsed().as_secs_f64();
     let b = m.to_bytes()?.len();
     let kept = m.constraints().len();
-    measure(format!("scene: R pages ({} colours, {kept} chips kept)", red_rgb.len()), "scene model", &m, s, b, kept);
+    measure(
+        format!(
+            "scene: R pages ({} colours, {kept} chips kept)",
+            red_rgb.len()
+        ),
+        "scene model",
+        &m,
+        s,
+        b,
+        kept,
+    );
 
     std::fs::create_dir_all("docs")?;
     let mut csv = std::fs::File::create("docs/speed-accuracy.csv")?;
@@ -147,7 +263,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         writeln!(
             csv,
             "{},{},{:.1},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.2e}",
-            p.label, p.family, p.query_ns, p.fit_s, p.bytes, p.kept, p.all.0, p.all.1, p.dark.0, p.dark.1, p.crowded.0, p.crowded.1, p.d65_max
+            p.label,
+            p.family,
+            p.query_ns,
+            p.fit_s,
+            p.bytes,
+            p.kept,
+            p.all.0,
+            p.all.1,
+            p.dark.0,
+            p.dark.1,
+            p.crowded.0,
+            p.crowded.1,
+            p.d65_max
         )?;
     }
 
@@ -163,44 +291,108 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ylog = (0.0005f64..20.0f64).log_scale();
     {
         let mut c = ChartBuilder::on(&panels[0])
-            .caption("FL11 ΔE76 (avg over chips) vs query time", ("sans-serif", 18))
-            .margin(14).x_label_area_size(36).y_label_area_size(50)
-            .build_cartesian_2d(0f64..points.iter().map(|p| p.query_ns).fold(0.0, f64::max) * 1.25, ylog.clone())?;
-        c.configure_mesh().x_desc("ns per spectrum (1 thread)").y_desc("ΔE76 avg").draw()?;
+            .caption(
+                "FL11 ΔE76 (avg over chips) vs query time",
+                ("sans-serif", 18),
+            )
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(50)
+            .build_cartesian_2d(
+                0f64..points.iter().map(|p| p.query_ns).fold(0.0, f64::max) * 1.25,
+                ylog.clone(),
+            )?;
+        c.configure_mesh()
+            .x_desc("ns per spectrum (1 thread)")
+            .y_desc("ΔE76 avg")
+            .draw()?;
         for (i, p) in points.iter().enumerate() {
             let col = colour(p.family);
-            c.draw_series([Circle::new((p.query_ns, p.all.0.max(0.0006)), 6, col.filled())])?;
-            c.draw_series([Text::new(format!("{}", i + 1), (p.query_ns + 8.0, p.all.0.max(0.0006) * (1.25 + 0.12 * (i % 3) as f64)), ("sans-serif", 13))])?;
+            c.draw_series([Circle::new(
+                (p.query_ns, p.all.0.max(0.0006)),
+                6,
+                col.filled(),
+            )])?;
+            c.draw_series([Text::new(
+                format!("{}", i + 1),
+                (
+                    p.query_ns + 8.0,
+                    p.all.0.max(0.0006) * (1.25 + 0.12 * (i % 3) as f64),
+                ),
+                ("sans-serif", 13),
+            )])?;
         }
     }
     {
         let mut c = ChartBuilder::on(&panels[1])
-            .caption("FL11 ΔE76 (max over chips) vs model bytes", ("sans-serif", 18))
-            .margin(14).x_label_area_size(36).y_label_area_size(50)
+            .caption(
+                "FL11 ΔE76 (max over chips) vs model bytes",
+                ("sans-serif", 18),
+            )
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(50)
             .build_cartesian_2d((50_000f64..40_000_000f64).log_scale(), ylog.clone())?;
-        c.configure_mesh().x_desc("bytes (file; sigmoid: table)").y_desc("ΔE76 max").draw()?;
+        c.configure_mesh()
+            .x_desc("bytes (file; sigmoid: table)")
+            .y_desc("ΔE76 max")
+            .draw()?;
         for (i, p) in points.iter().enumerate() {
             let col = colour(p.family);
-            c.draw_series([Circle::new((p.bytes as f64, p.all.1.max(0.0006)), 6, col.filled())])?;
-            c.draw_series([Text::new(format!("{}", i + 1), (p.bytes as f64 * 1.06, p.all.1.max(0.0006) * (1.25 + 0.12 * (i % 3) as f64)), ("sans-serif", 13))])?;
+            c.draw_series([Circle::new(
+                (p.bytes as f64, p.all.1.max(0.0006)),
+                6,
+                col.filled(),
+            )])?;
+            c.draw_series([Text::new(
+                format!("{}", i + 1),
+                (
+                    p.bytes as f64 * 1.06,
+                    p.all.1.max(0.0006) * (1.25 + 0.12 * (i % 3) as f64),
+                ),
+                ("sans-serif", 13),
+            )])?;
         }
     }
     {
         let n = points.len();
         let mut c = ChartBuilder::on(&panels[2])
             .caption("where methods break: FL11 ΔE76 max", ("sans-serif", 18))
-            .margin(14).x_label_area_size(36).y_label_area_size(50)
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(50)
             .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), ylog)?;
-        c.configure_mesh().x_labels(n).x_label_formatter(&|x| format!("{}", (*x as i64) + 1)).x_desc("method (numbered as in the table)").y_desc("ΔE76 max").draw()?;
+        c.configure_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| format!("{}", (*x as i64) + 1))
+            .x_desc("method (numbered as in the table)")
+            .y_desc("ΔE76 max")
+            .draw()?;
         for (i, p) in points.iter().enumerate() {
             let x = i as f64;
             let col = colour(p.family);
             c.draw_series([Circle::new((x, p.all.1.max(0.0006)), 5, col.filled())])?;
-            c.draw_series([TriangleMarker::new((x - 0.15, p.dark.1.max(0.0006)), 6, col.stroke_width(2))])?;
-            c.draw_series([Cross::new((x + 0.15, p.crowded.1.max(0.0006)), 6, col.stroke_width(2))])?;
+            c.draw_series([TriangleMarker::new(
+                (x - 0.15, p.dark.1.max(0.0006)),
+                6,
+                col.stroke_width(2),
+            )])?;
+            c.draw_series([Cross::new(
+                (x + 0.15, p.crowded.1.max(0.0006)),
+                6,
+                col.stroke_width(2),
+            )])?;
         }
-        c.draw_series([Text::new("● all chips   ▲ 60 darkest   ✕ 60 most crowded", (-0.3, 0.0012), ("sans-serif", 13))])?;
-        c.draw_series([Text::new("red: sigmoid  orange: 32³ grid  blue: octree  green: scene", (-0.3, 0.0008), ("sans-serif", 13))])?;
+        c.draw_series([Text::new(
+            "● all chips   ▲ 60 darkest   ✕ 60 most crowded",
+            (-0.3, 0.0012),
+            ("sans-serif", 13),
+        )])?;
+        c.draw_series([Text::new(
+            "red: sigmoid  orange: 32³ grid  blue: octree  green: scene",
+            (-0.3, 0.0008),
+            ("sans-serif", 13),
+        )])?;
     }
     root.present()?;
     println!("| # | method | query ns | fit s | bytes | FL11 avg / max | darkest 60 max | crowded 60 max | D65 max |");
@@ -208,7 +400,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (i, p) in points.iter().enumerate() {
         println!(
             "| {} | {} | {:.0} | {:.1} | {} | {:.3} / {:.3} | {:.3} | {:.3} | {:.1e} |",
-            i + 1, p.label, p.query_ns, p.fit_s, p.bytes, p.all.0, p.all.1, p.dark.1, p.crowded.1, p.d65_max
+            i + 1,
+            p.label,
+            p.query_ns,
+            p.fit_s,
+            p.bytes,
+            p.all.0,
+            p.all.1,
+            p.dark.1,
+            p.crowded.1,
+            p.d65_max
         );
     }
     Ok(())

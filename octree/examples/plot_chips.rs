@@ -23,7 +23,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     root.fill(&WHITE)?;
     let panels = root.split_evenly((2, 2));
     for (panel, name) in panels.iter().zip(names) {
-        let chip = chips.iter().find(|c| c.name == name).ok_or("chip not in the atlas")?;
+        let chip = chips
+            .iter()
+            .find(|c| c.name == name)
+            .ok_or("chip not in the atlas")?;
         let rgb = space.rgb(&chip.reflectance).to_array();
         let (mut ours, mut sig) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
         model.uplift(rgb, &mut ours);
@@ -37,21 +40,57 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .x_label_area_size(30)
             .y_label_area_size(40)
             .build_cartesian_2d(380f64..780f64, 0f64..1f64)?;
-        chart.configure_mesh().x_desc("wavelength (nm)").y_desc("reflectance").draw()?;
-        let series = |v: &dyn Fn(usize) -> f64| (0..N_SAMPLES).map(|i| (wavelength(i), v(i))).collect::<Vec<_>>();
         chart
-            .draw_series(LineSeries::new(series(&|i| chip.reflectance[i]), RGBColor(170, 170, 170).stroke_width(7)))?
+            .configure_mesh()
+            .x_desc("wavelength (nm)")
+            .y_desc("reflectance")
+            .draw()?;
+        let series = |v: &dyn Fn(usize) -> f64| {
+            (0..N_SAMPLES)
+                .map(|i| (wavelength(i), v(i)))
+                .collect::<Vec<_>>()
+        };
+        chart
+            .draw_series(LineSeries::new(
+                series(&|i| chip.reflectance[i]),
+                RGBColor(170, 170, 170).stroke_width(7),
+            ))?
             .label("measured")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(170, 170, 170).stroke_width(7)));
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    RGBColor(170, 170, 170).stroke_width(7),
+                )
+            });
         chart
-            .draw_series(LineSeries::new(series(&|i| ours[i] as f64), RGBColor(0, 110, 200).stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                series(&|i| ours[i] as f64),
+                RGBColor(0, 110, 200).stroke_width(2),
+            ))?
             .label(format!("octree (FL11 ΔE76 {de_ours:.3})"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(0, 110, 200).stroke_width(2)));
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    RGBColor(0, 110, 200).stroke_width(2),
+                )
+            });
         chart
-            .draw_series(LineSeries::new(series(&|i| sig[i] as f64), RGBColor(220, 60, 30).stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                series(&|i| sig[i] as f64),
+                RGBColor(220, 60, 30).stroke_width(2),
+            ))?
             .label(format!("sigmoid 64³ (FL11 ΔE76 {de_sig:.2})"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(220, 60, 30).stroke_width(2)));
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    RGBColor(220, 60, 30).stroke_width(2),
+                )
+            });
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     println!("wrote docs/chips.svg");

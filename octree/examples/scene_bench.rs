@@ -23,7 +23,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for y in 0..h {
         for x in 0..w {
             let (u, v) = (x as f64 / w as f64, y as f64 / h as f64);
-            let grain = (40.0 * (u + 0.15 * (7.0 * v).sin()) + 3.0 * (13.0 * v).sin()).sin() * 0.5 + 0.5;
+            let grain =
+                (40.0 * (u + 0.15 * (7.0 * v).sin()) + 3.0 * (13.0 * v).sin()).sin() * 0.5 + 0.5;
             let r = 120.0 + 70.0 * grain + 20.0 * v + 24.0 * noise();
             let g = 70.0 + 45.0 * grain + 10.0 * u + 18.0 * noise();
             let b = 35.0 + 20.0 * grain + 12.0 * noise();
@@ -44,7 +45,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t = Instant::now();
     let full = Model::fit(&config, &chips, &|_, _, _| {})?;
     let full_s = t.elapsed().as_secs_f64();
-    let scene = Scene { colours: &[], texels8: &texels, keep_all_constraints: false, outside: OutsidePolicy::Sigmoid };
+    let scene = Scene {
+        colours: &[],
+        texels8: &texels,
+        keep_all_constraints: false,
+        outside: OutsidePolicy::Sigmoid,
+    };
     let t = Instant::now();
     let part = Model::fit_scene(&config, &chips, &scene, &|_, _, _| {})?;
     let part_s = t.elapsed().as_secs_f64();
@@ -52,9 +58,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sc = part.data().report.scene.clone().unwrap_or_default();
     println!("| model | fit s | file bytes | cached MB | constraints | modelled cells |");
     println!("|---|---:|---:|---:|---:|---:|");
-    println!("| full | {full_s:.2} | {fb} | {:.1} | {} | {} |", full.cache_bytes() as f64 / 1e6, full.constraints().len(), sc.total_cells);
-    println!("| scene | {part_s:.2} | {pb} | {:.1} | {} | {} |", part.cache_bytes() as f64 / 1e6, part.constraints().len(), sc.modelled_cells);
-    println!("ratios: fit {:.1}×, file {:.1}×, cache {:.1}×", full_s / part_s, fb as f64 / pb as f64, full.cache_bytes() as f64 / part.cache_bytes() as f64);
+    println!(
+        "| full | {full_s:.2} | {fb} | {:.1} | {} | {} |",
+        full.cache_bytes() as f64 / 1e6,
+        full.constraints().len(),
+        sc.total_cells
+    );
+    println!(
+        "| scene | {part_s:.2} | {pb} | {:.1} | {} | {} |",
+        part.cache_bytes() as f64 / 1e6,
+        part.constraints().len(),
+        sc.modelled_cells
+    );
+    println!(
+        "ratios: fit {:.1}×, file {:.1}×, cache {:.1}×",
+        full_s / part_s,
+        fb as f64 / pb as f64,
+        full.cache_bytes() as f64 / part.cache_bytes() as f64
+    );
 
     let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
     let mut worst = 0f32;
@@ -63,7 +84,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let hit = part.uplift_srgb8(*q, &mut a);
         full.uplift_srgb8(*q, &mut b);
         unmodelled += !hit.modelled as usize;
-        worst = worst.max(a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max));
+        worst = worst.max(
+            a.iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f32::max),
+        );
     }
     println!("every texel: largest difference scene vs full {worst:.2e}; texels outside the region: {unmodelled}");
     Ok(())

@@ -111,7 +111,10 @@ impl Illuminant {
 
     /// Every shipped illuminant.
     pub fn all() -> Vec<Illuminant> {
-        ILLUMINANTS.iter().map(|(n, c)| Self::from_cie(n, *c)).collect()
+        ILLUMINANTS
+            .iter()
+            .map(|(n, c)| Self::from_cie(n, *c))
+            .collect()
     }
 
     /// Canonical names of the shipped illuminants.
@@ -140,7 +143,10 @@ impl Illuminant {
             if !lines || c < 4 || c + 4 >= data.len() {
                 return data[c];
             }
-            (0..9).map(|k| data[c + k - 4] * (5.0 - (k as f64 - 4.0).abs())).sum::<f64>() / 25.0
+            (0..9)
+                .map(|k| data[c + k - 4] * (5.0 - (k as f64 - 4.0).abs()))
+                .sum::<f64>()
+                / 25.0
         });
         Illuminant { name, spd }
     }
@@ -162,7 +168,11 @@ impl Colorimeter {
         let norm: f64 = (0..N_SAMPLES).map(|i| cmf[i][1] * illuminant.spd[i]).sum();
         let weights =
             std::array::from_fn(|c| std::array::from_fn(|i| cmf[i][c] * illuminant.spd[i] / norm));
-        let mut m = Colorimeter { illuminant: illuminant.name, weights, white: DVec3::ZERO };
+        let mut m = Colorimeter {
+            illuminant: illuminant.name,
+            weights,
+            white: DVec3::ZERO,
+        };
         m.white = m.xyz(&[1.0; N_SAMPLES]);
         m
     }
@@ -280,7 +290,13 @@ impl RgbSpace {
                 v[c]
             })
         });
-        RgbSpace { gamut, d65, rgb_to_xyz, xyz_to_rgb, rgb_weights }
+        RgbSpace {
+            gamut,
+            d65,
+            rgb_to_xyz,
+            xyz_to_rgb,
+            rgb_weights,
+        }
     }
 
     /// Shared instance per gamut (building one sums a few hundred products; sharing is free).
@@ -412,9 +428,19 @@ impl Lab {
     /// CIELAB of `xyz` relative to the white `white` (both with the same scale).
     pub fn from_xyz(xyz: DVec3, white: DVec3) -> Lab {
         const D: f64 = 6.0 / 29.0;
-        let f = |t: f64| if t > D * D * D { t.cbrt() } else { t / (3.0 * D * D) + 4.0 / 29.0 };
+        let f = |t: f64| {
+            if t > D * D * D {
+                t.cbrt()
+            } else {
+                t / (3.0 * D * D) + 4.0 / 29.0
+            }
+        };
         let (fx, fy, fz) = (f(xyz.x / white.x), f(xyz.y / white.y), f(xyz.z / white.z));
-        Lab { l: 116.0 * fy - 16.0, a: 500.0 * (fx - fy), b: 200.0 * (fy - fz) }
+        Lab {
+            l: 116.0 * fy - 16.0,
+            a: 500.0 * (fx - fy),
+            b: 200.0 * (fy - fz),
+        }
     }
 }
 
@@ -501,7 +527,10 @@ mod tests {
         for g in [Gamut::Srgb, Gamut::P3, Gamut::Rec2020] {
             let s = RgbSpace::new(g);
             let rgb = s.rgb(&[1.0; N_SAMPLES]);
-            assert!((rgb - DVec3::ONE).abs().max_element() < 1e-12, "{g:?}: {rgb}");
+            assert!(
+                (rgb - DVec3::ONE).abs().max_element() < 1e-12,
+                "{g:?}: {rgb}"
+            );
         }
     }
 

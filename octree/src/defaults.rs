@@ -13,7 +13,10 @@ pub enum DefaultModelError {
     #[error(transparent)]
     Model(#[from] ModelError),
     #[error("cache directory {path}: {source}")]
-    Cache { path: String, source: std::io::Error },
+    Cache {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 /// File name of the cached default model (changes with the file format).
@@ -38,20 +41,27 @@ pub fn cache_dir() -> PathBuf {
 
 /// Fits the default model (no caching).
 pub fn fit_default_model(progress: Progress) -> Result<Model, DefaultModelError> {
-    let (chips, report) = builtin("munsell").map_err(|e| DefaultModelError::Atlas(e.to_string()))?;
+    let (chips, report) =
+        builtin("munsell").map_err(|e| DefaultModelError::Atlas(e.to_string()))?;
     let (chips, _) = merge(vec![(chips, report)]);
     Ok(Model::fit(&FitConfig::default(), &chips, progress)?)
 }
 
 /// Loads the default model from `dir`, fitting and caching it first when absent or unreadable.
 /// Returns the model, its path, and whether it was fitted now.
-pub fn default_model(dir: &Path, progress: Progress) -> Result<(Model, PathBuf, bool), DefaultModelError> {
+pub fn default_model(
+    dir: &Path,
+    progress: Progress,
+) -> Result<(Model, PathBuf, bool), DefaultModelError> {
     let path = dir.join(default_model_file_name());
     if let Ok(model) = Model::load(&path) {
         return Ok((model, path, false));
     }
     let model = fit_default_model(progress)?;
-    std::fs::create_dir_all(dir).map_err(|e| DefaultModelError::Cache { path: dir.display().to_string(), source: e })?;
+    std::fs::create_dir_all(dir).map_err(|e| DefaultModelError::Cache {
+        path: dir.display().to_string(),
+        source: e,
+    })?;
     model.save(&path)?;
     Ok((model, path, true))
 }

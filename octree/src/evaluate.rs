@@ -82,7 +82,9 @@ pub struct RoundTrip {
 /// Random points of the unit cube from a fixed seed.
 pub fn random_rgb(count: usize, seed: u64) -> Vec<[f64; 3]> {
     let mut rng = Pcg64::seed_from_u64(seed);
-    (0..count).map(|_| [rng.random(), rng.random(), rng.random()]).collect()
+    (0..count)
+        .map(|_| [rng.random(), rng.random(), rng.random()])
+        .collect()
 }
 
 /// D65 round trip over `count` random linear RGB values.
@@ -122,7 +124,13 @@ pub struct Continuity {
 }
 
 /// Walks `lines` random lines through the cube in steps of `step` and measures each step.
-pub fn continuity(u: &dyn Uplifter, judge: &Colorimeter, lines: usize, step: f64, seed: u64) -> Continuity {
+pub fn continuity(
+    u: &dyn Uplifter,
+    judge: &Colorimeter,
+    lines: usize,
+    step: f64,
+    seed: u64,
+) -> Continuity {
     let mut rng = Pcg64::seed_from_u64(seed);
     let lines: Vec<([f64; 3], [f64; 3])> = (0..lines)
         .map(|_| {
@@ -147,7 +155,9 @@ pub fn continuity(u: &dyn Uplifter, judge: &Colorimeter, lines: usize, step: f64
                 }
             }
             let n = ((t1 - t0) / step).floor().max(0.0) as usize;
-            let at = |k: usize| std::array::from_fn(|i| (a[i] + dir[i] * (t0 + k as f64 * step)).clamp(0.0, 1.0));
+            let at = |k: usize| {
+                std::array::from_fn(|i| (a[i] + dir[i] * (t0 + k as f64 * step)).clamp(0.0, 1.0))
+            };
             let mut s = [0f32; N_SAMPLES];
             let lab = |x: [f64; 3], s: &mut [f32; N_SAMPLES]| -> Lab {
                 u.uplift_linear(x, s);
@@ -164,7 +174,11 @@ pub fn continuity(u: &dyn Uplifter, judge: &Colorimeter, lines: usize, step: f64
             out
         })
         .collect();
-    let worst_at = steps.iter().max_by(|a, b| a.0.total_cmp(&b.0)).map(|s| s.1).unwrap_or_default();
+    let worst_at = steps
+        .iter()
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|s| s.1)
+        .unwrap_or_default();
     Continuity {
         illuminant: judge.illuminant.to_string(),
         step,
@@ -201,7 +215,11 @@ pub struct Reproduction {
 }
 
 /// How well `u` returns each target's measured spectrum at its RGB, per illuminant.
-pub fn reproduction(u: &dyn Uplifter, targets: &[Target], judges: &[Colorimeter]) -> Vec<Reproduction> {
+pub fn reproduction(
+    u: &dyn Uplifter,
+    targets: &[Target],
+    judges: &[Colorimeter],
+) -> Vec<Reproduction> {
     let spectra: Vec<([f32; N_SAMPLES], [f32; N_SAMPLES])> = targets
         .par_iter()
         .map(|t| {

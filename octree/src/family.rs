@@ -40,13 +40,19 @@ impl Family {
             let m = ainv.col(j);
             std::array::from_fn(|i| w[i] * (m.x * g[0][i] + m.y * g[1][i] + m.z * g[2][i]))
         });
-        Family { p: space.rgb(s), s: *s, d }
+        Family {
+            p: space.rgb(s),
+            s: *s,
+            d,
+        }
     }
 
     /// The family member at RGB `x` (may leave `[0, 1]` far from `p`; see [`Family::fits_at`]).
     pub fn at(&self, x: DVec3) -> Samples {
         let dx = x - self.p;
-        std::array::from_fn(|i| self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i])
+        std::array::from_fn(|i| {
+            self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i]
+        })
     }
 
     /// Whether the family member at `x` is a valid reflectance (inside `[0, 1]`).
@@ -70,7 +76,10 @@ pub fn bounded_mix(base: &Samples, target: &Samples) -> (Samples, f64) {
         }
     }
     let s = s.max(0.0);
-    (std::array::from_fn(|i| (base[i] + s * (target[i] - base[i])).clamp(0.0, 1.0)), s)
+    (
+        std::array::from_fn(|i| (base[i] + s * (target[i] - base[i])).clamp(0.0, 1.0)),
+        s,
+    )
 }
 
 #[cfg(test)]
@@ -86,8 +95,15 @@ mod tests {
     fn family_is_exact_in_rgb_and_at_its_centre() {
         let space = RgbSpace::new(Gamut::Srgb);
         let f = Family::new(&space, &chip());
-        assert!(f.at(f.p).iter().zip(chip().iter()).all(|(a, b)| (a - b).abs() < 1e-15));
-        for x in [f.p + DVec3::new(0.01, -0.005, 0.002), f.p - DVec3::splat(0.02)] {
+        assert!(f
+            .at(f.p)
+            .iter()
+            .zip(chip().iter())
+            .all(|(a, b)| (a - b).abs() < 1e-15));
+        for x in [
+            f.p + DVec3::new(0.01, -0.005, 0.002),
+            f.p - DVec3::splat(0.02),
+        ] {
             assert!((space.rgb(&f.at(x)) - x).length() < 1e-12);
             assert!(f.fits_at(x));
         }
@@ -106,8 +122,10 @@ mod tests {
         let (m, s) = bounded_mix(&[0.5; N_SAMPLES], &wild);
         assert!(s > 0.0 && s < 1.0, "{s}");
         assert!(m.iter().all(|v| (0.0..=1.0).contains(v)));
-        assert!(m.iter().any(|v| *v == 0.0 || *v == 1.0), "goes as far as the bounds allow");
+        assert!(
+            m.iter().any(|v| *v == 0.0 || *v == 1.0),
+            "goes as far as the bounds allow"
+        );
         assert!((space.rgb(&m) - f.p).length() < 1e-9);
     }
-
 }

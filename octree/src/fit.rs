@@ -34,7 +34,12 @@ pub struct LevenbergMarquardt {
 
 impl Default for LevenbergMarquardt {
     fn default() -> Self {
-        LevenbergMarquardt { lambda: 1e-3, step: 1e-7, residual: vec![], stalled: false }
+        LevenbergMarquardt {
+            lambda: 1e-3,
+            step: 1e-7,
+            residual: vec![],
+            stalled: false,
+        }
     }
 }
 
@@ -78,15 +83,27 @@ where
         "Levenberg-Marquardt"
     }
 
-    fn init(&mut self, problem: &mut Problem<O>, mut state: LmState) -> Result<(LmState, Option<KV>), Error> {
-        let p = state.take_param().ok_or_else(|| Error::msg("LM needs an initial parameter vector"))?;
+    fn init(
+        &mut self,
+        problem: &mut Problem<O>,
+        mut state: LmState,
+    ) -> Result<(LmState, Option<KV>), Error> {
+        let p = state
+            .take_param()
+            .ok_or_else(|| Error::msg("LM needs an initial parameter vector"))?;
         self.residual = problem.apply(&p)?;
         let cost = sum_sq(&self.residual);
         Ok((state.param(p).cost(cost), None))
     }
 
-    fn next_iter(&mut self, problem: &mut Problem<O>, mut state: LmState) -> Result<(LmState, Option<KV>), Error> {
-        let p = state.take_param().ok_or_else(|| Error::msg("LM lost its parameters"))?;
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<O>,
+        mut state: LmState,
+    ) -> Result<(LmState, Option<KV>), Error> {
+        let p = state
+            .take_param()
+            .ok_or_else(|| Error::msg("LM lost its parameters"))?;
         let r = self.residual.clone();
         let cost = sum_sq(&r);
         let (n, m) = (p.len(), r.len());
@@ -173,7 +190,11 @@ where
                 iterations: state.get_iter(),
             }
         }
-        Err(_) => Solution { params: fallback, cost: f64::INFINITY, iterations: 0 },
+        Err(_) => Solution {
+            params: fallback,
+            cost: f64::INFINITY,
+            iterations: 0,
+        },
     }
 }
 
@@ -218,7 +239,10 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { threshold: 1e-6, max_iters: 60 }
+        FitOptions {
+            threshold: 1e-6,
+            max_iters: 60,
+        }
     }
 }
 
@@ -232,10 +256,23 @@ pub struct VertexFit {
 }
 
 /// Fits coefficients to `target` from `prior`.
-pub fn fit_coefficients(space: &RgbSpace, target: DVec3, prior: &[f64], opts: &FitOptions) -> VertexFit {
+pub fn fit_coefficients(
+    space: &RgbSpace,
+    target: DVec3,
+    prior: &[f64],
+    opts: &FitOptions,
+) -> VertexFit {
     let problem = MomentProblem { space, target };
-    let sol = least_squares(problem, prior.to_vec(), opts.threshold * opts.threshold, opts.max_iters);
-    VertexFit { coeffs: sol.params, distance: sol.cost.sqrt() }
+    let sol = least_squares(
+        problem,
+        prior.to_vec(),
+        opts.threshold * opts.threshold,
+        opts.max_iters,
+    );
+    VertexFit {
+        coeffs: sol.params,
+        distance: sol.cost.sqrt(),
+    }
 }
 
 /// A regular grid of `(n + 1)³` vertices over the unit RGB cube, fitted outward from its centre.
@@ -273,7 +310,12 @@ pub const CENTRE_PRIOR: [f64; 3] = [0.5, 0.0, 0.0];
 /// coefficients of its already-fitted neighbours (the one towards the centre first, then the
 /// others while the threshold is missed), in parallel within the round. `progress(done, total)` is
 /// called after each round.
-pub fn fit_grid(space: &RgbSpace, cells: u32, opts: &FitOptions, progress: &(dyn Fn(usize, usize) + Sync)) -> GridFit {
+pub fn fit_grid(
+    space: &RgbSpace,
+    cells: u32,
+    opts: &FitOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> GridFit {
     fit_grid_where(space, cells, opts, None, progress)
 }
 
@@ -295,7 +337,11 @@ pub fn with_prior_chains(cells: u32, wanted: &[bool]) -> Vec<bool> {
         if !wanted[i] {
             continue;
         }
-        let mut v = [(i % side) as i64, ((i / side) % side) as i64, (i / side / side) as i64];
+        let mut v = [
+            (i % side) as i64,
+            ((i / side) % side) as i64,
+            (i / side / side) as i64,
+        ];
         while v != [centre; 3] {
             v = v.map(|c| c - (c - centre).signum());
             let j = grid_index(cells, v[0] as u32, v[1] as u32, v[2] as u32);
@@ -310,13 +356,24 @@ pub fn with_prior_chains(cells: u32, wanted: &[bool]) -> Vec<bool> {
 
 /// [`fit_grid`] restricted to the vertices marked in `only` (all when `None`); the others keep
 /// NaN coefficients and distances. `only` should be closed under prior chains ([`with_prior_chains`]).
-pub fn fit_grid_where(space: &RgbSpace, cells: u32, opts: &FitOptions, only: Option<&[bool]>, progress: &(dyn Fn(usize, usize) + Sync)) -> GridFit {
+pub fn fit_grid_where(
+    space: &RgbSpace,
+    cells: u32,
+    opts: &FitOptions,
+    only: Option<&[bool]>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> GridFit {
     let n = cells as i64;
     let side = (n + 1) as usize;
     let total = side * side * side;
     let idx = |x: i64, y: i64, z: i64| (x + (n + 1) * (y + (n + 1) * z)) as usize;
     let centre = n / 2;
-    let cheb = |x: i64, y: i64, z: i64| (x - centre).abs().max((y - centre).abs()).max((z - centre).abs());
+    let cheb = |x: i64, y: i64, z: i64| {
+        (x - centre)
+            .abs()
+            .max((y - centre).abs())
+            .max((z - centre).abs())
+    };
     let max_round = centre.max(n - centre);
     let mut coeffs = vec![[f64::NAN; 3]; total];
     let mut distance = vec![f64::NAN; total];
@@ -356,7 +413,9 @@ pub fn fit_grid_where(space: &RgbSpace, cells: u32, opts: &FitOptions, only: Opt
                     for dy in -1..=1 {
                         for dx in -1..=1 {
                             let (a, b, c) = (x + dx, y + dy, z + dz);
-                            let inside = (0..=n).contains(&a) && (0..=n).contains(&b) && (0..=n).contains(&c);
+                            let inside = (0..=n).contains(&a)
+                                && (0..=n).contains(&b)
+                                && (0..=n).contains(&c);
                             if inside && cheb(a, b, c) == round - 1 && idx(a, b, c) != priors[0] {
                                 priors.push(idx(a, b, c));
                             }
@@ -391,7 +450,12 @@ pub fn fit_grid_where(space: &RgbSpace, cells: u32, opts: &FitOptions, only: Opt
         }
         progress(done, report_total);
     }
-    GridFit { cells, coeffs, distance, rounds: max_round as u32 + 1 }
+    GridFit {
+        cells,
+        coeffs,
+        distance,
+        rounds: max_round as u32 + 1,
+    }
 }
 
 #[cfg(test)]
@@ -402,7 +466,12 @@ mod tests {
     #[test]
     fn fits_mid_grey_exactly() {
         let space = RgbSpace::new(Gamut::Srgb);
-        let f = fit_coefficients(&space, DVec3::splat(0.3), &CENTRE_PRIOR, &FitOptions::default());
+        let f = fit_coefficients(
+            &space,
+            DVec3::splat(0.3),
+            &CENTRE_PRIOR,
+            &FitOptions::default(),
+        );
         assert!(f.distance < 1e-6, "{f:?}");
         assert!((f.coeffs[0] - 0.3).abs() < 1e-4);
     }

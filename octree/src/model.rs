@@ -60,12 +60,21 @@ fn base_cell(base_depth: u32, c: Lattice) -> u32 {
 }
 
 /// Base cells met by a box dilated by `r` lattice units and then by `extra` base cells.
-fn influence_cells(base_depth: u32, b: (Lattice, u32), r: u32, extra: u32) -> impl Iterator<Item = u32> {
+fn influence_cells(
+    base_depth: u32,
+    b: (Lattice, u32),
+    r: u32,
+    extra: u32,
+) -> impl Iterator<Item = u32> {
     let n = 1u32 << base_depth;
     let unit = SCALE >> base_depth;
-    let lo = b.0.map(|v| (v.saturating_sub(r) / unit).saturating_sub(extra));
-    let hi = b.0.map(|v| (((v + b.1 + r).min(SCALE - 1)) / unit + extra).min(n - 1));
-    (lo[2]..=hi[2]).flat_map(move |z| (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| x + n * (y + n * z))))
+    let lo =
+        b.0.map(|v| (v.saturating_sub(r) / unit).saturating_sub(extra));
+    let hi =
+        b.0.map(|v| (((v + b.1 + r).min(SCALE - 1)) / unit + extra).min(n - 1));
+    (lo[2]..=hi[2]).flat_map(move |z| {
+        (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| x + n * (y + n * z)))
+    })
 }
 
 /// Settings of a fit, stored in the model.
@@ -221,7 +230,10 @@ pub struct ModelData {
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("not an uplift model file (magic bytes differ)")]
     NotAModel,
     #[error("model format version {found}; this build reads version {FORMAT_VERSION}")]
@@ -391,7 +403,8 @@ fn cell_box(p: DVec3, depth: u32) -> (Lattice, u32) {
 
 /// Rounds a linear RGB to 8-bit sRGB.
 pub fn to_srgb8(p: DVec3) -> [u8; 3] {
-    p.to_array().map(|v| (srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8)
+    p.to_array()
+        .map(|v| (srgb_encode(v.clamp(0.0, 1.0)) * 255.0).round() as u8)
 }
 
 fn smoothstep(t: f64) -> f64 {
@@ -417,7 +430,11 @@ pub fn placed_spectrum(space: &RgbSpace, stored: &Samples, p: DVec3) -> Samples 
 
 impl Model {
     /// Fits a model of the whole cube: the constraints (possibly none), then the base grid.
-    pub fn fit(config: &FitConfig, constraints: &[Constraint], progress: Progress) -> Result<Model, ModelError> {
+    pub fn fit(
+        config: &FitConfig,
+        constraints: &[Constraint],
+        progress: Progress,
+    ) -> Result<Model, ModelError> {
         Self::fit_inner(config, constraints, None, progress)
     }
 
@@ -426,38 +443,73 @@ impl Model {
     /// the rest of the cube stays coarse and unfitted and answers by `scene.outside`. Inside, the
     /// answers equal the full model's: constraints are placed against the whole set and base
     /// vertices are fitted along the same prior chains.
-    pub fn fit_scene(config: &FitConfig, constraints: &[Constraint], scene: &Scene, progress: Progress) -> Result<Model, ModelError> {
+    pub fn fit_scene(
+        config: &FitConfig,
+        constraints: &[Constraint],
+        scene: &Scene,
+        progress: Progress,
+    ) -> Result<Model, ModelError> {
         Self::fit_inner(config, constraints, Some(scene), progress)
     }
 
-    fn fit_inner(config: &FitConfig, constraints: &[Constraint], scene: Option<&Scene>, progress: Progress) -> Result<Model, ModelError> {
+    fn fit_inner(
+        config: &FitConfig,
+        constraints: &[Constraint],
+        scene: Option<&Scene>,
+        progress: Progress,
+    ) -> Result<Model, ModelError> {
         let start = Instant::now();
         if !(1..=8).contains(&config.base_depth) {
-            return Err(ModelError::Config(format!("base depth {} must be within 1..=8", config.base_depth)));
+            return Err(ModelError::Config(format!(
+                "base depth {} must be within 1..=8",
+                config.base_depth
+            )));
         }
         if !(config.fit.threshold > 0.0 && config.fit.threshold.is_finite()) {
-            return Err(ModelError::Config(format!("threshold {} must be positive", config.fit.threshold)));
+            return Err(ModelError::Config(format!(
+                "threshold {} must be positive",
+                config.fit.threshold
+            )));
         }
         if !(config.influence > 0.0 && config.influence <= 0.5) {
-            return Err(ModelError::Config(format!("influence {} must be in (0, 0.5]", config.influence)));
+            return Err(ModelError::Config(format!(
+                "influence {} must be in (0, 0.5]",
+                config.influence
+            )));
         }
         if !(4..=64).contains(&config.coefficient_cap) {
-            return Err(ModelError::Config(format!("coefficient cap {} must be within 4..=64", config.coefficient_cap)));
+            return Err(ModelError::Config(format!(
+                "coefficient cap {} must be within 4..=64",
+                config.coefficient_cap
+            )));
         }
         if let Some(sc) = scene {
             if let Some(c) = sc.colours.iter().find(|c| check_rgb(**c).is_err()) {
-                return Err(ModelError::Config(format!("scene colour {c:?} is not a linear RGB in [0, 1]")));
+                return Err(ModelError::Config(format!(
+                    "scene colour {c:?} is not a linear RGB in [0, 1]"
+                )));
             }
         }
         let space = RgbSpace::shared(config.gamut);
         let depth = config.base_depth;
         let cells = 1u32 << depth;
-        let mut report = FitReport { constraints_given: constraints.len(), ..Default::default() };
+        let mut report = FitReport {
+            constraints_given: constraints.len(),
+            ..Default::default()
+        };
 
         // Base cells the scene's colours fall in.
         let scene_cells: Option<std::collections::HashSet<u32>> = scene.map(|sc| {
-            let mut set: std::collections::HashSet<u32> = sc.colours.iter().map(|c| base_cell(depth, cell_of(*c))).collect();
-            set.extend(sc.texels8.iter().map(|q| base_cell(depth, cell_of(q.map(|v| srgb_decode(v as f64 / 255.0))))));
+            let mut set: std::collections::HashSet<u32> = sc
+                .colours
+                .iter()
+                .map(|c| base_cell(depth, cell_of(*c)))
+                .collect();
+            set.extend(
+                sc.texels8
+                    .iter()
+                    .map(|q| base_cell(depth, cell_of(q.map(|v| srgb_decode(v as f64 / 255.0))))),
+            );
             set
         });
         let keep_all = scene.is_none_or(|sc| sc.keep_all_constraints);
@@ -471,7 +523,12 @@ impl Model {
         let modelled: Option<Vec<u32>> = scene_cells.map(|mut set| {
             for c in &stored {
                 let b = cell_box(DVec3::from_array(c.rgb), c.depth as u32);
-                set.extend(influence_cells(depth, b, (c.radius * SCALE as f64) as u32, 0));
+                set.extend(influence_cells(
+                    depth,
+                    b,
+                    (c.radius * SCALE as f64) as u32,
+                    0,
+                ));
             }
             let mut v: Vec<u32> = set.into_iter().collect();
             v.sort_unstable();
@@ -483,14 +540,17 @@ impl Model {
             for &c in cells_in {
                 let (x, y, z) = (c % cells, (c / cells) % cells, c / cells / cells);
                 for k in 0..8u32 {
-                    want[grid_index(cells, x + (k & 1), y + ((k >> 1) & 1), z + ((k >> 2) & 1))] = true;
+                    want[grid_index(cells, x + (k & 1), y + ((k >> 1) & 1), z + ((k >> 2) & 1))] =
+                        true;
                 }
             }
             with_prior_chains(cells, &want)
         });
 
         let base_start = Instant::now();
-        let grid = fit_grid_where(&space, cells, &config.fit, mask.as_deref(), &|d, t| progress(Stage::Base, d, t));
+        let grid = fit_grid_where(&space, cells, &config.fit, mask.as_deref(), &|d, t| {
+            progress(Stage::Base, d, t)
+        });
         report.base_vertices = grid.fitted();
         report.base_failures = grid.failures(config.fit.threshold);
         report.base_worst_distance = grid.distance.iter().cloned().fold(0.0, f64::max);
@@ -534,10 +594,16 @@ impl Model {
             return Err(bad(format!("base depth {depth}")));
         }
         let side = (1usize << depth) + 1;
-        if data.base_coeffs.len() != side * side * side || data.base_distance.len() != data.base_coeffs.len() {
-            return Err(bad(format!("{} base vertices for depth {depth}", data.base_coeffs.len())));
+        if data.base_coeffs.len() != side * side * side
+            || data.base_distance.len() != data.base_coeffs.len()
+        {
+            return Err(bad(format!(
+                "{} base vertices for depth {depth}",
+                data.base_coeffs.len()
+            )));
         }
-        let tree = Octree::from_shape(&data.shape).ok_or_else(|| bad("tree shape does not decode".into()))?;
+        let tree = Octree::from_shape(&data.shape)
+            .ok_or_else(|| bad("tree shape does not decode".into()))?;
         if tree.leaves().iter().any(|l| (l.depth as u32) < depth) {
             return Err(bad("tree is coarser than its base grid".into()));
         }
@@ -567,11 +633,19 @@ impl Model {
 
         // Which leaves are modelled: those in modelled base cells, whose base corners are fitted.
         let cells = 1u32 << depth;
-        let modelled_set: Option<std::collections::HashSet<u32>> = data.modelled_cells.as_ref().map(|v| v.iter().copied().collect());
+        let modelled_set: Option<std::collections::HashSet<u32>> = data
+            .modelled_cells
+            .as_ref()
+            .map(|v| v.iter().copied().collect());
         if let Some(set) = &modelled_set {
             for &c in set {
                 let (x, y, z) = (c % cells, (c / cells) % cells, c / cells / cells);
-                if c >= cells * cells * cells || (0..8u32).any(|k| unfitted[grid_index(cells, x + (k & 1), y + ((k >> 1) & 1), z + ((k >> 2) & 1))]) {
+                if c >= cells * cells * cells
+                    || (0..8u32).any(|k| {
+                        unfitted
+                            [grid_index(cells, x + (k & 1), y + ((k >> 1) & 1), z + ((k >> 2) & 1))]
+                    })
+                {
                     return Err(bad(format!("modelled cell {c} lacks fitted corners")));
                 }
             }
@@ -593,16 +667,25 @@ impl Model {
         let mut families = Vec::with_capacity(data.constraints.len());
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
-            let stored = c.representation.spectrum().map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
+            let stored = c
+                .representation
+                .spectrum()
+                .map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
             if check_rgb(c.rgb).is_err() || !(c.radius > 0.0) || c.depth as u32 > MAX_DEPTH {
-                return Err(bad(format!("constraint {} lies outside the cube or has no radius", c.name)));
+                return Err(bad(format!(
+                    "constraint {} lies outside the cube or has no radius",
+                    c.name
+                )));
             }
             let p = DVec3::from_array(c.rgb);
             let mut fam = Family::new(&space, &placed_spectrum(&space, &stored, p));
             fam.p = p;
             let b = cell_box(p, c.depth as u32);
             let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
-            if origin != b.0 || tree.leaves()[leaf as usize].depth != c.depth || leaf_constraint[leaf as usize] != NONE {
+            if origin != b.0
+                || tree.leaves()[leaf as usize].depth != c.depth
+                || leaf_constraint[leaf as usize] != NONE
+            {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
             }
             leaf_constraint[leaf as usize] = k as u32;
@@ -618,8 +701,24 @@ impl Model {
                 }
             }
         }
-        let spectra = vertex_spectra(&tree, depth, &base, &data.constraints, &families, &boxes, &needed);
-        let mut model = Model { data, space, tree, spectra, leaf_constraint, families, snap: HashMap::new() };
+        let spectra = vertex_spectra(
+            &tree,
+            depth,
+            &base,
+            &data.constraints,
+            &families,
+            &boxes,
+            &needed,
+        );
+        let mut model = Model {
+            data,
+            space,
+            tree,
+            spectra,
+            leaf_constraint,
+            families,
+            snap: HashMap::new(),
+        };
         model.snap = snap_table(&model);
         Ok(model)
     }
@@ -634,11 +733,18 @@ impl Model {
         }
         let leaf = &self.tree.leaves()[loc.leaf as usize];
         blend8(&self.spectra, &leaf.corners, &trilinear_weights(loc.t), out);
-        Hit { constraint: (k != NONE).then_some(k), modelled: true }
+        Hit {
+            constraint: (k != NONE).then_some(k),
+            modelled: true,
+        }
     }
 
     /// Checked form of [`Model::uplift`]: rejects NaN and values outside `[0, 1]`.
-    pub fn uplift_checked(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Result<Hit, RgbError> {
+    pub fn uplift_checked(
+        &self,
+        rgb: [f64; 3],
+        out: &mut [f32; N_SAMPLES],
+    ) -> Result<Hit, RgbError> {
         Ok(self.uplift(check_rgb(rgb)?, out))
     }
 
@@ -647,13 +753,18 @@ impl Model {
     pub fn uplift_srgb8(&self, q: [u8; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
         let x = q.map(|v| srgb_decode(v as f64 / 255.0));
         let hit = self.uplift(x, out);
-        let Some(&k) = self.snap.get(&q).filter(|_| hit.modelled) else { return hit };
+        let Some(&k) = self.snap.get(&q).filter(|_| hit.modelled) else {
+            return hit;
+        };
         let here: Samples = std::array::from_fn(|i| out[i] as f64);
         let (mixed, _) = bounded_mix(&here, &self.families[k as usize].at(DVec3::from_array(x)));
         for (o, v) in out.iter_mut().zip(mixed) {
             *o = v as f32;
         }
-        Hit { constraint: Some(k), modelled: true }
+        Hit {
+            constraint: Some(k),
+            modelled: true,
+        }
     }
 
     /// The answer outside a scene model's region, by its [`OutsidePolicy`].
@@ -661,14 +772,18 @@ impl Model {
     fn outside(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
         match self.data.outside {
             OutsidePolicy::Sigmoid => {
-                let (sig, _) = crate::sigmoid::fit_sigmoid(&self.space, DVec3::from_array(rgb), [0.0; 3]);
+                let (sig, _) =
+                    crate::sigmoid::fit_sigmoid(&self.space, DVec3::from_array(rgb), [0.0; 3]);
                 for (o, v) in out.iter_mut().zip(sig.eval_grid()) {
                     *o = v as f32;
                 }
             }
             OutsidePolicy::Error => out.fill(0.0),
         }
-        Hit { constraint: None, modelled: false }
+        Hit {
+            constraint: None,
+            modelled: false,
+        }
     }
 
     /// What this model answers outside its modelled region (only scene models have one).
@@ -683,7 +798,10 @@ impl Model {
 
     /// Name of constraint `k`.
     pub fn constraint_name(&self, k: u32) -> Option<&str> {
-        self.data.constraints.get(k as usize).map(|c| c.name.as_str())
+        self.data
+            .constraints
+            .get(k as usize)
+            .map(|c| c.name.as_str())
     }
 
     /// The stored constraints.
@@ -740,7 +858,9 @@ impl Model {
         if bytes.len() < 8 || bytes[..8] != MAGIC {
             return Err(ModelError::NotAModel);
         }
-        let header = bytes.get(8..24).ok_or_else(|| ModelError::Truncated("header".into()))?;
+        let header = bytes
+            .get(8..24)
+            .ok_or_else(|| ModelError::Truncated("header".into()))?;
         let version = u32::from_le_bytes([header[0], header[1], header[2], header[3]]);
         if version != FORMAT_VERSION {
             return Err(ModelError::Version { found: version });
@@ -751,19 +871,28 @@ impl Model {
         let crc = u32::from_le_bytes([header[12], header[13], header[14], header[15]]);
         let payload = &bytes[24..];
         if (payload.len() as u64) < len {
-            return Err(ModelError::Truncated(format!("payload has {} of {len} bytes", payload.len())));
+            return Err(ModelError::Truncated(format!(
+                "payload has {} of {len} bytes",
+                payload.len()
+            )));
         }
         if payload.len() as u64 > len {
-            return Err(ModelError::Inconsistent(format!("{} bytes after the payload", payload.len() as u64 - len)));
+            return Err(ModelError::Inconsistent(format!(
+                "{} bytes after the payload",
+                payload.len() as u64 - len
+            )));
         }
         if crc32fast::hash(payload) != crc {
             return Err(ModelError::Checksum);
         }
         let config = bincode::config::standard().with_limit::<{ 1 << 30 }>();
-        let (data, used): (ModelData, usize) = bincode::serde::decode_from_slice(payload, config)
-            .map_err(|e| ModelError::Inconsistent(format!("payload does not decode: {e}")))?;
+        let (data, used): (ModelData, usize) =
+            bincode::serde::decode_from_slice(payload, config)
+                .map_err(|e| ModelError::Inconsistent(format!("payload does not decode: {e}")))?;
         if used != payload.len() {
-            return Err(ModelError::Inconsistent("payload has trailing bytes".into()));
+            return Err(ModelError::Inconsistent(
+                "payload has trailing bytes".into(),
+            ));
         }
         Model::from_data(data)
     }
@@ -771,7 +900,10 @@ impl Model {
     /// Writes the model to `path` atomically (temporary file, then rename); returns bytes written.
     pub fn save(&self, path: &Path) -> Result<usize, ModelError> {
         let bytes = self.to_bytes()?;
-        let io = |e| ModelError::Io { path: path.display().to_string(), source: e };
+        let io = |e| ModelError::Io {
+            path: path.display().to_string(),
+            source: e,
+        };
         let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
         tmp_name.push(format!(".{}.partial", std::process::id()));
         let tmp = path.with_file_name(tmp_name);
@@ -783,7 +915,11 @@ impl Model {
     /// What `uplift inspect` and the service show about the model.
     pub fn summary(&self) -> ModelSummary {
         let d = &self.data;
-        let stored = d.constraints.iter().map(|c| c.representation.len()).sum::<usize>();
+        let stored = d
+            .constraints
+            .iter()
+            .map(|c| c.representation.len())
+            .sum::<usize>();
         ModelSummary {
             format_version: FORMAT_VERSION,
             gamut: d.config.gamut,
@@ -806,7 +942,10 @@ impl Model {
 
     /// Reads a model from `path`.
     pub fn load(path: &Path) -> Result<Model, ModelError> {
-        let bytes = std::fs::read(path).map_err(|e| ModelError::Io { path: path.display().to_string(), source: e })?;
+        let bytes = std::fs::read(path).map_err(|e| ModelError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
         Model::from_bytes(&bytes)
     }
 }
@@ -824,9 +963,20 @@ fn place_constraints(
 ) -> Vec<StoredConstraint> {
     let mut kept: Vec<Candidate> = vec![];
     for c in constraints {
-        let reject = |reason: String| Rejection { name: c.name.clone(), reason };
-        if let Some((i, v)) = c.reflectance.iter().enumerate().find(|(_, v)| !(0.0..=1.0).contains(*v)) {
-            report.rejected.push(reject(format!("reflectance {v} at {} nm is not in [0, 1]", crate::spectrum::wavelength(i))));
+        let reject = |reason: String| Rejection {
+            name: c.name.clone(),
+            reason,
+        };
+        if let Some((i, v)) = c
+            .reflectance
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(0.0..=1.0).contains(*v))
+        {
+            report.rejected.push(reject(format!(
+                "reflectance {v} at {} nm is not in [0, 1]",
+                crate::spectrum::wavelength(i)
+            )));
             continue;
         }
         let p = space.rgb(&c.reflectance);
@@ -840,7 +990,12 @@ fn place_constraints(
             )));
             continue;
         }
-        kept.push(Candidate { name: c.name.clone(), source: c.source.clone(), p, measured: c.reflectance });
+        kept.push(Candidate {
+            name: c.name.clone(),
+            source: c.source.clone(),
+            p,
+            measured: c.reflectance,
+        });
     }
 
     // Same RGB: identical spectra merge; different ones are true metamers (keep the preferred,
@@ -859,22 +1014,39 @@ fn place_constraints(
             let d = (kept[a].p - kept[b].p).abs().max_element();
             if d < METAMER_DISTANCE {
                 let (first, second) = if a < b { (a, b) } else { (b, a) };
-                if kept[first].measured.iter().zip(&kept[second].measured).all(|(x, y)| (x - y).abs() <= 1e-9) {
+                if kept[first]
+                    .measured
+                    .iter()
+                    .zip(&kept[second].measured)
+                    .all(|(x, y)| (x - y).abs() <= 1e-9)
+                {
                     alive[second] = false;
-                    report.merged.push((kept[second].name.clone(), kept[first].name.clone()));
+                    report
+                        .merged
+                        .push((kept[second].name.clone(), kept[first].name.clone()));
                     continue;
                 }
-                let (keep, drop) = if preferred(&kept[second].name) && !preferred(&kept[first].name) {
+                let (keep, drop) = if preferred(&kept[second].name) && !preferred(&kept[first].name)
+                {
                     (second, first)
                 } else {
                     (first, second)
                 };
                 alive[drop] = false;
-                report.metamers.push(Metamer { kept: kept[keep].name.clone(), dropped: kept[drop].name.clone(), distance: d });
+                report.metamers.push(Metamer {
+                    kept: kept[keep].name.clone(),
+                    dropped: kept[drop].name.clone(),
+                    distance: d,
+                });
             }
         }
     }
-    let kept: Vec<Candidate> = kept.into_iter().zip(alive).filter(|(_, a)| *a).map(|(p, _)| p).collect();
+    let kept: Vec<Candidate> = kept
+        .into_iter()
+        .zip(alive)
+        .filter(|(_, a)| *a)
+        .map(|(p, _)| p)
+        .collect();
 
     // Leaf depth: the cell holding p must stay clear of every other constraint's cell (h ≤ nn/3),
     // and the measured spectrum's family must be a valid reflectance on the cell's corners.
@@ -905,13 +1077,20 @@ fn place_constraints(
             let (o, size) = cell_box(c.p, d);
             let corners: Vec<u64> = (0..8u32)
                 .map(|k| {
-                    let v = [o[0] + (k & 1) * size, o[1] + ((k >> 1) & 1) * size, o[2] + ((k >> 2) & 1) * size];
+                    let v = [
+                        o[0] + (k & 1) * size,
+                        o[1] + ((k >> 1) & 1) * size,
+                        o[2] + ((k >> 2) & 1) * size,
+                    ];
                     v[0] as u64 | (v[1] as u64) << 21 | (v[2] as u64) << 42
                 })
                 .collect();
             if let Some(&other) = corners.iter().find_map(|k| owner.get(k)) {
                 let reason = format!("collides with {} at depth {d}", out.0[other].name);
-                report.rejected.push(Rejection { name: c.name.clone(), reason });
+                report.rejected.push(Rejection {
+                    name: c.name.clone(),
+                    reason,
+                });
                 continue;
             }
             for k in corners {
@@ -922,10 +1101,19 @@ fn place_constraints(
         }
         out
     };
-    let boxes: Vec<(Lattice, u32)> = kept.iter().zip(&depths).map(|(c, &d)| cell_box(c.p, d)).collect();
+    let boxes: Vec<(Lattice, u32)> = kept
+        .iter()
+        .zip(&depths)
+        .map(|(c, &d)| cell_box(c.p, d))
+        .collect();
     let gaps = nearest_box_gaps(&boxes);
-    let radii: Vec<f64> = gaps.iter().map(|&g| config.influence.min(g as f64 / SCALE as f64)).collect();
-    let chosen: Vec<usize> = (0..kept.len()).filter(|&k| keep(boxes[k], (radii[k] * SCALE as f64) as u32)).collect();
+    let radii: Vec<f64> = gaps
+        .iter()
+        .map(|&g| config.influence.min(g as f64 / SCALE as f64))
+        .collect();
+    let chosen: Vec<usize> = (0..kept.len())
+        .filter(|&k| keep(boxes[k], (radii[k] * SCALE as f64) as u32))
+        .collect();
 
     // Representation (sufficient moments or samples) of the kept ones.
     let judges = judges();
@@ -938,7 +1126,12 @@ fn place_constraints(
             if n % 64 == 0 {
                 progress(Stage::Constraints, n, total);
             }
-            sufficient(&kept[k].measured, &judges, config.coefficient_threshold, config.coefficient_cap)
+            sufficient(
+                &kept[k].measured,
+                &judges,
+                config.coefficient_threshold,
+                config.coefficient_cap,
+            )
         })
         .collect();
     progress(Stage::Constraints, total, total);
@@ -947,8 +1140,16 @@ fn place_constraints(
         let c = &kept[k];
         let count = r.representation.coefficient_count().unwrap_or(0);
         *report.coefficient_histogram.entry(count).or_default() += 1;
-        if report.worst_representation.as_ref().is_none_or(|w| r.worst_delta_e > w.1) {
-            report.worst_representation = Some((c.name.clone(), r.worst_delta_e, r.worst_illuminant.to_string()));
+        if report
+            .worst_representation
+            .as_ref()
+            .is_none_or(|w| r.worst_delta_e > w.1)
+        {
+            report.worst_representation = Some((
+                c.name.clone(),
+                r.worst_delta_e,
+                r.worst_illuminant.to_string(),
+            ));
         }
         stored.push(StoredConstraint {
             name: c.name.clone(),
@@ -1034,7 +1235,11 @@ fn nearest_box_gaps(boxes: &[(Lattice, u32)]) -> Vec<u32> {
 fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
     let (o, size) = cell_box(p, depth);
     (0..8u32).all(|c| {
-        let v = [o[0] + (c & 1) * size, o[1] + ((c >> 1) & 1) * size, o[2] + ((c >> 2) & 1) * size];
+        let v = [
+            o[0] + (c & 1) * size,
+            o[1] + ((c >> 1) & 1) * size,
+            o[2] + ((c >> 2) & 1) * size,
+        ];
         fam.fits_at(DVec3::from_array(v.map(|x| x as f64 / SCALE as f64)))
     })
 }
@@ -1044,7 +1249,12 @@ fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
 fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
     let geo: Vec<((Lattice, u32), u32)> = constraints
         .iter()
-        .map(|c| (cell_box(DVec3::from_array(c.rgb), c.depth as u32), (c.radius * SCALE as f64) as u32))
+        .map(|c| {
+            (
+                cell_box(DVec3::from_array(c.rgb), c.depth as u32),
+                (c.radius * SCALE as f64) as u32,
+            )
+        })
         .collect();
     // Bucket constraints by the base cells their influence box overlaps.
     let cells = 1u32 << base_depth;
@@ -1056,7 +1266,10 @@ fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
         for z in lo[2]..=hi[2].min(cells - 1) {
             for y in lo[1]..=hi[1].min(cells - 1) {
                 for x in lo[0]..=hi[0].min(cells - 1) {
-                    buckets.entry(x + cells * (y + cells * z)).or_default().push(k);
+                    buckets
+                        .entry(x + cells * (y + cells * z))
+                        .or_default()
+                        .push(k);
                 }
             }
         }
@@ -1066,7 +1279,9 @@ fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
             return true;
         }
         let b = o.map(|v| v / unit);
-        let Some(list) = buckets.get(&(b[0] + cells * (b[1] + cells * b[2]))) else { return false };
+        let Some(list) = buckets.get(&(b[0] + cells * (b[1] + cells * b[2]))) else {
+            return false;
+        };
         let size = SCALE >> d;
         let node = (o, size);
         if list.iter().any(|&k| geo[k].0 == node) {
@@ -1096,7 +1311,8 @@ fn vertex_spectra(
     let side = n + 1;
     let base_at = |v: Lattice| -> Samples {
         let cell = v.map(|x| ((x / unit) as usize).min(n - 1));
-        let t = std::array::from_fn(|a| ((v[a] - cell[a] as u32 * unit) as f64 / unit as f64) as f32);
+        let t =
+            std::array::from_fn(|a| ((v[a] - cell[a] as u32 * unit) as f64 / unit as f64) as f32);
         let w = trilinear_weights(t);
         let mut out = [0.0; N_SAMPLES];
         for (c, &wc) in w.iter().enumerate() {
@@ -1147,27 +1363,31 @@ fn vertex_spectra(
 
     let verts = tree.vertices();
     let mut spectra = vec![[0u16; N_SAMPLES]; verts.len()];
-    spectra.par_iter_mut().enumerate().filter(|(v, _)| needed[*v]).for_each(|(v, out)| {
-        let pos = verts[v];
-        let b = base_at(pos);
-        let value = match influenced.get(&(v as u32)) {
-            None => b,
-            Some(list) => {
-                let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
-                let total: f64 = list.iter().map(|(_, w)| w).sum();
-                let norm = total.max(1.0);
-                let mut target = b;
-                for &(k, w) in list {
-                    let f = families[k as usize].at(x);
-                    for i in 0..N_SAMPLES {
-                        target[i] += (w / norm) * (f[i] - b[i]);
+    spectra
+        .par_iter_mut()
+        .enumerate()
+        .filter(|(v, _)| needed[*v])
+        .for_each(|(v, out)| {
+            let pos = verts[v];
+            let b = base_at(pos);
+            let value = match influenced.get(&(v as u32)) {
+                None => b,
+                Some(list) => {
+                    let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
+                    let total: f64 = list.iter().map(|(_, w)| w).sum();
+                    let norm = total.max(1.0);
+                    let mut target = b;
+                    for &(k, w) in list {
+                        let f = families[k as usize].at(x);
+                        for i in 0..N_SAMPLES {
+                            target[i] += (w / norm) * (f[i] - b[i]);
+                        }
                     }
+                    bounded_mix(&b, &target).0
                 }
-                bounded_mix(&b, &target).0
-            }
-        };
-        *out = quantize(&value);
-    });
+            };
+            *out = quantize(&value);
+        });
 
     // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on.
     let mut min_depth = vec![u8::MAX; verts.len()];
@@ -1176,8 +1396,9 @@ fn vertex_spectra(
             min_depth[c as usize] = min_depth[c as usize].min(l.depth);
         }
     }
-    let mut order: Vec<u32> =
-        (0..verts.len() as u32).filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth).collect();
+    let mut order: Vec<u32> = (0..verts.len() as u32)
+        .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
+        .collect();
     order.sort_by_key(|&v| min_depth[v as usize]);
     for v in order {
         let pos = verts[v as usize];
@@ -1219,7 +1440,9 @@ fn blend8(spectra: &[Stored], corners: &[u32; 8], w: &[f32; 8], out: &mut [f32; 
     let c: [&Stored; 8] = std::array::from_fn(|i| &spectra[corners[i] as usize]);
     for i in 0..N_SAMPLES {
         let v = |k: usize| c[k][i] as f32;
-        out[i] = (w[0] * v(0) + w[1] * v(1)) + (w[2] * v(2) + w[3] * v(3)) + ((w[4] * v(4) + w[5] * v(5)) + (w[6] * v(6) + w[7] * v(7)));
+        out[i] = (w[0] * v(0) + w[1] * v(1))
+            + (w[2] * v(2) + w[3] * v(3))
+            + ((w[4] * v(4) + w[5] * v(5)) + (w[6] * v(6) + w[7] * v(7)));
     }
 }
 
@@ -1270,7 +1493,10 @@ mod tests {
     }
 
     fn small(constraints: &[Constraint]) -> Model {
-        let config = FitConfig { base_depth: 3, ..Default::default() };
+        let config = FitConfig {
+            base_depth: 3,
+            ..Default::default()
+        };
         Model::fit(&config, constraints, &|_, _, _| {}).unwrap()
     }
 
@@ -1282,10 +1508,19 @@ mod tests {
     fn unconstrained_round_trip_is_exact_in_rgb() {
         let m = small(&[]);
         let mut s = [0f32; N_SAMPLES];
-        for rgb in [[0.2, 0.4, 0.6], [0.9, 0.1, 0.05], [0.001, 0.002, 0.0], [1.0, 1.0, 1.0], [0.0, 0.0, 0.0]] {
+        for rgb in [
+            [0.2, 0.4, 0.6],
+            [0.9, 0.1, 0.05],
+            [0.001, 0.002, 0.0],
+            [1.0, 1.0, 1.0],
+            [0.0, 0.0, 0.0],
+        ] {
             m.uplift(rgb, &mut s);
             let back = m.space().rgb_f32(&s);
-            assert!((back - DVec3::from_array(rgb)).abs().max_element() < 2e-6, "{rgb:?} → {back}");
+            assert!(
+                (back - DVec3::from_array(rgb)).abs().max_element() < 2e-6,
+                "{rgb:?} → {back}"
+            );
             assert!(s.iter().all(|v| (0.0..=1.0).contains(v)));
         }
     }
@@ -1326,12 +1561,19 @@ mod tests {
             let x = (p - dir * 0.1 + dir * (k as f64 * step)).clamp(DVec3::ZERO, DVec3::ONE);
             m.uplift(x.to_array(), &mut s);
             if k > 0 {
-                let d = s.iter().zip(&prev).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+                let d = s
+                    .iter()
+                    .zip(&prev)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f32::max);
                 worst = worst.max(d);
             }
             prev = s;
         }
-        assert!(worst < 2e-3, "largest jump between queries 1e-6 apart: {worst}");
+        assert!(
+            worst < 2e-3,
+            "largest jump between queries 1e-6 apart: {worst}"
+        );
     }
 
     #[test]
@@ -1345,16 +1587,31 @@ mod tests {
             back.uplift(rgb, &mut b);
             assert_eq!(a, b);
         }
-        assert!(matches!(Model::from_bytes(&bytes[..bytes.len() / 2]), Err(ModelError::Truncated(_))));
-        assert!(matches!(Model::from_bytes(&bytes[..10]), Err(ModelError::Truncated(_))));
+        assert!(matches!(
+            Model::from_bytes(&bytes[..bytes.len() / 2]),
+            Err(ModelError::Truncated(_))
+        ));
+        assert!(matches!(
+            Model::from_bytes(&bytes[..10]),
+            Err(ModelError::Truncated(_))
+        ));
         let mut flipped = bytes.clone();
         let last = flipped.len() - 7;
         flipped[last] ^= 0x40;
-        assert!(matches!(Model::from_bytes(&flipped), Err(ModelError::Checksum)));
-        assert!(matches!(Model::from_bytes(b"P6 not a model at all"), Err(ModelError::NotAModel)));
+        assert!(matches!(
+            Model::from_bytes(&flipped),
+            Err(ModelError::Checksum)
+        ));
+        assert!(matches!(
+            Model::from_bytes(b"P6 not a model at all"),
+            Err(ModelError::NotAModel)
+        ));
         let mut version = bytes.clone();
         version[8] = 99;
-        assert!(matches!(Model::from_bytes(&version), Err(ModelError::Version { found: 99 })));
+        assert!(matches!(
+            Model::from_bytes(&version),
+            Err(ModelError::Version { found: 99 })
+        ));
         let mut extra = bytes;
         extra.push(0);
         assert!(Model::from_bytes(&extra).is_err());
@@ -1362,17 +1619,33 @@ mod tests {
 
     #[test]
     fn scene_model_matches_the_full_model_inside_and_falls_back_outside() {
-        let given = [chip("a", bumpy), chip("b", |l| (bumpy(l) * 0.6).min(1.0)), chip("c", |l| 0.8 - 0.5 * bumpy(l))];
-        let config = FitConfig { base_depth: 4, ..Default::default() };
+        let given = [
+            chip("a", bumpy),
+            chip("b", |l| (bumpy(l) * 0.6).min(1.0)),
+            chip("c", |l| 0.8 - 0.5 * bumpy(l)),
+        ];
+        let config = FitConfig {
+            base_depth: 4,
+            ..Default::default()
+        };
         let full = Model::fit(&config, &given, &|_, _, _| {}).unwrap();
         let pa = full.constraint_rgb(0).unwrap();
         // A scene around constraint "a": colours within 0.02 of it.
         let colours: Vec<[f64; 3]> = crate::evaluate::random_rgb(500, 5)
             .into_iter()
-            .map(|r| (pa + (DVec3::from_array(r) - 0.5) * 0.04).clamp(DVec3::ZERO, DVec3::ONE).to_array())
+            .map(|r| {
+                (pa + (DVec3::from_array(r) - 0.5) * 0.04)
+                    .clamp(DVec3::ZERO, DVec3::ONE)
+                    .to_array()
+            })
             .collect();
         for outside in [OutsidePolicy::Sigmoid, OutsidePolicy::Error] {
-            let scene = Scene { colours: &colours, texels8: &[], keep_all_constraints: false, outside };
+            let scene = Scene {
+                colours: &colours,
+                texels8: &[],
+                keep_all_constraints: false,
+                outside,
+            };
             let m = Model::fit_scene(&config, &given, &scene, &|_, _, _| {}).unwrap();
             let rep = m.data().report.scene.clone().unwrap();
             assert!(rep.modelled_cells < rep.total_cells / 8, "{rep:?}");
@@ -1382,15 +1655,23 @@ mod tests {
                 let hit = m.uplift(*c, &mut a);
                 full.uplift(*c, &mut b);
                 assert!(hit.modelled);
-                let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+                let d = a
+                    .iter()
+                    .zip(&b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f32::max);
                 assert!(d <= 1e-4, "{c:?}: {d}");
             }
             // Far away: outside the region.
-            let far = (DVec3::ONE - pa).clamp(DVec3::splat(0.05), DVec3::splat(0.95)).to_array();
+            let far = (DVec3::ONE - pa)
+                .clamp(DVec3::splat(0.05), DVec3::splat(0.95))
+                .to_array();
             let hit = m.uplift(far, &mut a);
             assert!(!hit.modelled);
             match outside {
-                OutsidePolicy::Sigmoid => assert!((m.space().rgb_f32(&a) - DVec3::from_array(far)).length() < 1e-4),
+                OutsidePolicy::Sigmoid => {
+                    assert!((m.space().rgb_f32(&a) - DVec3::from_array(far)).length() < 1e-4)
+                }
                 OutsidePolicy::Error => assert!(a.iter().all(|v| *v == 0.0)),
             }
             // The file keeps the region and the policy.
@@ -1403,12 +1684,30 @@ mod tests {
     #[test]
     fn bad_settings_are_errors() {
         for config in [
-            FitConfig { base_depth: 0, ..Default::default() },
-            FitConfig { base_depth: 9, ..Default::default() },
-            FitConfig { influence: 0.0, ..Default::default() },
-            FitConfig { fit: FitOptions { threshold: f64::NAN, max_iters: 5 }, ..Default::default() },
+            FitConfig {
+                base_depth: 0,
+                ..Default::default()
+            },
+            FitConfig {
+                base_depth: 9,
+                ..Default::default()
+            },
+            FitConfig {
+                influence: 0.0,
+                ..Default::default()
+            },
+            FitConfig {
+                fit: FitOptions {
+                    threshold: f64::NAN,
+                    max_iters: 5,
+                },
+                ..Default::default()
+            },
         ] {
-            assert!(matches!(Model::fit(&config, &[], &|_, _, _| {}), Err(ModelError::Config(_))));
+            assert!(matches!(
+                Model::fit(&config, &[], &|_, _, _| {}),
+                Err(ModelError::Config(_))
+            ));
         }
     }
 }
@@ -1454,7 +1753,12 @@ mod sparse {
                 values.push(*x);
             }
         }
-        Packed { len: v.len() as u64, fitted, values }.serialize(s)
+        Packed {
+            len: v.len() as u64,
+            fitted,
+            values,
+        }
+        .serialize(s)
     }
 
     pub fn deserialize<'de, T: Entry, D: Deserializer<'de>>(d: D) -> Result<Vec<T>, D::Error> {
@@ -1467,7 +1771,9 @@ mod sparse {
         let mut values = p.values.into_iter();
         for (i, slot) in out.iter_mut().enumerate() {
             if p.fitted[i / 64] >> (i % 64) & 1 == 1 {
-                *slot = values.next().ok_or_else(|| serde::de::Error::custom("sparse array: too few values"))?;
+                *slot = values
+                    .next()
+                    .ok_or_else(|| serde::de::Error::custom("sparse array: too few values"))?;
             }
         }
         if values.next().is_some() {

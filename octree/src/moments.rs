@@ -165,7 +165,10 @@ mod tests {
                 assert!((c[0] - r).abs() < 1e-12);
                 assert!(c[1..].iter().all(|v| v.abs() < 1e-12), "{c:?}");
                 let s = reconstruct(&c).unwrap();
-                assert!(s.iter().all(|v| (v - r).abs() < 1e-9), "r={r} count={count}");
+                assert!(
+                    s.iter().all(|v| (v - r).abs() < 1e-9),
+                    "r={r} count={count}"
+                );
             }
         }
     }
@@ -196,7 +199,12 @@ mod tests {
                 }
             }
             for j in 0..count {
-                assert!((back[j] - c[j]).abs() < 2e-4, "count {count} j {j}: {} vs {}", back[j], c[j]);
+                assert!(
+                    (back[j] - c[j]).abs() < 2e-4,
+                    "count {count} j {j}: {} vs {}",
+                    back[j],
+                    c[j]
+                );
             }
         }
     }
@@ -206,7 +214,10 @@ mod tests {
         let s = smooth(0.4, 0.35, 2.1);
         let err = |count| {
             let r = reconstruct(&coefficients(&s, count)).unwrap();
-            r.iter().zip(&s).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+            r.iter()
+                .zip(&s)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
         };
         assert!(err(6) < err(3));
         assert!(err(16) < err(6));

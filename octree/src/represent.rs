@@ -29,7 +29,9 @@ impl Representation {
     /// The spectrum on the standard grid.
     pub fn spectrum(&self) -> Result<Samples, RepresentationError> {
         match self {
-            Representation::Moments(c) => reconstruct(c).map_err(|_| RepresentationError::NotBounded),
+            Representation::Moments(c) => {
+                reconstruct(c).map_err(|_| RepresentationError::NotBounded)
+            }
             Representation::Samples(v) => {
                 if v.len() != N_SAMPLES || !v.iter().all(|x| (0.0..=1.0).contains(x)) {
                     return Err(RepresentationError::BadSamples(v.len()));
@@ -95,13 +97,23 @@ pub fn sufficient(s: &Samples, judges: &[Colorimeter], threshold: f64, cap: usiz
         let Ok(rec) = reconstruct(&c) else { continue };
         let (de, ill) = worst_delta_e(s, &rec, judges);
         if de <= threshold {
-            return Represented { representation: Representation::Moments(c), spectrum: rec, worst_delta_e: de, worst_illuminant: ill };
+            return Represented {
+                representation: Representation::Moments(c),
+                spectrum: rec,
+                worst_delta_e: de,
+                worst_illuminant: ill,
+            };
         }
     }
     let exact: Vec<f32> = s.iter().map(|&v| v.clamp(0.0, 1.0) as f32).collect();
     let spectrum = std::array::from_fn(|i| exact[i] as f64);
     let (de, ill) = worst_delta_e(s, &spectrum, judges);
-    Represented { representation: Representation::Samples(exact), spectrum, worst_delta_e: de, worst_illuminant: ill }
+    Represented {
+        representation: Representation::Samples(exact),
+        spectrum,
+        worst_delta_e: de,
+        worst_illuminant: ill,
+    }
 }
 
 #[cfg(test)]
@@ -111,9 +123,14 @@ mod tests {
     #[test]
     fn smooth_spectrum_needs_few_coefficients() {
         // A smooth bump; a linear ramp would not do: mirrored, it has kinks at both ends.
-        let s: Samples = std::array::from_fn(|i| 0.4 + 0.15 * (std::f64::consts::PI * i as f64 / 80.0).cos());
+        let s: Samples =
+            std::array::from_fn(|i| 0.4 + 0.15 * (std::f64::consts::PI * i as f64 / 80.0).cos());
         let r = sufficient(&s, &judges(), 0.05, 31);
-        assert!(r.representation.coefficient_count().unwrap() <= 8, "{:?}", r.representation.len());
+        assert!(
+            r.representation.coefficient_count().unwrap() <= 8,
+            "{:?}",
+            r.representation.len()
+        );
         assert!(r.worst_delta_e <= 0.05);
     }
 

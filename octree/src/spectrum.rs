@@ -44,7 +44,9 @@ pub struct WavelengthGrid {
 pub enum GridError {
     #[error("wavelength grid must be written start:end:step (e.g. 380:780:5), got {0:?}")]
     Syntax(String),
-    #[error("wavelength grid {start}:{end}:{step} must satisfy 380 <= start <= end <= 780 and step > 0")]
+    #[error(
+        "wavelength grid {start}:{end}:{step} must satisfy 380 <= start <= end <= 780 and step > 0"
+    )]
     Range { start: f64, end: f64, step: f64 },
     #[error("wavelength grid has {0} samples; at most 4001 are allowed")]
     TooMany(usize),
@@ -52,7 +54,11 @@ pub enum GridError {
 
 impl Default for WavelengthGrid {
     fn default() -> Self {
-        WavelengthGrid { start: LAMBDA_MIN, end: LAMBDA_MAX, step: LAMBDA_STEP }
+        WavelengthGrid {
+            start: LAMBDA_MIN,
+            end: LAMBDA_MAX,
+            step: LAMBDA_STEP,
+        }
     }
 }
 
@@ -77,7 +83,11 @@ impl WavelengthGrid {
         if parts.len() != 3 {
             return Err(GridError::Syntax(text.to_string()));
         }
-        let num = |s: &str| s.trim().parse::<f64>().map_err(|_| GridError::Syntax(text.to_string()));
+        let num = |s: &str| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| GridError::Syntax(text.to_string()))
+        };
         Self::new(num(parts[0])?, num(parts[1])?, num(parts[2])?)
     }
 
@@ -98,7 +108,9 @@ impl WavelengthGrid {
 
     /// The wavelengths of this grid, nm.
     pub fn wavelengths(&self) -> Vec<f64> {
-        (0..self.len()).map(|i| self.start + self.step * i as f64).collect()
+        (0..self.len())
+            .map(|i| self.start + self.step * i as f64)
+            .collect()
     }
 
     /// Resamples a standard-grid spectrum onto this grid by linear interpolation, appending to `out`.

@@ -67,7 +67,11 @@ impl Octree {
                 shape.push(1);
                 let h = SCALE >> (d + 1);
                 for c in 0..8u32 {
-                    let child = [o[0] + (c & 1) * h, o[1] + ((c >> 1) & 1) * h, o[2] + ((c >> 2) & 1) * h];
+                    let child = [
+                        o[0] + (c & 1) * h,
+                        o[1] + ((c >> 1) & 1) * h,
+                        o[2] + ((c >> 2) & 1) * h,
+                    ];
                     walk(child, d + 1, split, shape);
                 }
             } else {
@@ -105,7 +109,11 @@ impl Octree {
     /// Rebuilds a tree from [`Octree::shape`] bytes; `None` when they are not a well-formed shape
     /// (wrong length, bytes other than 0/1, or deeper than [`MAX_DEPTH`]).
     pub fn from_shape(shape: &[u8]) -> Option<Octree> {
-        let mut t = Octree { nodes: vec![0], leaves: vec![], vertices: vec![] };
+        let mut t = Octree {
+            nodes: vec![0],
+            leaves: vec![],
+            vertices: vec![],
+        };
         let mut vmap: HashMap<u64, u32> = HashMap::new();
         // Stack of (node index, origin, depth) still to be read, in pre-order.
         let mut stack = vec![(0usize, [0u32; 3], 0u32)];
@@ -119,7 +127,11 @@ impl Octree {
                     let mut corners = [0u32; 8];
                     for (c, slot) in corners.iter_mut().enumerate() {
                         let c = c as u32;
-                        let p = [o[0] + (c & 1) * size, o[1] + ((c >> 1) & 1) * size, o[2] + ((c >> 2) & 1) * size];
+                        let p = [
+                            o[0] + (c & 1) * size,
+                            o[1] + ((c >> 1) & 1) * size,
+                            o[2] + ((c >> 2) & 1) * size,
+                        ];
                         let next = t.vertices.len() as u32;
                         *slot = *vmap.entry(key(p)).or_insert_with(|| {
                             t.vertices.push(p);
@@ -127,7 +139,10 @@ impl Octree {
                         });
                     }
                     t.nodes[n] = LEAF_BIT | t.leaves.len() as u32;
-                    t.leaves.push(Leaf { corners, depth: d as u8 });
+                    t.leaves.push(Leaf {
+                        corners,
+                        depth: d as u8,
+                    });
                 }
                 1 if d < MAX_DEPTH => {
                     let first = t.nodes.len();
@@ -135,7 +150,11 @@ impl Octree {
                     t.nodes.extend([0; 8]);
                     let h = SCALE >> (d + 1);
                     for c in (0..8u32).rev() {
-                        let child = [o[0] + (c & 1) * h, o[1] + ((c >> 1) & 1) * h, o[2] + ((c >> 2) & 1) * h];
+                        let child = [
+                            o[0] + (c & 1) * h,
+                            o[1] + ((c >> 1) & 1) * h,
+                            o[2] + ((c >> 2) & 1) * h,
+                        ];
                         stack.push((first + c as usize, child, d + 1));
                     }
                 }
@@ -182,7 +201,8 @@ impl Octree {
         let (leaf, origin) = self.leaf_of_cell(cell);
         let size = (SCALE >> self.leaves[leaf as usize].depth) as f64;
         let t = std::array::from_fn(|a| {
-            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin[a] as f64) / size).clamp(0.0, 1.0) as f32
+            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin[a] as f64) / size).clamp(0.0, 1.0)
+                as f32
         });
         Location { leaf, t }
     }
@@ -232,7 +252,11 @@ impl Octree {
             } else {
                 let h = size / 2;
                 for c in 0..8u32 {
-                    let child = [o[0] + (c & 1) * h, o[1] + ((c >> 1) & 1) * h, o[2] + ((c >> 2) & 1) * h];
+                    let child = [
+                        o[0] + (c & 1) * h,
+                        o[1] + ((c >> 1) & 1) * h,
+                        o[2] + ((c >> 2) & 1) * h,
+                    ];
                     stack.push((v as usize + c as usize, child, d + 1));
                 }
             }
@@ -324,7 +348,10 @@ mod tests {
         // Vertex at (1/2, 1/4, 1/4) lies on the face between the fine octant and a coarse leaf.
         let v = [SCALE / 2, SCALE / 4, SCALE / 4];
         let around = t.leaves_around(v);
-        let depths: Vec<u8> = around.iter().map(|&l| t.leaves()[l as usize].depth).collect();
+        let depths: Vec<u8> = around
+            .iter()
+            .map(|&l| t.leaves()[l as usize].depth)
+            .collect();
         assert!(depths.contains(&1) && depths.contains(&2), "{depths:?}");
     }
 

@@ -5,9 +5,16 @@ use std::path::PathBuf;
 /// Path of a binary built by `cargo test --workspace` (next to the test executable's `deps/`).
 pub fn binary(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(|d| d.parent()).expect("target profile directory");
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target profile directory");
     let path = dir.join(name);
-    assert!(path.exists(), "{} not built; run the tests with `cargo test --workspace`", path.display());
+    assert!(
+        path.exists(),
+        "{} not built; run the tests with `cargo test --workspace`",
+        path.display()
+    );
     path
 }
 
@@ -20,8 +27,16 @@ impl Scratch {
         use std::sync::atomic::{AtomicUsize, Ordering};
         static N: AtomicUsize = AtomicUsize::new(0);
         let exe = std::env::current_exe().expect("test executable path");
-        let base = exe.parent().and_then(|d| d.parent()).expect("target dir").join("scratch");
-        let dir = base.join(format!("{name}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
+        let base = exe
+            .parent()
+            .and_then(|d| d.parent())
+            .expect("target dir")
+            .join("scratch");
+        let dir = base.join(format!(
+            "{name}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("create scratch dir");
         Scratch(dir)

@@ -8,7 +8,10 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
 fn uplift(args: &[&str]) -> Output {
-    Command::new(binary("uplift")).args(args).output().expect("run uplift")
+    Command::new(binary("uplift"))
+        .args(args)
+        .output()
+        .expect("run uplift")
 }
 
 fn uplift_stdin(args: &[&str], input: &str) -> Output {
@@ -39,7 +42,16 @@ fn model() -> &'static Path {
     let (_, path) = MODEL.get_or_init(|| {
         let dir = Scratch::new("cli-model");
         let path = dir.0.join("tcs.uplift");
-        let out = uplift(&["fit", "--out", path.to_str().unwrap(), "--depth", "3", "--atlas", "tcs", "--quiet"]);
+        let out = uplift(&[
+            "fit",
+            "--out",
+            path.to_str().unwrap(),
+            "--depth",
+            "3",
+            "--atlas",
+            "tcs",
+            "--quiet",
+        ]);
         assert!(out.status.success(), "fit failed: {}", text(&out.stderr));
         (dir, path)
     });
@@ -52,12 +64,22 @@ fn fit_reports_and_inspect_describes_the_model() {
     let path = dir.0.join("m.uplift");
     let report = dir.0.join("report.json");
     let out = uplift(&[
-        "fit", "--out", path.to_str().unwrap(), "--depth", "2", "--atlas", "tcs", "--report", report.to_str().unwrap(), "--quiet",
+        "fit",
+        "--out",
+        path.to_str().unwrap(),
+        "--depth",
+        "2",
+        "--atlas",
+        "tcs",
+        "--report",
+        report.to_str().unwrap(),
+        "--quiet",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let err = text(&out.stderr);
     assert!(err.contains("fitted 125 base points"), "{err}");
-    let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(rep["report"]["constraints_given"], 14);
     assert!(rep["file_bytes"].as_u64().unwrap() > 1000);
 
@@ -75,16 +97,37 @@ fn fit_reports_and_inspect_describes_the_model() {
 #[test]
 fn query_answers_each_line_in_order() {
     let m = model().to_str().unwrap();
-    let out = uplift_stdin(&["query", "--model", m, "--encoding", "linear"], "0.2 0.4 0.6\n\n# grey next\n0.5,0.5,0.5\n1 1 1\n0 0 0\n");
+    let out = uplift_stdin(
+        &["query", "--model", m, "--encoding", "linear"],
+        "0.2 0.4 0.6\n\n# grey next\n0.5,0.5,0.5\n1 1 1\n0 0 0\n",
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let lines: Vec<Vec<f32>> = text(&out.stdout).lines().map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let lines: Vec<Vec<f32>> = text(&out.stdout)
+        .lines()
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(lines.len(), 4);
-    assert!(lines.iter().all(|l| l.len() == 81 && l.iter().all(|v| (0.0..=1.0).contains(v))));
-    assert!(lines[1].iter().all(|v| (v - 0.5).abs() < 1e-3), "grey uplifts to a flat spectrum");
+    assert!(lines
+        .iter()
+        .all(|l| l.len() == 81 && l.iter().all(|v| (0.0..=1.0).contains(v))));
+    assert!(
+        lines[1].iter().all(|v| (v - 0.5).abs() < 1e-3),
+        "grey uplifts to a flat spectrum"
+    );
     assert!(lines[2].iter().all(|v| (v - 1.0).abs() < 1e-6));
     assert!(lines[3].iter().all(|v| v.abs() < 1e-6));
 
-    let out = uplift_stdin(&["query", "--model", m, "--wavelengths", "400:700:10", "--header"], "0.2 0.4 0.6\n");
+    let out = uplift_stdin(
+        &[
+            "query",
+            "--model",
+            m,
+            "--wavelengths",
+            "400:700:10",
+            "--header",
+        ],
+        "0.2 0.4 0.6\n",
+    );
     let t = text(&out.stdout);
     let mut it = t.lines();
     assert_eq!(it.next().unwrap().split(',').count(), 31);
@@ -97,7 +140,10 @@ fn query_names_the_bad_line() {
     for (input, needle) in [
         ("0.1 0.2 0.3\n0.2 0.4\n", "line 2: expected 3 values"),
         ("0.2 nan 0.3\n", "line 1: NaN"),
-        ("0.1 0.1 0.1\n0.1 0.1 0.1\n1.2 0 0\n", "line 3: r = 1.2 lies outside"),
+        (
+            "0.1 0.1 0.1\n0.1 0.1 0.1\n1.2 0 0\n",
+            "line 3: r = 1.2 lies outside",
+        ),
         ("0.1 x 0.3\n", "line 1: \"x\" is not a number"),
         ("-0.5 0 0\n", "line 1: r = -0.5"),
     ] {
@@ -106,14 +152,23 @@ fn query_names_the_bad_line() {
         let err = text(&out.stderr);
         assert!(err.contains(needle), "{input:?}: {err}");
         // Lines before the bad one were answered.
-        let good = input.lines().take_while(|l| !l.contains(needle.split(':').next().unwrap())).count();
+        let good = input
+            .lines()
+            .take_while(|l| !l.contains(needle.split(':').next().unwrap()))
+            .count();
         assert!(text(&out.stdout).lines().count() <= good);
     }
-    let out = uplift_stdin(&["query", "--model", m, "--clamp"], "1.2 0 0\n0.5 0.5 0.5\n");
+    let out = uplift_stdin(
+        &["query", "--model", m, "--clamp"],
+        "1.2 0 0\n0.5 0.5 0.5\n",
+    );
     assert!(out.status.success());
     assert_eq!(text(&out.stdout).lines().count(), 2);
     assert!(text(&out.stderr).contains("clamped 1 line"));
-    let out = uplift_stdin(&["query", "--model", m, "--encoding", "srgb8"], "255 0 0\n12 200 7\n");
+    let out = uplift_stdin(
+        &["query", "--model", m, "--encoding", "srgb8"],
+        "255 0 0\n12 200 7\n",
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
     let out = uplift_stdin(&["query", "--model", m, "--encoding", "srgb8"], "2.5 0 0\n");
     assert_eq!(out.status.code(), Some(2));
@@ -161,13 +216,21 @@ fn damaged_model_files_are_clear_errors() {
     let bytes = std::fs::read(model()).unwrap();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("truncated", bytes[..bytes.len() / 3].to_vec(), "truncated"),
-        ("flipped", {
-            let mut b = bytes.clone();
-            let i = b.len() - 100;
-            b[i] ^= 1;
-            b
-        }, "checksum"),
-        ("foreign", b"{\"not\": \"a model\"}".to_vec(), "not an uplift model file"),
+        (
+            "flipped",
+            {
+                let mut b = bytes.clone();
+                let i = b.len() - 100;
+                b[i] ^= 1;
+                b
+            },
+            "checksum",
+        ),
+        (
+            "foreign",
+            b"{\"not\": \"a model\"}".to_vec(),
+            "not an uplift model file",
+        ),
         ("empty", vec![], "not an uplift model file"),
     ];
     for (name, data, needle) in cases {
@@ -175,7 +238,11 @@ fn damaged_model_files_are_clear_errors() {
         std::fs::write(&p, data).unwrap();
         let out = uplift(&["inspect", p.to_str().unwrap()]);
         assert_eq!(out.status.code(), Some(2), "{name}");
-        assert!(text(&out.stderr).contains(needle), "{name}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stderr).contains(needle),
+            "{name}: {}",
+            text(&out.stderr)
+        );
         let out = uplift_stdin(&["query", "--model", p.to_str().unwrap()], "0.1 0.2 0.3\n");
         assert_eq!(out.status.code(), Some(2), "{name}");
     }
@@ -194,42 +261,113 @@ fn bad_constraint_files_are_reported_or_refused() {
     let csv = [
         format!("name,{}", header.join(",")),
         row("good", &|i| format!("{:.4}", 0.2 + 0.5 * i as f64 / 80.0)),
-        row("has-nan", &|i| if i == 40 { "nan".into() } else { "0.3".into() }),
-        row("negative", &|i| if i == 3 { "-0.4".into() } else { "0.3".into() }),
-        row("too-bright", &|i| if i == 60 { "1.3".into() } else { "0.3".into() }),
+        row("has-nan", &|i| {
+            if i == 40 {
+                "nan".into()
+            } else {
+                "0.3".into()
+            }
+        }),
+        row("negative", &|i| {
+            if i == 3 {
+                "-0.4".into()
+            } else {
+                "0.3".into()
+            }
+        }),
+        row("too-bright", &|i| {
+            if i == 60 {
+                "1.3".into()
+            } else {
+                "0.3".into()
+            }
+        }),
     ]
     .join("\n");
     let file = dir.0.join("set.csv");
     std::fs::write(&file, csv).unwrap();
     let out_model = dir.0.join("m.uplift");
-    let out = uplift(&["fit", "--out", out_model.to_str().unwrap(), "--depth", "2", "--constraints", file.to_str().unwrap(), "--quiet"]);
+    let out = uplift(&[
+        "fit",
+        "--out",
+        out_model.to_str().unwrap(),
+        "--depth",
+        "2",
+        "--constraints",
+        file.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let err = text(&out.stderr);
     for name in ["has-nan", "negative", "too-bright"] {
-        assert!(err.contains(&format!("skipped {name}")), "{name} not reported: {err}");
+        assert!(
+            err.contains(&format!("skipped {name}")),
+            "{name} not reported: {err}"
+        );
     }
     let out = uplift(&["inspect", out_model.to_str().unwrap()]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["constraints"], 1);
 
-    for (name, content) in [("empty.csv", ""), ("header-only.csv", "name,380,385\n"), ("garbage.csv", "\u{0}\u{1}binary")] {
+    for (name, content) in [
+        ("empty.csv", ""),
+        ("header-only.csv", "name,380,385\n"),
+        ("garbage.csv", "\u{0}\u{1}binary"),
+    ] {
         let p = dir.0.join(name);
         std::fs::write(&p, content).unwrap();
-        let out = uplift(&["fit", "--out", dir.0.join("x.uplift").to_str().unwrap(), "--depth", "2", "--constraints", p.to_str().unwrap(), "--quiet"]);
+        let out = uplift(&[
+            "fit",
+            "--out",
+            dir.0.join("x.uplift").to_str().unwrap(),
+            "--depth",
+            "2",
+            "--constraints",
+            p.to_str().unwrap(),
+            "--quiet",
+        ]);
         assert_eq!(out.status.code(), Some(2), "{name}: {}", text(&out.stderr));
         assert!(!text(&out.stderr).is_empty());
-        assert!(!dir.0.join("x.uplift").exists(), "{name}: no model written on error");
+        assert!(
+            !dir.0.join("x.uplift").exists(),
+            "{name}: no model written on error"
+        );
     }
-    let out = uplift(&["fit", "--out", dir.0.join("y.uplift").to_str().unwrap(), "--atlas", "pantone"]);
+    let out = uplift(&[
+        "fit",
+        "--out",
+        dir.0.join("y.uplift").to_str().unwrap(),
+        "--atlas",
+        "pantone",
+    ]);
     assert_eq!(out.status.code(), Some(2));
-    let out = uplift(&["fit", "--out", dir.0.join("y.uplift").to_str().unwrap(), "--gamut", "cmyk"]);
+    let out = uplift(&[
+        "fit",
+        "--out",
+        dir.0.join("y.uplift").to_str().unwrap(),
+        "--gamut",
+        "cmyk",
+    ]);
     assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
 fn eval_measures_round_trip_continuity_and_reproduction() {
     let m = model().to_str().unwrap();
-    let out = uplift(&["eval", "--model", m, "--atlas", "tcs", "--samples", "500", "--lines", "20", "--illuminants", "D65,FL11,FL2,A", "--json"]);
+    let out = uplift(&[
+        "eval",
+        "--model",
+        m,
+        "--atlas",
+        "tcs",
+        "--samples",
+        "500",
+        "--lines",
+        "20",
+        "--illuminants",
+        "D65,FL11,FL2,A",
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["round_trip_d65"]["delta_e2000"]["max"].as_f64().unwrap() < 0.1);

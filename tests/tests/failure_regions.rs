@@ -9,15 +9,30 @@ use octree::model::{to_srgb8, FitConfig, Model};
 use octree::spectrum::{wavelength, Samples, N_SAMPLES};
 
 fn judges() -> Vec<Colorimeter> {
-    ["FL11", "FL2", "A", "D65", "LED-B1"].iter().map(|n| Colorimeter::new(&Illuminant::by_name(n).unwrap())).collect()
+    ["FL11", "FL2", "A", "D65", "LED-B1"]
+        .iter()
+        .map(|n| Colorimeter::new(&Illuminant::by_name(n).unwrap()))
+        .collect()
 }
 
 fn constraint(name: &str, reflectance: Samples) -> Constraint {
-    Constraint { name: name.into(), source: "test".into(), reflectance }
+    Constraint {
+        name: name.into(),
+        source: "test".into(),
+        reflectance,
+    }
 }
 
 fn fit(constraints: &[Constraint]) -> Model {
-    Model::fit(&FitConfig { base_depth: 4, ..Default::default() }, constraints, &|_, _, _| {}).expect("fit")
+    Model::fit(
+        &FitConfig {
+            base_depth: 4,
+            ..Default::default()
+        },
+        constraints,
+        &|_, _, _| {},
+    )
+    .expect("fit")
 }
 
 /// Every kept constraint comes back at its RGB within `tol` ΔE76 under every judge, also as an
@@ -27,7 +42,11 @@ fn assert_honoured(model: &Model, given: &[Constraint], tol: f64, tol8: f64) {
     let judges = judges();
     let mut s = [0f32; N_SAMPLES];
     for (k, c) in model.constraints().iter().enumerate() {
-        let measured = &given.iter().find(|g| g.name == c.name).expect("kept constraint was given").reflectance;
+        let measured = &given
+            .iter()
+            .find(|g| g.name == c.name)
+            .expect("kept constraint was given")
+            .reflectance;
         let p = model.constraint_rgb(k as u32).unwrap();
         let hit = model.uplift(p.to_array(), &mut s);
         assert_eq!(hit.constraint, Some(k as u32), "{} owns its leaf", c.name);
@@ -38,17 +57,33 @@ fn assert_honoured(model: &Model, given: &[Constraint], tol: f64, tol8: f64) {
         model.uplift_srgb8(to_srgb8(p), &mut s);
         let fl11 = &judges[0];
         let de8 = delta_e76(fl11.lab(measured), fl11.lab_f32(&s));
-        assert!(de8 < tol8, "{} as 8-bit texel under FL11: ΔE76 {de8}", c.name);
+        assert!(
+            de8 < tol8,
+            "{} as 8-bit texel under FL11: ΔE76 {de8}",
+            c.name
+        );
         // A small cloud around the constraint: bounded, exact RGB, continuous.
         let mut prev: Option<[f32; N_SAMPLES]> = None;
         for i in 0..400 {
             let t = i as f64 / 399.0 - 0.5;
             let x = (p + DVec3::new(0.013, -0.007, 0.004) * t).clamp(DVec3::ZERO, DVec3::ONE);
             model.uplift(x.to_array(), &mut s);
-            assert!(s.iter().all(|v| (0.0..=1.0).contains(v)), "{} near {x}: out of bounds", c.name);
-            assert!((model.space().rgb_f32(&s) - x).abs().max_element() < 1e-5, "{} near {x}: RGB drifts", c.name);
+            assert!(
+                s.iter().all(|v| (0.0..=1.0).contains(v)),
+                "{} near {x}: out of bounds",
+                c.name
+            );
+            assert!(
+                (model.space().rgb_f32(&s) - x).abs().max_element() < 1e-5,
+                "{} near {x}: RGB drifts",
+                c.name
+            );
             if let Some(q) = prev {
-                let jump = s.iter().zip(&q).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+                let jump = s
+                    .iter()
+                    .zip(&q)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f32::max);
                 assert!(jump < 0.05, "{} near {x}: jump {jump}", c.name);
             }
             prev = Some(s);
@@ -77,7 +112,10 @@ fn munsell() -> Vec<Constraint> {
 }
 
 fn lum(c: &Constraint) -> f64 {
-    RgbSpace::shared(octree::Gamut::Srgb).d65.xyz(&c.reflectance).y
+    RgbSpace::shared(octree::Gamut::Srgb)
+        .d65
+        .xyz(&c.reflectance)
+        .y
 }
 
 #[test]
@@ -92,7 +130,10 @@ fn near_black_chips_are_honoured() {
     assert!(r.constraints_kept >= 20, "{:?}", r.rejected);
     assert_honoured(&model, &dark, 0.1, 1.5);
     // Darker than any chip: a synthetic near-black constraint.
-    let deep = constraint("deep-black", std::array::from_fn(|i| 0.002 + 0.004 * (i as f64 / 80.0)));
+    let deep = constraint(
+        "deep-black",
+        std::array::from_fn(|i| 0.002 + 0.004 * (i as f64 / 80.0)),
+    );
     let model = fit(std::slice::from_ref(&deep));
     assert_eq!(model.constraints().len(), 1);
     assert_honoured(&model, &[deep], 0.1, 1.5);
@@ -100,8 +141,14 @@ fn near_black_chips_are_honoured() {
 
 #[test]
 fn near_white_is_honoured() {
-    let white = constraint("near-white", std::array::from_fn(|i| 0.985 - 0.02 * ((i as f64 - 40.0) / 12.0).powi(2).min(1.0)));
-    let paper = constraint("paper", std::array::from_fn(|i| if i < 10 { 0.80 } else { 0.93 }));
+    let white = constraint(
+        "near-white",
+        std::array::from_fn(|i| 0.985 - 0.02 * ((i as f64 - 40.0) / 12.0).powi(2).min(1.0)),
+    );
+    let paper = constraint(
+        "paper",
+        std::array::from_fn(|i| if i < 10 { 0.80 } else { 0.93 }),
+    );
     let given = [white, paper];
     let model = fit(&given);
     assert_eq!(model.constraints().len(), 2);
@@ -119,28 +166,59 @@ fn gamut_boundary_kept_inside_and_reported_outside() {
     // The in-gamut chip closest to a face of the cube, and one outside.
     let inside = chips
         .iter()
-        .filter(|c| space.rgb(&c.reflectance).min_element() >= 0.0 && space.rgb(&c.reflectance).max_element() <= 1.0)
-        .min_by(|a, b| space.rgb(&a.reflectance).min_element().total_cmp(&space.rgb(&b.reflectance).min_element()))
+        .filter(|c| {
+            space.rgb(&c.reflectance).min_element() >= 0.0
+                && space.rgb(&c.reflectance).max_element() <= 1.0
+        })
+        .min_by(|a, b| {
+            space
+                .rgb(&a.reflectance)
+                .min_element()
+                .total_cmp(&space.rgb(&b.reflectance).min_element())
+        })
         .unwrap()
         .clone();
-    let outside = chips.iter().find(|c| space.rgb(&c.reflectance).min_element() < -0.01).unwrap().clone();
+    let outside = chips
+        .iter()
+        .find(|c| space.rgb(&c.reflectance).min_element() < -0.01)
+        .unwrap()
+        .clone();
     let given = [inside.clone(), outside.clone()];
     let model = fit(&given);
     let r = &model.data().report;
     assert_eq!(model.constraints().len(), 1);
     assert_eq!(r.rejected.len(), 1);
     assert_eq!(r.rejected[0].name, outside.name);
-    assert!(r.rejected[0].reason.contains("outside the srgb gamut"), "{}", r.rejected[0].reason);
+    assert!(
+        r.rejected[0].reason.contains("outside the srgb gamut"),
+        "{}",
+        r.rejected[0].reason
+    );
     assert_honoured(&model, &[inside], 0.1, 1.5);
     // A wider gamut keeps the outside chip.
-    let wide = Model::fit(&FitConfig { base_depth: 4, gamut: octree::Gamut::Rec2020, ..Default::default() }, &given, &|_, _, _| {}).unwrap();
-    assert_eq!(wide.constraints().len(), 2, "{:?}", wide.data().report.rejected);
+    let wide = Model::fit(
+        &FitConfig {
+            base_depth: 4,
+            gamut: octree::Gamut::Rec2020,
+            ..Default::default()
+        },
+        &given,
+        &|_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(
+        wide.constraints().len(),
+        2,
+        "{:?}",
+        wide.data().report.rejected
+    );
 }
 
 #[test]
 fn constraints_1e4_apart_are_both_honoured() {
     let space = RgbSpace::shared(octree::Gamut::Srgb);
-    let a: Samples = std::array::from_fn(|i| 0.3 + 0.3 * ((wavelength(i) - 380.0) / 90.0).sin().abs());
+    let a: Samples =
+        std::array::from_fn(|i| 0.3 + 0.3 * ((wavelength(i) - 380.0) / 90.0).sin().abs());
     // b: a different shape (a metameric black added) whose RGB lies 1e-4 from a's.
     let black = metameric_black(&space, 0.05);
     let b: Samples = std::array::from_fn(|i| a[i] + black[i] + 1e-4);
@@ -168,15 +246,25 @@ fn true_metamers_are_reported_and_one_kept_by_rule() {
     let b: Samples = std::array::from_fn(|i| a[i] + wiggle[i]);
     assert!((space.rgb(&a) - space.rgb(&b)).abs().max_element() < 1e-9);
     let fl11 = Colorimeter::new(&Illuminant::by_name("FL11").unwrap());
-    assert!(delta_e76(fl11.lab(&a), fl11.lab(&b)) > 0.5, "a real metamer pair");
+    assert!(
+        delta_e76(fl11.lab(&a), fl11.lab(&b)) > 0.5,
+        "a real metamer pair"
+    );
     let given = [constraint("first", a), constraint("second", b)];
     let model = fit(&given);
     let r = &model.data().report;
     assert_eq!(model.constraints().len(), 1);
     assert_eq!(r.metamers.len(), 1);
-    assert_eq!((r.metamers[0].kept.as_str(), r.metamers[0].dropped.as_str()), ("first", "second"));
+    assert_eq!(
+        (r.metamers[0].kept.as_str(), r.metamers[0].dropped.as_str()),
+        ("first", "second")
+    );
     let preferring = Model::fit(
-        &FitConfig { base_depth: 4, prefer: vec!["second".into()], ..Default::default() },
+        &FitConfig {
+            base_depth: 4,
+            prefer: vec!["second".into()],
+            ..Default::default()
+        },
         &given,
         &|_, _, _| {},
     )
@@ -191,7 +279,11 @@ fn spectra_beyond_21_coefficients_are_kept_exactly() {
     let spiky: Samples = std::array::from_fn(|i| if i % 11 == 5 { 0.85 } else { 0.08 });
     let model = fit(&[constraint("spiky", spiky)]);
     let c = &model.constraints()[0];
-    assert!(c.representation.coefficient_count().is_none_or(|n| n > 21), "{:?}", c.representation.coefficient_count());
+    assert!(
+        c.representation.coefficient_count().is_none_or(|n| n > 21),
+        "{:?}",
+        c.representation.coefficient_count()
+    );
     assert_honoured(&model, &[constraint("spiky", spiky)], 0.1, 1.5);
 }
 
@@ -204,12 +296,20 @@ fn invalid_values_are_rejected_not_fitted() {
     let mut over: Samples = [0.4; N_SAMPLES];
     over[70] = 1.4;
     let ok: Samples = [0.4; N_SAMPLES];
-    let model = fit(&[constraint("nan", nan), constraint("neg", neg), constraint("over", over), constraint("ok", ok)]);
+    let model = fit(&[
+        constraint("nan", nan),
+        constraint("neg", neg),
+        constraint("over", over),
+        constraint("ok", ok),
+    ]);
     let r = &model.data().report;
     assert_eq!(model.constraints().len(), 1);
     let names: Vec<&str> = r.rejected.iter().map(|x| x.name.as_str()).collect();
     assert_eq!(names, ["nan", "neg", "over"]);
-    assert!(r.rejected.iter().all(|x| x.reason.contains("not in [0, 1]")));
+    assert!(r
+        .rejected
+        .iter()
+        .all(|x| x.reason.contains("not in [0, 1]")));
 }
 
 #[test]
@@ -229,8 +329,16 @@ fn full_munsell_atlas_keeps_every_in_gamut_chip() {
     let model = Model::fit(&FitConfig::default(), &chips, &|_, _, _| {}).unwrap();
     let r = &model.data().report;
     let space = model.space();
-    let in_gamut = chips.iter().filter(|c| octree::colour::check_rgb(space.rgb(&c.reflectance).to_array()).is_ok()).count();
-    assert_eq!(r.constraints_kept + r.metamers.len(), in_gamut, "{:?}", r.rejected);
+    let in_gamut = chips
+        .iter()
+        .filter(|c| octree::colour::check_rgb(space.rgb(&c.reflectance).to_array()).is_ok())
+        .count();
+    assert_eq!(
+        r.constraints_kept + r.metamers.len(),
+        in_gamut,
+        "{:?}",
+        r.rejected
+    );
     assert!(r.metamers.is_empty());
     assert!(model.to_bytes().unwrap().len() < 8_000_000);
     // Reproduction of every kept chip under FL11, exact RGB.

@@ -28,7 +28,10 @@ fn text(b: &[u8]) -> String {
 }
 
 fn rows(out: &Output) -> Vec<Vec<f32>> {
-    text(&out.stdout).lines().map(|l| l.split(',').map(|v| v.parse().expect("number")).collect()).collect()
+    text(&out.stdout)
+        .lines()
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect()
 }
 
 #[test]
@@ -36,45 +39,146 @@ fn scene_model_answers_its_texels_like_the_full_model() {
     let dir = Scratch::new("scene");
     let p = |n: &str| dir.0.join(n).to_str().unwrap().to_string();
     // A 64×64 texture of warm browns: a few hundred colours in one corner of the cube.
-    let img = image::RgbImage::from_fn(64, 64, |x, y| image::Rgb([(110 + x) as u8, (60 + y / 2) as u8, (30 + (x + y) % 17) as u8]));
+    let img = image::RgbImage::from_fn(64, 64, |x, y| {
+        image::Rgb([
+            (110 + x) as u8,
+            (60 + y / 2) as u8,
+            (30 + (x + y) % 17) as u8,
+        ])
+    });
     img.save(p("wood.png")).unwrap();
     let scene = format!("{{\"textures\": [\"wood.png\"], \"atlases\": [\"tcs\"]}}");
     std::fs::write(p("scene.json"), scene).unwrap();
 
-    let out = uplift(&["fit", "--depth", "4", "--scene", &p("scene.json"), "--outside", "error", "--compare-full", "--out", &p("scene.uplift"), "-q"], "");
+    let out = uplift(
+        &[
+            "fit",
+            "--depth",
+            "4",
+            "--scene",
+            &p("scene.json"),
+            "--outside",
+            "error",
+            "--compare-full",
+            "--out",
+            &p("scene.uplift"),
+            "-q",
+        ],
+        "",
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(text(&out.stderr).contains("base cells modelled"), "{}", text(&out.stderr));
-    let out = uplift(&["fit", "--depth", "4", "--atlas", "tcs", "--out", &p("full.uplift"), "-q"], "");
+    assert!(
+        text(&out.stderr).contains("base cells modelled"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = uplift(
+        &[
+            "fit",
+            "--depth",
+            "4",
+            "--atlas",
+            "tcs",
+            "--out",
+            &p("full.uplift"),
+            "-q",
+        ],
+        "",
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
 
     let out = uplift(&["inspect", &p("scene.uplift")], "");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let sc = &v["report"]["scene"];
-    assert!(sc["modelled_cells"].as_u64().unwrap() * 4 < sc["total_cells"].as_u64().unwrap(), "{sc}");
-    assert!(sc["full_model"]["file_bytes"].as_u64().unwrap() > v["file"]["bytes"].as_u64().unwrap());
+    assert!(
+        sc["modelled_cells"].as_u64().unwrap() * 4 < sc["total_cells"].as_u64().unwrap(),
+        "{sc}"
+    );
+    assert!(
+        sc["full_model"]["file_bytes"].as_u64().unwrap() > v["file"]["bytes"].as_u64().unwrap()
+    );
 
     let mut texels: Vec<[u8; 3]> = img.pixels().map(|p| p.0).collect();
     texels.sort_unstable();
     texels.dedup();
-    let input: String = texels.iter().map(|t| format!("{} {} {}\n", t[0], t[1], t[2])).collect();
-    let a = uplift(&["query", "--model", &p("scene.uplift"), "--encoding", "srgb8"], &input);
-    let b = uplift(&["query", "--model", &p("full.uplift"), "--encoding", "srgb8"], &input);
-    assert!(a.status.success() && b.status.success(), "{}{}", text(&a.stderr), text(&b.stderr));
+    let input: String = texels
+        .iter()
+        .map(|t| format!("{} {} {}\n", t[0], t[1], t[2]))
+        .collect();
+    let a = uplift(
+        &[
+            "query",
+            "--model",
+            &p("scene.uplift"),
+            "--encoding",
+            "srgb8",
+        ],
+        &input,
+    );
+    let b = uplift(
+        &["query", "--model", &p("full.uplift"), "--encoding", "srgb8"],
+        &input,
+    );
+    assert!(
+        a.status.success() && b.status.success(),
+        "{}{}",
+        text(&a.stderr),
+        text(&b.stderr)
+    );
     let (ra, rb) = (rows(&a), rows(&b));
     assert_eq!(ra.len(), texels.len());
     for (x, y) in ra.iter().zip(&rb) {
-        let d = x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
+        let d = x
+            .iter()
+            .zip(y)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f32::max);
         assert!(d <= 1e-4, "scene and full model differ by {d}");
     }
 
     // Outside the region: an error naming the line under `--outside error`…
-    let out = uplift(&["query", "--model", &p("scene.uplift"), "--encoding", "srgb8"], "120 70 40\n20 200 240\n");
+    let out = uplift(
+        &[
+            "query",
+            "--model",
+            &p("scene.uplift"),
+            "--encoding",
+            "srgb8",
+        ],
+        "120 70 40\n20 200 240\n",
+    );
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("line 2") && text(&out.stderr).contains("outside the region"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("line 2") && text(&out.stderr).contains("outside the region"),
+        "{}",
+        text(&out.stderr)
+    );
     // …and a sigmoid answer, marked as not modelled, under `--outside sigmoid`.
-    let out = uplift(&["fit", "--depth", "4", "--scene", &p("scene.json"), "--out", &p("scene-sig.uplift"), "-q"], "");
+    let out = uplift(
+        &[
+            "fit",
+            "--depth",
+            "4",
+            "--scene",
+            &p("scene.json"),
+            "--out",
+            &p("scene-sig.uplift"),
+            "-q",
+        ],
+        "",
+    );
     assert!(out.status.success());
-    let out = uplift(&["query", "--model", &p("scene-sig.uplift"), "--encoding", "srgb8", "--annotate"], "120 70 40\n20 200 240\n");
+    let out = uplift(
+        &[
+            "query",
+            "--model",
+            &p("scene-sig.uplift"),
+            "--encoding",
+            "srgb8",
+            "--annotate",
+        ],
+        "120 70 40\n20 200 240\n",
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
     let lines: Vec<String> = text(&out.stdout).lines().map(String::from).collect();
     assert_eq!(lines[0].split(',').nth(81), Some("1"));
@@ -83,7 +187,10 @@ fn scene_model_answers_its_texels_like_the_full_model() {
 
     // A broken scene file is a clear error.
     std::fs::write(p("bad.json"), "{\"textures\": 3}").unwrap();
-    let out = uplift(&["fit", "--scene", &p("bad.json"), "--out", &p("x.uplift")], "");
+    let out = uplift(
+        &["fit", "--scene", &p("bad.json"), "--out", &p("x.uplift")],
+        "",
+    );
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("not a valid scene file"));
 }

@@ -49,20 +49,32 @@ fn illuminants(list: &str) -> Result<Vec<Illuminant>, Failure> {
     if list.eq_ignore_ascii_case("all") {
         return Ok(Illuminant::all());
     }
-    list.split(',').map(|n| Illuminant::by_name(n.trim()).map_err(Failure::input)).collect()
+    list.split(',')
+        .map(|n| Illuminant::by_name(n.trim()).map_err(Failure::input))
+        .collect()
 }
 
 /// Runs `uplift eval`.
 pub fn run(a: EvalArgs) -> Result<(), Failure> {
-    let judges: Vec<Colorimeter> = illuminants(&a.illuminants)?.iter().map(Colorimeter::new).collect();
-    let walk = Colorimeter::new(&Illuminant::by_name(&a.continuity_illuminant).map_err(Failure::input)?);
+    let judges: Vec<Colorimeter> = illuminants(&a.illuminants)?
+        .iter()
+        .map(Colorimeter::new)
+        .collect();
+    let walk =
+        Colorimeter::new(&Illuminant::by_name(&a.continuity_illuminant).map_err(Failure::input)?);
     if a.samples == 0 || a.lines == 0 {
-        return Err(Failure::input(anyhow!("--samples and --lines must be positive")));
+        return Err(Failure::input(anyhow!(
+            "--samples and --lines must be positive"
+        )));
     }
     // Sigmoid tables are sRGB; a model brings its own gamut.
     let (model, table, space);
     let uplifter: &dyn Uplifter = match a.sigmoid {
-        Some(res) if !(2..=256).contains(&res) => return Err(Failure::input(anyhow!("--sigmoid resolution {res} must be within 2..=256"))),
+        Some(res) if !(2..=256).contains(&res) => {
+            return Err(Failure::input(anyhow!(
+                "--sigmoid resolution {res} must be within 2..=256"
+            )))
+        }
         Some(res) => {
             space = RgbSpace::shared(Gamut::Srgb);
             table = SigmoidTable::fit(&space, res);
@@ -88,10 +100,18 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
                 outside += 1;
                 return None;
             }
-            Some(Target { name: &c.name, measured: &c.reflectance, rgb: p.to_array() })
+            Some(Target {
+                name: &c.name,
+                measured: &c.reflectance,
+                rgb: p.to_array(),
+            })
         })
         .collect();
-    let repro = if targets.is_empty() { vec![] } else { reproduction(uplifter, &targets, &judges) };
+    let repro = if targets.is_empty() {
+        vec![]
+    } else {
+        reproduction(uplifter, &targets, &judges)
+    };
 
     if a.json {
         let v = serde_json::json!({
@@ -102,16 +122,29 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
         return say(&serde_json::to_string_pretty(&v)?);
     }
     let d = &rt.delta_e2000;
-    say(&format!("D65 round trip over {} random linear RGB: CIEDE2000 avg {:.2e}  p99 {:.2e}  max {:.2e}", d.count, d.avg, d.p99, d.max))?;
-    say(&format!("reflectance range [{:.4}, {:.4}], spectra out of [0, 1]: {}", rt.min_reflectance, rt.max_reflectance, rt.out_of_bounds))?;
+    say(&format!(
+        "D65 round trip over {} random linear RGB: CIEDE2000 avg {:.2e}  p99 {:.2e}  max {:.2e}",
+        d.count, d.avg, d.p99, d.max
+    ))?;
+    say(&format!(
+        "reflectance range [{:.4}, {:.4}], spectra out of [0, 1]: {}",
+        rt.min_reflectance, rt.max_reflectance, rt.out_of_bounds
+    ))?;
     let c = &cont.delta_e2000;
     say(&format!(
         "continuity under {} ({} steps of 1/1024 on {} lines): CIEDE2000 max {:.3}  p99.9 {:.3}  p99 {:.3}  (worst near rgb {:.4} {:.4} {:.4})",
         cont.illuminant, c.count, a.lines, c.max, c.p999, c.p99, cont.worst_at[0], cont.worst_at[1], cont.worst_at[2]
     ))?;
     if !repro.is_empty() {
-        say(&format!("constraint reproduction: {} in gamut ({} outside left out)", targets.len(), outside))?;
-        say(&format!("{:<10} {:>8} {:>8} {:>8} {:>5} | {:>8} {:>8} | 8-bit {:>7} {:>7} {:>5} | worst", "illum", "dE76avg", "p99", "max", ">1", "dE00avg", "max", "dE76avg", "max", ">1"))?;
+        say(&format!(
+            "constraint reproduction: {} in gamut ({} outside left out)",
+            targets.len(),
+            outside
+        ))?;
+        say(&format!(
+            "{:<10} {:>8} {:>8} {:>8} {:>5} | {:>8} {:>8} | 8-bit {:>7} {:>7} {:>5} | worst",
+            "illum", "dE76avg", "p99", "max", ">1", "dE00avg", "max", "dE76avg", "max", ">1"
+        ))?;
         let mut worst = ("", 0.0);
         for r in &repro {
             let (e, q) = (&r.delta_e76, &r.delta_e76_8bit);
@@ -123,7 +156,10 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
                 worst = (&r.illuminant, e.max);
             }
         }
-        say(&format!("worst illuminant (exact, ΔE76 max): {} {:.4}", worst.0, worst.1))?;
+        say(&format!(
+            "worst illuminant (exact, ΔE76 max): {} {:.4}",
+            worst.0, worst.1
+        ))?;
     }
     Ok(())
 }

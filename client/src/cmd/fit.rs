@@ -10,8 +10,8 @@ use octree::model::{FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
 use octree::texture::{decode, distinct::distinct, Colours};
 use serde::Deserialize;
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 
 /// Options of `uplift fit`.
 #[derive(Args)]
@@ -71,13 +71,23 @@ pub struct FitArgs {
 
 /// Runs `uplift fit`.
 pub fn run(a: FitArgs) -> Result<(), Failure> {
-    let gamut = Gamut::parse(&a.gamut).ok_or_else(|| Failure::input(anyhow!("unknown gamut {:?}: use srgb, p3 or rec2020", a.gamut)))?;
+    let gamut = Gamut::parse(&a.gamut).ok_or_else(|| {
+        Failure::input(anyhow!(
+            "unknown gamut {:?}: use srgb, p3 or rec2020",
+            a.gamut
+        ))
+    })?;
     let outside = match a.outside.as_str() {
         "sigmoid" => OutsidePolicy::Sigmoid,
         "error" => OutsidePolicy::Error,
-        other => return Err(Failure::input(anyhow!("--outside {other:?}: use sigmoid or error"))),
+        other => {
+            return Err(Failure::input(anyhow!(
+                "--outside {other:?}: use sigmoid or error"
+            )))
+        }
     };
-    let (mut atlases, mut files, mut textures) = (a.atlas.clone(), a.constraints.clone(), a.texture.clone());
+    let (mut atlases, mut files, mut textures) =
+        (a.atlas.clone(), a.constraints.clone(), a.texture.clone());
     if let Some(path) = &a.scene {
         let scene = SceneFile::read(path)?;
         atlases.extend(scene.atlases);
@@ -85,11 +95,18 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         textures.extend(scene.textures);
     }
     let (constraints, reports) = load_constraints(&atlases, &files)?;
-    let scene_colours = if textures.is_empty() { None } else { Some(gather_colours(&textures, gamut)?) };
+    let scene_colours = if textures.is_empty() {
+        None
+    } else {
+        Some(gather_colours(&textures, gamut)?)
+    };
     let config = FitConfig {
         gamut,
         base_depth: a.depth,
-        fit: FitOptions { threshold: a.threshold, ..Default::default() },
+        fit: FitOptions {
+            threshold: a.threshold,
+            ..Default::default()
+        },
         coefficient_threshold: a.coefficient_threshold,
         coefficient_cap: a.coefficient_cap,
         influence: a.influence,
@@ -105,7 +122,12 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
     let model = match &scene_colours {
         None => Model::fit(&config, &constraints, &progress),
         Some((colours, texels8)) => {
-            let scene = Scene { colours, texels8, keep_all_constraints: a.all_constraints, outside };
+            let scene = Scene {
+                colours,
+                texels8,
+                keep_all_constraints: a.all_constraints,
+                outside,
+            };
             Model::fit_scene(&config, &constraints, &scene, &progress)
         }
     };
@@ -117,8 +139,15 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
     // Duplicates the readers merged belong in the model's own record.
     for r in &reports {
         for s in &r.skipped {
-            if let Some(kept) = s.reason.strip_prefix("identical spectrum to ").and_then(|k| k.strip_suffix("; merged")) {
-                model.report_mut().merged.push((s.entry.clone(), kept.to_string()));
+            if let Some(kept) = s
+                .reason
+                .strip_prefix("identical spectrum to ")
+                .and_then(|k| k.strip_suffix("; merged"))
+            {
+                model
+                    .report_mut()
+                    .merged
+                    .push((s.entry.clone(), kept.to_string()));
             }
         }
     }
@@ -131,7 +160,9 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             cached_bytes: full.cache_bytes(),
         });
     }
-    let bytes = model.save(&a.out).with_context(|| format!("cannot write {}", a.out.display()))?;
+    let bytes = model
+        .save(&a.out)
+        .with_context(|| format!("cannot write {}", a.out.display()))?;
     let s = model.summary();
     let r = &s.report;
     eprintln!(
@@ -140,10 +171,18 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         r.constraints_given, r.constraints_kept, r.merged.len(), r.rejected.len(), r.metamers.len(), r.rounding_collisions.len()
     );
     for m in &r.metamers {
-        eprintln!("  true metamers: kept {}, dropped {} (rgb distance {:.2e})", m.kept, m.dropped, m.distance);
+        eprintln!(
+            "  true metamers: kept {}, dropped {} (rgb distance {:.2e})",
+            m.kept, m.dropped, m.distance
+        );
     }
     for c in &r.rounding_collisions {
-        eprintln!("  8-bit collision at {:?}: {} (honoured: {})", c.rgb8, c.names.join(", "), c.honoured);
+        eprintln!(
+            "  8-bit collision at {:?}: {} (honoured: {})",
+            c.rgb8,
+            c.names.join(", "),
+            c.honoured
+        );
     }
     if !a.quiet {
         for rej in &r.rejected {
@@ -171,7 +210,8 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         let mut v = serde_json::to_value(&s)?;
         v["file_bytes"] = bytes.into();
         v["readers"] = serde_json::to_value(&reports)?;
-        std::fs::write(path, serde_json::to_string_pretty(&v)?).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&v)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }
@@ -190,11 +230,17 @@ struct SceneFile {
 impl SceneFile {
     /// Reads a scene file; relative paths are taken from its folder.
     fn read(path: &Path) -> Result<SceneFile, Failure> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read scene {}", path.display()))?;
-        let mut scene: SceneFile =
-            serde_json::from_str(&text).with_context(|| format!("scene {} is not a valid scene file", path.display())).map_err(Failure::input)?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read scene {}", path.display()))?;
+        let mut scene: SceneFile = serde_json::from_str(&text)
+            .with_context(|| format!("scene {} is not a valid scene file", path.display()))
+            .map_err(Failure::input)?;
         let base = path.parent().unwrap_or(Path::new("."));
-        for p in scene.textures.iter_mut().chain(scene.constraints.iter_mut()) {
+        for p in scene
+            .textures
+            .iter_mut()
+            .chain(scene.constraints.iter_mut())
+        {
             if p.is_relative() {
                 *p = base.join(&*p);
             }
@@ -204,22 +250,36 @@ impl SceneFile {
 }
 
 /// Distinct colours of the textures: linear RGB (16-bit and float) and 8-bit sRGB texels.
-fn gather_colours(textures: &[PathBuf], gamut: Gamut) -> Result<(Vec<[f64; 3]>, Vec<[u8; 3]>), Failure> {
+fn gather_colours(
+    textures: &[PathBuf],
+    gamut: Gamut,
+) -> Result<(Vec<[f64; 3]>, Vec<[u8; 3]>), Failure> {
     if gamut != Gamut::Srgb {
-        return Err(Failure::input(anyhow!("scene models read textures as sRGB primaries; use --gamut srgb")));
+        return Err(Failure::input(anyhow!(
+            "scene models read textures as sRGB primaries; use --gamut srgb"
+        )));
     }
     let (mut linear, mut texels8) = (vec![], vec![]);
     let never = AtomicBool::new(false);
     for path in textures {
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read texture {}", path.display()))?;
+        let bytes = std::fs::read(path)
+            .with_context(|| format!("cannot read texture {}", path.display()))?;
         let image = decode(&bytes, &path.display().to_string()).map_err(Failure::input)?;
         let palette = distinct(&image.rgb, &|_| {}, &never).map_err(|_| anyhow!("cancelled"))?;
         let enc = image.encoding;
         match palette.colours {
             Colours::U8(v) if enc == octree::Encoding::Srgb => texels8.extend(v),
-            Colours::U8(v) => linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear(x as f64 / 255.0)))),
-            Colours::U16(v) => linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear(x as f64 / 65535.0)))),
-            Colours::F32(v) => linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear((x as f64).clamp(0.0, 1.0))))),
+            Colours::U8(v) => {
+                linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear(x as f64 / 255.0))))
+            }
+            Colours::U16(v) => linear.extend(
+                v.iter()
+                    .map(|c| c.map(|x| enc.to_linear(x as f64 / 65535.0))),
+            ),
+            Colours::F32(v) => linear.extend(
+                v.iter()
+                    .map(|c| c.map(|x| enc.to_linear((x as f64).clamp(0.0, 1.0)))),
+            ),
         }
     }
     texels8.sort_unstable();

@@ -58,9 +58,11 @@ const CHUNK: usize = 16_384;
 pub fn run(a: QueryArgs) -> Result<(), Failure> {
     let input = match a.encoding.to_ascii_lowercase().as_str() {
         "srgb8" => Input::Srgb8,
-        other => Input::Float(
-            Encoding::parse(other).ok_or_else(|| Failure::input(anyhow!("unknown encoding {other:?}: use srgb, linear or srgb8")))?,
-        ),
+        other => Input::Float(Encoding::parse(other).ok_or_else(|| {
+            Failure::input(anyhow!(
+                "unknown encoding {other:?}: use srgb, linear or srgb8"
+            ))
+        })?),
     };
     let grid = WavelengthGrid::parse(&a.wavelengths).map_err(Failure::input)?;
     let model = load_model(a.model.as_deref())?;
@@ -75,7 +77,8 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
     loop {
         let mut chunk = Vec::with_capacity(CHUNK);
         for (i, line) in lines.by_ref() {
-            let line = line.map_err(|e| Failure::input(anyhow!("line {}: cannot read: {e}", i + 1)))?;
+            let line =
+                line.map_err(|e| Failure::input(anyhow!("line {}: cannot read: {e}", i + 1)))?;
             chunk.push((i + 1, line));
             if chunk.len() == CHUNK {
                 break;
@@ -84,8 +87,10 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
         if chunk.is_empty() {
             break;
         }
-        let results: Vec<Result<Option<Answer>, String>> =
-            chunk.par_iter().map(|(n, l)| answer(&model, input, &grid, *n, l, a.clamp, a.annotate)).collect();
+        let results: Vec<Result<Option<Answer>, String>> = chunk
+            .par_iter()
+            .map(|(n, l)| answer(&model, input, &grid, *n, l, a.clamp, a.annotate))
+            .collect();
         for r in results {
             match r {
                 Ok(Some(ans)) => {
@@ -112,18 +117,34 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
 }
 
 /// One input line → one CSV line (with newline), `None` for blank and comment lines.
-fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &str, clamp: bool, annotate: bool) -> Result<Option<Answer>, String> {
+fn answer(
+    model: &Model,
+    input: Input,
+    grid: &WavelengthGrid,
+    n: usize,
+    line: &str,
+    clamp: bool,
+    annotate: bool,
+) -> Result<Option<Answer>, String> {
     let t = line.trim();
     if t.is_empty() || t.starts_with('#') {
         return Ok(None);
     }
-    let fields: Vec<&str> = t.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).collect();
+    let fields: Vec<&str> = t
+        .split(|c: char| c.is_whitespace() || c == ',')
+        .filter(|s| !s.is_empty())
+        .collect();
     if fields.len() != 3 {
-        return Err(format!("line {n}: expected 3 values `r g b`, found {}: {t:?}", fields.len()));
+        return Err(format!(
+            "line {n}: expected 3 values `r g b`, found {}: {t:?}",
+            fields.len()
+        ));
     }
     let mut v = [0f64; 3];
     for (slot, f) in v.iter_mut().zip(&fields) {
-        *slot = f.parse::<f64>().map_err(|_| format!("line {n}: {f:?} is not a number"))?;
+        *slot = f
+            .parse::<f64>()
+            .map_err(|_| format!("line {n}: {f:?} is not a number"))?;
         if slot.is_nan() {
             return Err(format!("line {n}: NaN is not a colour"));
         }
@@ -137,7 +158,9 @@ fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &s
     for (c, name) in v.iter_mut().zip(["r", "g", "b"]) {
         if !(0.0..=hi).contains(c) {
             if !clamp {
-                return Err(format!("line {n}: {name} = {c} lies outside [0, {hi}] (use --clamp to clamp)"));
+                return Err(format!(
+                    "line {n}: {name} = {c} lies outside [0, {hi}] (use --clamp to clamp)"
+                ));
             }
             *c = c.clamp(0.0, hi);
             was_clamped = true;
@@ -151,7 +174,8 @@ fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &s
             model.uplift_srgb8(v.map(|c| c as u8), &mut spectrum)
         }
         Input::Float(enc) => {
-            let lin = check_rgb(v.map(|c| enc.to_linear(c))).map_err(|e| format!("line {n}: {e}"))?;
+            let lin =
+                check_rgb(v.map(|c| enc.to_linear(c))).map_err(|e| format!("line {n}: {e}"))?;
             model.uplift(lin, &mut spectrum)
         }
     };
@@ -175,7 +199,11 @@ fn answer(model: &Model, input: Input, grid: &WavelengthGrid, n: usize, line: &s
         }
     }
     text.push('\n');
-    Ok(Some(Answer { text, clamped: was_clamped, modelled: hit.modelled }))
+    Ok(Some(Answer {
+        text,
+        clamped: was_clamped,
+        modelled: hit.modelled,
+    }))
 }
 
 /// A CSV field, quoted when it holds a comma, quote or newline.
