@@ -434,6 +434,27 @@ fn junk_gives_clear_errors_not_panics() {
     let e = run(&png_header(100_000, 100_000), "huge.png").expect_err("huge");
     assert!(matches!(e, TextureError::TooLarge { .. }), "{e}");
     assert!(e.to_string().contains("10000000000 pixels"), "{e}");
+    // The same for an OpenEXR header (the pixel data never written).
+    let mut exr_bytes = std::io::Cursor::new(vec![]);
+    let header = exr::meta::header::Header::new(
+        exr::prelude::Text::from("big"),
+        (100_000, 100_000),
+        [
+            exr::prelude::ChannelDescription::named("B", exr::prelude::SampleType::F16),
+            exr::prelude::ChannelDescription::named("G", exr::prelude::SampleType::F16),
+            exr::prelude::ChannelDescription::named("R", exr::prelude::SampleType::F16),
+        ]
+        .into_iter()
+        .collect(),
+    );
+    let _ = exr::block::write(
+        &mut exr_bytes,
+        [header].into_iter().collect(),
+        false,
+        |_, _| Err(exr::error::Error::Aborted),
+    );
+    let e = run(exr_bytes.get_ref(), "huge.exr").expect_err("huge exr");
+    assert!(matches!(e, TextureError::TooLarge { .. }), "{e}");
     // Zero-size image.
     assert!(run(&png_header(0, 10), "zero.png")
         .expect_err("zero")
@@ -682,4 +703,46 @@ fn tiff_and_jpeg_inputs() {
         (InputFormat::Jpeg, Encoding::Srgb, w, h)
     );
     assert!(dir.0.join("j.spectral.exr").exists() && dir.0.join("t.F11.png").exists());
+}
+
+#[test]
+fn damaged_files_never_panic() {
+    let dir = Dir::new("fuzz");
+    let never = AtomicBool::new(false);
+    let (w, h, d) = test_rgb8();
+    let png8 = png(w, h, &d, image::ExtendedColorType::Rgb8);
+    let exr_path = dir.0.join("src.exr");
+    exr::prelude::write_rgba_file(&exr_path, 5, 3, |x, y| {
+        (x as f32 / 5.0, y as f32 / 3.0, 0.5f32, 1.0f32)
+    })
+    .unwrap();
+    let exr8 = std::fs::read(&exr_path).unwrap();
+    let out = dir.0.join("out");
+    let opts = TextureOptions {
+        previews: vec!["D65".into()],
+        ..quick()
+    };
+    let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    for (name, good) in [("f.png", &png8), ("f.exr", &exr8)] {
+        for _ in 0..150 {
+            let mut b = good.clone();
+            for _ in 0..(1 + next() % 4) {
+                let i = (next() as usize) % b.len();
+                b[i] = next() as u8;
+            }
+            if next() % 4 == 0 {
+                b.truncate((next() as usize) % b.len());
+            }
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                process_bytes(model(), &b, name, &out, &opts, &no_progress, &never)
+            }));
+            assert!(r.is_ok(), "{name}: panicked on damaged input");
+        }
+    }
 }
