@@ -69,7 +69,7 @@ pub enum Error {
     Timeout(Duration),
     /// The server answered with a problem document.
     #[error("{} {}: {}", .0.status, .0.slug(), .0.detail)]
-    Problem(Problem),
+    Problem(Box<Problem>),
     /// The server answered with an unexpected status and no problem document.
     #[error("HTTP {status}: {body}")]
     Status {
@@ -90,7 +90,7 @@ impl Error {
     /// The problem document, when the server sent one.
     pub fn problem(&self) -> Option<&Problem> {
         match self {
-            Error::Problem(p) => Some(p),
+            Error::Problem(p) => Some(p.as_ref()),
             _ => None,
         }
     }
@@ -541,7 +541,7 @@ impl Client {
         let status = res.status().as_u16();
         let (_, body) = self.body(res).await?;
         match serde_json::from_slice::<Problem>(&body) {
-            Ok(p) if !p.kind.is_empty() => Err(Error::Problem(p)),
+            Ok(p) if !p.kind.is_empty() => Err(Error::Problem(Box::new(p))),
             _ => Err(Error::Status {
                 status,
                 body: String::from_utf8_lossy(&body).chars().take(300).collect(),

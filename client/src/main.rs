@@ -9,7 +9,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "uplift", version, about = "Constrained spectral uplifting: RGB → reflectance spectra that honour measured atlases.")]
+#[command(
+    name = "uplift",
+    version,
+    about = "Constrained spectral uplifting: RGB → reflectance spectra that honour measured atlases."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -43,13 +47,19 @@ pub struct Failure {
 impl Failure {
     /// Bad input: exit code 2.
     pub fn input(error: impl Into<anyhow::Error>) -> Failure {
-        Failure { code: 2, error: error.into() }
+        Failure {
+            code: 2,
+            error: error.into(),
+        }
     }
 }
 
 impl<E: Into<anyhow::Error>> From<E> for Failure {
     fn from(e: E) -> Failure {
-        Failure { code: 1, error: e.into() }
+        Failure {
+            code: 1,
+            error: e.into(),
+        }
     }
 }
 
@@ -75,5 +85,8 @@ fn main() -> ExitCode {
 
 /// A closed downstream pipe (`uplift query … | head`) ends the run quietly.
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

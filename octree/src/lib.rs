@@ -9,18 +9,18 @@
 
 pub mod colour;
 pub mod constraints;
+pub mod family;
+pub mod fit;
+pub mod model;
 pub mod moments;
+pub mod represent;
 pub mod sigmoid;
 pub mod spectrum;
-pub mod fit;
-pub mod family;
-pub mod model;
-pub mod represent;
-pub mod tree;
 #[cfg(feature = "texture")]
 pub mod texture;
+pub mod tree;
 
 pub use colour::{Encoding, Gamut};
 pub use model::{FitConfig, Hit, Model, ModelError};
-pub mod evaluate;
 pub mod defaults;
+pub mod evaluate;

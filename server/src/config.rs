@@ -89,7 +89,12 @@ pub struct Config {
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = octree::texture::DEFAULT_MAX_PIXELS)]
     pub max_job_pixels: u64,
     /// Jobs processed at once; the others wait in the queue.
-    #[arg(long, value_name = "N", env = "UPLIFT_MAX_CONCURRENT_JOBS", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_CONCURRENT_JOBS",
+        default_value_t = 1
+    )]
     pub max_concurrent_jobs: usize,
     /// Log JSON lines instead of text (logs go to stderr; filter with RUST_LOG).
     #[arg(long, env = "UPLIFT_LOG_JSON")]

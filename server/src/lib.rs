@@ -147,7 +147,10 @@ pub fn app(state: Arc<AppState>) -> Router {
         .layer(DefaultBodyLimit::disable());
     // Jobs: their own body limit (--max-upload-bytes), no request timeout (uploads, downloads).
     let job_routes = Router::new()
-        .route("/v1/jobs", post(jobs::routes::submit).get(jobs::routes::list))
+        .route(
+            "/v1/jobs",
+            post(jobs::routes::submit).get(jobs::routes::list),
+        )
         .route(
             "/v1/jobs/{id}",
             get(jobs::routes::status).delete(jobs::routes::cancel),
@@ -230,16 +233,13 @@ async fn wait_for_signal() -> &'static str {
 /// Opens the job system's data directory and starts its dispatcher. An explicit `--data-dir`
 /// that cannot be used is a configuration error; the default one only disables jobs.
 fn open_jobs(config: &Config, state: &Arc<AppState>) -> Result<(), ServeError> {
-    let dir = config
-        .data_dir
-        .clone()
-        .unwrap_or_else(|| {
-            config
-                .cache_dir
-                .clone()
-                .unwrap_or_else(octree::defaults::cache_dir)
-                .join("jobs")
-        });
+    let dir = config.data_dir.clone().unwrap_or_else(|| {
+        config
+            .cache_dir
+            .clone()
+            .unwrap_or_else(octree::defaults::cache_dir)
+            .join("jobs")
+    });
     let limits = jobs::JobLimits {
         max_upload_bytes: config.max_upload_bytes,
         max_job_pixels: config.max_job_pixels,
@@ -350,6 +350,9 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
         s = rx.wait_for(|s| s.is_some()) => s.ok().and_then(|s| s.clone()),
     };
     state.start_draining();
+    if let Some(j) = state.jobs.get() {
+        j.shutdown();
+    }
     let in_flight = state.metrics.in_flight();
     match &stop {
         Some(Stop::Signal(name)) => tracing::info!(

@@ -654,7 +654,8 @@ pub fn compute(
             head.extend_from_slice(wl.as_bytes());
             head.extend_from_slice(b",\"spectra\":[");
             chunks.push(Bytes::from(head));
-            let mut names = Vec::with_capacity(parts.iter().map(|p| p.1.len() + p.2.len()).sum::<usize>() + 40);
+            let mut names =
+                Vec::with_capacity(parts.iter().map(|p| p.1.len() + p.2.len()).sum::<usize>() + 40);
             let mut flags = Vec::with_capacity(parts.iter().map(|p| p.2.len()).sum::<usize>() + 20);
             names.extend_from_slice(b"],\"constraints\":[");
             for (s, k, m, _) in parts {
@@ -723,8 +724,16 @@ mod tests {
         let l = limits(10);
         let body = br#"{"rgb": [[0.2,0.2,0.2],[0.9,0.1,0.8]], "encoding": "linear"}"#;
         for outside in [OutsidePolicy::Sigmoid, OutsidePolicy::Error] {
-            let scene = Scene { colours: &colours, texels8: &[], keep_all_constraints: false, outside };
-            let config = FitConfig { base_depth: 3, ..Default::default() };
+            let scene = Scene {
+                colours: &colours,
+                texels8: &[],
+                keep_all_constraints: false,
+                outside,
+            };
+            let config = FitConfig {
+                base_depth: 3,
+                ..Default::default()
+            };
             let model = Model::fit_scene(&config, &[], &scene, &|_, _, _| {}).expect("fit");
             let served = make_served("scene".into(), model, false, None);
             let job = parse_body(body, &l).expect("valid");
@@ -737,7 +746,11 @@ mod tests {
                 }
                 (OutsidePolicy::Error, Err(p)) => {
                     assert_eq!(p.kind, Kind::InvalidValue);
-                    assert!(p.detail.starts_with("rgb[1] lies outside the region"), "{}", p.detail);
+                    assert!(
+                        p.detail.starts_with("rgb[1] lies outside the region"),
+                        "{}",
+                        p.detail
+                    );
                 }
                 (policy, other) => panic!("{policy:?}: unexpected {:?}", other.map(|o| o.rows)),
             }

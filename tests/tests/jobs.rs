@@ -516,12 +516,23 @@ fn jobs_survive_kill_9() {
     while s.status(&big)["state"] == "queued" && start.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(5));
     }
+    let big_at_kill = s.status(&big)["state"].clone();
+    let queued_at_kill = s.status(&queued)["state"].clone();
     s.kill9();
+    eprintln!("at kill -9: big {big_at_kill}, second {queued_at_kill}");
+    assert!(
+        big_at_kill != "done" || queued_at_kill != "done",
+        "both jobs finished before the kill; the test needs a bigger texture"
+    );
 
     let s = Server::start(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
     let vb = s.wait(&big, Duration::from_secs(240));
     assert_eq!(vb["state"], "done", "{vb}\n{}", s.log());
     assert!(vb["attempts"].as_i64() >= Some(1));
+    if big_at_kill == "running" {
+        assert_eq!(vb["attempts"], 2, "{vb}");
+    }
+    assert!(s.log().contains("resuming jobs"), "{}", s.log());
     let vq = s.wait(&queued, Duration::from_secs(60));
     assert_eq!(vq["state"], "done", "{vq}");
     assert_eq!(artifact_names(&vb).len(), 4);
@@ -535,4 +546,53 @@ fn jobs_survive_kill_9() {
     assert_eq!(exr_before, exr_after);
     let list = s.get("/v1/jobs?per_page=10").json();
     assert_eq!(list["total"], 3);
+}
+
+#[test]
+fn sigterm_interrupts_a_running_job_which_reruns_on_restart() {
+    let dir = Scratch::new("jobs-term");
+    let data = dir.0.join("data");
+    let mut s = Server::start(&data, &dir.0, &[]);
+    let big = s.submit(
+        "model=tiny&name=noise.png&outputs=exr,previews",
+        &png(384, 384, true),
+    );
+    let start = Instant::now();
+    while s.status(&big)["state"] == "queued" && start.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let at_term = s.status(&big)["state"].clone();
+    let ok = Command::new("kill")
+        .args(["-TERM", &s.child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(ok.success());
+    let t = Instant::now();
+    let status = s.child.wait().expect("wait");
+    assert!(status.success(), "{status:?}\n{}", s.log());
+    assert!(
+        t.elapsed() < Duration::from_secs(20),
+        "shutdown took {:?}",
+        t.elapsed()
+    );
+    drop(s);
+    let s = Server::start(&data, &dir.0, &[]);
+    let v = s.wait(&big, Duration::from_secs(240));
+    let logs: Vec<String> = std::fs::read_dir(&dir.0)
+        .map(|d| {
+            d.flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with("stderr"))
+                .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+                .collect()
+        })
+        .unwrap_or_default();
+    assert_eq!(
+        v["state"],
+        "done",
+        "{v}\nat SIGTERM: {at_term}\n{}",
+        logs.join("\n---\n")
+    );
+    if at_term == "running" {
+        assert!(v["attempts"].as_i64() >= Some(1), "{v}");
+    }
 }

@@ -720,7 +720,8 @@ fn routes_answer_like_the_library() {
             "{method} {path} missing from the document"
         );
     }
-    assert_eq!(paths.len(), 7);
+    // 7 above plus /v1/jobs, /v1/jobs/{id}, /v1/jobs/{id}/artifacts/{name} (tests/jobs.rs).
+    assert_eq!(paths.len(), 10);
     let post = &paths["/v1/models/{id}/uplift"]["post"];
     for code in [
         "200", "400", "401", "404", "406", "413", "415", "422", "503",

@@ -18,7 +18,9 @@ use std::sync::Mutex;
 /// Loads `path`, or the embedded default model (fitted and cached on first use) when `None`.
 pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
     match path {
-        Some(p) => Model::load(p).with_context(|| format!("cannot load model {}", p.display())).map_err(Failure::input),
+        Some(p) => Model::load(p)
+            .with_context(|| format!("cannot load model {}", p.display()))
+            .map_err(Failure::input),
         None => {
             let dir = cache_dir();
             let bar = StageBars::new();
@@ -34,7 +36,10 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
 
 /// Reads built-in atlases and constraint files, merges them, and prints each reader's report
 /// (read, skipped and why) on standard error: never silently.
-pub fn load_constraints(atlases: &[String], files: &[PathBuf]) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
+pub fn load_constraints(
+    atlases: &[String],
+    files: &[PathBuf],
+) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
     let mut sets = vec![];
     for a in atlases {
         sets.push(builtin(a).map_err(Failure::input)?);
@@ -60,7 +65,9 @@ pub fn load_constraints(atlases: &[String], files: &[PathBuf]) -> Result<(Vec<Co
 /// `uplift inspect MODEL`: the summary as JSON.
 pub fn inspect(path: &Path) -> Result<(), Failure> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let model = Model::from_bytes(&bytes).with_context(|| format!("cannot load model {}", path.display())).map_err(Failure::input)?;
+    let model = Model::from_bytes(&bytes)
+        .with_context(|| format!("cannot load model {}", path.display()))
+        .map_err(Failure::input)?;
     let mut v = serde_json::to_value(model.summary())?;
     v["file"] = serde_json::json!({ "path": path.display().to_string(), "bytes": bytes.len() });
     say(&serde_json::to_string_pretty(&v)?)
@@ -81,12 +88,16 @@ pub struct StageBars {
 impl StageBars {
     /// No bar until the first update.
     pub fn new() -> StageBars {
-        StageBars { current: Mutex::new(None) }
+        StageBars {
+            current: Mutex::new(None),
+        }
     }
 
     /// Moves the bar of `stage` to `done` of `total`, starting a new bar when the stage changes.
     pub fn update(&self, stage: Stage, done: usize, total: usize) {
-        let Ok(mut cur) = self.current.lock() else { return };
+        let Ok(mut cur) = self.current.lock() else {
+            return;
+        };
         if cur.as_ref().map(|c| c.0) != Some(stage) {
             if let Some((_, b)) = cur.take() {
                 b.finish();
@@ -97,9 +108,11 @@ impl StageBars {
                 Stage::Tree => "tree        ",
             };
             let bar = ProgressBar::new(total as u64);
-            let style = ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> ");
+            let style = ProgressStyle::with_template(
+                "{prefix} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
             bar.set_style(style);
             bar.set_prefix(label);
             *cur = Some((stage, bar));

@@ -103,6 +103,7 @@ pub struct Jobs {
     pub limits: JobLimits,
     live: Mutex<HashMap<String, Live>>,
     queue: mpsc::UnboundedSender<String>,
+    stopping: AtomicBool,
     _lock: std::fs::File,
 }
 
@@ -130,6 +131,20 @@ impl Jobs {
                 dir.display()
             )
         })?;
+        // Nothing runs yet: whatever a killed server left half-written goes.
+        if let Ok(entries) = std::fs::read_dir(dir.join("work")) {
+            for e in entries.flatten() {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+        // Uploads cut short by a crash (never acknowledged to the client).
+        if let Ok(entries) = std::fs::read_dir(dir.join("uploads")) {
+            for e in entries.flatten() {
+                if e.path().extension().is_some_and(|x| x == "part") {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
         let db = dir.join("jobs.sqlite");
         let store = Store::open(&db).map_err(|e| format!("cannot open {}: {e}", db.display()))?;
         let requeued = store
@@ -155,6 +170,7 @@ impl Jobs {
             limits,
             live: Mutex::new(HashMap::new()),
             queue: tx,
+            stopping: AtomicBool::new(false),
             _lock: lock,
         };
         Ok((Arc::new(jobs), Queue(rx)))
@@ -207,6 +223,21 @@ impl Jobs {
         })
     }
 
+    /// Server shutdown: starts no more jobs and interrupts the running ones, which stay
+    /// `running` in the database and so run again on the next start.
+    pub fn shutdown(&self) {
+        self.stopping.store(true, Ordering::Relaxed);
+        let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
+        for l in live.values() {
+            l.cancel.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// True after [`Jobs::shutdown`].
+    pub fn is_stopping(&self) -> bool {
+        self.stopping.load(Ordering::Relaxed)
+    }
+
     /// Raises the cancel flag of a running job; removes a queued job's upload.
     pub fn cancelled(&self, id: &str, was: JobState) {
         match was {
@@ -257,8 +288,11 @@ pub fn start(jobs: Arc<Jobs>, queue: Queue, state: Arc<AppState>) {
             let Ok(permit) = slots.clone().acquire_owned().await else {
                 return;
             };
-            while state.registry().is_err() {
+            while state.registry().is_err() && !jobs.is_stopping() {
                 tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+            if jobs.is_stopping() {
+                return;
             }
             let jobs = jobs.clone();
             let state = state.clone();
@@ -280,6 +314,9 @@ async fn run_one(jobs: &Arc<Jobs>, state: &Arc<AppState>, id: &str) {
             return;
         }
     };
+    if jobs.is_stopping() {
+        return;
+    }
     match jobs.store.start(id) {
         Ok(true) => {}
         Ok(false) => return,
@@ -313,6 +350,7 @@ async fn run_one(jobs: &Arc<Jobs>, state: &Arc<AppState>, id: &str) {
         stage: Arc::new(Mutex::new("queued".into())),
     };
     let cancel = live.cancel.clone();
+    let cancel_raised = live.cancel.clone();
     let progress = live.progress.clone();
     let stage = live.stage.clone();
     jobs.live
@@ -390,7 +428,16 @@ async fn run_one(jobs: &Arc<Jobs>, state: &Arc<AppState>, id: &str) {
             }
             Err(e) => fail(format!("cannot store the artifacts: {e}")),
         },
-        Ok(Err(TextureError::Cancelled)) => {
+        // A stage interrupted by the flag may report it as an I/O or encoder error.
+        Ok(Err(_)) if cancel_raised.load(Ordering::Relaxed) && jobs.is_stopping() => {
+            // Stays `running`: re-queued on the next start; keep the upload.
+            tracing::info!(
+                job = id,
+                "job interrupted by shutdown; it runs again on restart"
+            );
+            let _ = std::fs::remove_dir_all(jobs.work_dir(id));
+        }
+        Ok(Err(_)) if cancel_raised.load(Ordering::Relaxed) => {
             tracing::info!(job = id, "job cancelled");
             let _ = std::fs::remove_dir_all(jobs.work_dir(id));
             let _ = std::fs::remove_file(jobs.upload_path(id));
