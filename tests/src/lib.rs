@@ -48,3 +48,59 @@ impl Drop for Scratch {
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
+
+/// Runs `uplift` with `args` (no standard input) and collects its output.
+pub fn uplift(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(binary("uplift"))
+        .args(args)
+        .output()
+        .expect("run uplift")
+}
+
+/// Runs `uplift` with `args`, feeding `input` on standard input from a second thread.
+pub fn uplift_with_input(args: &[&str], input: &str) -> std::process::Output {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(binary("uplift"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn uplift");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let text = input.to_string();
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(text.as_bytes());
+    });
+    let out = child.wait_with_output().expect("wait");
+    writer.join().expect("writer");
+    out
+}
+
+/// Process output as text.
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A small constrained model (depth 3, the 14 CIE test colours), fitted once per test binary.
+pub fn tcs_model() -> &'static std::path::Path {
+    static MODEL: std::sync::OnceLock<(Scratch, PathBuf)> = std::sync::OnceLock::new();
+    let (_, path) = MODEL.get_or_init(|| {
+        let dir = Scratch::new("tcs-model");
+        let path = dir.0.join("tcs.uplift");
+        let out = uplift(&[
+            "fit",
+            "--out",
+            path.to_str().expect("utf-8 path"),
+            "--depth",
+            "3",
+            "--atlas",
+            "tcs",
+            "--quiet",
+        ]);
+        assert!(out.status.success(), "fit failed: {}", text(&out.stderr));
+        (dir, path)
+    });
+    path
+}

@@ -1,65 +1,12 @@
 //! The `uplift` command line as users script it: fit, query (streaming, errors), inspect, eval,
 //! damaged model files and bad constraint files.
 
-use integration_tests::{binary, Scratch};
+use integration_tests::{binary, tcs_model, text, uplift, uplift_with_input, Scratch};
 use std::io::{BufRead, BufReader, Write};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
-
-fn uplift(args: &[&str]) -> Output {
-    Command::new(binary("uplift"))
-        .args(args)
-        .output()
-        .expect("run uplift")
-}
-
-fn uplift_stdin(args: &[&str], input: &str) -> Output {
-    let mut child = Command::new(binary("uplift"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn uplift");
-    let mut stdin = child.stdin.take().expect("stdin");
-    let text = input.to_string();
-    let writer = std::thread::spawn(move || {
-        let _ = stdin.write_all(text.as_bytes());
-    });
-    let out = child.wait_with_output().expect("wait");
-    writer.join().expect("writer");
-    out
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-/// A small constrained model (depth 3, the 14 CIE test colours), fitted once for all tests.
-fn model() -> &'static Path {
-    static MODEL: OnceLock<(Scratch, PathBuf)> = OnceLock::new();
-    let (_, path) = MODEL.get_or_init(|| {
-        let dir = Scratch::new("cli-model");
-        let path = dir.0.join("tcs.uplift");
-        let out = uplift(&[
-            "fit",
-            "--out",
-            path.to_str().unwrap(),
-            "--depth",
-            "3",
-            "--atlas",
-            "tcs",
-            "--quiet",
-        ]);
-        assert!(out.status.success(), "fit failed: {}", text(&out.stderr));
-        (dir, path)
-    });
-    path
-}
+use std::process::{Command, Stdio};
 
 #[test]
-fn fit_reports_and_inspect_describes_the_model() {
+fn fit_reports_and_inspect_describes_the_tcs_model() {
     let dir = Scratch::new("fit");
     let path = dir.0.join("m.uplift");
     let report = dir.0.join("report.json");
@@ -96,8 +43,8 @@ fn fit_reports_and_inspect_describes_the_model() {
 
 #[test]
 fn query_answers_each_line_in_order() {
-    let m = model().to_str().unwrap();
-    let out = uplift_stdin(
+    let m = tcs_model().to_str().unwrap();
+    let out = uplift_with_input(
         &["query", "--model", m, "--encoding", "linear"],
         "0.2 0.4 0.6\n\n# grey next\n0.5,0.5,0.5\n1 1 1\n0 0 0\n",
     );
@@ -117,7 +64,7 @@ fn query_answers_each_line_in_order() {
     assert!(lines[2].iter().all(|v| (v - 1.0).abs() < 1e-6));
     assert!(lines[3].iter().all(|v| v.abs() < 1e-6));
 
-    let out = uplift_stdin(
+    let out = uplift_with_input(
         &[
             "query",
             "--model",
@@ -136,7 +83,7 @@ fn query_answers_each_line_in_order() {
 
 #[test]
 fn query_names_the_bad_line() {
-    let m = model().to_str().unwrap();
+    let m = tcs_model().to_str().unwrap();
     for (input, needle) in [
         ("0.1 0.2 0.3\n0.2 0.4\n", "line 2: expected 3 values"),
         ("0.2 nan 0.3\n", "line 1: NaN"),
@@ -147,7 +94,7 @@ fn query_names_the_bad_line() {
         ("0.1 x 0.3\n", "line 1: \"x\" is not a number"),
         ("-0.5 0 0\n", "line 1: r = -0.5"),
     ] {
-        let out = uplift_stdin(&["query", "--model", m], input);
+        let out = uplift_with_input(&["query", "--model", m], input);
         assert_eq!(out.status.code(), Some(2), "{input:?}");
         let err = text(&out.stderr);
         assert!(err.contains(needle), "{input:?}: {err}");
@@ -158,29 +105,29 @@ fn query_names_the_bad_line() {
             .count();
         assert!(text(&out.stdout).lines().count() <= good);
     }
-    let out = uplift_stdin(
+    let out = uplift_with_input(
         &["query", "--model", m, "--clamp"],
         "1.2 0 0\n0.5 0.5 0.5\n",
     );
     assert!(out.status.success());
     assert_eq!(text(&out.stdout).lines().count(), 2);
     assert!(text(&out.stderr).contains("clamped 1 line"));
-    let out = uplift_stdin(
+    let out = uplift_with_input(
         &["query", "--model", m, "--encoding", "srgb8"],
         "255 0 0\n12 200 7\n",
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let out = uplift_stdin(&["query", "--model", m, "--encoding", "srgb8"], "2.5 0 0\n");
+    let out = uplift_with_input(&["query", "--model", m, "--encoding", "srgb8"], "2.5 0 0\n");
     assert_eq!(out.status.code(), Some(2));
-    let out = uplift_stdin(&["query", "--model", m, "--encoding", "cmyk"], "");
+    let out = uplift_with_input(&["query", "--model", m, "--encoding", "cmyk"], "");
     assert_eq!(out.status.code(), Some(2));
-    let out = uplift_stdin(&["query", "--model", m, "--wavelengths", "300:800:5"], "");
+    let out = uplift_with_input(&["query", "--model", m, "--wavelengths", "300:800:5"], "");
     assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
 fn query_streams_a_long_pipe() {
-    let m = model().to_str().unwrap();
+    let m = tcs_model().to_str().unwrap();
     let n = 200_000usize;
     let mut child = Command::new(binary("uplift"))
         .args(["query", "--model", m])
@@ -213,7 +160,7 @@ fn query_streams_a_long_pipe() {
 #[test]
 fn damaged_model_files_are_clear_errors() {
     let dir = Scratch::new("damage");
-    let bytes = std::fs::read(model()).unwrap();
+    let bytes = std::fs::read(tcs_model()).unwrap();
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("truncated", bytes[..bytes.len() / 3].to_vec(), "truncated"),
         (
@@ -243,7 +190,7 @@ fn damaged_model_files_are_clear_errors() {
             "{name}: {}",
             text(&out.stderr)
         );
-        let out = uplift_stdin(&["query", "--model", p.to_str().unwrap()], "0.1 0.2 0.3\n");
+        let out = uplift_with_input(&["query", "--model", p.to_str().unwrap()], "0.1 0.2 0.3\n");
         assert_eq!(out.status.code(), Some(2), "{name}");
     }
     let out = uplift(&["inspect", dir.0.join("missing").to_str().unwrap()]);
@@ -353,7 +300,7 @@ fn bad_constraint_files_are_reported_or_refused() {
 
 #[test]
 fn eval_measures_round_trip_continuity_and_reproduction() {
-    let m = model().to_str().unwrap();
+    let m = tcs_model().to_str().unwrap();
     let out = uplift(&[
         "eval",
         "--model",

@@ -1,31 +1,8 @@
 //! Scene models through the command line: fitted from a texture, they answer its texels exactly
 //! as the full model does and follow their policy outside.
 
-use integration_tests::{binary, Scratch};
-use std::io::Write;
-use std::process::{Command, Output, Stdio};
-
-fn uplift(args: &[&str], input: &str) -> Output {
-    let mut child = Command::new(binary("uplift"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn uplift");
-    let mut stdin = child.stdin.take().expect("stdin");
-    let text = input.to_string();
-    let w = std::thread::spawn(move || {
-        let _ = stdin.write_all(text.as_bytes());
-    });
-    let out = child.wait_with_output().expect("wait");
-    w.join().expect("writer");
-    out
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+use integration_tests::{text, uplift_with_input, Scratch};
+use std::process::Output;
 
 fn rows(out: &Output) -> Vec<Vec<f32>> {
     text(&out.stdout)
@@ -50,7 +27,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
     let scene = format!("{{\"textures\": [\"wood.png\"], \"atlases\": [\"tcs\"]}}");
     std::fs::write(p("scene.json"), scene).unwrap();
 
-    let out = uplift(
+    let out = uplift_with_input(
         &[
             "fit",
             "--depth",
@@ -72,7 +49,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         "{}",
         text(&out.stderr)
     );
-    let out = uplift(
+    let out = uplift_with_input(
         &[
             "fit",
             "--depth",
@@ -87,7 +64,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
 
-    let out = uplift(&["inspect", &p("scene.uplift")], "");
+    let out = uplift_with_input(&["inspect", &p("scene.uplift")], "");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let sc = &v["report"]["scene"];
     assert!(
@@ -105,7 +82,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         .iter()
         .map(|t| format!("{} {} {}\n", t[0], t[1], t[2]))
         .collect();
-    let a = uplift(
+    let a = uplift_with_input(
         &[
             "query",
             "--model",
@@ -115,7 +92,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         ],
         &input,
     );
-    let b = uplift(
+    let b = uplift_with_input(
         &["query", "--model", &p("full.uplift"), "--encoding", "srgb8"],
         &input,
     );
@@ -137,7 +114,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
     }
 
     // Outside the region: an error naming the line under `--outside error`…
-    let out = uplift(
+    let out = uplift_with_input(
         &[
             "query",
             "--model",
@@ -154,7 +131,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         text(&out.stderr)
     );
     // …and a sigmoid answer, marked as not modelled, under `--outside sigmoid`.
-    let out = uplift(
+    let out = uplift_with_input(
         &[
             "fit",
             "--depth",
@@ -168,7 +145,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         "",
     );
     assert!(out.status.success());
-    let out = uplift(
+    let out = uplift_with_input(
         &[
             "query",
             "--model",
@@ -187,7 +164,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
 
     // A broken scene file is a clear error.
     std::fs::write(p("bad.json"), "{\"textures\": 3}").unwrap();
-    let out = uplift(
+    let out = uplift_with_input(
         &["fit", "--scene", &p("bad.json"), "--out", &p("x.uplift")],
         "",
     );
