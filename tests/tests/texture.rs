@@ -3,46 +3,12 @@
 //! the spectrum at a texel equals the answer for that texel's RGB), previews, junk inputs,
 //! 16-bit PNG and OpenEXR inputs.
 
-use integration_tests::{binary, Scratch};
+use integration_tests::{binary, tcs_model, text, uplift, Scratch};
 use octree::model::{to_srgb8, Model};
 use octree::texture::read_spectral_exr;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
-
-fn uplift(args: &[&str]) -> Output {
-    Command::new(binary("uplift"))
-        .args(args)
-        .output()
-        .expect("run uplift")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-/// A small constrained model (depth 3, the CIE test colours), fitted once for all tests.
-fn model() -> &'static Path {
-    static MODEL: OnceLock<(Scratch, PathBuf)> = OnceLock::new();
-    let (_, path) = MODEL.get_or_init(|| {
-        let dir = Scratch::new("texture-model");
-        let path = dir.0.join("tcs.uplift");
-        let out = uplift(&[
-            "fit",
-            "--out",
-            path.to_str().unwrap(),
-            "--depth",
-            "3",
-            "--atlas",
-            "tcs",
-            "--quiet",
-        ]);
-        assert!(out.status.success(), "fit failed: {}", text(&out.stderr));
-        (dir, path)
-    });
-    path
-}
 
 /// `uplift query` answers for `lines` (one `r g b` per line) in `encoding`, plus `extra` options.
 fn query(encoding: &str, extra: &[&str], lines: &str) -> Vec<Vec<f32>> {
@@ -50,7 +16,7 @@ fn query(encoding: &str, extra: &[&str], lines: &str) -> Vec<Vec<f32>> {
         .args([
             "query",
             "--model",
-            model().to_str().unwrap(),
+            tcs_model().to_str().unwrap(),
             "--encoding",
             encoding,
         ])
@@ -89,7 +55,7 @@ fn texture(input: &Path, out: &Path, extra: &[&str]) -> Output {
         "--out",
         out.to_str().unwrap(),
         "--model",
-        model().to_str().unwrap(),
+        tcs_model().to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
     uplift(&args)
@@ -108,7 +74,7 @@ fn exr_spectra_equal_query_answers_and_previews_exist() {
     let dir = Scratch::new("texture-png");
     // Colours of the model's constraints (at their 8-bit sRGB, so they snap to their families),
     // then a pattern of repeated colours.
-    let m = Model::load(model()).expect("load model");
+    let m = Model::load(tcs_model()).expect("load model");
     let mut texels: Vec<[u8; 3]> = m
         .constraints()
         .iter()
@@ -234,7 +200,7 @@ fn junk_and_truncated_inputs_exit_2_with_a_clear_message() {
         "--out",
         dir.0.join("o").to_str().unwrap(),
         "--model",
-        model().to_str().unwrap(),
+        tcs_model().to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
