@@ -1,13 +1,14 @@
 //! Accuracy against cost for every method, on the Munsell atlas: the sigmoid table, a regular
 //! 32³ moment grid that drops colliding constraints (as the thesis's does), the adaptive octree at
-//! several settings, and a scene model. Writes `docs/speed-accuracy.csv` and `.svg`.
+//! several settings, and a scene model. Writes `speed-accuracy.csv` and `.svg` into
+//! `target/chart/`, or into the directory given as `--out DIR` (`--out docs` updates the README's).
 //!
 //! Accuracy: ΔE76 under FL11 between each in-gamut chip and the uplift of its RGB (avg, max), over
 //! all chips and over two failure series (the 60 darkest chips; the 60 most crowded), and the D65
 //! round trip. Cost: single-thread query time per 81-sample spectrum, fit seconds, bytes. The
 //! scene model (the four R hue pages) is measured on its scene: those chips, queries at them.
 //!
-//! `cargo run --release -p octree --example chart` (about two minutes).
+//! `cargo run --release -p octree --example chart [-- --out docs]` (about two minutes).
 
 use octree::colour::{check_rgb, Colorimeter, Gamut, Illuminant, RgbSpace};
 use octree::constraints::{builtin, merge, Constraint};
@@ -55,6 +56,12 @@ fn fl11(u: &dyn Uplifter, targets: &[Target], judge: &Colorimeter) -> (f64, f64)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let out_dir = match args.as_slice() {
+        [] => std::path::PathBuf::from("target/chart"),
+        [flag, dir] if flag == "--out" => std::path::PathBuf::from(dir),
+        _ => return Err("usage: chart [--out DIR]".into()),
+    };
     let (chips, report) = builtin("munsell")?;
     let (chips, _) = merge(vec![(chips, report)]);
     let space = RgbSpace::new(Gamut::Srgb);
@@ -256,8 +263,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         kept,
     );
 
-    std::fs::create_dir_all("docs")?;
-    let mut csv = std::fs::File::create("docs/speed-accuracy.csv")?;
+    std::fs::create_dir_all(&out_dir)?;
+    let mut csv = std::fs::File::create(out_dir.join("speed-accuracy.csv"))?;
     writeln!(csv, "label,family,query_ns,fit_s,bytes,constraints_kept,fl11_avg,fl11_max,dark_avg,dark_max,crowded_avg,crowded_max,d65_roundtrip_max")?;
     for p in &points {
         writeln!(
@@ -285,7 +292,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "adaptive octree" => RGBColor(0, 110, 200),
         _ => RGBColor(30, 150, 60),
     };
-    let root = SVGBackend::new("docs/speed-accuracy.svg", (1500, 560)).into_drawing_area();
+    let svg = out_dir.join("speed-accuracy.svg");
+    let root = SVGBackend::new(&svg, (1500, 560)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 3));
     let ylog = (0.0005f64..20.0f64).log_scale();

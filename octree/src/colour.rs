@@ -1,4 +1,4 @@
-//! Colorimetry per `shared/notes/colorimetry.md`: CIE 1931 2° observer, the CIE illuminants the
+//! Colorimetry, the conventions the whole project uses: CIE 1931 2° observer, the CIE illuminants the
 //! `colorimetry` crate ships, reflectance → XYZ → linear RGB, the sRGB curve, CIELAB, ΔE76, CIEDE2000.
 //!
 //! All sums are taken on the 5 nm grid of [`crate::spectrum`]. Tristimulus values are normalised so

@@ -1,4 +1,4 @@
-//! Readers of measured reflectance constraint sets (see `shared/notes/formats.md`).
+//! Readers of measured reflectance constraint sets: the file formats studios bring.
 //!
 //! Four sources, one result: a list of [`Constraint`]s on the standard 380–780 nm / 5 nm grid
 //! plus a [`ReadReport`] that says how many entries were read, which were skipped and why, and

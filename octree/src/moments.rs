@@ -1,5 +1,6 @@
 //! Trigonometric moments of a mirrored, unwarped reflectance and their bounded MESE reconstruction
-//! (Peters, Merzbach, Hanika, Dachsbacher 2019), written out in `shared/notes/moments.md`.
+//! (Peters, Merzbach, Hanika, Dachsbacher, "Using Moments to Represent Bounded Signals for Spectral
+//! Rendering", ACM TOG 38(4), 2019).
 //!
 //! Wavelength maps to phase `φ(λ) = π (λ − 380)/(780 − 380) − π ∈ [−π, 0]`; the signal is mirrored,
 //! so `m` moments are the `m + 1` real numbers `c_j = (1/π) ∫_{−π}^{0} g(φ) cos(jφ) dφ`. We call a

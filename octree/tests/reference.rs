@@ -1,5 +1,5 @@
 //! Colorimetry checked against independent reference vectors (colour-science 0.4.7) in
-//! `shared/data/reference/` (see its README.md): ΔE76 / CIEDE2000 pairs, and XYZ, CIELAB and
+//! `tests/data/` (see its README.md for provenance): ΔE76 / CIEDE2000 pairs, and XYZ, CIELAB and
 //! linear sRGB of every 10th Munsell matt chip under D65, A, FL2 and FL11.
 //!
 //! Both implementations sum on the 5 nm grid with the CIE 1931 2° observer, so they should agree
@@ -11,16 +11,9 @@ use octree::constraints::builtin;
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 
-/// `shared/data/reference/`, beside the repository.
+/// `octree/tests/data/`, in the repository.
 fn reference_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/reference");
-    assert!(
-        dir.is_dir(),
-        "reference vectors not found: expected the directory {} (shared/data/reference beside the \
-         repository checkout); these tests need it",
-        dir.display()
-    );
-    dir
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data")
 }
 
 /// A CSV table: header names and rows of cells, with the 1-based line of each row.

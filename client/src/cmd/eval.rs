@@ -90,7 +90,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let rt = round_trip(uplifter, space, a.samples, a.seed);
     let cont = continuity(uplifter, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
 
-    let (constraints, _) = load_constraints(&a.atlas, &a.constraints)?;
+    let (constraints, _) = load_constraints(&a.atlas, &a.constraints, false)?;
     let mut outside = 0;
     let targets: Vec<Target> = constraints
         .iter()

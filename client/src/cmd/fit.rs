@@ -64,7 +64,7 @@ pub struct FitArgs {
     /// Write the fit report as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
-    /// No progress bars.
+    /// No progress bars, and no line per skipped or rejected entry (the counts are still printed).
     #[arg(long, short)]
     quiet: bool,
 }
@@ -94,7 +94,7 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         files.extend(scene.constraints);
         textures.extend(scene.textures);
     }
-    let (constraints, reports) = load_constraints(&atlases, &files)?;
+    let (constraints, reports) = load_constraints(&atlases, &files, a.quiet)?;
     let scene_colours = if textures.is_empty() {
         None
     } else {

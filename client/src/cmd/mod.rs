@@ -39,6 +39,7 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
 pub fn load_constraints(
     atlases: &[String],
     files: &[PathBuf],
+    quiet: bool,
 ) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
     let mut sets = vec![];
     for a in atlases {
@@ -48,15 +49,18 @@ pub fn load_constraints(
         sets.push(read_path(f).map_err(Failure::input)?);
     }
     let (all, reports) = merge(sets);
-    {
-        for r in &reports {
-            eprintln!("{}", r.summary());
-            for s in &r.skipped {
-                eprintln!("  skipped {}: {}", s.entry, s.reason);
-            }
-            for n in &r.notes {
-                eprintln!("  note: {n}");
-            }
+    // One summary line per source always (it counts what was skipped); the lines naming each
+    // skipped entry only without --quiet.
+    for r in &reports {
+        eprintln!("{}", r.summary());
+        if quiet {
+            continue;
+        }
+        for s in &r.skipped {
+            eprintln!("  skipped {}: {}", s.entry, s.reason);
+        }
+        for n in &r.notes {
+            eprintln!("  note: {n}");
         }
     }
     Ok((all, reports))

@@ -69,8 +69,11 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
     let stdin = std::io::stdin().lock();
     let mut out = BufWriter::with_capacity(1 << 20, std::io::stdout().lock());
     if a.header {
-        let w: Vec<String> = grid.wavelengths().iter().map(|l| format!("{l}")).collect();
-        writeln!(out, "{}", w.join(","))?;
+        let mut names: Vec<String> = grid.wavelengths().iter().map(|l| format!("{l}")).collect();
+        if a.annotate {
+            names.extend(["modelled".to_string(), "constraint".to_string()]);
+        }
+        writeln!(out, "{}", names.join(","))?;
     }
     let (mut clamped, mut outside) = (0usize, 0usize);
     let mut lines = stdin.lines().enumerate();

@@ -1,5 +1,5 @@
 //! The spectral OpenEXR: the layout of Fichet, Pacanowski and Wilkie ("An OpenEXR Layout for
-//! Spectral Images", JCGT 10(3), 2021), as `shared/notes/formats.md` describes it.
+//! Spectral Images", JCGT 10(3), 2021).
 //!
 //! One single-part scan-line image with
 //! - a reflective, non-polarised band per wavelength, named `M00.<λ>nm` with the wavelength
