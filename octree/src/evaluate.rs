@@ -267,3 +267,180 @@ impl Uplifter for crate::sigmoid::SigmoidTable {
         self.eval_into(rgb, out);
     }
 }
+
+/// The offsets of the robustness curve: 0 to one 8-bit step (linear RGB, Euclidean).
+pub const ROBUSTNESS_OFFSETS: [f64; 6] = [0.0, 0.0005, 0.001, 0.002, 0.003, 1.0 / 255.0];
+
+/// ΔE76 of queries near a constraint, against the measured spectrum and against the
+/// constraint's own metameric family at the queried RGB (what a perfect field around a lone
+/// constraint returns: `S + W Gᵀ (G W Gᵀ)⁻¹ (x − p)`, `W = S(1 − S)`, see [`crate::family`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct Neighbourhood {
+    /// What was queried.
+    pub query: String,
+    /// Against the measured spectrum.
+    pub vs_measured: Stats,
+    /// Against the constraint's own family at the queried RGB.
+    pub vs_own_family: Stats,
+    /// The same, over the queries nearer their own constraint than half the distance to the
+    /// nearest other one (so certainly in its neighbourhood, not a neighbour's).
+    pub vs_own_family_nearer: Stats,
+    /// The constraint with the largest difference from its own family.
+    pub worst: String,
+}
+
+/// How the uplift behaves next to its constraints, under one illuminant.
+#[derive(Clone, Debug, Serialize)]
+pub struct Robustness {
+    /// Illuminant of the comparison.
+    pub illuminant: String,
+    /// RGB moved by each of [`ROBUSTNESS_OFFSETS`] in a random direction (fixed seed).
+    pub offsets: Vec<(f64, Neighbourhood)>,
+    /// The constraint as an 8-bit sRGB texel decoded to linear float (what renderers pass).
+    pub texel_decoded: Neighbourhood,
+    /// The same texel through the 8-bit entry point ([`Uplifter::uplift_srgb8`]).
+    pub texel_srgb8: Neighbourhood,
+}
+
+/// Euclidean distance from each target's RGB to the nearest other's (∞ when alone), by a sweep
+/// along red.
+fn nearest_distances(targets: &[Target]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..targets.len()).collect();
+    order.sort_by(|&a, &b| targets[a].rgb[0].total_cmp(&targets[b].rgb[0]));
+    let p: Vec<glam::DVec3> = targets
+        .iter()
+        .map(|t| glam::DVec3::from_array(t.rgb))
+        .collect();
+    (0..order.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = order[i];
+            let mut best = f64::INFINITY;
+            for &b in &order[i + 1..] {
+                if p[b].x - p[a].x >= best {
+                    break;
+                }
+                best = best.min((p[a] - p[b]).length());
+            }
+            for &b in order[..i].iter().rev() {
+                if p[a].x - p[b].x >= best {
+                    break;
+                }
+                best = best.min((p[a] - p[b]).length());
+            }
+            (a, best)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![f64::INFINITY; targets.len()], |mut acc, (k, d)| {
+            acc[k] = d;
+            acc
+        })
+}
+
+/// A random direction of length `r`, from a fixed stream.
+fn random_offset(rng: &mut Pcg64, r: f64) -> glam::DVec3 {
+    loop {
+        let v = glam::DVec3::new(
+            rng.random::<f64>() * 2.0 - 1.0,
+            rng.random::<f64>() * 2.0 - 1.0,
+            rng.random::<f64>() * 2.0 - 1.0,
+        );
+        let l = v.length();
+        if l > 1e-3 && l <= 1.0 {
+            return v * (r / l);
+        }
+    }
+}
+
+/// Measures the neighbourhoods of `targets`: random offsets, 8-bit texels both ways.
+pub fn robustness(
+    u: &dyn Uplifter,
+    space: &RgbSpace,
+    targets: &[Target],
+    judge: &Colorimeter,
+    seed: u64,
+) -> Robustness {
+    use crate::family::Family;
+    let families: Vec<Family> = targets
+        .par_iter()
+        .map(|t| {
+            let mut f = Family::new(space, t.measured);
+            f.p = glam::DVec3::from_array(t.rgb);
+            f
+        })
+        .collect();
+    let measured: Vec<Lab> = targets.iter().map(|t| judge.lab(t.measured)).collect();
+    let nearest = nearest_distances(targets);
+    // One query per target: its RGB, and how it is asked.
+    enum Ask {
+        Linear([f64; 3]),
+        Srgb8([u8; 3]),
+    }
+    let measure = |label: String, asks: Vec<Ask>| -> Neighbourhood {
+        let res: Vec<(f64, f64, bool)> = asks
+            .par_iter()
+            .enumerate()
+            .map(|(k, ask)| {
+                let mut s = [0f32; N_SAMPLES];
+                let x = match *ask {
+                    Ask::Linear(x) => {
+                        u.uplift_linear(x, &mut s);
+                        x
+                    }
+                    Ask::Srgb8(q) => {
+                        u.uplift_srgb8(q, &mut s);
+                        q.map(|v| crate::colour::srgb_decode(v as f64 / 255.0))
+                    }
+                };
+                let got = judge.lab_f32(&s);
+                let x = glam::DVec3::from_array(x);
+                let own = judge.lab(&families[k].at(x));
+                let nearer = (x - families[k].p).length() < nearest[k] / 2.0;
+                (delta_e76(measured[k], got), delta_e76(own, got), nearer)
+            })
+            .collect();
+        let worst = res
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
+            .map(|(i, _)| targets[i].name.to_string())
+            .unwrap_or_default();
+        Neighbourhood {
+            query: label,
+            vs_measured: Stats::of(res.iter().map(|r| r.0).collect()),
+            vs_own_family: Stats::of(res.iter().map(|r| r.1).collect()),
+            vs_own_family_nearer: Stats::of(res.iter().filter(|r| r.2).map(|r| r.1).collect()),
+            worst,
+        }
+    };
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let offsets = ROBUSTNESS_OFFSETS
+        .iter()
+        .map(|&r| {
+            let asks = targets
+                .iter()
+                .map(|t| {
+                    let x = glam::DVec3::from_array(t.rgb) + random_offset(&mut rng, r);
+                    Ask::Linear(x.clamp(glam::DVec3::ZERO, glam::DVec3::ONE).to_array())
+                })
+                .collect();
+            (r, measure(format!("offset {r:.4}"), asks))
+        })
+        .collect();
+    let texels: Vec<[u8; 3]> = targets
+        .iter()
+        .map(|t| to_srgb8(glam::DVec3::from_array(t.rgb)))
+        .collect();
+    let decoded = texels
+        .iter()
+        .map(|q| Ask::Linear(q.map(|v| crate::colour::srgb_decode(v as f64 / 255.0))))
+        .collect();
+    let through = texels.iter().map(|&q| Ask::Srgb8(q)).collect();
+    Robustness {
+        illuminant: judge.illuminant.to_string(),
+        offsets,
+        texel_decoded: measure("8-bit texel decoded to float".into(), decoded),
+        texel_srgb8: measure("8-bit texel through srgb8".into(), through),
+    }
+}

@@ -1106,11 +1106,9 @@ fn place_constraints(
         .zip(&depths)
         .map(|(c, &d)| cell_box(c.p, d))
         .collect();
-    let gaps = nearest_box_gaps(&boxes);
-    let radii: Vec<f64> = gaps
-        .iter()
-        .map(|&g| config.influence.min(g as f64 / SCALE as f64))
-        .collect();
+    // Supports overlap: a constraint's family reaches `influence` whatever its neighbours, and
+    // where supports overlap the field shares the point among them (see `blend_families`).
+    let radii: Vec<f64> = vec![config.influence; kept.len()];
     let chosen: Vec<usize> = (0..kept.len())
         .filter(|&k| keep(boxes[k], (radii[k] * SCALE as f64) as u32))
         .collect();
@@ -1197,40 +1195,6 @@ fn nearest_distances(kept: &[Candidate]) -> Vec<f64> {
     nn
 }
 
-/// L∞ lattice gap from each box to the nearest other box (`SCALE` when alone).
-fn nearest_box_gaps(boxes: &[(Lattice, u32)]) -> Vec<u32> {
-    let mut order: Vec<usize> = (0..boxes.len()).collect();
-    order.sort_by_key(|&i| boxes[i].0[0]);
-    let largest = boxes.iter().map(|b| b.1).max().unwrap_or(0);
-    (0..order.len())
-        .into_par_iter()
-        .map(|i| {
-            let a = boxes[order[i]];
-            let mut gap = SCALE;
-            // Later origins: the x gap grows with the origin.
-            for &b in &order[i + 1..] {
-                if boxes[b].0[0].saturating_sub(a.0[0] + a.1) >= gap {
-                    break;
-                }
-                gap = gap.min(box_distance(a, boxes[b]));
-            }
-            // Earlier origins: bound the x gap with the largest box size.
-            for &b in order[..i].iter().rev() {
-                if a.0[0].saturating_sub(boxes[b].0[0] + largest) >= gap {
-                    break;
-                }
-                gap = gap.min(box_distance(a, boxes[b]));
-            }
-            (order[i], gap)
-        })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .fold(vec![SCALE; boxes.len()], |mut acc, (k, g)| {
-            acc[k] = g;
-            acc
-        })
-}
-
 /// Whether the family is a valid reflectance on all 8 corners of the depth-`d` cell holding `p`.
 fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
     let (o, size) = cell_box(p, depth);
@@ -1243,6 +1207,11 @@ fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
         fam.fits_at(DVec3::from_array(v.map(|x| x as f64 / SCALE as f64)))
     })
 }
+
+/// Distance (linear RGB, L∞) from a constraint's leaf within which the tree is graded.
+const ROBUST_DISTANCE: f64 = 2.0 / 255.0;
+/// Largest cell size near a constraint, as a multiple of its distance from the constraint's leaf.
+const GRADING: f64 = 1.0;
 
 /// The tree: regular to `base_depth`; around each constraint, cells touching its leaf as small
 /// as the leaf, cells within its radius no larger than the radius; its own leaf never split.
@@ -1290,7 +1259,11 @@ fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
         list.iter().any(|&k| {
             let (bx, r) = geo[k];
             let dist = box_distance(node, bx);
-            (dist == 0 && size > bx.1) || (dist < r && size > bx.1.max(r))
+            // Graded: cells near a constraint no larger than their distance from its leaf, so
+            // the field is sampled finely where its family must hold (see `ROBUST_DISTANCE`).
+            let robust = ((ROBUST_DISTANCE * SCALE as f64) as u32).min(r);
+            (dist == 0 && size > bx.1)
+                || (dist < robust && size as f64 > (bx.1.max(dist) as f64) * GRADING)
         })
     };
     Octree::build(&split).shape()
@@ -1328,37 +1301,13 @@ fn vertex_spectra(
         out
     };
 
-    // Influence weights K_k(v) of constraints on vertices.
-    let mut contributions: Vec<(u32, u32, f64)> = constraints
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(k, c)| {
-            let (o, size) = boxes[k];
-            let r = (c.radius * SCALE as f64) as u32;
-            let lo = o.map(|v| v.saturating_sub(r));
-            let hi = o.map(|v| (v + size + r).min(SCALE));
-            let mut verts: Vec<u32> = tree
-                .leaves_in(lo, hi)
-                .into_iter()
-                .flat_map(|l| tree.leaves()[l as usize].corners)
-                .collect();
-            verts.sort_unstable();
-            verts.dedup();
-            verts
-                .into_iter()
-                .filter(|&v| needed[v as usize])
-                .filter_map(move |v| {
-                    let d = box_distance((tree.vertices()[v as usize], 0), (o, size)) as f64;
-                    let weight = smoothstep(1.0 - d / r.max(1) as f64);
-                    (weight > 0.0).then_some((v, k as u32, weight))
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    contributions.par_sort_unstable_by_key(|c| c.0);
-    let mut influenced: HashMap<u32, Vec<(u32, f64)>> = HashMap::new();
-    for (v, k, w) in contributions {
-        influenced.entry(v).or_default().push((k, w));
+    // Constraints by the base cells their support (leaf box dilated by R_k) overlaps.
+    let mut buckets: HashMap<u32, Vec<u32>> = HashMap::new();
+    for (k, c) in constraints.iter().enumerate() {
+        let r = (c.radius * SCALE as f64) as u32;
+        for cell in influence_cells(base_depth, boxes[k], r, 0) {
+            buckets.entry(cell).or_default().push(k as u32);
+        }
     }
 
     let verts = tree.vertices();
@@ -1370,22 +1319,20 @@ fn vertex_spectra(
         .for_each(|(v, out)| {
             let pos = verts[v];
             let b = base_at(pos);
-            let value = match influenced.get(&(v as u32)) {
-                None => b,
-                Some(list) => {
-                    let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
-                    let total: f64 = list.iter().map(|(_, w)| w).sum();
-                    let norm = total.max(1.0);
-                    let mut target = b;
-                    for &(k, w) in list {
-                        let f = families[k as usize].at(x);
-                        for i in 0..N_SAMPLES {
-                            target[i] += (w / norm) * (f[i] - b[i]);
-                        }
-                    }
-                    bounded_mix(&b, &target).0
-                }
-            };
+            let near = buckets
+                .get(&base_cell(base_depth, pos))
+                .map(Vec::as_slice)
+                .unwrap_or_default();
+            let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
+            let value = blend_families(
+                &b,
+                x,
+                near.iter().map(|&k| {
+                    let c = &constraints[k as usize];
+                    let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
+                    (&families[k as usize], d, c.radius)
+                }),
+            );
             *out = quantize(&value);
         });
 
@@ -1417,6 +1364,58 @@ fn vertex_spectra(
         spectra[v as usize] = quantize(&value.map(|x| x as f64));
     }
     spectra
+}
+
+/// Falloff of a constraint's support: 1 up to half its radius `r`, then smoothly to 0 at `r`.
+fn support(d: f64, r: f64) -> f64 {
+    smoothstep(2.0 * (1.0 - d / r))
+}
+
+/// Power of the inverse-distance weights that share a point among the constraints covering it.
+const SHEPARD_POWER: i32 = 5;
+
+/// The field at `x` given the base spectrum `b` there and the constraints whose support may
+/// cover `x`, each as (family, L∞ distance from `x` to its leaf, support radius):
+///
+/// `value = (1 − T) b + T Σ_k φ_k F̃_k(x)`,  `T = max_k K_k`,  `φ_k = (K_k / d_k^p) / Σ_j (K_j / d_j^p)`
+///
+/// with `K_k` the [`support`] falloff and `F̃_k(x)` the family member moved towards `b` as far as
+/// `[0, 1]` requires ([`bounded_mix`]). The `φ_k` are a partition of unity over the constraints
+/// (Shepard's inverse-distance weights with compact support), so between close constraints the
+/// field blends their families instead of dipping to the base; the base takes over only where
+/// every support fades. On a constraint's own leaf (`d_k = 0`) the value is its family alone.
+/// Every term has RGB `x` and lies in `[0, 1]`, so the value does too.
+fn blend_families<'a>(
+    b: &Samples,
+    x: DVec3,
+    near: impl Iterator<Item = (&'a Family, f64, f64)>,
+) -> Samples {
+    let mut cover: f64 = 0.0;
+    let mut weighted: Vec<(&Family, f64)> = vec![];
+    for (fam, d, r) in near {
+        let k = support(d, r);
+        if k <= 0.0 {
+            continue;
+        }
+        if d == 0.0 {
+            return bounded_mix(b, &fam.at(x)).0;
+        }
+        cover = cover.max(k);
+        weighted.push((fam, k / d.powi(SHEPARD_POWER)));
+    }
+    if weighted.is_empty() {
+        return *b;
+    }
+    let total: f64 = weighted.iter().map(|w| w.1).sum();
+    let mut value: Samples = b.map(|v| (1.0 - cover) * v);
+    for (fam, w) in weighted {
+        let member = bounded_mix(b, &fam.at(x)).0;
+        let phi = cover * w / total;
+        for (o, m) in value.iter_mut().zip(member) {
+            *o += phi * m;
+        }
+    }
+    value
 }
 
 /// A cached vertex spectrum: reflectance in 16-bit fixed point, `v / 65535` (steps of 1.5e-5).

@@ -6,7 +6,9 @@ use anyhow::anyhow;
 use clap::Args;
 use octree::colour::{check_rgb, Colorimeter, Illuminant};
 use octree::colour::{Gamut, RgbSpace};
-use octree::evaluate::{continuity, reproduction, round_trip, Target, Uplifter};
+use octree::evaluate::{
+    continuity, reproduction, robustness, round_trip, Neighbourhood, Target, Uplifter,
+};
 use octree::sigmoid::SigmoidTable;
 use std::path::PathBuf;
 
@@ -22,6 +24,9 @@ pub struct EvalArgs {
     /// Illuminant of the continuity walk.
     #[arg(long, default_value = "FL11")]
     continuity_illuminant: String,
+    /// Illuminant of the robustness figures (queries next to each constraint).
+    #[arg(long, default_value = "FL11")]
+    robustness_illuminant: String,
     /// Random linear RGB values for the D65 round trip.
     #[arg(long, default_value_t = 5000)]
     samples: usize,
@@ -62,6 +67,8 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
         .collect();
     let walk =
         Colorimeter::new(&Illuminant::by_name(&a.continuity_illuminant).map_err(Failure::input)?);
+    let near =
+        Colorimeter::new(&Illuminant::by_name(&a.robustness_illuminant).map_err(Failure::input)?);
     if a.samples == 0 || a.lines == 0 {
         return Err(Failure::input(anyhow!(
             "--samples and --lines must be positive"
@@ -107,17 +114,20 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
             })
         })
         .collect();
-    let repro = if targets.is_empty() {
-        vec![]
+    let (repro, robust) = if targets.is_empty() {
+        (vec![], None)
     } else {
-        reproduction(uplifter, &targets, &judges)
+        (
+            reproduction(uplifter, &targets, &judges),
+            Some(robustness(uplifter, space, &targets, &near, a.seed + 2)),
+        )
     };
 
     if a.json {
         let v = serde_json::json!({
             "round_trip_d65": rt,
             "continuity": cont,
-            "constraints": { "in_gamut": targets.len(), "outside_gamut": outside, "reproduction": repro },
+            "constraints": { "in_gamut": targets.len(), "outside_gamut": outside, "reproduction": repro, "robustness": robust },
         });
         return say(&serde_json::to_string_pretty(&v)?);
     }
@@ -160,6 +170,28 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
             "worst illuminant (exact, ΔE76 max): {} {:.4}",
             worst.0, worst.1
         ))?;
+    }
+    if let Some(r) = &robust {
+        say(&format!(
+            "robustness under {}: ΔE76 of queries next to each constraint, against its measurement and against its own metameric family at the queried RGB (near max: over queries within half the distance to the nearest other constraint)",
+            r.illuminant
+        ))?;
+        say(&format!(
+            "{:<30} | {:>8} {:>8} {:>8} {:>5} | {:>8} {:>8} {:>8} {:>5} | {:>9} | worst against own family",
+            "query", "meas avg", "p99", "max", ">1", "own avg", "p99", "max", ">1", "near max"
+        ))?;
+        let row = |n: &Neighbourhood| {
+            let (m, f) = (&n.vs_measured, &n.vs_own_family);
+            format!(
+                "{:<30} | {:>8.4} {:>8.4} {:>8.4} {:>5} | {:>8.4} {:>8.4} {:>8.4} {:>5} | {:>9.4} | {}",
+                n.query, m.avg, m.p99, m.max, m.above_1, f.avg, f.p99, f.max, f.above_1, n.vs_own_family_nearer.max, n.worst
+            )
+        };
+        for (_, n) in &r.offsets {
+            say(&row(n))?;
+        }
+        say(&row(&r.texel_decoded))?;
+        say(&row(&r.texel_srgb8))?;
     }
     Ok(())
 }
