@@ -242,7 +242,6 @@ fn bad_constraint_files_are_reported_or_refused() {
         "2",
         "--constraints",
         file.to_str().unwrap(),
-        "--quiet",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let err = text(&out.stderr);
@@ -252,6 +251,21 @@ fn bad_constraint_files_are_reported_or_refused() {
             "{name} not reported: {err}"
         );
     }
+    // --quiet keeps the counts and drops the line per entry.
+    let out = uplift(&[
+        "fit",
+        "--out",
+        out_model.to_str().unwrap(),
+        "--depth",
+        "2",
+        "--constraints",
+        file.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("skipped 3"), "{err}");
+    assert!(!err.contains("skipped has-nan"), "{err}");
     let out = uplift(&["inspect", out_model.to_str().unwrap()]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["constraints"], 1);
