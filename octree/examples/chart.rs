@@ -1,18 +1,22 @@
 //! Accuracy against cost for every method, on the Munsell atlas: the sigmoid table, a regular
-//! 32³ moment grid that drops colliding constraints (as the thesis's does), the adaptive octree at
+//! 32³ moment grid with the thesis's rule (one seed per voxel; a second seed in a voxel is dropped),
+//! the adaptive octree at
 //! several settings, and a scene model. Writes `speed-accuracy.csv` and `.svg` into
 //! `target/chart/`, or into the directory given as `--out DIR` (`--out docs` updates the README's).
 //!
 //! Accuracy: ΔE76 under FL11 between each in-gamut chip and the uplift of its RGB (avg, max), over
 //! all chips and over two failure series (the 60 darkest chips; the 60 most crowded), and the D65
-//! round trip. Cost: single-thread query time per 81-sample spectrum, fit seconds, bytes. The
+//! round trip; robustness: ΔE76 against the chip at RGB offsets from 0 to 1/255 (a fourth panel),
+//! and for the chip as an 8-bit texel decoded to float. Cost: single-thread query time per 81-sample spectrum, fit seconds, bytes. The
 //! scene model (the four R hue pages) is measured on its scene: those chips, queries at them.
 //!
 //! `cargo run --release -p octree --example chart [-- --out docs]` (about two minutes).
 
 use octree::colour::{check_rgb, Colorimeter, Gamut, Illuminant, RgbSpace};
 use octree::constraints::{builtin, merge, Constraint};
-use octree::evaluate::{random_rgb, reproduction, round_trip, Target, Uplifter};
+use octree::evaluate::{
+    random_rgb, reproduction, robustness, round_trip, Target, Uplifter, ROBUSTNESS_OFFSETS,
+};
 use octree::model::{FitConfig, Model, OutsidePolicy, Scene};
 use octree::sigmoid::SigmoidTable;
 use plotters::prelude::*;
@@ -30,6 +34,10 @@ struct Point {
     dark: (f64, f64),
     crowded: (f64, f64),
     d65_max: f64,
+    /// FL11 ΔE76 avg / max against the chip at each of `ROBUSTNESS_OFFSETS`.
+    robust: Vec<(f64, f64)>,
+    /// The same for the chip as an 8-bit texel decoded to float.
+    texel: (f64, f64),
 }
 
 fn query_ns(u: &dyn Uplifter, over: Option<&[[f64; 3]]>) -> f64 {
@@ -152,7 +160,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         } else {
             (&targets, &dark, &crowded)
         };
+        let r = robustness(u, &space, on, &judge, 3);
         let p = Point {
+            robust: r
+                .offsets
+                .iter()
+                .map(|(_, n)| (n.vs_measured.avg, n.vs_measured.max))
+                .collect(),
+            texel: (
+                r.texel_decoded.vs_measured.avg,
+                r.texel_decoded.vs_measured.max,
+            ),
             query_ns: query_ns(u, scene.then_some(&red_rgb[..])),
             all: fl11(u, on, &judge),
             dark: fl11(u, on_dark, &judge),
@@ -191,11 +209,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let b = m.to_bytes()?.len();
         Ok((m, s, b))
     };
+    // The thesis's grid: one seed per 32³ voxel, influence one voxel.
     let (m, s, b) = fit(FitConfig {
         max_depth: 5,
+        influence: 1.0 / 32.0,
         ..Default::default()
     })?;
     let kept = m.constraints().len();
+    // The thesis's cube is indexed by sRGB-encoded values, ours by linear RGB, which crowds the
+    // dark chips into few voxels: count the same rule's drops in encoded coordinates too.
+    let mut voxels = std::collections::HashSet::new();
+    let encoded_drops = targets
+        .iter()
+        .filter(|t| {
+            let v = t
+                .rgb
+                .map(|c| ((octree::colour::srgb_encode(c) * 32.0) as u32).min(31));
+            !voxels.insert(v)
+        })
+        .count();
+    eprintln!(
+        "grid 32³, one seed per voxel: {} of {} dropped in linear RGB, {encoded_drops} in sRGB-encoded coordinates",
+        targets.len() - kept,
+        targets.len()
+    );
     measure(
         format!("grid 32³ ({} dropped)", targets.len() - kept),
         "regular grid",
@@ -265,9 +302,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     std::fs::create_dir_all(&out_dir)?;
     let mut csv = std::fs::File::create(out_dir.join("speed-accuracy.csv"))?;
-    writeln!(csv, "label,family,query_ns,fit_s,bytes,constraints_kept,fl11_avg,fl11_max,dark_avg,dark_max,crowded_avg,crowded_max,d65_roundtrip_max")?;
+    let offsets: Vec<String> = ROBUSTNESS_OFFSETS
+        .iter()
+        .map(|r| format!("offset_{r:.4}_avg,offset_{r:.4}_max"))
+        .collect();
+    writeln!(csv, "label,family,query_ns,fit_s,bytes,constraints_kept,fl11_avg,fl11_max,dark_avg,dark_max,crowded_avg,crowded_max,d65_roundtrip_max,{},texel_decoded_avg,texel_decoded_max", offsets.join(","))?;
     for p in &points {
-        writeln!(
+        write!(
             csv,
             "{},{},{:.1},{:.3},{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.2e}",
             p.label,
@@ -284,6 +325,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             p.crowded.1,
             p.d65_max
         )?;
+        for (a, m) in p.robust.iter().chain([&p.texel]) {
+            write!(csv, ",{a:.5},{m:.5}")?;
+        }
+        writeln!(csv)?;
     }
 
     let colour = |f: &str| match f {
@@ -293,9 +338,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => RGBColor(30, 150, 60),
     };
     let svg = out_dir.join("speed-accuracy.svg");
-    let root = SVGBackend::new(&svg, (1500, 560)).into_drawing_area();
+    let root = SVGBackend::new(&svg, (2000, 560)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((1, 3));
+    let panels = root.split_evenly((1, 4));
     let ylog = (0.0005f64..20.0f64).log_scale();
     {
         let mut c = ChartBuilder::on(&panels[0])
@@ -402,12 +447,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ("sans-serif", 13),
         )])?;
     }
+    {
+        let top = ROBUSTNESS_OFFSETS[ROBUSTNESS_OFFSETS.len() - 1] * 255.0;
+        let mut c = ChartBuilder::on(&panels[3])
+            .caption(
+                "robustness: FL11 ΔE76 (avg over chips) vs offset",
+                ("sans-serif", 18),
+            )
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0f64..top * 1.02, (0.001f64..20.0f64).log_scale())?;
+        c.configure_mesh()
+            .x_desc("RGB offset from the chip, in 8-bit steps of 1/255 (linear)")
+            .y_desc("ΔE76 avg against the chip")
+            .draw()?;
+        for p in &points {
+            let col = colour(p.family);
+            let line: Vec<(f64, f64)> = ROBUSTNESS_OFFSETS
+                .iter()
+                .zip(&p.robust)
+                .map(|(r, (avg, _))| (r * 255.0, avg.max(0.0011)))
+                .collect();
+            c.draw_series(LineSeries::new(line.clone(), col.stroke_width(2)))?;
+            c.draw_series(
+                line.iter()
+                    .map(|&(x, y)| Circle::new((x, y), 3, col.filled())),
+            )?;
+        }
+    }
     root.present()?;
-    println!("| # | method | query ns | fit s | bytes | FL11 avg / max | darkest 60 max | crowded 60 max | D65 max |");
-    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| # | method | query ns | fit s | bytes | FL11 avg / max | darkest 60 max | crowded 60 max | D65 max | offset 0.001 avg / max | offset 1/255 avg / max | 8-bit decoded avg / max |");
+    println!("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for (i, p) in points.iter().enumerate() {
         println!(
-            "| {} | {} | {:.0} | {:.1} | {} | {:.3} / {:.3} | {:.3} | {:.3} | {:.1e} |",
+            "| {} | {} | {:.0} | {:.1} | {} | {:.3} / {:.3} | {:.3} | {:.3} | {:.1e} | {:.3} / {:.3} | {:.3} / {:.3} | {:.3} / {:.3} |",
             i + 1,
             p.label,
             p.query_ns,
@@ -417,7 +491,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             p.all.1,
             p.dark.1,
             p.crowded.1,
-            p.d65_max
+            p.d65_max,
+            p.robust[2].0,
+            p.robust[2].1,
+            p.robust[ROBUSTNESS_OFFSETS.len() - 1].0,
+            p.robust[ROBUSTNESS_OFFSETS.len() - 1].1,
+            p.texel.0,
+            p.texel.1
         );
     }
     Ok(())

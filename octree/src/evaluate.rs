@@ -444,3 +444,38 @@ pub fn robustness(
         texel_srgb8: measure("8-bit texel through srgb8".into(), through),
     }
 }
+
+/// A studio-sized swatch library for tests and benchmarks: `count` smooth reflectances, each a
+/// constant in `[0.03, 0.3]` plus 1 to 3 Gaussians (centre 380–780 nm, σ 20–120 nm, amplitude
+/// −0.2 to 0.7), clipped to `[0.01, 0.97]`; named `synthetic-<i>`, the same for the same seed.
+pub fn synthetic_library(count: usize, seed: u64) -> Vec<crate::constraints::Constraint> {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    (0..count)
+        .map(|i| {
+            let floor = rng.random_range(0.03..=0.3);
+            let bumps: Vec<(f64, f64, f64)> = (0..rng.random_range(1..=3))
+                .map(|_| {
+                    (
+                        rng.random_range(380.0..=780.0),
+                        rng.random_range(20.0..=120.0),
+                        rng.random_range(-0.2..=0.7),
+                    )
+                })
+                .collect();
+            let reflectance = std::array::from_fn(|k| {
+                let l = crate::spectrum::wavelength(k);
+                let v: f64 = floor
+                    + bumps
+                        .iter()
+                        .map(|&(c, w, a)| a * (-0.5 * ((l - c) / w).powi(2)).exp())
+                        .sum::<f64>();
+                v.clamp(0.01, 0.97)
+            });
+            crate::constraints::Constraint {
+                name: format!("synthetic-{i}"),
+                source: format!("synthetic library (seed {seed})"),
+                reflectance,
+            }
+        })
+        .collect()
+}

@@ -568,7 +568,7 @@ impl Model {
         }
 
         progress(Stage::Tree, 0, 1);
-        let shape = build_shape(depth, &stored);
+        let shape = build_shape(depth, &stored, config.max_depth >= MAX_DEPTH);
         let data = ModelData {
             config: config.clone(),
             base_coeffs: grid.coeffs,
@@ -1066,36 +1066,27 @@ fn place_constraints(
             depth.min(config.max_depth.max(config.base_depth))
         })
         .collect();
-    // Depth-limited trees (the regular-grid comparison): drop constraints whose cells would share
-    // a corner with an earlier one's; they cannot both be honoured at this resolution.
+    // Depth-limited trees (the regular-grid comparison, the thesis's rule): a voxel holds one
+    // seed, so a constraint whose cell an earlier one already seeds is dropped. Seeded voxels may
+    // share corners; a shared corner carries one of the families (the thesis stores one
+    // representation per seed there and picks by entry at render time, which a vertex cache
+    // cannot), so neighbouring seeds are honoured only approximately.
     let (kept, depths): (Vec<Candidate>, Vec<u32>) = if config.max_depth >= MAX_DEPTH {
         (kept, depths)
     } else {
-        let mut owner: HashMap<u64, usize> = HashMap::new();
+        let mut owner: HashMap<Lattice, usize> = HashMap::new();
         let mut out: (Vec<Candidate>, Vec<u32>) = (vec![], vec![]);
         for (c, d) in kept.into_iter().zip(depths) {
-            let (o, size) = cell_box(c.p, d);
-            let corners: Vec<u64> = (0..8u32)
-                .map(|k| {
-                    let v = [
-                        o[0] + (k & 1) * size,
-                        o[1] + ((k >> 1) & 1) * size,
-                        o[2] + ((k >> 2) & 1) * size,
-                    ];
-                    v[0] as u64 | (v[1] as u64) << 21 | (v[2] as u64) << 42
-                })
-                .collect();
-            if let Some(&other) = corners.iter().find_map(|k| owner.get(k)) {
-                let reason = format!("collides with {} at depth {d}", out.0[other].name);
+            let (o, _) = cell_box(c.p, d);
+            if let Some(&other) = owner.get(&o) {
+                let reason = format!("shares its voxel with {} at depth {d}", out.0[other].name);
                 report.rejected.push(Rejection {
                     name: c.name.clone(),
                     reason,
                 });
                 continue;
             }
-            for k in corners {
-                owner.insert(k, out.0.len());
-            }
+            owner.insert(o, out.0.len());
             out.0.push(c);
             out.1.push(d);
         }
@@ -1214,8 +1205,9 @@ const ROBUST_DISTANCE: f64 = 2.0 / 255.0;
 const GRADING: f64 = 1.0;
 
 /// The tree: regular to `base_depth`; around each constraint, cells touching its leaf as small
-/// as the leaf, cells within its radius no larger than the radius; its own leaf never split.
-fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
+/// as the leaf and, when `graded`, cells within [`ROBUST_DISTANCE`] of it no larger than their
+/// distance from it; its own leaf never split.
+fn build_shape(base_depth: u32, constraints: &[StoredConstraint], graded: bool) -> Vec<u8> {
     let geo: Vec<((Lattice, u32), u32)> = constraints
         .iter()
         .map(|c| {
@@ -1261,7 +1253,11 @@ fn build_shape(base_depth: u32, constraints: &[StoredConstraint]) -> Vec<u8> {
             let dist = box_distance(node, bx);
             // Graded: cells near a constraint no larger than their distance from its leaf, so
             // the field is sampled finely where its family must hold (see `ROBUST_DISTANCE`).
-            let robust = ((ROBUST_DISTANCE * SCALE as f64) as u32).min(r);
+            let robust = if graded {
+                ((ROBUST_DISTANCE * SCALE as f64) as u32).min(r)
+            } else {
+                0
+            };
             (dist == 0 && size > bx.1)
                 || (dist < robust && size as f64 > (bx.1.max(dist) as f64) * GRADING)
         })

@@ -1,0 +1,86 @@
+//! A studio-sized swatch library: 20,000 synthetic smooth reflectances
+//! ([`octree::evaluate::synthetic_library`], fixed seed) fitted as constraints, then measured like
+//! the Munsell atlas: fit time, file and cache sizes, reproduction at the exact RGB and at RGB
+//! moved by 1e-5 (round-off between colorimetries), and the 8-bit robustness figures (FL11 ΔE76).
+//!
+//! `/usr/bin/time -v cargo run --release -p octree --example library [-- COUNT]`
+
+use octree::colour::{check_rgb, Colorimeter, Illuminant};
+use octree::evaluate::{reproduction, robustness, synthetic_library, Target};
+use octree::model::{FitConfig, Model};
+use std::time::Instant;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let count: usize = match std::env::args().nth(1) {
+        Some(a) => a.parse()?,
+        None => 20_000,
+    };
+    let library = synthetic_library(count, 2026);
+    let t = Instant::now();
+    let model = Model::fit(&FitConfig::default(), &library, &|_, _, _| {})?;
+    let fit_s = t.elapsed().as_secs_f64();
+    let space = model.space();
+    let r = &model.data().report;
+    let s = model.summary();
+    println!(
+        "{count} given, {} kept, {} merged, {} metamers, {} rejected; fit {fit_s:.1} s; file {} bytes; {} vertices, cached spectra {:.1} MB",
+        r.constraints_kept,
+        r.merged.len(),
+        r.metamers.len(),
+        r.rejected.len(),
+        model.to_bytes()?.len(),
+        s.vertices,
+        model.cache_bytes() as f64 / 1e6
+    );
+    let kept: Vec<&octree::constraints::Constraint> = library
+        .iter()
+        .filter(|c| model.constraints().iter().any(|k| k.name == c.name))
+        .filter(|c| check_rgb(space.rgb(&c.reflectance).to_array()).is_ok())
+        .collect();
+    let targets: Vec<Target> = kept
+        .iter()
+        .map(|c| Target {
+            name: &c.name,
+            measured: &c.reflectance,
+            rgb: space.rgb(&c.reflectance).to_array(),
+        })
+        .collect();
+    let fl11 = Colorimeter::new(&Illuminant::by_name("FL11")?);
+    let led = Colorimeter::new(&Illuminant::by_name("LED-RGB1")?);
+    for judge in [&fl11, &led] {
+        let e = &reproduction(&model, &targets, std::slice::from_ref(judge))[0];
+        println!(
+            "{}: exact RGB ΔE76 avg {:.4} p99 {:.4} max {:.4} ({} > 1); 8-bit through srgb8 max {:.3} ({} > 1)",
+            e.illuminant,
+            e.delta_e76.avg,
+            e.delta_e76.p99,
+            e.delta_e76.max,
+            e.delta_e76.above_1,
+            e.delta_e76_8bit.max,
+            e.delta_e76_8bit.above_1
+        );
+        // Round-off between colorimetries: the RGB moved by 1e-5.
+        let moved: Vec<Target> = targets
+            .iter()
+            .map(|t| Target {
+                name: t.name,
+                measured: t.measured,
+                rgb: t.rgb.map(|v| (v + 1e-5).min(1.0)),
+            })
+            .collect();
+        let m = &reproduction(&model, &moved, std::slice::from_ref(judge))[0];
+        println!(
+            "{}: RGB moved by 1e-5, ΔE76 max {:.4} ({} > 1)",
+            m.illuminant, m.delta_e76.max, m.delta_e76.above_1
+        );
+        let rb = robustness(&model, space, &targets, judge, 3);
+        for n in [&rb.texel_decoded, &rb.texel_srgb8] {
+            let (v, o) = (&n.vs_measured, &n.vs_own_family);
+            println!(
+                "{}: {}: against the swatch avg {:.3} max {:.3} ({} > 1); against own family p99 {:.3} max {:.3}",
+                judge.illuminant, n.query, v.avg, v.max, v.above_1, o.p99, o.max
+            );
+        }
+    }
+    Ok(())
+}
