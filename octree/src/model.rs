@@ -1402,6 +1402,9 @@ fn blend_families<'a>(
     if weighted.is_empty() {
         return *b;
     }
+    // Terms below 1e-5 of the largest change the value by less than the 16-bit cache resolves.
+    let largest = weighted.iter().map(|w| w.1).fold(0.0, f64::max);
+    weighted.retain(|w| w.1 >= 1e-5 * largest);
     let total: f64 = weighted.iter().map(|w| w.1).sum();
     let mut value: Samples = b.map(|v| (1.0 - cover) * v);
     for (fam, w) in weighted {
