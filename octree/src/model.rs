@@ -1186,6 +1186,40 @@ fn nearest_distances(kept: &[Candidate]) -> Vec<f64> {
     nn
 }
 
+/// L∞ lattice gap from each box to the nearest other box (`SCALE` when alone).
+fn nearest_box_gaps(boxes: &[(Lattice, u32)]) -> Vec<u32> {
+    let mut order: Vec<usize> = (0..boxes.len()).collect();
+    order.sort_by_key(|&i| boxes[i].0[0]);
+    let largest = boxes.iter().map(|b| b.1).max().unwrap_or(0);
+    (0..order.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = boxes[order[i]];
+            let mut gap = SCALE;
+            // Later origins: the x gap grows with the origin.
+            for &b in &order[i + 1..] {
+                if boxes[b].0[0].saturating_sub(a.0[0] + a.1) >= gap {
+                    break;
+                }
+                gap = gap.min(box_distance(a, boxes[b]));
+            }
+            // Earlier origins: bound the x gap with the largest box size.
+            for &b in order[..i].iter().rev() {
+                if a.0[0].saturating_sub(boxes[b].0[0] + largest) >= gap {
+                    break;
+                }
+                gap = gap.min(box_distance(a, boxes[b]));
+            }
+            (order[i], gap)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![SCALE; boxes.len()], |mut acc, (k, g)| {
+            acc[k] = g;
+            acc
+        })
+}
+
 /// Whether the family is a valid reflectance on all 8 corners of the depth-`d` cell holding `p`.
 fn corners_fit(fam: &Family, p: DVec3, depth: u32) -> bool {
     let (o, size) = cell_box(p, depth);
@@ -1208,31 +1242,30 @@ const GRADING: f64 = 1.0;
 /// as the leaf and, when `graded`, cells within [`ROBUST_DISTANCE`] of it no larger than their
 /// distance from it; its own leaf never split.
 fn build_shape(base_depth: u32, constraints: &[StoredConstraint], graded: bool) -> Vec<u8> {
-    let geo: Vec<((Lattice, u32), u32)> = constraints
+    let boxes: Vec<(Lattice, u32)> = constraints
         .iter()
-        .map(|c| {
-            (
-                cell_box(DVec3::from_array(c.rgb), c.depth as u32),
-                (c.radius * SCALE as f64) as u32,
-            )
-        })
+        .map(|c| cell_box(DVec3::from_array(c.rgb), c.depth as u32))
         .collect();
-    // Bucket constraints by the base cells their influence box overlaps.
+    // Grading reaches [`ROBUST_DISTANCE`], or the gap to the nearest other constraint's leaf if
+    // that is closer: beyond it the neighbour's own grading samples the field.
+    let robust = (ROBUST_DISTANCE * SCALE as f64) as u32;
+    let reach: Vec<u32> = if graded {
+        nearest_box_gaps(&boxes)
+            .into_iter()
+            .map(|g| g.min(robust))
+            .collect()
+    } else {
+        vec![0; boxes.len()]
+    };
+    let geo: Vec<((Lattice, u32), u32)> = boxes.into_iter().zip(reach).collect();
+    // Bucket constraints by the base cells their graded box (at least the cells touching the
+    // leaf) overlaps.
     let cells = 1u32 << base_depth;
     let unit = SCALE >> base_depth;
     let mut buckets: HashMap<u32, Vec<usize>> = HashMap::new();
-    for (k, &((o, size), r)) in geo.iter().enumerate() {
-        let lo = o.map(|v| v.saturating_sub(r) / unit);
-        let hi = o.map(|v| ((v + size + r).min(SCALE - 1)) / unit);
-        for z in lo[2]..=hi[2].min(cells - 1) {
-            for y in lo[1]..=hi[1].min(cells - 1) {
-                for x in lo[0]..=hi[0].min(cells - 1) {
-                    buckets
-                        .entry(x + cells * (y + cells * z))
-                        .or_default()
-                        .push(k);
-                }
-            }
+    for (k, &(b, r)) in geo.iter().enumerate() {
+        for cell in influence_cells(base_depth, b, r.max(1), 0) {
+            buckets.entry(cell).or_default().push(k);
         }
     }
     let split = |o: Lattice, d: u32| -> bool {
@@ -1249,17 +1282,12 @@ fn build_shape(base_depth: u32, constraints: &[StoredConstraint], graded: bool) 
             return false;
         }
         list.iter().any(|&k| {
-            let (bx, r) = geo[k];
+            let (bx, reach) = geo[k];
             let dist = box_distance(node, bx);
             // Graded: cells near a constraint no larger than their distance from its leaf, so
-            // the field is sampled finely where its family must hold (see `ROBUST_DISTANCE`).
-            let robust = if graded {
-                ((ROBUST_DISTANCE * SCALE as f64) as u32).min(r)
-            } else {
-                0
-            };
+            // the field is sampled finely where its family must hold.
             (dist == 0 && size > bx.1)
-                || (dist < robust && size as f64 > (bx.1.max(dist) as f64) * GRADING)
+                || (dist < reach && size as f64 > (bx.1.max(dist) as f64) * GRADING)
         })
     };
     Octree::build(&split).shape()
