@@ -58,9 +58,11 @@ fn solve_dense(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
         a.swap(col, piv);
         b.swap(col, piv);
         for row in col + 1..n {
-            let f = a[row][col] / a[col][col];
-            for k in col..n {
-                a[row][k] -= f * a[col][k];
+            let (top, bottom) = a.split_at_mut(row);
+            let (pivot, target) = (&top[col], &mut bottom[0]);
+            let f = target[col] / pivot[col];
+            for (t, p) in target[col..n].iter_mut().zip(&pivot[col..n]) {
+                *t -= f * p;
             }
             b[row] -= f * b[col];
         }
@@ -333,10 +335,7 @@ pub fn with_prior_chains(cells: u32, wanted: &[bool]) -> Vec<bool> {
     let centre = n / 2;
     let side = (n + 1) as usize;
     let mut need = wanted.to_vec();
-    for i in 0..wanted.len() {
-        if !wanted[i] {
-            continue;
-        }
+    for (i, _) in wanted.iter().enumerate().filter(|(_, w)| **w) {
         let mut v = [
             (i % side) as i64,
             ((i / side) % side) as i64,

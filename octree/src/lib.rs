@@ -11,6 +11,7 @@ pub mod colour;
 pub mod constraints;
 pub mod family;
 pub mod fit;
+pub mod lattice;
 pub mod model;
 pub mod moments;
 pub mod represent;

@@ -7,25 +7,8 @@
 
 use std::collections::HashMap;
 
-/// Deepest level a leaf may have (cells of 2⁻²⁰ ≈ 9.5e-7 per axis).
-pub const MAX_DEPTH: u32 = 20;
-/// Fixed-point units per axis.
-pub const SCALE: u32 = 1 << MAX_DEPTH;
-
-/// Integer position on the finest lattice, `0..=SCALE` per axis.
-pub type Lattice = [u32; 3];
-
-/// Packs a lattice position into a hash key.
-#[inline]
-fn key(p: Lattice) -> u64 {
-    (p[0] as u64) | ((p[1] as u64) << 21) | ((p[2] as u64) << 42)
-}
-
-/// Converts a point of the unit cube to the finest cell containing it (coordinates `< SCALE`).
-#[inline]
-pub fn cell_of(x: [f64; 3]) -> Lattice {
-    x.map(|v| ((v * SCALE as f64) as i64).clamp(0, SCALE as i64 - 1) as u32)
-}
+pub use crate::lattice::{cell_of, Lattice, MAX_DEPTH, SCALE};
+use crate::lattice::{corner, key};
 
 /// A leaf: its 8 corner vertices (bit 0 = +x, bit 1 = +y, bit 2 = +z) and depth.
 #[derive(Clone, Copy, Debug)]
@@ -67,11 +50,7 @@ impl Octree {
                 shape.push(1);
                 let h = SCALE >> (d + 1);
                 for c in 0..8u32 {
-                    let child = [
-                        o[0] + (c & 1) * h,
-                        o[1] + ((c >> 1) & 1) * h,
-                        o[2] + ((c >> 2) & 1) * h,
-                    ];
+                    let child = corner(o, h, c);
                     walk(child, d + 1, split, shape);
                 }
             } else {
@@ -127,11 +106,7 @@ impl Octree {
                     let mut corners = [0u32; 8];
                     for (c, slot) in corners.iter_mut().enumerate() {
                         let c = c as u32;
-                        let p = [
-                            o[0] + (c & 1) * size,
-                            o[1] + ((c >> 1) & 1) * size,
-                            o[2] + ((c >> 2) & 1) * size,
-                        ];
+                        let p = corner(o, size, c);
                         let next = t.vertices.len() as u32;
                         *slot = *vmap.entry(key(p)).or_insert_with(|| {
                             t.vertices.push(p);
@@ -150,11 +125,7 @@ impl Octree {
                     t.nodes.extend([0; 8]);
                     let h = SCALE >> (d + 1);
                     for c in (0..8u32).rev() {
-                        let child = [
-                            o[0] + (c & 1) * h,
-                            o[1] + ((c >> 1) & 1) * h,
-                            o[2] + ((c >> 2) & 1) * h,
-                        ];
+                        let child = corner(o, h, c);
                         stack.push((first + c as usize, child, d + 1));
                     }
                 }
@@ -252,11 +223,7 @@ impl Octree {
             } else {
                 let h = size / 2;
                 for c in 0..8u32 {
-                    let child = [
-                        o[0] + (c & 1) * h,
-                        o[1] + ((c >> 1) & 1) * h,
-                        o[2] + ((c >> 2) & 1) * h,
-                    ];
+                    let child = corner(o, h, c);
                     stack.push((v as usize + c as usize, child, d + 1));
                 }
             }

@@ -1,0 +1,143 @@
+//! The fixed-point lattice the octree lives on, and the box geometry the model builds with.
+//!
+//! Positions are integers at [`MAX_DEPTH`] bits per axis: a cell at depth `d` spans
+//! `2^(MAX_DEPTH − d)` units, and a vertex is a point of that finest lattice. A box is an
+//! `(origin, size)` pair of a cube of the lattice; distances between boxes are L∞, in lattice units.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Deepest level a leaf may have (cells of 2⁻²⁰ ≈ 9.5e-7 per axis).
+pub const MAX_DEPTH: u32 = 20;
+/// Fixed-point units per axis.
+pub const SCALE: u32 = 1 << MAX_DEPTH;
+
+/// Integer position on the finest lattice, `0..=SCALE` per axis.
+pub type Lattice = [u32; 3];
+
+/// A cube of the lattice: origin and edge length.
+pub type LatticeBox = (Lattice, u32);
+
+/// Packs a lattice position into a hash key (21 bits per axis).
+#[inline]
+pub fn key(p: Lattice) -> u64 {
+    (p[0] as u64) | ((p[1] as u64) << 21) | ((p[2] as u64) << 42)
+}
+
+/// Converts a point of the unit cube to the finest cell containing it (coordinates `< SCALE`).
+#[inline]
+pub fn cell_of(x: [f64; 3]) -> Lattice {
+    x.map(|v| ((v * SCALE as f64) as i64).clamp(0, SCALE as i64 - 1) as u32)
+}
+
+/// Offset of cube corner `c` (bit 0 = +x, bit 1 = +y, bit 2 = +z) in units of the edge.
+#[inline]
+pub fn corner_offset(c: u32) -> [u32; 3] {
+    [c & 1, (c >> 1) & 1, (c >> 2) & 1]
+}
+
+/// Corner `c` of the cube at `origin` with edge `size`.
+#[inline]
+pub fn corner(origin: Lattice, size: u32, c: u32) -> Lattice {
+    let o = corner_offset(c);
+    [
+        origin[0] + o[0] * size,
+        origin[1] + o[1] * size,
+        origin[2] + o[2] * size,
+    ]
+}
+
+/// L∞ distance between two closed lattice boxes, in lattice units (0 when they touch).
+pub fn box_distance(a: LatticeBox, b: LatticeBox) -> u32 {
+    (0..3)
+        .map(|i| {
+            let (a0, a1) = (a.0[i], a.0[i] + a.1);
+            let (b0, b1) = (b.0[i], b.0[i] + b.1);
+            b0.saturating_sub(a1).max(a0.saturating_sub(b1))
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// The lattice box of the depth-`d` cell containing `p`.
+pub fn cell_box(p: DVec3, depth: u32) -> LatticeBox {
+    let s = MAX_DEPTH - depth;
+    let c = cell_of(p.to_array());
+    (c.map(|v| (v >> s) << s), SCALE >> depth)
+}
+
+/// Index `x + n(y + n z)` of the base cell holding lattice point `c`.
+pub fn base_cell(base_depth: u32, c: Lattice) -> u32 {
+    let n = 1u32 << base_depth;
+    let b = c.map(|v| (v >> (MAX_DEPTH - base_depth)).min(n - 1));
+    b[0] + n * (b[1] + n * b[2])
+}
+
+/// Base cells met by a box dilated by `r` lattice units and then by `extra` base cells.
+pub fn influence_cells(
+    base_depth: u32,
+    b: LatticeBox,
+    r: u32,
+    extra: u32,
+) -> impl Iterator<Item = u32> {
+    let n = 1u32 << base_depth;
+    let unit = SCALE >> base_depth;
+    let lo =
+        b.0.map(|v| (v.saturating_sub(r) / unit).saturating_sub(extra));
+    let hi =
+        b.0.map(|v| (((v + b.1 + r).min(SCALE - 1)) / unit + extra).min(n - 1));
+    (lo[2]..=hi[2]).flat_map(move |z| {
+        (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| x + n * (y + n * z)))
+    })
+}
+
+/// L∞ lattice gap from each box to the nearest other box (`SCALE` when alone).
+pub fn nearest_box_gaps(boxes: &[LatticeBox]) -> Vec<u32> {
+    let mut order: Vec<usize> = (0..boxes.len()).collect();
+    order.sort_by_key(|&i| boxes[i].0[0]);
+    let largest = boxes.iter().map(|b| b.1).max().unwrap_or(0);
+    (0..order.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = boxes[order[i]];
+            let mut gap = SCALE;
+            // Later origins: the x gap grows with the origin.
+            for &b in &order[i + 1..] {
+                if boxes[b].0[0].saturating_sub(a.0[0] + a.1) >= gap {
+                    break;
+                }
+                gap = gap.min(box_distance(a, boxes[b]));
+            }
+            // Earlier origins: bound the x gap with the largest box size.
+            for &b in order[..i].iter().rev() {
+                if a.0[0].saturating_sub(boxes[b].0[0] + largest) >= gap {
+                    break;
+                }
+                gap = gap.min(box_distance(a, boxes[b]));
+            }
+            (order[i], gap)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![SCALE; boxes.len()], |mut acc, (k, g)| {
+            acc[k] = g;
+            acc
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boxes_touching_are_at_distance_zero_and_corners_span_the_cube() {
+        let a = ([0, 0, 0], 4);
+        assert_eq!(box_distance(a, ([4, 0, 0], 4)), 0);
+        assert_eq!(box_distance(a, ([7, 2, 0], 1)), 3);
+        let c: Vec<Lattice> = (0..8).map(|k| corner([1, 2, 3], 2, k)).collect();
+        assert_eq!(c[0], [1, 2, 3]);
+        assert_eq!(c[7], [3, 4, 5]);
+        assert_eq!(c[5], [3, 2, 5]);
+        assert_ne!(key([1, 0, 0]), key([0, 1, 0]));
+    }
+}

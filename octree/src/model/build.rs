@@ -1,0 +1,268 @@
+//! Building the field: the tree's shape around the constraints, and the spectrum of every
+//! vertex (base, constraint families shared by a partition of unity, seams resolved).
+
+use super::StoredConstraint;
+use crate::family::{bounded_mix, Family};
+use crate::lattice::{
+    base_cell, box_distance, cell_box, corner_offset, influence_cells, nearest_box_gaps, Lattice,
+    LatticeBox, SCALE,
+};
+use crate::spectrum::{Samples, N_SAMPLES};
+use crate::tree::{trilinear_weights, Octree};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Distance (linear RGB, L∞) from a constraint's leaf within which the tree is graded.
+const ROBUST_DISTANCE: f64 = 2.0 / 255.0;
+
+/// Largest cell size near a constraint, as a multiple of its distance from the constraint's leaf.
+const GRADING: f64 = 1.0;
+
+/// The tree: regular to `base_depth`; around each constraint, cells touching its leaf as small
+/// as the leaf and, when `graded`, cells within [`ROBUST_DISTANCE`] of it no larger than their
+/// distance from it; its own leaf never split.
+pub(super) fn build_shape(
+    base_depth: u32,
+    constraints: &[StoredConstraint],
+    graded: bool,
+) -> Vec<u8> {
+    let boxes: Vec<LatticeBox> = constraints
+        .iter()
+        .map(|c| cell_box(DVec3::from_array(c.rgb), c.depth as u32))
+        .collect();
+    // Grading reaches [`ROBUST_DISTANCE`], or the gap to the nearest other constraint's leaf if
+    // that is closer: beyond it the neighbour's own grading samples the field.
+    let robust = (ROBUST_DISTANCE * SCALE as f64) as u32;
+    let reach: Vec<u32> = if graded {
+        nearest_box_gaps(&boxes)
+            .into_iter()
+            .map(|g| g.min(robust))
+            .collect()
+    } else {
+        vec![0; boxes.len()]
+    };
+    let geo: Vec<(LatticeBox, u32)> = boxes.into_iter().zip(reach).collect();
+    // Bucket constraints by the base cells their graded box (at least the cells touching the
+    // leaf) overlaps.
+    let cells = 1u32 << base_depth;
+    let unit = SCALE >> base_depth;
+    let mut buckets: HashMap<u32, Vec<usize>> = HashMap::new();
+    for (k, &(b, r)) in geo.iter().enumerate() {
+        for cell in influence_cells(base_depth, b, r.max(1), 0) {
+            buckets.entry(cell).or_default().push(k);
+        }
+    }
+    let split = |o: Lattice, d: u32| -> bool {
+        if d < base_depth {
+            return true;
+        }
+        let b = o.map(|v| v / unit);
+        let Some(list) = buckets.get(&(b[0] + cells * (b[1] + cells * b[2]))) else {
+            return false;
+        };
+        let size = SCALE >> d;
+        let node = (o, size);
+        if list.iter().any(|&k| geo[k].0 == node) {
+            return false;
+        }
+        list.iter().any(|&k| {
+            let (bx, reach) = geo[k];
+            let dist = box_distance(node, bx);
+            // Graded: cells near a constraint no larger than their distance from its leaf, so
+            // the field is sampled finely where its family must hold.
+            (dist == 0 && size > bx.1)
+                || (dist < reach && size as f64 > (bx.1.max(dist) as f64) * GRADING)
+        })
+    };
+    Octree::build(&split).shape()
+}
+
+/// Spectra of every vertex: base, constraint families blended in, hanging vertices resolved.
+pub(super) fn vertex_spectra(
+    tree: &Octree,
+    base_depth: u32,
+    base: &[Samples],
+    constraints: &[StoredConstraint],
+    families: &[Family],
+    boxes: &[LatticeBox],
+    needed: &[bool],
+) -> Vec<Stored> {
+    let n = 1usize << base_depth;
+    let unit = SCALE >> base_depth;
+    let side = n + 1;
+    let base_at = |v: Lattice| -> Samples {
+        let cell = v.map(|x| ((x / unit) as usize).min(n - 1));
+        let t =
+            std::array::from_fn(|a| ((v[a] - cell[a] as u32 * unit) as f64 / unit as f64) as f32);
+        let w = trilinear_weights(t);
+        let mut out = [0.0; N_SAMPLES];
+        for (c, &wc) in w.iter().enumerate() {
+            if wc == 0.0 {
+                continue;
+            }
+            let [dx, dy, dz] = corner_offset(c as u32).map(|v| v as usize);
+            let s = &base[(cell[0] + dx) + side * ((cell[1] + dy) + side * (cell[2] + dz))];
+            for i in 0..N_SAMPLES {
+                out[i] += wc as f64 * s[i];
+            }
+        }
+        out
+    };
+
+    // Constraints by the base cells their support (leaf box dilated by R_k) overlaps.
+    let mut buckets: HashMap<u32, Vec<u32>> = HashMap::new();
+    for (k, c) in constraints.iter().enumerate() {
+        let r = (c.radius * SCALE as f64) as u32;
+        for cell in influence_cells(base_depth, boxes[k], r, 0) {
+            buckets.entry(cell).or_default().push(k as u32);
+        }
+    }
+
+    let verts = tree.vertices();
+    let mut spectra = vec![[0u16; N_SAMPLES]; verts.len()];
+    spectra
+        .par_iter_mut()
+        .enumerate()
+        .filter(|(v, _)| needed[*v])
+        .for_each(|(v, out)| {
+            let pos = verts[v];
+            let b = base_at(pos);
+            let near = buckets
+                .get(&base_cell(base_depth, pos))
+                .map(Vec::as_slice)
+                .unwrap_or_default();
+            let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
+            let value = blend_families(
+                &b,
+                x,
+                near.iter().map(|&k| {
+                    let c = &constraints[k as usize];
+                    let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
+                    (&families[k as usize], d, c.radius)
+                }),
+            );
+            *out = quantize(&value);
+        });
+
+    // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on.
+    let mut min_depth = vec![u8::MAX; verts.len()];
+    for l in tree.leaves() {
+        for &c in &l.corners {
+            min_depth[c as usize] = min_depth[c as usize].min(l.depth);
+        }
+    }
+    let mut order: Vec<u32> = (0..verts.len() as u32)
+        .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
+        .collect();
+    order.sort_by_key(|&v| min_depth[v as usize]);
+    for v in order {
+        let pos = verts[v as usize];
+        let coarse = tree
+            .leaves_around(pos)
+            .into_iter()
+            .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
+            .min_by_key(|&l| tree.leaves()[l as usize].depth);
+        let Some(l) = coarse else { continue };
+        let leaf = tree.leaves()[l as usize];
+        let o = tree.leaf_origin(l);
+        let size = (SCALE >> leaf.depth) as f64;
+        let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
+        let mut value = [0f32; N_SAMPLES];
+        blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
+        spectra[v as usize] = quantize(&value.map(|x| x as f64));
+    }
+    spectra
+}
+
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Falloff of a constraint's support: 1 up to half its radius `r`, then smoothly to 0 at `r`.
+fn support(d: f64, r: f64) -> f64 {
+    smoothstep(2.0 * (1.0 - d / r))
+}
+
+/// Power of the inverse-distance weights that share a point among the constraints covering it.
+const SHEPARD_POWER: i32 = 5;
+
+/// The field at `x` given the base spectrum `b` there and the constraints whose support may
+/// cover `x`, each as (family, L∞ distance from `x` to its leaf, support radius):
+///
+/// `value = (1 − T) b + T Σ_k φ_k F̃_k(x)`,  `T = max_k K_k`,  `φ_k = (K_k / d_k^p) / Σ_j (K_j / d_j^p)`
+///
+/// with `K_k` the [`support`] falloff and `F̃_k(x)` the family member moved towards `b` as far as
+/// `[0, 1]` requires ([`bounded_mix`]). The `φ_k` are a partition of unity over the constraints
+/// (Shepard's inverse-distance weights with compact support), so between close constraints the
+/// field blends their families instead of dipping to the base; the base takes over only where
+/// every support fades. On a constraint's own leaf (`d_k = 0`) the value is its family alone.
+/// Every term has RGB `x` and lies in `[0, 1]`, so the value does too.
+fn blend_families<'a>(
+    b: &Samples,
+    x: DVec3,
+    near: impl Iterator<Item = (&'a Family, f64, f64)>,
+) -> Samples {
+    let mut cover: f64 = 0.0;
+    let mut weighted: Vec<(&Family, f64)> = vec![];
+    for (fam, d, r) in near {
+        let k = support(d, r);
+        if k <= 0.0 {
+            continue;
+        }
+        if d == 0.0 {
+            return bounded_mix(b, &fam.at(x)).0;
+        }
+        cover = cover.max(k);
+        weighted.push((fam, k / d.powi(SHEPARD_POWER)));
+    }
+    if weighted.is_empty() {
+        return *b;
+    }
+    // Terms below 1e-5 of the largest change the value by less than the 16-bit cache resolves.
+    let largest = weighted.iter().map(|w| w.1).fold(0.0, f64::max);
+    weighted.retain(|w| w.1 >= 1e-5 * largest);
+    let total: f64 = weighted.iter().map(|w| w.1).sum();
+    let mut value: Samples = b.map(|v| (1.0 - cover) * v);
+    for (fam, w) in weighted {
+        let member = bounded_mix(b, &fam.at(x)).0;
+        let phi = cover * w / total;
+        for (o, m) in value.iter_mut().zip(member) {
+            *o += phi * m;
+        }
+    }
+    value
+}
+
+/// A cached vertex spectrum: reflectance in 16-bit fixed point, `v / 65535` (steps of 1.5e-5).
+///
+/// Half the bytes of `f32` (random queries are bound by memory traffic, not arithmetic), exact
+/// bounds by construction, and an RGB error below 1e-6 after averaging over 81 samples.
+pub type Stored = [u16; N_SAMPLES];
+
+/// Largest stored value, reflectance 1.
+pub(super) const UNIT: f32 = 65535.0;
+
+/// Rounds a spectrum in `[0, 1]` to [`Stored`].
+pub(super) fn quantize(s: &Samples) -> Stored {
+    s.map(|v| (v.clamp(0.0, 1.0) * UNIT as f64).round() as u16)
+}
+
+/// `out = Σ w_c · spectra[corners[c]]`: the trilinear blend of a leaf's corner spectra.
+#[inline]
+pub(super) fn blend8(
+    spectra: &[Stored],
+    corners: &[u32; 8],
+    w: &[f32; 8],
+    out: &mut [f32; N_SAMPLES],
+) {
+    let w = w.map(|x| x / UNIT);
+    let c: [&Stored; 8] = std::array::from_fn(|i| &spectra[corners[i] as usize]);
+    for i in 0..N_SAMPLES {
+        let v = |k: usize| c[k][i] as f32;
+        out[i] = (w[0] * v(0) + w[1] * v(1))
+            + (w[2] * v(2) + w[3] * v(3))
+            + ((w[4] * v(4) + w[5] * v(5)) + (w[6] * v(6) + w[7] * v(7)));
+    }
+}

@@ -1,0 +1,387 @@
+//! The uplift model: an adaptive octree over linear RGB with one spectrum per vertex, fitted
+//! offline, stored compactly, queried like rgb2spec (load, fetch, eval).
+//!
+//! ```text
+//! let model = Model::load(path)?;               // load: rebuilds the cached vertex spectra
+//! let hit = model.uplift([0.2, 0.4, 0.6], &mut spectrum);   // fetch + eval: 81 samples
+//! ```
+//!
+//! **Coordinates are linear RGB.** A query interpolates the spectra of its leaf's 8 corners
+//! trilinearly. RGB is linear in the spectrum, so when every vertex spectrum has its vertex's RGB,
+//! the interpolated spectrum has *exactly* the query's RGB: the D65 round trip is as good as the
+//! vertex fits, at any resolution. In sRGB-encoded coordinates the interpolated RGB would be the
+//! linear blend of encoded corners and miss the query (see the README for the figures).
+//!
+//! **What makes the field.** Three layers, each keeping RGB exact:
+//! 1. a *base*: the regular grid of depth `base_depth`, 3 moment coefficients per vertex, fitted
+//!    outward from mid grey ([`crate::fit::fit_grid`]);
+//! 2. per constraint `k`, its *metameric family* `F_k(x)` ([`crate::family`]) on the corners of
+//!    its own leaf (so its measured spectrum comes back exactly at its RGB), blended into the base
+//!    with weights `K_k = smoothstep(1 − d_k/R_k)` that fall from 1 on its leaf to 0 at distance
+//!    `R_k` (at most the gap to the next constraint's leaf, so leaves never share a corner);
+//! 3. *seams*: a vertex on the face or edge of a coarser leaf (hanging) takes the coarse leaf's
+//!    interpolation, so both sides agree and the uplift is continuous across every face.
+//!
+//! **Stored vs cached.** The file holds the base coefficients, the constraints (moments at their
+//! sufficient count, or samples) and the tree's shape; loading rebuilds the 16-bit vertex spectra.
+//!
+//! Modules:
+//! - [`config`]: fit settings, scene requests, progress stages.
+//! - [`report`]: the fit report and the model summary.
+//! - [`fit`]: the fit pipeline (validate, place, fit the base, shape the tree).
+//! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
+//! - [`build`]: the tree's shape and every vertex's spectrum (the field).
+//! - [`query`]: RGB and 8-bit texels → spectra.
+//! - [`file`]: the versioned file layout (sections), reading version 2 too.
+
+pub mod build;
+pub mod config;
+pub mod file;
+pub mod fit;
+pub mod place;
+pub mod query;
+pub mod report;
+#[cfg(test)]
+mod tests;
+
+pub use build::Stored;
+pub use config::{FitConfig, OutsidePolicy, Progress, Scene, Stage};
+pub use file::{FORMAT_VERSION, MAGIC};
+pub use place::placed_spectrum;
+pub use query::to_srgb8;
+pub use report::{
+    ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection, RoundingCollision,
+    SceneReport,
+};
+
+use crate::colour::{check_rgb, RgbSpace};
+use crate::family::Family;
+use crate::fit::grid_index;
+use crate::lattice::{base_cell, cell_box, cell_of, corner_offset, MAX_DEPTH, SCALE};
+use crate::moments::Mese;
+use crate::represent::Representation;
+use crate::spectrum::{Samples, N_SAMPLES};
+use crate::tree::Octree;
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Constraints whose RGBs lie closer than this (linear RGB, per channel) are true metamers here.
+pub const METAMER_DISTANCE: f64 = 4.0 / SCALE as f64;
+
+/// Sentinel for "no constraint" in the per-leaf table.
+const NONE: u32 = u32::MAX;
+
+/// Sentinel for "outside the modelled region" in the per-leaf table.
+const UNMODELLED: u32 = u32::MAX - 1;
+
+/// A constraint as stored.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StoredConstraint {
+    /// Name (unique in the model).
+    pub name: String,
+    /// Where it came from (file or built-in set).
+    pub source: String,
+    /// Its spectrum.
+    pub representation: Representation,
+    /// Linear RGB of the measurement: where it is placed and comes back exactly.
+    pub rgb: [f64; 3],
+    /// Depth of its leaf.
+    pub depth: u8,
+    /// Influence radius `R_k`.
+    pub radius: f64,
+}
+
+/// Everything a model file holds.
+#[derive(Clone, Debug)]
+pub struct ModelData {
+    /// The fit's settings.
+    pub config: FitConfig,
+    /// Three coefficients per base vertex (`x + (n+1)(y + (n+1) z)`); `c_0 ≤ 0` is black, `≥ 1` white.
+    pub base_coeffs: Vec<[f64; 3]>,
+    /// Fitting distance per base vertex.
+    pub base_distance: Vec<f32>,
+    /// Tree topology, [`Octree::shape`].
+    pub shape: Vec<u8>,
+    /// Constraints in the model.
+    pub constraints: Vec<StoredConstraint>,
+    /// Base cells modelled (sorted `x + n(y + n z)`), `None` for the whole cube.
+    pub modelled_cells: Option<Vec<u32>>,
+    /// Answer outside the modelled cells.
+    pub outside: OutsidePolicy,
+    /// The fit report.
+    pub report: FitReport,
+}
+
+/// Failures of fitting, loading or saving a model.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("not an uplift model file (magic bytes differ)")]
+    NotAModel,
+    #[error("model format version {found}; this build reads version {FORMAT_VERSION}")]
+    Version { found: u32 },
+    #[error("model file truncated: {0}")]
+    Truncated(String),
+    #[error("model file corrupted: checksum mismatch")]
+    Checksum,
+    #[error("model file inconsistent: {0}")]
+    Inconsistent(String),
+    #[error("invalid fit settings: {0}")]
+    Config(String),
+}
+
+/// Which constraint's leaf a query fell into, if any.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Hit {
+    /// Index of the constraint (see [`Model::constraint_name`]).
+    pub constraint: Option<u32>,
+    /// False when the colour lies outside a scene model's modelled region (the answer then
+    /// follows the model's [`OutsidePolicy`]).
+    pub modelled: bool,
+}
+
+/// A colour outside a scene model's modelled region, under [`OutsidePolicy::Error`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("rgb {0:?} lies outside the region this scene model covers")]
+pub struct Unmodelled(pub [f64; 3]);
+
+/// A loaded model with its cached vertex spectra.
+pub struct Model {
+    data: ModelData,
+    space: Arc<RgbSpace>,
+    tree: Octree,
+    spectra: Vec<Stored>,
+    /// Per leaf: its constraint, [`NONE`], or [`UNMODELLED`].
+    leaf_constraint: Vec<u32>,
+    families: Vec<Family>,
+    snap: HashMap<[u8; 3], u32>,
+}
+
+impl Model {
+    /// Rebuilds the runtime model (tree, cached spectra, families) from stored data, checking it.
+    pub fn from_data(data: ModelData) -> Result<Model, ModelError> {
+        let bad = |m: String| ModelError::Inconsistent(m);
+        let depth = data.config.base_depth;
+        if !(1..=8).contains(&depth) {
+            return Err(bad(format!("base depth {depth}")));
+        }
+        let side = (1usize << depth) + 1;
+        if data.base_coeffs.len() != side * side * side
+            || data.base_distance.len() != data.base_coeffs.len()
+        {
+            return Err(bad(format!(
+                "{} base vertices for depth {depth}",
+                data.base_coeffs.len()
+            )));
+        }
+        let tree = Octree::from_shape(&data.shape)
+            .ok_or_else(|| bad("tree shape does not decode".into()))?;
+        if tree.leaves().iter().any(|l| (l.depth as u32) < depth) {
+            return Err(bad("tree is coarser than its base grid".into()));
+        }
+        let space = RgbSpace::shared(data.config.gamut);
+
+        // Base spectra on the regular grid (unfitted vertices of scene models: NaN, kept as zeros).
+        let unfitted: Vec<bool> = data.base_coeffs.iter().map(|c| c[0].is_nan()).collect();
+        if data.modelled_cells.is_none() && unfitted.iter().any(|u| *u) {
+            return Err(bad("a full model has unfitted base vertices".into()));
+        }
+        let base: Vec<Samples> = data
+            .base_coeffs
+            .par_iter()
+            .map(|c| {
+                if c[0].is_nan() || c[0] <= 0.0 {
+                    Ok([0.0; N_SAMPLES])
+                } else if c[0] >= 1.0 {
+                    Ok([1.0; N_SAMPLES])
+                } else {
+                    Mese::new(c).map(|m| m.eval_grid()).map_err(|_| ())
+                }
+            })
+            .collect::<Result<_, ()>>()
+            .map_err(|_| bad("a base vertex has unbounded coefficients".into()))?;
+
+        // Which leaves are modelled: those in modelled base cells, whose base corners are fitted.
+        let cells = 1u32 << depth;
+        let modelled_set: Option<std::collections::HashSet<u32>> = data
+            .modelled_cells
+            .as_ref()
+            .map(|v| v.iter().copied().collect());
+        if let Some(set) = &modelled_set {
+            for &c in set {
+                let (x, y, z) = (c % cells, (c / cells) % cells, c / cells / cells);
+                if c >= cells * cells * cells
+                    || (0..8u32).any(|k| {
+                        let o = corner_offset(k);
+                        unfitted[grid_index(cells, x + o[0], y + o[1], z + o[2])]
+                    })
+                {
+                    return Err(bad(format!("modelled cell {c} lacks fitted corners")));
+                }
+            }
+        }
+        let mut leaf_constraint: Vec<u32> = tree
+            .leaves()
+            .iter()
+            .enumerate()
+            .map(|(l, _)| {
+                let cell = base_cell(depth, tree.leaf_origin(l as u32));
+                match &modelled_set {
+                    Some(set) if !set.contains(&cell) => UNMODELLED,
+                    _ => NONE,
+                }
+            })
+            .collect();
+
+        // Constraint families and leaves.
+        let mut families = Vec::with_capacity(data.constraints.len());
+        let mut boxes = Vec::with_capacity(data.constraints.len());
+        for (k, c) in data.constraints.iter().enumerate() {
+            let stored = c
+                .representation
+                .spectrum()
+                .map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
+            if check_rgb(c.rgb).is_err()
+                || c.radius.is_nan()
+                || c.radius <= 0.0
+                || c.depth as u32 > MAX_DEPTH
+            {
+                return Err(bad(format!(
+                    "constraint {} lies outside the cube or has no radius",
+                    c.name
+                )));
+            }
+            let p = DVec3::from_array(c.rgb);
+            let mut fam = Family::new(&space, &placed_spectrum(&space, &stored, p));
+            fam.p = p;
+            let b = cell_box(p, c.depth as u32);
+            let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
+            if origin != b.0
+                || tree.leaves()[leaf as usize].depth != c.depth
+                || leaf_constraint[leaf as usize] != NONE
+            {
+                return Err(bad(format!("constraint {} does not own its leaf", c.name)));
+            }
+            leaf_constraint[leaf as usize] = k as u32;
+            families.push(fam);
+            boxes.push(b);
+        }
+
+        let mut needed = vec![false; tree.vertices().len()];
+        for (l, leaf) in tree.leaves().iter().enumerate() {
+            if leaf_constraint[l] != UNMODELLED {
+                for &c in &leaf.corners {
+                    needed[c as usize] = true;
+                }
+            }
+        }
+        let spectra = build::vertex_spectra(
+            &tree,
+            depth,
+            &base,
+            &data.constraints,
+            &families,
+            &boxes,
+            &needed,
+        );
+        let mut model = Model {
+            data,
+            space,
+            tree,
+            spectra,
+            leaf_constraint,
+            families,
+            snap: HashMap::new(),
+        };
+        model.snap = query::snap_table(&model);
+        Ok(model)
+    }
+
+    /// What this model answers outside its modelled region (only scene models have one).
+    pub fn outside_policy(&self) -> OutsidePolicy {
+        self.data.outside
+    }
+
+    /// Whether every colour of the cube is modelled (not a scene model).
+    pub fn is_full(&self) -> bool {
+        self.data.modelled_cells.is_none()
+    }
+
+    /// Name of constraint `k`.
+    pub fn constraint_name(&self, k: u32) -> Option<&str> {
+        self.data
+            .constraints
+            .get(k as usize)
+            .map(|c| c.name.as_str())
+    }
+
+    /// The stored constraints.
+    pub fn constraints(&self) -> &[StoredConstraint] {
+        &self.data.constraints
+    }
+
+    /// Linear RGB of constraint `k` (where its spectrum comes back exactly).
+    pub fn constraint_rgb(&self, k: u32) -> Option<DVec3> {
+        self.families.get(k as usize).map(|f| f.p)
+    }
+
+    /// The RGB space of the cube.
+    pub fn space(&self) -> &RgbSpace {
+        &self.space
+    }
+
+    /// The fit report, for callers that add what they learnt before fitting (merged inputs).
+    pub fn report_mut(&mut self) -> &mut FitReport {
+        &mut self.data.report
+    }
+
+    /// Stored data (settings, report).
+    pub fn data(&self) -> &ModelData {
+        &self.data
+    }
+
+    /// The tree.
+    pub fn tree(&self) -> &Octree {
+        &self.tree
+    }
+
+    /// Bytes of the cached vertex spectra in memory.
+    pub fn cache_bytes(&self) -> usize {
+        self.spectra.len() * std::mem::size_of::<Stored>()
+    }
+
+    /// What `uplift inspect` and the service show about the model.
+    pub fn summary(&self) -> ModelSummary {
+        let d = &self.data;
+        let stored = d
+            .constraints
+            .iter()
+            .map(|c| c.representation.len())
+            .sum::<usize>();
+        ModelSummary {
+            format_version: FORMAT_VERSION,
+            gamut: d.config.gamut,
+            base_cells: 1 << d.config.base_depth,
+            constraints: d.constraints.len(),
+            nodes: self.tree.node_count(),
+            leaves: self.tree.leaves().len(),
+            vertices: self.tree.vertices().len(),
+            depth_histogram: self.tree.depth_histogram(),
+            bytes: ByteCounts {
+                base_coefficients: d.base_coeffs.iter().filter(|c| !c[0].is_nan()).count() * 3 * 8,
+                constraint_spectra: stored * 8,
+                tree_shape: d.shape.len(),
+                cached_spectra: self.cache_bytes(),
+            },
+            config: d.config.clone(),
+            report: d.report.clone(),
+        }
+    }
+}
