@@ -17,7 +17,10 @@
 #      kubernetes-validate (unknown fields are errors);
 #   5. cross-checks of the renders (deploy/checks/check_manifests.py): security contexts,
 #      resources, probes against the server's routes, flags and variables against
-#      server/src/config.rs, grace period against the drain, selectors, SHARDS = completions...;
+#      server/src/config.rs, grace period against the drain, selectors, SHARDS = completions...,
+#      and the job API's placement: no scaled query workload turns jobs on (each replica would
+#      keep its own store), the one-replica StatefulSet does, and every Ingress sends /v1/jobs
+#      (Prefix) to the Service of that StatefulSet;
 #   6. systemd-analyze verify and an offline security score on the unit, if systemd-analyze
 #      exists;
 #   7. Cargo.lock is current, so the image's `cargo build --locked` can succeed (in CI, with
@@ -160,7 +163,7 @@ section "5. cross-checks of the renders"
 if [ ${#renders[@]} -eq 0 ]; then
   bad "no renders to cross-check"
 elif "$py" "$here/checks/check_manifests.py" check "${renders[@]}"; then
-  ok "check_manifests.py: ${#renders[@]} renders, the systemd files, the Dockerfile and server/src/config.rs agree"
+  ok "check_manifests.py: ${#renders[@]} renders, the systemd files, the Dockerfile and server/src/config.rs agree; /v1/jobs reaches only the one job replica"
 else
   bad "check_manifests.py"
 fi

@@ -374,10 +374,69 @@ def check_render(name, docs, uid, baked, flags, envs, script_env):
             fail(where, "no volumeClaimTemplates for the store")
         if sts["spec"].get("serviceName") not in names("Service"):
             fail(where, f"serviceName {sts['spec'].get('serviceName')} is not in this render")
+    check_jobs_routing(name, by_kind, workloads, selects)
     images = {c.get("image") for w in workloads for c in containers_of(w)}
     if len(images) > 1:
         note(name, f"several images: {sorted(images)}")
     return {k: len(v) for k, v in by_kind.items()}
+
+
+def jobs_enabled(c):
+    """True when an uplift-server container turns the job API on (`--jobs` or UPLIFT_JOBS)."""
+    args = [str(a) for a in c.get("args", []) or []]
+    if "--jobs" in args or any(a.startswith("--jobs=") and a.split("=", 1)[1] in TRUTHY for a in args):
+        return True
+    return str(env_value(c, "UPLIFT_JOBS") or "").lower() in TRUTHY
+
+
+TRUTHY = {"true", "1", "yes", "on", "y"}
+
+
+def check_jobs_routing(name, by_kind, workloads, selects):
+    """Jobs are opt-in and live on one replica: no scaled query workload runs its own job store,
+    the job StatefulSet turns them on, and every Ingress sends /v1/jobs to the job service."""
+    servers = [w for w in workloads if any("--listen" in [str(a) for a in c.get("args", []) or []] for c in containers_of(w))]
+    jobs_on = []
+    for w in servers:
+        where = f"{name}: {w['kind']}/{w['metadata']['name']}"
+        on = any(jobs_enabled(c) for c in containers_of(w))
+        single = w["kind"] == "StatefulSet" and w["spec"].get("replicas", 1) == 1
+        if on and not single:
+            fail(where, "turns the job API on, but it is not a one-replica StatefulSet: each replica would keep its own job store")
+        if w["kind"] == "StatefulSet" and w["spec"].get("volumeClaimTemplates") and not on:
+            fail(where, "the job service's StatefulSet does not turn the job API on (--jobs / UPLIFT_JOBS=true)")
+        for c in containers_of(w):
+            args = [str(a) for a in c.get("args", []) or []]
+            if not on and ("--data-dir" in args or env_value(c, "UPLIFT_DATA_DIR") is not None):
+                fail(where, "sets the job store's directory without --jobs (the server refuses to start)")
+        if on:
+            jobs_on.append(w)
+    jobs_services = {
+        svc["metadata"]["name"]
+        for svc in by_kind.get("Service", {}).values()
+        if any(w in jobs_on for w in selects(svc["spec"].get("selector")))
+    }
+    services = set(by_kind.get("Service", {}))
+    ingresses = list(by_kind.get("Ingress", {}).values())
+    if jobs_on and not ingresses:
+        fail(name, "the job service has no Ingress sending /v1/jobs to it")
+    for ing in ingresses:
+        where = f"{name}: Ingress/{ing['metadata']['name']}"
+        routed_jobs = False
+        for rule in ing["spec"].get("rules", []) or []:
+            for p in (rule.get("http") or {}).get("paths", []) or []:
+                path = p.get("path", "/")
+                svc = ((p.get("backend") or {}).get("service") or {}).get("name")
+                if path.rstrip("/") == "/v1/jobs":
+                    routed_jobs = True
+                    if p.get("pathType") != "Prefix":
+                        fail(where, "/v1/jobs must be a Prefix path (it has /v1/jobs/{id}/artifacts/...)")
+                    if svc not in jobs_services:
+                        fail(where, f"/v1/jobs goes to Service {svc}, which selects no pod with the job API on")
+                elif svc in services and svc in jobs_services and path in ("/", ""):
+                    fail(where, f"/ goes to the job service {svc}; the query replicas should answer it")
+        if not routed_jobs:
+            fail(where, "no /v1/jobs path: job requests would reach query replicas, which answer them 503")
 
 
 def check_server_container(cw, d, ps, c, args, flags, envs):

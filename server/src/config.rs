@@ -16,7 +16,7 @@ pub const TOKEN_ENV: &str = "UPLIFT_TOKEN";
     long_about = None,
     after_help = "Environment: UPLIFT_TOKEN=<token> requires `Authorization: Bearer <token>` on every route \
                   except /healthz and /readyz. RUST_LOG sets the log filter (default info).\n\
-                  Routes: /healthz /readyz /metrics /openapi.json /v1/models /v1/models/{id} /v1/models/{id}/uplift /v1/jobs /v1/jobs/{id} /v1/jobs/{id}/artifacts/{name}"
+                  Routes: /healthz /readyz /metrics /openapi.json /v1/models /v1/models/{id} /v1/models/{id}/uplift /v1/jobs /v1/jobs/{id} /v1/jobs/{id}/artifacts/{name} (the last three with --jobs)"
 )]
 pub struct Config {
     /// A model file to serve (repeatable; id = file stem). Env: comma-separated list.
@@ -79,7 +79,12 @@ pub struct Config {
         default_value_t = 30_000
     )]
     pub shutdown_grace_ms: u64,
-    /// Where jobs keep their database, uploads and artifacts (default: `<cache dir>/jobs`).
+    /// Serve the durable texture job API (`/v1/jobs`). Off by default: its store is local to
+    /// one process, so only a single-replica job service may turn it on.
+    #[arg(long, env = "UPLIFT_JOBS")]
+    pub jobs: bool,
+    /// Where jobs keep their database, uploads and artifacts (default: `<cache dir>/jobs`;
+    /// needs `--jobs`).
     #[arg(long, value_name = "DIR", env = "UPLIFT_DATA_DIR")]
     pub data_dir: Option<PathBuf>,
     /// Largest texture upload to `POST /v1/jobs`, bytes (larger → 413).
@@ -135,6 +140,12 @@ impl Config {
         if self.max_concurrent_jobs == 0 {
             return Err("--max-concurrent-jobs must be at least 1".into());
         }
+        if self.data_dir.is_some() && !self.jobs {
+            return Err(
+                "--data-dir (UPLIFT_DATA_DIR) is the job store's directory; turn the job API on with --jobs (UPLIFT_JOBS=true)"
+                    .into(),
+            );
+        }
         if self.compute_threads == Some(0) {
             return Err("--compute-threads must be at least 1".into());
         }
@@ -169,6 +180,7 @@ impl Default for Config {
             max_concurrent: 1024,
             compute_threads: None,
             shutdown_grace_ms: 30_000,
+            jobs: false,
             data_dir: None,
             max_upload_bytes: 512 << 20,
             max_job_pixels: octree::texture::DEFAULT_MAX_PIXELS,

@@ -230,9 +230,13 @@ async fn wait_for_signal() -> &'static str {
     }
 }
 
-/// Opens the job system's data directory and starts its dispatcher. An explicit `--data-dir`
-/// that cannot be used is a configuration error; the default one only disables jobs.
+/// Opens the job system's data directory and starts its dispatcher when `--jobs` is on. A data
+/// directory that cannot be used is a configuration error.
 fn open_jobs(config: &Config, state: &Arc<AppState>) -> Result<(), ServeError> {
+    if !config.jobs {
+        tracing::info!("job API off (turn it on with --jobs on a single-replica job service)");
+        return Ok(());
+    }
     let dir = config.data_dir.clone().unwrap_or_else(|| {
         config
             .cache_dir
@@ -245,19 +249,12 @@ fn open_jobs(config: &Config, state: &Arc<AppState>) -> Result<(), ServeError> {
         max_job_pixels: config.max_job_pixels,
         max_concurrent_jobs: config.max_concurrent_jobs,
     };
-    match jobs::Jobs::open(&dir, limits) {
-        Ok((j, queue)) => {
-            tracing::info!(data_dir = %dir.display(), max_concurrent_jobs = config.max_concurrent_jobs, "jobs enabled");
-            let _ = state.jobs.set(j.clone());
-            jobs::start(j, queue, state.clone());
-            Ok(())
-        }
-        Err(e) if config.data_dir.is_some() => Err(ServeError::Config(format!("--data-dir: {e}"))),
-        Err(e) => {
-            tracing::warn!(error = %e, "jobs disabled");
-            Ok(())
-        }
-    }
+    let (j, queue) = jobs::Jobs::open(&dir, limits)
+        .map_err(|e| ServeError::Config(format!("--data-dir {}: {e}", dir.display())))?;
+    tracing::info!(data_dir = %dir.display(), max_concurrent_jobs = config.max_concurrent_jobs, "jobs enabled");
+    let _ = state.jobs.set(j.clone());
+    jobs::start(j, queue, state.clone());
+    Ok(())
 }
 
 /// Binds, prints `listening on ADDR` on stdout, loads the models in the background and serves

@@ -50,14 +50,14 @@ struct Server {
 }
 
 impl Server {
-    /// Starts the server on the fixture model with `--data-dir data` and `extra` flags; waits
+    /// Starts the server on the fixture model with `--jobs --data-dir data` and `extra` flags; waits
     /// until it is ready.
     fn start(data: &Path, log_dir: &Path, extra: &[&str]) -> Server {
         static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
         let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let stderr = log_dir.join(format!("stderr-{n}.log"));
         let mut cmd = Command::new(binary("uplift-server"));
-        cmd.args(["--listen", "127.0.0.1:0", "--model"])
+        cmd.args(["--listen", "127.0.0.1:0", "--jobs", "--model"])
             .arg(&fixture().path)
             .arg("--data-dir")
             .arg(data)

@@ -36,7 +36,7 @@ impl Drop for Server {
 
 fn start(model: &Path, data: &Path, log: &Path) -> Server {
     let mut cmd = Command::new(binary("uplift-server"));
-    cmd.args(["--listen", "127.0.0.1:0", "--model"])
+    cmd.args(["--listen", "127.0.0.1:0", "--jobs", "--model"])
         .arg(model)
         .arg("--data-dir")
         .arg(data);

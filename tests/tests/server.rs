@@ -1287,6 +1287,15 @@ fn bad_configuration_fails_fast() {
     ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--max-colours"), "{err}");
+    // The job store's directory without the job API: jobs are opt-in.
+    let (code, err) = run(&[
+        "--data-dir",
+        dir.0.to_str().expect("utf-8"),
+        "--model",
+        fixture().path.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--jobs"), "{err}");
     // A damaged model file: the server binds, fails to load it, and exits 1 saying why.
     let bad = dir.0.join("broken.uplift");
     std::fs::write(&bad, b"UPLIFTOC\x01\x00\x00\x00garbage").expect("write");

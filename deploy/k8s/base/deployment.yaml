@@ -1,6 +1,9 @@
 # uplift-server, the query service. Replicas are stateless: models are read-only (here the
 # default model baked into the image at /models; the farm overlay mounts a read-only volume over
 # it), so any replica answers any request and the HPA may add or remove them freely.
+# The job API stays off here (no --jobs, no UPLIFT_JOBS): each replica would keep its own job
+# store, and a job submitted to one would be a 404 on the others. /v1/jobs goes to the
+# one-replica job service instead (deploy/k8s/jobs-api, whose Ingress routes it there).
 apiVersion: apps/v1
 kind: Deployment
 metadata:

@@ -77,8 +77,10 @@ spec:
                   optional: true
             - name: UPLIFT_SHUTDOWN_GRACE_MS
               value: "45000"
-            # The job store and artifacts live on the volume. The server's flag for it comes with
-            # the job API (issue 5); an environment variable the server does not know is ignored.
+            # The job API is opt-in (--jobs): this one-replica service is the only place it is on.
+            - name: UPLIFT_JOBS
+              value: "true"
+            # The job store and artifacts live on the volume.
             - name: UPLIFT_DATA_DIR
               value: /var/lib/uplift
             - name: UPLIFT_CACHE_DIR

@@ -137,7 +137,7 @@ fn jobs_of(st: &crate::state::AppState) -> Result<&Arc<Jobs>, Problem> {
     st.jobs.get().ok_or_else(|| {
         Problem::new(
             Kind::NotReady,
-            "jobs are disabled on this server (no usable --data-dir; see the server log)",
+            "the job API is off on this server (it runs with --jobs / UPLIFT_JOBS=true on the single job service only)",
         )
     })
 }
@@ -336,7 +336,7 @@ fn job_id(p: Result<Path<String>, PathRejection>) -> Result<String, Problem> {
         (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 413, description = "Upload larger than --max-upload-bytes (`body-too-large`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 422, description = "A parameter value is wrong (`invalid-value`), or the body is empty", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "Jobs disabled (no usable data directory)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 503, description = "The job API is off on this server (no `--jobs`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn submit(
     State(st): St,
