@@ -26,7 +26,9 @@ fn main() -> std::process::ExitCode {
             eprintln!("uplift-server: {e:#}");
             let code = match e.downcast_ref::<server::ServeError>() {
                 Some(server::ServeError::Config(_))
-                | Some(server::ServeError::Models(server::models::ModelSetupError::Config(_))) => 2,
+                | Some(server::ServeError::Models(
+                    server::domain::models::ModelSetupError::Config(_),
+                )) => 2,
                 _ => 1,
             };
             std::process::ExitCode::from(code)

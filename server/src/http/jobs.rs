@@ -1,140 +1,36 @@
-//! Handlers of `/v1/jobs`: submit, list, status, artifacts, cancel.
+//! The job routes (`/v1/jobs`): submit, list, status, artifacts, cancel; the job system
+//! itself is [`crate::domain::jobs`].
 
-use super::store::{Artifact, JobRecord, JobState};
-use super::{JobParams, Jobs};
-use crate::problem::{Kind, Problem, ProblemBody};
-use crate::routes::St;
-use axum::body::{Body, Bytes};
-use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
-use axum::extract::{Path, Query, State};
+use crate::domain::jobs::store::{Artifact, JobRecord};
+use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs};
+use crate::http::extract::{ApiQuery, ArtifactPath, JobId, Upload};
+use crate::http::problem::{Kind, Problem};
+use crate::http::state::AppState;
+use api::{
+    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, ProblemBody, SubmitQuery,
+    Submitted,
+};
+use axum::body::Body;
+use axum::extract::{DefaultBodyLimit, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::sync::Arc;
-use utoipa::{IntoParams, ToSchema};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
-/// Query parameters of `POST /v1/jobs`.
-#[derive(Debug, Default, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-#[into_params(parameter_in = Query)]
-pub struct SubmitQuery {
-    /// Model id (default `default`).
-    pub model: Option<String>,
-    /// Input encoding, `srgb` or `linear` (default: PNG, TIFF, JPEG sRGB; OpenEXR linear).
-    pub encoding: Option<String>,
-    /// Outputs wanted, comma-separated from `exr`, `previews`, `heatmap` (default `exr,previews`).
-    #[param(example = "exr,previews,heatmap")]
-    pub outputs: Option<String>,
-    /// Bands of the spectral EXR as `start:end:step` nm (default `380:780:5`).
-    #[param(example = "380:780:5")]
-    pub wavelengths: Option<String>,
-    /// f16 channels (default true) or f32 (false).
-    pub half: Option<bool>,
-    /// Preview illuminants, comma-separated (default `D65,FL11,A`).
-    #[param(example = "D65,FL11,A")]
-    pub previews: Option<String>,
-    /// Heat-map illuminant (default `FL11` when `outputs` has `heatmap`).
-    pub heatmap: Option<String>,
-    /// Original file name (format hint and output names), e.g. `wood.png`.
-    pub name: Option<String>,
+/// `/v1/jobs…`, with their own body limit (`--max-upload-bytes`); the app adds no request
+/// timeout to them (uploads, downloads).
+pub fn router(max_upload_bytes: usize) -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(submit, list))
+        .routes(routes!(status, cancel))
+        .routes(routes!(artifact))
+        .layer(DefaultBodyLimit::max(max_upload_bytes))
 }
 
-/// Query parameters of `GET /v1/jobs`.
-#[derive(Debug, Default, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-#[into_params(parameter_in = Query)]
-pub struct ListQuery {
-    /// Page, from 1 (default 1).
-    pub page: Option<u64>,
-    /// Jobs per page, 1..=100 (default 20).
-    pub per_page: Option<u64>,
-}
-
-/// `202` answer of `POST /v1/jobs`.
-#[derive(Debug, Serialize, Deserialize, ToSchema)]
-pub struct Submitted {
-    /// Job id.
-    pub id: String,
-    /// Its status URL (also in `Location`).
-    pub url: String,
-    /// `queued`.
-    pub state: JobState,
-}
-
-/// An artifact with its download URL.
-#[derive(Debug, Serialize, Deserialize, ToSchema)]
-pub struct ArtifactLink {
-    /// File name.
-    pub name: String,
-    /// Size in bytes.
-    pub bytes: u64,
-    /// Media type.
-    pub content_type: String,
-    /// Download URL.
-    pub url: String,
-}
-
-/// Times of a job, Unix milliseconds, and the pipeline's stage times.
-#[derive(Debug, Serialize, Deserialize, ToSchema)]
-pub struct JobTimings {
-    /// Submission.
-    pub created_ms: i64,
-    /// Start of the last attempt.
-    pub started_ms: Option<i64>,
-    /// End.
-    pub finished_ms: Option<i64>,
-    /// Seconds per stage (`decode_s`, `distinct_s`, `uplift_s`, `encode_s`), once done.
-    #[schema(value_type = Object)]
-    pub stages: Option<serde_json::Value>,
-}
-
-/// `GET /v1/jobs/{id}`: a job's state.
-#[derive(Debug, Serialize, Deserialize, ToSchema)]
-pub struct JobStatus {
-    /// Job id.
-    pub id: String,
-    /// This URL.
-    pub url: String,
-    /// `queued`, `running`, `done`, `failed` or `cancelled`.
-    pub state: JobState,
-    /// Fraction done, 0..1.
-    pub progress: f64,
-    /// Pipeline stage while running (`decode`, `distinct`, `uplift`, `encode`).
-    pub stage: Option<String>,
-    /// Model id.
-    pub model: String,
-    /// File name of the upload.
-    pub name: String,
-    /// Upload size in bytes.
-    pub input_bytes: u64,
-    /// Times the job was started (more than 1 after a restart).
-    pub attempts: i64,
-    /// Timings.
-    pub timings: JobTimings,
-    /// Why it failed.
-    pub error: Option<String>,
-    /// Artifacts, once done.
-    pub artifacts: Vec<ArtifactLink>,
-    /// Texture figures once done: width, height, distinct colours, constrained texels…
-    #[schema(value_type = Object)]
-    pub report: Option<serde_json::Value>,
-}
-
-/// `GET /v1/jobs`: a page of jobs, newest first.
-#[derive(Debug, Serialize, Deserialize, ToSchema)]
-pub struct JobList {
-    /// The jobs on this page.
-    pub jobs: Vec<JobStatus>,
-    /// Page number, from 1.
-    pub page: u64,
-    /// Jobs per page.
-    pub per_page: u64,
-    /// Jobs in all.
-    pub total: u64,
-}
-
-fn jobs_of(st: &crate::state::AppState) -> Result<&Arc<Jobs>, Problem> {
-    st.jobs.get().ok_or_else(|| {
+fn jobs_of(st: &AppState) -> Result<&Arc<TextureJobs>, Problem> {
+    st.jobs.as_ref().ok_or_else(|| {
         Problem::new(
             Kind::NotReady,
             "the job API is off on this server (it runs with --jobs / UPLIFT_JOBS=true on the single job service only)",
@@ -144,15 +40,6 @@ fn jobs_of(st: &crate::state::AppState) -> Result<&Arc<Jobs>, Problem> {
 
 fn db_error(e: rusqlite::Error) -> Problem {
     Problem::new(Kind::Internal, format!("job database: {e}"))
-}
-
-fn query_problem(e: QueryRejection) -> Problem {
-    let text = e.body_text();
-    let text = text
-        .strip_prefix("Failed to deserialize query string: ")
-        .unwrap_or(&text)
-        .to_string();
-    Problem::new(Kind::MalformedQuery, format!("query: {text}"))
 }
 
 fn unknown_job(id: &str) -> Problem {
@@ -255,7 +142,7 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
     Ok(params)
 }
 
-fn status_of(jobs: &Jobs, r: JobRecord) -> JobStatus {
+fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
     let url = format!("/v1/jobs/{}", r.id);
     let (progress, stage) = match (r.state, jobs.live_progress(&r.id)) {
         (JobState::Running, Some((p, s))) => (p, Some(s)),
@@ -319,11 +206,6 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         .into_response()
 }
 
-fn job_id(p: Result<Path<String>, PathRejection>) -> Result<String, Problem> {
-    p.map(|Path(id)| id)
-        .map_err(|e| Problem::new(Kind::UnknownJob, format!("job id: {}", e.body_text())))
-}
-
 /// Submits a texture (the raw request body) as a job.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs", security((), ("bearer" = [])),
     params(SubmitQuery),
@@ -339,35 +221,20 @@ fn job_id(p: Result<Path<String>, PathRejection>) -> Result<String, Problem> {
         (status = 503, description = "The job API is off on this server (no `--jobs`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn submit(
-    State(st): St,
-    query: Result<Query<SubmitQuery>, QueryRejection>,
-    body: Result<Bytes, BytesRejection>,
+    State(st): State<AppState>,
+    query: Result<ApiQuery<SubmitQuery>, Problem>,
+    body: Result<Upload, Problem>,
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
-    let Query(q) = query.map_err(query_problem)?;
+    let ApiQuery(q) = query?;
     let params = parse_submit(&q, jobs.limits.max_job_pixels)?;
     let model = q.model.clone().unwrap_or_else(|| "default".into());
-    if let Ok(reg) = st.registry() {
+    if let Ok(reg) = st.models.registry() {
         if reg.get(&model).is_none() {
-            return Err(reg.unknown(&model));
+            return Err(reg.unknown(&model).into());
         }
     }
-    let body = body.map_err(|e| {
-        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            Problem::new(
-                Kind::BodyTooLarge,
-                format!(
-                    "upload exceeds {} bytes (--max-upload-bytes)",
-                    jobs.limits.max_upload_bytes
-                ),
-            )
-        } else {
-            Problem::new(
-                Kind::MalformedQuery,
-                format!("cannot read the upload: {}", e.body_text()),
-            )
-        }
-    })?;
+    let Upload(body) = body?;
     if body.is_empty() {
         return Err(Problem::invalid(
             "the upload is empty; send the texture file as the request body",
@@ -376,7 +243,7 @@ pub async fn submit(
     let name = sanitise_name(q.name.as_deref());
     let params_json = serde_json::to_string(&params)
         .map_err(|e| Problem::new(Kind::Internal, format!("cannot encode the parameters: {e}")))?;
-    let id = super::new_id();
+    let id = new_id();
     let j = jobs.clone();
     let jid = id.clone();
     let len = body.len() as u64;
@@ -416,11 +283,11 @@ pub async fn submit(
         (status = 422, description = "page or per_page out of range (`invalid-value`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn list(
-    State(st): St,
-    query: Result<Query<ListQuery>, QueryRejection>,
+    State(st): State<AppState>,
+    query: Result<ApiQuery<ListQuery>, Problem>,
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
-    let Query(q) = query.map_err(query_problem)?;
+    let ApiQuery(q) = query?;
     let page = q.page.unwrap_or(1);
     let per_page = q.per_page.unwrap_or(20);
     if page == 0 {
@@ -450,11 +317,11 @@ pub async fn list(
         (status = 404, description = "No such job (`unknown-job`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn status(
-    State(st): St,
-    id: Result<Path<String>, PathRejection>,
+    State(st): State<AppState>,
+    id: Result<JobId, Problem>,
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
-    let id = job_id(id)?;
+    let JobId(id) = id?;
     let rec = jobs
         .store
         .get(&id)
@@ -473,13 +340,11 @@ pub async fn status(
         (status = 409, description = "The job has not finished successfully (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn artifact(
-    State(st): St,
-    path: Result<Path<(String, String)>, PathRejection>,
+    State(st): State<AppState>,
+    path: Result<ArtifactPath, Problem>,
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
-    let (id, name) = path
-        .map(|Path(p)| p)
-        .map_err(|e| Problem::new(Kind::NotFound, format!("artifact path: {}", e.body_text())))?;
+    let ArtifactPath(id, name) = path?;
     let rec = jobs
         .store
         .get(&id)
@@ -521,7 +386,7 @@ pub async fn artifact(
     let h = res.headers_mut();
     h.insert(
         header::CONTENT_TYPE,
-        HeaderValue::from_static(super::content_type(&a.name)),
+        HeaderValue::from_static(content_type(&a.name)),
     );
     h.insert(header::CONTENT_LENGTH, HeaderValue::from(len));
     if let Ok(v) = HeaderValue::from_str(&format!("attachment; filename=\"{}\"", a.name)) {
@@ -539,11 +404,11 @@ pub async fn artifact(
         (status = 409, description = "The job has already finished (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn cancel(
-    State(st): St,
-    id: Result<Path<String>, PathRejection>,
+    State(st): State<AppState>,
+    id: Result<JobId, Problem>,
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
-    let id = job_id(id)?;
+    let JobId(id) = id?;
     let was = jobs
         .store
         .cancel(&id)
@@ -558,7 +423,7 @@ pub async fn cancel(
             ),
         ));
     }
-    jobs.cancelled(&id, was);
+    jobs.cancel(&id, was);
     tracing::info!(job = %id, was = was.as_str(), "job cancelled");
     let rec = jobs
         .store

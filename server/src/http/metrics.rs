@@ -38,14 +38,15 @@ impl Series {
     }
 }
 
-type Key = (&'static str, u16);
+/// A series key: (HTTP method, status code).
+type MethodStatus = (&'static str, u16);
 
 /// Every series of one route.
 #[derive(Default)]
-struct RouteSeries(RwLock<Vec<(Key, Arc<Series>)>>);
+struct RouteSeries(RwLock<Vec<(MethodStatus, Arc<Series>)>>);
 
 impl RouteSeries {
-    fn get(&self, key: Key) -> Arc<Series> {
+    fn get(&self, key: MethodStatus) -> Arc<Series> {
         if let Ok(v) = self.0.read() {
             if let Some((_, s)) = v.iter().find(|(k, _)| *k == key) {
                 return s.clone();
@@ -134,7 +135,7 @@ impl Metrics {
         let mut out = String::with_capacity(8192);
         let _ = writeln!(out, "# HELP uplift_http_requests_total HTTP requests answered, by method, route and status.");
         let _ = writeln!(out, "# TYPE uplift_http_requests_total counter");
-        let mut rows: Vec<(String, Key, Arc<Series>)> = Vec::new();
+        let mut rows: Vec<(String, MethodStatus, Arc<Series>)> = Vec::new();
         if let Ok(m) = self.routes.read() {
             for (route, rs) in m.iter() {
                 if let Ok(v) = rs.0.read() {

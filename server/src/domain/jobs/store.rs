@@ -1,61 +1,14 @@
 //! Job records in SQLite (one table, WAL journal, synchronous writes).
 
+use api::JobState;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Mutex;
 use std::time::{SystemTime, UNIX_EPOCH};
-use utoipa::ToSchema;
-
-/// Where a job stands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum JobState {
-    /// Waiting for a worker.
-    Queued,
-    /// Being processed.
-    Running,
-    /// Finished; the artifacts are ready.
-    Done,
-    /// Stopped with an error (see `error`).
-    Failed,
-    /// Cancelled by `DELETE`.
-    Cancelled,
-}
-
-impl JobState {
-    /// The stored (and serialised) name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            JobState::Queued => "queued",
-            JobState::Running => "running",
-            JobState::Done => "done",
-            JobState::Failed => "failed",
-            JobState::Cancelled => "cancelled",
-        }
-    }
-
-    fn parse(s: &str) -> JobState {
-        match s {
-            "queued" => JobState::Queued,
-            "running" => JobState::Running,
-            "done" => JobState::Done,
-            "cancelled" => JobState::Cancelled,
-            _ => JobState::Failed,
-        }
-    }
-
-    /// True once the job will not change any more.
-    pub fn is_finished(self) -> bool {
-        matches!(
-            self,
-            JobState::Done | JobState::Failed | JobState::Cancelled
-        )
-    }
-}
 
 /// One artifact of a finished job.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Artifact {
     /// File name, as used in `/v1/jobs/{id}/artifacts/{name}`.
     pub name: String,
@@ -122,7 +75,7 @@ fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
     Ok(JobRecord {
         id: row.get(0)?,
         seq: row.get(1)?,
-        state: JobState::parse(&state),
+        state: JobState::from_name(&state),
         progress: row.get(3)?,
         model: row.get(4)?,
         name: row.get(5)?,
@@ -295,7 +248,7 @@ impl Store {
             let state: Option<String> = tx
                 .query_row("SELECT state FROM jobs WHERE id = ?1", [id], |r| r.get(0))
                 .optional()?;
-            let Some(state) = state.map(|s| JobState::parse(&s)) else {
+            let Some(state) = state.map(|s| JobState::from_name(&s)) else {
                 return Ok(None);
             };
             if !state.is_finished() {

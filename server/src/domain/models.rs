@@ -1,19 +1,19 @@
-//! Which models to serve (files, a directory, or the embedded default), loading them, and what
-//! the model endpoints say about them. Ids are file stems; no request ever names a path.
+//! The model registry: which models to serve (files, a directory, or the embedded default),
+//! loading them in the background, what the model endpoints say about them, and the
+//! [`ModelSource`] handle through which handlers and jobs find a model. Ids are file stems; no
+//! request ever names a path.
 
 use crate::config::Config;
-use crate::state::{Registry, Served};
+use api::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 use bytes::Bytes;
 use octree::defaults::default_model;
 use octree::model::Stage;
 use octree::Model;
-use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicU64;
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
-use utoipa::ToSchema;
 
 /// Extension of model files.
 pub const MODEL_EXTENSION: &str = "uplift";
@@ -156,14 +156,19 @@ pub fn load(plan: &ModelPlan) -> Result<Registry, ModelSetupError> {
         models: infos.into_iter().cloned().collect(),
     })
     .map_err(|e| ModelSetupError::Load(format!("cannot describe the models: {e}")))?;
-    let models: Vec<Arc<Served>> = served.into_iter().map(Arc::new).collect();
+    let models: Vec<Arc<ServedModel>> = served.into_iter().map(Arc::new).collect();
     Registry::new(models, Bytes::from(list))
         .ok_or_else(|| ModelSetupError::Load("no models to serve".into()))
 }
 
 /// Wraps a loaded model with its precomputed descriptions.
-pub fn make_served(id: String, model: Model, is_default: bool, file: Option<String>) -> Served {
-    let info = ModelInfo::new(&id, &model, is_default, file);
+pub fn make_served(
+    id: String,
+    model: Model,
+    is_default: bool,
+    file: Option<String>,
+) -> ServedModel {
+    let info = model_info(&id, &model, is_default, file);
     let names: Vec<String> = model.constraints().iter().map(|c| c.name.clone()).collect();
     let detail = ModelDetail {
         info: info.clone(),
@@ -171,7 +176,7 @@ pub fn make_served(id: String, model: Model, is_default: bool, file: Option<Stri
     };
     let detail_json = Bytes::from(serde_json::to_vec(&detail).unwrap_or_default());
     let json_str = |s: &str| serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into());
-    Served {
+    ServedModel {
         id_json: json_str(&id),
         constraint_json: names.iter().map(|n| json_str(n)).collect(),
         id,
@@ -183,97 +188,172 @@ pub fn make_served(id: String, model: Model, is_default: bool, file: Option<Stri
     }
 }
 
-/// Sizes of a model by kind, bytes.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ModelBytes {
-    /// Base grid coefficients (f64).
-    pub base_coefficients: usize,
-    /// Constraint moments or samples.
-    pub constraint_spectra: usize,
-    /// Tree topology.
-    pub tree_shape: usize,
-    /// Vertex spectra cached in memory (f32, 81 per vertex).
-    pub cached_spectra: usize,
+/// Describes `model` from its summary, as the listing shows it.
+pub fn model_info(id: &str, model: &Model, is_default: bool, file: Option<String>) -> ModelInfo {
+    let s = model.summary();
+    ModelInfo {
+        id: id.to_string(),
+        default: is_default,
+        file,
+        format_version: s.format_version,
+        gamut: s.gamut.name().to_string(),
+        base_cells: s.base_cells,
+        constraints: s.constraints,
+        nodes: s.nodes,
+        leaves: s.leaves,
+        vertices: s.vertices,
+        depth_histogram: s.depth_histogram,
+        bytes: ModelBytes {
+            base_coefficients: s.bytes.base_coefficients,
+            constraint_spectra: s.bytes.constraint_spectra,
+            tree_shape: s.bytes.tree_shape,
+            cached_spectra: s.bytes.cached_spectra,
+        },
+        config: serde_json::to_value(&s.config).unwrap_or_default(),
+        report: serde_json::to_value(&s.report).unwrap_or_default(),
+    }
 }
 
-/// What `GET /v1/models` says about each model.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ModelInfo {
-    /// Model id, used in URLs.
+/// One served model with what its endpoints return, precomputed.
+pub struct ServedModel {
+    /// Model id (file stem, or `default`).
     pub id: String,
-    /// True for the model the id `default` names.
-    pub default: bool,
-    /// File name the model was loaded from (no directory).
-    pub file: Option<String>,
-    /// Model file format version.
-    pub format_version: u32,
-    /// RGB primaries of the cube (`srgb`, `p3`, `rec2020`).
-    pub gamut: String,
-    /// Cells per axis of the regular base grid.
-    pub base_cells: u32,
-    /// Constraints honoured.
-    pub constraints: usize,
-    /// Tree nodes.
-    pub nodes: usize,
-    /// Tree leaves.
-    pub leaves: usize,
-    /// Vertices (one cached spectrum each).
-    pub vertices: usize,
-    /// Leaves per depth.
-    pub depth_histogram: Vec<usize>,
-    /// Sizes by kind.
-    pub bytes: ModelBytes,
-    /// Fit settings, as stored in the model.
-    #[schema(value_type = Object)]
-    pub config: serde_json::Value,
-    /// Fit report: base fit quality, constraints kept and rejected, metamers, timings.
-    #[schema(value_type = Object)]
-    pub report: serde_json::Value,
+    /// The model.
+    pub model: Model,
+    /// Summary for the listing.
+    pub info: ModelInfo,
+    /// `GET /v1/models/{id}` body.
+    pub detail_json: Bytes,
+    /// The id as a JSON string (quoted, escaped).
+    pub id_json: String,
+    /// Each constraint's name as a JSON string (quoted, escaped).
+    pub constraint_json: Vec<String>,
+    /// Colours uplifted.
+    pub colours: AtomicU64,
+    /// Uplift requests answered.
+    pub requests: AtomicU64,
 }
 
-impl ModelInfo {
-    /// Describes `model` from its summary.
-    pub fn new(id: &str, model: &Model, is_default: bool, file: Option<String>) -> ModelInfo {
-        let s = model.summary();
-        ModelInfo {
-            id: id.to_string(),
-            default: is_default,
-            file,
-            format_version: s.format_version,
-            gamut: s.gamut.name().to_string(),
-            base_cells: s.base_cells,
-            constraints: s.constraints,
-            nodes: s.nodes,
-            leaves: s.leaves,
-            vertices: s.vertices,
-            depth_histogram: s.depth_histogram,
-            bytes: ModelBytes {
-                base_coefficients: s.bytes.base_coefficients,
-                constraint_spectra: s.bytes.constraint_spectra,
-                tree_shape: s.bytes.tree_shape,
-                cached_spectra: s.bytes.cached_spectra,
-            },
-            config: serde_json::to_value(&s.config).unwrap_or_default(),
-            report: serde_json::to_value(&s.report).unwrap_or_default(),
+impl ServedModel {
+    /// Counts one answered request of `n` colours.
+    pub fn count(&self, n: usize) {
+        self.colours.fetch_add(n as u64, Ordering::Relaxed);
+        self.requests.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// Every served model, by id; `default` names the default model unless a file is called so.
+pub struct Registry {
+    /// Models in the order given.
+    pub models: Vec<Arc<ServedModel>>,
+    by_id: HashMap<String, Arc<ServedModel>>,
+    default: Arc<ServedModel>,
+    /// `GET /v1/models` body.
+    pub list_json: Bytes,
+}
+
+impl Registry {
+    /// Builds the registry; the first model is the default. Ids must be unique and non-empty.
+    pub fn new(models: Vec<Arc<ServedModel>>, list_json: Bytes) -> Option<Registry> {
+        let default = models.first()?.clone();
+        let by_id = models.iter().map(|m| (m.id.clone(), m.clone())).collect();
+        Some(Registry {
+            models,
+            by_id,
+            default,
+            list_json,
+        })
+    }
+
+    /// The model with this id (`default` is the default model unless one is named so).
+    pub fn get(&self, id: &str) -> Option<&Arc<ServedModel>> {
+        self.by_id.get(id).or(if id == DEFAULT_ID {
+            Some(&self.default)
+        } else {
+            None
+        })
+    }
+
+    /// The default model.
+    pub fn default_model(&self) -> &Arc<ServedModel> {
+        &self.default
+    }
+
+    /// The error for an unknown id, listing the known ones.
+    pub fn unknown(&self, id: &str) -> ModelError {
+        let mut known: Vec<String> = self.models.iter().map(|m| m.id.clone()).collect();
+        if !self.by_id.contains_key(DEFAULT_ID) {
+            known.push(DEFAULT_ID.into());
+        }
+        ModelError::Unknown {
+            id: id.chars().take(80).collect(),
+            known,
         }
     }
 }
 
-/// `GET /v1/models`.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ModelList {
-    /// Every model served, the default first.
-    pub models: Vec<ModelInfo>,
+/// Why a model cannot be had.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ModelError {
+    /// The models are still loading.
+    #[error("the models are still loading; retry shortly")]
+    NotReady,
+    /// No model has this id.
+    #[error("no model {id:?}; known: {}", known.join(", "))]
+    Unknown {
+        /// The id asked for (at most 80 characters).
+        id: String,
+        /// The ids that exist.
+        known: Vec<String>,
+    },
 }
 
-/// `GET /v1/models/{id}`: the listing entry plus the constraints' names (index = constraint).
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ModelDetail {
-    /// The listing entry.
-    #[serde(flatten)]
-    pub info: ModelInfo,
-    /// Names of the constraints, as `constraints` in uplift responses gives them.
-    pub constraint_names: Vec<String>,
+/// Where handlers and jobs get models: empty until the background loader installs the registry.
+#[derive(Default)]
+pub struct ModelSource {
+    registry: OnceLock<Arc<Registry>>,
+}
+
+impl ModelSource {
+    /// Installs the loaded models; they are available from now on.
+    pub fn install(&self, registry: Registry) {
+        let _ = self.registry.set(Arc::new(registry));
+    }
+
+    /// The models, or [`ModelError::NotReady`] while they load.
+    pub fn registry(&self) -> Result<&Arc<Registry>, ModelError> {
+        self.registry.get().ok_or(ModelError::NotReady)
+    }
+
+    /// True once the models are loaded.
+    pub fn is_loaded(&self) -> bool {
+        self.registry.get().is_some()
+    }
+
+    /// The model with this id.
+    pub fn get(&self, id: &str) -> Result<Arc<ServedModel>, ModelError> {
+        let reg = self.registry()?;
+        reg.get(id).cloned().ok_or_else(|| reg.unknown(id))
+    }
+
+    /// Request counters of every model, for the metrics (empty while loading).
+    pub fn usage(&self) -> Vec<(Arc<ServedModel>, u64, u64)> {
+        self.registry
+            .get()
+            .map(|r| {
+                r.models
+                    .iter()
+                    .map(|m| {
+                        (
+                            m.clone(),
+                            m.colours.load(Ordering::Relaxed),
+                            m.requests.load(Ordering::Relaxed),
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
 }
 
 /// True when `p` looks like a model file by its extension.

@@ -5,18 +5,18 @@
 //! layers produce with an error status and no problem body (axum's 405, tower-http's 413, a
 //! caught panic) are turned into problems there too, so every 4xx/5xx has the same shape.
 
-use crate::request_id::RequestId;
+use crate::domain::compute::ComputeError;
+use crate::domain::models::ModelError;
+use crate::domain::uplift::UpliftError;
+use crate::http::request_id::RequestId;
+use api::problem::PROBLEM_JSON;
+use api::ProblemBody;
 use axum::body::Body;
 use axum::extract::{Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
-use serde::Serialize;
 use std::sync::Arc;
-use utoipa::ToSchema;
-
-/// Media type of problem bodies.
-pub const PROBLEM_JSON: &str = "application/problem+json";
 
 /// The kinds of problem the service reports; each has a stable `type` URI and title.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -156,7 +156,39 @@ impl Kind {
 
     /// The `type` URI (a URN: stable, not meant to be dereferenced).
     pub fn type_uri(self) -> String {
-        format!("urn:uplift:problem:{}", self.slug())
+        format!("{}{}", api::problem::PROBLEM_TYPE_PREFIX, self.slug())
+    }
+}
+
+impl From<ModelError> for Problem {
+    fn from(e: ModelError) -> Problem {
+        match e {
+            ModelError::NotReady => Problem::not_ready(),
+            ModelError::Unknown { .. } => Problem::new(Kind::UnknownModel, e.to_string()),
+        }
+    }
+}
+
+impl From<ComputeError> for Problem {
+    fn from(e: ComputeError) -> Problem {
+        let kind = match e {
+            ComputeError::Closed => Kind::ShuttingDown,
+            ComputeError::Crashed => Kind::Internal,
+        };
+        Problem::new(kind, e.to_string())
+    }
+}
+
+impl From<UpliftError> for Problem {
+    fn from(e: UpliftError) -> Problem {
+        let kind = match &e {
+            UpliftError::MalformedJson(_) => Kind::MalformedJson,
+            UpliftError::Invalid(_) | UpliftError::Outside(_) => Kind::InvalidValue,
+            UpliftError::TooManyColours(_) => Kind::TooManyColours,
+            UpliftError::Abandoned => Kind::Timeout,
+            UpliftError::Compute(c) => return Problem::from(c.clone()),
+        };
+        Problem::new(kind, e.to_string())
     }
 }
 
@@ -245,31 +277,6 @@ impl IntoResponse for Problem {
     }
 }
 
-/// An RFC 9457 problem document, as returned with `Content-Type: application/problem+json`.
-#[derive(Clone, Debug, Serialize, ToSchema)]
-#[schema(example = json!({
-    "type": "urn:uplift:problem:invalid-value",
-    "title": "Invalid value in the request",
-    "status": 422,
-    "detail": "rgb[3][1] = 1.2 lies outside [0, 1]",
-    "instance": "/v1/models/default/uplift",
-    "request_id": "5f0c3a1e-000001"
-}))]
-pub struct ProblemBody {
-    /// URI naming the kind of problem: `urn:uplift:problem:<slug>`.
-    pub r#type: String,
-    /// Summary of the kind of problem.
-    pub title: String,
-    /// HTTP status code.
-    pub status: u16,
-    /// What exactly was wrong (which element, which value, which limit).
-    pub detail: String,
-    /// The request path.
-    pub instance: String,
-    /// The request id (as echoed in `X-Request-Id`).
-    pub request_id: String,
-}
-
 /// What [`finish_problems`] needs to phrase problems raised outside the handlers.
 #[derive(Clone, Debug)]
 pub struct ProblemContext {
@@ -355,5 +362,29 @@ fn problem_for_status(
             detail: format!("{method} {path} failed with status {}", s.as_u16()),
             headers: vec![],
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn problem_kinds_are_distinct() {
+        let mut slugs: Vec<&str> = Kind::ALL.iter().map(|k| k.slug()).collect();
+        slugs.sort();
+        slugs.dedup();
+        assert_eq!(slugs.len(), Kind::ALL.len());
+        assert!(Kind::ALL
+            .iter()
+            .filter(|k| k.status().is_server_error())
+            .all(|k| matches!(
+                k,
+                Kind::NotReady
+                    | Kind::Overloaded
+                    | Kind::Timeout
+                    | Kind::ShuttingDown
+                    | Kind::Internal
+            )));
     }
 }

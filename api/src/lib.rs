@@ -1,0 +1,26 @@
+//! The uplift service's wire types, shared by the server (`server`) and the typed client
+//! (`client`): what goes over HTTP, with serde and OpenAPI schemas, and nothing else (no HTTP
+//! stack, no model code).
+//!
+//! - [`uplift`]: `POST /v1/models/{id}/uplift` bodies, `GET` query strings, answers, binary
+//!   answer headers.
+//! - [`models`]: `GET /v1/models` and `GET /v1/models/{id}`.
+//! - [`jobs`]: `/v1/jobs`: submission parameters, states, status documents, pages.
+//! - [`health`]: `/healthz` and `/readyz` answers.
+//! - [`problem`]: RFC 9457 problem documents.
+
+#![warn(missing_docs)]
+
+pub mod health;
+pub mod jobs;
+pub mod models;
+pub mod problem;
+pub mod uplift;
+
+pub use health::{Health, Ready};
+pub use jobs::{
+    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
+};
+pub use models::{ModelBytes, ModelDetail, ModelInfo, ModelList};
+pub use problem::ProblemBody;
+pub use uplift::{RgbEncoding, UpliftQuery, UpliftRequest, UpliftResponse, Wavelengths};

@@ -1,0 +1,209 @@
+//! The uplift query: `POST /v1/models/{id}/uplift` bodies, `GET` query strings, JSON answers and
+//! the headers of binary answers.
+
+use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use utoipa::{IntoParams, ToSchema};
+
+/// `X-Spectrum-Rows`: colours in a binary answer.
+pub const X_SPECTRUM_ROWS: &str = "x-spectrum-rows";
+/// `X-Spectrum-Samples`: f32 values per row in a binary answer.
+pub const X_SPECTRUM_SAMPLES: &str = "x-spectrum-samples";
+/// `X-Wavelengths`: the grid of a binary answer, `start:end:step`.
+pub const X_WAVELENGTHS: &str = "x-wavelengths";
+/// `X-Model`: the model id that answered.
+pub const X_MODEL: &str = "x-model";
+/// `X-Constraint-Hits`: rows of a binary answer that fell in a constraint's voxel.
+pub const X_CONSTRAINT_HITS: &str = "x-constraint-hits";
+/// Binary answers: rows outside a scene model's region (answered by its sigmoid fallback).
+pub const X_UNMODELLED_ROWS: &str = "x-unmodelled-rows";
+
+/// How the numbers of `rgb` are to be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum RgbEncoding {
+    /// Values in [0, 1] through the sRGB transfer curve (PNG, JPEG, TIFF texels as fractions).
+    #[default]
+    Srgb,
+    /// Linear values in [0, 1] (OpenEXR, renderers).
+    Linear,
+    /// Integer 8-bit sRGB values 0..=255; texels equal to a constraint's rounded value snap to
+    /// that constraint's metameric family.
+    Srgb8,
+}
+
+impl RgbEncoding {
+    /// Name as written in requests.
+    pub fn name(self) -> &'static str {
+        match self {
+            RgbEncoding::Srgb => "srgb",
+            RgbEncoding::Linear => "linear",
+            RgbEncoding::Srgb8 => "srgb8",
+        }
+    }
+}
+
+/// A wavelength grid `start:end:step` in nm, within 380–780 (default 380:780:5, 81 samples).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Wavelengths {
+    /// First wavelength, nm (≥ 380).
+    pub start: f64,
+    /// Last wavelength, nm (≤ 780; included when the step lands on it).
+    pub end: f64,
+    /// Spacing, nm (> 0).
+    pub step: f64,
+}
+
+/// `POST /v1/models/{id}/uplift` body.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"rgb": [[0.2, 0.4, 0.6], [1.0, 0.5, 0.0]], "encoding": "srgb", "wavelengths": {"start": 380, "end": 780, "step": 5}}))]
+pub struct UpliftRequest {
+    /// Colours, each `[r, g, b]`: in [0, 1] for `srgb` and `linear`, integers 0..=255 for `srgb8`.
+    #[serde(deserialize_with = "deserialize_rgb")]
+    #[schema(schema_with = rgb_schema)]
+    pub rgb: Vec<[f64; 3]>,
+    /// How to read `rgb` (default `srgb`).
+    #[serde(default)]
+    pub encoding: RgbEncoding,
+    /// Wavelengths of the returned spectra (default 380:780:5).
+    #[serde(default)]
+    pub wavelengths: Option<Wavelengths>,
+}
+
+fn rgb_schema() -> utoipa::openapi::schema::Array {
+    use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+    let triple = ArrayBuilder::new()
+        .items(ObjectBuilder::new().schema_type(Type::Number))
+        .min_items(Some(3))
+        .max_items(Some(3))
+        .description(Some("[r, g, b]"));
+    ArrayBuilder::new()
+        .items(triple)
+        .description(Some(
+            "Colours, each [r, g, b]: in [0, 1] for srgb and linear, integers 0..=255 for srgb8",
+        ))
+        .build()
+}
+
+/// Query of `GET /v1/models/{id}/uplift`.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct UpliftQuery {
+    /// One colour as `r,g,b`, e.g. `0.2,0.4,0.6` (or `51,102,153` with `encoding=srgb8`).
+    #[param(example = "0.2,0.4,0.6")]
+    pub rgb: String,
+    /// How to read `rgb`: `srgb` (default), `linear` or `srgb8`.
+    #[param(inline)]
+    pub encoding: Option<RgbEncoding>,
+    /// Wavelengths as `start:end:step` in nm (default `380:780:5`).
+    #[param(example = "380:780:5")]
+    pub wavelengths: Option<String>,
+}
+
+/// JSON response of the uplift endpoints (the server writes it directly; this type documents it
+/// and is what clients read it back into).
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UpliftResponse {
+    /// Model id that answered.
+    pub model: String,
+    /// Wavelength of each spectrum sample, nm.
+    pub wavelengths: Vec<f64>,
+    /// One reflectance spectrum per colour, sampled at `wavelengths`.
+    pub spectra: Vec<Vec<f32>>,
+    /// Per colour: the name of the constraint whose voxel it fell in (its measured spectrum or
+    /// metameric family shaped the result), or null.
+    pub constraints: Vec<Option<String>>,
+    /// Per colour: whether the model covers it. Always true for full models; a scene model
+    /// answers colours outside its region with a sigmoid fit (false here) or refuses them.
+    pub modelled: Vec<bool>,
+}
+
+/// Deserializes `rgb` into one flat allocation, naming the colour in length and type errors.
+fn deserialize_rgb<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
+    struct Outer;
+    impl<'de> Visitor<'de> for Outer {
+        type Value = Vec<[f64; 3]>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("an array of [r, g, b] arrays")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(1 << 16));
+            while let Some(t) = seq.next_element_seed(Triple(out.len()))? {
+                out.push(t);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(Outer)
+}
+
+struct Triple(usize);
+
+impl<'de> DeserializeSeed<'de> for Triple {
+    type Value = [f64; 3];
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<[f64; 3], D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de> Visitor<'de> for Triple {
+    type Value = [f64; 3];
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "an array of 3 numbers [r, g, b] at rgb[{}]", self.0)
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; 3], A::Error> {
+        let i = self.0;
+        let mut out = [0.0; 3];
+        for (j, o) in out.iter_mut().enumerate() {
+            match seq.next_element_seed(Channel(i, j))? {
+                Some(v) => *o = v,
+                None => {
+                    return Err(de::Error::custom(format!(
+                        "rgb[{i}] has {j} values; expected 3 (r, g, b)"
+                    )))
+                }
+            }
+        }
+        let mut extra = 0;
+        while seq.next_element::<IgnoredAny>()?.is_some() {
+            extra += 1;
+        }
+        if extra > 0 {
+            return Err(de::Error::custom(format!(
+                "rgb[{i}] has {} values; expected 3 (r, g, b)",
+                3 + extra
+            )));
+        }
+        Ok(out)
+    }
+}
+
+struct Channel(usize, usize);
+
+impl<'de> DeserializeSeed<'de> for Channel {
+    type Value = f64;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<f64, D::Error> {
+        d.deserialize_f64(self)
+    }
+}
+
+impl Visitor<'_> for Channel {
+    type Value = f64;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "a number at rgb[{}][{}]", self.0, self.1)
+    }
+    fn visit_f64<E: de::Error>(self, v: f64) -> Result<f64, E> {
+        Ok(v)
+    }
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<f64, E> {
+        Ok(v as f64)
+    }
+    fn visit_i64<E: de::Error>(self, v: i64) -> Result<f64, E> {
+        Ok(v as f64)
+    }
+}

@@ -1,0 +1,19 @@
+//! The model routes: `GET /v1/models`, `GET /v1/models/{id}`.
+
+use crate::transport::encode;
+use crate::{Client, Error};
+use api::ModelList;
+use hyper::Method;
+
+impl Client {
+    /// `GET /v1/models`.
+    pub async fn models(&self) -> Result<ModelList, Error> {
+        self.json(Method::GET, "/v1/models", None).await
+    }
+
+    /// `GET /v1/models/{id}`: the model's detail document.
+    pub async fn model(&self, id: &str) -> Result<serde_json::Value, Error> {
+        self.json(Method::GET, &format!("/v1/models/{}", encode(id)), None)
+            .await
+    }
+}

@@ -1,0 +1,330 @@
+//! The application: assembles the state (models, compute pool, jobs) and the routers with
+//! their layers, then binds, loads the models in the background and serves until a signal.
+
+use crate::config::Config;
+use crate::domain::compute::Compute;
+use crate::domain::jobs::{self, JobLimits, Queue, TextureJobs};
+use crate::domain::models::{self, ModelPlan, ModelSetupError, ModelSource};
+use crate::domain::uplift::UpliftLimits;
+use crate::http;
+use crate::http::auth::require_token;
+use crate::http::openapi::ApiDoc;
+use crate::http::problem::{Kind, Problem, ProblemContext};
+use crate::http::state::{AppState, Limits};
+use axum::body::Bytes;
+use axum::error_handling::HandleErrorLayer;
+use axum::extract::DefaultBodyLimit;
+use axum::http::header;
+use axum::middleware;
+use axum::Router;
+use std::future::IntoFuture;
+use std::io::Write;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::watch;
+use tower::limit::GlobalConcurrencyLimitLayer;
+use tower::load_shed::LoadShedLayer;
+use tower::timeout::TimeoutLayer;
+use tower::{BoxError, ServiceBuilder};
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::limit::RequestBodyLimitLayer;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+
+/// Why the server stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// Bad flags or environment.
+    #[error("configuration: {0}")]
+    Config(String),
+    /// The models could not be planned or loaded.
+    #[error(transparent)]
+    Models(#[from] ModelSetupError),
+    /// Binding or serving failed.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// In-flight requests outlived the shutdown grace period.
+    #[error("in-flight requests still running {0} ms after the shutdown signal; exiting anyway")]
+    GraceExpired(u64),
+}
+
+/// Turns the limit layers' errors into problems (503 with Retry-After for both).
+async fn limit_error(err: BoxError) -> Problem {
+    if err.is::<tower::timeout::error::Elapsed>() {
+        Problem::new(
+            Kind::Timeout,
+            "the request took longer than the server's --timeout-ms",
+        )
+        .with_header(header::RETRY_AFTER, "1")
+    } else if err.is::<tower::load_shed::error::Overloaded>() {
+        Problem::new(
+            Kind::Overloaded,
+            "too many requests in flight (--max-concurrent); retry shortly",
+        )
+        .with_header(header::RETRY_AFTER, "1")
+    } else {
+        Problem::new(Kind::Internal, format!("request failed: {err}"))
+    }
+}
+
+/// The feature routers merged, with the OpenAPI document they describe: `/v1` models and
+/// uplift behind the limits (timeout, concurrency with load shedding, body size), the jobs with
+/// their own body limit and no timeout, the operations routes unlimited.
+pub fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::OpenApi) {
+    let limits = ServiceBuilder::new()
+        .layer(HandleErrorLayer::new(limit_error))
+        .layer(TimeoutLayer::new(state.limits.timeout))
+        .layer(LoadShedLayer::new())
+        .layer(GlobalConcurrencyLimitLayer::new(
+            state.limits.max_concurrent,
+        ))
+        .layer(RequestBodyLimitLayer::new(state.limits.max_body_bytes));
+    let v1 = OpenApiRouter::new()
+        .merge(http::models::router())
+        .merge(http::uplift::router())
+        .route_layer(limits)
+        .layer(DefaultBodyLimit::disable());
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .merge(http::health::router())
+        .merge(v1)
+        .merge(http::jobs::router(state.limits.max_upload_bytes))
+        .split_for_parts()
+}
+
+/// The service: the routers with every layer (request id → problem bodies → metrics → panic
+/// catcher → token), its OpenAPI document installed in `state`.
+pub fn router(state: AppState) -> Router {
+    let (routes, doc) = routers(&state);
+    let _ = state.openapi.set(Bytes::from(
+        doc.to_pretty_json().unwrap_or_else(|_| "{}".into()),
+    ));
+    let ctx = Arc::new(ProblemContext {
+        max_body_bytes: state.limits.max_body_bytes,
+    });
+    routes
+        .fallback(http::not_found)
+        .layer(middleware::from_fn_with_state(state.clone(), require_token))
+        .layer(CatchPanicLayer::new())
+        .layer(middleware::from_fn_with_state(
+            state.metrics.clone(),
+            http::metrics::track,
+        ))
+        .layer(middleware::from_fn_with_state(
+            ctx,
+            http::problem::finish_problems,
+        ))
+        .layer(middleware::from_fn(http::request_id::request_id))
+        .with_state(state)
+}
+
+/// Sets up `tracing` (stderr; text or JSON lines; `RUST_LOG` filters, default `info`).
+pub fn init_logging(json: bool) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    let _ = if json {
+        builder.json().try_init()
+    } else {
+        builder.try_init()
+    };
+}
+
+/// Why serving stops.
+#[derive(Clone, Debug)]
+enum Stop {
+    Signal(&'static str),
+    Fatal(String),
+}
+
+async fn wait_for_signal() -> &'static str {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = match signal(SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot listen for SIGTERM; only SIGINT stops the server");
+                let _ = tokio::signal::ctrl_c().await;
+                return "SIGINT";
+            }
+        };
+        tokio::select! {
+            _ = term.recv() => "SIGTERM",
+            _ = tokio::signal::ctrl_c() => "SIGINT",
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+        "SIGINT"
+    }
+}
+
+/// Opens the job system's data directory when `--jobs` is on (a directory that cannot be used
+/// is a configuration error); the dispatcher starts in [`run`].
+fn open_jobs(config: &Config) -> Result<Option<(Arc<TextureJobs>, Queue)>, ServeError> {
+    if !config.jobs {
+        tracing::info!("job API off (turn it on with --jobs on a single-replica job service)");
+        return Ok(None);
+    }
+    let dir = config.data_dir.clone().unwrap_or_else(|| {
+        config
+            .cache_dir
+            .clone()
+            .unwrap_or_else(octree::defaults::cache_dir)
+            .join("jobs")
+    });
+    let limits = JobLimits {
+        max_upload_bytes: config.max_upload_bytes,
+        max_job_pixels: config.max_job_pixels,
+        max_concurrent_jobs: config.max_concurrent_jobs,
+    };
+    let opened = TextureJobs::open(&dir, limits)
+        .map_err(|e| ServeError::Config(format!("--data-dir {}: {e}", dir.display())))?;
+    tracing::info!(data_dir = %dir.display(), max_concurrent_jobs = config.max_concurrent_jobs, "jobs enabled");
+    Ok(Some(opened))
+}
+
+/// The shared state for `config`, with no models loaded yet.
+fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState, ServeError> {
+    let compute = Compute::new(config.threads())
+        .map_err(|e| ServeError::Config(format!("compute pool: {e}")))?;
+    let limits = Limits {
+        max_body_bytes: config.max_body_bytes,
+        uplift: UpliftLimits {
+            max_colours: config.max_colours,
+        },
+        timeout: config.timeout(),
+        max_concurrent: config.max_concurrent,
+        max_upload_bytes: config.max_upload_bytes,
+    };
+    Ok(AppState::new(
+        limits,
+        config.token.clone(),
+        Arc::new(ModelSource::default()),
+        Arc::new(compute),
+        jobs,
+    ))
+}
+
+/// Binds, prints `listening on ADDR` on stdout, loads the models in the background and serves
+/// until SIGTERM/SIGINT, then finishes in-flight requests (within the grace period).
+pub async fn run(config: Config) -> Result<(), ServeError> {
+    config.validate().map_err(ServeError::Config)?;
+    let plan: ModelPlan = models::plan(&config)?;
+    let jobs = open_jobs(&config)?;
+    let state = state_for(&config, jobs.as_ref().map(|(j, _)| j.clone()))?;
+    if let Some((j, queue)) = jobs {
+        jobs::start(j, queue, state.models.clone());
+    }
+    let listener = tokio::net::TcpListener::bind(&config.listen)
+        .await
+        .map_err(|e| {
+            std::io::Error::new(e.kind(), format!("cannot listen on {}: {e}", config.listen))
+        })?;
+    let addr = listener.local_addr()?;
+    {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "listening on {addr}");
+        let _ = out.flush();
+    }
+    tracing::info!(
+        %addr,
+        max_body_bytes = config.max_body_bytes,
+        max_colours = config.max_colours,
+        timeout_ms = config.timeout_ms,
+        max_concurrent = config.max_concurrent,
+        compute_threads = state.compute.threads(),
+        token = config.token.is_some(),
+        "listening"
+    );
+
+    let (stop_tx, stop_rx) = watch::channel::<Option<Stop>>(None);
+
+    // Models load after binding, so /healthz answers at once and /readyz says 503 until done.
+    {
+        let state = state.clone();
+        let stop_tx = stop_tx.clone();
+        tokio::spawn(async move {
+            let loaded = tokio::task::spawn_blocking(move || models::load(&plan)).await;
+            match loaded {
+                Ok(Ok(registry)) => {
+                    let ids: Vec<&str> = registry.models.iter().map(|m| m.id.as_str()).collect();
+                    tracing::info!(models = ?ids, "ready");
+                    state.models.install(registry);
+                }
+                Ok(Err(e)) => {
+                    tracing::error!(error = %e, "cannot load the models");
+                    let _ = stop_tx.send(Some(Stop::Fatal(e.to_string())));
+                }
+                Err(e) => {
+                    tracing::error!(error = %e, "model loader crashed");
+                    let _ = stop_tx.send(Some(Stop::Fatal(format!("model loader crashed: {e}"))));
+                }
+            }
+        });
+    }
+    {
+        let stop_tx = stop_tx.clone();
+        tokio::spawn(async move {
+            let name = wait_for_signal().await;
+            let _ = stop_tx.send(Some(Stop::Signal(name)));
+        });
+    }
+
+    let mut shutdown_rx = stop_rx.clone();
+    let shutdown = async move {
+        let _ = shutdown_rx.wait_for(|s| s.is_some()).await;
+    };
+    let app = router(state.clone());
+    let mut server = tokio::spawn(
+        axum::serve(listener, app)
+            .with_graceful_shutdown(shutdown)
+            .into_future(),
+    );
+
+    let mut rx = stop_rx.clone();
+    let stop = tokio::select! {
+        r = &mut server => {
+            // The server only ends by itself on an I/O error, or when a stop raced this select.
+            let stop = stop_rx.borrow().clone();
+            return match (r, stop) {
+                (_, Some(Stop::Fatal(msg))) => Err(ServeError::Models(ModelSetupError::Load(msg))),
+                (Ok(Ok(())), _) => Ok(()),
+                (Ok(Err(e)), _) => Err(ServeError::Io(e)),
+                (Err(e), _) => Err(ServeError::Io(std::io::Error::other(e.to_string()))),
+            };
+        }
+        s = rx.wait_for(|s| s.is_some()) => s.ok().and_then(|s| s.clone()),
+    };
+    state.start_draining();
+    if let Some(j) = &state.jobs {
+        j.shutdown();
+    }
+    let in_flight = state.metrics.in_flight();
+    match &stop {
+        Some(Stop::Signal(name)) => tracing::info!(
+            signal = name,
+            in_flight,
+            "shutting down: no new connections, finishing in-flight requests"
+        ),
+        Some(Stop::Fatal(msg)) => tracing::error!(error = %msg, "shutting down"),
+        None => {}
+    }
+    let grace = Duration::from_millis(config.shutdown_grace_ms);
+    match tokio::time::timeout(grace, &mut server).await {
+        Ok(Ok(Ok(()))) => {}
+        Ok(Ok(Err(e))) => return Err(ServeError::Io(e)),
+        Ok(Err(e)) => return Err(ServeError::Io(std::io::Error::other(e.to_string()))),
+        Err(_) => return Err(ServeError::GraceExpired(config.shutdown_grace_ms)),
+    }
+    match stop {
+        Some(Stop::Fatal(msg)) => Err(ServeError::Models(ModelSetupError::Load(msg))),
+        _ => {
+            tracing::info!("stopped");
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,14 @@
+//! The domain: what the service does, with no HTTP types (errors are domain errors; the HTTP
+//! layer gives them statuses).
+//!
+//! - [`models`]: which models to serve, loading them, the registry and its [`models::ModelSource`]
+//!   handle.
+//! - [`uplift`]: reading, checking and answering an uplift query ([`uplift::answer`]).
+//! - [`compute`]: the bounded rayon pool for large batches, with cancellation.
+//! - [`jobs`]: durable texture jobs (store, data directory, dispatcher), given a
+//!   [`models::ModelSource`], not the whole state.
+
+pub mod compute;
+pub mod jobs;
+pub mod models;
+pub mod uplift;

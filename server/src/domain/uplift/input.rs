@@ -1,0 +1,112 @@
+//! Reading an uplift query: a JSON body or a query string into an [`UpliftBatch`], with every
+//! value checked once, here, and errors that name the element (`rgb[3][1] = 1.2 lies outside
+//! [0, 1]`).
+
+use super::{UpliftBatch, UpliftError, UpliftLimits};
+use api::{RgbEncoding, UpliftQuery, UpliftRequest};
+use octree::spectrum::WavelengthGrid;
+
+/// Parses a JSON body into a checked job.
+pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<UpliftBatch, UpliftError> {
+    let req: UpliftRequest = serde_json::from_slice(body).map_err(|e| match e.classify() {
+        serde_json::error::Category::Data => UpliftError::Invalid(e.to_string()),
+        _ => UpliftError::MalformedJson(e.to_string()),
+    })?;
+    let grid = match req.wavelengths {
+        None => WavelengthGrid::default(),
+        Some(w) => WavelengthGrid::new(w.start, w.end, w.step)
+            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
+    };
+    let batch = UpliftBatch {
+        rgb: req.rgb,
+        encoding: req.encoding,
+        grid,
+    };
+    check(&batch, limits, true)?;
+    Ok(batch)
+}
+
+/// Builds a checked single-colour job from the query string's fields.
+pub fn parse_query(q: UpliftQuery, limits: &UpliftLimits) -> Result<UpliftBatch, UpliftError> {
+    let parts: Vec<&str> = q.rgb.split(',').collect();
+    if parts.len() != 3 {
+        return Err(UpliftError::Invalid(format!(
+            "rgb must be 3 comma-separated numbers r,g,b; got {} value{} in {:?}",
+            parts.len(),
+            if parts.len() == 1 { "" } else { "s" },
+            shorten(&q.rgb)
+        )));
+    }
+    let mut rgb = [0.0; 3];
+    for (i, p) in parts.iter().enumerate() {
+        rgb[i] = p.trim().parse::<f64>().map_err(|_| {
+            UpliftError::Invalid(format!("rgb[{i}] = {:?} is not a number", shorten(p)))
+        })?;
+    }
+    let grid = match &q.wavelengths {
+        None => WavelengthGrid::default(),
+        Some(w) => WavelengthGrid::parse(w)
+            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
+    };
+    let batch = UpliftBatch {
+        rgb: vec![rgb],
+        encoding: q.encoding.unwrap_or_default(),
+        grid,
+    };
+    check(&batch, limits, false)?;
+    Ok(batch)
+}
+
+fn shorten(s: &str) -> String {
+    if s.chars().count() <= 40 {
+        s.to_string()
+    } else {
+        s.chars().take(40).chain("…".chars()).collect()
+    }
+}
+
+/// Checks sizes and every value; `in_body` selects `rgb[i][j]` (body) or `rgb[j]` (query) naming.
+pub fn check(batch: &UpliftBatch, limits: &UpliftLimits, in_body: bool) -> Result<(), UpliftError> {
+    let n = batch.rgb.len();
+    if n > limits.max_colours {
+        return Err(UpliftError::TooManyColours(format!(
+            "rgb has {n} colours; at most {} are allowed per request (--max-colours)",
+            limits.max_colours
+        )));
+    }
+    let samples = n.saturating_mul(batch.grid.len());
+    if samples > limits.max_samples() {
+        return Err(UpliftError::TooManyColours(format!(
+                "{n} colours × {} wavelengths = {samples} samples; at most {} are allowed per request (--max-colours × 81)",
+                batch.grid.len(),
+            limits.max_samples()
+        )));
+    }
+    let name = |i: usize, j: usize| {
+        if in_body {
+            format!("rgb[{i}][{j}]")
+        } else {
+            format!("rgb[{j}]")
+        }
+    };
+    for (i, c) in batch.rgb.iter().enumerate() {
+        for (j, &v) in c.iter().enumerate() {
+            let ok = match batch.encoding {
+                RgbEncoding::Srgb | RgbEncoding::Linear => (0.0..=1.0).contains(&v),
+                RgbEncoding::Srgb8 => (0.0..=255.0).contains(&v) && v.fract() == 0.0,
+            };
+            if ok {
+                continue;
+            }
+            let what = if !v.is_finite() {
+                "is not a finite number".to_string()
+            } else if batch.encoding == RgbEncoding::Srgb8 {
+                "is not an integer in 0..=255 (encoding srgb8)".to_string()
+            } else {
+                "lies outside [0, 1]".to_string()
+            };
+            return Err(UpliftError::Invalid(format!("{} = {v} {what}", name(i, j))));
+        }
+    }
+    Ok(())
+}

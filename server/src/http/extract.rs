@@ -1,0 +1,152 @@
+//! Extractors whose rejection is a [`Problem`]: path ids, query strings and bodies, each naming
+//! what was wrong, so handlers receive checked values only.
+
+use crate::http::problem::{Kind, Problem};
+use crate::http::state::AppState;
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{FromRequest, FromRequestParts, Path, Query, Request};
+use axum::http::request::Parts;
+use axum::http::StatusCode;
+use serde::de::DeserializeOwned;
+
+/// The `{id}` of a `/v1/models/{id}…` route.
+pub struct ModelId(pub String);
+
+impl<S: Send + Sync> FromRequestParts<S> for ModelId {
+    type Rejection = Problem;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Problem> {
+        Path::<String>::from_request_parts(parts, state)
+            .await
+            .map(|Path(id)| ModelId(id))
+            .map_err(|e| {
+                Problem::new(
+                    Kind::UnknownModel,
+                    format!("model id in the path: {}", e.body_text()),
+                )
+            })
+    }
+}
+
+/// The `{id}` of a `/v1/jobs/{id}` route.
+pub struct JobId(pub String);
+
+impl<S: Send + Sync> FromRequestParts<S> for JobId {
+    type Rejection = Problem;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Problem> {
+        Path::<String>::from_request_parts(parts, state)
+            .await
+            .map(|Path(id)| JobId(id))
+            .map_err(|e| Problem::new(Kind::UnknownJob, format!("job id: {}", e.body_text())))
+    }
+}
+
+/// The `{id}` and `{name}` of `/v1/jobs/{id}/artifacts/{name}`.
+pub struct ArtifactPath(pub String, pub String);
+
+impl<S: Send + Sync> FromRequestParts<S> for ArtifactPath {
+    type Rejection = Problem;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Problem> {
+        Path::<(String, String)>::from_request_parts(parts, state)
+            .await
+            .map(|Path((id, name))| ArtifactPath(id, name))
+            .map_err(|e| Problem::new(Kind::NotFound, format!("artifact path: {}", e.body_text())))
+    }
+}
+
+/// A query string deserialized into `T`: an unknown enum value is `invalid-value`, anything
+/// else wrong (unknown, repeated or missing parameter) `malformed-query`.
+pub struct ApiQuery<T>(pub T);
+
+impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
+    type Rejection = Problem;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Problem> {
+        let Query(q) = Query::<T>::from_request_parts(parts, state)
+            .await
+            .map_err(|e| {
+                let text = e.body_text();
+                let text = text
+                    .strip_prefix("Failed to deserialize query string: ")
+                    .unwrap_or(&text);
+                let kind = if text.contains("unknown variant") {
+                    Kind::InvalidValue
+                } else {
+                    Kind::MalformedQuery
+                };
+                Problem::new(kind, format!("query: {text}"))
+            })?;
+        Ok(ApiQuery(q))
+    }
+}
+
+/// Reads the body, turning a body-limit rejection into `body-too-large` with `limit_text` and
+/// anything else into `kind`.
+async fn body_bytes(
+    req: Request,
+    state: &AppState,
+    too_large: impl FnOnce(&AppState) -> String,
+    other: Kind,
+    what: &str,
+) -> Result<Bytes, Problem> {
+    Bytes::from_request(req, state)
+        .await
+        .map_err(|e: BytesRejection| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                Problem::new(Kind::BodyTooLarge, too_large(state))
+            } else {
+                Problem::new(other, format!("cannot read {what}: {}", e.body_text()))
+            }
+        })
+}
+
+/// The JSON body of an uplift query (its size bounded by `--max-body-bytes`).
+pub struct QueryBody(pub Bytes);
+
+impl FromRequest<AppState> for QueryBody {
+    type Rejection = Problem;
+
+    async fn from_request(req: Request, state: &AppState) -> Result<Self, Problem> {
+        body_bytes(
+            req,
+            state,
+            |s| {
+                format!(
+                    "request body exceeds {} bytes (--max-body-bytes)",
+                    s.limits.max_body_bytes
+                )
+            },
+            Kind::MalformedJson,
+            "the request body",
+        )
+        .await
+        .map(QueryBody)
+    }
+}
+
+/// A texture upload (its size bounded by `--max-upload-bytes`).
+pub struct Upload(pub Bytes);
+
+impl FromRequest<AppState> for Upload {
+    type Rejection = Problem;
+
+    async fn from_request(req: Request, state: &AppState) -> Result<Self, Problem> {
+        body_bytes(
+            req,
+            state,
+            |s| {
+                format!(
+                    "upload exceeds {} bytes (--max-upload-bytes)",
+                    s.limits.max_upload_bytes
+                )
+            },
+            Kind::MalformedQuery,
+            "the upload",
+        )
+        .await
+        .map(Upload)
+    }
+}

@@ -1,0 +1,79 @@
+//! Operations: liveness, readiness, Prometheus metrics and the OpenAPI document.
+
+use crate::http::json_bytes;
+use crate::http::problem::{Kind, Problem};
+use crate::http::state::AppState;
+use api::{Health, ProblemBody, Ready};
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::http::{header, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+/// The operations routes (never limited, and `/healthz`, `/readyz` never need a token).
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(healthz))
+        .routes(routes!(readyz))
+        .routes(routes!(metrics))
+        .routes(routes!(openapi_json))
+}
+
+/// Liveness: answers at once, even while models load or batches run.
+#[utoipa::path(get, path = "/healthz", tag = "health",
+    responses((status = 200, description = "The process is alive", body = Health)))]
+pub async fn healthz() -> Response {
+    json_bytes(Bytes::from_static(b"{\"status\":\"ok\"}"))
+}
+
+/// Readiness: 200 once every model is loaded, 503 before (and while shutting down).
+#[utoipa::path(get, path = "/readyz", tag = "health",
+    responses(
+        (status = 200, description = "Models loaded; uplift requests will be served", body = Ready),
+        (status = 503, description = "Models still loading (`not-ready`) or shutting down (`shutting-down`)",
+            body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn readyz(State(st): State<AppState>) -> Result<Response, Problem> {
+    if st.is_draining() {
+        return Err(Problem::new(
+            Kind::ShuttingDown,
+            "the server received a shutdown signal and is finishing in-flight requests",
+        ));
+    }
+    let reg = st.models.registry()?;
+    let body = Ready {
+        status: "ready".into(),
+        models: reg.models.iter().map(|m| m.id.clone()).collect(),
+    };
+    Ok(axum::Json(body).into_response())
+}
+
+/// Prometheus metrics (text format 0.0.4).
+#[utoipa::path(get, path = "/metrics", tag = "operations", security((), ("bearer" = [])),
+    responses(
+        (status = 200, description = "Request counts and latency histograms per method, route and status; \
+            requests in flight; colours and queries served per model; model info; readiness",
+            body = String, content_type = "text/plain; version=0.0.4"),
+        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn metrics(State(st): State<AppState>) -> Response {
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+        )],
+        st.render_metrics(),
+    )
+        .into_response()
+}
+
+/// This document.
+#[utoipa::path(get, path = "/openapi.json", tag = "operations", security((), ("bearer" = [])),
+    responses(
+        (status = 200, description = "The OpenAPI 3.1 document of this service", body = Object),
+        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn openapi_json(State(st): State<AppState>) -> Response {
+    json_bytes(st.openapi.get().cloned().unwrap_or_default())
+}

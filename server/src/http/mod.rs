@@ -1,0 +1,53 @@
+//! The HTTP layer: one router per feature, each exposing `router()` with its handlers and their
+//! OpenAPI annotations; extractors whose rejection is a problem; the middleware.
+//!
+//! - [`health`]: `/healthz`, `/readyz`, `/metrics`, `/openapi.json`.
+//! - [`models`]: `/v1/models`, `/v1/models/{id}`.
+//! - [`uplift`]: `/v1/models/{id}/uplift` (`GET`, `POST`).
+//! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`).
+//! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
+//! - [`problem`]: RFC 9457 problems, and the domain errors' statuses.
+//! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds).
+//! - [`state`]: [`state::AppState`], what the handlers share.
+//! - [`auth`]: the bearer token; [`metrics`]: Prometheus; [`request_id`]: `X-Request-Id`.
+
+pub mod auth;
+pub mod extract;
+pub mod health;
+pub mod jobs;
+pub mod metrics;
+pub mod models;
+pub mod openapi;
+pub mod problem;
+pub mod request_id;
+pub mod state;
+pub mod uplift;
+
+use crate::http::problem::{Kind, Problem};
+use axum::body::Bytes;
+use axum::http::{header, HeaderValue};
+use axum::response::{IntoResponse, Response};
+
+/// A JSON body already serialised.
+pub fn json_bytes(bytes: Bytes) -> Response {
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
+        bytes,
+    )
+        .into_response()
+}
+
+/// Unknown route.
+pub async fn not_found(req: axum::extract::Request) -> Problem {
+    Problem::new(
+        Kind::NotFound,
+        format!(
+            "no route {} {}; see /openapi.json",
+            req.method(),
+            req.uri().path()
+        ),
+    )
+}

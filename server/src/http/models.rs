@@ -1,0 +1,48 @@
+//! The model routes: the listing and one model's detail (both precomputed at load).
+
+use crate::http::extract::ModelId;
+use crate::http::json_bytes;
+use crate::http::problem::Problem;
+use crate::http::state::AppState;
+use api::{ModelDetail, ModelList, ProblemBody};
+use axum::extract::State;
+use axum::response::Response;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+/// `/v1/models` and `/v1/models/{id}`.
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(list_models))
+        .routes(routes!(get_model))
+}
+
+/// Every model served.
+#[utoipa::path(get, path = "/v1/models", tag = "models", security((), ("bearer" = [])),
+    responses(
+        (status = 200, description = "The models, default first", body = ModelList),
+        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)",
+            body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn list_models(State(st): State<AppState>) -> Result<Response, Problem> {
+    Ok(json_bytes(st.models.registry()?.list_json.clone()))
+}
+
+/// One model: parameters, sizes, fit report, constraint names.
+#[utoipa::path(get, path = "/v1/models/{id}", tag = "models", security((), ("bearer" = [])),
+    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)")),
+    responses(
+        (status = 200, description = "The model", body = ModelDetail),
+        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)",
+            body = ProblemBody, content_type = "application/problem+json"),
+    ))]
+pub async fn get_model(
+    State(st): State<AppState>,
+    ModelId(id): ModelId,
+) -> Result<Response, Problem> {
+    let m = st.models.get(&id)?;
+    Ok(json_bytes(m.detail_json.clone()))
+}
