@@ -1,6 +1,18 @@
-//! Helpers shared by the integration tests: where the built binaries are, scratch directories.
+//! The harness of the whole-flow tests:
+//!
+//! - this module: where the built binaries are ([`binary`]), scratch directories ([`Scratch`]),
+//!   running `uplift` ([`uplift`], [`uplift_with_input`]), the test models ([`tcs_model`], fitted
+//!   by the CLI; [`tiny_model`], fitted by the library);
+//! - [`server`]: `uplift-server` as a child process ([`server::Server`]);
+//! - [`http`]: a minimal HTTP/1.1 client ([`http::request`], [`http::Resp`]).
 
+pub mod http;
+pub mod server;
+
+use octree::spectrum::N_SAMPLES;
+use octree::{Encoding, FitConfig, Model};
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 /// Path of a binary built by `cargo test --workspace` (next to the test executable's `deps/`).
 pub fn binary(name: &str) -> PathBuf {
@@ -85,7 +97,7 @@ pub fn text(b: &[u8]) -> String {
 
 /// A small constrained model (depth 3, the 14 CIE test colours), fitted once per test binary.
 pub fn tcs_model() -> &'static std::path::Path {
-    static MODEL: std::sync::OnceLock<(Scratch, PathBuf)> = std::sync::OnceLock::new();
+    static MODEL: OnceLock<(Scratch, PathBuf)> = OnceLock::new();
     let (_, path) = MODEL.get_or_init(|| {
         let dir = Scratch::new("tcs-model");
         let path = dir.0.join("tcs.uplift");
@@ -103,4 +115,67 @@ pub fn tcs_model() -> &'static std::path::Path {
         (dir, path)
     });
     path
+}
+
+/// The small model the server tests serve (id `tiny`): base depth 3 with TCS01–TCS04 as
+/// constraints, fitted once per test binary through the library.
+pub struct TinyModel {
+    _dir: Scratch,
+    /// Its file, `…/tiny.uplift`.
+    pub path: PathBuf,
+    /// The model as loaded back from the file (what the server serves).
+    pub model: Model,
+}
+
+/// The [`TinyModel`], fitted on first use.
+pub fn tiny_model() -> &'static TinyModel {
+    static F: OnceLock<TinyModel> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = Scratch::new("tiny-model");
+        let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
+        let constraints: Vec<_> = all.into_iter().take(4).collect();
+        let config = FitConfig {
+            base_depth: 3,
+            ..Default::default()
+        };
+        let model = Model::fit(&config, &constraints, &|_, _, _| {}).expect("fit");
+        let path = dir.0.join("tiny.uplift");
+        model.save(&path).expect("save");
+        let model = Model::load(&path).expect("reload");
+        TinyModel {
+            _dir: dir,
+            path,
+            model,
+        }
+    })
+}
+
+impl TinyModel {
+    /// The library's answer for `rgb` (sRGB- or linear-encoded; `None`: linear), and the name
+    /// of the constraint it fell in, for comparison with the service's.
+    pub fn expected(
+        &self,
+        rgb: [f64; 3],
+        encoding: Option<Encoding>,
+    ) -> ([f32; N_SAMPLES], Option<String>) {
+        let lin = match encoding {
+            Some(e) => rgb.map(|v| e.to_linear(v)),
+            None => rgb,
+        };
+        let mut out = [0f32; N_SAMPLES];
+        let hit = self.model.uplift(lin, &mut out);
+        (out, self.name(hit.constraint))
+    }
+
+    /// As [`TinyModel::expected`] for an 8-bit sRGB texel.
+    pub fn expected_srgb8(&self, q: [u8; 3]) -> ([f32; N_SAMPLES], Option<String>) {
+        let mut out = [0f32; N_SAMPLES];
+        let hit = self.model.uplift_srgb8(q, &mut out);
+        (out, self.name(hit.constraint))
+    }
+
+    fn name(&self, k: Option<u32>) -> Option<String> {
+        k.and_then(|k| self.model.constraint_name(k))
+            .map(String::from)
+    }
 }

@@ -1,120 +1,55 @@
 //! Batch texture jobs through the real `uplift-server`: submit, poll, download, errors, cancel,
 //! paging, and durability across `kill -9`.
 //!
-//! A small model (depth 3, four CIE test colours) is fitted once per run through the library and
-//! served with `--model`; textures are PNGs generated here with the `image` crate.
+//! The harness's tiny model (depth 3, four CIE test colours) is served with `--jobs --model`
+//! (jobs are opt-in); textures are PNGs generated here with the `image` crate.
 
-use integration_tests::{binary, Scratch};
+use integration_tests::http::{request, Resp};
+use integration_tests::server::Server;
+use integration_tests::{tiny_model, Scratch};
 use octree::spectrum::N_SAMPLES;
-use octree::{FitConfig, Model};
 use serde_json::Value;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpStream};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::OnceLock;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-struct Fixture {
-    _dir: Scratch,
-    path: PathBuf,
-    model: Model,
+/// Starts the server on the tiny model with `--jobs --data-dir data` and `extra` flags, its
+/// standard error in `log_dir/stderr-N.log` (kept across restarts); waits until it is ready.
+fn start_jobs(data: &Path, log_dir: &Path, extra: &[&str]) -> Server {
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let model = tiny_model().path.to_str().expect("utf-8 path");
+    let data = data.to_str().expect("utf-8 path");
+    let mut args = vec!["--jobs", "--model", model, "--data-dir", data];
+    args.extend_from_slice(extra);
+    let s = Server::start_logging(&args, &[], &log_dir.join(format!("stderr-{n}.log")));
+    s.wait_ready(Duration::from_secs(20));
+    s
 }
 
-fn fixture() -> &'static Fixture {
-    static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let dir = Scratch::new("jobs-model");
-        let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
-        let constraints: Vec<_> = all.into_iter().take(4).collect();
-        let config = FitConfig {
-            base_depth: 3,
-            ..Default::default()
-        };
-        let model = Model::fit(&config, &constraints, &|_, _, _| {}).expect("fit");
-        let path = dir.0.join("tiny.uplift");
-        model.save(&path).expect("save");
-        let model = Model::load(&path).expect("reload");
-        Fixture {
-            _dir: dir,
-            path,
-            model,
-        }
-    })
+/// `POST path` with `body` as an upload.
+fn upload(s: &Server, path: &str, body: &[u8]) -> Resp {
+    request(
+        s.addr,
+        "POST",
+        path,
+        &[("Content-Type", "application/octet-stream")],
+        Some(body),
+    )
 }
 
-struct Server {
-    child: Child,
-    addr: SocketAddr,
-    stderr: PathBuf,
-}
-
-impl Server {
-    /// Starts the server on the fixture model with `--jobs --data-dir data` and `extra` flags; waits
-    /// until it is ready.
-    fn start(data: &Path, log_dir: &Path, extra: &[&str]) -> Server {
-        static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let stderr = log_dir.join(format!("stderr-{n}.log"));
-        let mut cmd = Command::new(binary("uplift-server"));
-        cmd.args(["--listen", "127.0.0.1:0", "--jobs", "--model"])
-            .arg(&fixture().path)
-            .arg("--data-dir")
-            .arg(data)
-            .args(extra);
-        for (k, _) in std::env::vars() {
-            if k.starts_with("UPLIFT_") || k == "RUST_LOG" {
-                cmd.env_remove(k);
-            }
-        }
-        cmd.stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(std::fs::File::create(&stderr).expect("stderr file"));
-        let mut child = cmd.spawn().expect("spawn uplift-server");
-        let stdout = child.stdout.take().expect("stdout");
-        let mut line = String::new();
-        BufReader::new(stdout)
-            .read_line(&mut line)
-            .expect("read stdout");
-        let Some(addr) = line.trim().strip_prefix("listening on ") else {
-            let _ = child.wait();
-            panic!(
-                "no `listening on` line: {line:?}; stderr:\n{}",
-                std::fs::read_to_string(&stderr).unwrap_or_default()
-            );
-        };
-        let s = Server {
-            addr: addr.parse().expect("address"),
-            child,
-            stderr,
-        };
-        let start = Instant::now();
-        while s.get("/readyz").status != 200 {
-            assert!(
-                start.elapsed() < Duration::from_secs(20),
-                "not ready:\n{}",
-                s.log()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        s
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.stderr).unwrap_or_default()
-    }
-
-    fn get(&self, path: &str) -> Resp {
-        request(self.addr, "GET", path, None)
-    }
-
-    fn delete(&self, path: &str) -> Resp {
-        request(self.addr, "DELETE", path, None)
-    }
-
+/// The job routes as the tests use them.
+trait JobRoutes {
     /// Submits `body` with the query `q`; asserts 202 and returns the job id.
+    fn submit(&self, q: &str, body: &[u8]) -> String;
+    /// `GET /v1/jobs/{id}`, asserted 200.
+    fn status(&self, id: &str) -> Value;
+    /// Polls until the job is finished; returns its last status.
+    fn wait(&self, id: &str, limit: Duration) -> Value;
+}
+
+impl JobRoutes for Server {
     fn submit(&self, q: &str, body: &[u8]) -> String {
-        let r = request(self.addr, "POST", &format!("/v1/jobs?{q}"), Some(body));
+        let r = upload(self, &format!("/v1/jobs?{q}"), body);
         assert_eq!(r.status, 202, "{}", r.text());
         let v = r.json();
         let id = v["id"].as_str().expect("id").to_string();
@@ -133,7 +68,6 @@ impl Server {
         r.json()
     }
 
-    /// Polls until the job is finished; returns its last status.
     fn wait(&self, id: &str, limit: Duration) -> Value {
         let start = Instant::now();
         loop {
@@ -150,122 +84,6 @@ impl Server {
             );
             std::thread::sleep(Duration::from_millis(50));
         }
-    }
-
-    fn kill9(&mut self) {
-        let ok = Command::new("kill")
-            .args(["-9", &self.child.id().to_string()])
-            .status()
-            .expect("kill");
-        assert!(ok.success());
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-#[derive(Debug)]
-struct Resp {
-    status: u16,
-    headers: Vec<(String, String)>,
-    body: Vec<u8>,
-}
-
-impl Resp {
-    fn header(&self, name: &str) -> Option<&str> {
-        self.headers
-            .iter()
-            .find(|(k, _)| k.eq_ignore_ascii_case(name))
-            .map(|(_, v)| v.as_str())
-    }
-
-    fn json(&self) -> Value {
-        serde_json::from_slice(&self.body)
-            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", self.text()))
-    }
-
-    fn text(&self) -> String {
-        String::from_utf8_lossy(&self.body).into_owned()
-    }
-
-    /// Asserts a problem with this status and slug; returns its detail.
-    fn problem(&self, status: u16, slug: &str) -> String {
-        assert_eq!(self.status, status, "{}", self.text());
-        assert_eq!(
-            self.header("content-type"),
-            Some("application/problem+json")
-        );
-        let p = self.json();
-        assert_eq!(p["type"], format!("urn:uplift:problem:{slug}"), "{p}");
-        p["detail"].as_str().expect("detail").to_string()
-    }
-}
-
-fn request(addr: SocketAddr, method: &str, path: &str, body: Option<&[u8]>) -> Resp {
-    let mut s = TcpStream::connect(addr).expect("connect");
-    s.set_read_timeout(Some(Duration::from_secs(60))).ok();
-    let mut head = format!("{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n");
-    if let Some(b) = body {
-        head.push_str(&format!(
-            "Content-Type: application/octet-stream\r\nContent-Length: {}\r\n",
-            b.len()
-        ));
-    }
-    head.push_str("\r\n");
-    s.write_all(head.as_bytes()).expect("write head");
-    if let Some(b) = body {
-        // The server may answer early (413) and close; ignore a broken pipe.
-        let _ = s.write_all(b);
-    }
-    let mut raw = Vec::new();
-    let _ = s.read_to_end(&mut raw);
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .unwrap_or_else(|| panic!("no header end in {:?}", String::from_utf8_lossy(&raw)));
-    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
-    let mut lines = head.split("\r\n");
-    let status: u16 = lines
-        .next()
-        .and_then(|l| l.split(' ').nth(1))
-        .and_then(|c| c.parse().ok())
-        .expect("status line");
-    let headers: Vec<(String, String)> = lines
-        .filter_map(|l| l.split_once(':'))
-        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
-        .collect();
-    let mut body = raw[split + 4..].to_vec();
-    let chunked = headers
-        .iter()
-        .any(|(k, v)| k.eq_ignore_ascii_case("transfer-encoding") && v.contains("chunked"));
-    if chunked {
-        body = dechunk(&body);
-    }
-    Resp {
-        status,
-        headers,
-        body,
-    }
-}
-
-fn dechunk(mut b: &[u8]) -> Vec<u8> {
-    let mut out = Vec::new();
-    loop {
-        let Some(eol) = b.windows(2).position(|w| w == b"\r\n") else {
-            return out;
-        };
-        let size =
-            usize::from_str_radix(String::from_utf8_lossy(&b[..eol]).trim(), 16).unwrap_or(0);
-        if size == 0 {
-            return out;
-        }
-        out.extend_from_slice(&b[eol + 2..eol + 2 + size]);
-        b = &b[eol + 2 + size + 2..];
     }
 }
 
@@ -301,7 +119,7 @@ fn artifact_names(v: &Value) -> Vec<String> {
 #[test]
 fn a_job_runs_to_done_and_serves_its_artifacts() {
     let dir = Scratch::new("jobs-done");
-    let s = Server::start(&dir.0.join("data"), &dir.0, &[]);
+    let s = start_jobs(&dir.0.join("data"), &dir.0, &[]);
     let input = png(48, 32, false);
     let id = s.submit(
         "model=tiny&name=grad.png&outputs=exr,previews,heatmap&previews=D65,FL11,A&heatmap=FL11&half=false",
@@ -339,7 +157,7 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     for (x, y) in [(0u32, 0u32), (47, 31), (20, 10)] {
         let p = decoded.get_pixel(x, y).0;
         let mut want = [0f32; N_SAMPLES];
-        fixture().model.uplift_srgb8(p, &mut want);
+        tiny_model().model.uplift_srgb8(p, &mut want);
         let got = &spectra[(y * w + x) as usize];
         for (g, e) in got.iter().zip(want.iter()) {
             assert!((g - e).abs() < 1e-5, "texel ({x},{y}) {p:?}: {g} vs {e}");
@@ -368,7 +186,7 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
         .delete(&format!("/v1/jobs/{id}"))
         .problem(409, "job-state");
     assert!(d.contains("done"), "{d}");
-    let post = |q: &str, b: &[u8]| request(s.addr, "POST", &format!("/v1/jobs?{q}"), Some(b));
+    let post = |q: &str, b: &[u8]| upload(&s, &format!("/v1/jobs?{q}"), b);
     post("outputs=jpeg", &input).problem(422, "invalid-value");
     post("previews=NOPE", &input).problem(422, "invalid-value");
     post("wavelengths=1:2", &input).problem(422, "invalid-value");
@@ -392,7 +210,7 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
 #[test]
 fn junk_and_oversized_uploads_fail_cleanly() {
     let dir = Scratch::new("jobs-junk");
-    let s = Server::start(
+    let s = start_jobs(
         &dir.0.join("data"),
         &dir.0,
         &["--max-upload-bytes", "100000", "--max-job-pixels", "4096"],
@@ -417,7 +235,7 @@ fn junk_and_oversized_uploads_fail_cleanly() {
 
     // Larger than --max-upload-bytes: 413 at once.
     let big = vec![7u8; 200_000];
-    let r = request(s.addr, "POST", "/v1/jobs?model=tiny", Some(&big));
+    let r = upload(&s, "/v1/jobs?model=tiny", &big);
     let d = r.problem(413, "body-too-large");
     assert!(d.contains("--max-upload-bytes"), "{d}");
 
@@ -433,7 +251,7 @@ fn junk_and_oversized_uploads_fail_cleanly() {
 #[test]
 fn queued_jobs_cancel_and_pages_list_them() {
     let dir = Scratch::new("jobs-cancel");
-    let s = Server::start(&dir.0.join("data"), &dir.0, &["--max-concurrent-jobs", "1"]);
+    let s = start_jobs(&dir.0.join("data"), &dir.0, &["--max-concurrent-jobs", "1"]);
     let big = s.submit(
         "model=tiny&name=noise.png&outputs=exr,previews",
         &png(384, 384, true),
@@ -498,7 +316,7 @@ fn queued_jobs_cancel_and_pages_list_them() {
 fn jobs_survive_kill_9() {
     let dir = Scratch::new("jobs-crash");
     let data = dir.0.join("data");
-    let mut s = Server::start(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
+    let mut s = start_jobs(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
     let first = s.submit("model=tiny&name=first.png", &png(16, 16, false));
     let v = s.wait(&first, Duration::from_secs(60));
     assert_eq!(v["state"], "done", "{v}");
@@ -525,7 +343,7 @@ fn jobs_survive_kill_9() {
         "both jobs finished before the kill; the test needs a bigger texture"
     );
 
-    let s = Server::start(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
+    let s = start_jobs(&data, &dir.0, &["--max-concurrent-jobs", "1"]);
     let vb = s.wait(&big, Duration::from_secs(240));
     assert_eq!(vb["state"], "done", "{vb}\n{}", s.log());
     assert!(vb["attempts"].as_i64() >= Some(1));
@@ -552,7 +370,7 @@ fn jobs_survive_kill_9() {
 fn sigterm_interrupts_a_running_job_which_reruns_on_restart() {
     let dir = Scratch::new("jobs-term");
     let data = dir.0.join("data");
-    let mut s = Server::start(&data, &dir.0, &[]);
+    let mut s = start_jobs(&data, &dir.0, &[]);
     let big = s.submit(
         "model=tiny&name=noise.png&outputs=exr,previews",
         &png(384, 384, true),
@@ -562,13 +380,9 @@ fn sigterm_interrupts_a_running_job_which_reruns_on_restart() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let at_term = s.status(&big)["state"].clone();
-    let ok = Command::new("kill")
-        .args(["-TERM", &s.child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(ok.success());
+    s.signal("-TERM");
     let t = Instant::now();
-    let status = s.child.wait().expect("wait");
+    let status = s.wait_exit(Duration::from_secs(60));
     assert!(status.success(), "{status:?}\n{}", s.log());
     assert!(
         t.elapsed() < Duration::from_secs(20),
@@ -576,7 +390,7 @@ fn sigterm_interrupts_a_running_job_which_reruns_on_restart() {
         t.elapsed()
     );
     drop(s);
-    let s = Server::start(&data, &dir.0, &[]);
+    let s = start_jobs(&data, &dir.0, &[]);
     let v = s.wait(&big, Duration::from_secs(240));
     let logs: Vec<String> = std::fs::read_dir(&dir.0)
         .map(|d| {
@@ -595,4 +409,14 @@ fn sigterm_interrupts_a_running_job_which_reruns_on_restart() {
     if at_term == "running" {
         assert!(v["attempts"].as_i64() >= Some(1), "{v}");
     }
+}
+
+#[test]
+fn the_job_api_is_off_without_jobs() {
+    // A query replica: no --jobs, so no job store, and /v1/jobs says how to turn it on.
+    let s = Server::tiny(&[]);
+    let r = upload(&s, "/v1/jobs?model=tiny", &png(4, 4, false));
+    let detail = r.problem(503, "not-ready");
+    assert!(detail.contains("--jobs"), "{detail}");
+    assert!(!s.log().contains("jobs enabled"), "{}", s.log());
 }

@@ -1,66 +1,18 @@
 //! `uplift remote …` against the real `uplift-server`: models, query, texture submit, status,
 //! wait, download, and the error paths (unknown job, bad parameters, no server).
 
-use integration_tests::{binary, Scratch};
-use octree::{FitConfig, Model};
+use integration_tests::server::Server;
+use integration_tests::{binary, tiny_model, Scratch};
 use serde_json::Value;
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-fn fit_model(dir: &Path) -> PathBuf {
-    let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
-    let constraints: Vec<_> = all.into_iter().take(4).collect();
-    let config = FitConfig {
-        base_depth: 3,
-        ..Default::default()
-    };
-    let model = Model::fit(&config, &constraints, &|_, _, _| {}).expect("fit");
-    let path = dir.join("tiny.uplift");
-    model.save(&path).expect("save");
-    path
-}
-
-struct Server {
-    child: Child,
-    url: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
+/// The server on `model` with the job API on (`--jobs --data-dir data`), logging to `log`.
 fn start(model: &Path, data: &Path, log: &Path) -> Server {
-    let mut cmd = Command::new(binary("uplift-server"));
-    cmd.args(["--listen", "127.0.0.1:0", "--jobs", "--model"])
-        .arg(model)
-        .arg("--data-dir")
-        .arg(data);
-    for (k, _) in std::env::vars() {
-        if k.starts_with("UPLIFT_") || k == "RUST_LOG" {
-            cmd.env_remove(k);
-        }
-    }
-    cmd.stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(std::fs::File::create(log).expect("log"));
-    let mut child = cmd.spawn().expect("spawn server");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).expect("read");
-    let addr = line
-        .trim()
-        .strip_prefix("listening on ")
-        .expect("listening line")
-        .to_string();
-    Server {
-        child,
-        url: format!("http://{addr}"),
-    }
+    let model = model.to_str().expect("utf-8 path");
+    let data = data.to_str().expect("utf-8 path");
+    Server::start_logging(&["--jobs", "--model", model, "--data-dir", data], &[], log)
 }
 
 fn uplift(url: &str, args: &[&str]) -> Output {
@@ -98,13 +50,14 @@ fn png(path: &Path, w: u32, h: u32) {
 #[test]
 fn the_cli_drives_the_service() {
     let dir = Scratch::new("remote");
-    let model = fit_model(&dir.0);
-    let s = start(&model, &dir.0.join("data"), &dir.0.join("server.log"));
+    let model = &tiny_model().path;
+    let s = start(model, &dir.0.join("data"), &dir.0.join("server.log"));
+    let url = s.url();
 
     // Models (the client retries 503 while the server loads).
     let start_t = Instant::now();
     let models: Value = loop {
-        let o = uplift(&s.url, &["models"]);
+        let o = uplift(&url, &["models"]);
         if o.status.success() {
             break serde_json::from_slice(&o.stdout).expect("models JSON");
         }
@@ -119,7 +72,7 @@ fn the_cli_drives_the_service() {
 
     // Query: CSV with one spectrum per colour.
     let csv = ok(&uplift(
-        &s.url,
+        &url,
         &[
             "query", "--model", "tiny", "0.2", "0.4", "0.6", "1", "0.5", "0",
         ],
@@ -133,7 +86,7 @@ fn the_cli_drives_the_service() {
     let tex = dir.0.join("wood.png");
     png(&tex, 24, 16);
     let id = ok(&uplift(
-        &s.url,
+        &url,
         &[
             "texture",
             "submit",
@@ -147,12 +100,12 @@ fn the_cli_drives_the_service() {
     .trim()
     .to_string();
     assert!(id.starts_with('j'), "{id}");
-    let st: Value = serde_json::from_str(&ok(&uplift(&s.url, &["texture", "status", &id])))
-        .expect("status JSON");
+    let st: Value =
+        serde_json::from_str(&ok(&uplift(&url, &["texture", "status", &id]))).expect("status JSON");
     assert_eq!(st["id"], id.as_str());
     let out = dir.0.join("out");
     let done: Value = serde_json::from_str(&ok(&uplift(
-        &s.url,
+        &url,
         &[
             "texture",
             "wait",
@@ -176,7 +129,7 @@ fn the_cli_drives_the_service() {
     assert_eq!((w, h), (24, 16));
     let one = dir.0.join("one");
     ok(&uplift(
-        &s.url,
+        &url,
         &[
             "texture",
             "download",
@@ -192,7 +145,7 @@ fn the_cli_drives_the_service() {
     // Submit --wait in one go.
     let out2 = dir.0.join("out2");
     let v: Value = serde_json::from_str(&ok(&uplift(
-        &s.url,
+        &url,
         &[
             "texture",
             "submit",
@@ -213,7 +166,7 @@ fn the_cli_drives_the_service() {
     assert_eq!(std::fs::read_dir(&out2).map(|d| d.count()).unwrap_or(0), 1);
 
     // Errors: the problem's detail, exit code 2 for client errors, 1 for a failed job.
-    let o = uplift(&s.url, &["texture", "status", "jnope"]);
+    let o = uplift(&url, &["texture", "status", "jnope"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("unknown-job"),
@@ -221,7 +174,7 @@ fn the_cli_drives_the_service() {
         String::from_utf8_lossy(&o.stderr)
     );
     let o = uplift(
-        &s.url,
+        &url,
         &[
             "texture",
             "submit",
@@ -235,7 +188,7 @@ fn the_cli_drives_the_service() {
     let junk = dir.0.join("junk.png");
     std::fs::write(&junk, b"not a png").expect("write");
     let o = uplift(
-        &s.url,
+        &url,
         &[
             "texture",
             "submit",
