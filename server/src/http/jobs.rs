@@ -42,6 +42,14 @@ fn db_error(e: rusqlite::Error) -> Problem {
     Problem::new(Kind::Internal, format!("job database: {e}"))
 }
 
+/// The record of job `id`, or `unknown-job`.
+fn record(jobs: &TextureJobs, id: &str) -> Result<JobRecord, Problem> {
+    jobs.store
+        .get(id)
+        .map_err(db_error)?
+        .ok_or_else(|| unknown_job(id))
+}
+
 fn unknown_job(id: &str) -> Problem {
     let shown: String = id.chars().take(80).collect();
     Problem::new(Kind::UnknownJob, format!("no job {shown:?}"))
@@ -322,11 +330,7 @@ pub async fn status(
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
     let JobId(id) = id?;
-    let rec = jobs
-        .store
-        .get(&id)
-        .map_err(db_error)?
-        .ok_or_else(|| unknown_job(&id))?;
+    let rec = record(&jobs, &id)?;
     Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
 }
 
@@ -345,11 +349,7 @@ pub async fn artifact(
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
     let ArtifactPath(id, name) = path?;
-    let rec = jobs
-        .store
-        .get(&id)
-        .map_err(db_error)?
-        .ok_or_else(|| unknown_job(&id))?;
+    let rec = record(&jobs, &id)?;
     if rec.state != JobState::Done {
         return Err(Problem::new(
             Kind::JobState,
@@ -425,11 +425,7 @@ pub async fn cancel(
     }
     jobs.cancel(&id, was);
     tracing::info!(job = %id, was = was.as_str(), "job cancelled");
-    let rec = jobs
-        .store
-        .get(&id)
-        .map_err(db_error)?
-        .ok_or_else(|| unknown_job(&id))?;
+    let rec = record(&jobs, &id)?;
     Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
 }
 

@@ -74,6 +74,41 @@ fn uplift_one(
 /// what the rows said.
 type Part = (Vec<u8>, Vec<u8>, Vec<u8>, Rows);
 
+/// One row's spectrum on the batch's grid: the model's 81 samples, resampled when the grid is
+/// not the standard one (buffers reused across rows).
+struct Spectrum<'g> {
+    grid: &'g WavelengthGrid,
+    buf: [f32; N_SAMPLES],
+    resampled: Vec<f32>,
+}
+
+impl<'g> Spectrum<'g> {
+    fn new(grid: &'g WavelengthGrid) -> Spectrum<'g> {
+        let cap = if grid.is_standard() { 0 } else { grid.len() };
+        Spectrum {
+            grid,
+            buf: [0f32; N_SAMPLES],
+            resampled: Vec::with_capacity(cap),
+        }
+    }
+
+    /// Uplifts row `i` of `batch`; returns what the model said and the samples.
+    fn uplift(
+        &mut self,
+        served: &ServedModel,
+        batch: &UpliftBatch,
+        i: usize,
+    ) -> (octree::Hit, &[f32]) {
+        let hit = uplift_one(served, batch.encoding, batch.rgb[i], &mut self.buf);
+        if self.grid.is_standard() {
+            return (hit, &self.buf);
+        }
+        self.resampled.clear();
+        self.grid.resample_into(&self.buf, &mut self.resampled);
+        (hit, &self.resampled)
+    }
+}
+
 /// Rows of one chunk: what was written and what the answers said.
 #[derive(Default)]
 struct Rows {
@@ -130,16 +165,11 @@ fn json_rows(
     names: &mut Vec<u8>,
     modelled: &mut Vec<u8>,
 ) -> Rows {
-    let mut buf = [0f32; N_SAMPLES];
-    let mut resampled = Vec::with_capacity(if batch.grid.is_standard() {
-        0
-    } else {
-        batch.grid.len()
-    });
+    let mut spectrum = Spectrum::new(&batch.grid);
     let mut b = ryu::Buffer::new();
     let mut rows = Rows::default();
     for i in range {
-        let hit = uplift_one(served, batch.encoding, batch.rgb[i], &mut buf);
+        let (hit, row) = spectrum.uplift(served, batch, i);
         rows.note(i, &hit);
         let k = hit.constraint;
         if i > 0 {
@@ -149,13 +179,6 @@ fn json_rows(
         }
         modelled.extend_from_slice(if hit.modelled { b"true" } else { b"false" });
         spectra.push(b'[');
-        let row: &[f32] = if batch.grid.is_standard() {
-            &buf
-        } else {
-            resampled.clear();
-            batch.grid.resample_into(&buf, &mut resampled);
-            &resampled
-        };
         for (j, &v) in row.iter().enumerate() {
             if j > 0 {
                 spectra.push(b',');
@@ -178,23 +201,11 @@ fn binary_rows(
     range: std::ops::Range<usize>,
     out: &mut Vec<u8>,
 ) -> Rows {
-    let mut buf = [0f32; N_SAMPLES];
-    let mut resampled = Vec::with_capacity(if batch.grid.is_standard() {
-        0
-    } else {
-        batch.grid.len()
-    });
+    let mut spectrum = Spectrum::new(&batch.grid);
     let mut rows = Rows::default();
     for i in range {
-        let hit = uplift_one(served, batch.encoding, batch.rgb[i], &mut buf);
+        let (hit, row) = spectrum.uplift(served, batch, i);
         rows.note(i, &hit);
-        let row: &[f32] = if batch.grid.is_standard() {
-            &buf
-        } else {
-            resampled.clear();
-            batch.grid.resample_into(&buf, &mut resampled);
-            &resampled
-        };
         let mut bytes = [0u8; N_SAMPLES * 4];
         for part in row.chunks(N_SAMPLES) {
             for (d, v) in bytes.chunks_exact_mut(4).zip(part) {
