@@ -29,7 +29,7 @@ COPY . .
 # The binaries are copied out of the cache mount in the same step.
 RUN --mount=type=cache,target=/usr/local/cargo/registry,sharing=locked \
     --mount=type=cache,target=/src/target,sharing=locked \
-    cargo build --release --locked -p server -p client \
+    cargo build --release --locked -p server -p cli \
  && install -D -m 0755 target/release/uplift-server /out/bin/uplift-server \
  && install -D -m 0755 target/release/uplift /out/bin/uplift
 

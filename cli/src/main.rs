@@ -1,4 +1,10 @@
-//! `uplift`: fit, query, evaluate and inspect constrained spectral uplift models.
+//! `uplift`: fit, query, evaluate and inspect constrained spectral uplift models, locally or
+//! through the service.
+//!
+//! - `cmd`: the subcommands and what they share (loading models and constraints, progress):
+//!   `cmd::fit`, `cmd::query`, `cmd::eval`, `cmd::texture` (local), `cmd::remote` (the service,
+//!   through the typed `client`).
+//! - this file: the command line and [`Failure`], which maps errors to exit codes.
 //!
 //! Exit codes: 0 success, 1 failure (I/O, model), 2 bad input (usage, malformed data).
 
