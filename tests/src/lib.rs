@@ -179,3 +179,11 @@ impl TinyModel {
             .map(String::from)
     }
 }
+
+/// `n` colours spread over the cube: channel `k` of colour `i` is `(i % periods[k]) /
+/// (periods[k] - 1)`, so co-prime periods give many distinct colours.
+pub fn spread_colours(n: usize, periods: [usize; 3]) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|i| periods.map(|p| (i % p) as f64 / (p - 1) as f64))
+        .collect()
+}

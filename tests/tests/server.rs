@@ -7,7 +7,7 @@
 
 use integration_tests::http::{f32s, le_f32s, request};
 use integration_tests::server::Server;
-use integration_tests::{tiny_model, Scratch};
+use integration_tests::{spread_colours, tiny_model, Scratch};
 use octree::spectrum::WavelengthGrid;
 use octree::Encoding;
 use serde_json::{json, Value};
@@ -241,15 +241,7 @@ fn accept_and_large_batches(s: &Server) {
     assert_eq!(r.header("content-type"), Some("application/json"));
 
     // A large batch (computed in parallel chunks on the pool) matches colour by colour.
-    let big: Vec<[f64; 3]> = (0..6000)
-        .map(|i| {
-            [
-                (i % 17) as f64 / 16.0,
-                (i % 29) as f64 / 28.0,
-                (i % 7) as f64 / 6.0,
-            ]
-        })
-        .collect();
+    let big = spread_colours(6000, [17, 29, 7]);
     let b = serde_json::to_vec(&json!({"rgb": big, "encoding": "srgb"})).expect("json");
     let r = request(
         s.addr,

@@ -3,6 +3,7 @@
 
 use integration_tests::http::{connect, padded_body, read_response, request, start_partial};
 use integration_tests::server::Server;
+use integration_tests::spread_colours;
 use serde_json::json;
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -100,15 +101,7 @@ fn slow_requests_time_out() {
 fn big_batches_do_not_starve_health_checks() {
     let s = Server::tiny(&["--compute-threads", "1"]);
     let addr = s.addr;
-    let big: Vec<[f64; 3]> = (0..40_000)
-        .map(|i| {
-            [
-                (i % 101) as f64 / 100.0,
-                (i % 37) as f64 / 36.0,
-                (i % 11) as f64 / 10.0,
-            ]
-        })
-        .collect();
+    let big = spread_colours(40_000, [101, 37, 11]);
     let body = serde_json::to_vec(&json!({"rgb": big})).expect("json");
     let load = std::thread::spawn(move || {
         let mut n = 0;

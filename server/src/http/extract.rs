@@ -83,70 +83,79 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
     }
 }
 
-/// Reads the body, turning a body-limit rejection into `body-too-large` with `limit_text` and
-/// anything else into `kind`.
-async fn body_bytes(
-    req: Request,
-    state: &AppState,
-    too_large: impl FnOnce(&AppState) -> String,
-    other: Kind,
-    what: &str,
-) -> Result<Bytes, Problem> {
+/// Which body a route reads, and so which limit and messages apply.
+#[derive(Clone, Copy)]
+enum BodyKind {
+    /// The JSON body of an uplift query (`--max-body-bytes`).
+    Query,
+    /// A texture upload (`--max-upload-bytes`).
+    Upload,
+}
+
+impl BodyKind {
+    fn too_large(self, state: &AppState) -> String {
+        match self {
+            BodyKind::Query => format!(
+                "request body exceeds {} bytes (--max-body-bytes)",
+                state.limits.max_body_bytes
+            ),
+            BodyKind::Upload => format!(
+                "upload exceeds {} bytes (--max-upload-bytes)",
+                state.limits.max_upload_bytes
+            ),
+        }
+    }
+
+    fn unreadable(self, why: String) -> Problem {
+        match self {
+            BodyKind::Query => Problem::new(
+                Kind::MalformedJson,
+                format!("cannot read the request body: {why}"),
+            ),
+            BodyKind::Upload => Problem::new(
+                Kind::MalformedQuery,
+                format!("cannot read the upload: {why}"),
+            ),
+        }
+    }
+}
+
+/// Reads the body: a body-limit rejection is `body-too-large`, anything else as `kind` says.
+async fn body_bytes(req: Request, state: &AppState, kind: BodyKind) -> Result<Bytes, Problem> {
     Bytes::from_request(req, state)
         .await
         .map_err(|e: BytesRejection| {
             if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                Problem::new(Kind::BodyTooLarge, too_large(state))
+                Problem::new(Kind::BodyTooLarge, kind.too_large(state))
             } else {
-                Problem::new(other, format!("cannot read {what}: {}", e.body_text()))
+                kind.unreadable(e.body_text())
             }
         })
 }
 
-/// The JSON body of an uplift query (its size bounded by `--max-body-bytes`).
-pub struct QueryBody(pub Bytes);
+/// A body extractor reading `$kind`.
+macro_rules! body_extractor {
+    ($(#[$doc:meta])* $name:ident, $kind:expr) => {
+        $(#[$doc])*
+        pub struct $name(pub Bytes);
 
-impl FromRequest<AppState> for QueryBody {
-    type Rejection = Problem;
+        impl FromRequest<AppState> for $name {
+            type Rejection = Problem;
 
-    async fn from_request(req: Request, state: &AppState) -> Result<Self, Problem> {
-        body_bytes(
-            req,
-            state,
-            |s| {
-                format!(
-                    "request body exceeds {} bytes (--max-body-bytes)",
-                    s.limits.max_body_bytes
-                )
-            },
-            Kind::MalformedJson,
-            "the request body",
-        )
-        .await
-        .map(QueryBody)
-    }
+            async fn from_request(req: Request, state: &AppState) -> Result<Self, Problem> {
+                body_bytes(req, state, $kind).await.map($name)
+            }
+        }
+    };
 }
 
-/// A texture upload (its size bounded by `--max-upload-bytes`).
-pub struct Upload(pub Bytes);
-
-impl FromRequest<AppState> for Upload {
-    type Rejection = Problem;
-
-    async fn from_request(req: Request, state: &AppState) -> Result<Self, Problem> {
-        body_bytes(
-            req,
-            state,
-            |s| {
-                format!(
-                    "upload exceeds {} bytes (--max-upload-bytes)",
-                    s.limits.max_upload_bytes
-                )
-            },
-            Kind::MalformedQuery,
-            "the upload",
-        )
-        .await
-        .map(Upload)
-    }
-}
+body_extractor!(
+    /// The JSON body of an uplift query (its size bounded by `--max-body-bytes`).
+    QueryBody,
+    BodyKind::Query
+);
+body_extractor!(
+    /// A texture upload (its size bounded by `--max-upload-bytes`).
+    Upload,
+    BodyKind::Upload
+);
