@@ -42,7 +42,7 @@ impl Modify for Extras {
 }
 
 /// The document's frame: title, description, tags, the bearer scheme. The paths and schemas
-/// come from the routers ([`crate::http::routers`]), so no list of handlers is kept here.
+/// come from the routers as the app merges them, so no list of handlers is kept here.
 #[derive(OpenApi)]
 #[openapi(
     info(title = "uplift-server", description = "Spectral uplifting service"),
