@@ -2,7 +2,7 @@
 //!
 //! - this module: where the built binaries are ([`binary`]), scratch directories ([`Scratch`]),
 //!   running `uplift` ([`uplift`], [`uplift_with_input`]), the test models ([`tcs_model`], fitted
-//!   by the CLI; [`tiny_model`], fitted by the library);
+//!   by the CLI; [`tiny_model`], fitted by the library), colours for batches ([`spread_colours`]);
 //! - [`server`]: `uplift-server` as a child process ([`server::Server`]);
 //! - [`http`]: a minimal HTTP/1.1 client ([`http::request`], [`http::Resp`]).
 
