@@ -3,8 +3,8 @@
 //! `cargo bench -p octree --bench query`. Setup fits the models (about 20 s in all).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use formats::{builtin, merge};
 use octree::colour::{Gamut, RgbSpace};
-use octree::constraints::{builtin, merge};
 use octree::evaluate::random_rgb;
 use octree::model::{FitConfig, Model};
 use octree::sigmoid::SigmoidTable;

@@ -13,7 +13,7 @@
 //! `cargo run --release -p octree --example chart [-- --out docs]` (about two minutes).
 
 use octree::colour::{check_rgb, Colorimeter, Gamut, Illuminant, RgbSpace};
-use octree::constraints::{builtin, merge, Constraint};
+use formats::{builtin, merge, Constraint};
 use octree::evaluate::{
     random_rgb, reproduction, robustness, round_trip, Target, Uplifter, ROBUSTNESS_OFFSETS,
 };

@@ -7,11 +7,11 @@
 //!
 //! `cargo run --release -p octree --example figures`
 
+use formats::builtin;
 use glam::DVec3;
 use octree::colour::{
     delta_e2000, delta_e76, srgb_decode, srgb_encode, Colorimeter, Gamut, Illuminant, RgbSpace,
 };
-use octree::constraints::builtin;
 use octree::evaluate::{random_rgb, Stats};
 use octree::fit::{fit_coefficients, FitOptions, CENTRE_PRIOR};
 use octree::moments::{coefficients, reconstruct};

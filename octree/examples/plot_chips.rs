@@ -3,8 +3,8 @@
 //!
 //! `cargo run --release -p octree --example plot_chips`
 
+use formats::{builtin, merge};
 use octree::colour::{delta_e76, Colorimeter, Gamut, Illuminant, RgbSpace};
-use octree::constraints::{builtin, merge};
 use octree::model::{FitConfig, Model};
 use octree::sigmoid::SigmoidTable;
 use octree::spectrum::{wavelength, N_SAMPLES};

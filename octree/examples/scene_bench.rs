@@ -5,7 +5,7 @@
 //!
 //! `cargo run --release -p octree --example scene_bench [OUT.png]`
 
-use octree::constraints::{builtin, merge};
+use formats::{builtin, merge};
 use octree::model::{FitConfig, Model, OutsidePolicy, Scene};
 use octree::spectrum::N_SAMPLES;
 use std::time::Instant;

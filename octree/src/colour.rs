@@ -389,6 +389,13 @@ impl Encoding {
             Encoding::Linear => v,
         }
     }
+
+    /// Linear RGB of a triple in `[0, 1]` written with this encoding, clamped into the unit
+    /// cube: the one "RGB with this encoding → linear RGB" conversion of queries and textures.
+    #[inline]
+    pub fn rgb_to_linear(self, rgb: [f64; 3]) -> [f64; 3] {
+        rgb.map(|v| self.to_linear(v).clamp(0.0, 1.0))
+    }
 }
 
 /// An RGB triple that is not a colour of the unit cube.

@@ -7,6 +7,7 @@
 //! - [`sigmoid`]: the Jakob & Hanika sigmoid baseline and its fitted table.
 //! - [`fit`]: nonlinear least squares (argmin) for moment coefficients.
 
+pub mod atomic;
 pub mod colour;
 pub mod constraints;
 pub mod family;
@@ -16,11 +17,8 @@ pub mod moments;
 pub mod represent;
 pub mod sigmoid;
 pub mod spectrum;
-#[cfg(feature = "texture")]
-pub mod texture;
 pub mod tree;
 
 pub use colour::{Encoding, Gamut};
 pub use model::{FitConfig, Hit, Model, ModelError};
-pub mod defaults;
 pub mod evaluate;

@@ -6,8 +6,8 @@
 //! to the rounding of the reference files; the tolerances below are set from measured deviations
 //! (run with `--nocapture` to see them) with a margin, and say which grid the sums use.
 
+use formats::builtin;
 use octree::colour::{delta_e2000, delta_e76, Colorimeter, Gamut, Illuminant, Lab, RgbSpace};
-use octree::constraints::builtin;
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 

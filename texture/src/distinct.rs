@@ -6,7 +6,8 @@
 //! palette comes out sorted by `r·2^16 + g·2^8 + b`), and a second parallel pass writes each
 //! pixel's rank. 16-bit and float RGB are deduplicated by exact value with a hash map.
 
-use super::decode::Samples;
+use crate::decode::Interleaved;
+use octree::colour::Encoding;
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -24,6 +25,23 @@ pub enum Colours {
 }
 
 impl Colours {
+    /// Linear RGB in `[0, 1]` of colour `i` read with `encoding`, and whether it had to be
+    /// clamped (values outside `[0, 1]`; NaN reads as 0): the one texel → linear RGB conversion.
+    pub fn linear(&self, i: usize, encoding: Encoding) -> ([f64; 3], bool) {
+        let unit: [f64; 3] = match self {
+            Colours::U8(c) => c[i].map(|v| v as f64 / 255.0),
+            Colours::U16(c) => c[i].map(|v| v as f64 / 65535.0),
+            Colours::F32(c) => c[i].map(|v| v as f64),
+        };
+        let mut clamped = false;
+        let unit = unit.map(|v| {
+            let x = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
+            clamped |= x != v;
+            x
+        });
+        (encoding.rgb_to_linear(unit), clamped)
+    }
+
     /// Number of distinct colours.
     pub fn len(&self) -> usize {
         match self {
@@ -59,13 +77,13 @@ const CHUNK: usize = 1 << 16;
 ///
 /// `progress` receives the fraction done (0..1); `cancel` is polled between chunks.
 pub fn distinct(
-    rgb: &Samples,
+    rgb: &Interleaved,
     progress: &(dyn Fn(f64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<Palette, Cancelled> {
     match rgb {
-        Samples::U8(v) => distinct_u8(v, progress, cancel),
-        Samples::U16(v) => {
+        Interleaved::U8(v) => distinct_u8(v, progress, cancel),
+        Interleaved::U16(v) => {
             let (colours, index) = distinct_hashed(
                 v,
                 |p| [p[0], p[1], p[2]],
@@ -78,7 +96,7 @@ pub fn distinct(
                 index,
             })
         }
-        Samples::F32(v) => {
+        Interleaved::F32(v) => {
             let (colours, index) = distinct_hashed(
                 v,
                 |p| [p[0], p[1], p[2]],

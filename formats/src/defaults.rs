@@ -1,8 +1,8 @@
 //! The embedded default model: sRGB, constrained by the measured Munsell matt atlas, fitted on
 //! first use into a cache directory and reused afterwards.
 
-use crate::constraints::{builtin, merge};
-use crate::model::{FitConfig, Model, ModelError, Progress, FORMAT_VERSION};
+use crate::{builtin, merge};
+use octree::model::{FitConfig, Model, ModelError, Progress, FORMAT_VERSION};
 use std::path::{Path, PathBuf};
 
 /// Why the default model could not be had.

@@ -1,5 +1,11 @@
 use super::*;
-use crate::model::FitConfig;
+use crate::pipeline::{write_output, TEST_BUDGET};
+use octree::colour::Encoding;
+use octree::model::FitConfig;
+use octree::spectrum::{WavelengthGrid, N_SAMPLES};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicUsize;
 use std::sync::OnceLock;
 
 /// A small unconstrained model (depth 3), fitted once for all tests.
@@ -79,7 +85,7 @@ fn quick() -> TextureOptions {
 fn dedupe_counts_and_indexes_8bit() {
     let (_, _, d) = test_rgb8();
     let never = AtomicBool::new(false);
-    let p = distinct::distinct(&Samples::U8(d.clone()), &|_| {}, &never).unwrap();
+    let p = distinct::distinct(&Interleaved::U8(d.clone()), &|_| {}, &never).unwrap();
     assert_eq!(p.colours.len(), 32);
     let Colours::U8(c) = &p.colours else {
         panic!("8-bit palette expected")
@@ -94,14 +100,14 @@ fn dedupe_counts_and_indexes_8bit() {
 fn dedupe_counts_16bit_and_float_by_exact_value() {
     let never = AtomicBool::new(false);
     let v16: Vec<u16> = [[1, 2, 3], [1, 2, 3], [1, 2, 4], [65535, 0, 0], [1, 2, 3]].concat();
-    let p = distinct::distinct(&Samples::U16(v16), &|_| {}, &never).unwrap();
+    let p = distinct::distinct(&Interleaved::U16(v16), &|_| {}, &never).unwrap();
     assert_eq!(
         p.colours,
         Colours::U16(vec![[1, 2, 3], [1, 2, 4], [65535, 0, 0]])
     );
     assert_eq!(p.index, vec![0, 0, 1, 2, 0]);
     let f: Vec<f32> = [[0.5, 0.25, 0.0], [0.5, 0.25, 1e-9], [0.5, 0.25, 0.0]].concat();
-    let p = distinct::distinct(&Samples::F32(f), &|_| {}, &never).unwrap();
+    let p = distinct::distinct(&Interleaved::F32(f), &|_| {}, &never).unwrap();
     assert_eq!(p.colours.len(), 2);
     assert_eq!(p.index, vec![0, 1, 0]);
 }
@@ -109,7 +115,7 @@ fn dedupe_counts_16bit_and_float_by_exact_value() {
 #[test]
 fn dedupe_is_cancellable() {
     let yes = AtomicBool::new(true);
-    assert!(distinct::distinct(&Samples::U8(vec![0; 300]), &|_| {}, &yes).is_err());
+    assert!(distinct::distinct(&Interleaved::U8(vec![0; 300]), &|_| {}, &yes).is_err());
 }
 
 #[test]
@@ -209,7 +215,7 @@ fn float_bands_and_other_grids() {
     let mut s = [0f32; N_SAMPLES];
     model().uplift_srgb8([d[0], d[1], d[2]], &mut s);
     for (k, &l) in wl.iter().enumerate() {
-        assert!((crate::spectrum::sample_at(&s, l) - spectra[0][k]).abs() < 1e-6);
+        assert!((octree::spectrum::sample_at(&s, l) - spectra[0][k]).abs() < 1e-6);
     }
 }
 
@@ -328,7 +334,7 @@ fn sixteen_bit_and_exr_inputs() {
     let bytes16: Vec<u8> = v.iter().flat_map(|x| x.to_ne_bytes()).collect();
     let bytes = png(2, 2, &bytes16, image::ExtendedColorType::Rgb16);
     let img = decode(&bytes, "d.png").unwrap();
-    assert!(matches!(img.rgb, Samples::U16(_)));
+    assert!(matches!(img.rgb, Interleaved::U16(_)));
     let r = process_bytes(
         model(),
         &bytes,
@@ -343,7 +349,7 @@ fn sixteen_bit_and_exr_inputs() {
     let (_, _, _, spectra) = read_spectral_exr(&dir.0.join("d.spectral.exr")).unwrap();
     let mut s = [0f32; N_SAMPLES];
     model().uplift(
-        [30000.0f64, 20000.0, 10000.0].map(|x| crate::colour::srgb_decode(x / 65535.0)),
+        [30000.0f64, 20000.0, 10000.0].map(|x| octree::colour::srgb_decode(x / 65535.0)),
         &mut s,
     );
     assert!(s.iter().zip(&spectra[0]).all(|(a, b)| (a - b).abs() < 1e-3));
@@ -621,12 +627,12 @@ fn cancel_leaves_no_output_and_progress_is_monotone() {
 fn atomic_write_removes_the_temporary_on_error() {
     let dir = Dir::new("atomic");
     let dest = dir.0.join("x.png");
-    let e = write_atomic(&dest, false, |_| {
+    let e = write_output(&dest, false, |_| {
         Err(TextureError::BadOption("boom".into()))
     });
     assert!(e.is_err());
     assert!(dir.files().is_empty());
-    write_atomic(&dest, true, |mut f| {
+    write_output(&dest, true, |mut f| {
         f.write_all(b"ok").unwrap();
         Ok(f)
     })

@@ -8,9 +8,9 @@
 //! input texture; under other lights the previews differ only by the colour shifts the spectra
 //! cause (metamerism), not by the light's own tint, so they compare side by side.
 
-use crate::colour::{srgb_encode, Colorimeter, Gamut, Illuminant, RgbSpace};
-use crate::spectrum::N_SAMPLES;
 use glam::{DMat3, DVec3};
+use octree::colour::{srgb_encode, Colorimeter, Gamut, Illuminant, RgbSpace};
+use octree::spectrum::N_SAMPLES;
 
 /// The Bradford matrix: XYZ → sharpened cone responses (Lam 1985).
 pub const BRADFORD: DMat3 = DMat3::from_cols_array(&[

@@ -6,8 +6,8 @@
 //! PNG is expanded by the decoder. Nothing here panics on malformed input: decoders are also run
 //! under `catch_unwind`, so a decoder bug on hostile bytes becomes a [`TextureError::Decode`].
 
-use super::TextureError;
-use crate::colour::Encoding;
+use crate::TextureError;
+use octree::colour::Encoding;
 use serde::Serialize;
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -38,9 +38,9 @@ impl InputFormat {
     }
 }
 
-/// Samples of one or more channels, interleaved, at their stored depth.
+/// The samples of one or more channels of an image, interleaved, at their stored depth.
 #[derive(Clone, Debug, PartialEq)]
-pub enum Samples {
+pub enum Interleaved {
     /// 8-bit integers (0–255).
     U8(Vec<u8>),
     /// 16-bit integers (0–65535).
@@ -49,13 +49,13 @@ pub enum Samples {
     F32(Vec<f32>),
 }
 
-impl Samples {
+impl Interleaved {
     /// Number of samples.
     pub fn len(&self) -> usize {
         match self {
-            Samples::U8(v) => v.len(),
-            Samples::U16(v) => v.len(),
-            Samples::F32(v) => v.len(),
+            Interleaved::U8(v) => v.len(),
+            Interleaved::U16(v) => v.len(),
+            Interleaved::F32(v) => v.len(),
         }
     }
 
@@ -67,9 +67,9 @@ impl Samples {
     /// Bits per sample as stored (8, 16 or 32).
     pub fn bits(&self) -> u32 {
         match self {
-            Samples::U8(_) => 8,
-            Samples::U16(_) => 16,
-            Samples::F32(_) => 32,
+            Interleaved::U8(_) => 8,
+            Interleaved::U16(_) => 16,
+            Interleaved::F32(_) => 32,
         }
     }
 
@@ -77,9 +77,9 @@ impl Samples {
     #[inline]
     pub fn unit(&self, i: usize) -> f32 {
         match self {
-            Samples::U8(v) => v[i] as f32 / 255.0,
-            Samples::U16(v) => v[i] as f32 / 65535.0,
-            Samples::F32(v) => v[i],
+            Interleaved::U8(v) => v[i] as f32 / 255.0,
+            Interleaved::U16(v) => v[i] as f32 / 65535.0,
+            Interleaved::F32(v) => v[i],
         }
     }
 
@@ -87,9 +87,9 @@ impl Samples {
     #[inline]
     pub fn to_u8(&self, i: usize) -> u8 {
         match self {
-            Samples::U8(v) => v[i],
-            Samples::U16(v) => ((v[i] as u32 + 128) / 257) as u8,
-            Samples::F32(v) => {
+            Interleaved::U8(v) => v[i],
+            Interleaved::U16(v) => ((v[i] as u32 + 128) / 257) as u8,
+            Interleaved::F32(v) => {
                 let x = v[i];
                 if x.is_nan() {
                     0
@@ -111,9 +111,9 @@ pub struct DecodedImage {
     /// Container format it came from.
     pub format: InputFormat,
     /// Interleaved RGB, `3 · width · height` samples, row by row from the top.
-    pub rgb: Samples,
+    pub rgb: Interleaved,
     /// Alpha, `width · height` samples of the same depth, when the file has it.
-    pub alpha: Option<Samples>,
+    pub alpha: Option<Interleaved>,
     /// The encoding of the stored values: sRGB for integer samples (PNG, TIFF, JPEG), linear for
     /// float samples (OpenEXR, float TIFF). Callers may override it.
     pub encoding: Encoding,
@@ -316,41 +316,41 @@ fn decode_image(
     }
     use image::DynamicImage as D;
     let (rgb, alpha) = match img {
-        D::ImageRgb8(b) => (Samples::U8(b.into_raw()), None),
+        D::ImageRgb8(b) => (Interleaved::U8(b.into_raw()), None),
         D::ImageRgba8(b) => {
             let (c, a) = split_alpha(b.into_raw());
-            (Samples::U8(c), Some(Samples::U8(a)))
+            (Interleaved::U8(c), Some(Interleaved::U8(a)))
         }
-        D::ImageLuma8(b) => (Samples::U8(grey(b.into_raw())), None),
+        D::ImageLuma8(b) => (Interleaved::U8(grey(b.into_raw())), None),
         D::ImageLumaA8(b) => {
             let (c, a) = split_grey_alpha(b.into_raw());
-            (Samples::U8(c), Some(Samples::U8(a)))
+            (Interleaved::U8(c), Some(Interleaved::U8(a)))
         }
-        D::ImageRgb16(b) => (Samples::U16(b.into_raw()), None),
+        D::ImageRgb16(b) => (Interleaved::U16(b.into_raw()), None),
         D::ImageRgba16(b) => {
             let (c, a) = split_alpha(b.into_raw());
-            (Samples::U16(c), Some(Samples::U16(a)))
+            (Interleaved::U16(c), Some(Interleaved::U16(a)))
         }
-        D::ImageLuma16(b) => (Samples::U16(grey(b.into_raw())), None),
+        D::ImageLuma16(b) => (Interleaved::U16(grey(b.into_raw())), None),
         D::ImageLumaA16(b) => {
             let (c, a) = split_grey_alpha(b.into_raw());
-            (Samples::U16(c), Some(Samples::U16(a)))
+            (Interleaved::U16(c), Some(Interleaved::U16(a)))
         }
-        D::ImageRgb32F(b) => (Samples::F32(b.into_raw()), None),
+        D::ImageRgb32F(b) => (Interleaved::F32(b.into_raw()), None),
         D::ImageRgba32F(b) => {
             let (c, a) = split_alpha(b.into_raw());
-            (Samples::F32(c), Some(Samples::F32(a)))
+            (Interleaved::F32(c), Some(Interleaved::F32(a)))
         }
         other => {
             if other.color().has_alpha() {
                 let (c, a) = split_alpha(other.into_rgba32f().into_raw());
-                (Samples::F32(c), Some(Samples::F32(a)))
+                (Interleaved::F32(c), Some(Interleaved::F32(a)))
             } else {
-                (Samples::F32(other.into_rgb32f().into_raw()), None)
+                (Interleaved::F32(other.into_rgb32f().into_raw()), None)
             }
         }
     };
-    let encoding = if matches!(rgb, Samples::F32(_)) {
+    let encoding = if matches!(rgb, Interleaved::F32(_)) {
         Encoding::Linear
     } else {
         Encoding::Srgb
@@ -486,8 +486,8 @@ fn decode_exr(bytes: &[u8], name: &str, w: u32, h: u32) -> Result<DecodedImage, 
         width: w,
         height: h,
         format: InputFormat::Exr,
-        rgb: Samples::F32(px.rgb),
-        alpha: px.alpha.map(Samples::F32),
-        encoding: crate::colour::Encoding::Linear,
+        rgb: Interleaved::F32(px.rgb),
+        alpha: px.alpha.map(Interleaved::F32),
+        encoding: octree::colour::Encoding::Linear,
     })
 }

@@ -14,8 +14,7 @@
 //! never held in memory whole: 4096² texels × 81 half-float bands alone are 2.7 GB); blocks are
 //! generated and compressed in parallel and written in order.
 
-use super::TextureError;
-use crate::spectrum::{WavelengthGrid, N_SAMPLES};
+use crate::TextureError;
 use exr::block::chunk::Chunk;
 use exr::block::writer::ChunksWriter;
 use exr::block::{BlockIndex, UncompressedBlock};
@@ -23,6 +22,7 @@ use exr::meta::attribute::{ChannelDescription, Chromaticities, SampleType, Text}
 use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use exr::prelude::{f16, AttributeValue, LineOrder, Vec2};
+use octree::spectrum::{WavelengthGrid, N_SAMPLES};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::io::{Seek, Write};
@@ -120,7 +120,7 @@ pub(crate) struct ExrInput<'a> {
     /// Linear RGB per colour.
     pub rgb: &'a [[f32; 3]],
     /// Alpha per pixel as a fraction (already converted), if any.
-    pub alpha: Option<&'a super::decode::Samples>,
+    pub alpha: Option<&'a crate::decode::Interleaved>,
     /// Spectral bands per colour.
     pub spectra: &'a SpectraTable,
     /// Wavelengths of the bands, nm.

@@ -2,7 +2,7 @@
 //! (a smooth gradient field plus noise) → spectral EXR + three previews with the default model.
 //!
 //! ```text
-//! cargo run --release -p octree --example texture_bench [-- --size 4096 --noise 0.5 --compression rle
+//! cargo run --release -p texture --example texture_bench [-- --size 4096 --noise 0.5 --compression rle
 //!     --float --heatmap FL11 --no-exr --no-durable --keep]
 //! /usr/bin/time -v target/release/examples/texture_bench      # peak RSS
 //! ```
@@ -10,10 +10,10 @@
 //! The input is generated into a temporary directory (removed afterwards unless `--keep`); the
 //! default model is loaded from (or fitted into) the cache directory first, outside the timing.
 
-use octree::defaults::{cache_dir, default_model};
-use octree::texture::{process_texture, ExrCompression, TextureOptions};
+use formats::defaults::{cache_dir, default_model};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
+use texture::{process_texture, ExrCompression, TextureOptions};
 
 fn main() {
     let mut size = 4096u32;

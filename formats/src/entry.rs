@@ -1,0 +1,261 @@
+//! The per-entry check every reader calls: an entry's numbers at its own wavelengths
+//! ([`RawEntry`]) are scaled, range-checked (clamping a hair outside `[0, 1]`), resampled to the
+//! standard grid and de-duplicated by name ([`conclude`]); percent files are detected
+//! ([`detect_percent`]). Also the small text helpers the readers share.
+
+use crate::report::{ConstraintError, ReadReport, ReadResult, Skipped};
+use octree::constraints::Constraint;
+use octree::spectrum::{resample_to_standard, LAMBDA_MAX, LAMBDA_MIN};
+use std::collections::HashMap;
+
+/// A file (or an ART entry without a maximum sample value) whose values exceed this is in percent.
+pub const PERCENT_THRESHOLD: f64 = 1.5;
+/// Reflectances in `[CLAMP_LOW, 0)` are clamped to 0 with a note; lower ones skip the entry.
+pub const CLAMP_LOW: f64 = -0.02;
+/// Reflectances in `(1, CLAMP_HIGH]` are clamped to 1 with a note; higher ones skip the entry.
+pub const CLAMP_HIGH: f64 = 1.02;
+
+/// One entry's numbers at its own wavelengths, before scaling and validation.
+pub(crate) struct RawEntry {
+    pub(crate) name: String,
+    /// 1-based line of the entry in its file; 0 for built-ins.
+    pub(crate) line: usize,
+    pub(crate) lambdas: Vec<f64>,
+    pub(crate) values: Vec<f64>,
+    /// The values are divided by this (100 for percent, the ART maximum sample value).
+    pub(crate) scale: f64,
+}
+
+/// One entry in file order: its numbers, or why it was skipped.
+pub(crate) type Item = Result<RawEntry, Skipped>;
+
+pub(crate) fn skipped(entry: impl Into<String>, reason: impl Into<String>) -> Item {
+    Err(Skipped {
+        entry: entry.into(),
+        reason: reason.into(),
+    })
+}
+
+impl RawEntry {
+    pub(crate) fn max_value(&self) -> f64 {
+        self.values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// ` (line N)`, or nothing for line 0.
+pub(crate) fn at(line: usize) -> String {
+    if line == 0 {
+        String::new()
+    } else {
+        format!(" (line {line})")
+    }
+}
+
+/// The name of an entry, or `line N` when it has none.
+pub(crate) fn entry_label(name: &str, line: usize) -> String {
+    if name.is_empty() {
+        format!("line {line}")
+    } else {
+        name.to_string()
+    }
+}
+
+/// Parses one sample written at `lambda`; the error names the wavelength.
+pub(crate) fn parse_value(cell: &str, lambda: f64, decimal_comma: bool) -> Result<f64, String> {
+    let t = cell.trim();
+    if t.is_empty() {
+        return Err(format!("empty value at {lambda} nm"));
+    }
+    let parsed = if decimal_comma {
+        t.replace(',', ".").parse::<f64>()
+    } else {
+        t.parse::<f64>()
+    };
+    match parsed {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("non-finite value {t:?} at {lambda} nm")),
+        Err(_) => Err(format!("non-numeric value {t:?} at {lambda} nm")),
+    }
+}
+
+/// Parses every cell against its wavelength (the counts must already agree).
+pub(crate) fn parse_values(
+    cells: &[&str],
+    lambdas: &[f64],
+    decimal_comma: bool,
+) -> Result<Vec<f64>, String> {
+    cells
+        .iter()
+        .zip(lambdas)
+        .map(|(c, &l)| parse_value(c, l, decimal_comma))
+        .collect()
+}
+
+/// Wavelengths `start + i·step` for `n` samples.
+pub(crate) fn regular_grid(start: f64, step: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|i| start + step * i as f64).collect()
+}
+
+/// Reads the whole set as percent (scale 100, with a note) when its largest value exceeds
+/// [`PERCENT_THRESHOLD`].
+pub(crate) fn detect_percent(items: &mut [Item], report: &mut ReadReport) {
+    let mut max = f64::NEG_INFINITY;
+    let mut at_entry = String::new();
+    for r in items.iter().flatten() {
+        let m = r.max_value();
+        if m > max {
+            max = m;
+            at_entry.clone_from(&r.name);
+        }
+    }
+    if max > PERCENT_THRESHOLD {
+        report.note(format!(
+            "file in percent: values up to {max} (entry {at_entry:?}) exceed {PERCENT_THRESHOLD}; \
+             divided by 100"
+        ));
+        for r in items.iter_mut().flatten() {
+            r.scale = 100.0;
+        }
+    }
+}
+
+/// Scales by `1/scale`, checks the range (clamping a hair outside `[0, 1]`), resamples to the
+/// standard grid. On failure the entry is recorded as skipped and `None` returned.
+pub(crate) fn finish(raw: RawEntry, source: &str, report: &mut ReadReport) -> Option<Constraint> {
+    let scale = raw.scale;
+    let label = entry_label(&raw.name, raw.line);
+    let (first, last) = match (raw.lambdas.first(), raw.lambdas.last()) {
+        (Some(&f), Some(&l)) => (f, l),
+        _ => {
+            report.skip(label, format!("no sample values{}", at(raw.line)));
+            return None;
+        }
+    };
+    let mut values = Vec::with_capacity(raw.values.len());
+    let mut clamped = 0usize;
+    let mut furthest: Option<(f64, f64, f64)> = None;
+    for (&lambda, &v) in raw.lambdas.iter().zip(&raw.values) {
+        let r = v / scale;
+        if !(CLAMP_LOW..=CLAMP_HIGH).contains(&r) {
+            let shown = if scale == 1.0 {
+                format!("{v}")
+            } else {
+                format!("{v} (= {r} after dividing by {scale})")
+            };
+            report.skip(
+                label,
+                format!(
+                    "value {shown} at {lambda} nm is outside [{CLAMP_LOW}, {CLAMP_HIGH}]{}",
+                    at(raw.line)
+                ),
+            );
+            return None;
+        }
+        if !(0.0..=1.0).contains(&r) {
+            clamped += 1;
+            let off = if r < 0.0 { -r } else { r - 1.0 };
+            if !furthest.is_some_and(|(_, _, f)| off <= f) {
+                furthest = Some((lambda, r, off));
+            }
+        }
+        values.push(r.clamp(0.0, 1.0));
+    }
+    let Some(samples) = resample_to_standard(&raw.lambdas, &values) else {
+        report.skip(
+            label,
+            format!(
+                "wrong sample count: {} samples span {first}-{last} nm, {LAMBDA_MIN}-{LAMBDA_MAX} nm needed{}",
+                values.len(),
+                at(raw.line)
+            ),
+        );
+        return None;
+    };
+    if let Some((lambda, r, _)) = furthest {
+        report.note(format!(
+            "entry {:?}: clamped {clamped} value{} slightly outside [0, 1] (furthest {r} at {lambda} nm)",
+            raw.name,
+            if clamped == 1 { "" } else { "s" }
+        ));
+    }
+    Some(Constraint {
+        name: raw.name,
+        source: source.to_string(),
+        reflectance: samples,
+    })
+}
+
+/// Scales, validates, resamples, drops repeated names, and fails when nothing is left.
+pub(crate) fn conclude(items: Vec<Item>, file: &str, mut report: ReadReport) -> ReadResult {
+    let mut out = Vec::with_capacity(items.len());
+    let mut first_line: HashMap<String, usize> = HashMap::new();
+    for item in items {
+        let raw = match item {
+            Ok(raw) => raw,
+            Err(s) => {
+                report.skipped.push(s);
+                continue;
+            }
+        };
+        if let Some(&first) = first_line.get(&raw.name) {
+            let reason = if first == 0 {
+                format!("duplicate name{}", at(raw.line))
+            } else {
+                format!("duplicate name, first at line {first}{}", at(raw.line))
+            };
+            report.skip(raw.name, reason);
+            continue;
+        }
+        let (name, line) = (raw.name.clone(), raw.line);
+        if let Some(c) = finish(raw, file, &mut report) {
+            first_line.insert(name, line);
+            out.push(c);
+        }
+    }
+    if out.is_empty() {
+        let reasons: Vec<String> = report
+            .skipped
+            .iter()
+            .take(3)
+            .map(|s| format!("{}: {}", s.entry, s.reason))
+            .collect();
+        let detail = if reasons.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", reasons.join("; "))
+        };
+        return Err(ConstraintError::NoEntries {
+            file: file.to_string(),
+            skipped: report.skipped.len(),
+            detail,
+        });
+    }
+    report.read = out.len();
+    Ok((out, report))
+}
+
+pub(crate) fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
+/// Lowercase with all whitespace removed: `Sta r t` → `start`, `Entry ID` → `entryid`.
+pub(crate) fn squash(key: &str) -> String {
+    key.chars()
+        .filter(|c| !c.is_whitespace())
+        .flat_map(char::to_lowercase)
+        .collect()
+}
+
+/// A number with an optional `nm` unit: `380.0 nm`, `5nm`, `100.0`.
+pub(crate) fn parse_number_with_unit(text: &str) -> Option<f64> {
+    let t = text.trim();
+    let t = t
+        .strip_suffix("nm")
+        .or_else(|| t.strip_suffix("NM"))
+        .unwrap_or(t)
+        .trim();
+    t.parse::<f64>().ok().filter(|v| v.is_finite())
+}

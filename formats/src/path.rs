@@ -1,0 +1,112 @@
+//! Reading a file: bytes to text (UTF-8 or UTF-16), the reader chosen by extension or content.
+
+use crate::art::{art_key_value, read_art};
+use crate::csv::read_csv;
+use crate::cxf::read_cxf;
+use crate::entry::strip_bom;
+use crate::report::{ConstraintError, ReadResult};
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Format {
+    Csv,
+    Art,
+    Cxf,
+}
+
+/// Guesses the format from the content: XML, ART entries or a delimited table.
+pub(crate) fn sniff(text: &str) -> Option<Format> {
+    let t = strip_bom(text).trim_start();
+    if t.starts_with('<') {
+        return Some(Format::Cxf);
+    }
+    if t.lines()
+        .any(|l| art_key_value(l).is_some_and(|(k, _)| k == "entryid"))
+    {
+        return Some(Format::Art);
+    }
+    let first = t
+        .lines()
+        .find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))?;
+    first.contains([',', ';', '\t']).then_some(Format::Csv)
+}
+
+/// Bytes → text: UTF-8 (BOM stripped), UTF-16 with a BOM, else lossy UTF-8 with a note.
+pub(crate) fn decode_text(bytes: &[u8]) -> (String, Option<String>) {
+    let utf16 = |be: bool| -> String {
+        let units: Vec<u16> = bytes
+            .get(2..)
+            .unwrap_or(&[])
+            .chunks_exact(2)
+            .map(|c| {
+                if be {
+                    u16::from_be_bytes([c[0], c[1]])
+                } else {
+                    u16::from_le_bytes([c[0], c[1]])
+                }
+            })
+            .collect();
+        String::from_utf16_lossy(&units)
+    };
+    match bytes {
+        [0xFF, 0xFE, ..] => (
+            utf16(false),
+            Some("decoded from UTF-16 (little endian)".to_string()),
+        ),
+        [0xFE, 0xFF, ..] => (
+            utf16(true),
+            Some("decoded from UTF-16 (big endian)".to_string()),
+        ),
+        _ => match std::str::from_utf8(bytes) {
+            Ok(s) => (strip_bom(s).to_string(), None),
+            Err(_) => (
+                strip_bom(&String::from_utf8_lossy(bytes)).to_string(),
+                Some("file is not valid UTF-8: invalid bytes were replaced by U+FFFD".to_string()),
+            ),
+        },
+    }
+}
+
+/// Reads a constraint file, choosing the reader by extension: `.csv`/`.tsv` → [`read_csv`],
+/// `.art` → [`read_art`], `.cxf`/`.xml` → [`read_cxf`], `.txt` → [`read_art`] unless the content is
+/// plainly a table or XML; any other extension → by content (XML, `Entry ID :` blocks, delimited).
+/// The report's source is the path as given.
+pub fn read_path(path: &Path) -> ReadResult {
+    let bytes = std::fs::read(path).map_err(|source| ConstraintError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file = path.display().to_string();
+    let (text, decode_note) = decode_text(&bytes);
+    if text.trim().is_empty() {
+        return Err(ConstraintError::Empty { file });
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let format = match ext.as_deref() {
+        Some("csv" | "tsv") => Format::Csv,
+        Some("cxf" | "xml") => Format::Cxf,
+        Some("art") => Format::Art,
+        Some("txt") => match sniff(&text) {
+            Some(f @ (Format::Csv | Format::Cxf)) => f,
+            _ => Format::Art,
+        },
+        _ => sniff(&text).ok_or_else(|| ConstraintError::UnknownFormat {
+            file: file.clone(),
+            detail: "unknown extension (expected .csv, .txt, .art, .cxf or .xml) and the content is neither \
+                     XML, ART `Entry ID :` blocks nor a delimited table"
+                .to_string(),
+        })?,
+    };
+    let (constraints, mut report) = match format {
+        Format::Csv => read_csv(&text, &file)?,
+        Format::Art => read_art(&text, &file)?,
+        Format::Cxf => read_cxf(&text, &file)?,
+    };
+    if let Some(n) = decode_note {
+        report.notes.insert(0, n);
+    }
+    Ok((constraints, report))
+}

@@ -1,0 +1,166 @@
+//! Textures: RGB(A) images → spectral OpenEXR, re-lit previews and ΔE2000 heat maps.
+//!
+//! The local pipeline the `uplift texture` command runs and the service's job system calls:
+//!
+//! 1. **decode** ([`decode()`]): PNG 8/16-bit, TIFF, JPEG, OpenEXR half/float (`R`, `G`, `B`,
+//!    optional `A`). The size is read from the header first and checked against
+//!    [`TextureOptions::max_pixels`] before any pixel is decoded.
+//! 2. **distinct** ([`distinct`]): the distinct colours and a per-pixel index, so that all the
+//!    colour work is in proportion to distinct colours, not pixels.
+//! 3. **uplift**: each distinct colour in parallel (rayon) into a compact table: its spectrum on
+//!    the output grid, its linear RGB, its preview colours and, on request, its ΔE2000 against
+//!    the sigmoid baseline. 8-bit sRGB texels go through [`Model::uplift_srgb8`], so texels at a
+//!    constraint's rounded RGB snap to its metameric family.
+//! 4. **encode**: the outputs, per pixel by index, each written atomically
+//!    ([`octree::atomic::write_atomic_with`]):
+//!    - `<stem>.spectral.exr`, the Fichet–Pacanowski–Wilkie layout ([`exr_out`]);
+//!    - `<stem>.<ILLUMINANT>.png` per preview illuminant ([`preview`]), canonical names (`F11`
+//!      for `FL11`);
+//!    - `<stem>.delta-e2000-<ILLUMINANT>.png` when a heat map is asked for.
+//!
+//! Modules:
+//! - [`options`]: [`TextureOptions`] and their check ([`TextureOptions::validate`]).
+//! - [`report`]: [`TextureReport`], [`Timings`], [`HeatmapReport`], [`TextureError`].
+//! - [`decode`]: image bytes → [`DecodedImage`] ([`Interleaved`] samples at their stored depth).
+//! - [`distinct`]: distinct colours ([`Colours`]) and the per-pixel index ([`Palette`]).
+//! - [`pipeline`]: [`process_decoded`], the distinct → uplift → encode stages.
+//! - [`exr_out`]: the spectral OpenEXR writer and reader.
+//! - [`preview`]: re-lit sRGB previews and the heat-map colour scale.
+//!
+//! Input encoding: integer samples (PNG, TIFF, JPEG) are sRGB-encoded and float samples
+//! (OpenEXR, float TIFF) linear unless [`TextureOptions::encoding`] says otherwise. Values outside
+//! `[0, 1]` (HDR or negative EXR values) and NaN are clamped (NaN → 0) and counted in
+//! [`TextureReport::clamped_texels`]: a reflectance cannot exceed 1.
+//!
+//! Alpha passes through to every output (EXR `A`, RGBA previews and heat map).
+//! [`process_texture`] and [`process_bytes`] check the cancel flag between stages and between
+//! chunks of work and return [`TextureError::Cancelled`], leaving no partial output behind.
+
+pub mod decode;
+pub mod distinct;
+pub mod exr_out;
+pub mod options;
+pub mod pipeline;
+pub mod preview;
+pub mod report;
+
+pub use decode::{
+    decode, decode_limited, probe, DecodedImage, InputFormat, Interleaved, DEFAULT_MAX_PIXELS,
+};
+pub use distinct::{Colours, Palette};
+pub use exr_out::{
+    band_channel_name, parse_band_channel, read_spectral_exr, ExrCompression, SpectralTexels,
+};
+pub use options::{TextureOptions, DEFAULT_HEATMAP_RES, DEFAULT_PREVIEWS};
+pub use pipeline::{process_decoded, SPECTRA_BUDGET_BYTES};
+pub use preview::{heat_colour, Relight, HEAT_SCALE, HEAT_SCALE_MAX};
+pub use report::{HeatmapReport, TextureError, TextureReport, Timings};
+
+use octree::model::Model;
+use options::plan;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Processes the texture file `input` into `out_dir` (created if missing).
+///
+/// `progress(stage, fraction)` is called with the stage (`decode`, `distinct`, `uplift`,
+/// `encode`) and the overall fraction done (0..1, non-decreasing); `cancel` is polled between
+/// stages and chunks.
+pub fn process_texture(
+    model: &Model,
+    input: &Path,
+    out_dir: &Path,
+    opts: &TextureOptions,
+    progress: &(dyn Fn(&str, f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<TextureReport, TextureError> {
+    plan(opts)?;
+    let t = Instant::now();
+    progress("decode", 0.0);
+    let bytes = std::fs::read(input).map_err(|e| TextureError::Io {
+        path: input.to_path_buf(),
+        source: e,
+    })?;
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let read_s = t.elapsed().as_secs_f64();
+    let mut r = process_named(
+        model,
+        &bytes,
+        &input.display().to_string(),
+        &stem,
+        out_dir,
+        opts,
+        progress,
+        cancel,
+    )?;
+    r.timings.decode_s += read_s;
+    Ok(r)
+}
+
+/// [`process_texture`] on bytes held in memory (an upload); `name_hint` is the file name, used in
+/// messages and for the output names (its stem).
+pub fn process_bytes(
+    model: &Model,
+    bytes: &[u8],
+    name_hint: &str,
+    out_dir: &Path,
+    opts: &TextureOptions,
+    progress: &(dyn Fn(&str, f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<TextureReport, TextureError> {
+    let stem = Path::new(name_hint)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    process_named(
+        model, bytes, name_hint, &stem, out_dir, opts, progress, cancel,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn process_named(
+    model: &Model,
+    bytes: &[u8],
+    name: &str,
+    stem: &str,
+    out_dir: &Path,
+    opts: &TextureOptions,
+    progress: &(dyn Fn(&str, f64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<TextureReport, TextureError> {
+    plan(opts)?;
+    let t = Instant::now();
+    progress("decode", 0.0);
+    let image = decode_limited(bytes, name, opts.max_pixels)?;
+    let decode_s = t.elapsed().as_secs_f64();
+    check_cancel(cancel)?;
+    progress("decode", 0.1);
+    let mut r = process_decoded(model, &image, name, stem, out_dir, opts, progress, cancel)?;
+    r.timings.decode_s = decode_s;
+    Ok(r)
+}
+
+pub(crate) fn check_cancel(cancel: &AtomicBool) -> Result<(), TextureError> {
+    if cancel.load(Ordering::Relaxed) {
+        Err(TextureError::Cancelled)
+    } else {
+        Ok(())
+    }
+}
+
+/// Pipes a sub-range of the overall progress to a stage.
+pub(crate) fn sub<'a>(
+    progress: &'a (dyn Fn(&str, f64) + Sync),
+    stage: &'a str,
+    from: f64,
+    to: f64,
+) -> impl Fn(f64) + Sync + 'a {
+    move |f: f64| progress(stage, from + (to - from) * f.clamp(0.0, 1.0))
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,142 @@
+//! What processing a texture did ([`TextureReport`], [`Timings`], [`HeatmapReport`]) and why it
+//! could not ([`TextureError`]).
+
+use crate::decode::InputFormat;
+use crate::distinct;
+use octree::colour::Encoding;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Wall-clock seconds per stage.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct Timings {
+    /// Reading and decoding the file.
+    pub decode_s: f64,
+    /// Finding distinct colours and indexing pixels.
+    pub distinct_s: f64,
+    /// Uplifting distinct colours (and their previews, heat-map values; the sigmoid fit).
+    pub uplift_s: f64,
+    /// Writing all outputs.
+    pub encode_s: f64,
+}
+
+/// Figures of the ΔE2000 heat map.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct HeatmapReport {
+    /// Canonical illuminant name.
+    pub illuminant: String,
+    /// Resolution of the sigmoid table compared against.
+    pub sigmoid_res: usize,
+    /// Mean ΔE2000 over texels.
+    pub mean: f64,
+    /// Largest ΔE2000 over texels.
+    pub max: f64,
+    /// How values map to colours.
+    pub scale: String,
+    /// ΔE2000 shown as white (and above).
+    pub scale_max: f64,
+}
+
+/// What processing a texture did.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TextureReport {
+    /// The input's name (path or upload name).
+    pub input: String,
+    /// Container format.
+    pub format: InputFormat,
+    /// Bits per stored sample (8, 16 or 32).
+    pub bits: u32,
+    /// Encoding the values were read with.
+    pub encoding: Encoding,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Pixel count.
+    pub pixels: u64,
+    /// Whether the input had alpha (passed through).
+    pub alpha: bool,
+    /// Number of distinct RGB values.
+    pub distinct_colours: usize,
+    /// Texels that fell into a constraint's leaf (or snapped to its family).
+    pub constrained_texels: u64,
+    /// Texels with values outside `[0, 1]` or NaN, clamped before uplifting.
+    pub clamped_texels: u64,
+    /// Files written, in order.
+    pub outputs: Vec<PathBuf>,
+    /// Heat-map figures, when one was made.
+    pub heatmap: Option<HeatmapReport>,
+    /// Time per stage.
+    pub timings: Timings,
+}
+
+/// Why a texture could not be processed.
+#[derive(Debug, thiserror::Error)]
+pub enum TextureError {
+    /// The bytes are not a readable image (truncated, corrupt, empty).
+    #[error("{name}: cannot decode: {message}")]
+    Decode {
+        /// Input name.
+        name: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// A format, or a feature of a format, this pipeline does not read.
+    #[error("{name}: unsupported: {message}")]
+    Unsupported {
+        /// Input name.
+        name: String,
+        /// What is not supported.
+        message: String,
+    },
+    /// Larger than the pixel limit.
+    #[error("{name}: too large: {message}")]
+    TooLarge {
+        /// Input name.
+        name: String,
+        /// Size and limit.
+        message: String,
+    },
+    /// Reading the input or writing an output failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// An encoder refused the data (not an I/O failure).
+    #[error("{}: cannot encode: {message}", path.display())]
+    Encode {
+        /// The output file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// An option is invalid (unknown illuminant, bad grid, nothing to write…).
+    #[error("invalid option: {0}")]
+    BadOption(String),
+    /// The cancel flag was raised.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+impl TextureError {
+    /// True for errors caused by the input or the options (a client error), false for I/O and
+    /// encoder failures and cancellation.
+    pub fn is_input_error(&self) -> bool {
+        matches!(
+            self,
+            TextureError::Decode { .. }
+                | TextureError::Unsupported { .. }
+                | TextureError::TooLarge { .. }
+                | TextureError::BadOption(_)
+        )
+    }
+}
+
+impl From<distinct::Cancelled> for TextureError {
+    fn from(_: distinct::Cancelled) -> Self {
+        TextureError::Cancelled
+    }
+}
