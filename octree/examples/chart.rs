@@ -12,8 +12,8 @@
 //!
 //! `cargo run --release -p octree --example chart [-- --out docs]` (about two minutes).
 
-use octree::colour::{check_rgb, Colorimeter, Gamut, Illuminant, RgbSpace};
 use formats::{builtin, merge, Constraint};
+use octree::colour::{check_rgb, Colorimeter, Gamut, Illuminant, RgbSpace};
 use octree::evaluate::{
     random_rgb, reproduction, robustness, round_trip, Target, Uplifter, ROBUSTNESS_OFFSETS,
 };
