@@ -86,7 +86,7 @@ pub struct Config {
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_UPLOAD_BYTES", default_value_t = 512 << 20)]
     pub max_upload_bytes: usize,
     /// Largest texture a job accepts, pixels (larger → the job fails before decoding).
-    #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = octree::texture::DEFAULT_MAX_PIXELS)]
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = texture::DEFAULT_MAX_PIXELS)]
     pub max_job_pixels: u64,
     /// Jobs processed at once; the others wait in the queue.
     #[arg(
@@ -171,7 +171,7 @@ impl Default for Config {
             shutdown_grace_ms: 30_000,
             data_dir: None,
             max_upload_bytes: 512 << 20,
-            max_job_pixels: octree::texture::DEFAULT_MAX_PIXELS,
+            max_job_pixels: texture::DEFAULT_MAX_PIXELS,
             max_concurrent_jobs: 1,
             log_json: false,
             token: None,

@@ -237,7 +237,7 @@ fn open_jobs(config: &Config, state: &Arc<AppState>) -> Result<(), ServeError> {
         config
             .cache_dir
             .clone()
-            .unwrap_or_else(octree::defaults::cache_dir)
+            .unwrap_or_else(formats::defaults::cache_dir)
             .join("jobs")
     });
     let limits = jobs::JobLimits {

@@ -4,7 +4,7 @@
 use crate::config::Config;
 use crate::state::{Registry, Served};
 use bytes::Bytes;
-use octree::defaults::default_model;
+use formats::defaults::default_model;
 use octree::model::Stage;
 use octree::Model;
 use serde::{Deserialize, Serialize};
@@ -68,7 +68,7 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
         let cache_dir = config
             .cache_dir
             .clone()
-            .unwrap_or_else(octree::defaults::cache_dir);
+            .unwrap_or_else(formats::defaults::cache_dir);
         return Ok(ModelPlan::Default { cache_dir });
     }
     let mut seen = HashSet::new();

@@ -1,5 +1,5 @@
 //! Batch texture jobs: uploads become durable jobs that run the local texture pipeline
-//! ([`octree::texture::process_bytes`]) on blocking threads, at most `--max-concurrent-jobs` at
+//! ([`texture::process_bytes`]) on blocking threads, at most `--max-concurrent-jobs` at
 //! once, and leave their artifacts in the data directory.
 //!
 //! Layout of `--data-dir`:
@@ -17,7 +17,6 @@ pub mod store;
 
 use crate::state::AppState;
 use octree::spectrum::WavelengthGrid;
-use octree::texture::{TextureError, TextureOptions};
 use octree::Encoding;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -26,6 +25,7 @@ use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use store::{now_ms, Artifact, JobState, Store};
+use texture::{TextureError, TextureOptions};
 use tokio::sync::{mpsc, Semaphore};
 
 /// Job limits, from the configuration.
@@ -393,7 +393,7 @@ async fn run_one(jobs: &Arc<Jobs>, state: &Arc<AppState>, id: &str) {
                 let _ = j.store.set_progress(&jid, f);
             }
         };
-        let report = octree::texture::process_bytes(
+        let report = texture::process_bytes(
             &served.model,
             &bytes,
             &name,
@@ -463,7 +463,7 @@ async fn run_one(jobs: &Arc<Jobs>, state: &Arc<AppState>, id: &str) {
 fn publish(
     jobs: &Jobs,
     id: &str,
-    report: &octree::texture::TextureReport,
+    report: &texture::TextureReport,
     work: &Path,
 ) -> std::io::Result<Vec<Artifact>> {
     let mut artifacts = Vec::new();

@@ -236,7 +236,7 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
         half: q.half.unwrap_or(true),
         exr,
         previews: if previews {
-            list_of(&q.previews, &octree::texture::DEFAULT_PREVIEWS)
+            list_of(&q.previews, &texture::DEFAULT_PREVIEWS)
         } else {
             vec![]
         },
