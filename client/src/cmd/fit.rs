@@ -7,11 +7,11 @@ use clap::Args;
 use octree::colour::Gamut;
 use octree::fit::FitOptions;
 use octree::model::{FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
-use octree::texture::{decode, distinct::distinct, Colours};
 use serde::Deserialize;
 use std::path::Path;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
+use texture::{decode, distinct::distinct, Colours};
 
 /// Options of `uplift fit`.
 #[derive(Args)]

@@ -8,9 +8,9 @@ pub mod texture;
 
 use crate::Failure;
 use anyhow::Context;
+use formats::defaults::{cache_dir, default_model};
+use formats::{builtin, merge, read_path, Constraint, ReadReport};
 use indicatif::{ProgressBar, ProgressStyle};
-use octree::constraints::{builtin, merge, read_path, Constraint, ReadReport};
-use octree::defaults::{cache_dir, default_model};
 use octree::model::{Model, Stage};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

@@ -14,12 +14,12 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use octree::colour::Encoding;
 use octree::spectrum::WavelengthGrid;
-use octree::texture::{
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use texture::{
     process_texture, ExrCompression, TextureError, TextureOptions, TextureReport,
     DEFAULT_MAX_PIXELS,
 };
-use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 
 /// Options of `uplift texture`.
 #[derive(Args)]
@@ -49,7 +49,7 @@ pub struct TextureArgs {
     #[arg(long)]
     heatmap: Option<String>,
     /// Resolution of the sigmoid table fitted for the heat map (2–64; 64 takes ~10 s).
-    #[arg(long, default_value_t = octree::texture::DEFAULT_HEATMAP_RES)]
+    #[arg(long, default_value_t = texture::DEFAULT_HEATMAP_RES)]
     heatmap_res: usize,
     /// Compression of the spectral EXR: piz, zip, zips, rle or none (all lossless).
     #[arg(long, default_value = "piz")]
