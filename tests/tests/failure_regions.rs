@@ -2,9 +2,9 @@
 //! boundary, crowded constraints, true metamers, spectra needing many coefficients, and broken
 //! input. Each case ends in a correct model or a clear error, never a panic or a wrong model.
 
+use formats::{builtin, read_csv, read_path, Constraint};
 use glam::DVec3;
 use octree::colour::{delta_e76, Colorimeter, Illuminant, RgbSpace};
-use octree::constraints::{builtin, read_csv, read_path, Constraint};
 use octree::model::{to_srgb8, FitConfig, Model};
 use octree::spectrum::{wavelength, Samples, N_SAMPLES};
 
@@ -325,7 +325,7 @@ fn empty_and_malformed_files_are_errors() {
 #[test]
 fn full_munsell_atlas_keeps_every_in_gamut_chip() {
     let chips = munsell();
-    let (chips, _) = octree::constraints::merge(vec![(chips, Default::default())]);
+    let (chips, _) = formats::merge(vec![(chips, Default::default())]);
     let model = Model::fit(&FitConfig::default(), &chips, &|_, _, _| {}).unwrap();
     let r = &model.data().report;
     let space = model.space();

@@ -25,7 +25,7 @@ fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let dir = Scratch::new("jobs-model");
-        let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
+        let (all, _) = formats::builtin("tcs").expect("built-in tcs");
         let constraints: Vec<_> = all.into_iter().take(4).collect();
         let config = FitConfig {
             base_depth: 3,
@@ -333,7 +333,7 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     );
     let exr = dir.0.join("back.exr");
     std::fs::write(&exr, &r.body).expect("write exr");
-    let (w, h, lambdas, spectra) = octree::texture::read_spectral_exr(&exr).expect("read exr");
+    let (w, h, lambdas, spectra) = texture::read_spectral_exr(&exr).expect("read exr");
     assert_eq!((w, h, lambdas.len()), (48, 32, N_SAMPLES));
     let decoded = image::load_from_memory(&input).expect("png").to_rgb8();
     for (x, y) in [(0u32, 0u32), (47, 31), (20, 10)] {

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 fn fit_model(dir: &Path) -> PathBuf {
-    let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
+    let (all, _) = formats::builtin("tcs").expect("built-in tcs");
     let constraints: Vec<_> = all.into_iter().take(4).collect();
     let config = FitConfig {
         base_depth: 3,
@@ -171,8 +171,7 @@ fn the_cli_drives_the_service() {
             p.display()
         );
     }
-    let (w, h, _, _) =
-        octree::texture::read_spectral_exr(&out.join("wood.spectral.exr")).expect("exr");
+    let (w, h, _, _) = texture::read_spectral_exr(&out.join("wood.spectral.exr")).expect("exr");
     assert_eq!((w, h), (24, 16));
     let one = dir.0.join("one");
     ok(&uplift(

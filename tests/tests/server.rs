@@ -31,7 +31,7 @@ fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let dir = Scratch::new("server-model");
-        let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
+        let (all, _) = formats::builtin("tcs").expect("built-in tcs");
         let constraints: Vec<_> = all.into_iter().take(4).collect();
         let config = FitConfig {
             base_depth: 3,

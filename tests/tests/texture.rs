@@ -5,10 +5,10 @@
 
 use integration_tests::{binary, tcs_model, text, uplift, Scratch};
 use octree::model::{to_srgb8, Model};
-use octree::texture::read_spectral_exr;
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
+use texture::read_spectral_exr;
 
 /// `uplift query` answers for `lines` (one `r g b` per line) in `encoding`, plus `extra` options.
 fn query(encoding: &str, extra: &[&str], lines: &str) -> Vec<Vec<f32>> {
