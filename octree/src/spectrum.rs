@@ -77,18 +77,26 @@ impl WavelengthGrid {
         Ok(grid)
     }
 
-    /// Parses `start:end:step`.
+    /// Parses `start:end:step` and checks the range.
     pub fn parse(text: &str) -> Result<Self, GridError> {
-        let parts: Vec<&str> = text.split(':').collect();
-        if parts.len() != 3 {
-            return Err(GridError::Syntax(text.to_string()));
-        }
-        let num = |s: &str| {
-            s.trim()
-                .parse::<f64>()
-                .map_err(|_| GridError::Syntax(text.to_string()))
+        let [start, end, step] = Self::parse_numbers(text)?;
+        Self::new(start, end, step)
+    }
+
+    /// Parses `start:end:step` into its three numbers, without checking the range: the one
+    /// parser of the written form ([`WavelengthGrid::parse`] checks the range after it).
+    pub fn parse_numbers(text: &str) -> Result<[f64; 3], GridError> {
+        let syntax = || GridError::Syntax(text.to_string());
+        let mut parts = text.split(':');
+        let mut num = || -> Result<f64, GridError> {
+            let part = parts.next().ok_or_else(syntax)?;
+            part.trim().parse::<f64>().map_err(|_| syntax())
         };
-        Self::new(num(parts[0])?, num(parts[1])?, num(parts[2])?)
+        let numbers = [num()?, num()?, num()?];
+        if parts.next().is_some() {
+            return Err(syntax());
+        }
+        Ok(numbers)
     }
 
     /// Number of samples (the end is included when it falls on the grid, within 1e-9 nm).
@@ -186,6 +194,11 @@ mod tests {
         assert!(WavelengthGrid::parse("400:700:0").is_err());
         assert!(WavelengthGrid::parse("700:400:5").is_err());
         assert!(WavelengthGrid::parse("a:b:c").is_err());
+        assert!(WavelengthGrid::parse("400:700:10:5").is_err());
+        assert_eq!(
+            WavelengthGrid::parse_numbers(" 300 :900:0"),
+            Ok([300.0, 900.0, 0.0])
+        );
         assert_eq!(WavelengthGrid::parse("400:700:10").unwrap().len(), 31);
     }
 
