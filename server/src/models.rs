@@ -192,7 +192,7 @@ pub struct ModelBytes {
     pub constraint_spectra: usize,
     /// Tree topology.
     pub tree_shape: usize,
-    /// Vertex spectra cached in memory (f32, 81 per vertex).
+    /// Vertex spectra cached in memory (16-bit fixed point, 81 per vertex).
     pub cached_spectra: usize,
 }
 

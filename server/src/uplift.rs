@@ -443,8 +443,8 @@ fn uplift_one(
 ) -> octree::Hit {
     let m = &served.model;
     match encoding {
-        RgbEncoding::Linear => m.uplift(c.map(|v| v.clamp(0.0, 1.0)), out),
-        RgbEncoding::Srgb => m.uplift(c.map(|v| Encoding::Srgb.to_linear(v).clamp(0.0, 1.0)), out),
+        RgbEncoding::Linear => m.uplift(Encoding::Linear.rgb_to_linear(c), out),
+        RgbEncoding::Srgb => m.uplift(Encoding::Srgb.rgb_to_linear(c), out),
         RgbEncoding::Srgb8 => m.uplift_srgb8(c.map(|v| v.clamp(0.0, 255.0) as u8), out),
     }
 }

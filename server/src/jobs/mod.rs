@@ -4,7 +4,7 @@
 //!
 //! Layout of `--data-dir`:
 //! - `jobs.sqlite`: the job records ([`store`]);
-//! - `uploads/<id>`: the uploaded bytes (written to `<id>.part`, synced, renamed);
+//! - `uploads/<id>`: the uploaded bytes (written to a hidden `.tmp` file, synced, renamed);
 //! - `work/<id>/`: outputs of a running job (each file written atomically by the pipeline);
 //! - `artifacts/<id>/`: outputs of a finished job (the work directory, renamed when complete);
 //! - `lock`: held while a server uses the directory.
@@ -140,7 +140,10 @@ impl Jobs {
         // Uploads cut short by a crash (never acknowledged to the client).
         if let Ok(entries) = std::fs::read_dir(dir.join("uploads")) {
             for e in entries.flatten() {
-                if e.path().extension().is_some_and(|x| x == "part") {
+                if e.path()
+                    .extension()
+                    .is_some_and(|x| x == "part" || x == "tmp")
+                {
                     let _ = std::fs::remove_file(e.path());
                 }
             }
@@ -189,22 +192,10 @@ impl Jobs {
         self.dir.join("artifacts").join(id)
     }
 
-    /// Writes an upload atomically (temporary file, fsync, rename).
+    /// Writes an upload atomically ([`octree::atomic::write_atomic`]: temporary file, fsync,
+    /// rename, directory fsync).
     pub fn write_upload(&self, id: &str, bytes: &[u8]) -> std::io::Result<()> {
-        use std::io::Write;
-        let path = self.upload_path(id);
-        let tmp = path.with_extension("part");
-        let r = (|| {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(bytes)?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, &path)?;
-            sync_dir(&self.dir.join("uploads"))
-        })();
-        if r.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        r
+        octree::atomic::write_atomic(&self.upload_path(id), bytes)
     }
 
     /// Queues a job (already stored) for a worker.
@@ -251,19 +242,6 @@ impl Jobs {
                 let _ = std::fs::remove_file(self.upload_path(id));
             }
         }
-    }
-}
-
-/// Flushes a directory's entries (after a rename) where the platform allows it.
-fn sync_dir(dir: &Path) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        std::fs::File::open(dir)?.sync_all()
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = dir;
-        Ok(())
     }
 }
 
@@ -483,7 +461,7 @@ fn publish(
         std::fs::remove_dir_all(&dest)?;
     }
     std::fs::rename(work, &dest)?;
-    sync_dir(&jobs.dir.join("artifacts"))?;
+    octree::atomic::sync_dir(&jobs.dir.join("artifacts"))?;
     Ok(artifacts)
 }
 

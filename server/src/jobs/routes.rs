@@ -9,6 +9,7 @@ use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
+use octree::spectrum::WavelengthGrid;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use utoipa::{IntoParams, ToSchema};
@@ -215,20 +216,12 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
     }
     let wavelengths = match &q.wavelengths {
         None => [380.0, 780.0, 5.0],
-        Some(w) => {
-            let parts: Vec<&str> = w.split(':').collect();
-            let nums: Vec<f64> = parts
-                .iter()
-                .filter_map(|p| p.trim().parse::<f64>().ok())
-                .collect();
-            if parts.len() != 3 || nums.len() != 3 {
-                return Err(Problem::invalid(format!(
-                    "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
-                    w.chars().take(40).collect::<String>()
-                )));
-            }
-            [nums[0], nums[1], nums[2]]
-        }
+        Some(w) => WavelengthGrid::parse_numbers(w).map_err(|_| {
+            Problem::invalid(format!(
+                "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
+                w.chars().take(40).collect::<String>()
+            ))
+        })?,
     };
     let params = JobParams {
         encoding: q.encoding.clone(),
