@@ -267,19 +267,9 @@ fn gather_colours(
         let image = decode(&bytes, &path.display().to_string()).map_err(Failure::input)?;
         let palette = distinct(&image.rgb, &|_| {}, &never).map_err(|_| anyhow!("cancelled"))?;
         let enc = image.encoding;
-        match palette.colours {
+        match &palette.colours {
             Colours::U8(v) if enc == octree::Encoding::Srgb => texels8.extend(v),
-            Colours::U8(v) => {
-                linear.extend(v.iter().map(|c| c.map(|x| enc.to_linear(x as f64 / 255.0))))
-            }
-            Colours::U16(v) => linear.extend(
-                v.iter()
-                    .map(|c| c.map(|x| enc.to_linear(x as f64 / 65535.0))),
-            ),
-            Colours::F32(v) => linear.extend(
-                v.iter()
-                    .map(|c| c.map(|x| enc.to_linear((x as f64).clamp(0.0, 1.0)))),
-            ),
+            colours => linear.extend((0..colours.len()).map(|i| colours.linear(i, enc).0)),
         }
     }
     texels8.sort_unstable();

@@ -177,8 +177,7 @@ fn answer(
             model.uplift_srgb8(v.map(|c| c as u8), &mut spectrum)
         }
         Input::Float(enc) => {
-            let lin =
-                check_rgb(v.map(|c| enc.to_linear(c))).map_err(|e| format!("line {n}: {e}"))?;
+            let lin = check_rgb(enc.rgb_to_linear(v)).map_err(|e| format!("line {n}: {e}"))?;
             model.uplift(lin, &mut spectrum)
         }
     };
