@@ -1,7 +1,7 @@
 //! ART-style text entries (the thesis's figure 3.1): `Entry ID :` blocks with samples in `{…}`.
 
 use crate::entry::{
-    at, conclude, parse_number_with_unit, parse_values, regular_grid, skipped, squash, strip_bom,
+    at, conclude, parse_number_with_unit, parse_values, regular_grid, skipped, source_text, squash,
     Item, RawEntry, PERCENT_THRESHOLD,
 };
 use crate::report::{ConstraintError, ReadReport, ReadResult, Skipped};
@@ -167,12 +167,7 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
 /// Samples are divided by the maximum sample value (without one, by 100 if they exceed 1.5).
 /// Optional `End :` and `Number of samples :` fields are checked against the data.
 pub fn read_art(text: &str, source: &str) -> ReadResult {
-    let text = strip_bom(text);
-    if text.trim().is_empty() {
-        return Err(ConstraintError::Empty {
-            file: source.to_string(),
-        });
-    }
+    let text = source_text(text, source)?;
     let malformed = |line: usize, detail: String| ConstraintError::Malformed {
         file: source.to_string(),
         line,

@@ -1,7 +1,7 @@
 //! CSV reader: a header row `name,380,385,…`, then one spectrum per row.
 
 use crate::entry::{
-    at, conclude, detect_percent, parse_number_with_unit, parse_values, skipped, strip_bom, Item,
+    at, conclude, detect_percent, parse_number_with_unit, parse_values, skipped, source_text, Item,
     RawEntry,
 };
 use crate::report::{ConstraintError, ReadReport, ReadResult};
@@ -69,7 +69,8 @@ fn split_csv(line: &str, delim: char) -> Result<Vec<String>, String> {
 /// cells may carry an `nm` unit), then `name,value,value,…` rows. A file whose values exceed 1.5
 /// is in percent and divided by 100 (noted). Blank lines and `#` lines are ignored.
 pub fn read_csv(text: &str, source: &str) -> ReadResult {
-    let text = strip_bom(text);
+    let text = source_text(text, source)?;
+    // Comment lines alone are empty too.
     let empty = || ConstraintError::Empty {
         file: source.to_string(),
     };

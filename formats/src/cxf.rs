@@ -2,9 +2,10 @@
 
 use crate::entry::{
     at, conclude, detect_percent, entry_label, parse_number_with_unit, parse_values, regular_grid,
-    skipped, strip_bom, Item, RawEntry,
+    skipped, source_text, Item, RawEntry,
 };
 use crate::report::{ConstraintError, ReadReport, ReadResult};
+use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
 
 /// A `ReflectanceSpectrum` as written, before its wavelength range is resolved.
@@ -38,7 +39,7 @@ fn line_at(text: &str, pos: u64) -> usize {
 
 /// The attributes of a tag by local name (entities resolved).
 fn xml_attributes(
-    e: &quick_xml::events::BytesStart,
+    e: &BytesStart,
     malformed: &dyn Fn(String) -> ConstraintError,
 ) -> Result<HashMap<String, String>, ConstraintError> {
     let mut out = HashMap::new();
@@ -63,27 +64,71 @@ fn xml_attributes(
 /// whitespace separated, in fraction or percent (detected as for CSV). Objects without a
 /// reflectance spectrum are reported as skipped. Element names are matched without namespace prefix.
 pub fn read_cxf(text: &str, source: &str) -> ReadResult {
-    use quick_xml::events::Event;
-    let text = strip_bom(text);
-    if text.trim().is_empty() {
-        return Err(ConstraintError::Empty {
+    let text = source_text(text, source)?;
+    let mut report = ReadReport::new(source);
+    let doc = walk(text, source)?;
+    if let Some(r) = doc.root.as_deref().filter(|r| *r != "CxF") {
+        report.note(format!(
+            "root element is <{r}>, not <CxF>; read its Object elements anyway"
+        ));
+    }
+    if doc.stray_spectra > 0 {
+        report.note(format!(
+            "ignored {} ReflectanceSpectrum element(s) outside any Object",
+            doc.stray_spectra
+        ));
+    }
+    if doc.objects.is_empty() {
+        return Err(ConstraintError::NoEntries {
             file: source.to_string(),
+            skipped: 0,
+            detail: ": no CxF3 <Object> element found".to_string(),
         });
     }
-    let mut report = ReadReport::new(source);
+    let mut items: Vec<Item> = Vec::new();
+    let mut default_increment = 0usize;
+    for o in &doc.objects {
+        object_items(o, &doc.ranges, &mut items, &mut default_increment);
+    }
+    if default_increment > 0 {
+        report.note(format!(
+            "no Increment given for {default_increment} spectr{}; assumed 10 nm (the CxF3 default)",
+            if default_increment == 1 { "um" } else { "a" }
+        ));
+    }
+    detect_percent(&mut items, &mut report);
+    conclude(items, source, report)
+}
+
+/// `(StartWL, Increment)` of a `ColorSpecification`'s `WavelengthRange`, as written.
+type Range = (Option<String>, Option<String>);
+
+/// What the walk over the XML collected, and the state it keeps while walking.
+#[derive(Default)]
+struct CxfDoc {
+    /// The first element's local name.
+    root: Option<String>,
+    /// Local names of the open elements, innermost last.
+    stack: Vec<String>,
+    /// `Object`s not yet closed, innermost last.
+    open_objects: Vec<CxfObject>,
+    /// Closed `Object`s in document order of their ends.
+    objects: Vec<CxfObject>,
+    /// The open `ReflectanceSpectrum` of an object.
+    spectrum: Option<CxfSpectrum>,
+    /// `Id` of the open `ColorSpecification`.
+    color_spec: Option<String>,
+    /// `ColorSpecification` Id → its `WavelengthRange`.
+    ranges: HashMap<String, Range>,
+    /// `ReflectanceSpectrum` elements outside any `Object`.
+    stray_spectra: usize,
+}
+
+/// Walks the XML events into a [`CxfDoc`]; broken XML is [`ConstraintError::Malformed`].
+fn walk(text: &str, source: &str) -> Result<CxfDoc, ConstraintError> {
     let mut reader = quick_xml::Reader::from_str(text);
     reader.config_mut().trim_text(true);
-
-    let mut stack: Vec<String> = Vec::new();
-    let mut root: Option<String> = None;
-    let mut open_objects: Vec<CxfObject> = Vec::new();
-    let mut objects: Vec<CxfObject> = Vec::new();
-    let mut spectrum: Option<CxfSpectrum> = None;
-    let mut color_spec: Option<String> = None;
-    // ColorSpecification Id → (StartWL, Increment) of its WavelengthRange.
-    let mut ranges: HashMap<String, (Option<String>, Option<String>)> = HashMap::new();
-    let mut stray_spectra = 0usize;
-
+    let mut doc = CxfDoc::default();
     loop {
         let event = reader.read_event();
         let line = line_at(text, reader.buffer_position());
@@ -92,111 +137,29 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
             line,
             detail,
         };
-        let event = match event {
-            Ok(e) => e,
-            Err(err) => {
-                return Err(ConstraintError::Malformed {
-                    file: source.to_string(),
-                    line: line_at(text, reader.error_position()),
-                    detail: format!("XML: {err}"),
-                })
-            }
-        };
-        let (tag, empty) = match &event {
-            Event::Start(t) => (Some(t), false),
-            Event::Empty(t) => (Some(t), true),
-            _ => (None, false),
-        };
-        if let Some(t) = tag {
-            let name = String::from_utf8_lossy(t.local_name().as_ref()).into_owned();
-            if root.is_none() {
-                root = Some(name.clone());
-            }
-            let parent = stack.last().map(String::as_str);
-            match name.as_str() {
-                "Object" => {
-                    let a = xml_attributes(t, &malformed)?;
-                    open_objects.push(CxfObject {
-                        name: a.get("Name").cloned(),
-                        id: a.get("Id").cloned(),
-                        line,
-                        spectra: Vec::new(),
-                        other_values: 0,
-                    });
-                }
-                "ReflectanceSpectrum" if !open_objects.is_empty() => {
-                    let mut a = xml_attributes(t, &malformed)?;
-                    spectrum = Some(CxfSpectrum {
-                        line,
-                        color_spec: a.remove("ColorSpecification"),
-                        start: a.remove("StartWL"),
-                        increment: a.remove("Increment"),
-                        name: a.remove("Name"),
-                        text: String::new(),
-                    });
-                }
-                "ReflectanceSpectrum" => stray_spectra += 1,
-                "ColorSpecification" => {
-                    color_spec = xml_attributes(t, &malformed)?.remove("Id");
-                }
-                "WavelengthRange" => {
-                    if let Some(id) = &color_spec {
-                        let mut a = xml_attributes(t, &malformed)?;
-                        ranges.insert(id.clone(), (a.remove("StartWL"), a.remove("Increment")));
-                    }
-                }
-                _ if parent == Some("ColorValues") => {
-                    if let Some(o) = open_objects.last_mut() {
-                        o.other_values += 1;
-                    }
-                }
-                _ => {}
-            }
-            if empty {
-                close_cxf_element(
-                    &name,
-                    &mut open_objects,
-                    &mut objects,
-                    &mut spectrum,
-                    &mut color_spec,
-                );
-            } else {
-                stack.push(name);
-            }
-            continue;
-        }
+        let event = event.map_err(|err| ConstraintError::Malformed {
+            file: source.to_string(),
+            line: line_at(text, reader.error_position()),
+            detail: format!("XML: {err}"),
+        })?;
         match event {
+            Event::Start(t) => {
+                let name = doc.open(&t, line, &malformed)?;
+                doc.stack.push(name);
+            }
+            Event::Empty(t) => {
+                let name = doc.open(&t, line, &malformed)?;
+                doc.close(&name);
+            }
             Event::End(_) => {
-                if let Some(name) = stack.pop() {
-                    close_cxf_element(
-                        &name,
-                        &mut open_objects,
-                        &mut objects,
-                        &mut spectrum,
-                        &mut color_spec,
-                    );
+                if let Some(name) = doc.stack.pop() {
+                    doc.close(&name);
                 }
             }
-            Event::Text(t) => {
-                if let Some(s) = spectrum.as_mut() {
-                    let decoded = t
-                        .decode()
-                        .map_err(|err| malformed(format!("XML text: {err}")))?;
-                    s.text.push_str(&decoded);
-                    s.text.push(' ');
-                }
-            }
-            Event::CData(t) => {
-                if let Some(s) = spectrum.as_mut() {
-                    let decoded = t
-                        .decode()
-                        .map_err(|err| malformed(format!("XML CDATA: {err}")))?;
-                    s.text.push_str(&decoded);
-                    s.text.push(' ');
-                }
-            }
+            Event::Text(t) => doc.append_text(t.decode(), "XML text", &malformed)?,
+            Event::CData(t) => doc.append_text(t.decode(), "XML CDATA", &malformed)?,
             Event::GeneralRef(r) => {
-                if let Some(s) = spectrum.as_mut() {
+                if let Some(s) = doc.spectrum.as_mut() {
                     let name = r
                         .decode()
                         .map_err(|err| malformed(format!("XML reference: {err}")))?
@@ -215,147 +178,202 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
                 }
             }
             Event::Eof => {
-                if let Some(open) = stack.last() {
+                if let Some(open) = doc.stack.last() {
                     return Err(malformed(format!("unexpected end of file inside <{open}>")));
                 }
-                break;
+                return Ok(doc);
             }
             _ => {}
         }
     }
-    if let Some(r) = root.as_deref().filter(|r| *r != "CxF") {
-        report.note(format!(
-            "root element is <{r}>, not <CxF>; read its Object elements anyway"
-        ));
-    }
-    if stray_spectra > 0 {
-        report.note(format!(
-            "ignored {stray_spectra} ReflectanceSpectrum element(s) outside any Object"
-        ));
-    }
-    if objects.is_empty() {
-        return Err(ConstraintError::NoEntries {
-            file: source.to_string(),
-            skipped: 0,
-            detail: ": no CxF3 <Object> element found".to_string(),
-        });
-    }
-
-    let mut items: Vec<Item> = Vec::new();
-    let mut default_increment = 0usize;
-    for o in &objects {
-        let base = match (&o.name, &o.id) {
-            (Some(n), _) if !n.is_empty() => n.clone(),
-            (_, Some(id)) if !id.is_empty() => format!("Object {id}"),
-            _ => String::new(),
-        };
-        if o.spectra.is_empty() {
-            let why = if o.other_values > 0 {
-                "no ReflectanceSpectrum (only other colour values)"
-            } else {
-                "no ReflectanceSpectrum"
-            };
-            items.push(skipped(
-                entry_label(&base, o.line),
-                format!("{why}{}", at(o.line)),
-            ));
-            continue;
-        }
-        if base.is_empty() {
-            items.push(skipped(
-                format!("line {}", o.line),
-                format!("Object without Name or Id{}", at(o.line)),
-            ));
-            continue;
-        }
-        let several = o.spectra.len() > 1;
-        for (k, s) in o.spectra.iter().enumerate() {
-            let name = if several {
-                let tag = s
-                    .color_spec
-                    .clone()
-                    .or_else(|| s.name.clone())
-                    .unwrap_or_else(|| format!("{}", k + 1));
-                format!("{base} [{tag}]")
-            } else {
-                base.clone()
-            };
-            let l = at(s.line);
-            let range = s.color_spec.as_ref().and_then(|id| ranges.get(id));
-            let start_text = s.start.clone().or_else(|| range.and_then(|r| r.0.clone()));
-            let Some(start_text) = start_text else {
-                items.push(skipped(name, format!("no StartWL (on the spectrum or its ColorSpecification's WavelengthRange){l}")));
-                continue;
-            };
-            let Some(start) = parse_number_with_unit(&start_text) else {
-                items.push(skipped(name, format!("invalid StartWL {start_text:?}{l}")));
-                continue;
-            };
-            let step = match s
-                .increment
-                .clone()
-                .or_else(|| range.and_then(|r| r.1.clone()))
-            {
-                Some(t) => match parse_number_with_unit(&t) {
-                    Some(v) if v > 0.0 => v,
-                    _ => {
-                        items.push(skipped(name, format!("invalid Increment {t:?}{l}")));
-                        continue;
-                    }
-                },
-                None => {
-                    default_increment += 1;
-                    10.0
-                }
-            };
-            let tokens: Vec<&str> = s.text.split_whitespace().collect();
-            if tokens.is_empty() {
-                items.push(skipped(name, format!("no sample values{l}")));
-                continue;
-            }
-            let lambdas = regular_grid(start, step, tokens.len());
-            match parse_values(&tokens, &lambdas, false) {
-                Ok(values) => items.push(Ok(RawEntry {
-                    name,
-                    line: s.line,
-                    lambdas,
-                    values,
-                    scale: 1.0,
-                })),
-                Err(e) => items.push(skipped(name, format!("{e}{l}"))),
-            }
-        }
-    }
-    if default_increment > 0 {
-        report.note(format!(
-            "no Increment given for {default_increment} spectr{}; assumed 10 nm (the CxF3 default)",
-            if default_increment == 1 { "um" } else { "a" }
-        ));
-    }
-    detect_percent(&mut items, &mut report);
-    conclude(items, source, report)
 }
 
-/// Bookkeeping when a CxF element closes.
-fn close_cxf_element(
-    name: &str,
-    open_objects: &mut Vec<CxfObject>,
-    objects: &mut Vec<CxfObject>,
-    spectrum: &mut Option<CxfSpectrum>,
-    color_spec: &mut Option<String>,
-) {
-    match name {
-        "ReflectanceSpectrum" => {
-            if let (Some(s), Some(o)) = (spectrum.take(), open_objects.last_mut()) {
-                o.spectra.push(s);
-            }
+impl CxfDoc {
+    /// Bookkeeping when an element opens (at `line`); returns its local name.
+    fn open(
+        &mut self,
+        t: &BytesStart,
+        line: usize,
+        malformed: &dyn Fn(String) -> ConstraintError,
+    ) -> Result<String, ConstraintError> {
+        let name = String::from_utf8_lossy(t.local_name().as_ref()).into_owned();
+        if self.root.is_none() {
+            self.root = Some(name.clone());
         }
-        "Object" => {
-            if let Some(o) = open_objects.pop() {
-                objects.push(o);
+        let parent = self.stack.last().map(String::as_str);
+        match name.as_str() {
+            "Object" => {
+                let a = xml_attributes(t, malformed)?;
+                self.open_objects.push(CxfObject {
+                    name: a.get("Name").cloned(),
+                    id: a.get("Id").cloned(),
+                    line,
+                    spectra: Vec::new(),
+                    other_values: 0,
+                });
             }
+            "ReflectanceSpectrum" if !self.open_objects.is_empty() => {
+                let mut a = xml_attributes(t, malformed)?;
+                self.spectrum = Some(CxfSpectrum {
+                    line,
+                    color_spec: a.remove("ColorSpecification"),
+                    start: a.remove("StartWL"),
+                    increment: a.remove("Increment"),
+                    name: a.remove("Name"),
+                    text: String::new(),
+                });
+            }
+            "ReflectanceSpectrum" => self.stray_spectra += 1,
+            "ColorSpecification" => {
+                self.color_spec = xml_attributes(t, malformed)?.remove("Id");
+            }
+            "WavelengthRange" => {
+                if let Some(id) = &self.color_spec {
+                    let mut a = xml_attributes(t, malformed)?;
+                    self.ranges
+                        .insert(id.clone(), (a.remove("StartWL"), a.remove("Increment")));
+                }
+            }
+            _ if parent == Some("ColorValues") => {
+                if let Some(o) = self.open_objects.last_mut() {
+                    o.other_values += 1;
+                }
+            }
+            _ => {}
         }
-        "ColorSpecification" => *color_spec = None,
-        _ => {}
+        Ok(name)
     }
+
+    /// Bookkeeping when an element closes.
+    fn close(&mut self, name: &str) {
+        match name {
+            "ReflectanceSpectrum" => {
+                if let (Some(s), Some(o)) = (self.spectrum.take(), self.open_objects.last_mut()) {
+                    o.spectra.push(s);
+                }
+            }
+            "Object" => {
+                if let Some(o) = self.open_objects.pop() {
+                    self.objects.push(o);
+                }
+            }
+            "ColorSpecification" => self.color_spec = None,
+            _ => {}
+        }
+    }
+
+    /// Appends decoded character data (and a space) to the open spectrum's text; outside a
+    /// spectrum it is ignored, undecodable text inside one is malformed.
+    fn append_text<E: std::fmt::Display>(
+        &mut self,
+        decoded: Result<std::borrow::Cow<'_, str>, E>,
+        what: &str,
+        malformed: &dyn Fn(String) -> ConstraintError,
+    ) -> Result<(), ConstraintError> {
+        if let Some(s) = self.spectrum.as_mut() {
+            let decoded = decoded.map_err(|err| malformed(format!("{what}: {err}")))?;
+            s.text.push_str(&decoded);
+            s.text.push(' ');
+        }
+        Ok(())
+    }
+}
+
+/// The entries of one object: one per spectrum, or why it gives none. Counts the spectra that
+/// fall back to the default increment.
+fn object_items(
+    o: &CxfObject,
+    ranges: &HashMap<String, Range>,
+    items: &mut Vec<Item>,
+    default_increment: &mut usize,
+) {
+    let base = match (&o.name, &o.id) {
+        (Some(n), _) if !n.is_empty() => n.clone(),
+        (_, Some(id)) if !id.is_empty() => format!("Object {id}"),
+        _ => String::new(),
+    };
+    if o.spectra.is_empty() {
+        let why = if o.other_values > 0 {
+            "no ReflectanceSpectrum (only other colour values)"
+        } else {
+            "no ReflectanceSpectrum"
+        };
+        items.push(skipped(
+            entry_label(&base, o.line),
+            format!("{why}{}", at(o.line)),
+        ));
+        return;
+    }
+    if base.is_empty() {
+        items.push(skipped(
+            format!("line {}", o.line),
+            format!("Object without Name or Id{}", at(o.line)),
+        ));
+        return;
+    }
+    let several = o.spectra.len() > 1;
+    for (k, s) in o.spectra.iter().enumerate() {
+        let name = if several {
+            let tag = s
+                .color_spec
+                .clone()
+                .or_else(|| s.name.clone())
+                .unwrap_or_else(|| format!("{}", k + 1));
+            format!("{base} [{tag}]")
+        } else {
+            base.clone()
+        };
+        let range = s.color_spec.as_ref().and_then(|id| ranges.get(id));
+        items.push(
+            spectrum_entry(s, name.clone(), range, default_increment).map_err(|reason| {
+                crate::report::Skipped {
+                    entry: name,
+                    reason: format!("{reason}{}", at(s.line)),
+                }
+            }),
+        );
+    }
+}
+
+/// One spectrum's numbers at its wavelengths (its own `StartWL`/`Increment`, else its
+/// `ColorSpecification`'s range, else a 10 nm increment), or why it cannot be used.
+fn spectrum_entry(
+    s: &CxfSpectrum,
+    name: String,
+    range: Option<&Range>,
+    default_increment: &mut usize,
+) -> Result<RawEntry, String> {
+    let start_text = s.start.clone().or_else(|| range.and_then(|r| r.0.clone()));
+    let start_text = start_text.ok_or_else(|| {
+        "no StartWL (on the spectrum or its ColorSpecification's WavelengthRange)".to_string()
+    })?;
+    let start = parse_number_with_unit(&start_text)
+        .ok_or_else(|| format!("invalid StartWL {start_text:?}"))?;
+    let step = match s
+        .increment
+        .clone()
+        .or_else(|| range.and_then(|r| r.1.clone()))
+    {
+        Some(t) => match parse_number_with_unit(&t) {
+            Some(v) if v > 0.0 => v,
+            _ => return Err(format!("invalid Increment {t:?}")),
+        },
+        None => {
+            *default_increment += 1;
+            10.0
+        }
+    };
+    let tokens: Vec<&str> = s.text.split_whitespace().collect();
+    if tokens.is_empty() {
+        return Err("no sample values".to_string());
+    }
+    let lambdas = regular_grid(start, step, tokens.len());
+    let values = parse_values(&tokens, &lambdas, false)?;
+    Ok(RawEntry {
+        name,
+        line: s.line,
+        lambdas,
+        values,
+        scale: 1.0,
+    })
 }

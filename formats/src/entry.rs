@@ -237,6 +237,19 @@ pub(crate) fn conclude(items: Vec<Item>, file: &str, mut report: ReadReport) -> 
     Ok((out, report))
 }
 
+/// The text a reader starts from: its byte-order mark stripped; whitespace alone is
+/// [`ConstraintError::Empty`].
+pub(crate) fn source_text<'a>(text: &'a str, source: &str) -> Result<&'a str, ConstraintError> {
+    let text = strip_bom(text);
+    if text.trim().is_empty() {
+        return Err(ConstraintError::Empty {
+            file: source.to_string(),
+        });
+    }
+    Ok(text)
+}
+
+/// `text` without a leading byte-order mark.
 pub(crate) fn strip_bom(text: &str) -> &str {
     text.strip_prefix('\u{feff}').unwrap_or(text)
 }

@@ -35,15 +35,8 @@ fn art_resamples_other_grids_and_checks_counts() {
         "{}",
         c[0].reflectance[1]
     );
-    let reason = |e: &str| {
-        r.skipped
-            .iter()
-            .find(|s| s.entry == e)
-            .map(|s| s.reason.clone())
-            .unwrap()
-    };
-    assert!(reason("short").contains("wrong sample count"), "{r:?}");
-    assert!(reason("counted").contains("Number of samples"), "{r:?}");
+    assert_skipped(&r, "short", &["wrong sample count"]);
+    assert_skipped(&r, "counted", &["Number of samples"]);
 }
 
 #[test]
@@ -71,37 +64,21 @@ fn art_skips_bad_entries() {
     let (c, r) = read_art(&text, "bad.txt").unwrap();
     assert_eq!(c.len(), 1, "{r:?}");
     assert_eq!(c[0].reflectance, [0.4; N_SAMPLES]);
-    let reason = |e: &str| {
-        r.skipped
-            .iter()
-            .find(|s| s.entry == e)
-            .map(|s| s.reason.clone())
-            .unwrap()
-    };
+    assert_skipped(&r, "nan", &["non-finite", "400 nm"]);
+    assert_skipped(&r, "neg", &["-0.05", "385 nm"]);
+    assert_skipped(&r, "bright", &["110", "780 nm"]);
     assert!(
-        reason("nan").contains("non-finite") && reason("nan").contains("400 nm"),
+        reason(&r, "ok").starts_with("duplicate name, first at line 1"),
         "{r:?}"
     );
     assert!(
-        reason("neg").contains("-0.05") && reason("neg").contains("385 nm"),
+        reason(&r, "dots").contains("non-numeric") && reason(&r, "dots").contains("\"...\""),
         "{r:?}"
     );
-    assert!(
-        reason("bright").contains("110") && reason("bright").contains("780 nm"),
-        "{r:?}"
-    );
-    assert!(
-        reason("ok").starts_with("duplicate name, first at line 1"),
-        "{r:?}"
-    );
-    assert!(
-        reason("dots").contains("non-numeric") && reason("dots").contains("\"...\""),
-        "{r:?}"
-    );
-    assert!(reason("emit").contains("not a reflectance"), "{r:?}");
-    assert!(reason("nomax").contains("Maximum sample value"), "{r:?}");
-    assert!(reason("nostart").contains("Start"), "{r:?}");
-    assert!(reason("nodata").contains("no sample data"), "{r:?}");
+    assert_skipped(&r, "emit", &["not a reflectance"]);
+    assert_skipped(&r, "nomax", &["Maximum sample value"]);
+    assert_skipped(&r, "nostart", &["Start"]);
+    assert_skipped(&r, "nodata", &["no sample data"]);
     assert_eq!(r.skipped.len(), 9);
 }
 

@@ -89,32 +89,13 @@ fn csv_skips_nan_negative_too_bright_and_wrong_count() {
     let (c, r) = read_csv(&text, "bad.csv").unwrap();
     let names: Vec<&str> = c.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(names, ["good", "slightly"]);
-    let reason = |e: &str| {
-        r.skipped
-            .iter()
-            .find(|s| s.entry == e)
-            .map(|s| s.reason.clone())
-            .unwrap()
-    };
-    assert!(
-        reason("nan").contains("non-finite") && reason("nan").contains("550 nm"),
-        "{r:?}"
-    );
-    assert!(
-        reason("neg").contains("-0.2") && reason("neg").contains("390 nm"),
-        "{r:?}"
-    );
-    assert!(
-        reason("bright").contains("1.3") && reason("bright").contains("780 nm"),
-        "{r:?}"
-    );
-    assert!(reason("short").contains("wrong sample count"), "{r:?}");
-    assert!(
-        reason("text").contains("non-numeric") && reason("text").contains("380 nm"),
-        "{r:?}"
-    );
-    assert!(reason("empty").contains("empty value at 380 nm"), "{r:?}");
-    assert!(reason("line 10").contains("empty name"), "{r:?}");
+    assert_skipped(&r, "nan", &["non-finite", "550 nm"]);
+    assert_skipped(&r, "neg", &["-0.2", "390 nm"]);
+    assert_skipped(&r, "bright", &["1.3", "780 nm"]);
+    assert_skipped(&r, "short", &["wrong sample count"]);
+    assert_skipped(&r, "text", &["non-numeric", "380 nm"]);
+    assert_skipped(&r, "empty", &["empty value at 380 nm"]);
+    assert_skipped(&r, "line 10", &["empty name"]);
     assert_eq!(r.read, 2);
     assert_eq!(r.skipped.len(), 7);
     assert_eq!(c[1].reflectance[0], 0.0);

@@ -63,31 +63,12 @@ fn cxf_percent_bad_values_and_several_spectra() {
     assert_eq!(names, ["pct", "two [CS_M0]", "two [CS_5]"], "{r:?}");
     assert_eq!(c[0].reflectance, [0.45; N_SAMPLES]);
     assert!(r.notes.iter().any(|n| n.contains("percent")), "{r:?}");
-    let reason = |e: &str| {
-        r.skipped
-            .iter()
-            .find(|s| s.entry == e)
-            .map(|s| s.reason.clone())
-            .unwrap()
-    };
-    assert!(
-        reason("nan").contains("non-finite") && reason("nan").contains("580 nm"),
-        "{r:?}"
-    );
-    assert!(
-        reason("bright").contains("150") && reason("bright").contains("410 nm"),
-        "{r:?}"
-    );
-    assert!(
-        reason("short").contains("wrong sample count") && reason("short").contains("380-680"),
-        "{r:?}"
-    );
-    assert!(reason("pct").starts_with("duplicate name"), "{r:?}");
-    assert!(reason("nostart").contains("StartWL"), "{r:?}");
-    assert!(
-        reason("word").contains("non-numeric") && reason("word").contains("380 nm"),
-        "{r:?}"
-    );
+    assert_skipped(&r, "nan", &["non-finite", "580 nm"]);
+    assert_skipped(&r, "bright", &["150", "410 nm"]);
+    assert_skipped(&r, "short", &["wrong sample count", "380-680"]);
+    assert!(reason(&r, "pct").starts_with("duplicate name"), "{r:?}");
+    assert_skipped(&r, "nostart", &["StartWL"]);
+    assert_skipped(&r, "word", &["non-numeric", "380 nm"]);
 }
 
 #[test]

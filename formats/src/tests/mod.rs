@@ -1,5 +1,6 @@
 //! Tests of the readers, the built-in sets and merging, with the fixtures they share.
 
+use crate::ReadReport;
 use octree::spectrum::{wavelengths, N_SAMPLES};
 
 mod art;
@@ -97,4 +98,21 @@ pub(crate) fn cxf_object(name: &str, attrs: &str, values: &[f64]) -> String {
 "#,
         v.join(" ")
     )
+}
+
+/// Why entry `entry` was skipped (panics when it was not).
+pub(crate) fn reason(r: &ReadReport, entry: &str) -> String {
+    match r.skipped.iter().find(|s| s.entry == entry) {
+        Some(s) => s.reason.clone(),
+        None => panic!("{entry} was not skipped: {r:?}"),
+    }
+}
+
+/// Asserts that entry `entry` was skipped for a reason containing every one of `parts`.
+pub(crate) fn assert_skipped(r: &ReadReport, entry: &str, parts: &[&str]) {
+    let why = reason(r, entry);
+    assert!(
+        parts.iter().all(|p| why.contains(p)),
+        "{entry}: {why:?} lacks one of {parts:?}: {r:?}"
+    );
 }
