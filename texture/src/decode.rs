@@ -416,12 +416,7 @@ fn decode_exr(bytes: &[u8], name: &str, w: u32, h: u32) -> Result<DecodedImage, 
             message: "deep OpenEXR data".into(),
         });
     }
-    let names: Vec<String> = header
-        .channels
-        .list
-        .iter()
-        .map(|c| c.name.to_string())
-        .collect();
+    let names = channel_names(header);
     for c in ["R", "G", "B"] {
         if !names.iter().any(|n| n == c) {
             return Err(TextureError::Unsupported {
@@ -490,4 +485,14 @@ fn decode_exr(bytes: &[u8], name: &str, w: u32, h: u32) -> Result<DecodedImage, 
         alpha: px.alpha.map(Interleaved::F32),
         encoding: octree::colour::Encoding::Linear,
     })
+}
+
+/// The channel names of an OpenEXR header, in their stored order.
+pub fn channel_names(header: &exr::meta::header::Header) -> Vec<String> {
+    header
+        .channels
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect()
 }

@@ -82,21 +82,9 @@ pub fn process_texture(
         path: input.to_path_buf(),
         source: e,
     })?;
-    let stem = input
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
     let read_s = t.elapsed().as_secs_f64();
-    let mut r = process_named(
-        model,
-        &bytes,
-        &input.display().to_string(),
-        &stem,
-        out_dir,
-        opts,
-        progress,
-        cancel,
-    )?;
+    let name = input.display().to_string();
+    let mut r = process_bytes(model, &bytes, &name, out_dir, opts, progress, cancel)?;
     r.timings.decode_s += read_s;
     Ok(r)
 }
@@ -112,34 +100,20 @@ pub fn process_bytes(
     progress: &(dyn Fn(&str, f64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<TextureReport, TextureError> {
+    plan(opts)?;
+    let t = Instant::now();
+    progress("decode", 0.0);
+    let image = decode_limited(bytes, name_hint, opts.max_pixels)?;
+    let decode_s = t.elapsed().as_secs_f64();
+    check_cancel(cancel)?;
+    progress("decode", 0.1);
     let stem = Path::new(name_hint)
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    process_named(
-        model, bytes, name_hint, &stem, out_dir, opts, progress, cancel,
-    )
-}
-
-#[allow(clippy::too_many_arguments)]
-fn process_named(
-    model: &Model,
-    bytes: &[u8],
-    name: &str,
-    stem: &str,
-    out_dir: &Path,
-    opts: &TextureOptions,
-    progress: &(dyn Fn(&str, f64) + Sync),
-    cancel: &AtomicBool,
-) -> Result<TextureReport, TextureError> {
-    plan(opts)?;
-    let t = Instant::now();
-    progress("decode", 0.0);
-    let image = decode_limited(bytes, name, opts.max_pixels)?;
-    let decode_s = t.elapsed().as_secs_f64();
-    check_cancel(cancel)?;
-    progress("decode", 0.1);
-    let mut r = process_decoded(model, &image, name, stem, out_dir, opts, progress, cancel)?;
+    let mut r = process_decoded(
+        model, &image, name_hint, &stem, out_dir, opts, progress, cancel,
+    )?;
     r.timings.decode_s = decode_s;
     Ok(r)
 }

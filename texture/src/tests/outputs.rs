@@ -1,0 +1,224 @@
+//! What is written: the spectral EXR, previews, alpha, the memory budget.
+
+use super::*;
+
+#[test]
+fn spectral_exr_has_layout_channels_and_the_model_spectra() {
+    let dir = Dir::new("exr");
+    let (w, h, d) = test_rgb8();
+    let input = dir.0.join("tex.png");
+    std::fs::write(&input, png(w, h, &d, image::ExtendedColorType::Rgb8)).unwrap();
+    let out = dir.0.join("out");
+    let never = AtomicBool::new(false);
+    let r = process_texture(model(), &input, &out, &quick(), &no_progress, &never).unwrap();
+    assert_eq!(
+        (r.width, r.height, r.pixels, r.distinct_colours),
+        (16, 8, 128, 32)
+    );
+    assert_eq!(r.outputs.len(), 4);
+    assert_eq!(r.encoding, Encoding::Srgb);
+    let exr = out.join("tex.spectral.exr");
+    assert!(r.outputs.contains(&exr));
+
+    let meta = exr::meta::MetaData::read_from_file(&exr, false).unwrap();
+    let header = &meta.headers[0];
+    let names = decode::channel_names(header);
+    assert!(names.contains(&"M00.550,000000nm".to_string()), "{names:?}");
+    assert!(names.contains(&"M00.380,000000nm".to_string()));
+    assert!(names.contains(&"M00.780,000000nm".to_string()));
+    for c in ["R", "G", "B"] {
+        assert!(names.contains(&c.to_string()));
+    }
+    assert!(!names.contains(&"A".to_string()));
+    assert_eq!(names.len(), 81 + 3);
+    let version = header
+        .own_attributes
+        .other
+        .get(&exr::prelude::Text::from("spectralLayoutVersion"));
+    assert!(matches!(version, Some(exr::prelude::AttributeValue::Text(t)) if t == "1.0"));
+    assert!(header
+        .channels
+        .list
+        .iter()
+        .all(|c| c.sample_type == exr::prelude::SampleType::F16));
+
+    let (rw, rh, wl, spectra) = read_spectral_exr(&exr).unwrap();
+    assert_eq!((rw, rh), (16, 8));
+    assert_eq!(wl.len(), 81);
+    assert_eq!(wl[34], 550.0);
+    let mut s = [0f32; N_SAMPLES];
+    for p in [0usize, 5, 17, 127] {
+        let q = [d[3 * p], d[3 * p + 1], d[3 * p + 2]];
+        model().uplift_srgb8(q, &mut s);
+        let err = s
+            .iter()
+            .zip(&spectra[p])
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(err < 1e-3, "texel {p}: {err}");
+    }
+    // No temporary files left behind.
+    assert!(std::fs::read_dir(&out).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with('.')));
+}
+
+#[test]
+fn float_bands_and_other_grids() {
+    let dir = Dir::new("grid");
+    let (w, h, d) = test_rgb8();
+    let bytes = png(w, h, &d, image::ExtendedColorType::Rgb8);
+    let opts = TextureOptions {
+        half: false,
+        wavelengths: WavelengthGrid::parse("400:700:10").unwrap(),
+        previews: vec![],
+        ..quick()
+    };
+    let never = AtomicBool::new(false);
+    let r = process_bytes(
+        model(),
+        &bytes,
+        "g.png",
+        &dir.0,
+        &opts,
+        &no_progress,
+        &never,
+    )
+    .unwrap();
+    assert_eq!(r.outputs, vec![dir.0.join("g.spectral.exr")]);
+    let (_, _, wl, spectra) = read_spectral_exr(&r.outputs[0]).unwrap();
+    assert_eq!(wl.len(), 31);
+    assert_eq!((wl[0], wl[30]), (400.0, 700.0));
+    let mut s = [0f32; N_SAMPLES];
+    model().uplift_srgb8([d[0], d[1], d[2]], &mut s);
+    for (k, &l) in wl.iter().enumerate() {
+        assert!((octree::spectrum::sample_at(&s, l) - spectra[0][k]).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn d65_preview_reproduces_the_input_and_others_differ() {
+    let dir = Dir::new("preview");
+    // Moderate colours a valid reflectance can reach exactly, plus grey ramp ends.
+    let (w, h) = (8u32, 4u32);
+    let mut d = vec![];
+    for i in 0..w * h {
+        let i = i as u8;
+        d.extend_from_slice(&[20 + 7 * i, 200 - 5 * i, 60 + 3 * (i % 11)]);
+    }
+    d[..3].copy_from_slice(&[0, 0, 0]);
+    d[3..6].copy_from_slice(&[255, 255, 255]);
+    let bytes = png(w, h, &d, image::ExtendedColorType::Rgb8);
+    let never = AtomicBool::new(false);
+    let opts = TextureOptions {
+        spectral_exr: false,
+        ..quick()
+    };
+    let r = process_bytes(
+        model(),
+        &bytes,
+        "p.png",
+        &dir.0,
+        &opts,
+        &no_progress,
+        &never,
+    )
+    .unwrap();
+    assert_eq!(dir.files(), vec!["p.A.png", "p.D65.png", "p.F11.png"]);
+    assert_eq!(r.outputs.len(), 3);
+    let d65 = image::open(dir.0.join("p.D65.png")).unwrap().to_rgb8();
+    assert_eq!(d65.dimensions(), (w, h));
+    let worst = d65
+        .as_raw()
+        .iter()
+        .zip(&d)
+        .map(|(a, b)| (*a as i32 - *b as i32).abs())
+        .max()
+        .unwrap();
+    assert!(worst <= 1, "D65 preview off by {worst}");
+    let a = image::open(dir.0.join("p.A.png")).unwrap().to_rgb8();
+    // White stays white under every light (adapted); coloured texels shift somewhat.
+    assert_eq!(&a.as_raw()[3..6], &[255, 255, 255]);
+    assert_ne!(a.as_raw(), d65.as_raw());
+}
+
+#[test]
+fn alpha_passes_through_to_every_output() {
+    let dir = Dir::new("alpha");
+    let (w, h) = (4u32, 3u32);
+    let mut d = vec![];
+    for i in 0..w * h {
+        d.extend_from_slice(&[100, 50 + 10 * i as u8, 30, (i * 20) as u8]);
+    }
+    let bytes = png(w, h, &d, image::ExtendedColorType::Rgba8);
+    let never = AtomicBool::new(false);
+    let opts = TextureOptions {
+        heatmap: Some("FL11".into()),
+        heatmap_res: 6,
+        ..quick()
+    };
+    let r = process_bytes(
+        model(),
+        &bytes,
+        "a.png",
+        &dir.0,
+        &opts,
+        &no_progress,
+        &never,
+    )
+    .unwrap();
+    assert!(r.alpha);
+    assert_eq!(r.outputs.len(), 5);
+    for o in &r.outputs[1..] {
+        let img = image::open(o).unwrap().to_rgba8();
+        let alpha: Vec<u8> = img.pixels().map(|p| p.0[3]).collect();
+        let want: Vec<u8> = d.chunks(4).map(|p| p[3]).collect();
+        assert_eq!(alpha, want, "{}", o.display());
+    }
+    let img = exr::prelude::read_first_flat_layer_from_file(&r.outputs[0]).unwrap();
+    let a = img
+        .layer_data
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name.to_string() == "A")
+        .expect("A channel");
+    for (i, p) in d.chunks(4).enumerate() {
+        let v = a.sample_data.value_by_flat_index(i).to_f32();
+        assert!((v - p[3] as f32 / 255.0).abs() < 1e-3);
+    }
+    let hm = r.heatmap.expect("heat map report");
+    assert_eq!(hm.illuminant, "F11");
+    assert!(hm.mean >= 0.0 && hm.max >= hm.mean && hm.max.is_finite());
+    assert!(r
+        .outputs
+        .iter()
+        .any(|o| o.ends_with("a.delta-e2000-F11.png")));
+}
+
+#[test]
+fn spectra_beyond_the_memory_budget_are_computed_per_pixel_alike() {
+    let dir = Dir::new("budget");
+    let (w, h, d) = test_rgb8();
+    let bytes = png(w, h, &d, image::ExtendedColorType::Rgb8);
+    let never = AtomicBool::new(false);
+    let mut outs = vec![];
+    for (budget, half) in [(None, true), (Some(0), true), (Some(0), false)] {
+        TEST_BUDGET.with(|b| b.set(budget));
+        let opts = TextureOptions {
+            half,
+            previews: vec![],
+            ..quick()
+        };
+        let name = format!("b{}{}.png", budget.is_some() as u8, half as u8);
+        let r = process_bytes(model(), &bytes, &name, &dir.0, &opts, &no_progress, &never).unwrap();
+        outs.push(read_spectral_exr(&r.outputs[0]).unwrap().3);
+    }
+    TEST_BUDGET.with(|b| b.set(None));
+    assert_eq!(outs[0], outs[1], "table and per-pixel paths agree exactly");
+    for (a, b) in outs[0].iter().flatten().zip(outs[2].iter().flatten()) {
+        assert!((a - b).abs() < 1e-3);
+    }
+}
