@@ -84,7 +84,7 @@ impl Sigmoid {
     /// Black and white get `c₂ = ∓f64::MAX`, which both [`Sigmoid::eval`] and
     /// [`SigmoidTable::eval_into`] map to exactly 0 and 1 (rgb2spec uses ∓8192 for its `f32` eval).
     pub fn constant(v: f64) -> Sigmoid {
-        let v = v.max(0.0).min(1.0);
+        let v = unit(v);
         let c2 = if v <= 0.0 {
             -f64::MAX
         } else if v >= 1.0 {
@@ -157,10 +157,22 @@ fn smoothstep(x: f64) -> f64 {
 ///
 /// Uses `q = 1/√(1 + x²)` and `S(−|x|) = ½ q² / (1 + |x| q)` (no cancellation in the dark tail);
 /// `x` is clamped to `±f32::MAX` (NaN → −MAX), so ±∞ gives exactly 0 or 1 and nothing is NaN.
+/// `v` clamped to `[0, 1]`, NaN → 0.
+#[inline]
+fn unit(v: f64) -> f64 {
+    if v.is_nan() {
+        0.0
+    } else {
+        v.clamp(0.0, 1.0)
+    }
+}
+
 #[inline]
 fn eval_f32(c: [f32; 3], t: &[f32; N_SAMPLES], out: &mut [f32; N_SAMPLES]) {
     let [c0, c1, c2] = c;
     for (o, &t) in out.iter_mut().zip(t) {
+        // Not `clamp`: NaN must become -f32::MAX (dark), which `clamp` would keep as NaN.
+        #[allow(clippy::manual_clamp)]
         let x = ((c0 * t + c1) * t + c2).max(-f32::MAX).min(f32::MAX);
         let q = 1.0 / (1.0 + x * x).sqrt();
         let dark = 0.5 * q * q / (1.0 + x.abs() * q);
@@ -245,9 +257,9 @@ impl SigmoidTable {
                 let mut out = vec![([0.0; 3], f64::INFINITY); res];
                 let start = res / 5;
                 let mut prior = [0.0; 3];
-                for k in start..res {
-                    out[k] = fit(k, prior);
-                    prior = out[k].0;
+                for (k, o) in out.iter_mut().enumerate().skip(start) {
+                    *o = fit(k, prior);
+                    prior = o.0;
                 }
                 prior = [0.0; 3];
                 for k in (0..=start).rev() {
@@ -309,7 +321,7 @@ impl SigmoidTable {
     /// they come out exact and `z = 0` (only black) never reaches the table; everything else is the
     /// trilinear lookup. No allocation.
     pub fn coefficients(&self, rgb: [f64; 3]) -> [f64; 3] {
-        let rgb = rgb.map(|v| v.max(0.0).min(1.0));
+        let rgb = rgb.map(unit);
         if rgb[0] == rgb[1] && rgb[1] == rgb[2] {
             return Sigmoid::constant(rgb[0]).c;
         }
@@ -492,11 +504,8 @@ mod tests {
             let s = Sigmoid {
                 c: c.map(|v| v as f64),
             };
-            for i in 0..N_SAMPLES {
-                assert!(
-                    (out[i] as f64 - s.eval(wavelength(i))).abs() < 1e-5,
-                    "{c:?} {i}"
-                );
+            for (i, &o) in out.iter().enumerate() {
+                assert!((o as f64 - s.eval(wavelength(i))).abs() < 1e-5, "{c:?} {i}");
             }
         }
     }

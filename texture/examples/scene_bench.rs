@@ -3,7 +3,7 @@
 //! the Munsell atlas. Prints fit time, file size and cache size of both, and checks that every
 //! texel uplifts to the same spectrum from both.
 //!
-//! `cargo run --release -p octree --example scene_bench [OUT.png]`
+//! `cargo run --release -p texture --example scene_bench [OUT.png]`
 
 use formats::{builtin, merge};
 use octree::model::{FitConfig, Model, OutsidePolicy, Scene};
