@@ -91,7 +91,7 @@ def server_flags():
     token = re.search(r'TOKEN_ENV:\s*&str\s*=\s*"(\w+)"', text)
     if token:
         envs.add(token.group(1))
-    envs.add("UPLIFT_CACHE_DIR")  # also read by octree::defaults::cache_dir
+    envs.add("UPLIFT_CACHE_DIR")  # also read by formats::defaults::cache_dir
     if not flags:
         fail("server/src/config.rs", "found no #[arg(long ...)] flags")
     global DEFAULT_DRAIN_S
