@@ -6,9 +6,9 @@
 //! lone chip returns. The figures are those of `uplift eval` (the same [`robustness`] harness),
 //! under FL11 (ΔE76); the thresholds are the product's targets.
 
+use formats::{builtin, merge, Constraint};
 use glam::DVec3;
 use octree::colour::{check_rgb, delta_e2000, delta_e76, Colorimeter, Illuminant, RgbSpace};
-use octree::constraints::{builtin, merge, Constraint};
 use octree::evaluate::{continuity, reproduction, robustness, round_trip, Robustness, Target};
 use octree::family::Family;
 use octree::model::{FitConfig, Model};
