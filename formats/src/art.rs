@@ -32,9 +32,9 @@ pub(crate) fn art_key_value(line: &str) -> Option<(String, &str)> {
     Some((squash(k), v.trim()))
 }
 
-/// Turns one block into numbers at its wavelengths, or the reason it cannot be used.
+/// Turns one block into numbers at its wavelengths, or the reason it cannot be used (the
+/// caller adds the line).
 fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> {
-    let l = at(b.line);
     let kind = b
         .fields
         .iter()
@@ -43,7 +43,7 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
         .find(|v| squash(v).contains("spectrum"));
     if let Some(kind) = kind {
         if !squash(kind).contains("reflect") {
-            return Err(format!("not a reflectance spectrum (Type: {kind}){l}"));
+            return Err(format!("not a reflectance spectrum (Type: {kind})"));
         }
     }
     if b.fields
@@ -51,19 +51,19 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
         .any(|(k, v, _)| k == "type" && squash(v) == "irregular")
     {
         return Err(format!(
-            "irregular sampling is not supported (give Start and Increment){l}"
+            "irregular sampling is not supported (give Start and Increment)"
         ));
     }
     let number = |key: &str, label: &str| -> Result<f64, String> {
         let v = b
             .field(key)
-            .ok_or_else(|| format!("no `{label} :` field{l}"))?;
-        parse_number_with_unit(v).ok_or_else(|| format!("invalid {label} {v:?}{l}"))
+            .ok_or_else(|| format!("no `{label} :` field"))?;
+        parse_number_with_unit(v).ok_or_else(|| format!("invalid {label} {v:?}"))
     };
     let start = number("start", "Start")?;
     let step = number("increment", "Increment")?;
     if step <= 0.0 {
-        return Err(format!("invalid Increment {step} (must be > 0){l}"));
+        return Err(format!("invalid Increment {step} (must be > 0)"));
     }
     let max_sample = match b.field("maximumsamplevalue") {
         None => None,
@@ -71,20 +71,18 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
             Some(m) if m > 0.0 => Some(m),
             _ => {
                 return Err(format!(
-                    "invalid Maximum sample value {v:?} (must be a number > 0){l}"
+                    "invalid Maximum sample value {v:?} (must be a number > 0)"
                 ))
             }
         },
     };
     if b.extra_data {
-        return Err(format!(
-            "more than one sample data block between {{ and }}{l}"
-        ));
+        return Err(format!("more than one sample data block between {{ and }}"));
     }
     let (data, _) = b
         .data
         .as_ref()
-        .ok_or_else(|| format!("no sample data between {{ and }}{l}"))?;
+        .ok_or_else(|| format!("no sample data between {{ and }}"))?;
     // Comma separated (whitespace and newlines tolerated, a trailing comma too); an empty item
     // between two commas is an empty value.
     let parts: Vec<&str> = data.split(',').collect();
@@ -101,32 +99,32 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
     }
     let n = tokens.len() + usize::from(empty_at.is_some());
     if n == 0 {
-        return Err(format!("no sample values between {{ and }}{l}"));
+        return Err(format!("no sample values between {{ and }}"));
     }
     let lambdas = regular_grid(start, step, n);
     if let Some(i) = empty_at {
         return Err(format!(
-            "empty value at {} nm{l}",
+            "empty value at {} nm",
             lambdas.get(i).copied().unwrap_or(start)
         ));
     }
     if let Some(v) = b.field("numberofsamples") {
         if parse_number_with_unit(v) != Some(n as f64) {
             return Err(format!(
-                "wrong sample count: {n} values, `Number of samples` says {v}{l}"
+                "wrong sample count: {n} values, `Number of samples` says {v}"
             ));
         }
     }
     if let Some(v) = b.field("end") {
-        let end = parse_number_with_unit(v).ok_or_else(|| format!("invalid End {v:?}{l}"))?;
+        let end = parse_number_with_unit(v).ok_or_else(|| format!("invalid End {v:?}"))?;
         let last = lambdas.last().copied().unwrap_or(start);
         if (end - last).abs() > 1e-6 * step.max(1.0) {
             return Err(format!(
-                "wrong sample count: {n} values from {start} nm at {step} nm end at {last} nm, `End` says {end} nm{l}"
+                "wrong sample count: {n} values from {start} nm at {step} nm end at {last} nm, `End` says {end} nm"
             ));
         }
     }
-    let values = parse_values(&tokens, &lambdas, false).map_err(|e| format!("{e}{l}"))?;
+    let values = parse_values(&tokens, &lambdas, false)?;
     let mut raw = RawEntry {
         name: b.name.clone(),
         line: b.line,
@@ -276,7 +274,7 @@ pub fn read_art(text: &str, source: &str) -> ReadResult {
         }
         items.push(art_entry(b, &mut report).map_err(|reason| Skipped {
             entry: b.name.clone(),
-            reason,
+            reason: format!("{reason}{}", at(b.line)),
         }));
     }
     conclude(items, source, report)

@@ -8,13 +8,18 @@ use std::path::{Path, PathBuf};
 /// Why the default model could not be had.
 #[derive(Debug, thiserror::Error)]
 pub enum DefaultModelError {
+    /// The built-in Munsell set could not be read.
     #[error("cannot read the built-in Munsell atlas: {0}")]
     Atlas(String),
+    /// Fitting, loading or saving the model failed.
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// The cache directory could not be created.
     #[error("cache directory {path}: {source}")]
     Cache {
+        /// The directory.
         path: String,
+        /// The operating system's reason.
         source: std::io::Error,
     },
 }
