@@ -50,9 +50,7 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
         .iter()
         .any(|(k, v, _)| k == "type" && squash(v) == "irregular")
     {
-        return Err(format!(
-            "irregular sampling is not supported (give Start and Increment)"
-        ));
+        return Err("irregular sampling is not supported (give Start and Increment)".to_string());
     }
     let number = |key: &str, label: &str| -> Result<f64, String> {
         let v = b
@@ -77,12 +75,12 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
         },
     };
     if b.extra_data {
-        return Err(format!("more than one sample data block between {{ and }}"));
+        return Err("more than one sample data block between { and }".to_string());
     }
     let (data, _) = b
         .data
         .as_ref()
-        .ok_or_else(|| format!("no sample data between {{ and }}"))?;
+        .ok_or_else(|| "no sample data between { and }".to_string())?;
     // Comma separated (whitespace and newlines tolerated, a trailing comma too); an empty item
     // between two commas is an empty value.
     let parts: Vec<&str> = data.split(',').collect();
@@ -99,7 +97,7 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
     }
     let n = tokens.len() + usize::from(empty_at.is_some());
     if n == 0 {
-        return Err(format!("no sample values between {{ and }}"));
+        return Err("no sample values between { and }".to_string());
     }
     let lambdas = regular_grid(start, step, n);
     if let Some(i) = empty_at {
