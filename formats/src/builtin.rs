@@ -17,7 +17,7 @@ fn every_fifth(one_nm: &[f64]) -> Vec<f64> {
 /// A set the `colorimetry` crate ships, by name (case-insensitive, see [`BUILTIN_SETS`]):
 /// - `munsell`: the 1,269 chips of the Munsell matt atlas (University of Eastern Finland
 ///   measurements), named by key (`2.5R9/2`); all are returned, including the pair with identical
-///   spectra (`10RP7/2`, `10RP7/4`): [`merge`] folds such pairs;
+///   spectra (`10RP7/2`, `10RP7/4`): [`merge`](crate::merge()) folds such pairs;
 /// - `tcs`: the 14 CIE test colour samples of CIE 13.3, `TCS01`…`TCS14`;
 /// - `ces`: the 99 colour evaluation samples of CIE 224 (TM-30), `CES01`…`CES99`.
 ///

@@ -1,7 +1,7 @@
 //! The per-entry check every reader calls: an entry's numbers at its own wavelengths
-//! ([`RawEntry`]) are scaled, range-checked (clamping a hair outside `[0, 1]`), resampled to the
-//! standard grid and de-duplicated by name ([`conclude`]); percent files are detected
-//! ([`detect_percent`]). Also the small text helpers the readers share.
+//! (`RawEntry`) are scaled, range-checked (clamping a hair outside `[0, 1]`), resampled to the
+//! standard grid and de-duplicated by name (`conclude`); percent files are detected
+//! (`detect_percent`). Also the small text helpers the readers share.
 
 use crate::report::{ConstraintError, ReadReport, ReadResult, Skipped};
 use octree::constraints::Constraint;

@@ -13,9 +13,9 @@
 //!   …, samples between `{` and `}`), divided by their `Maximum sample value`.
 //! - [`cxf`]: [`read_cxf`], X-Rite CxF3 XML, `Object`s carrying a `ReflectanceSpectrum`.
 //! - [`path`]: [`read_path`], a file by extension or content, UTF-8 or UTF-16.
-//! - [`builtin`]: [`builtin()`], the sets the `colorimetry` crate ships (Munsell matt atlas, CIE
+//! - [`builtin`](mod@builtin): [`builtin()`], the sets the `colorimetry` crate ships (Munsell matt atlas, CIE
 //!   test colour samples, the 99 CES of CIE 224).
-//! - [`merge`]: [`merge()`], several sets in order, skipping repeated names and merging identical
+//! - [`merge`](mod@merge): [`merge()`], several sets in order, skipping repeated names and merging identical
 //!   spectra.
 //! - [`defaults`]: the built-in default model (sRGB, Munsell), fitted on first use and cached.
 //!

@@ -18,7 +18,7 @@ pub struct Skipped {
 pub struct ReadReport {
     /// The file path or `builtin:<set>`.
     pub source: String,
-    /// Number of constraints delivered from this source (after [`merge`](crate::merge), the ones it kept).
+    /// Number of constraints delivered from this source (after [`merge`](crate::merge()), the ones it kept).
     pub read: usize,
     /// Entries not delivered, in the order found.
     pub skipped: Vec<Skipped>,
@@ -124,7 +124,7 @@ pub enum ConstraintError {
         /// What was tried.
         detail: String,
     },
-    /// [`builtin`](crate::builtin) was asked for a set it does not know.
+    /// [`builtin`](crate::builtin()) was asked for a set it does not know.
     #[error("unknown built-in constraint set {name:?}; known: {}", BUILTIN_SETS.join(", "))]
     UnknownBuiltin {
         /// The name asked for.

@@ -21,7 +21,7 @@
 //! Modules:
 //! - [`options`]: [`TextureOptions`] and their check ([`TextureOptions::validate`]).
 //! - [`report`]: [`TextureReport`], [`Timings`], [`HeatmapReport`], [`TextureError`].
-//! - [`decode`]: image bytes → [`DecodedImage`] ([`Interleaved`] samples at their stored depth).
+//! - [`decode`](mod@decode): image bytes → [`DecodedImage`] ([`Interleaved`] samples at their stored depth).
 //! - [`distinct`]: distinct colours ([`Colours`]) and the per-pixel index ([`Palette`]).
 //! - [`pipeline`]: [`process_decoded`], the distinct → uplift → encode stages.
 //! - [`exr_out`]: the spectral OpenEXR writer and reader.

@@ -1,5 +1,5 @@
 //! What to produce from a texture ([`TextureOptions`]) and the options checked and resolved
-//! ([`Plan`]): the grid, the preview and heat-map illuminants, the output file names.
+//! (`Plan`): the grid, the preview and heat-map illuminants, the output file names.
 
 use crate::decode::DEFAULT_MAX_PIXELS;
 use crate::exr_out::ExrCompression;

@@ -1,6 +1,6 @@
 //! The stages after decoding, as [`process_decoded`] runs them: check the image, find its distinct
-//! colours, uplift each distinct colour ([`uplift_colours`]), count texels ([`tally`]), and write
-//! the spectral EXR ([`write_spectral`]) and the PNG layers ([`write_layers`]), each atomically.
+//! colours, uplift each distinct colour (`uplift_colours`), count texels (`tally`), and write
+//! the spectral EXR (`write_spectral`) and the PNG layers (`write_layer`), each atomically.
 
 use crate::decode::{self, DecodedImage};
 use crate::distinct::{self, Colours, Palette};
