@@ -24,7 +24,7 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         ])
     });
     img.save(p("wood.png")).unwrap();
-    let scene = format!("{{\"textures\": [\"wood.png\"], \"atlases\": [\"tcs\"]}}");
+    let scene = r#"{"textures": ["wood.png"], "atlases": ["tcs"]}"#.to_string();
     std::fs::write(p("scene.json"), scene).unwrap();
 
     let out = uplift_with_input(
