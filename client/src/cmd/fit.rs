@@ -249,11 +249,11 @@ impl SceneFile {
     }
 }
 
+/// A scene's colours: linear RGB (16-bit and float texels) and 8-bit sRGB texels.
+type SceneColours = (Vec<[f64; 3]>, Vec<[u8; 3]>);
+
 /// Distinct colours of the textures: linear RGB (16-bit and float) and 8-bit sRGB texels.
-fn gather_colours(
-    textures: &[PathBuf],
-    gamut: Gamut,
-) -> Result<(Vec<[f64; 3]>, Vec<[u8; 3]>), Failure> {
+fn gather_colours(textures: &[PathBuf], gamut: Gamut) -> Result<SceneColours, Failure> {
     if gamut != Gamut::Srgb {
         return Err(Failure::input(anyhow!(
             "scene models read textures as sRGB primaries; use --gamut srgb"
