@@ -449,6 +449,9 @@ fn uplift_one(
     }
 }
 
+/// One chunk of a JSON answer: its spectra, constraint and modelled texts, and its rows.
+type JsonPart = (Vec<u8>, Vec<u8>, Vec<u8>, Rows);
+
 /// Rows of one chunk: what was written and what the answers said.
 #[derive(Default)]
 struct Rows {
@@ -617,7 +620,7 @@ pub fn compute(
             }
         }
     };
-    let parts: Vec<(Vec<u8>, Vec<u8>, Vec<u8>, Rows)> = if parallel {
+    let parts: Vec<JsonPart> = if parallel {
         (0..n_chunks).into_par_iter().map(work).collect()
     } else {
         (0..n_chunks).map(work).collect()
