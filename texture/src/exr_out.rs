@@ -185,7 +185,7 @@ pub(crate) fn write_spectral_exr<W: Write + Seek>(
         LineOrder::Increasing,
     );
     header.own_attributes.layer_name = None;
-    header.own_attributes.software_name = Some(Text::from("uplift (octree::texture)"));
+    header.own_attributes.software_name = Some(Text::from("uplift (texture)"));
     header.own_attributes.other.insert(
         Text::from("spectralLayoutVersion"),
         AttributeValue::Text(Text::from(LAYOUT_VERSION)),
