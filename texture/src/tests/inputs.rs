@@ -55,16 +55,7 @@ fn sixteen_bit_and_exr_inputs() {
     let bytes = png(2, 2, &bytes16, image::ExtendedColorType::Rgb16);
     let img = decode(&bytes, "d.png").unwrap();
     assert!(matches!(img.rgb, Interleaved::U16(_)));
-    let r = process_bytes(
-        model(),
-        &bytes,
-        "d.png",
-        &dir.0,
-        &quick(),
-        &no_progress,
-        &never,
-    )
-    .unwrap();
+    let r = run(&bytes, "d.png", &dir).unwrap();
     assert_eq!((r.bits, r.distinct_colours), (16, 3));
     let (_, _, _, spectra) = read_spectral_exr(&dir.0.join("d.spectral.exr")).unwrap();
     let mut s = [0f32; N_SAMPLES];
@@ -207,30 +198,11 @@ fn junk_gives_clear_errors_not_panics() {
 #[test]
 fn one_pixel_and_grey_inputs() {
     let dir = Dir::new("tiny");
-    let never = AtomicBool::new(false);
     let bytes = png(1, 1, &[10, 200, 30], image::ExtendedColorType::Rgb8);
-    let r = process_bytes(
-        model(),
-        &bytes,
-        "one.png",
-        &dir.0,
-        &quick(),
-        &no_progress,
-        &never,
-    )
-    .unwrap();
+    let r = run(&bytes, "one.png", &dir).unwrap();
     assert_eq!((r.pixels, r.distinct_colours), (1, 1));
     let grey = png(3, 1, &[0, 128, 255], image::ExtendedColorType::L8);
-    let r = process_bytes(
-        model(),
-        &grey,
-        "grey.png",
-        &dir.0,
-        &quick(),
-        &no_progress,
-        &never,
-    )
-    .unwrap();
+    let r = run(&grey, "grey.png", &dir).unwrap();
     assert_eq!(r.distinct_colours, 3);
 }
 
@@ -238,22 +210,12 @@ fn one_pixel_and_grey_inputs() {
 fn tiff_and_jpeg_inputs() {
     use image::ImageEncoder;
     let dir = Dir::new("formats");
-    let never = AtomicBool::new(false);
     let (w, h, d) = test_rgb8();
     let mut tiff = std::io::Cursor::new(vec![]);
     image::codecs::tiff::TiffEncoder::new(&mut tiff)
         .write_image(&d, w, h, image::ExtendedColorType::Rgb8)
         .unwrap();
-    let r = process_bytes(
-        model(),
-        tiff.get_ref(),
-        "t.tif",
-        &dir.0,
-        &quick(),
-        &no_progress,
-        &never,
-    )
-    .unwrap();
+    let r = run(tiff.get_ref(), "t.tif", &dir).unwrap();
     assert_eq!(
         (r.format, r.bits, r.distinct_colours),
         (InputFormat::Tiff, 8, 32)
@@ -262,16 +224,7 @@ fn tiff_and_jpeg_inputs() {
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
         .write_image(&d, w, h, image::ExtendedColorType::Rgb8)
         .unwrap();
-    let r = process_bytes(
-        model(),
-        &jpeg,
-        "j.jpg",
-        &dir.0,
-        &quick(),
-        &no_progress,
-        &never,
-    )
-    .unwrap();
+    let r = run(&jpeg, "j.jpg", &dir).unwrap();
     assert_eq!(
         (r.format, r.encoding, r.width, r.height),
         (InputFormat::Jpeg, Encoding::Srgb, w, h)

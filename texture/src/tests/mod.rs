@@ -87,3 +87,9 @@ fn quick() -> TextureOptions {
         ..Default::default()
     }
 }
+
+/// [`process_bytes`] with the test model and [`quick`] options, without progress or cancel.
+fn run(bytes: &[u8], name: &str, dir: &Dir) -> Result<TextureReport, TextureError> {
+    let never = AtomicBool::new(false);
+    process_bytes(model(), bytes, name, &dir.0, &quick(), &no_progress, &never)
+}
