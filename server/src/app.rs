@@ -173,7 +173,7 @@ fn open_jobs(config: &Config) -> Result<Option<(Arc<TextureJobs>, Queue)>, Serve
         config
             .cache_dir
             .clone()
-            .unwrap_or_else(octree::defaults::cache_dir)
+            .unwrap_or_else(formats::defaults::cache_dir)
             .join("jobs")
     });
     let limits = JobLimits {

@@ -132,7 +132,7 @@ pub fn tiny_model() -> &'static TinyModel {
     static F: OnceLock<TinyModel> = OnceLock::new();
     F.get_or_init(|| {
         let dir = Scratch::new("tiny-model");
-        let (all, _) = octree::constraints::builtin("tcs").expect("built-in tcs");
+        let (all, _) = formats::builtin("tcs").expect("built-in tcs");
         let constraints: Vec<_> = all.into_iter().take(4).collect();
         let config = FitConfig {
             base_depth: 3,

@@ -151,7 +151,7 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     );
     let exr = dir.0.join("back.exr");
     std::fs::write(&exr, &r.body).expect("write exr");
-    let (w, h, lambdas, spectra) = octree::texture::read_spectral_exr(&exr).expect("read exr");
+    let (w, h, lambdas, spectra) = texture::read_spectral_exr(&exr).expect("read exr");
     assert_eq!((w, h, lambdas.len()), (48, 32, N_SAMPLES));
     let decoded = image::load_from_memory(&input).expect("png").to_rgb8();
     for (x, y) in [(0u32, 0u32), (47, 31), (20, 10)] {

@@ -124,8 +124,7 @@ fn the_cli_drives_the_service() {
             p.display()
         );
     }
-    let (w, h, _, _) =
-        octree::texture::read_spectral_exr(&out.join("wood.spectral.exr")).expect("exr");
+    let (w, h, _, _) = texture::read_spectral_exr(&out.join("wood.spectral.exr")).expect("exr");
     assert_eq!((w, h), (24, 16));
     let one = dir.0.join("one");
     ok(&uplift(

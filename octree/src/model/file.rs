@@ -110,15 +110,10 @@ impl Model {
     /// Writes the model to `path` atomically (temporary file, fsync, rename); returns bytes written.
     pub fn save(&self, path: &Path) -> Result<usize, ModelError> {
         let bytes = self.to_bytes()?;
-        let io = |e| ModelError::Io {
+        crate::atomic::write_atomic(path, &bytes).map_err(|e| ModelError::Io {
             path: path.display().to_string(),
             source: e,
-        };
-        let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-        tmp_name.push(format!(".{}.partial", std::process::id()));
-        let tmp = path.with_file_name(tmp_name);
-        std::fs::write(&tmp, &bytes).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)?;
+        })?;
         Ok(bytes.len())
     }
 

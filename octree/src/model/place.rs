@@ -5,7 +5,7 @@ use super::config::{FitConfig, Progress, Stage};
 use super::report::{FitReport, Metamer, Rejection};
 use super::{StoredConstraint, METAMER_DISTANCE};
 use crate::colour::{check_rgb, RgbSpace};
-use crate::constraints::{Constraint, IDENTICAL_TOLERANCE};
+use crate::constraints::{same_spectrum, Constraint};
 use crate::family::{bounded_mix, Family};
 use crate::lattice::{cell_box, corner, Lattice, LatticeBox, MAX_DEPTH, SCALE};
 use crate::represent::{judges, sufficient};
@@ -94,12 +94,7 @@ pub(super) fn place_constraints(
             let d = (kept[a].p - kept[b].p).abs().max_element();
             if d < METAMER_DISTANCE {
                 let (first, second) = if a < b { (a, b) } else { (b, a) };
-                if kept[first]
-                    .measured
-                    .iter()
-                    .zip(&kept[second].measured)
-                    .all(|(x, y)| (x - y).abs() <= IDENTICAL_TOLERANCE)
-                {
+                if same_spectrum(&kept[first].measured, &kept[second].measured) {
                     alive[second] = false;
                     report
                         .merged

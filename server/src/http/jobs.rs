@@ -110,20 +110,12 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
     }
     let wavelengths = match &q.wavelengths {
         None => [380.0, 780.0, 5.0],
-        Some(w) => {
-            let parts: Vec<&str> = w.split(':').collect();
-            let nums: Vec<f64> = parts
-                .iter()
-                .filter_map(|p| p.trim().parse::<f64>().ok())
-                .collect();
-            if parts.len() != 3 || nums.len() != 3 {
-                return Err(Problem::invalid(format!(
-                    "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
-                    w.chars().take(40).collect::<String>()
-                )));
-            }
-            [nums[0], nums[1], nums[2]]
-        }
+        Some(w) => octree::spectrum::WavelengthGrid::parse_numbers(w).map_err(|_| {
+            Problem::invalid(format!(
+                "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
+                w.chars().take(40).collect::<String>()
+            ))
+        })?,
     };
     let params = JobParams {
         encoding: q.encoding.clone(),
@@ -131,7 +123,7 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
         half: q.half.unwrap_or(true),
         exr,
         previews: if previews {
-            list_of(&q.previews, &octree::texture::DEFAULT_PREVIEWS)
+            list_of(&q.previews, &texture::DEFAULT_PREVIEWS)
         } else {
             vec![]
         },

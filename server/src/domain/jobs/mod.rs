@@ -1,12 +1,12 @@
 //! Batch texture jobs (the domain side; the routes are in `http::jobs`): uploads become durable jobs that run the local texture pipeline
-//! ([`octree::texture::process_bytes`]) on blocking threads, at most `--max-concurrent-jobs` at
+//! ([`texture::process_bytes`]) on blocking threads, at most `--max-concurrent-jobs` at
 //! once, and leave their artifacts in the data directory.
 //!
 //! - [`store`]: the SQLite job records; [`runner`]: the dispatcher and one job's run.
 //!
 //! Layout of `--data-dir`:
 //! - `jobs.sqlite`: the job records ([`store`]);
-//! - `uploads/<id>`: the uploaded bytes (written to `<id>.part`, synced, renamed);
+//! - `uploads/<id>`: the uploaded bytes (written to a hidden `.<id>.*.tmp`, synced, renamed);
 //! - `work/<id>/`: outputs of a running job (each file written atomically by the pipeline);
 //! - `artifacts/<id>/`: outputs of a finished job (the work directory, renamed when complete);
 //! - `lock`: held while a server uses the directory.
@@ -21,7 +21,6 @@ pub use runner::start;
 
 use api::JobState;
 use octree::spectrum::WavelengthGrid;
-use octree::texture::TextureOptions;
 use octree::Encoding;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -29,6 +28,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use store::{now_ms, Store};
+use texture::TextureOptions;
 use tokio::sync::mpsc;
 
 /// Job limits, from the configuration.
@@ -143,7 +143,9 @@ impl TextureJobs {
         // Uploads cut short by a crash (never acknowledged to the client).
         if let Ok(entries) = std::fs::read_dir(dir.join("uploads")) {
             for e in entries.flatten() {
-                if e.path().extension().is_some_and(|x| x == "part") {
+                let name = e.file_name().to_string_lossy().into_owned();
+                // `write_atomic`'s temporaries, and the `.part` files of earlier versions.
+                if (name.starts_with('.') && name.ends_with(".tmp")) || name.ends_with(".part") {
                     let _ = std::fs::remove_file(e.path());
                 }
             }
@@ -192,22 +194,9 @@ impl TextureJobs {
         self.dir.join("artifacts").join(id)
     }
 
-    /// Writes an upload atomically (temporary file, fsync, rename).
+    /// Writes an upload atomically and durably ([`octree::atomic::write_atomic`]).
     pub fn write_upload(&self, id: &str, bytes: &[u8]) -> std::io::Result<()> {
-        use std::io::Write;
-        let path = self.upload_path(id);
-        let tmp = path.with_extension("part");
-        let r = (|| {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(bytes)?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, &path)?;
-            sync_dir(&self.dir.join("uploads"))
-        })();
-        if r.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        r
+        octree::atomic::write_atomic(&self.upload_path(id), bytes)
     }
 
     /// Queues a job (already stored) for a worker.
@@ -258,18 +247,7 @@ impl TextureJobs {
     }
 }
 
-/// Flushes a directory's entries (after a rename) where the platform allows it.
-pub(crate) fn sync_dir(dir: &Path) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        std::fs::File::open(dir)?.sync_all()
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = dir;
-        Ok(())
-    }
-}
+pub(crate) use octree::atomic::sync_dir;
 
 /// Media type of an artifact by its extension.
 pub fn content_type(name: &str) -> &'static str {

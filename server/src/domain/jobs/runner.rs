@@ -5,11 +5,11 @@ use super::store::{now_ms, Artifact};
 use super::{content_type, sync_dir, JobParams, Live, Queue, TextureJobs};
 use crate::domain::models::ModelSource;
 use api::JobState;
-use octree::texture::TextureError;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use texture::TextureError;
 use tokio::sync::Semaphore;
 
 /// Starts the dispatcher: takes queued ids in order and runs each on a blocking thread once a
@@ -127,7 +127,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, id: &str) {
                 let _ = j.store.set_progress(&jid, f);
             }
         };
-        let report = octree::texture::process_bytes(
+        let report = texture::process_bytes(
             &served.model,
             &bytes,
             &name,
@@ -197,7 +197,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, id: &str) {
 fn publish(
     jobs: &TextureJobs,
     id: &str,
-    report: &octree::texture::TextureReport,
+    report: &texture::TextureReport,
     work: &Path,
 ) -> std::io::Result<Vec<Artifact>> {
     let mut artifacts = Vec::new();
