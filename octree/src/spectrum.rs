@@ -45,10 +45,10 @@ pub enum GridError {
     #[error("wavelength grid must be written start:end:step (e.g. 380:780:5), got {0:?}")]
     Syntax(String),
     #[error(
-        "wavelength grid {start}:{end}:{step} must satisfy 380 <= start <= end <= 780 and step > 0"
+        "wavelength grid {start}:{end}:{step} must satisfy 380 <= start <= end <= 780 and step >= 0.1 nm"
     )]
     Range { start: f64, end: f64, step: f64 },
-    #[error("wavelength grid has {0} samples; at most 4001 are allowed")]
+    #[error("wavelength grid has {0} samples; at most {MAX_GRID_SAMPLES} are allowed")]
     TooMany(usize),
 }
 
@@ -62,19 +62,25 @@ impl Default for WavelengthGrid {
     }
 }
 
+/// Smallest wavelength step of an output grid, nm.
+pub const MIN_GRID_STEP: f64 = 0.1;
+/// Most samples an output grid may have (380–780 nm at 0.1 nm).
+pub const MAX_GRID_SAMPLES: usize = 4001;
+
 impl WavelengthGrid {
-    /// Checks the range and builds the grid.
+    /// Checks the range (within 380–780 nm, step at least [`MIN_GRID_STEP`], at most
+    /// [`MAX_GRID_SAMPLES`] samples) and builds the grid.
     pub fn new(start: f64, end: f64, step: f64) -> Result<Self, GridError> {
         let ok = start.is_finite() && end.is_finite() && step.is_finite();
-        if !ok || start < LAMBDA_MIN || end > LAMBDA_MAX || start > end || step <= 0.0 {
+        if !ok || start < LAMBDA_MIN || end > LAMBDA_MAX || start > end || step < MIN_GRID_STEP {
             return Err(GridError::Range { start, end, step });
         }
-        let grid = WavelengthGrid { start, end, step };
-        let n = grid.len();
-        if n > 4001 {
-            return Err(GridError::TooMany(n));
+        // Counted in f64 first: a tiny step must not wrap the count.
+        let count = ((end - start) / step + 1e-9).floor() + 1.0;
+        if count > MAX_GRID_SAMPLES as f64 {
+            return Err(GridError::TooMany(count.min(usize::MAX as f64) as usize));
         }
-        Ok(grid)
+        Ok(WavelengthGrid { start, end, step })
     }
 
     /// Parses `start:end:step` and checks the range.
@@ -200,6 +206,23 @@ mod tests {
             Ok([300.0, 900.0, 0.0])
         );
         assert_eq!(WavelengthGrid::parse("400:700:10").unwrap().len(), 31);
+    }
+
+    #[test]
+    fn tiny_steps_are_refused_not_wrapped_to_an_empty_grid() {
+        // A step of 1e-20 once wrapped the sample count to 0 and answered empty spectra.
+        for step in [1e-20, 1e-300, 0.05, f64::MIN_POSITIVE] {
+            assert!(
+                matches!(
+                    WavelengthGrid::new(380.0, 780.0, step),
+                    Err(GridError::Range { .. })
+                ),
+                "{step}"
+            );
+        }
+        let finest = WavelengthGrid::new(380.0, 780.0, MIN_GRID_STEP).unwrap();
+        assert_eq!(finest.len(), MAX_GRID_SAMPLES);
+        assert_eq!(WavelengthGrid::new(500.0, 500.0, 0.1).unwrap().len(), 1);
     }
 
     #[test]

@@ -190,6 +190,8 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     post("outputs=jpeg", &input).problem(422, "invalid-value");
     post("previews=NOPE", &input).problem(422, "invalid-value");
     post("wavelengths=1:2", &input).problem(422, "invalid-value");
+    // Once crashed the pipeline ("chunk size must be non-zero").
+    post("wavelengths=380:780:1e-20", &input).problem(422, "invalid-value");
     post("half=maybe", &input).problem(400, "malformed-query");
     post("colour=red", &input).problem(400, "malformed-query");
     post("model=missing", &input).problem(404, "unknown-model");

@@ -561,11 +561,15 @@ fn errors_are_precise_problems() {
     let d = r.problem(415, "unsupported-media-type");
     assert!(d.contains("text/csv"), "{d}");
 
-    // A grid finer than the library allows.
-    let d = s
-        .get("/v1/models/tiny/uplift?rgb=0,0,0&wavelengths=380:780:0.05")
-        .problem(422, "invalid-value");
-    assert!(d.contains("4001"), "{d}");
+    // A grid finer than the library allows, and one so fine it once wrapped to 0 samples.
+    for step in ["0.05", "1e-20"] {
+        let d = s
+            .get(&format!(
+                "/v1/models/tiny/uplift?rgb=0,0,0&wavelengths=380:780:{step}"
+            ))
+            .problem(422, "invalid-value");
+        assert!(d.contains("step >= 0.1 nm"), "{d}");
+    }
 
     // None of these was a server error, and the server still answers.
     let m = s.get("/metrics").text();
