@@ -12,10 +12,11 @@
 //!
 //! `cargo run --release -p octree --example chart [-- --out docs]` (about two minutes).
 
-use formats::{builtin, merge, Constraint};
-use octree::colour::{check_rgb, Colorimeter, Gamut, Illuminant, RgbSpace};
+use formats::{builtin, merge};
+use octree::colour::{Colorimeter, Gamut, Illuminant, RgbSpace};
 use octree::evaluate::{
-    random_rgb, reproduction, robustness, round_trip, Target, Uplifter, ROBUSTNESS_OFFSETS,
+    in_gamut_targets, random_rgb, reproduction, robustness, round_trip, Target, Uplifter,
+    ROBUSTNESS_OFFSETS,
 };
 use octree::model::{FitConfig, Model, OutsidePolicy, Scene};
 use octree::sigmoid::SigmoidTable;
@@ -74,18 +75,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (chips, _) = merge(vec![(chips, report)]);
     let space = RgbSpace::new(Gamut::Srgb);
     let judge = Colorimeter::new(&Illuminant::by_name("FL11")?);
-    let in_gamut: Vec<&Constraint> = chips
-        .iter()
-        .filter(|c| check_rgb(space.rgb(&c.reflectance).to_array()).is_ok())
-        .collect();
-    let targets: Vec<Target> = in_gamut
-        .iter()
-        .map(|c| Target {
-            name: &c.name,
-            measured: &c.reflectance,
-            rgb: space.rgb(&c.reflectance).to_array(),
-        })
-        .collect();
+    let targets = in_gamut_targets(&space, &chips);
     // Failure series: darkest chips, and the most crowded (smallest distance to another chip).
     let mut by_y: Vec<usize> = (0..targets.len()).collect();
     by_y.sort_by(|&a, &b| {

@@ -5,8 +5,8 @@
 //!
 //! `/usr/bin/time -v cargo run --release -p octree --example library [-- COUNT]`
 
-use octree::colour::{check_rgb, Colorimeter, Illuminant};
-use octree::evaluate::{reproduction, robustness, synthetic_library, Target};
+use octree::colour::{Colorimeter, Illuminant};
+use octree::evaluate::{in_gamut_targets, reproduction, robustness, synthetic_library, Target};
 use octree::model::{FitConfig, Model};
 use std::time::Instant;
 
@@ -32,19 +32,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.vertices,
         model.cache_bytes() as f64 / 1e6
     );
-    let kept: Vec<&octree::constraints::Constraint> = library
+    let kept: std::collections::HashSet<&str> = model
+        .constraints()
         .iter()
-        .filter(|c| model.constraints().iter().any(|k| k.name == c.name))
-        .filter(|c| check_rgb(space.rgb(&c.reflectance).to_array()).is_ok())
+        .map(|k| k.name.as_str())
         .collect();
-    let targets: Vec<Target> = kept
-        .iter()
-        .map(|c| Target {
-            name: &c.name,
-            measured: &c.reflectance,
-            rgb: space.rgb(&c.reflectance).to_array(),
-        })
-        .collect();
+    let targets = in_gamut_targets(
+        space,
+        library.iter().filter(|c| kept.contains(c.name.as_str())),
+    );
     let fl11 = Colorimeter::new(&Illuminant::by_name("FL11")?);
     let led = Colorimeter::new(&Illuminant::by_name("LED-RGB1")?);
     for judge in [&fl11, &led] {

@@ -197,6 +197,24 @@ pub struct Target<'a> {
     pub rgb: [f64; 3],
 }
 
+/// The constraints whose RGB lies inside `space`'s cube, as targets at their RGB.
+pub fn in_gamut_targets<'a>(
+    space: &RgbSpace,
+    constraints: impl IntoIterator<Item = &'a crate::constraints::Constraint>,
+) -> Vec<Target<'a>> {
+    constraints
+        .into_iter()
+        .filter_map(|c| {
+            let rgb = crate::colour::check_rgb(space.rgb(&c.reflectance).to_array()).ok()?;
+            Some(Target {
+                name: &c.name,
+                measured: &c.reflectance,
+                rgb,
+            })
+        })
+        .collect()
+}
+
 /// Reproduction of measured spectra under one illuminant.
 #[derive(Clone, Debug, Serialize)]
 pub struct Reproduction {

@@ -9,7 +9,9 @@
 use formats::{builtin, merge, Constraint};
 use glam::DVec3;
 use octree::colour::{check_rgb, delta_e2000, delta_e76, Colorimeter, Illuminant, RgbSpace};
-use octree::evaluate::{continuity, reproduction, robustness, round_trip, Robustness, Target};
+use octree::evaluate::{
+    continuity, in_gamut_targets, reproduction, robustness, round_trip, Robustness, Target,
+};
 use octree::family::Family;
 use octree::model::{FitConfig, Model};
 use octree::spectrum::N_SAMPLES;
@@ -31,14 +33,7 @@ fn in_gamut(space: &RgbSpace, chips: &[Constraint]) -> Vec<Constraint> {
 }
 
 fn targets<'a>(chips: &'a [Constraint], space: &RgbSpace) -> Vec<Target<'a>> {
-    chips
-        .iter()
-        .map(|c| Target {
-            name: &c.name,
-            measured: &c.reflectance,
-            rgb: space.rgb(&c.reflectance).to_array(),
-        })
-        .collect()
+    in_gamut_targets(space, chips)
 }
 
 /// The default Munsell model, fitted once for every test here.

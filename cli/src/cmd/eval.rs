@@ -4,10 +4,10 @@ use super::{load_constraints, load_model, say};
 use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
-use octree::colour::{check_rgb, Colorimeter, Illuminant};
+use octree::colour::{Colorimeter, Illuminant};
 use octree::colour::{Gamut, RgbSpace};
 use octree::evaluate::{
-    continuity, reproduction, robustness, round_trip, Neighbourhood, Target, Uplifter,
+    continuity, in_gamut_targets, reproduction, robustness, round_trip, Neighbourhood, Uplifter,
 };
 use octree::sigmoid::SigmoidTable;
 use std::path::PathBuf;
@@ -98,22 +98,8 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let cont = continuity(uplifter, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
 
     let (constraints, _) = load_constraints(&a.atlas, &a.constraints, false)?;
-    let mut outside = 0;
-    let targets: Vec<Target> = constraints
-        .iter()
-        .filter_map(|c| {
-            let p = space.rgb(&c.reflectance);
-            if check_rgb(p.to_array()).is_err() {
-                outside += 1;
-                return None;
-            }
-            Some(Target {
-                name: &c.name,
-                measured: &c.reflectance,
-                rgb: p.to_array(),
-            })
-        })
-        .collect();
+    let targets = in_gamut_targets(space, &constraints);
+    let outside = constraints.len() - targets.len();
     let (repro, robust) = if targets.is_empty() {
         (vec![], None)
     } else {
