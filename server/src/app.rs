@@ -103,6 +103,7 @@ pub fn router(state: AppState) -> Router {
     });
     routes
         .fallback(http::not_found)
+        .layer(middleware::from_fn(http::refuse_content_encoding))
         .layer(middleware::from_fn_with_state(state.clone(), require_token))
         .layer(CatchPanicLayer::new())
         .layer(middleware::from_fn_with_state(

@@ -129,6 +129,18 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     assert_eq!(v["state"], "done", "{v}\n{}", s.log());
     assert_eq!(v["progress"], 1.0);
     assert_eq!(v["attempts"], 1);
+    // The studio's textures are private to the server's user.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let data = dir.0.join("data");
+        let mode = |p: &Path| std::fs::metadata(p).expect("stat").permissions().mode() & 0o777;
+        for d in ["", "uploads", "work", "artifacts"] {
+            assert_eq!(mode(&data.join(d)), 0o700, "{d}");
+        }
+        assert_eq!(mode(&data.join("artifacts").join(&id)), 0o700);
+        assert_eq!(mode(&data.join("jobs.sqlite")), 0o600);
+    }
     assert_eq!(v["report"]["width"], 48);
     assert_eq!(v["report"]["height"], 32);
     assert!(v["timings"]["stages"]["uplift_s"].as_f64().is_some(), "{v}");
@@ -177,9 +189,10 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
 
     // Errors: names outside the list, unknown jobs, finished jobs, bad parameters.
     s.get(&format!("/v1/jobs/{id}/artifacts/..%2Fjobs.sqlite"))
-        .problem(404, "not-found");
-    s.get(&format!("/v1/jobs/{id}/artifacts/nope.png"))
-        .problem(404, "not-found");
+        .problem(404, "unknown-artifact");
+    let r = s.get(&format!("/v1/jobs/{id}/artifacts/nope.png"));
+    r.problem(404, "unknown-artifact");
+    assert_eq!(r.json()["title"], "No such artifact");
     s.get("/v1/jobs/jdeadbeef").problem(404, "unknown-job");
     s.delete("/v1/jobs/jdeadbeef").problem(404, "unknown-job");
     let d = s
@@ -286,6 +299,11 @@ fn queued_jobs_cancel_and_pages_list_them() {
     assert_eq!(p2["jobs"][0]["id"], big.as_str());
     let p3 = s.get("/v1/jobs?page=3&per_page=2").json();
     assert_eq!(p3["jobs"].as_array().map(|a| a.len()), Some(0));
+    // A page so far out that its offset once wrapped to the first page.
+    let far = s
+        .get("/v1/jobs?page=18446744073709551615&per_page=100")
+        .json();
+    assert_eq!(far["jobs"].as_array().map(|a| a.len()), Some(0), "{far}");
 
     let vb = s.wait(&big, Duration::from_secs(240));
     assert_eq!(vb["state"], "done", "{vb}");

@@ -560,6 +560,30 @@ fn errors_are_precise_problems() {
     );
     let d = r.problem(415, "unsupported-media-type");
     assert!(d.contains("text/csv"), "{d}");
+    // A compressed body is refused, not parsed as if it were plain.
+    let r = request(
+        s.addr,
+        "POST",
+        UPLIFT,
+        &[
+            ("Content-Type", "application/json"),
+            ("Content-Encoding", "gzip"),
+        ],
+        Some(br#"{"rgb": [[0.1, 0.2, 0.3]]}"#),
+    );
+    let d = r.problem(415, "unsupported-media-type");
+    assert!(d.contains("gzip"), "{d}");
+    let r = request(
+        s.addr,
+        "POST",
+        UPLIFT,
+        &[
+            ("Content-Type", "application/json"),
+            ("Content-Encoding", "identity"),
+        ],
+        Some(br#"{"rgb": [[0.1, 0.2, 0.3]]}"#),
+    );
+    assert_eq!(r.status, 200, "{}", r.text());
 
     // A grid finer than the library allows, and one so fine it once wrapped to 0 samples.
     for step in ["0.05", "1e-20"] {

@@ -64,6 +64,26 @@ fn bearer_token_guards_every_non_health_route() {
         );
         r.problem(401, "unauthorized");
     }
+    // The scheme in any letter case (RFC 9110 §11.1); the token itself exactly.
+    for scheme in ["bearer", "BEARER", "BeArEr"] {
+        let value = format!("{scheme} s3cret-token");
+        let r = request(
+            s.addr,
+            "GET",
+            "/v1/models",
+            &[("Authorization", &value)],
+            None,
+        );
+        assert_eq!(r.status, 200, "{scheme}");
+    }
+    let r = request(
+        s.addr,
+        "GET",
+        "/v1/models",
+        &[("Authorization", "Bearer S3CRET-TOKEN")],
+        None,
+    );
+    r.problem(401, "unauthorized");
     let auth = [("Authorization", "Bearer s3cret-token")];
     let r = request(s.addr, "GET", "/v1/models", &auth, None);
     assert_eq!(r.status, 200);

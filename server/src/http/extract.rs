@@ -53,7 +53,12 @@ impl<S: Send + Sync> FromRequestParts<S> for ArtifactPath {
         Path::<(String, String)>::from_request_parts(parts, state)
             .await
             .map(|Path((id, name))| ArtifactPath(id, name))
-            .map_err(|e| Problem::new(Kind::NotFound, format!("artifact path: {}", e.body_text())))
+            .map_err(|e| {
+                Problem::new(
+                    Kind::UnknownArtifact,
+                    format!("artifact path: {}", e.body_text()),
+                )
+            })
     }
 }
 

@@ -298,7 +298,8 @@ pub async fn list(
             "per_page = {per_page} is not in 1..=100"
         )));
     }
-    let offset = (page - 1).saturating_mul(per_page);
+    // A page past every job is empty; the offset must not wrap (SQLite takes an i64).
+    let offset = (page - 1).saturating_mul(per_page).min(i64::MAX as u64);
     let (rows, total) = jobs.store.list(offset, per_page).map_err(db_error)?;
     let list = JobList {
         jobs: rows.into_iter().map(|r| status_of(&jobs, r)).collect(),
@@ -332,7 +333,7 @@ pub async fn status(
     responses(
         (status = 200, description = "The file", content(
             (Vec<u8> = "image/x-exr"), (Vec<u8> = "image/png"))),
-        (status = 404, description = "No such job (`unknown-job`) or artifact (`not-found`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 404, description = "No such job (`unknown-job`) or artifact (`unknown-artifact`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 409, description = "The job has not finished successfully (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn artifact(
@@ -355,7 +356,7 @@ pub async fn artifact(
         let known: Vec<&str> = rec.artifacts.iter().map(|a| a.name.as_str()).collect();
         let shown: String = name.chars().take(80).collect();
         return Err(Problem::new(
-            Kind::NotFound,
+            Kind::UnknownArtifact,
             format!(
                 "job {id} has no artifact {shown:?}; it has: {}",
                 known.join(", ")

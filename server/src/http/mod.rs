@@ -9,7 +9,8 @@
 //! - [`problem`]: RFC 9457 problems, and the domain errors' statuses.
 //! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds).
 //! - [`state`]: [`state::AppState`], what the handlers share.
-//! - [`auth`]: the bearer token; [`metrics`]: Prometheus; [`request_id`]: `X-Request-Id`.
+//! - [`auth`]: the bearer token; [`metrics`]: Prometheus; [`request_id`]: `X-Request-Id`;
+//!   [`refuse_content_encoding`]: 415 for compressed bodies.
 
 pub mod auth;
 pub mod extract;
@@ -38,6 +39,30 @@ pub fn json_bytes(bytes: Bytes) -> Response {
         bytes,
     )
         .into_response()
+}
+
+/// Middleware: a body sent with a `Content-Encoding` other than `identity` is refused with 415
+/// (the server does not inflate bodies; ignoring the header would parse compressed bytes).
+pub async fn refuse_content_encoding(
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let encoding = req.headers().get(header::CONTENT_ENCODING).map(|v| {
+        String::from_utf8_lossy(v.as_bytes())
+            .trim()
+            .to_ascii_lowercase()
+    });
+    match encoding {
+        Some(e) if !e.is_empty() && e != "identity" => {
+            let shown: String = e.chars().take(40).collect();
+            Problem::new(
+                Kind::UnsupportedMediaType,
+                format!("Content-Encoding {shown:?} is not supported; send the body uncompressed"),
+            )
+            .into_response()
+        }
+        _ => next.run(req).await,
+    }
 }
 
 /// Unknown route.

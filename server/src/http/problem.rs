@@ -33,6 +33,8 @@ pub enum Kind {
     NotFound,
     /// 404: no such job id.
     UnknownJob,
+    /// 404: the job has no artifact of that name.
+    UnknownArtifact,
     /// 409: the job is not in a state that allows this (cancelling a finished job, downloading
     /// from an unfinished one).
     JobState,
@@ -64,13 +66,14 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, for documentation.
-    pub const ALL: [Kind; 18] = [
+    pub const ALL: [Kind; 19] = [
         Kind::MalformedJson,
         Kind::MalformedQuery,
         Kind::Unauthorized,
         Kind::UnknownModel,
         Kind::NotFound,
         Kind::UnknownJob,
+        Kind::UnknownArtifact,
         Kind::JobState,
         Kind::MethodNotAllowed,
         Kind::NotAcceptable,
@@ -94,6 +97,7 @@ impl Kind {
             Kind::UnknownModel => "unknown-model",
             Kind::NotFound => "not-found",
             Kind::UnknownJob => "unknown-job",
+            Kind::UnknownArtifact => "unknown-artifact",
             Kind::JobState => "job-state",
             Kind::MethodNotAllowed => "method-not-allowed",
             Kind::NotAcceptable => "not-acceptable",
@@ -115,7 +119,9 @@ impl Kind {
         match self {
             Kind::MalformedJson | Kind::MalformedQuery => StatusCode::BAD_REQUEST,
             Kind::Unauthorized => StatusCode::UNAUTHORIZED,
-            Kind::UnknownModel | Kind::NotFound | Kind::UnknownJob => StatusCode::NOT_FOUND,
+            Kind::UnknownModel | Kind::NotFound | Kind::UnknownJob | Kind::UnknownArtifact => {
+                StatusCode::NOT_FOUND
+            }
             Kind::JobState => StatusCode::CONFLICT,
             Kind::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             Kind::NotAcceptable => StatusCode::NOT_ACCEPTABLE,
@@ -138,6 +144,7 @@ impl Kind {
             Kind::UnknownModel => "No such model",
             Kind::NotFound => "No such route",
             Kind::UnknownJob => "No such job",
+            Kind::UnknownArtifact => "No such artifact",
             Kind::JobState => "The job's state does not allow this",
             Kind::MethodNotAllowed => "Method not allowed on this route",
             Kind::NotAcceptable => "No acceptable response type",

@@ -117,9 +117,13 @@ impl TextureJobs {
     /// Opens (creating) the data directory and its database, takes its lock, puts interrupted
     /// jobs back in the queue and queues every queued job.
     pub fn open(dir: &Path, limits: JobLimits) -> Result<(Arc<TextureJobs>, Queue), String> {
-        for sub in ["uploads", "work", "artifacts"] {
-            std::fs::create_dir_all(dir.join(sub))
-                .map_err(|e| format!("cannot create {}: {e}", dir.join(sub).display()))?;
+        for d in [
+            dir.to_path_buf(),
+            dir.join("uploads"),
+            dir.join("work"),
+            dir.join("artifacts"),
+        ] {
+            private_dir(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
         }
         let lock_path = dir.join("lock");
         let lock = std::fs::OpenOptions::new()
@@ -152,6 +156,12 @@ impl TextureJobs {
         }
         let db = dir.join("jobs.sqlite");
         let store = Store::open(&db).map_err(|e| format!("cannot open {}: {e}", db.display()))?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&db, std::fs::Permissions::from_mode(0o600))
+                .map_err(|e| format!("cannot make {} private: {e}", db.display()))?;
+        }
         let requeued = store
             .requeue_running()
             .map_err(|e| format!("{}: {e}", db.display()))?;
@@ -248,6 +258,18 @@ impl TextureJobs {
 }
 
 pub(crate) use octree::atomic::sync_dir;
+
+/// Creates `dir` (and its parents) and makes it private to the server's user (0700 on Unix):
+/// uploads and artifacts are the studio's textures.
+pub(crate) fn private_dir(dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))?;
+    }
+    Ok(())
+}
 
 /// Media type of an artifact by its extension.
 pub fn content_type(name: &str) -> &'static str {

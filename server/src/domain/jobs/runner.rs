@@ -105,7 +105,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, id: &str) {
     let jid = id.to_string();
     let result = tokio::task::spawn_blocking(move || {
         let _ = std::fs::remove_dir_all(&work);
-        std::fs::create_dir_all(&work).map_err(|e| TextureError::Io {
+        super::private_dir(&work).map_err(|e| TextureError::Io {
             path: work.clone(),
             source: e,
         })?;
