@@ -2,8 +2,10 @@
 //! Spectral Images", JCGT 10(3), 2021).
 //!
 //! One single-part scan-line image with
-//! - a reflective, non-polarised band per wavelength, named `M00.<λ>nm` with the wavelength
-//!   written with six decimals and a comma as the decimal separator (`M00.550,000000nm`);
+//! - a reflective, non-polarised band per wavelength, named `T.<λ>nm` with the wavelength
+//!   written with six decimals and a comma as the decimal separator (`T.550,000000nm`), as the
+//!   layout and its reference implementation name it (`M00.` is the first Mueller-matrix element of
+//!   polarised data; files this project wrote that way before are still read);
 //! - plain `R`, `G`, `B` (linear, in the model's RGB space, whose primaries and white are in the
 //!   standard `chromaticities` attribute) so that ordinary viewers show the texture, and `A` when
 //!   the input has alpha;
@@ -29,24 +31,24 @@ use std::io::{Seek, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Prefix of a reflective, non-polarised band in the layout (the first Mueller-matrix element).
-pub const REFLECTIVE_PREFIX: &str = "M00";
+/// Prefix of a reflective, non-polarised band in the layout.
+pub const REFLECTIVE_PREFIX: &str = "T";
 
 /// Value of the `spectralLayoutVersion` header attribute.
 pub const LAYOUT_VERSION: &str = "1.0";
 
-/// Channel name of the reflective band at `lambda` nm: `M00.550,000000nm`.
+/// Channel name of the reflective band at `lambda` nm: `T.550,000000nm`.
 pub fn band_channel_name(lambda: f64) -> String {
     let number = format!("{lambda:.6}").replace('.', ",");
     format!("{REFLECTIVE_PREFIX}.{number}nm")
 }
 
-/// Wavelength in nm of a reflective band channel (`M00.550,000000nm`; also the published
-/// reference implementation's later spelling `T.550,000000nm`), or `None` for other channels.
+/// Wavelength in nm of a reflective band channel (`T.550,000000nm`; also `M00.550,000000nm`, as
+/// this project wrote it before), or `None` for other channels.
 pub fn parse_band_channel(name: &str) -> Option<f64> {
     let rest = name
-        .strip_prefix("M00.")
-        .or_else(|| name.strip_prefix("T."))?;
+        .strip_prefix("T.")
+        .or_else(|| name.strip_prefix("M00."))?;
     let number = rest.strip_suffix("nm")?;
     if number.is_empty()
         || !number
@@ -393,8 +395,8 @@ pub(crate) enum SpectraData {
 pub type SpectralTexels = (u32, u32, Vec<f64>, Vec<Vec<f32>>);
 
 /// Reads a spectral OpenEXR written in this layout: `(width, height, wavelengths in nm, one
-/// spectrum per texel in row-major order)`. Bands are the `M00.<λ>nm` channels (the later
-/// `T.<λ>nm` spelling is accepted too), sorted by wavelength; other channels are ignored.
+/// spectrum per texel in row-major order)`. Bands are the `T.<λ>nm` channels (the earlier
+/// `M00.<λ>nm` spelling is accepted too), sorted by wavelength; other channels are ignored.
 pub fn read_spectral_exr(path: &Path) -> Result<SpectralTexels, TextureError> {
     use exr::prelude::*;
     let name = path.display().to_string();
@@ -435,7 +437,7 @@ pub fn read_spectral_exr(path: &Path) -> Result<SpectralTexels, TextureError> {
     if bands.is_empty() {
         return Err(TextureError::Unsupported {
             name,
-            message: "no reflective spectral channels (M00.<λ>nm) in this OpenEXR".into(),
+            message: "no reflective spectral channels (T.<λ>nm) in this OpenEXR".into(),
         });
     }
     bands.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -462,8 +464,9 @@ mod tests {
 
     #[test]
     fn channel_names_follow_the_layout() {
-        assert_eq!(band_channel_name(550.0), "M00.550,000000nm");
-        assert_eq!(band_channel_name(382.5), "M00.382,500000nm");
+        assert_eq!(band_channel_name(550.0), "T.550,000000nm");
+        assert_eq!(band_channel_name(382.5), "T.382,500000nm");
+        assert_eq!(parse_band_channel("T.550,000000nm"), Some(550.0));
         assert_eq!(parse_band_channel("M00.550,000000nm"), Some(550.0));
         assert_eq!(parse_band_channel("T.382,5nm"), Some(382.5));
         assert_eq!(parse_band_channel("S0.550,000000nm"), None);

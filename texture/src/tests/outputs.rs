@@ -23,9 +23,10 @@ fn spectral_exr_has_layout_channels_and_the_model_spectra() {
     let meta = exr::meta::MetaData::read_from_file(&exr, false).unwrap();
     let header = &meta.headers[0];
     let names = decode::channel_names(header);
-    assert!(names.contains(&"M00.550,000000nm".to_string()), "{names:?}");
-    assert!(names.contains(&"M00.380,000000nm".to_string()));
-    assert!(names.contains(&"M00.780,000000nm".to_string()));
+    assert!(names.contains(&"T.550,000000nm".to_string()), "{names:?}");
+    assert!(names.contains(&"T.380,000000nm".to_string()));
+    assert!(names.contains(&"T.780,000000nm".to_string()));
+    assert!(!names.iter().any(|n| n.starts_with("M00.")), "{names:?}");
     for c in ["R", "G", "B"] {
         assert!(names.contains(&c.to_string()));
     }
