@@ -37,7 +37,8 @@ pub struct FitArgs {
     /// Of true metamers, keep these names (else the first in input order).
     #[arg(long)]
     prefer: Vec<String>,
-    /// Largest influence radius of a constraint (linear RGB).
+    /// Support radius of each constraint (linear RGB, L∞ from its leaf): its family holds fully to
+    /// half of it, then fades into the base; overlapping supports are shared.
     #[arg(long, default_value_t = 1.0 / 16.0)]
     influence: f64,
     /// Sufficient-coefficient threshold: worst ΔE76 over all shipped illuminants.

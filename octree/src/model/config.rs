@@ -19,7 +19,8 @@ pub struct FitConfig {
     pub coefficient_threshold: f64,
     /// Largest coefficient count tried before storing exact samples.
     pub coefficient_cap: usize,
-    /// Largest influence radius of a constraint, linear RGB (per channel).
+    /// Support radius of a constraint, linear RGB (L∞ from its leaf): its family holds fully to
+    /// half of it and fades into the base by it, shared with overlapping neighbours.
     pub influence: f64,
     /// Names preferred when true metamers collide (else the first in input order is kept).
     pub prefer: Vec<String>,
@@ -82,7 +83,7 @@ pub enum OutsidePolicy {
     /// A sigmoid (Jakob & Hanika) fitted to the colour on the spot: right RGB, slower query.
     #[default]
     Sigmoid,
-    /// No spectrum: the checked queries fail with [`Unmodelled`], the spectrum is all zeros.
+    /// No spectrum: the checked queries fail with [`Unmodelled`](super::Unmodelled), the spectrum is all zeros.
     Error,
 }
 

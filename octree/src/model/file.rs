@@ -17,7 +17,7 @@
 //!   that does not parse is replaced by an empty one, and the model still loads.
 //!
 //! Unknown sections are skipped, so a later version can add optional ones. Strings are a `u32`
-//! byte count and UTF-8. Version 2 files (bincode of the fit's structs) are still read ([`v2`]).
+//! byte count and UTF-8. Version 2 files (bincode of the fit's structs) are still read (`file/v2.rs`).
 
 use super::config::{FitConfig, OutsidePolicy};
 use super::report::FitReport;

@@ -16,9 +16,12 @@
 //! 1. a *base*: the regular grid of depth `base_depth`, 3 moment coefficients per vertex, fitted
 //!    outward from mid grey ([`crate::fit::fit_grid`]);
 //! 2. per constraint `k`, its *metameric family* `F_k(x)` ([`crate::family`]) on the corners of
-//!    its own leaf (so its measured spectrum comes back exactly at its RGB), blended into the base
-//!    with weights `K_k = smoothstep(1 − d_k/R_k)` that fall from 1 on its leaf to 0 at distance
-//!    `R_k` (at most the gap to the next constraint's leaf, so leaves never share a corner);
+//!    its own leaf (so its measured spectrum comes back exactly at its RGB; leaves never share a
+//!    corner), and around it a support of radius `R_k` (the fit's `influence`) whatever its
+//!    neighbours. Where supports overlap, a partition of unity shares the point among the
+//!    constraints and the base takes over only where every support fades
+//!    (`build::vertex_spectra`); the tree is graded near each constraint so the blend is
+//!    sampled finely where texels land;
 //! 3. *seams*: a vertex on the face or edge of a coarser leaf (hanging) takes the coarse leaf's
 //!    interpolation, so both sides agree and the uplift is continuous across every face.
 //!
@@ -32,7 +35,7 @@
 //! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
 //! - [`query`]: RGB and 8-bit texels → spectra.
-//! - [`file`]: the versioned file layout (sections), reading version 2 too.
+//! - [`mod@file`]: the versioned file layout (sections), reading version 2 too.
 
 pub mod build;
 pub mod config;
