@@ -71,10 +71,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         let rb = robustness(&model, space, &targets, judge, 3);
         for n in [&rb.texel_decoded, &rb.texel_srgb8] {
-            let (v, o) = (&n.vs_measured, &n.vs_own_family);
+            let (v, o, near) = (&n.vs_measured, &n.vs_own_family, &n.vs_own_family_nearer);
             println!(
-                "{}: {}: against the swatch avg {:.3} max {:.3} ({} > 1); against own family p99 {:.3} max {:.3}",
-                judge.illuminant, n.query, v.avg, v.max, v.above_1, o.p99, o.max
+                "{}: {}: against the swatch avg {:.3} max {:.3} ({} > 1); against own family p99 {:.3} max {:.3}; within half the nearest-neighbour distance ({} of {}) max {:.3}",
+                judge.illuminant, n.query, v.avg, v.max, v.above_1, o.p99, o.max, near.count, o.count, near.max
             );
         }
     }
