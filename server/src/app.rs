@@ -17,7 +17,6 @@ use axum::extract::DefaultBodyLimit;
 use axum::http::header;
 use axum::middleware;
 use axum::Router;
-use std::future::IntoFuture;
 use std::io::Write;
 use std::sync::Arc;
 use std::time::Duration;
@@ -237,6 +236,9 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
         max_colours = config.max_colours,
         timeout_ms = config.timeout_ms,
         max_concurrent = config.max_concurrent,
+        max_connections = config.max_connections,
+        header_read_timeout_ms = config.header_read_timeout_ms,
+        keep_alive_timeout_ms = config.keep_alive_timeout_ms,
         compute_threads = state.compute.threads(),
         token = config.token.is_some(),
         "listening"
@@ -280,11 +282,12 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
         let _ = shutdown_rx.wait_for(|s| s.is_some()).await;
     };
     let app = router(state.clone());
-    let mut server = tokio::spawn(
-        axum::serve(listener, app)
-            .with_graceful_shutdown(shutdown)
-            .into_future(),
-    );
+    let mut server = tokio::spawn(crate::serve::serve(
+        listener,
+        app,
+        config.conn_limits(),
+        shutdown,
+    ));
 
     let mut rx = stop_rx.clone();
     let stop = tokio::select! {
@@ -293,6 +296,11 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
             let stop = stop_rx.borrow().clone();
             return match (r, stop) {
                 (_, Some(Stop::Fatal(msg))) => Err(ServeError::Models(ModelSetupError::Load(msg))),
+                (Ok(Ok(())), Some(Stop::Signal(name))) => {
+                    tracing::info!(signal = name, "shutting down: nothing was in flight");
+                    tracing::info!("stopped");
+                    Ok(())
+                }
                 (Ok(Ok(())), _) => Ok(()),
                 (Ok(Err(e)), _) => Err(ServeError::Io(e)),
                 (Err(e), _) => Err(ServeError::Io(std::io::Error::other(e.to_string()))),

@@ -68,6 +68,33 @@ pub struct Config {
         default_value_t = 1024
     )]
     pub max_concurrent: usize,
+    /// Most connections open at once; past it, new connections wait in the listen backlog
+    /// until one closes (keep it below the process's open-file limit).
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_CONNECTIONS",
+        default_value_t = 4096
+    )]
+    pub max_connections: usize,
+    /// How long a client may take to send a request head, milliseconds, counted from its first
+    /// byte (from accept on a new connection); slower or silent connections are closed.
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_HEADER_READ_TIMEOUT_MS",
+        default_value_t = 10_000
+    )]
+    pub header_read_timeout_ms: u64,
+    /// How long a kept-alive connection may sit idle between requests, milliseconds, before it
+    /// is closed (0 turns keep-alive off: one request per connection).
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_KEEP_ALIVE_TIMEOUT_MS",
+        default_value_t = 75_000
+    )]
+    pub keep_alive_timeout_ms: u64,
     /// Threads computing large batches (default: the number of cores).
     #[arg(long, value_name = "N", env = "UPLIFT_COMPUTE_THREADS")]
     pub compute_threads: Option<usize>,
@@ -131,6 +158,12 @@ impl Config {
         if self.max_concurrent == 0 {
             return Err("--max-concurrent must be at least 1".into());
         }
+        if !(1..=1_000_000).contains(&self.max_connections) {
+            return Err("--max-connections must be in 1..=1000000".into());
+        }
+        if self.header_read_timeout_ms == 0 {
+            return Err("--header-read-timeout-ms must be at least 1".into());
+        }
         if self.max_upload_bytes == 0 {
             return Err("--max-upload-bytes must be at least 1".into());
         }
@@ -157,6 +190,15 @@ impl Config {
         Duration::from_millis(self.timeout_ms)
     }
 
+    /// The connection limits.
+    pub fn conn_limits(&self) -> crate::serve::ConnLimits {
+        crate::serve::ConnLimits {
+            max_connections: self.max_connections,
+            header_read_timeout: Duration::from_millis(self.header_read_timeout_ms),
+            keep_alive_timeout: Duration::from_millis(self.keep_alive_timeout_ms),
+        }
+    }
+
     /// Compute threads to use.
     pub fn threads(&self) -> usize {
         self.compute_threads.unwrap_or_else(|| {
@@ -178,6 +220,9 @@ impl Default for Config {
             max_colours: 100_000,
             timeout_ms: 10_000,
             max_concurrent: 1024,
+            max_connections: 4096,
+            header_read_timeout_ms: 10_000,
+            keep_alive_timeout_ms: 75_000,
             compute_threads: None,
             shutdown_grace_ms: 30_000,
             jobs: false,

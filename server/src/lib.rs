@@ -8,6 +8,8 @@
 //!   OpenAPI document built from the routers.
 //! - [`app`]: assembles the state and the layers ([`app::router`]), and [`run`]: binds, loads
 //!   and serves until a signal.
+//! - [`serve`]: the accept loop (connection cap, header-read and keep-alive timeouts,
+//!   graceful shutdown).
 //!
 //! The wire types are the `api` crate's, shared with the typed client.
 
@@ -17,5 +19,6 @@ pub mod app;
 pub mod config;
 pub mod domain;
 pub mod http;
+pub mod serve;
 
 pub use app::{init_logging, router, run, ServeError};
