@@ -180,6 +180,8 @@ fn open_jobs(config: &Config) -> Result<Option<(Arc<TextureJobs>, Queue)>, Serve
         max_upload_bytes: config.max_upload_bytes,
         max_job_pixels: config.max_job_pixels,
         max_concurrent_jobs: config.max_concurrent_jobs,
+        max_concurrent_uploads: config.max_concurrent_uploads,
+        upload_timeout: Duration::from_millis(config.upload_timeout_ms),
     };
     let opened = TextureJobs::open(&dir, limits)
         .map_err(|e| ServeError::Config(format!("--data-dir {}: {e}", dir.display())))?;

@@ -117,6 +117,23 @@ pub struct Config {
     /// Largest texture upload to `POST /v1/jobs`, bytes (larger → 413).
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_UPLOAD_BYTES", default_value_t = 512 << 20)]
     pub max_upload_bytes: usize,
+    /// Uploads to `POST /v1/jobs` received at once (more → 503 overloaded, with Retry-After);
+    /// each is streamed to disk, so memory does not grow with upload size.
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_CONCURRENT_UPLOADS",
+        default_value_t = 4
+    )]
+    pub max_concurrent_uploads: usize,
+    /// Longest time an upload's body may take to arrive, milliseconds (longer → 503 timeout).
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_UPLOAD_TIMEOUT_MS",
+        default_value_t = 300_000
+    )]
+    pub upload_timeout_ms: u64,
     /// Largest texture a job accepts, pixels (larger → the job fails before decoding).
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = texture::DEFAULT_MAX_PIXELS)]
     pub max_job_pixels: u64,
@@ -163,6 +180,12 @@ impl Config {
         }
         if self.header_read_timeout_ms == 0 {
             return Err("--header-read-timeout-ms must be at least 1".into());
+        }
+        if self.max_concurrent_uploads == 0 {
+            return Err("--max-concurrent-uploads must be at least 1".into());
+        }
+        if self.upload_timeout_ms == 0 {
+            return Err("--upload-timeout-ms must be at least 1".into());
         }
         if self.max_upload_bytes == 0 {
             return Err("--max-upload-bytes must be at least 1".into());
@@ -228,6 +251,8 @@ impl Default for Config {
             jobs: false,
             data_dir: None,
             max_upload_bytes: 512 << 20,
+            max_concurrent_uploads: 4,
+            upload_timeout_ms: 300_000,
             max_job_pixels: texture::DEFAULT_MAX_PIXELS,
             max_concurrent_jobs: 1,
             log_json: false,

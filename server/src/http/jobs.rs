@@ -2,8 +2,8 @@
 //! itself is [`crate::domain::jobs`].
 
 use crate::domain::jobs::store::{Artifact, JobRecord};
-use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs};
-use crate::http::extract::{ApiQuery, ArtifactPath, JobId, Upload};
+use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs, UploadSink};
+use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
 use api::{
@@ -218,12 +218,12 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 413, description = "Upload larger than --max-upload-bytes (`body-too-large`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 422, description = "A parameter value is wrong (`invalid-value`), or the body is empty", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "The job API is off on this server (no `--jobs`)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 503, description = "The job API is off on this server (no `--jobs`), too many uploads at once (`overloaded`, --max-concurrent-uploads) or the upload was too slow (`timeout`, --upload-timeout-ms)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn submit(
     State(st): State<AppState>,
     query: Result<ApiQuery<SubmitQuery>, Problem>,
-    body: Result<Upload, Problem>,
+    body: Body,
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
     let ApiQuery(q) = query?;
@@ -234,28 +234,42 @@ pub async fn submit(
             return Err(reg.unknown(&model).into());
         }
     }
-    let Upload(body) = body?;
-    if body.is_empty() {
-        return Err(Problem::invalid(
-            "the upload is empty; send the texture file as the request body",
-        ));
+    let max = jobs.limits.max_upload_bytes as u64;
+    if http_body::Body::size_hint(&body).lower() > max {
+        return Err(too_large(max));
     }
+    let _slot = jobs.upload_slots.clone().try_acquire_owned().map_err(|_| {
+        Problem::new(
+            Kind::Overloaded,
+            "too many uploads in flight (--max-concurrent-uploads); retry shortly",
+        )
+        .with_header(header::RETRY_AFTER, "1")
+    })?;
     let name = sanitise_name(q.name.as_deref());
     let params_json = serde_json::to_string(&params)
         .map_err(|e| Problem::new(Kind::Internal, format!("cannot encode the parameters: {e}")))?;
     let id = new_id();
+    let sink = jobs.upload_sink(&id);
+    let len = tokio::time::timeout(jobs.limits.upload_timeout, receive(body, sink, max))
+        .await
+        .map_err(|_| {
+            Problem::new(
+                Kind::Timeout,
+                "the upload took longer than the server's --upload-timeout-ms",
+            )
+            .with_header(header::RETRY_AFTER, "1")
+        })??;
     let j = jobs.clone();
     let jid = id.clone();
-    let len = body.len() as u64;
     tokio::task::spawn_blocking(move || {
-        j.write_upload(&jid, &body)
-            .map_err(|e| format!("cannot store the upload: {e}"))?;
-        j.store
-            .insert(&jid, &model, &name, &params_json, len)
-            .map_err(|e| format!("job database: {e}"))
+        let r = j.store.insert(&jid, &model, &name, &params_json, len);
+        if r.is_err() {
+            let _ = std::fs::remove_file(j.upload_path(&jid));
+        }
+        r.map_err(|e| format!("job database: {e}"))
     })
     .await
-    .map_err(|e| Problem::new(Kind::Internal, format!("storing the upload crashed: {e}")))?
+    .map_err(|e| Problem::new(Kind::Internal, format!("storing the job crashed: {e}")))?
     .map_err(|e| Problem::new(Kind::Internal, e))?;
     jobs.enqueue(id.clone());
     let url = format!("/v1/jobs/{id}");
@@ -272,6 +286,44 @@ pub async fn submit(
         res.headers_mut().insert(header::LOCATION, v);
     }
     Ok(res)
+}
+
+fn too_large(max: u64) -> Problem {
+    Problem::new(
+        Kind::BodyTooLarge,
+        format!("upload exceeds {max} bytes (--max-upload-bytes)"),
+    )
+}
+
+/// Streams the body into `sink`, at most `max` bytes; returns its length once it is on disk.
+/// Any error drops the sink, which removes the partial file.
+async fn receive(mut body: Body, mut sink: UploadSink, max: u64) -> Result<u64, Problem> {
+    use http_body_util::BodyExt;
+    let mut len: u64 = 0;
+    while let Some(frame) = body.frame().await {
+        let frame = frame.map_err(|e| {
+            Problem::new(Kind::MalformedQuery, format!("cannot read the upload: {e}"))
+        })?;
+        let Ok(chunk) = frame.into_data() else {
+            continue;
+        };
+        len = len.saturating_add(chunk.len() as u64);
+        if len > max {
+            return Err(too_large(max));
+        }
+        sink.write(chunk).await.map_err(store_error)?;
+    }
+    if len == 0 {
+        return Err(Problem::invalid(
+            "the upload is empty; send the texture file as the request body",
+        ));
+    }
+    sink.finish().await.map_err(store_error)?;
+    Ok(len)
+}
+
+fn store_error(e: std::io::Error) -> Problem {
+    Problem::new(Kind::Internal, format!("cannot store the upload: {e}"))
 }
 
 /// Lists jobs, newest first, a page at a time.

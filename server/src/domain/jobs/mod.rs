@@ -40,6 +40,52 @@ pub struct JobLimits {
     pub max_job_pixels: u64,
     /// Jobs processed at once; the rest wait in the queue.
     pub max_concurrent_jobs: usize,
+    /// Uploads received at once; more are refused (503, retry later).
+    pub max_concurrent_uploads: usize,
+    /// Longest time an upload's body may take to arrive.
+    pub upload_timeout: std::time::Duration,
+}
+
+/// An upload being written to disk as it arrives ([`TextureJobs::upload_sink`]).
+pub struct UploadSink {
+    tx: Option<tokio::sync::mpsc::Sender<bytes::Bytes>>,
+    commit: Arc<AtomicBool>,
+    done: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+impl UploadSink {
+    /// Queues one chunk for writing (waits while the writer is behind).
+    pub async fn write(&mut self, chunk: bytes::Bytes) -> std::io::Result<()> {
+        let sent = match &self.tx {
+            Some(tx) => tx.send(chunk).await.is_ok(),
+            None => false,
+        };
+        if sent {
+            Ok(())
+        } else {
+            // The writer stopped: its error says why.
+            self.tx = None;
+            match (&mut self.done).await {
+                Ok(Err(e)) => Err(e),
+                Ok(Ok(())) => Err(std::io::Error::other("the upload writer stopped")),
+                Err(e) => Err(std::io::Error::other(format!(
+                    "the upload writer crashed: {e}"
+                ))),
+            }
+        }
+    }
+
+    /// Commits the upload: the file is synced and renamed into place.
+    pub async fn finish(mut self) -> std::io::Result<()> {
+        self.commit.store(true, Ordering::Release);
+        self.tx = None;
+        match (&mut self.done).await {
+            Ok(r) => r,
+            Err(e) => Err(std::io::Error::other(format!(
+                "the upload writer crashed: {e}"
+            ))),
+        }
+    }
 }
 
 /// The options of a job as stored with it.
@@ -105,6 +151,8 @@ pub struct TextureJobs {
     /// Limits.
     pub limits: JobLimits,
     pub(crate) live: Mutex<HashMap<String, Live>>,
+    /// One permit per upload being received (`max_concurrent_uploads`).
+    pub upload_slots: Arc<tokio::sync::Semaphore>,
     queue: mpsc::UnboundedSender<String>,
     stopping: AtomicBool,
     _lock: std::fs::File,
@@ -179,7 +227,9 @@ impl TextureJobs {
         for id in queued {
             let _ = tx.send(id);
         }
+        let upload_slots = Arc::new(tokio::sync::Semaphore::new(limits.max_concurrent_uploads));
         let jobs = TextureJobs {
+            upload_slots,
             store,
             dir: dir.to_path_buf(),
             limits,
@@ -207,6 +257,39 @@ impl TextureJobs {
     /// Writes an upload atomically and durably ([`octree::atomic::write_atomic`]).
     pub fn write_upload(&self, id: &str, bytes: &[u8]) -> std::io::Result<()> {
         octree::atomic::write_atomic(&self.upload_path(id), bytes)
+    }
+
+    /// Starts streaming upload `id` to disk: chunks go to a blocking thread that writes a
+    /// hidden temporary file, synced and renamed by [`UploadSink::finish`]; dropping the sink
+    /// first removes it.
+    pub fn upload_sink(&self, id: &str) -> UploadSink {
+        let (tx, mut rx) = tokio::sync::mpsc::channel::<bytes::Bytes>(8);
+        let commit = Arc::new(AtomicBool::new(false));
+        let path = self.upload_path(id);
+        let c = commit.clone();
+        let done = tokio::task::spawn_blocking(move || {
+            octree::atomic::write_atomic_with(
+                &path,
+                true,
+                |mut f| {
+                    use std::io::Write;
+                    while let Some(chunk) = rx.blocking_recv() {
+                        f.write_all(&chunk)?;
+                    }
+                    if c.load(Ordering::Acquire) {
+                        Ok(f)
+                    } else {
+                        Err(std::io::Error::other("upload abandoned"))
+                    }
+                },
+                |_, e| e,
+            )
+        });
+        UploadSink {
+            tx: Some(tx),
+            commit,
+            done,
+        }
     }
 
     /// Queues a job (already stored) for a worker.

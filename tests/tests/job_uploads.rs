@@ -1,0 +1,158 @@
+//! Texture uploads to `POST /v1/jobs` through the real `uplift-server`: streamed to disk (large
+//! concurrent uploads keep the server's memory flat), bounded in number
+//! (`--max-concurrent-uploads`) and in time (`--upload-timeout-ms`), and leaving no partial file.
+
+use integration_tests::http::{connect, head, read_response, request, start_partial};
+use integration_tests::server::Server;
+use integration_tests::{tiny_model, Scratch};
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The server on the tiny model with `--jobs --data-dir data` and `extra` flags, ready.
+fn start_jobs(data: &Path, extra: &[&str]) -> Server {
+    let model = tiny_model().path.to_str().expect("utf-8 path");
+    let data = data.to_str().expect("utf-8 path");
+    let mut args = vec!["--jobs", "--model", model, "--data-dir", data];
+    args.extend_from_slice(extra);
+    let s = Server::start(&args, &[]);
+    s.wait_ready(Duration::from_secs(20));
+    s
+}
+
+/// The server's peak resident memory (`VmHWM`), bytes.
+fn peak_rss(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("proc status");
+    let kb: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmHWM");
+    kb * 1024
+}
+
+/// Files in the uploads directory (finished uploads and any temporaries).
+fn upload_files(data: &Path) -> Vec<String> {
+    std::fs::read_dir(data.join("uploads"))
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+#[cfg(target_os = "linux")]
+fn concurrent_large_uploads_are_streamed_to_disk() {
+    const UPLOADS: usize = 6;
+    const SIZE: usize = 96 << 20;
+    let dir = Scratch::new("jobs-stream");
+    let data = dir.0.join("data");
+    let s = start_jobs(
+        &data,
+        &[
+            "--max-upload-bytes",
+            "134217728",
+            "--max-concurrent-uploads",
+            "6",
+        ],
+    );
+    let before = peak_rss(s.pid());
+    // Not an image: each job fails when it runs, one at a time, after its upload is stored.
+    let body: Arc<Vec<u8>> = Arc::new((0..SIZE).map(|i| (i % 251) as u8).collect());
+    let start = Instant::now();
+    let threads: Vec<_> = (0..UPLOADS)
+        .map(|i| {
+            let body = body.clone();
+            let addr = s.addr;
+            std::thread::spawn(move || {
+                let path = format!("/v1/jobs?model=tiny&name=big{i}.png");
+                request(
+                    addr,
+                    "POST",
+                    &path,
+                    &[("Content-Type", "application/octet-stream")],
+                    Some(&body),
+                )
+            })
+        })
+        .collect();
+    for t in threads {
+        let r = t.join().expect("upload thread");
+        assert_eq!(r.status, 202, "{}", r.text());
+    }
+    assert!(
+        start.elapsed() < Duration::from_secs(120),
+        "{:?}",
+        start.elapsed()
+    );
+    let peak = peak_rss(s.pid());
+    eprintln!(
+        "peak RSS {} MB before, {} MB after {UPLOADS} concurrent {} MiB uploads",
+        before >> 20,
+        peak >> 20,
+        SIZE >> 20
+    );
+    assert!(
+        peak <= 400 << 20,
+        "peak RSS {} MB after {UPLOADS} concurrent uploads of {} MiB",
+        peak >> 20,
+        SIZE >> 20
+    );
+}
+
+#[test]
+fn uploads_are_bounded_in_number_and_time() {
+    let dir = Scratch::new("jobs-slow");
+    let data = dir.0.join("data");
+    let s = start_jobs(
+        &data,
+        &[
+            "--max-concurrent-uploads",
+            "2",
+            "--upload-timeout-ms",
+            "1500",
+        ],
+    );
+    let body = vec![1u8; 10_000];
+    let path = "/v1/jobs?model=tiny&name=slow.png";
+    // Two uploads that stall after 100 bytes hold both slots.
+    let a = start_partial(s.addr, path, &body, 100);
+    let b = start_partial(s.addr, path, &body, 100);
+    std::thread::sleep(Duration::from_millis(300));
+    // A third is refused at once.
+    let mut c = connect(s.addr);
+    c.write_all(head("POST", path, &[], Some(body.len())).as_bytes())
+        .expect("head");
+    let _ = c.write_all(&body);
+    let r = read_response(c);
+    let d = r.problem(503, "overloaded");
+    assert!(d.contains("--max-concurrent-uploads"), "{d}");
+    assert_eq!(r.header("retry-after"), Some("1"));
+    // The stalled ones time out, and leave no partial file behind.
+    for stalled in [a, b] {
+        let r = read_response(stalled);
+        let d = r.problem(503, "timeout");
+        assert!(d.contains("--upload-timeout-ms"), "{d}");
+    }
+    let start = Instant::now();
+    while !upload_files(&data).is_empty() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            upload_files(&data)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // The slots are free again.
+    let r = request(
+        s.addr,
+        "POST",
+        path,
+        &[("Content-Type", "application/octet-stream")],
+        Some(&body),
+    );
+    assert_eq!(r.status, 202, "{}", r.text());
+}
