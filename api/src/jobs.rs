@@ -51,6 +51,26 @@ impl JobState {
     }
 }
 
+/// How a texture's values are to be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum TextureEncoding {
+    /// Through the sRGB transfer curve.
+    Srgb,
+    /// Linear.
+    Linear,
+}
+
+impl TextureEncoding {
+    /// Name as written in requests.
+    pub fn name(self) -> &'static str {
+        match self {
+            TextureEncoding::Srgb => "srgb",
+            TextureEncoding::Linear => "linear",
+        }
+    }
+}
+
 /// Query parameters of `POST /v1/jobs`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
@@ -59,7 +79,8 @@ pub struct SubmitQuery {
     /// Model id (default `default`).
     pub model: Option<String>,
     /// Input encoding, `srgb` or `linear` (default: PNG, TIFF, JPEG sRGB; OpenEXR linear).
-    pub encoding: Option<String>,
+    #[param(inline)]
+    pub encoding: Option<TextureEncoding>,
     /// Outputs wanted, comma-separated from `exr`, `previews`, `heatmap` (default `exr,previews`).
     #[param(example = "exr,previews,heatmap")]
     pub outputs: Option<String>,
@@ -83,8 +104,10 @@ pub struct SubmitQuery {
 #[into_params(parameter_in = Query)]
 pub struct ListQuery {
     /// Page, from 1 (default 1).
+    #[param(minimum = 1)]
     pub page: Option<u64>,
     /// Jobs per page, 1..=100 (default 20).
+    #[param(minimum = 1, maximum = 100)]
     pub per_page: Option<u64>,
 }
 
@@ -122,7 +145,7 @@ pub struct JobTimings {
     /// End.
     pub finished_ms: Option<i64>,
     /// Seconds per stage (`decode_s`, `distinct_s`, `uplift_s`, `encode_s`), once done.
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub stages: Option<serde_json::Value>,
 }
 
@@ -154,7 +177,7 @@ pub struct JobStatus {
     /// Artifacts, once done.
     pub artifacts: Vec<ArtifactLink>,
     /// Texture figures once done: width, height, distinct colours, constrained texels…
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub report: Option<serde_json::Value>,
 }
 

@@ -20,6 +20,7 @@ pub mod uplift;
 pub use health::{Health, Ready};
 pub use jobs::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
+    TextureEncoding,
 };
 pub use models::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 pub use problem::ProblemBody;

@@ -66,7 +66,7 @@ pub struct UpliftRequest {
     #[schema(schema_with = rgb_schema)]
     pub rgb: Vec<[f64; 3]>,
     /// How to read `rgb` (default `srgb`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "deserialize_encoding")]
     pub encoding: RgbEncoding,
     /// Wavelengths of the returned spectra (default 380:780:5).
     #[serde(default)]
@@ -121,6 +121,32 @@ pub struct UpliftResponse {
     /// Per colour: whether the model covers it. Always true for full models; a scene model
     /// answers colours outside its region with a sigmoid fit (false here) or refuses them.
     pub modelled: Vec<bool>,
+}
+
+/// Deserializes `encoding` from its name only; anything else (null, a number) is a value error
+/// naming the choices, not a syntax error.
+fn deserialize_encoding<'de, D: Deserializer<'de>>(d: D) -> Result<RgbEncoding, D::Error> {
+    struct Names;
+    impl Visitor<'_> for Names {
+        type Value = RgbEncoding;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("encoding \"srgb\", \"linear\" or \"srgb8\"")
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<RgbEncoding, E> {
+            match v {
+                "srgb" => Ok(RgbEncoding::Srgb),
+                "linear" => Ok(RgbEncoding::Linear),
+                "srgb8" => Ok(RgbEncoding::Srgb8),
+                _ => Err(E::unknown_variant(v, &["srgb", "linear", "srgb8"])),
+            }
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<RgbEncoding, E> {
+            Err(E::custom(
+                "encoding is null; give \"srgb\", \"linear\" or \"srgb8\", or leave it out for srgb",
+            ))
+        }
+    }
+    d.deserialize_any(Names)
 }
 
 /// Deserializes `rgb` into one flat allocation, naming the colour in length and type errors.

@@ -118,7 +118,7 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
         })?,
     };
     let params = JobParams {
-        encoding: q.encoding.clone(),
+        encoding: q.encoding.map(|e| e.name().to_string()),
         wavelengths,
         half: q.half.unwrap_or(true),
         exr,
@@ -521,13 +521,6 @@ mod tests {
         assert_eq!(
             bad(SubmitQuery {
                 previews: Some("NOPE".into()),
-                ..Default::default()
-            }),
-            Some(Kind::InvalidValue)
-        );
-        assert_eq!(
-            bad(SubmitQuery {
-                encoding: Some("gamma".into()),
                 ..Default::default()
             }),
             Some(Kind::InvalidValue)

@@ -1,0 +1,152 @@
+//! The OpenAPI document agrees with the server: what it types as nullable comes back null, the
+//! bounds and enums it states are the ones the server enforces, and its examples are accepted.
+
+use integration_tests::http::request;
+use integration_tests::server::Server;
+use integration_tests::{tiny_model, Scratch};
+use serde_json::{json, Value};
+use std::time::{Duration, Instant};
+
+/// The server on the tiny model with the job API on.
+fn start(dir: &Scratch) -> Server {
+    let model = tiny_model().path.to_str().expect("utf-8").to_string();
+    let data = dir.0.join("data").to_str().expect("utf-8").to_string();
+    let s = Server::start(&["--jobs", "--model", &model, "--data-dir", &data], &[]);
+    s.wait_ready(Duration::from_secs(20));
+    s
+}
+
+fn upload(s: &Server, query: &str, body: &[u8]) -> integration_tests::http::Resp {
+    request(
+        s.addr,
+        "POST",
+        &format!("/v1/jobs?{query}"),
+        &[("Content-Type", "application/octet-stream")],
+        Some(body),
+    )
+}
+
+/// True when `schema` admits JSON null (`type` naming "null", or a null branch of `oneOf`).
+fn allows_null(schema: &Value) -> bool {
+    let t = &schema["type"];
+    t == "null"
+        || t.as_array().is_some_and(|a| a.iter().any(|x| x == "null"))
+        || ["oneOf", "anyOf"].iter().any(|k| {
+            schema[*k]
+                .as_array()
+                .is_some_and(|a| a.iter().any(allows_null))
+        })
+}
+
+/// The schema of query parameter `name` of `method path`.
+fn param(doc: &Value, path: &str, method: &str, name: &str) -> Value {
+    doc["paths"][path][method]["parameters"]
+        .as_array()
+        .expect("parameters")
+        .iter()
+        .find(|p| p["name"] == name)
+        .unwrap_or_else(|| panic!("no parameter {name} on {method} {path}"))["schema"]
+        .clone()
+}
+
+#[test]
+fn nullable_members_bounds_and_enums_match_the_server() {
+    let dir = Scratch::new("openapi-contract");
+    let s = start(&dir);
+    let doc = s.get("/openapi.json").json();
+    let schemas = &doc["components"]["schemas"];
+
+    // `report` and `timings.stages` are null until a job is done, and typed so.
+    let id = {
+        let r = upload(&s, "model=tiny&name=junk.png", b"not an image");
+        assert_eq!(r.status, 202, "{}", r.text());
+        r.json()["id"].as_str().expect("id").to_string()
+    };
+    let start = Instant::now();
+    let v = loop {
+        let v = s.get(&format!("/v1/jobs/{id}")).json();
+        if v["state"] == "failed" {
+            break v;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "{v}");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(
+        v["report"].is_null() && v["timings"]["stages"].is_null(),
+        "{v}"
+    );
+    assert!(
+        allows_null(&schemas["JobStatus"]["properties"]["report"]),
+        "{}",
+        schemas["JobStatus"]
+    );
+    assert!(
+        allows_null(&schemas["JobTimings"]["properties"]["stages"]),
+        "{}",
+        schemas["JobTimings"]
+    );
+
+    // `page` and `per_page` carry the bounds the server enforces.
+    let per_page = param(&doc, "/v1/jobs", "get", "per_page");
+    assert_eq!(per_page["minimum"], 1, "{per_page}");
+    assert_eq!(per_page["maximum"], 100, "{per_page}");
+    let page = param(&doc, "/v1/jobs", "get", "page");
+    assert_eq!(page["minimum"], 1, "{page}");
+    for (q, status) in [
+        ("per_page=0", 422),
+        ("per_page=101", 422),
+        ("per_page=1", 200),
+        ("per_page=100", 200),
+        ("page=0", 422),
+        ("page=1", 200),
+    ] {
+        let r = s.get(&format!("/v1/jobs?{q}"));
+        assert_eq!(r.status, status, "{q}: {}", r.text());
+    }
+
+    // The job `encoding` is an enum of exactly what the server accepts.
+    let enc = param(&doc, "/v1/jobs", "post", "encoding");
+    let names: Vec<&str> = enc["enum"]
+        .as_array()
+        .unwrap_or_else(|| panic!("encoding is not an enum: {enc}"))
+        .iter()
+        .filter_map(|x| x.as_str())
+        .collect();
+    assert_eq!(names, ["srgb", "linear"]);
+    for name in names {
+        let r = upload(&s, &format!("model=tiny&encoding={name}"), b"x");
+        assert_eq!(r.status, 202, "{name}: {}", r.text());
+    }
+    let d = upload(&s, "model=tiny&encoding=gamma", b"x").problem(422, "invalid-value");
+    assert!(d.contains("gamma"), "{d}");
+}
+
+#[test]
+fn a_wrongly_typed_encoding_is_a_value_error_not_malformed_json() {
+    let s = Server::tiny(&[]);
+    for bad in [json!(null), json!(5), json!(true), json!(["srgb"])] {
+        let r = s.post_json(
+            "/v1/models/tiny/uplift",
+            &json!({"rgb": [[0, 0, 0]], "encoding": bad}),
+        );
+        let d = r.problem(422, "invalid-value");
+        assert!(d.contains("encoding"), "{bad}: {d}");
+    }
+    // Still: unknown names are value errors, and leaving it out means srgb.
+    let r = s.post_json(
+        "/v1/models/tiny/uplift",
+        &json!({"rgb": [[0, 0, 0]], "encoding": "nope"}),
+    );
+    r.problem(422, "invalid-value");
+    let r = s.post_json("/v1/models/tiny/uplift", &json!({"rgb": [[0, 0, 0]]}));
+    assert_eq!(r.status, 200, "{}", r.text());
+    // Broken JSON stays malformed.
+    let r = request(
+        s.addr,
+        "POST",
+        "/v1/models/tiny/uplift",
+        &[("Content-Type", "application/json")],
+        Some(b"{\"rgb\": [[0, 0, 0]], \"encoding\": }"),
+    );
+    r.problem(400, "malformed-json");
+}
