@@ -57,13 +57,15 @@ pub struct Wavelengths {
 }
 
 /// `POST /v1/models/{id}/uplift` body.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+///
+/// Its schema (hand-written: [`UpliftRequest::schema_json`]) is one of two shapes, as the server
+/// checks them: fractions in [0, 1] with `encoding` `srgb` (the default) or `linear`, or integers
+/// 0..=255 with `encoding` `srgb8`; each shape carries an example the server accepts.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-#[schema(example = json!({"rgb": [[0.2, 0.4, 0.6], [1.0, 0.5, 0.0]], "encoding": "srgb", "wavelengths": {"start": 380, "end": 780, "step": 5}}))]
 pub struct UpliftRequest {
     /// Colours, each `[r, g, b]`: in [0, 1] for `srgb` and `linear`, integers 0..=255 for `srgb8`.
     #[serde(deserialize_with = "deserialize_rgb")]
-    #[schema(schema_with = rgb_schema)]
     pub rgb: Vec<[f64; 3]>,
     /// How to read `rgb` (default `srgb`).
     #[serde(default, deserialize_with = "deserialize_encoding")]
@@ -73,19 +75,105 @@ pub struct UpliftRequest {
     pub wavelengths: Option<Wavelengths>,
 }
 
-fn rgb_schema() -> utoipa::openapi::schema::Array {
-    use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
-    let triple = ArrayBuilder::new()
-        .items(ObjectBuilder::new().schema_type(Type::Number))
-        .min_items(Some(3))
-        .max_items(Some(3))
-        .description(Some("[r, g, b]"));
-    ArrayBuilder::new()
-        .items(triple)
-        .description(Some(
-            "Colours, each [r, g, b]: in [0, 1] for srgb and linear, integers 0..=255 for srgb8",
-        ))
-        .build()
+impl UpliftRequest {
+    /// The body's JSON schema: a `oneOf` of the fractional and the 8-bit shape.
+    pub fn schema_json() -> serde_json::Value {
+        let triple = |item: serde_json::Value| {
+            serde_json::json!({
+                "type": "array",
+                "description": "Colours, each [r, g, b]",
+                "items": {"type": "array", "items": item, "minItems": 3, "maxItems": 3}
+            })
+        };
+        let wavelengths = serde_json::json!({
+            "description": "Wavelengths of the returned spectra (default 380:780:5)",
+            "oneOf": [{"type": "null"}, {"$ref": "#/components/schemas/Wavelengths"}]
+        });
+        let fractions = serde_json::json!({"rgb": [[0.2, 0.4, 0.6], [1.0, 0.5, 0.0]], "encoding": "srgb", "wavelengths": {"start": 380, "end": 780, "step": 5}});
+        let bytes =
+            serde_json::json!({"rgb": [[51, 102, 153], [255, 128, 0]], "encoding": "srgb8"});
+        serde_json::json!({
+            "description": "`POST /v1/models/{id}/uplift` body: fractions in [0, 1] read as sRGB (the default) or linear, or 8-bit sRGB integers with encoding srgb8.",
+            "oneOf": [
+                {
+                    "type": "object",
+                    "title": "Fractions",
+                    "required": ["rgb"],
+                    "additionalProperties": false,
+                    "properties": {
+                        "rgb": triple(serde_json::json!({"type": "number", "minimum": 0, "maximum": 1})),
+                        "encoding": {"type": "string", "enum": ["srgb", "linear"], "description": "How to read rgb (default srgb)"},
+                        "wavelengths": wavelengths
+                    },
+                    "example": fractions
+                },
+                {
+                    "type": "object",
+                    "title": "8-bit",
+                    "required": ["rgb", "encoding"],
+                    "additionalProperties": false,
+                    "properties": {
+                        "rgb": triple(serde_json::json!({"type": "integer", "minimum": 0, "maximum": 255})),
+                        "encoding": {"type": "string", "enum": ["srgb8"], "description": "Integer 8-bit sRGB values; texels equal to a constraint's rounded value snap to its family"},
+                        "wavelengths": wavelengths
+                    },
+                    "example": bytes
+                }
+            ],
+            "example": fractions
+        })
+    }
+}
+
+impl utoipa::PartialSchema for UpliftRequest {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        serde_json::from_value(UpliftRequest::schema_json()).unwrap_or_else(|_| {
+            utoipa::openapi::RefOr::T(utoipa::openapi::schema::Schema::Object(
+                utoipa::openapi::schema::Object::new(),
+            ))
+        })
+    }
+}
+
+impl ToSchema for UpliftRequest {
+    fn schemas(
+        schemas: &mut Vec<(
+            String,
+            utoipa::openapi::RefOr<utoipa::openapi::schema::Schema>,
+        )>,
+    ) {
+        schemas.push((
+            <Wavelengths as ToSchema>::name().into_owned(),
+            <Wavelengths as utoipa::PartialSchema>::schema(),
+        ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_request_schema_is_kept_whole() {
+        let schema = <UpliftRequest as utoipa::PartialSchema>::schema();
+        let back = serde_json::to_value(&schema).expect("serialise");
+        for i in 0..2 {
+            let branch = &back["oneOf"][i];
+            assert!(branch["example"].is_object(), "{back}");
+            assert_eq!(branch["additionalProperties"], false, "{back}");
+            assert!(
+                branch["properties"]["rgb"]["items"]["items"]["maximum"].is_number(),
+                "{back}"
+            );
+            // Each example parses as a request.
+            let _: UpliftRequest =
+                serde_json::from_value(branch["example"].clone()).expect("example");
+        }
+        assert_eq!(
+            back["oneOf"][1]["properties"]["encoding"]["enum"][0],
+            "srgb8"
+        );
+    }
 }
 
 /// Query of `GET /v1/models/{id}/uplift`.

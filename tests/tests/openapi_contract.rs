@@ -150,3 +150,46 @@ fn a_wrongly_typed_encoding_is_a_value_error_not_malformed_json() {
     );
     r.problem(400, "malformed-json");
 }
+
+#[test]
+fn every_uplift_body_example_is_accepted_and_srgb8_is_typed_as_integers() {
+    let s = Server::tiny(&[]);
+    let doc = s.get("/openapi.json").json();
+    let body = &doc["components"]["schemas"]["UpliftRequest"];
+    let branches = body["oneOf"].as_array().expect("oneOf of shapes");
+    let mut examples = vec![body["example"].clone()];
+    examples.extend(branches.iter().map(|b| b["example"].clone()));
+    let mut encodings = vec![];
+    for b in branches {
+        let wl = &b["properties"]["wavelengths"]["oneOf"][1]["$ref"];
+        assert_eq!(wl, "#/components/schemas/Wavelengths", "{b}");
+        for e in b["properties"]["encoding"]["enum"]
+            .as_array()
+            .expect("enum")
+        {
+            encodings.push(e.as_str().expect("name").to_string());
+        }
+    }
+    assert!(doc["components"]["schemas"]["Wavelengths"].is_object());
+    encodings.sort();
+    assert_eq!(encodings, ["linear", "srgb", "srgb8"]);
+    for e in &examples {
+        assert!(e.is_object(), "{body}");
+        let r = s.post_json("/v1/models/tiny/uplift", e);
+        assert_eq!(r.status, 200, "{e}: {}", r.text());
+    }
+    assert!(examples.iter().any(|e| e["encoding"] == "srgb8"), "{body}");
+    // The 8-bit shape takes integers 0..=255 only, as the server does.
+    let eight = branches
+        .iter()
+        .find(|b| b["properties"]["encoding"]["enum"][0] == "srgb8")
+        .expect("an srgb8 shape");
+    let item = &eight["properties"]["rgb"]["items"]["items"];
+    assert_eq!(item["type"], "integer", "{eight}");
+    assert_eq!(item["maximum"], 255, "{eight}");
+    let r = s.post_json(
+        "/v1/models/tiny/uplift",
+        &json!({"rgb": [[0.2, 0.4, 0.6]], "encoding": "srgb8"}),
+    );
+    r.problem(422, "invalid-value");
+}
