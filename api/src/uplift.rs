@@ -146,6 +146,11 @@ impl ToSchema for UpliftRequest {
             <Wavelengths as ToSchema>::name().into_owned(),
             <Wavelengths as utoipa::PartialSchema>::schema(),
         ));
+        // The encodings as one enum too (the `GET` query and clients name it).
+        schemas.push((
+            <RgbEncoding as ToSchema>::name().into_owned(),
+            <RgbEncoding as utoipa::PartialSchema>::schema(),
+        ));
     }
 }
 
