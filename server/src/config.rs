@@ -68,6 +68,33 @@ pub struct Config {
         default_value_t = 1024
     )]
     pub max_concurrent: usize,
+    /// Most connections open at once; past it, new connections wait in the listen backlog
+    /// until one closes (keep it below the process's open-file limit).
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_CONNECTIONS",
+        default_value_t = 4096
+    )]
+    pub max_connections: usize,
+    /// How long a client may take to send a request head, milliseconds, counted from its first
+    /// byte (from accept on a new connection); slower or silent connections are closed.
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_HEADER_READ_TIMEOUT_MS",
+        default_value_t = 10_000
+    )]
+    pub header_read_timeout_ms: u64,
+    /// How long a kept-alive connection may sit idle between requests, milliseconds, before it
+    /// is closed (0 turns keep-alive off: one request per connection).
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_KEEP_ALIVE_TIMEOUT_MS",
+        default_value_t = 75_000
+    )]
+    pub keep_alive_timeout_ms: u64,
     /// Threads computing large batches (default: the number of cores).
     #[arg(long, value_name = "N", env = "UPLIFT_COMPUTE_THREADS")]
     pub compute_threads: Option<usize>,
@@ -90,6 +117,23 @@ pub struct Config {
     /// Largest texture upload to `POST /v1/jobs`, bytes (larger → 413).
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_UPLOAD_BYTES", default_value_t = 512 << 20)]
     pub max_upload_bytes: usize,
+    /// Uploads to `POST /v1/jobs` received at once (more → 503 overloaded, with Retry-After);
+    /// each is streamed to disk, so memory does not grow with upload size.
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_MAX_CONCURRENT_UPLOADS",
+        default_value_t = 4
+    )]
+    pub max_concurrent_uploads: usize,
+    /// Longest time an upload's body may take to arrive, milliseconds (longer → 503 timeout).
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_UPLOAD_TIMEOUT_MS",
+        default_value_t = 300_000
+    )]
+    pub upload_timeout_ms: u64,
     /// Largest texture a job accepts, pixels (larger → the job fails before decoding).
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = texture::DEFAULT_MAX_PIXELS)]
     pub max_job_pixels: u64,
@@ -131,6 +175,18 @@ impl Config {
         if self.max_concurrent == 0 {
             return Err("--max-concurrent must be at least 1".into());
         }
+        if !(1..=1_000_000).contains(&self.max_connections) {
+            return Err("--max-connections must be in 1..=1000000".into());
+        }
+        if self.header_read_timeout_ms == 0 {
+            return Err("--header-read-timeout-ms must be at least 1".into());
+        }
+        if self.max_concurrent_uploads == 0 {
+            return Err("--max-concurrent-uploads must be at least 1".into());
+        }
+        if self.upload_timeout_ms == 0 {
+            return Err("--upload-timeout-ms must be at least 1".into());
+        }
         if self.max_upload_bytes == 0 {
             return Err("--max-upload-bytes must be at least 1".into());
         }
@@ -157,6 +213,15 @@ impl Config {
         Duration::from_millis(self.timeout_ms)
     }
 
+    /// The connection limits.
+    pub fn conn_limits(&self) -> crate::serve::ConnLimits {
+        crate::serve::ConnLimits {
+            max_connections: self.max_connections,
+            header_read_timeout: Duration::from_millis(self.header_read_timeout_ms),
+            keep_alive_timeout: Duration::from_millis(self.keep_alive_timeout_ms),
+        }
+    }
+
     /// Compute threads to use.
     pub fn threads(&self) -> usize {
         self.compute_threads.unwrap_or_else(|| {
@@ -178,11 +243,16 @@ impl Default for Config {
             max_colours: 100_000,
             timeout_ms: 10_000,
             max_concurrent: 1024,
+            max_connections: 4096,
+            header_read_timeout_ms: 10_000,
+            keep_alive_timeout_ms: 75_000,
             compute_threads: None,
             shutdown_grace_ms: 30_000,
             jobs: false,
             data_dir: None,
             max_upload_bytes: 512 << 20,
+            max_concurrent_uploads: 4,
+            upload_timeout_ms: 300_000,
             max_job_pixels: texture::DEFAULT_MAX_PIXELS,
             max_concurrent_jobs: 1,
             log_json: false,
