@@ -169,14 +169,56 @@ fn unit(v: f64) -> f64 {
 
 #[inline]
 fn eval_f32(c: [f32; 3], t: &[f32; N_SAMPLES], out: &mut [f32; N_SAMPLES]) {
-    let [c0, c1, c2] = c;
     for (o, &t) in out.iter_mut().zip(t) {
-        // Not `clamp`: NaN must become -f32::MAX (dark), which `clamp` would keep as NaN.
-        #[allow(clippy::manual_clamp)]
-        let x = ((c0 * t + c1) * t + c2).max(-f32::MAX).min(f32::MAX);
-        let q = 1.0 / (1.0 + x * x).sqrt();
-        let dark = 0.5 * q * q / (1.0 + x.abs() * q);
-        *o = if x < 0.0 { dark } else { 1.0 - dark };
+        *o = eval_f32_at(c, t);
+    }
+}
+
+/// One value of [`eval_f32`]: `S((c₀ t + c₁) t + c₂)` at normalised wavelength `t`.
+#[inline(always)]
+fn eval_f32_at(c: [f32; 3], t: f32) -> f32 {
+    let [c0, c1, c2] = c;
+    // Not `clamp`: NaN must become -f32::MAX (dark), which `clamp` would keep as NaN.
+    #[allow(clippy::manual_clamp)]
+    let x = ((c0 * t + c1) * t + c2).max(-f32::MAX).min(f32::MAX);
+    let q = 1.0 / (1.0 + x * x).sqrt();
+    let dark = 0.5 * q * q / (1.0 + x.abs() * q);
+    if x < 0.0 {
+        dark
+    } else {
+        1.0 - dark
+    }
+}
+
+/// A fetched sigmoid-table colour ([`SigmoidTable::fetch`]): its interpolated `f32` coefficients,
+/// evaluated at any wavelength like the octree's [`crate::model::Lookup`].
+#[derive(Clone, Copy, Debug)]
+pub struct SigmoidLookup<'t> {
+    /// Coefficients `[c₀, c₁, c₂]` in the normalised wavelength.
+    pub c: [f32; 3],
+    t: &'t [f32; N_SAMPLES],
+}
+
+impl SigmoidLookup<'_> {
+    /// Reflectance at `lambda_nm` (the sigmoid itself, not clamped to 380–780 nm; NaN gives 0).
+    #[inline]
+    pub fn eval(&self, lambda_nm: f32) -> f32 {
+        let t = (lambda_nm - LAMBDA_MIN as f32) * (1.0 / (LAMBDA_MAX - LAMBDA_MIN) as f32);
+        eval_f32_at(self.c, t)
+    }
+
+    /// [`SigmoidLookup::eval`] at each of `lambda_nm` into `out` (up to the shorter of the two).
+    #[inline]
+    pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
+        for (o, &l) in out.iter_mut().zip(lambda_nm) {
+            *o = self.eval(l);
+        }
+    }
+
+    /// The 81 samples on the standard grid (as [`SigmoidTable::eval_into`]).
+    #[inline]
+    pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
+        eval_f32(self.c, self.t, out);
     }
 }
 
@@ -380,8 +422,16 @@ impl SigmoidTable {
     /// one table fetch, then 81 `f32` evaluations with `1/√`; no allocation). Values lie in `[0, 1]`;
     /// black and white give exactly 0 and 1, NaN components count as 0.
     pub fn eval_into(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) {
-        let c = self.coefficients(rgb).map(|v| v as f32);
-        eval_f32(c, &self.t, out);
+        self.fetch(rgb).eval_grid(out);
+    }
+
+    /// Linear RGB → its [`SigmoidLookup`] (the table fetch alone; NaN components count as 0).
+    #[inline]
+    pub fn fetch(&self, rgb: [f64; 3]) -> SigmoidLookup<'_> {
+        SigmoidLookup {
+            c: self.coefficients(rgb).map(|v| v as f32),
+            t: &self.t,
+        }
     }
 
     /// The interpolated sigmoid of a linear RGB (in `f64`, for analysis rather than rendering).
@@ -614,6 +664,31 @@ mod tests {
         }
         let back = space.rgb(&Sigmoid { c: got }.eval_grid());
         assert!((back - DVec3::from_array(rgb)).length() < 1e-4, "{back}");
+    }
+
+    #[test]
+    fn fetch_eval_matches_eval_into() {
+        let t = table16();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+        for _ in 0..200 {
+            let rgb: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>());
+            t.eval_into(rgb, &mut a);
+            let l = t.fetch(rgb);
+            l.eval_grid(&mut b);
+            assert_eq!(a, b);
+            let lambdas = [380.0f32, 452.5, 780.0];
+            let mut many = [0f32; 3];
+            l.eval_many(&lambdas, &mut many);
+            let s = t.sigmoid(rgb);
+            for (&lambda, &v) in lambdas.iter().zip(&many) {
+                assert!(
+                    (v as f64 - s.eval(lambda as f64)).abs() < 1e-5,
+                    "{rgb:?} {lambda}"
+                );
+            }
+            assert!((many[0] - a[0]).abs() < 1e-6 && (many[2] - a[80]).abs() < 1e-6);
+        }
     }
 
     /// `cargo test --release -p octree --lib sigmoid -- --ignored --nocapture`

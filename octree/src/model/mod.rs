@@ -31,13 +31,15 @@
 //! - [`fit`]: the fit pipeline (validate, place, fit the base, shape the tree).
 //! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
-//! - [`query`]: RGB and 8-bit texels → spectra.
+//! - [`lookup`]: fetch (RGB → [`Lookup`]) and eval (λ → value), the checked [`Model::query`].
+//! - [`query`]: RGB and 8-bit texels → 81-sample spectra (fetch + eval of the whole grid).
 //! - [`file`]: the versioned file layout (sections), reading version 2 too.
 
 pub mod build;
 pub mod config;
 pub mod file;
 pub mod fit;
+pub mod lookup;
 pub mod place;
 pub mod query;
 pub mod report;
@@ -47,6 +49,7 @@ mod tests;
 pub use build::Stored;
 pub use config::{FitConfig, OutsidePolicy, Progress, Scene, Stage};
 pub use file::{FORMAT_VERSION, MAGIC};
+pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use place::placed_spectrum;
 pub use query::to_srgb8;
 pub use report::{

@@ -1,32 +1,21 @@
 //! Queries: linear RGB or an 8-bit sRGB texel → the spectrum on the standard grid, and the
 //! 8-bit snap table that lets texels of a constraint's rounded RGB uplift into its family.
 
-use super::build::blend8;
-use super::config::OutsidePolicy;
 use super::report::RoundingCollision;
-use super::{Hit, Model, NONE, UNMODELLED};
+use super::{Hit, Model};
 use crate::colour::{check_rgb, srgb_decode, srgb_encode, RgbError};
-use crate::family::bounded_mix;
-use crate::spectrum::{Samples, N_SAMPLES};
-use crate::tree::trilinear_weights;
+use crate::spectrum::N_SAMPLES;
 use glam::DVec3;
 use std::collections::{BTreeMap, HashMap};
 
 impl Model {
     /// Linear RGB → spectrum on the standard grid (into `out`); RGB must be in `[0, 1]`.
+    /// [`Model::fetch`] then [`super::Lookup::eval_grid`].
     #[inline]
     pub fn uplift(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
-        let loc = self.tree.locate(rgb);
-        let k = self.leaf_constraint[loc.leaf as usize];
-        if k == UNMODELLED {
-            return self.outside(rgb, out);
-        }
-        let leaf = &self.tree.leaves()[loc.leaf as usize];
-        blend8(&self.spectra, &leaf.corners, &trilinear_weights(loc.t), out);
-        Hit {
-            constraint: (k != NONE).then_some(k),
-            modelled: true,
-        }
+        let lookup = self.fetch(rgb);
+        lookup.eval_grid(out);
+        lookup.hit
     }
 
     /// Checked form of [`Model::uplift`]: rejects NaN and values outside `[0, 1]`.
@@ -40,40 +29,11 @@ impl Model {
 
     /// An 8-bit sRGB texel → spectrum. A texel whose value is a constraint's rounded RGB uplifts
     /// into that constraint's metameric family (as far as it stays a valid reflectance there).
+    /// [`Model::fetch_srgb8`] then [`super::Lookup::eval_grid`].
     pub fn uplift_srgb8(&self, q: [u8; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
-        let x = q.map(|v| srgb_decode(v as f64 / 255.0));
-        let hit = self.uplift(x, out);
-        let Some(&k) = self.snap.get(&q).filter(|_| hit.modelled) else {
-            return hit;
-        };
-        let here: Samples = std::array::from_fn(|i| out[i] as f64);
-        let (mixed, _) = bounded_mix(&here, &self.families[k as usize].at(DVec3::from_array(x)));
-        for (o, v) in out.iter_mut().zip(mixed) {
-            *o = v as f32;
-        }
-        Hit {
-            constraint: Some(k),
-            modelled: true,
-        }
-    }
-
-    /// The answer outside a scene model's region, by its [`OutsidePolicy`].
-    #[cold]
-    fn outside(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
-        match self.data.outside {
-            OutsidePolicy::Sigmoid => {
-                let (sig, _) =
-                    crate::sigmoid::fit_sigmoid(&self.space, DVec3::from_array(rgb), [0.0; 3]);
-                for (o, v) in out.iter_mut().zip(sig.eval_grid()) {
-                    *o = v as f32;
-                }
-            }
-            OutsidePolicy::Error => out.fill(0.0),
-        }
-        Hit {
-            constraint: None,
-            modelled: false,
-        }
+        let lookup = self.fetch_srgb8(q);
+        lookup.eval_grid(out);
+        lookup.hit
     }
 }
 

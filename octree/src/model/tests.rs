@@ -189,6 +189,11 @@ fn scene_model_matches_the_full_model_inside_and_falls_back_outside() {
             .to_array();
         let hit = m.uplift(far, &mut a);
         assert!(!hit.modelled);
+        let checked = m.query(RgbInput::Linear(far));
+        match outside {
+            OutsidePolicy::Sigmoid => assert!(!checked.unwrap().hit.modelled),
+            OutsidePolicy::Error => assert!(matches!(checked, Err(QueryError::Unmodelled(_)))),
+        }
         match outside {
             OutsidePolicy::Sigmoid => {
                 assert!((m.space().rgb_f32(&a) - DVec3::from_array(far)).length() < 1e-4)
@@ -230,4 +235,76 @@ fn bad_settings_are_errors() {
             Err(ModelError::Config(_))
         ));
     }
+}
+
+#[test]
+fn fetch_eval_matches_uplift_and_the_interpolated_grid() {
+    let m = small(&[chip("bumpy", bumpy)]);
+    let p = m.constraint_rgb(0).unwrap().to_array();
+    let lambdas: Vec<f32> = vec![380.0, 382.5, 431.7, 555.0, 699.99, 780.0, 300.0, 900.0];
+    let (mut grid, mut want) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+    for rgb in [p, [0.2, 0.4, 0.6], [0.0; 3], [1.0; 3], [0.9, 0.05, 0.3]] {
+        let hit = m.uplift(rgb, &mut want);
+        let l = m.fetch(rgb);
+        assert_eq!(l.hit, hit);
+        l.eval_grid(&mut grid);
+        assert_eq!(grid, want, "{rgb:?}");
+        let mut many = vec![0f32; lambdas.len()];
+        l.eval_many(&lambdas, &mut many);
+        for (&lambda, &v) in lambdas.iter().zip(&many) {
+            let s = crate::spectrum::sample_at(&want, lambda as f64);
+            assert!((v - s).abs() < 2e-6, "{rgb:?} at {lambda}: {v} vs {s}");
+            assert_eq!(v, l.eval(lambda));
+        }
+        // At the grid's own wavelengths the value is the sample.
+        for i in 0..N_SAMPLES {
+            let v = l.eval(crate::spectrum::wavelength(i) as f32);
+            assert!((v - want[i]).abs() < 2e-6, "{i}: {v} vs {}", want[i]);
+        }
+    }
+    assert!(m.fetch([0.3; 3]).eval(f32::NAN).is_nan());
+}
+
+#[test]
+fn fetch_srgb8_keeps_the_snap_and_query_checks_its_input() {
+    let m = small(&[chip("bumpy", bumpy)]);
+    let q = to_srgb8(m.constraint_rgb(0).unwrap());
+    let mut want = [0f32; N_SAMPLES];
+    let hit = m.uplift_srgb8(q, &mut want);
+    assert_eq!(hit.constraint, Some(0));
+    let l = m.query(RgbInput::Srgb8(q)).unwrap();
+    assert!(matches!(l.source, Source::Spectrum(_)));
+    let mut grid = [0f32; N_SAMPLES];
+    l.eval_grid(&mut grid);
+    assert_eq!(grid, want);
+    assert!((l.eval(560.0) - crate::spectrum::sample_at(&want, 560.0)).abs() < 1e-6);
+    // Encoded floats go through the transfer curve, linear ones do not.
+    let enc = [0.2, 0.4, 0.6];
+    let lin = crate::colour::Encoding::Srgb.rgb_to_linear(enc);
+    let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+    m.query(RgbInput::Srgb(enc)).unwrap().eval_grid(&mut a);
+    m.uplift(lin, &mut b);
+    assert_eq!(a, b);
+    m.query(RgbInput::Linear(lin)).unwrap().eval_grid(&mut a);
+    assert_eq!(a, b);
+    for bad in [[f64::NAN, 0.0, 0.0], [0.0, 1.5, 0.0], [0.0, 0.0, -0.1]] {
+        assert!(matches!(
+            m.query(RgbInput::Linear(bad)),
+            Err(QueryError::Rgb(_))
+        ));
+        assert!(m.query(RgbInput::Srgb(bad)).is_err());
+    }
+    assert_eq!(
+        m.query(RgbInput::Linear([0.0, 1.5, 0.0]))
+            .unwrap_err()
+            .to_string(),
+        "channel g = 1.5 lies outside [0, 1]"
+    );
+    // Corners rebuilt from their parts read the same; bad indices are refused.
+    let Source::Corners(c) = m.fetch([0.3, 0.5, 0.7]).source else {
+        panic!("a full model answers from its corners");
+    };
+    let again = m.corners(c.index(), c.weight()).unwrap();
+    assert_eq!(again.eval(500.0), c.eval(500.0));
+    assert!(m.corners([u32::MAX; 8], c.weight()).is_none());
 }

@@ -1,0 +1,257 @@
+//! rgb2spec-style queries: [`Model::fetch`] finds a colour's leaf once and returns a [`Lookup`]
+//! (the 8 corner references and trilinear weights, plus the [`Hit`]); [`Lookup::eval`] and its
+//! batch forms then read only the samples they need. [`Model::query`] is the one checked entry
+//! point for typed inputs ([`RgbInput`]), called by the service, the CLI, the texture pipeline
+//! and the bindings.
+
+use super::build::{blend8, Stored, UNIT};
+use super::config::OutsidePolicy;
+use super::{Hit, Model, Unmodelled, NONE, UNMODELLED};
+use crate::colour::{check_rgb, srgb_decode, Encoding, RgbError};
+use crate::family::bounded_mix;
+use crate::spectrum::{Samples, LAMBDA_MIN, LAMBDA_STEP, N_SAMPLES};
+use crate::tree::trilinear_weights;
+use glam::DVec3;
+
+/// A colour as a caller has it: linear, sRGB-encoded (both in `[0, 1]`), or an 8-bit sRGB texel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RgbInput {
+    /// Linear RGB of the model's gamut, each channel in `[0, 1]`.
+    Linear([f64; 3]),
+    /// RGB through the sRGB transfer curve, each channel in `[0, 1]`.
+    Srgb([f64; 3]),
+    /// An 8-bit sRGB texel; uplifts into a constraint's family when it is that constraint's
+    /// rounded RGB (see [`Model::uplift_srgb8`]).
+    Srgb8([u8; 3]),
+}
+
+impl RgbInput {
+    /// A float triple written with `encoding`.
+    pub fn encoded(rgb: [f64; 3], encoding: Encoding) -> RgbInput {
+        match encoding {
+            Encoding::Srgb => RgbInput::Srgb(rgb),
+            Encoding::Linear => RgbInput::Linear(rgb),
+        }
+    }
+}
+
+/// Why [`Model::query`] refused a colour.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QueryError {
+    /// A channel is NaN, infinite or outside `[0, 1]`.
+    #[error(transparent)]
+    Rgb(#[from] RgbError),
+    /// The colour lies outside a scene model fitted with [`OutsidePolicy::Error`].
+    #[error(transparent)]
+    Unmodelled(#[from] Unmodelled),
+}
+
+/// The 8 corner spectra of a leaf and their trilinear weights: everything an evaluation reads.
+#[derive(Clone, Copy, Debug)]
+pub struct Corners<'m> {
+    spectra: &'m [Stored],
+    index: [u32; 8],
+    weight: [f32; 8],
+}
+
+/// Position of `lambda_nm` between the 5 nm samples: lower sample and fraction towards the next.
+/// Clamped to 380–780 nm; NaN gives a NaN fraction (so a NaN value).
+#[inline(always)]
+fn sample_position(lambda_nm: f32) -> (usize, f32) {
+    let x = ((lambda_nm - LAMBDA_MIN as f32) * (1.0 / LAMBDA_STEP as f32))
+        .clamp(0.0, (N_SAMPLES - 1) as f32);
+    let i = (x as usize).min(N_SAMPLES - 2);
+    (i, x - i as f32)
+}
+
+impl<'m> Corners<'m> {
+    /// Corner indices into the model's vertex cache (see [`Model::corners`]).
+    pub fn index(&self) -> [u32; 8] {
+        self.index
+    }
+
+    /// Trilinear weights of the corners (they sum to 1).
+    pub fn weight(&self) -> [f32; 8] {
+        self.weight
+    }
+
+    /// The value at `lambda_nm` (linear between the 5 nm samples, clamped to 380–780 nm).
+    #[inline]
+    pub fn eval(&self, lambda_nm: f32) -> f32 {
+        let (i, f) = sample_position(lambda_nm);
+        let (mut lo, mut hi) = (0.0f32, 0.0f32);
+        for k in 0..8 {
+            // In bounds: `Model::corners` and `Model::fetch` only build valid indices.
+            let s = &self.spectra[self.index[k] as usize];
+            lo += self.weight[k] * s[i] as f32;
+            hi += self.weight[k] * s[i + 1] as f32;
+        }
+        ((1.0 - f) * lo + f * hi) * (1.0 / UNIT)
+    }
+
+    /// The 81 samples on the standard grid (the same arithmetic as [`Model::uplift`]).
+    #[inline]
+    pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
+        blend8(self.spectra, &self.index, &self.weight, out);
+    }
+}
+
+/// Linear interpolation of a standard-grid spectrum at `lambda_nm` (clamped to 380–780 nm).
+#[inline]
+pub fn eval_samples(spectrum: &[f32; N_SAMPLES], lambda_nm: f32) -> f32 {
+    let (i, f) = sample_position(lambda_nm);
+    (1.0 - f) * spectrum[i] + f * spectrum[i + 1]
+}
+
+/// Where a [`Lookup`] reads its values from.
+#[derive(Clone, Debug)]
+pub enum Source<'m> {
+    /// A modelled colour: its leaf's corner spectra in the model's cache.
+    Corners(Corners<'m>),
+    /// A spectrum computed for this colour: a texel snapped into a constraint's family, or the
+    /// [`OutsidePolicy`] answer of a scene model (a fitted sigmoid, or zeros).
+    Spectrum(Box<[f32; N_SAMPLES]>),
+}
+
+/// A fetched colour: where its spectrum comes from and which constraint it hit.
+#[derive(Clone, Debug)]
+pub struct Lookup<'m> {
+    /// The spectrum's source.
+    pub source: Source<'m>,
+    /// Which constraint's leaf, and whether the colour is modelled.
+    pub hit: Hit,
+}
+
+impl Lookup<'_> {
+    /// The reflectance at `lambda_nm`: interpolated between the two neighbouring 5 nm samples
+    /// (clamped to 380–780 nm, NaN gives NaN).
+    #[inline]
+    pub fn eval(&self, lambda_nm: f32) -> f32 {
+        match &self.source {
+            Source::Corners(c) => c.eval(lambda_nm),
+            Source::Spectrum(s) => eval_samples(s, lambda_nm),
+        }
+    }
+
+    /// [`Lookup::eval`] at each of `lambda_nm` into `out` (pairs up to the shorter of the two).
+    #[inline]
+    pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
+        match &self.source {
+            Source::Corners(c) => {
+                for (o, &l) in out.iter_mut().zip(lambda_nm) {
+                    *o = c.eval(l);
+                }
+            }
+            Source::Spectrum(s) => {
+                for (o, &l) in out.iter_mut().zip(lambda_nm) {
+                    *o = eval_samples(s, l);
+                }
+            }
+        }
+    }
+
+    /// The 81 samples on the standard grid, 380–780 nm at 5 nm.
+    #[inline]
+    pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
+        match &self.source {
+            Source::Corners(c) => c.eval_grid(out),
+            Source::Spectrum(s) => *out = **s,
+        }
+    }
+}
+
+impl Model {
+    /// Linear RGB → its [`Lookup`] (channels clamped into the cube; NaN counts as 0). Outside a
+    /// scene model's region the answer follows its [`OutsidePolicy`] (zeros under `Error`, with
+    /// `hit.modelled` false); [`Model::query`] turns that into an error.
+    #[inline]
+    pub fn fetch(&self, rgb: [f64; 3]) -> Lookup<'_> {
+        let loc = self.tree.locate(rgb);
+        let k = self.leaf_constraint[loc.leaf as usize];
+        if k == UNMODELLED {
+            return self.outside(rgb);
+        }
+        let leaf = &self.tree.leaves()[loc.leaf as usize];
+        Lookup {
+            source: Source::Corners(Corners {
+                spectra: &self.spectra,
+                index: leaf.corners,
+                weight: trilinear_weights(loc.t),
+            }),
+            hit: Hit {
+                constraint: (k != NONE).then_some(k),
+                modelled: true,
+            },
+        }
+    }
+
+    /// An 8-bit sRGB texel → its [`Lookup`]; a texel that is a constraint's rounded RGB uplifts
+    /// into that constraint's metameric family (an owned spectrum).
+    pub fn fetch_srgb8(&self, q: [u8; 3]) -> Lookup<'_> {
+        let x = q.map(|v| srgb_decode(v as f64 / 255.0));
+        let lookup = self.fetch(x);
+        let Some(&k) = self.snap.get(&q).filter(|_| lookup.hit.modelled) else {
+            return lookup;
+        };
+        let mut grid = [0f32; N_SAMPLES];
+        lookup.eval_grid(&mut grid);
+        let here: Samples = std::array::from_fn(|i| grid[i] as f64);
+        let (mixed, _) = bounded_mix(&here, &self.families[k as usize].at(DVec3::from_array(x)));
+        Lookup {
+            source: Source::Spectrum(Box::new(mixed.map(|v| v as f32))),
+            hit: Hit {
+                constraint: Some(k),
+                modelled: true,
+            },
+        }
+    }
+
+    /// The checked entry point: rejects NaN, infinite and out-of-range channels, and colours
+    /// outside a scene model fitted with [`OutsidePolicy::Error`].
+    pub fn query(&self, input: RgbInput) -> Result<Lookup<'_>, QueryError> {
+        let lookup = match input {
+            RgbInput::Linear(rgb) => self.fetch(check_rgb(rgb)?),
+            RgbInput::Srgb(rgb) => self.fetch(Encoding::Srgb.rgb_to_linear(check_rgb(rgb)?)),
+            RgbInput::Srgb8(q) => self.fetch_srgb8(q),
+        };
+        if !lookup.hit.modelled && self.data.outside == OutsidePolicy::Error {
+            let rgb = match input {
+                RgbInput::Linear(v) | RgbInput::Srgb(v) => v,
+                RgbInput::Srgb8(q) => q.map(f64::from),
+            };
+            return Err(Unmodelled(rgb).into());
+        }
+        Ok(lookup)
+    }
+
+    /// Corners from their parts (as a C caller keeps them): `None` when an index lies outside
+    /// the vertex cache.
+    pub fn corners(&self, index: [u32; 8], weight: [f32; 8]) -> Option<Corners<'_>> {
+        let n = self.spectra.len();
+        index.iter().all(|&i| (i as usize) < n).then_some(Corners {
+            spectra: &self.spectra,
+            index,
+            weight,
+        })
+    }
+
+    /// The answer outside a scene model's region, by its [`OutsidePolicy`].
+    #[cold]
+    fn outside(&self, rgb: [f64; 3]) -> Lookup<'_> {
+        let mut out = [0f32; N_SAMPLES];
+        if self.data.outside == OutsidePolicy::Sigmoid {
+            let (sig, _) =
+                crate::sigmoid::fit_sigmoid(&self.space, DVec3::from_array(rgb), [0.0; 3]);
+            for (o, v) in out.iter_mut().zip(sig.eval_grid()) {
+                *o = v as f32;
+            }
+        }
+        Lookup {
+            source: Source::Spectrum(Box::new(out)),
+            hit: Hit {
+                constraint: None,
+                modelled: false,
+            },
+        }
+    }
+}
