@@ -257,9 +257,9 @@ fn fetch_eval_matches_uplift_and_the_interpolated_grid() {
             assert_eq!(v, l.eval(lambda));
         }
         // At the grid's own wavelengths the value is the sample.
-        for i in 0..N_SAMPLES {
+        for (i, w) in want.iter().enumerate() {
             let v = l.eval(crate::spectrum::wavelength(i) as f32);
-            assert!((v - want[i]).abs() < 2e-6, "{i}: {v} vs {}", want[i]);
+            assert!((v - w).abs() < 2e-6, "{i}: {v} vs {w}");
         }
     }
     assert!(m.fetch([0.3; 3]).eval(f32::NAN).is_nan());
