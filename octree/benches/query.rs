@@ -1,4 +1,5 @@
-//! In-process query speed: RGB → 81-sample spectrum, octree models against the sigmoid table.
+//! In-process query speed: RGB → 81-sample spectrum, octree models against the sigmoid table,
+//! and rgb2spec's fetch + eval at 4 hero wavelengths or the whole grid (group `fetch+eval`).
 //!
 //! `cargo bench -p octree --bench query`. Setup fits the models (about 20 s in all).
 
@@ -64,6 +65,85 @@ fn bench(c: &mut Criterion) {
             for p in &at_chips {
                 table.eval_into(black_box(*p), &mut out);
                 black_box(&out);
+            }
+        })
+    });
+    g.finish();
+
+    // rgb2spec's calls: fetch once, then eval at the 4 hero wavelengths of a path sample (a
+    // random first wavelength, the others 100 nm apart, wrapping), or the whole 81-sample grid.
+    let hero: Vec<[f32; 4]> = random_rgb(points.len(), 11)
+        .into_iter()
+        .map(|r| {
+            let l0 = 380.0 + 400.0 * r[0] as f32;
+            std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0)
+        })
+        .collect();
+    let mut g = c.benchmark_group("fetch+eval");
+    g.throughput(Throughput::Elements(points.len() as u64));
+    let mut four = [0f32; 4];
+    g.bench_function("sigmoid table 64^3, fetch + 4 λ", |b| {
+        b.iter(|| {
+            for (p, l) in points.iter().zip(&hero) {
+                table.fetch(black_box(*p)).eval_many(l, &mut four);
+                black_box(&four);
+            }
+        })
+    });
+    g.bench_function("octree munsell, fetch + 4 λ", |b| {
+        b.iter(|| {
+            for (p, l) in points.iter().zip(&hero) {
+                munsell.fetch(black_box(*p)).eval_many(l, &mut four);
+                black_box(&four);
+            }
+        })
+    });
+    g.bench_function("sigmoid table 64^3, fetch + 81", |b| {
+        b.iter(|| {
+            for p in &points {
+                table.fetch(black_box(*p)).eval_grid(&mut out);
+                black_box(&out);
+            }
+        })
+    });
+    g.bench_function("octree munsell, fetch + 81", |b| {
+        b.iter(|| {
+            for p in &points {
+                munsell.fetch(black_box(*p)).eval_grid(&mut out);
+                black_box(&out);
+            }
+        })
+    });
+    g.throughput(Throughput::Elements(at_chips.len() as u64));
+    g.bench_function("sigmoid table 64^3, fetch + 81, at the chips", |b| {
+        b.iter(|| {
+            for p in &at_chips {
+                table.fetch(black_box(*p)).eval_grid(&mut out);
+                black_box(&out);
+            }
+        })
+    });
+    g.bench_function("octree munsell, fetch + 81, at the chips", |b| {
+        b.iter(|| {
+            for p in &at_chips {
+                munsell.fetch(black_box(*p)).eval_grid(&mut out);
+                black_box(&out);
+            }
+        })
+    });
+    g.bench_function("octree munsell, fetch + 4 λ, at the chips", |b| {
+        b.iter(|| {
+            for (p, l) in at_chips.iter().zip(&hero) {
+                munsell.fetch(black_box(*p)).eval_many(l, &mut four);
+                black_box(&four);
+            }
+        })
+    });
+    g.bench_function("sigmoid table 64^3, fetch + 4 λ, at the chips", |b| {
+        b.iter(|| {
+            for (p, l) in at_chips.iter().zip(&hero) {
+                table.fetch(black_box(*p)).eval_many(l, &mut four);
+                black_box(&four);
             }
         })
     });
