@@ -89,6 +89,14 @@ impl<'m> Corners<'m> {
         ((1.0 - f) * lo + f * hi) * (1.0 / UNIT)
     }
 
+    /// [`Corners::eval`] at each of `lambda_nm` into `out` (up to the shorter of the two).
+    #[inline]
+    pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
+        for (o, &l) in out.iter_mut().zip(lambda_nm) {
+            *o = self.eval(l);
+        }
+    }
+
     /// The 81 samples on the standard grid (the same arithmetic as [`Model::uplift`]).
     #[inline]
     pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
@@ -137,11 +145,7 @@ impl Lookup<'_> {
     #[inline]
     pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
         match &self.source {
-            Source::Corners(c) => {
-                for (o, &l) in out.iter_mut().zip(lambda_nm) {
-                    *o = c.eval(l);
-                }
-            }
+            Source::Corners(c) => c.eval_many(lambda_nm, out),
             Source::Spectrum(s) => {
                 for (o, &l) in out.iter_mut().zip(lambda_nm) {
                     *o = eval_samples(s, l);
