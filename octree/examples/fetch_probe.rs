@@ -81,15 +81,13 @@ fn main() {
                 black_box(&four);
             }
         });
-        let mut out = [0f32; 81];
         time(&format!("{name} fetch+grid"), pts.len(), || {
-            let mut out = out;
+            let mut out = [0f32; 81];
             for p in pts.iter() {
                 m.fetch(black_box(*p)).eval_grid(&mut out);
                 black_box(&out);
             }
         });
-        out[0] = 0.0;
         let looks: Vec<_> = pts.iter().map(|p| m.fetch(*p)).collect();
         let tiny = looks
             .iter()
@@ -147,6 +145,3 @@ fn main() {
         );
     }
 }
-
-#[allow(dead_code)]
-fn unused() {}
