@@ -9,8 +9,8 @@ use super::load_model;
 use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
-use octree::colour::{check_rgb, Encoding};
-use octree::model::{Model, OutsidePolicy};
+use octree::colour::Encoding;
+use octree::model::{Model, QueryError, RgbInput};
 use octree::spectrum::WavelengthGrid;
 use rayon::prelude::*;
 use std::io::{BufRead, BufWriter, Write};
@@ -169,21 +169,26 @@ fn answer(
             was_clamped = true;
         }
     }
-    let hit = match input {
+    let rgb = match input {
         Input::Srgb8 => {
             if v.iter().any(|c| c.fract() != 0.0) {
                 return Err(format!("line {n}: srgb8 values must be integers 0–255"));
             }
-            model.uplift_srgb8(v.map(|c| c as u8), &mut spectrum)
+            RgbInput::Srgb8(v.map(|c| c as u8))
         }
-        Input::Float(enc) => {
-            let lin = check_rgb(enc.rgb_to_linear(v)).map_err(|e| format!("line {n}: {e}"))?;
-            model.uplift(lin, &mut spectrum)
+        Input::Float(enc) => RgbInput::encoded(v, enc),
+    };
+    // The checked entry point the service, the texture pipeline and the bindings share.
+    let hit = match model.query(rgb) {
+        Ok(lookup) => {
+            lookup.eval_grid(&mut spectrum);
+            lookup.hit
+        }
+        Err(QueryError::Rgb(e)) => return Err(format!("line {n}: {e}")),
+        Err(QueryError::Unmodelled(_)) => {
+            return Err(format!("line {n}: {t:?} lies outside the region this scene model covers (it was fitted with --outside error)"))
         }
     };
-    if !hit.modelled && model.outside_policy() == OutsidePolicy::Error {
-        return Err(format!("line {n}: {t:?} lies outside the region this scene model covers (it was fitted with --outside error)"));
-    }
     let mut values = Vec::with_capacity(grid.len());
     grid.resample_into(&spectrum, &mut values);
     let mut text = String::with_capacity(values.len() * 11);

@@ -1,0 +1,375 @@
+//! Python bindings of uplift (`uplift._uplift`, wrapped by the `uplift` package): load or fit a
+//! model, then uplift numpy arrays of RGB to spectra. Batch work releases the GIL and runs on
+//! rayon; errors are Python exceptions with the CLI's messages (`ValueError` naming the element
+//! for bad values, `OSError` for files).
+
+use numpy::ndarray::ArrayViewD;
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use octree::colour::{Gamut, RgbError};
+use octree::model::{FitConfig, Lookup, ModelError, QueryError, RgbInput};
+use octree::spectrum::{wavelength, N_SAMPLES};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Rows handed to one rayon task.
+const CHUNK: usize = 2048;
+
+/// How the numbers of an input array relate to light.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Enc {
+    Linear,
+    Srgb,
+    Srgb8,
+}
+
+fn parse_encoding(text: &str) -> PyResult<Enc> {
+    match text.trim().to_ascii_lowercase().as_str() {
+        "linear" => Ok(Enc::Linear),
+        "srgb" => Ok(Enc::Srgb),
+        "srgb8" => Ok(Enc::Srgb8),
+        other => Err(PyValueError::new_err(format!(
+            "encoding {other:?}: use \"srgb\", \"linear\" or \"srgb8\""
+        ))),
+    }
+}
+
+/// Colours read from a numpy array: floats or 8-bit texels, in row-major order.
+enum Colours {
+    Float(Vec<[f64; 3]>),
+    Byte(Vec<[u8; 3]>),
+}
+
+impl Colours {
+    fn len(&self) -> usize {
+        match self {
+            Colours::Float(v) => v.len(),
+            Colours::Byte(v) => v.len(),
+        }
+    }
+}
+
+/// The shape of a `(..., 3)` array without its last axis; `ValueError` otherwise.
+fn leading_shape(shape: &[usize]) -> PyResult<Vec<usize>> {
+    match shape.split_last() {
+        Some((3, lead)) => Ok(lead.to_vec()),
+        _ => Err(PyValueError::new_err(format!(
+            "rgb must have shape (..., 3), not {shape:?}"
+        ))),
+    }
+}
+
+fn triples<T: Copy + Default>(a: ArrayViewD<'_, T>) -> Vec<[T; 3]> {
+    // Logical (C) order whatever the strides, so non-contiguous views read correctly.
+    let flat: Vec<T> = match a.as_slice() {
+        Some(s) => s.to_vec(),
+        None => a.iter().copied().collect(),
+    };
+    flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+/// Reads a `(..., 3)` array: uint8 as texels, anything else through `numpy.asarray(rgb,
+/// dtype=float64)` (so float32 arrays, lists and tuples work too).
+fn read_colours(rgb: &Bound<'_, PyAny>) -> PyResult<(Vec<usize>, Colours)> {
+    if let Ok(a) = rgb.extract::<PyReadonlyArrayDyn<'_, u8>>() {
+        let lead = leading_shape(a.shape())?;
+        return Ok((lead, Colours::Byte(triples(a.as_array()))));
+    }
+    let np = rgb.py().import("numpy")?;
+    let floats = np.call_method1("asarray", (rgb, "float64"))?;
+    let a = floats.extract::<PyReadonlyArrayDyn<'_, f64>>()?;
+    let lead = leading_shape(a.shape())?;
+    Ok((lead, Colours::Float(triples(a.as_array()))))
+}
+
+/// The index of row `i` in an array of leading shape `lead`, as `[i, j, k]`.
+fn element(lead: &[usize], mut i: usize) -> String {
+    let mut idx = vec![0; lead.len()];
+    for (slot, &n) in idx.iter_mut().zip(lead).rev() {
+        *slot = i % n.max(1);
+        i /= n.max(1);
+    }
+    let parts: Vec<String> = idx.iter().map(|v| v.to_string()).collect();
+    format!("rgb[{}]", parts.join(", "))
+}
+
+/// The checked input of row `i`.
+fn input(colours: &Colours, enc: Enc, i: usize) -> Result<RgbInput, String> {
+    match (colours, enc) {
+        (Colours::Byte(v), Enc::Linear) => Ok(RgbInput::Linear(v[i].map(|c| c as f64 / 255.0))),
+        (Colours::Byte(v), Enc::Srgb | Enc::Srgb8) => Ok(RgbInput::Srgb8(v[i])),
+        (Colours::Float(v), Enc::Linear) => Ok(RgbInput::Linear(v[i])),
+        (Colours::Float(v), Enc::Srgb) => Ok(RgbInput::Srgb(v[i])),
+        (Colours::Float(v), Enc::Srgb8) => {
+            let mut q = [0u8; 3];
+            for ((o, &c), name) in q.iter_mut().zip(&v[i]).zip(["r", "g", "b"]) {
+                if c.is_nan() {
+                    return Err("NaN is not a colour".into());
+                }
+                if !(0.0..=255.0).contains(&c) {
+                    return Err(format!("{name} = {c} lies outside [0, 255]"));
+                }
+                if c.fract() != 0.0 {
+                    return Err("srgb8 values must be integers 0–255".into());
+                }
+                *o = c as u8;
+            }
+            Ok(RgbInput::Srgb8(q))
+        }
+    }
+}
+
+/// Runs `write(lookup, row)` for every colour in parallel into `width`-value rows; the first
+/// failing row's message (`ValueError`) otherwise.
+fn batch(
+    model: &octree::Model,
+    colours: &Colours,
+    enc: Enc,
+    lead: &[usize],
+    width: usize,
+    write: impl Fn(&Lookup<'_>, &mut [f32]) + Sync,
+) -> PyResult<Vec<f32>> {
+    let n = colours.len();
+    let mut out = vec![0f32; n * width];
+    if width == 0 {
+        // Nothing to write, but every colour is still checked.
+        let bad = (0..n).into_par_iter().find_first(|&i| {
+            input(colours, enc, i)
+                .and_then(|x| model.query(x).map_err(|e| e.to_string()))
+                .is_err()
+        });
+        return match bad {
+            Some(i) => Err(row_error(model, colours, enc, lead, i)),
+            None => Ok(out),
+        };
+    }
+    let failed = out
+        .par_chunks_mut(CHUNK * width)
+        .enumerate()
+        .filter_map(|(c, block)| {
+            for (j, row) in block.chunks_exact_mut(width).enumerate() {
+                let i = c * CHUNK + j;
+                let ok = input(colours, enc, i)
+                    .ok()
+                    .and_then(|x| model.query(x).ok());
+                match ok {
+                    Some(l) => write(&l, row),
+                    None => return Some(i),
+                }
+            }
+            None
+        })
+        .min();
+    match failed {
+        Some(i) => Err(row_error(model, colours, enc, lead, i)),
+        None => Ok(out),
+    }
+}
+
+fn row_error(
+    model: &octree::Model,
+    colours: &Colours,
+    enc: Enc,
+    lead: &[usize],
+    i: usize,
+) -> PyErr {
+    let why = match input(colours, enc, i) {
+        Err(m) => m,
+        Ok(x) => match model.query(x) {
+            // The CLI's words (`uplift query`), with the element in place of the line.
+            Err(QueryError::Rgb(RgbError::NotFinite { value, .. })) if value.is_nan() => {
+                "NaN is not a colour".into()
+            }
+            Err(QueryError::Rgb(
+                RgbError::NotFinite { channel, value } | RgbError::OutOfRange { channel, value },
+            )) => format!("{channel} = {value} lies outside [0, 1]"),
+            Err(e) => e.to_string(),
+            Ok(_) => "no error on a second look (please report)".into(),
+        },
+    };
+    PyValueError::new_err(format!("{}: {why}", element(lead, i)))
+}
+
+/// The array of `values` with shape `lead + [width]`.
+fn shaped<'py>(
+    py: Python<'py>,
+    values: Vec<f32>,
+    lead: &[usize],
+    width: usize,
+) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+    let mut shape = lead.to_vec();
+    shape.push(width);
+    PyArray1::from_vec(py, values).reshape(shape)
+}
+
+fn model_error(e: ModelError) -> PyErr {
+    match e {
+        ModelError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
+        ModelError::Config(_) => PyValueError::new_err(e.to_string()),
+        other => PyOSError::new_err(other.to_string()),
+    }
+}
+
+/// A fitted uplift model (immutable; safe to share between threads).
+#[pyclass(frozen, module = "uplift._uplift")]
+struct Model {
+    inner: Arc<octree::Model>,
+}
+
+#[pymethods]
+impl Model {
+    /// Loads a model file written by `uplift fit` or `Model.save`.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Model> {
+        let m = py
+            .detach(|| octree::Model::load(&path))
+            .map_err(model_error)?;
+        Ok(Model { inner: Arc::new(m) })
+    }
+
+    /// Writes the model file; returns its size in bytes.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<usize> {
+        py.detach(|| self.inner.save(&path)).map_err(model_error)
+    }
+
+    /// `(..., 3)` RGB → `(..., 81)` float32 spectra on 380–780 nm at 5 nm.
+    #[pyo3(signature = (rgb, encoding = "srgb"))]
+    fn uplift<'py>(
+        &self,
+        py: Python<'py>,
+        rgb: &Bound<'py, PyAny>,
+        encoding: &str,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+        let enc = parse_encoding(encoding)?;
+        let (lead, colours) = read_colours(rgb)?;
+        let m = &*self.inner;
+        let values = py.detach(|| {
+            batch(m, &colours, enc, &lead, N_SAMPLES, |l, row| {
+                if let Ok(row) = <&mut [f32; N_SAMPLES]>::try_from(row) {
+                    l.eval_grid(row);
+                }
+            })
+        })?;
+        shaped(py, values, &lead, N_SAMPLES)
+    }
+
+    /// `(..., 3)` RGB at the wavelengths `wavelengths` (nm, 1-D) → `(..., len(wavelengths))`
+    /// float32: linear between the 5 nm samples, clamped to 380–780 nm.
+    #[pyo3(signature = (rgb, wavelengths, encoding = "srgb"))]
+    fn eval<'py>(
+        &self,
+        py: Python<'py>,
+        rgb: &Bound<'py, PyAny>,
+        wavelengths: Vec<f32>,
+        encoding: &str,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+        let enc = parse_encoding(encoding)?;
+        if let Some(bad) = wavelengths.iter().position(|l| !l.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "wavelengths[{bad}] = {} is not a number",
+                wavelengths[bad]
+            )));
+        }
+        let (lead, colours) = read_colours(rgb)?;
+        let m = &*self.inner;
+        let w = wavelengths.len();
+        let values = py.detach(|| {
+            batch(m, &colours, enc, &lead, w, |l, row| {
+                l.eval_many(&wavelengths, row)
+            })
+        })?;
+        shaped(py, values, &lead, w)
+    }
+
+    /// The 81 wavelengths of the spectra, nm.
+    #[getter]
+    fn wavelengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, (0..N_SAMPLES).map(wavelength).collect())
+    }
+
+    /// What `uplift inspect` prints (the model summary), as a dict.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.inner.summary())
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// Names of the model's constraints, in index order.
+    #[getter]
+    fn constraint_names(&self) -> Vec<String> {
+        self.inner
+            .constraints()
+            .iter()
+            .map(|c| c.name.clone())
+            .collect()
+    }
+
+    /// Linear RGB of each constraint (where its spectrum comes back exactly), `(n, 3)` float64.
+    #[getter]
+    fn constraint_rgb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let c = self.inner.constraints();
+        let v: Vec<f64> = (0..c.len() as u32)
+            .filter_map(|k| self.inner.constraint_rgb(k))
+            .flat_map(|p| p.to_array())
+            .collect();
+        PyArray1::from_vec(py, v).reshape(vec![c.len(), 3])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<uplift.Model: {}, {} constraints, {} leaves>",
+            self.inner.data().config.gamut.name(),
+            self.inner.constraints().len(),
+            self.inner.tree().leaves().len()
+        )
+    }
+}
+
+/// Fits a model to built-in atlases (`munsell`, `tcs`, `ces`) and constraint files (CSV, ART,
+/// CxF3) in a gamut (`srgb`, `p3`, `rec2020`). Base depth as `uplift fit --depth`.
+#[pyfunction]
+#[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5))]
+fn fit(
+    py: Python<'_>,
+    atlas: Vec<String>,
+    constraints: Vec<PathBuf>,
+    gamut: &str,
+    depth: u32,
+) -> PyResult<Model> {
+    let gamut = Gamut::parse(gamut).ok_or_else(|| {
+        PyValueError::new_err(format!("unknown gamut {gamut:?}: use srgb, p3 or rec2020"))
+    })?;
+    let mut sets = vec![];
+    for a in &atlas {
+        sets.push(formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);
+    }
+    for f in &constraints {
+        sets.push(formats::read_path(f).map_err(|e| match e {
+            formats::ConstraintError::Io { .. } => PyOSError::new_err(e.to_string()),
+            other => PyValueError::new_err(other.to_string()),
+        })?);
+    }
+    let (all, _) = formats::merge(sets);
+    let config = FitConfig {
+        gamut,
+        base_depth: depth,
+        ..Default::default()
+    };
+    let m = py
+        .detach(|| octree::Model::fit(&config, &all, &|_, _, _| {}))
+        .map_err(model_error)?;
+    Ok(Model { inner: Arc::new(m) })
+}
+
+/// The native module.
+#[pymodule]
+fn _uplift(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Model>()?;
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add("SAMPLES", N_SAMPLES)?;
+    Ok(())
+}

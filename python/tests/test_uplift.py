@@ -1,0 +1,210 @@
+"""Tests of the Python package against the CLI's answers: shapes, dtypes, bad input.
+
+The model is a small Munsell fit (base depth 3) written once per session; the CLI (`uplift`,
+built from this repository by cargo) answers the same queries for comparison. The CLI tests are
+skipped only when the binary cannot be built.
+"""
+
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+import uplift
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="session")
+def model_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("models") / "munsell3.uplift"
+    uplift.fit(atlas="munsell", depth=3).save(path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def model(model_path):
+    return uplift.Model.load(model_path)
+
+
+@pytest.fixture(scope="session")
+def cli():
+    """The `uplift` binary of this repository, brought up to date by cargo (or $UPLIFT_CLI)."""
+    exe = os.environ.get("UPLIFT_CLI")
+    if exe:
+        return exe
+    try:
+        subprocess.run(["cargo", "build", "-q", "-p", "cli"], cwd=ROOT, check=True)
+    except (OSError, subprocess.CalledProcessError) as e:
+        pytest.skip(f"cannot build the CLI: {e}")
+    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    return str(target / "debug" / "uplift")
+
+
+def cli_query(cli, model_path, lines, encoding):
+    out = subprocess.run(
+        [cli, "query", "--model", str(model_path), "--encoding", encoding],
+        input="\n".join(lines) + "\n",
+        capture_output=True,
+        text=True,
+    )
+    return out
+
+
+def cli_spectra(cli, model_path, rgb, encoding):
+    out = cli_query(cli, model_path, [" ".join(repr(float(v)) for v in c) for c in rgb], encoding)
+    assert out.returncode == 0, out.stderr
+    values = [[float(x) for x in r.split(",")] for r in out.stdout.splitlines() if r]
+    return np.array(values, dtype=np.float32)
+
+
+def test_uplift_matches_the_cli(model, model_path, cli):
+    rng = np.random.default_rng(1)
+    rgb = rng.random((20, 3))
+    for encoding in ["srgb", "linear"]:
+        ours = model.uplift(rgb, encoding=encoding)
+        theirs = cli_spectra(cli, model_path, rgb, encoding)
+        assert theirs.shape == ours.shape, (theirs.shape, ours.shape)
+        np.testing.assert_array_equal(ours, theirs)
+
+
+def test_uint8_matches_the_cli_srgb8(model, model_path, cli):
+    rng = np.random.default_rng(2)
+    texels = rng.integers(0, 256, (15, 3), dtype=np.uint8)
+    ours = model.uplift(texels)
+    lines = [" ".join(str(int(v)) for v in t) for t in texels]
+    out = cli_query(cli, model_path, lines, "srgb8")
+    assert out.returncode == 0, out.stderr
+    theirs = np.array([[float(x) for x in r.split(",")] for r in out.stdout.splitlines() if r])
+    np.testing.assert_array_equal(ours, theirs.astype(np.float32))
+
+
+def test_snapped_texels_match_the_cli(model, model_path, cli):
+    # Texels at constraints' rounded RGB snap into their families, in both.
+    lin = model.constraint_rgb[:40]
+    enc = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
+    texels = np.round(enc * 255).astype(np.uint8)
+    ours = model.uplift(texels)
+    out = cli_query(cli, model_path, [" ".join(str(int(v)) for v in t) for t in texels], "srgb8")
+    assert out.returncode == 0, out.stderr
+    theirs = np.array([[float(x) for x in r.split(",")] for r in out.stdout.splitlines() if r])
+    np.testing.assert_array_equal(ours, theirs.astype(np.float32))
+    # Snapping changes the answer: the texel's plain sRGB uplift differs for some of them.
+    plain = model.uplift(texels.astype(np.float64) / 255.0, encoding="srgb")
+    assert np.abs(plain - ours).max() > 1e-4
+
+
+def test_error_messages_are_the_clis(model, model_path, cli):
+    out = cli_query(cli, model_path, ["0.2 1.5 0.3"], "linear")
+    assert out.returncode != 0
+    with pytest.raises(ValueError) as e:
+        model.uplift(np.array([[0.2, 1.5, 0.3]]), encoding="linear")
+    assert str(e.value) == "rgb[0]: g = 1.5 lies outside [0, 1]"
+    assert "line 1: g = 1.5 lies outside [0, 1]" in out.stderr
+    out = cli_query(cli, model_path, ["0.2 nan 0.3"], "srgb")
+    assert "line 1: NaN is not a colour" in out.stderr
+    with pytest.raises(ValueError, match=r"^rgb\[0\]: NaN is not a colour$"):
+        model.uplift(np.array([[0.2, np.nan, 0.3]]))
+    out = cli_query(cli, model_path, ["1 2.5 3"], "srgb8")
+    assert "line 1: srgb8 values must be integers 0–255" in out.stderr
+    with pytest.raises(ValueError, match="srgb8 values must be integers 0–255"):
+        model.uplift(np.array([[1.0, 2.5, 3.0]]), encoding="srgb8")
+
+
+def test_shapes_and_dtypes(model):
+    assert model.wavelengths.shape == (81,)
+    assert model.wavelengths[0] == 380.0 and model.wavelengths[-1] == 780.0
+    for shape in [(3,), (5, 3), (2, 4, 3), (1, 1, 1, 3), (0, 3)]:
+        out = model.uplift(np.full(shape, 0.5))
+        assert out.shape == shape[:-1] + (81,)
+        assert out.dtype == np.float32
+    out = model.uplift(np.full((2, 3, 3), 128, np.uint8))
+    assert out.shape == (2, 3, 81) and out.dtype == np.float32
+    assert model.uplift(np.full((4, 3), 0.5, np.float32)).dtype == np.float32
+    assert model.uplift([0.1, 0.2, 0.3]).shape == (81,)
+
+
+def test_eval_interpolates_the_grid(model):
+    rgb = np.random.default_rng(3).random((7, 2, 3))
+    grid = model.uplift(rgb)
+    lam = [380.0, 402.5, 550.0, 780.0]
+    at = model.eval(rgb, lam)
+    assert at.shape == (7, 2, 4) and at.dtype == np.float32
+    want = np.stack([np.interp(lam, model.wavelengths, g) for g in grid.reshape(-1, 81)])
+    np.testing.assert_allclose(at.reshape(-1, 4), want, atol=2e-6)
+    assert model.eval(rgb, []).shape == (7, 2, 0)
+
+
+def test_round_trip_is_the_colour(model):
+    # Under D65 a spectrum's linear RGB is the query's: the 81 samples are not zeros or noise.
+    out = model.uplift(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]), encoding="linear")
+    assert np.all(out[0] == 0.0) and np.allclose(out[1], 1.0, atol=1e-4)
+
+
+def test_bad_input(model):
+    with pytest.raises(ValueError, match=r"rgb\[1\]: NaN is not a colour"):
+        model.uplift(np.array([[0.1, 0.2, 0.3], [np.nan, 0.2, 0.3]]))
+    with pytest.raises(ValueError, match=r"rgb\[0, 1\]: b = -0.5 lies outside \[0, 1\]"):
+        model.uplift(np.array([[[0.1, 0.2, 0.3], [0.1, 0.2, -0.5]]]))
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 3\)"):
+        model.uplift(np.zeros((4, 4)))
+    with pytest.raises(ValueError, match=r"shape"):
+        model.uplift(np.zeros(()))
+    with pytest.raises(ValueError, match="encoding"):
+        model.uplift(np.zeros((1, 3)), encoding="gamma")
+    with pytest.raises(ValueError, match=r"r = 300 lies outside \[0, 255\]"):
+        model.uplift(np.array([[300.0, 2.0, 3.0]]), encoding="srgb8")
+    with pytest.raises(ValueError, match=r"rgb\[2\]: g = 1.5"):
+        model.uplift(np.array([[0.1] * 3, [0.2] * 3, [0.3, 1.5, 2.0]]))
+    with pytest.raises(ValueError, match="wavelengths"):
+        model.eval(np.zeros((1, 3)), [500.0, float("nan")])
+    with pytest.raises(ValueError, match="g = inf lies outside"):
+        model.uplift(np.array([[0.1, np.inf, 0.3]]))
+
+
+def test_non_contiguous_arrays_read_in_logical_order(model):
+    rng = np.random.default_rng(4)
+    big = rng.random((6, 8, 3))
+    view = big[::2, ::-3]
+    assert not view.flags["C_CONTIGUOUS"]
+    np.testing.assert_array_equal(model.uplift(view), model.uplift(np.ascontiguousarray(view)))
+    t = rng.integers(0, 256, (5, 3, 4), dtype=np.uint8)[:, :, 1:]
+    assert not t.flags["C_CONTIGUOUS"]
+    np.testing.assert_array_equal(model.uplift(t), model.uplift(np.ascontiguousarray(t)))
+    fortran = np.asfortranarray(rng.random((4, 5, 3)))
+    np.testing.assert_array_equal(model.uplift(fortran), model.uplift(np.ascontiguousarray(fortran)))
+
+
+def test_files(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        uplift.Model.load(tmp_path / "missing.uplift")
+    bad = tmp_path / "bad.uplift"
+    bad.write_bytes(b"P6 not a model at all")
+    with pytest.raises(OSError, match="not an uplift model"):
+        uplift.Model.load(bad)
+    with pytest.raises(OSError):
+        uplift.fit(constraints=[tmp_path / "missing.csv"])
+    with pytest.raises(ValueError, match="gamut"):
+        uplift.fit(gamut="cmyk")
+
+
+def test_info_is_the_inspect_summary(model):
+    info = model.info()
+    assert isinstance(info, dict)
+    assert info["constraints"] == len(model.constraint_names) > 1000
+    assert info["gamut"] in ("srgb", "Srgb", "sRGB")
+    assert info["base_cells"] == 8
+
+
+def test_fit_from_a_constraint_file(tmp_path):
+    lam = list(range(380, 781, 5))
+    rows = ["name," + ",".join(str(l) for l in lam)]
+    rows.append("flat," + ",".join("0.4" for _ in lam))
+    rows.append("ramp," + ",".join(f"{0.1 + 0.8 * i / 80:.4f}" for i in range(81)))
+    path = tmp_path / "two.csv"
+    path.write_text("\n".join(rows) + "\n")
+    m = uplift.fit(constraints=[path], depth=2)
+    assert m.constraint_names == ["flat", "ramp"]
+    assert "2 constraints" in repr(m)

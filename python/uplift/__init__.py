@@ -1,0 +1,31 @@
+"""Constrained spectral uplifting: RGB to reflectance spectra that honour measured atlases.
+
+>>> import numpy as np, uplift
+>>> model = uplift.fit(atlas="munsell")                 # or uplift.Model.load("munsell.uplift")
+>>> spectra = model.uplift(np.zeros((4, 4, 3), np.uint8))   # (4, 4, 81) float32
+"""
+
+from typing import Iterable, Optional, Union
+import os
+
+from . import _uplift
+from ._uplift import Model, SAMPLES
+
+__all__ = ["Model", "fit", "SAMPLES"]
+
+
+def fit(
+    atlas: Union[str, Iterable[str], None] = None,
+    constraints: Iterable[Union[str, "os.PathLike[str]"]] = (),
+    gamut: str = "srgb",
+    depth: int = 5,
+) -> Model:
+    """Fits a model to built-in atlases ("munsell", "tcs", "ces") and constraint files (CSV,
+    ART text, CxF3), as `uplift fit --atlas ... --constraints ...` does."""
+    if atlas is None:
+        atlases = []
+    elif isinstance(atlas, str):
+        atlases = [atlas]
+    else:
+        atlases = list(atlas)
+    return _uplift.fit(atlases, [os.fspath(c) for c in constraints], gamut, depth)
