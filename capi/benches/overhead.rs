@@ -1,0 +1,124 @@
+//! The C API's cost over the Rust API: the same fetch + 4 λ and fetch + 81 through
+//! `uplift_fetch`/`uplift_eval_many`/`uplift_eval_grid` and through `Model::fetch`.
+//!
+//! `cargo bench -p capi --bench overhead -- --measurement-time 2 --warm-up-time 1`. Setup fits
+//! the Munsell model (about 6 s) and writes it to a temporary file for `uplift_model_load`.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use formats::{builtin, merge};
+use octree::evaluate::random_rgb;
+use octree::model::FitConfig;
+use octree::Model;
+use uplift::*;
+
+fn bench(c: &mut Criterion) {
+    let (chips, report) = builtin("munsell").expect("atlas");
+    let (chips, _) = merge(vec![(chips, report)]);
+    let model = Model::fit(&FitConfig::default(), &chips, &|_, _, _| {}).expect("fit");
+    let path = std::env::temp_dir().join(format!("uplift-overhead-{}.uplift", std::process::id()));
+    model.save(&path).expect("save");
+    let cpath = std::ffi::CString::new(path.to_string_lossy().as_bytes()).expect("path");
+    let mut status = UpliftStatus::UPLIFT_OK;
+    // SAFETY: a valid C string and status slot.
+    let cmodel = unsafe { uplift_model_load(cpath.as_ptr(), &mut status) };
+    assert!(!cmodel.is_null(), "{status:?}");
+    let _ = std::fs::remove_file(&path);
+
+    let points: Vec<[f32; 3]> = random_rgb(4096, 7)
+        .into_iter()
+        .map(|p| p.map(|v| v as f32))
+        .collect();
+    let lambdas = [412.0f32, 512.0, 612.0, 712.0];
+    let mut g = c.benchmark_group("capi");
+    g.throughput(Throughput::Elements(points.len() as u64));
+    let mut four = [0f32; 4];
+    let mut grid = [0f32; 81];
+    g.bench_function("rust, checked query + 4 λ", |b| {
+        b.iter(|| {
+            for p in &points {
+                let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
+                if let Ok(l) = model.query(black_box(rgb)) {
+                    l.eval_many(&lambdas, &mut four);
+                }
+                black_box(&four);
+            }
+        })
+    });
+    // SAFETY (both C loops): a loaded model, valid pointers, a lookup filled before use.
+    let mut lookup: UpliftLookup = unsafe { std::mem::zeroed() };
+    g.bench_function("C, uplift_fetch + uplift_eval_many 4 λ", |b| {
+        b.iter(|| {
+            for p in &points {
+                unsafe {
+                    if uplift_fetch(cmodel, black_box(p).as_ptr(), UPLIFT_LINEAR, &mut lookup)
+                        == UpliftStatus::UPLIFT_OK
+                    {
+                        uplift_eval_many(&lookup, lambdas.as_ptr(), 4, four.as_mut_ptr());
+                    }
+                }
+                black_box(&four);
+            }
+        })
+    });
+    g.bench_function("rust, checked query + 81", |b| {
+        b.iter(|| {
+            for p in &points {
+                let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
+                if let Ok(l) = model.query(black_box(rgb)) {
+                    l.eval_grid(&mut grid);
+                }
+                black_box(&grid);
+            }
+        })
+    });
+    g.bench_function("C, uplift_fetch + uplift_eval_grid", |b| {
+        b.iter(|| {
+            for p in &points {
+                unsafe {
+                    if uplift_fetch(cmodel, black_box(p).as_ptr(), UPLIFT_LINEAR, &mut lookup)
+                        == UpliftStatus::UPLIFT_OK
+                    {
+                        uplift_eval_grid(&lookup, grid.as_mut_ptr());
+                    }
+                }
+                black_box(&grid);
+            }
+        })
+    });
+    // One colour again and again: everything in cache, so the difference is the calls' own cost.
+    let hot = vec![[0.3f32, 0.5, 0.7]; points.len()];
+    g.bench_function("rust, checked query + 4 λ, one colour (cache-hot)", |b| {
+        b.iter(|| {
+            for p in &hot {
+                let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
+                if let Ok(l) = model.query(black_box(rgb)) {
+                    l.eval_many(&lambdas, &mut four);
+                }
+                black_box(&four);
+            }
+        })
+    });
+    g.bench_function(
+        "C, uplift_fetch + uplift_eval_many 4 λ, one colour (cache-hot)",
+        |b| {
+            b.iter(|| {
+                for p in &hot {
+                    unsafe {
+                        if uplift_fetch(cmodel, black_box(p).as_ptr(), UPLIFT_LINEAR, &mut lookup)
+                            == UpliftStatus::UPLIFT_OK
+                        {
+                            uplift_eval_many(&lookup, lambdas.as_ptr(), 4, four.as_mut_ptr());
+                        }
+                    }
+                    black_box(&four);
+                }
+            })
+        },
+    );
+    g.finish();
+    // SAFETY: loaded above, freed once.
+    unsafe { uplift_model_free(cmodel) };
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
