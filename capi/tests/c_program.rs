@@ -62,6 +62,35 @@ fn compile(dir: &Path) -> PathBuf {
     out
 }
 
+#[test]
+fn readme_example_compiles_links_and_reports_a_bad_path() {
+    let lib = library_dir();
+    let dir = std::env::temp_dir().join(format!("uplift-capi-example-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = dir.join("example");
+    let status = Command::new("cc")
+        .args(["-std=c99", "-Wall", "-Werror", "-I"])
+        .arg(manifest.join("include"))
+        .arg(manifest.join("examples/example.c"))
+        .arg("-o")
+        .arg(&exe)
+        .arg(format!("-L{}", lib.display()))
+        .arg("-luplift")
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .arg("-lm")
+        .status()
+        .expect("the system cc runs");
+    assert!(status.success(), "cc failed on examples/example.c");
+    let run = Command::new(&exe)
+        .arg(dir.join("no-such.uplift"))
+        .output()
+        .expect("runs");
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("no-such.uplift"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn rust_values(l: &Lookup<'_>, lambdas: &[f32]) -> ([f32; N_SAMPLES], Vec<f32>) {
     let mut grid = [0f32; N_SAMPLES];
     l.eval_grid(&mut grid);
