@@ -121,18 +121,18 @@ fn input(colours: &Colours, enc: Enc, i: usize) -> Result<RgbInput, String> {
     }
 }
 
-/// Runs `write(lookup, row)` for every colour in parallel into `width`-value rows; the first
-/// failing row's message (`ValueError`) otherwise.
+/// Runs `write(lookup, row)` for every colour in parallel into the `width`-value rows of `out`;
+/// the first failing row's message (`ValueError`) otherwise.
 fn batch(
     model: &octree::Model,
     colours: &Colours,
     enc: Enc,
     lead: &[usize],
     width: usize,
+    out: &mut [f32],
     write: impl Fn(&Lookup<'_>, &mut [f32]) + Sync,
-) -> PyResult<Vec<f32>> {
+) -> PyResult<()> {
     let n = colours.len();
-    let mut out = vec![0f32; n * width];
     if width == 0 {
         // Nothing to write, but every colour is still checked.
         let bad = (0..n).into_par_iter().find_first(|&i| {
@@ -142,7 +142,7 @@ fn batch(
         });
         return match bad {
             Some(i) => Err(row_error(model, colours, enc, lead, i)),
-            None => Ok(out),
+            None => Ok(()),
         };
     }
     let failed = out
@@ -164,7 +164,7 @@ fn batch(
         .min();
     match failed {
         Some(i) => Err(row_error(model, colours, enc, lead, i)),
-        None => Ok(out),
+        None => Ok(()),
     }
 }
 
@@ -236,24 +236,46 @@ impl Model {
         py.detach(|| self.inner.save(&path)).map_err(model_error)
     }
 
-    /// `(..., 3)` RGB → `(..., 81)` float32 spectra on 380–780 nm at 5 nm.
-    #[pyo3(signature = (rgb, encoding = "srgb"))]
+    /// `(..., 3)` RGB → `(..., 81)` float32 spectra on 380–780 nm at 5 nm; into `out` (a
+    /// C-contiguous, writeable float32 array of that shape, returned) when given.
+    #[pyo3(signature = (rgb, encoding = "srgb", out = None))]
     fn uplift<'py>(
         &self,
         py: Python<'py>,
         rgb: &Bound<'py, PyAny>,
         encoding: &str,
+        out: Option<Bound<'py, PyArrayDyn<f32>>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
         let enc = parse_encoding(encoding)?;
         let (lead, colours) = read_colours(rgb)?;
         let m = &*self.inner;
-        let values = py.detach(|| {
-            batch(m, &colours, enc, &lead, N_SAMPLES, |l, row| {
-                if let Ok(row) = <&mut [f32; N_SAMPLES]>::try_from(row) {
-                    l.eval_grid(row);
-                }
-            })
-        })?;
+        let grid = |l: &Lookup<'_>, row: &mut [f32]| {
+            if let Ok(row) = <&mut [f32; N_SAMPLES]>::try_from(row) {
+                l.eval_grid(row);
+            }
+        };
+        if let Some(out) = out {
+            let mut want = lead.clone();
+            want.push(N_SAMPLES);
+            if out.shape() != want.as_slice() {
+                return Err(PyValueError::new_err(format!(
+                    "out has shape {:?}; uplift writes {want:?}",
+                    out.shape()
+                )));
+            }
+            {
+                let mut w = out
+                    .try_readwrite()
+                    .map_err(|e| PyValueError::new_err(format!("out is not writeable: {e}")))?;
+                let slice = w
+                    .as_slice_mut()
+                    .map_err(|_| PyValueError::new_err("out must be C-contiguous"))?;
+                py.detach(|| batch(m, &colours, enc, &lead, N_SAMPLES, slice, grid))?;
+            }
+            return Ok(out);
+        }
+        let mut values = vec![0f32; colours.len() * N_SAMPLES];
+        py.detach(|| batch(m, &colours, enc, &lead, N_SAMPLES, &mut values, grid))?;
         shaped(py, values, &lead, N_SAMPLES)
     }
 
@@ -277,8 +299,9 @@ impl Model {
         let (lead, colours) = read_colours(rgb)?;
         let m = &*self.inner;
         let w = wavelengths.len();
-        let values = py.detach(|| {
-            batch(m, &colours, enc, &lead, w, |l, row| {
+        let mut values = vec![0f32; colours.len() * w];
+        py.detach(|| {
+            batch(m, &colours, enc, &lead, w, &mut values, |l, row| {
                 l.eval_many(&wavelengths, row)
             })
         })?;

@@ -208,3 +208,17 @@ def test_fit_from_a_constraint_file(tmp_path):
     m = uplift.fit(constraints=[path], depth=2)
     assert m.constraint_names == ["flat", "ramp"]
     assert "2 constraints" in repr(m)
+
+
+def test_out_is_filled_in_place(model):
+    rgb = np.random.default_rng(5).random((3, 4, 3))
+    out = np.full((3, 4, 81), -1.0, np.float32)
+    back = model.uplift(rgb, out=out)
+    assert back is out
+    np.testing.assert_array_equal(out, model.uplift(rgb))
+    with pytest.raises(ValueError, match="shape"):
+        model.uplift(rgb, out=np.zeros((3, 81), np.float32))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        model.uplift(rgb, out=np.zeros((4, 3, 81), np.float32).transpose(1, 0, 2))
+    with pytest.raises(TypeError):
+        model.uplift(rgb, out=np.zeros((3, 4, 81), np.float64))

@@ -14,9 +14,15 @@ class Model:
         """Loads a model file; OSError (FileNotFoundError) when it cannot be read or is not a model."""
     def save(self, path: Union[str, "os.PathLike[str]"]) -> int:
         """Writes the model file; returns its size in bytes."""
-    def uplift(self, rgb: npt.ArrayLike, encoding: str = "srgb") -> npt.NDArray[np.float32]:
+    def uplift(
+        self,
+        rgb: npt.ArrayLike,
+        encoding: str = "srgb",
+        out: Optional[npt.NDArray[np.float32]] = None,
+    ) -> npt.NDArray[np.float32]:
         """(..., 3) RGB (float, or uint8 texels) -> (..., 81) float32 spectra, 380-780 nm at 5 nm.
-        encoding: "srgb", "linear" or "srgb8". ValueError names the first bad element."""
+        encoding: "srgb", "linear" or "srgb8". ValueError names the first bad element. With
+        out (C-contiguous float32 of shape (..., 81)), writes there and returns it."""
     def eval(
         self, rgb: npt.ArrayLike, wavelengths: Sequence[float], encoding: str = "srgb"
     ) -> npt.NDArray[np.float32]:
