@@ -2,7 +2,8 @@
 
 python python/bench/texture.py [MODEL]   (default: fits the Munsell model first, ~6 s)
 Two textures: uniformly random texels (about 10.6 M distinct colours) and a smooth painted-like
-gradient with noise (fewer distinct colours)."""
+gradient with noise (fewer distinct colours). Times both a fresh output array and `out=` into a
+reused one (the difference is the cost of faulting in 5.4 GB of new memory)."""
 
 import sys
 import time
@@ -21,13 +22,16 @@ smooth = np.stack(
     axis=-1,
 )
 smooth = np.clip(smooth + rng.normal(0, 3, smooth.shape), 0, 255).astype(np.uint8)
+reused = np.empty((n, n, 81), np.float32)
+reused.fill(0.0)
 for name, tex in [("random", random), ("smooth", smooth)]:
     distinct = len(np.unique(tex.reshape(-1, 3).view([("", np.uint8)] * 3)))
-    best = float("inf")
-    for _ in range(2):
-        t = time.perf_counter()
-        out = model.uplift(tex)
-        best = min(best, time.perf_counter() - t)
-        assert out.shape == (n, n, 81) and out.dtype == np.float32
-        del out
-    print(f"{name}: {distinct} distinct colours, {best:.2f} s")
+    t = time.perf_counter()
+    out = model.uplift(tex)
+    fresh = time.perf_counter() - t
+    assert out.shape == (n, n, 81) and out.dtype == np.float32
+    del out
+    t = time.perf_counter()
+    model.uplift(tex, out=reused)
+    into = time.perf_counter() - t
+    print(f"{name}: {distinct} distinct colours, fresh array {fresh:.2f} s, out= reused {into:.2f} s")

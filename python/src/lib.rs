@@ -192,6 +192,72 @@ fn row_error(
     PyValueError::new_err(format!("{}: {why}", element(lead, i)))
 }
 
+/// 81-sample rows of every colour into `out`: large 8-bit textures through [`deduplicated`],
+/// everything else (and any texture with a failing texel) through [`batch`].
+fn texture(
+    model: &octree::Model,
+    colours: &Colours,
+    enc: Enc,
+    lead: &[usize],
+    out: &mut [f32],
+    grid: impl Fn(&Lookup<'_>, &mut [f32]) + Sync,
+) -> PyResult<()> {
+    if let (Colours::Byte(texels), Enc::Srgb | Enc::Srgb8) = (colours, enc) {
+        if deduplicated(model, texels, out) {
+            return Ok(());
+        }
+    }
+    batch(model, colours, enc, lead, N_SAMPLES, out, grid)
+}
+
+/// Large 8-bit textures repeat colours: uplifts each distinct texel once and copies its row.
+/// Returns false (nothing written) when the texture is small, mostly distinct, or a texel fails
+/// (the caller's per-texel pass then reports the right element).
+fn deduplicated(model: &octree::Model, texels: &[[u8; 3]], out: &mut [f32]) -> bool {
+    let n = texels.len();
+    if n < 1 << 16 || out.len() != n * N_SAMPLES {
+        return false;
+    }
+    let mut slot = vec![u32::MAX; 1 << 24];
+    let mut distinct: Vec<[u8; 3]> = vec![];
+    let mut index = Vec::with_capacity(n);
+    for q in texels {
+        let key = (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
+        if slot[key] == u32::MAX {
+            slot[key] = distinct.len() as u32;
+            distinct.push(*q);
+        }
+        index.push(slot[key]);
+    }
+    drop(slot);
+    if distinct.len() * 2 > n {
+        return false;
+    }
+    let mut rows = vec![0f32; distinct.len() * N_SAMPLES];
+    let ok = rows
+        .par_chunks_mut(N_SAMPLES)
+        .zip(distinct.par_iter())
+        .all(|(row, &q)| match model.query(RgbInput::Srgb8(q)) {
+            Ok(l) => {
+                if let Ok(row) = <&mut [f32; N_SAMPLES]>::try_from(row) {
+                    l.eval_grid(row);
+                }
+                true
+            }
+            Err(_) => false,
+        });
+    if !ok {
+        return false;
+    }
+    out.par_chunks_mut(N_SAMPLES)
+        .zip(index.par_iter())
+        .for_each(|(row, &k)| {
+            let k = k as usize * N_SAMPLES;
+            row.copy_from_slice(&rows[k..k + N_SAMPLES]);
+        });
+    true
+}
+
 /// The array of `values` with shape `lead + [width]`.
 fn shaped<'py>(
     py: Python<'py>,
@@ -270,12 +336,12 @@ impl Model {
                 let slice = w
                     .as_slice_mut()
                     .map_err(|_| PyValueError::new_err("out must be C-contiguous"))?;
-                py.detach(|| batch(m, &colours, enc, &lead, N_SAMPLES, slice, grid))?;
+                py.detach(|| texture(m, &colours, enc, &lead, slice, grid))?;
             }
             return Ok(out);
         }
         let mut values = vec![0f32; colours.len() * N_SAMPLES];
-        py.detach(|| batch(m, &colours, enc, &lead, N_SAMPLES, &mut values, grid))?;
+        py.detach(|| texture(m, &colours, enc, &lead, &mut values, grid))?;
         shaped(py, values, &lead, N_SAMPLES)
     }
 

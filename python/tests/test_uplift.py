@@ -222,3 +222,13 @@ def test_out_is_filled_in_place(model):
         model.uplift(rgb, out=np.zeros((4, 3, 81), np.float32).transpose(1, 0, 2))
     with pytest.raises(TypeError):
         model.uplift(rgb, out=np.zeros((3, 4, 81), np.float64))
+
+
+def test_large_textures_take_the_distinct_colour_path_with_the_same_answers(model):
+    # 300 x 300 texels of 64 colours: uplifted once per colour, then copied; row by row the same.
+    rng = np.random.default_rng(6)
+    palette = rng.integers(0, 256, (64, 3), dtype=np.uint8)
+    tex = palette[rng.integers(0, 64, (300, 300))]
+    out = model.uplift(tex)
+    np.testing.assert_array_equal(out[17, 5], model.uplift(tex[17, 5]))
+    np.testing.assert_array_equal(out.reshape(-1, 81)[::997], model.uplift(tex.reshape(-1, 3)[::997]))

@@ -111,6 +111,13 @@ pub fn eval_samples(spectrum: &[f32; N_SAMPLES], lambda_nm: f32) -> f32 {
     (1.0 - f) * spectrum[i] + f * spectrum[i + 1]
 }
 
+/// `srgb_decode(v / 255)` for every 8-bit value, computed once (the same numbers, without a
+/// `powf` per channel per texel).
+fn srgb8_table() -> &'static [f64; 256] {
+    static TABLE: std::sync::OnceLock<[f64; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|v| srgb_decode(v as f64 / 255.0)))
+}
+
 /// Where a [`Lookup`] reads its values from.
 #[derive(Clone, Debug)]
 pub enum Source<'m> {
@@ -192,7 +199,8 @@ impl Model {
     /// An 8-bit sRGB texel → its [`Lookup`]; a texel that is a constraint's rounded RGB uplifts
     /// into that constraint's metameric family (an owned spectrum).
     pub fn fetch_srgb8(&self, q: [u8; 3]) -> Lookup<'_> {
-        let x = q.map(|v| srgb_decode(v as f64 / 255.0));
+        let table = srgb8_table();
+        let x = q.map(|v| table[v as usize]);
         let lookup = self.fetch(x);
         let Some(&k) = self.snap.get(&q).filter(|_| lookup.hit.modelled) else {
             return lookup;
