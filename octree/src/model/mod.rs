@@ -3,7 +3,9 @@
 //!
 //! ```text
 //! let model = Model::load(path)?;               // load: rebuilds the cached vertex spectra
-//! let hit = model.uplift([0.2, 0.4, 0.6], &mut spectrum);   // fetch + eval: 81 samples
+//! let lookup = model.query(RgbInput::Srgb([0.2, 0.4, 0.6]))?;  // fetch (checked)
+//! let v = lookup.eval(550.0);                   // eval: one wavelength, or eval_many / eval_grid
+//! let hit = model.uplift([0.2, 0.4, 0.6], &mut spectrum);   // fetch + eval_grid: 81 samples
 //! ```
 //!
 //! **Coordinates are linear RGB.** A query interpolates the spectra of its leaf's 8 corners
