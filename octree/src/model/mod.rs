@@ -30,11 +30,11 @@
 //! Modules:
 //! - [`config`]: fit settings, scene requests, progress stages.
 //! - [`report`]: the fit report and the model summary.
+//! - [`lookup`]: fetch (RGB → [`Lookup`]) and eval (λ → value), the checked [`Model::query`].
 //! - [`fit`]: the fit pipeline (validate, place, fit the base, shape the tree).
 //! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
-//! - [`lookup`]: fetch (RGB → [`Lookup`]) and eval (λ → value), the checked [`Model::query`].
-//! - [`query`]: RGB and 8-bit texels → 81-sample spectra (fetch + eval of the whole grid).
+//! - [`query`]: RGB and 8-bit texels → spectra.
 //! - [`file`]: the versioned file layout (sections), reading version 2 too.
 
 pub mod build;
