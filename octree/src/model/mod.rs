@@ -3,7 +3,9 @@
 //!
 //! ```text
 //! let model = Model::load(path)?;               // load: rebuilds the cached vertex spectra
-//! let hit = model.uplift([0.2, 0.4, 0.6], &mut spectrum);   // fetch + eval: 81 samples
+//! let lookup = model.query(RgbInput::Srgb([0.2, 0.4, 0.6]))?;  // fetch (checked)
+//! let v = lookup.eval(550.0);                   // eval: one wavelength, or eval_many / eval_grid
+//! let hit = model.uplift([0.2, 0.4, 0.6], &mut spectrum);   // fetch + eval_grid: 81 samples
 //! ```
 //!
 //! **Coordinates are linear RGB.** A query interpolates the spectra of its leaf's 8 corners
@@ -31,6 +33,7 @@
 //! Modules:
 //! - [`config`]: fit settings, scene requests, progress stages.
 //! - [`report`]: the fit report and the model summary.
+//! - [`lookup`]: fetch (RGB → [`Lookup`]) and eval (λ → value), the checked [`Model::query`].
 //! - [`fit`]: the fit pipeline (validate, place, fit the base, shape the tree).
 //! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
@@ -41,6 +44,7 @@ pub mod build;
 pub mod config;
 pub mod file;
 pub mod fit;
+pub mod lookup;
 pub mod place;
 pub mod query;
 pub mod report;
@@ -50,6 +54,7 @@ mod tests;
 pub use build::Stored;
 pub use config::{FitConfig, OutsidePolicy, Progress, Scene, Stage};
 pub use file::{FORMAT_VERSION, MAGIC};
+pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use place::placed_spectrum;
 pub use query::to_srgb8;
 pub use report::{
