@@ -234,17 +234,25 @@ fn bad_constraint_files_are_reported_or_refused() {
     let file = dir.0.join("set.csv");
     std::fs::write(&file, csv).unwrap();
     let out_model = dir.0.join("m.uplift");
-    let out = uplift(&[
-        "fit",
-        "--out",
-        out_model.to_str().unwrap(),
-        "--depth",
-        "2",
-        "--constraints",
-        file.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let err = text(&out.stderr);
+    // Fits the set, with `--quiet` or without; returns standard error.
+    let fit_set = |quiet: bool| {
+        let mut args = vec![
+            "fit",
+            "--out",
+            out_model.to_str().unwrap(),
+            "--depth",
+            "2",
+            "--constraints",
+            file.to_str().unwrap(),
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let out = uplift(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        text(&out.stderr)
+    };
+    let err = fit_set(false);
     for name in ["has-nan", "negative", "too-bright"] {
         assert!(
             err.contains(&format!("skipped {name}")),
@@ -252,18 +260,7 @@ fn bad_constraint_files_are_reported_or_refused() {
         );
     }
     // --quiet keeps the counts and drops the line per entry.
-    let out = uplift(&[
-        "fit",
-        "--out",
-        out_model.to_str().unwrap(),
-        "--depth",
-        "2",
-        "--constraints",
-        file.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let err = text(&out.stderr);
+    let err = fit_set(true);
     assert!(err.contains("skipped 3"), "{err}");
     assert!(!err.contains("skipped has-nan"), "{err}");
     let out = uplift(&["inspect", out_model.to_str().unwrap()]);
