@@ -84,8 +84,9 @@ pub fn influence_cells(
     let unit = SCALE >> base_depth;
     let lo =
         b.0.map(|v| (v.saturating_sub(r) / unit).saturating_sub(extra));
-    let hi =
-        b.0.map(|v| (((v + b.1 + r).min(SCALE - 1)) / unit + extra).min(n - 1));
+    let hi = b.0.map(|v| {
+        ((v.saturating_add(b.1).saturating_add(r).min(SCALE - 1)) / unit + extra).min(n - 1)
+    });
     (lo[2]..=hi[2]).flat_map(move |z| {
         (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| x + n * (y + n * z)))
     })

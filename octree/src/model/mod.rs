@@ -259,10 +259,11 @@ impl Model {
             if check_rgb(c.rgb).is_err()
                 || c.radius.is_nan()
                 || c.radius <= 0.0
+                || c.radius > 0.5
                 || c.depth as u32 > MAX_DEPTH
             {
                 return Err(bad(format!(
-                    "constraint {} lies outside the cube or has no radius",
+                    "constraint {} lies outside the cube or its support radius is not in (0, 0.5]",
                     c.name
                 )));
             }

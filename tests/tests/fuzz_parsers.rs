@@ -1,0 +1,122 @@
+//! Property-based fuzzing of the parsers that take outside bytes: the CSV, ART and CxF
+//! constraint readers, the model file loader (bit flips and truncations, with the checksum
+//! recomputed so the damage reaches the section decoder), and `start:end:step` grids. The
+//! property for each: no panic, and a clear error or a valid answer.
+//!
+//! CI runs a short budget (`PROPTEST_CASES`, default 256 per target here). A long run:
+//! `PROPTEST_CASES=1000000 cargo test --release -p integration-tests --test fuzz_parsers`.
+
+use octree::model::{FitConfig, Model};
+use octree::spectrum::WavelengthGrid;
+use proptest::prelude::*;
+use std::sync::OnceLock;
+
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(256)
+}
+
+/// A small valid model file (TCS constraints, base depth 2), made once.
+fn model_bytes() -> &'static [u8] {
+    static B: OnceLock<Vec<u8>> = OnceLock::new();
+    B.get_or_init(|| {
+        let (chips, _) = formats::builtin("tcs").expect("tcs");
+        let config = FitConfig {
+            base_depth: 2,
+            ..Default::default()
+        };
+        let m = Model::fit(&config, &chips[..4], &|_, _, _| {}).expect("fit");
+        m.to_bytes().expect("bytes")
+    })
+}
+
+/// Re-frames a payload with a valid length and checksum, so the decoder itself is exercised.
+fn reframe(original: &[u8], payload: &[u8]) -> Vec<u8> {
+    let mut out = original[..12].to_vec();
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(payload).to_le_bytes());
+    out.extend_from_slice(payload);
+    out
+}
+
+/// Text made of pieces the readers look for, so random inputs get past the first check.
+fn reader_text() -> impl Strategy<Value = String> {
+    let piece = prop_oneof![
+        Just("name,380,385,390\n".to_string()),
+        Just("name;380;780\n".to_string()),
+        Just("a,0.5,0.5,0.5\n".to_string()),
+        Just("Entry ID : x\n".to_string()),
+        Just("Maximum sample value : 100\n{\n".to_string()),
+        Just("}\n".to_string()),
+        Just("<cc:Object Name=\"a\"><cc:ReflectanceSpectrum StartWL=\"380\">".to_string()),
+        Just("0.1 0.2 0.3</cc:ReflectanceSpectrum></cc:Object>".to_string()),
+        Just("# comment\n".to_string()),
+        "[0-9.,;:eE+\\- \n\t\"<>/=a-z]{0,24}",
+        any::<String>(),
+    ];
+    prop::collection::vec(piece, 0..24).prop_map(|v| v.concat())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+
+    #[test]
+    fn constraint_readers_never_panic(text in reader_text()) {
+        for read in [formats::read_csv, formats::read_art, formats::read_cxf] {
+            match read(&text, "fuzz") {
+                Ok((constraints, report)) => {
+                    prop_assert!(!report.summary().is_empty());
+                    for c in constraints {
+                        prop_assert!(c.reflectance.iter().all(|v| (0.0..=1.0).contains(v)));
+                    }
+                }
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
+            }
+        }
+    }
+
+    #[test]
+    fn model_loader_refuses_damage_without_panicking(
+        flips in prop::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 1..8),
+        cut in any::<prop::sample::Index>(),
+        truncate in any::<bool>(),
+    ) {
+        let bytes = model_bytes();
+        let mut payload = bytes[24..].to_vec();
+        for (at, mask) in &flips {
+            let i = at.index(payload.len());
+            payload[i] ^= mask;
+        }
+        if truncate {
+            payload.truncate(cut.index(payload.len()));
+        }
+        // Either a clear error, or (a flip in a value that stays valid) a model that answers.
+        match Model::from_bytes(&reframe(bytes, &payload)) {
+            Ok(m) => {
+                let mut s = [0f32; 81];
+                m.uplift([0.2, 0.4, 0.6], &mut s);
+                prop_assert!(s.iter().all(|v| v.is_finite()));
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+        // Unframed damage is caught by the frame (checksum, length) before any decoding.
+        let mut raw = bytes.to_vec();
+        let i = flips[0].0.index(raw.len());
+        raw[i] ^= flips[0].1;
+        prop_assert!(Model::from_bytes(&raw).is_err());
+    }
+
+    #[test]
+    fn wavelength_grids_are_valid_or_refused(text in "[0-9.eE+\\-:]{0,30}|\\PC{0,30}") {
+        match WavelengthGrid::parse(&text) {
+            Ok(g) => {
+                prop_assert!(g.len() >= 1 && g.len() <= octree::spectrum::MAX_GRID_SAMPLES);
+                let w = g.wavelengths();
+                prop_assert!(w.iter().all(|l| (380.0..=780.0 + 1e-6).contains(l)));
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+    }
+}
