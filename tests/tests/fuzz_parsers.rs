@@ -112,7 +112,7 @@ proptest! {
     fn wavelength_grids_are_valid_or_refused(text in "[0-9.eE+\\-:]{0,30}|\\PC{0,30}") {
         match WavelengthGrid::parse(&text) {
             Ok(g) => {
-                prop_assert!(g.len() >= 1 && g.len() <= octree::spectrum::MAX_GRID_SAMPLES);
+                prop_assert!((1..=octree::spectrum::MAX_GRID_SAMPLES).contains(&g.len()));
                 let w = g.wavelengths();
                 prop_assert!(w.iter().all(|l| (380.0..=780.0 + 1e-6).contains(l)));
             }
