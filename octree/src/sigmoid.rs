@@ -10,6 +10,9 @@
 //! [`SigmoidTable`] is rgb2spec's precomputed `3 × res³` coefficient table with its trilinear,
 //! allocation-free fetch and evaluation.
 //!
+//! One file a little over 700 lines, on purpose: the baseline (curve, single fit, table, fetch and
+//! eval) is read and benchmarked as one unit against the model, and about a third is its tests.
+//!
 //! NaN handling: a NaN polynomial value is treated as 0 (reflectance ½) by [`Sigmoid::eval`],
 //! NaN RGB components are treated as 0 by [`fit_sigmoid`] and [`SigmoidTable`]; nothing here
 //! panics on NaN.
