@@ -191,32 +191,22 @@ impl Metrics {
         let _ = writeln!(out, "# HELP uplift_ready 1 when every model is loaded.");
         let _ = writeln!(out, "# TYPE uplift_ready gauge");
         let _ = writeln!(out, "uplift_ready {}", ready as u8);
-        let _ = writeln!(
-            out,
-            "# HELP uplift_colours_served_total Colours uplifted to spectra, by model."
+        per_model(
+            &mut out,
+            "uplift_colours_served_total",
+            "counter",
+            "Colours uplifted to spectra, by model.",
+            models,
+            |m| m.colours,
         );
-        let _ = writeln!(out, "# TYPE uplift_colours_served_total counter");
-        for m in models {
-            let _ = writeln!(
-                out,
-                "uplift_colours_served_total{{model=\"{}\"}} {}",
-                escape(m.id),
-                m.colours
-            );
-        }
-        let _ = writeln!(
-            out,
-            "# HELP uplift_queries_served_total Uplift requests answered with spectra, by model."
+        per_model(
+            &mut out,
+            "uplift_queries_served_total",
+            "counter",
+            "Uplift requests answered with spectra, by model.",
+            models,
+            |m| m.requests,
         );
-        let _ = writeln!(out, "# TYPE uplift_queries_served_total counter");
-        for m in models {
-            let _ = writeln!(
-                out,
-                "uplift_queries_served_total{{model=\"{}\"}} {}",
-                escape(m.id),
-                m.requests
-            );
-        }
         let _ = writeln!(out, "# HELP uplift_model_info Models served (value 1), with their gamut and sizes as labels.");
         let _ = writeln!(out, "# TYPE uplift_model_info gauge");
         for m in models {
@@ -229,24 +219,35 @@ impl Metrics {
                 m.nodes
             );
         }
-        let _ = writeln!(
-            out,
-            "# HELP uplift_model_cached_bytes Bytes of cached vertex spectra, by model."
+        per_model(
+            &mut out,
+            "uplift_model_cached_bytes",
+            "gauge",
+            "Bytes of cached vertex spectra, by model.",
+            models,
+            |m| m.cached_bytes as u64,
         );
-        let _ = writeln!(out, "# TYPE uplift_model_cached_bytes gauge");
-        for m in models {
-            let _ = writeln!(
-                out,
-                "uplift_model_cached_bytes{{model=\"{}\"}} {}",
-                escape(m.id),
-                m.cached_bytes
-            );
-        }
         out
     }
 }
 
 /// Escapes a label value (backslash, quote, newline).
+/// One metric with a `model` label: its HELP and TYPE lines, then a sample per model.
+fn per_model(
+    out: &mut String,
+    name: &str,
+    kind: &str,
+    help: &str,
+    models: &[ModelLine],
+    value: impl Fn(&ModelLine) -> u64,
+) {
+    let _ = writeln!(out, "# HELP {name} {help}");
+    let _ = writeln!(out, "# TYPE {name} {kind}");
+    for m in models {
+        let _ = writeln!(out, "{name}{{model=\"{}\"}} {}", escape(m.id), value(m));
+    }
+}
+
 fn escape(s: &str) -> String {
     s.replace('\\', "\\\\")
         .replace('"', "\\\"")
