@@ -39,49 +39,37 @@ fn library_dir() -> PathBuf {
     exe.parent().expect("deps directory").to_path_buf()
 }
 
-fn compile(dir: &Path) -> PathBuf {
+/// Compiles the C program `source` (relative to this crate) against the library into `exe`.
+fn cc(source: &str, exe: &Path) {
     let lib = library_dir();
-    let out = dir.join("check");
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
     let status = Command::new("cc")
-        .arg("-std=c99")
-        .arg("-Wall")
-        .arg("-Werror")
-        .arg("-I")
+        .args(["-std=c99", "-Wall", "-Werror", "-I"])
         .arg(manifest.join("include"))
-        .arg(manifest.join("tests/c/check.c"))
+        .arg(manifest.join(source))
         .arg("-o")
-        .arg(&out)
+        .arg(exe)
         .arg(format!("-L{}", lib.display()))
         .arg("-luplift")
         .arg(format!("-Wl,-rpath,{}", lib.display()))
         .arg("-lm")
         .status()
         .expect("the system cc runs");
-    assert!(status.success(), "cc failed");
+    assert!(status.success(), "cc failed on {source}");
+}
+
+fn compile(dir: &Path) -> PathBuf {
+    let out = dir.join("check");
+    cc("tests/c/check.c", &out);
     out
 }
 
 #[test]
 fn readme_example_compiles_links_and_reports_a_bad_path() {
-    let lib = library_dir();
     let dir = std::env::temp_dir().join(format!("uplift-capi-example-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
     let exe = dir.join("example");
-    let status = Command::new("cc")
-        .args(["-std=c99", "-Wall", "-Werror", "-I"])
-        .arg(manifest.join("include"))
-        .arg(manifest.join("examples/example.c"))
-        .arg("-o")
-        .arg(&exe)
-        .arg(format!("-L{}", lib.display()))
-        .arg("-luplift")
-        .arg(format!("-Wl,-rpath,{}", lib.display()))
-        .arg("-lm")
-        .status()
-        .expect("the system cc runs");
-    assert!(status.success(), "cc failed on examples/example.c");
+    cc("examples/example.c", &exe);
     let run = Command::new(&exe)
         .arg(dir.join("no-such.uplift"))
         .output()
