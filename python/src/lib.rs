@@ -14,6 +14,9 @@ use rayon::prelude::*;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+mod data;
+mod fetched;
+
 /// Rows handed to one rayon task.
 const CHUNK: usize = 2048;
 
@@ -374,6 +377,36 @@ impl Model {
         shaped(py, values, &lead, w)
     }
 
+    /// Looks up `(..., 3)` RGB once → a [`fetched::Fetched`] of `n` rows (the colours in C
+    /// order), to be evaluated later at any wavelengths (`Fetched.eval`).
+    #[pyo3(signature = (rgb, encoding = "srgb"))]
+    fn fetch(
+        &self,
+        py: Python<'_>,
+        rgb: &Bound<'_, PyAny>,
+        encoding: &str,
+    ) -> PyResult<fetched::Fetched> {
+        let enc = parse_encoding(encoding)?;
+        let (lead, colours) = read_colours(rgb)?;
+        let m = &*self.inner;
+        let entries: Result<Vec<_>, usize> = py.detach(|| {
+            (0..colours.len())
+                .into_par_iter()
+                .map(|i| {
+                    input(&colours, enc, i)
+                        .ok()
+                        .and_then(|x| m.query(x).ok())
+                        .map(|l| fetched::Entry::of(&l))
+                        .ok_or(i)
+                })
+                .collect()
+        });
+        match entries {
+            Ok(e) => Ok(fetched::Fetched::new(self.inner.clone(), e)),
+            Err(i) => Err(row_error(m, &colours, enc, &lead, i)),
+        }
+    }
+
     /// The 81 wavelengths of the spectra, nm.
     #[getter]
     fn wavelengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -458,6 +491,8 @@ fn fit(
 #[pymodule]
 fn _uplift(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
+    m.add_class::<fetched::Fetched>()?;
+    data::register(m)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add("SAMPLES", N_SAMPLES)?;
     Ok(())

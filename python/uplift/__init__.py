@@ -9,9 +9,34 @@ from typing import Iterable, Optional, Union
 import os
 
 from . import _uplift
-from ._uplift import Model, SAMPLES
+from ._uplift import (
+    Fetched,
+    Model,
+    SAMPLES,
+    atlas,
+    delta_e2000,
+    illuminant,
+    illuminant_names,
+    reflectance_lab,
+    reflectance_rgb,
+    to_srgb8,
+    xyz_to_lab,
+)
 
-__all__ = ["Model", "fit", "SAMPLES"]
+__all__ = [
+    "Fetched",
+    "Model",
+    "SAMPLES",
+    "atlas",
+    "delta_e2000",
+    "fit",
+    "illuminant",
+    "illuminant_names",
+    "reflectance_lab",
+    "reflectance_rgb",
+    "to_srgb8",
+    "xyz_to_lab",
+]
 
 
 def fit(

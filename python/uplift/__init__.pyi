@@ -27,6 +27,8 @@ class Model:
         self, rgb: npt.ArrayLike, wavelengths: Sequence[float], encoding: str = "srgb"
     ) -> npt.NDArray[np.float32]:
         """(..., 3) RGB -> (..., len(wavelengths)) float32 at those wavelengths (nm)."""
+    def fetch(self, rgb: npt.ArrayLike, encoding: str = "srgb") -> "Fetched":
+        """Looks up (..., 3) RGB once (rgb2spec's fetch) -> a Fetched of n rows in C order."""
     @property
     def wavelengths(self) -> npt.NDArray[np.float64]:
         """The 81 wavelengths of uplift()'s spectra, nm."""
@@ -46,3 +48,34 @@ def fit(
     depth: int = 5,
 ) -> Model:
     """Fits a model to built-in atlases and constraint files."""
+
+class Fetched:
+    """Colours looked up once by Model.fetch, evaluated later at any wavelengths."""
+
+    def __len__(self) -> int: ...
+    def eval(
+        self, wavelengths: npt.ArrayLike, index: Optional[npt.NDArray[np.int64]] = None
+    ) -> npt.NDArray[np.float32]:
+        """(k,) wavelengths shared by all rows, or (m, k) one row per evaluated row; rows are all
+        of them, or index[j] for output row j. Returns (m, k) float32 (clamped to 380-780 nm)."""
+    def blend(
+        self, rows: Sequence[int], weights: Sequence[float], wavelengths: Sequence[float]
+    ) -> List[float]:
+        """sum(weights[t] * row rows[t]) at each wavelength: one shading point's filter taps."""
+
+def atlas(name: str) -> Dict[str, Any]:
+    """A built-in atlas ("munsell", "tcs", "ces"): {"names": [...], "spectra": (n, 81) float64}."""
+def illuminant(name: str) -> npt.NDArray[np.float64]:
+    """Relative spectral power of a shipped illuminant ("D65", "F11", "LED-B3", ...), (81,)."""
+def illuminant_names() -> List[str]:
+    """Canonical names of the shipped illuminants."""
+def reflectance_rgb(spectra: npt.ArrayLike, gamut: str = "srgb") -> npt.NDArray[np.float64]:
+    """(..., 81) reflectances -> (..., 3) linear RGB under D65."""
+def reflectance_lab(spectra: npt.ArrayLike, illuminant: str = "D65") -> npt.NDArray[np.float64]:
+    """(..., 81) reflectances -> (..., 3) CIELAB under the illuminant (CIE 1931 2 degree)."""
+def xyz_to_lab(xyz: npt.ArrayLike, white: Sequence[float]) -> npt.NDArray[np.float64]:
+    """(..., 3) XYZ -> (..., 3) CIELAB relative to white (XYZ on the same scale)."""
+def to_srgb8(rgb: npt.ArrayLike) -> npt.NDArray[np.uint8]:
+    """(..., 3) linear RGB -> (..., 3) 8-bit sRGB texels (clamped, encoded, rounded)."""
+def delta_e2000(lab1: npt.ArrayLike, lab2: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """CIEDE2000 between two (..., 3) CIELAB arrays of one shape -> (...)."""

@@ -1,0 +1,228 @@
+#!/usr/bin/env python3
+"""Renders the Munsell chart under three lights with three materials and compares each render
+with the measured-spectra render, patch by patch, in CIEDE2000.
+
+    python render_chart.py                       # 512 px wide, 64 spp, every in-gamut chip
+    python render_chart.py --width 128 --spp 16 --patches 24 --variant scalar_spectral
+
+Writes `<out>/<light>-<material>.exr` (CIE XYZ, linear), `<docs>/mitsuba-chart.png` (the 3 × 3
+grid: lights down, materials across, each white-balanced to D65 by its white strip) and
+`<out>/results.json`, and prints the table. Materials: `bitmap` (Mitsuba's built-in sigmoid
+uplift of the texture), `uplift` (`uplift_bitmap` with an uplift model), `measured` (each chip's
+measured spectrum, the ground truth).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import mitsuba as mi
+
+import uplift
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+import chart_scene  # noqa: E402  (after the path and the variant)
+
+MATERIALS = ("bitmap", "uplift", "measured")
+
+
+def set_variant(name: str) -> str:
+    """Selects a Mitsuba variant; vectorised variants get wavefront mode for the Python texture."""
+    mi.set_variant(name)
+    import uplift_mitsuba
+
+    if name.startswith("llvm") or name.startswith("cuda"):
+        uplift_mitsuba.wavefront_mode()
+    uplift_mitsuba.register()
+    return name
+
+
+def render(scene_dict: dict) -> tuple[np.ndarray, float, object]:
+    """Renders a scene dict → ((h, w, 3) float64 XYZ, seconds, the scene)."""
+    t = time.perf_counter()
+    scene = mi.load_dict(scene_dict)
+    image = np.array(mi.render(scene), dtype=np.float64)
+    return image, time.perf_counter() - t, scene
+
+
+def compare(chart: chart_scene.Chart, images: dict) -> dict:
+    """Per light and material: CIEDE2000 of the patch interiors against the measured render."""
+    table = {}
+    for light in sorted({k[0] for k in images}):
+        truth = chart_scene.patch_lab(chart, images[(light, "measured")])
+        table[light] = {}
+        for material in ("bitmap", "uplift"):
+            if (light, material) not in images:
+                continue
+            lab = chart_scene.patch_lab(chart, images[(light, material)])
+            de = np.asarray(uplift.delta_e2000(lab, truth))
+            worst = int(np.argmax(de))
+            table[light][material] = {
+                "avg": float(de.mean()),
+                "max": float(de.max()),
+                "above_1": float((de > 1.0).mean()),
+                "worst": chart.names[worst],
+            }
+    return table
+
+
+def to_display(image: np.ndarray, chart: chart_scene.Chart) -> np.ndarray:
+    """XYZ render → 8-bit sRGB, scaled so the white strip is D65 white at 0.9 (von Kries in
+    XYZ), for the picture grid only."""
+    _, white = chart_scene.patch_xyz(chart, image)
+    d65 = np.array([0.95047, 1.0, 1.08883])
+    xyz = image * (0.9 * d65 / white)
+    m = np.array(
+        [
+            [3.2404542, -1.5371385, -0.4985314],
+            [-0.9692660, 1.8760108, 0.0415560],
+            [0.0556434, -0.2040259, 1.0572252],
+        ]
+    )
+    rgb = np.clip(xyz @ m.T, 0.0, None)
+    return uplift.to_srgb8(np.clip(rgb, 0.0, 1.0))
+
+
+def picture_grid(chart, images: dict, lights, path: str, gap: int = 6) -> None:
+    """Writes the lights × materials grid of renders as one PNG."""
+    tiles = [[to_display(images[(l, m)], chart) for m in MATERIALS] for l in lights]
+    h, w = tiles[0][0].shape[:2]
+    grid = np.full(
+        (len(lights) * (h + gap) - gap, len(MATERIALS) * (w + gap) - gap, 3), 255, np.uint8
+    )
+    for i, row in enumerate(tiles):
+        for j, tile in enumerate(row):
+            grid[i * (h + gap) : i * (h + gap) + h, j * (w + gap) : j * (w + gap) + w] = tile
+    bmp = mi.Bitmap(grid, mi.Bitmap.PixelFormat.RGB)
+    bmp.set_srgb_gamma(True)
+    bmp.write(path)
+
+
+def run(
+    model_path: str,
+    width: int,
+    spp: int,
+    patches: int | None,
+    lights=chart_scene.LIGHTS,
+    out: str | None = None,
+    texture_dir: str | None = None,
+    filter_type: str = "bilinear",
+) -> dict:
+    """Renders every light × material and returns images, timings and the comparison table."""
+    import uplift_mitsuba
+
+    chart = chart_scene.munsell_chart(patches)
+    tdir = chart_scene.ensure_dir(texture_dir or out or HERE)
+    texture = chart_scene.write_texture(chart, os.path.join(tdir, "munsell-chart.png"))
+    images, seconds, callback = {}, {}, {}
+    for light in lights:
+        for material in MATERIALS:
+            d = chart_scene.scene(
+                chart, light, material, texture, model_path, width, spp, filter_type=filter_type
+            )
+            uplift_mitsuba.PROFILE.reset()
+            image, secs, _ = render(d)
+            images[(light, material)] = image
+            seconds[(light, material)] = secs
+            if material == "uplift":
+                callback[light] = uplift_mitsuba.PROFILE.snapshot()
+            if out:
+                bmp = mi.Bitmap(image.astype(np.float32), mi.Bitmap.PixelFormat.XYZ)
+                bmp.write(os.path.join(out, f"{light}-{material}.exr"))
+    return {
+        "chart": chart,
+        "images": images,
+        "seconds": seconds,
+        "callback": callback,
+        "table": compare(chart, images),
+    }
+
+
+def print_table(result: dict, lights) -> None:
+    """The comparison and the timings, as Markdown tables."""
+    table = result["table"]
+    print("| light | uplift_bitmap ΔE2000 avg / max / >1 | Mitsuba bitmap ΔE2000 avg / max / >1 |")
+    print("|---|---|---|")
+    for light in lights:
+        u, b = table[light]["uplift"], table[light]["bitmap"]
+        print(
+            f"| {light} | {u['avg']:.3f} / {u['max']:.3f} / {100 * u['above_1']:.1f}% "
+            f"| {b['avg']:.3f} / {b['max']:.3f} / {100 * b['above_1']:.1f}% |"
+        )
+    print()
+    print("| light | bitmap s | uplift_bitmap s | ratio | in the Python texture s (calls, lanes) |")
+    print("|---|---|---|---|---|")
+    for light in lights:
+        sb = result["seconds"][(light, "bitmap")]
+        su = result["seconds"][(light, "uplift")]
+        cb = result["callback"].get(light, {})
+        print(
+            f"| {light} | {sb:.2f} | {su:.2f} | {su / sb:.2f} | {cb.get('seconds', 0):.2f} "
+            f"({cb.get('calls', 0)}, {cb.get('lanes', 0)}) |"
+        )
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--model", help="uplift model file (default: fit the Munsell atlas into --out)")
+    p.add_argument("--width", type=int, default=512)
+    p.add_argument("--spp", type=int, default=64)
+    p.add_argument("--patches", type=int, default=None, help="chips on the chart (default: all)")
+    p.add_argument("--variant", default="llvm_ad_spectral")
+    p.add_argument("--lights", default=",".join(chart_scene.LIGHTS))
+    p.add_argument("--filter", default="bilinear", choices=("bilinear", "nearest"))
+    p.add_argument("--out", default=os.path.join("target", "mitsuba"))
+    p.add_argument("--docs", default="docs", help="where the picture grid goes ('' for none)")
+    a = p.parse_args()
+    try:
+        set_variant(a.variant)
+    except (ImportError, AttributeError, RuntimeError) as e:
+        print(f"variant {a.variant} is not available here ({e}); try --variant scalar_spectral")
+        return 2
+
+    out = chart_scene.ensure_dir(a.out)
+    model_path = a.model
+    if model_path is None:
+        model_path = os.path.join(out, "munsell.uplift")
+        if not os.path.exists(model_path):
+            t = time.perf_counter()
+            uplift.fit(atlas="munsell").save(model_path)
+            print(f"fitted the Munsell model in {time.perf_counter() - t:.1f} s: {model_path}")
+    lights = [l.strip() for l in a.lights.split(",") if l.strip()]
+    result = run(model_path, a.width, a.spp, a.patches, lights, out, filter_type=a.filter)
+    chart = result["chart"]
+    print(
+        f"{a.variant}, {a.width} px wide, {a.spp} spp, {len(chart.names)} chips, "
+        f"filter {a.filter}, model {model_path}"
+    )
+    print_table(result, lights)
+    if a.docs:
+        path = os.path.join(chart_scene.ensure_dir(a.docs), "mitsuba-chart.png")
+        picture_grid(chart, result["images"], lights, path)
+        print(f"\npicture grid: {path} (rows {', '.join(lights)}; columns {', '.join(MATERIALS)})")
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump(
+            {
+                "variant": a.variant,
+                "width": a.width,
+                "spp": a.spp,
+                "chips": len(chart.names),
+                "table": result["table"],
+                "seconds": {f"{l}-{m}": s for (l, m), s in result["seconds"].items()},
+                "callback": result["callback"],
+            },
+            f,
+            indent=2,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
