@@ -93,7 +93,8 @@ impl Fetched {
             PyValueError::new_err("wavelengths must be a (k,) or (m, k) array of numbers")
         })?;
         let (wrows, k) = (w.shape()[0], w.shape()[1]);
-        let lambda = w.as_array().to_owned();
+        // Logical (C) order whatever the strides (a transposed view is common here).
+        let lambda: Vec<f32> = w.as_array().iter().copied().collect();
         if let Some(bad) = lambda.iter().position(|l| !l.is_finite()) {
             return Err(PyValueError::new_err(format!(
                 "wavelengths element {bad} is not a finite number"
@@ -124,7 +125,6 @@ impl Fetched {
         }
         let mut out = vec![0f32; m * k];
         py.detach(|| {
-            let lambda = lambda.as_slice().unwrap_or(&[]);
             for (j, (&r, o)) in rows.iter().zip(out.chunks_exact_mut(k.max(1))).enumerate() {
                 let l = if wrows == 1 {
                     &lambda[..k]

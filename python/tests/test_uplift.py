@@ -232,3 +232,63 @@ def test_large_textures_take_the_distinct_colour_path_with_the_same_answers(mode
     out = model.uplift(tex)
     np.testing.assert_array_equal(out[17, 5], model.uplift(tex[17, 5]))
     np.testing.assert_array_equal(out.reshape(-1, 81)[::997], model.uplift(tex.reshape(-1, 3)[::997]))
+
+
+def test_fetch_then_eval_is_eval(model):
+    rng = np.random.default_rng(5)
+    texels = rng.integers(0, 256, (50, 3), dtype=np.uint8)
+    fetched = model.fetch(texels, encoding="srgb8")
+    assert len(fetched) == 50
+    lam = [380.0, 451.3, 555.0, 779.0]
+    np.testing.assert_array_equal(fetched.eval(lam), model.eval(texels, lam, encoding="srgb8"))
+    # One row of wavelengths per evaluated row, through an index, from a transposed view.
+    index = rng.integers(0, 50, 200)
+    per_row = rng.uniform(360.0, 830.0, (4, 200)).astype(np.float32).T
+    assert not per_row.flags["C_CONTIGUOUS"]
+    got = fetched.eval(per_row, index=index)
+    grid = model.uplift(texels, encoding="srgb8")
+    want = np.stack([np.interp(per_row[j], model.wavelengths, grid[i]) for j, i in enumerate(index)])
+    np.testing.assert_allclose(got, want, atol=2e-6)
+    blended = fetched.blend([3, 7], [0.25, 0.75], lam)
+    np.testing.assert_allclose(blended, 0.25 * fetched.eval(lam)[3] + 0.75 * fetched.eval(lam)[7], atol=1e-6)
+
+
+def test_fetch_and_eval_refuse_bad_input(model):
+    fetched = model.fetch(np.array([[0.1, 0.2, 0.3], [0.5, 0.5, 0.5]]))
+    with pytest.raises(ValueError, match=r"rgb\[1\]: NaN is not a colour"):
+        model.fetch(np.array([[0.1, 0.2, 0.3], [np.nan, 0.2, 0.3]]))
+    with pytest.raises(ValueError, match=r"index\[1\] = 2 lies outside 0..2"):
+        fetched.eval([500.0], index=np.array([0, 2]))
+    with pytest.raises(ValueError, match="rows"):
+        fetched.eval(np.full((3, 4), 500.0), index=np.array([0, 1]))
+    with pytest.raises(ValueError, match="not a finite number"):
+        fetched.eval([500.0, np.inf])
+    with pytest.raises(ValueError, match="row 5 lies outside"):
+        fetched.blend([5], [1.0], [500.0])
+    with pytest.raises(ValueError, match="weights"):
+        fetched.blend([0, 1], [1.0], [500.0])
+
+
+def test_colour_data_and_colorimetry():
+    assert "F11" in uplift.illuminant_names() and "LED-B3" in uplift.illuminant_names()
+    d65 = uplift.illuminant("D65")
+    # CIE 15 table values: 109.354 at 500 nm, 100 at 560 nm (the normalisation).
+    assert d65.shape == (81,) and abs(d65[24] - 109.354) < 1e-3 and abs(d65[36] - 100.0) < 1e-9
+    with pytest.raises(ValueError, match="unknown illuminant"):
+        uplift.illuminant("D66")
+    atlas = uplift.atlas("munsell")
+    assert len(atlas["names"]) == atlas["spectra"].shape[0] == 1269
+    # The perfect white is white in every light; sRGB white is (1, 1, 1) under D65.
+    white = np.ones((1, 81))
+    np.testing.assert_allclose(uplift.reflectance_lab(white, "F11"), [[100.0, 0.0, 0.0]], atol=1e-9)
+    np.testing.assert_allclose(uplift.reflectance_rgb(white), [[1.0, 1.0, 1.0]], atol=1e-9)
+    np.testing.assert_array_equal(uplift.to_srgb8(np.array([[0.0, 0.2158605, 1.0]])), [[0, 128, 255]])
+    # Sharma, Wu and Dalal (2005), table 1, pairs 1 and 7.
+    lab1 = np.array([[50.0, 2.6772, -79.7751], [50.0, 0.0, 0.0]])
+    lab2 = np.array([[50.0, 0.0, -82.7485], [50.0, -1.0, 2.0]])
+    np.testing.assert_allclose(uplift.delta_e2000(lab1, lab2), [2.0425, 2.3669], atol=1e-4)
+    np.testing.assert_allclose(uplift.xyz_to_lab([0.5, 0.5, 0.5], [1.0, 1.0, 1.0])[0], 76.0693, atol=1e-4)
+    with pytest.raises(ValueError, match="white"):
+        uplift.xyz_to_lab([[0.5, 0.5, 0.5]], [1.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match="differ in shape"):
+        uplift.delta_e2000(lab1, lab2[:1])
