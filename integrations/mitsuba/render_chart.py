@@ -15,6 +15,7 @@ measured spectrum, the ground truth).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -22,6 +23,7 @@ import time
 
 import numpy as np
 import mitsuba as mi
+import drjit as dr
 
 import uplift
 
@@ -38,18 +40,25 @@ def set_variant(name: str) -> str:
     mi.set_variant(name)
     import uplift_mitsuba
 
-    if name.startswith("llvm") or name.startswith("cuda"):
-        uplift_mitsuba.wavefront_mode()
     uplift_mitsuba.register()
     return name
 
 
-def render(scene_dict: dict) -> tuple[np.ndarray, float, object]:
-    """Renders a scene dict → ((h, w, 3) float64 XYZ, seconds, the scene)."""
+def render(scene_dict: dict, python_texture: bool = False) -> tuple[np.ndarray, float]:
+    """Renders a scene dict → ((h, w, 3) float64 XYZ, seconds). In a vectorised variant, a scene
+    with a Python texture renders in wavefront mode, any other symbolically; the scene is freed
+    before the next (Dr.Jit refuses to switch modes while a scene of the other mode lives)."""
+    import uplift_mitsuba
+
+    if dr.is_jit_v(mi.Float):
+        uplift_mitsuba.wavefront_mode(python_texture)
     t = time.perf_counter()
     scene = mi.load_dict(scene_dict)
     image = np.array(mi.render(scene), dtype=np.float64)
-    return image, time.perf_counter() - t, scene
+    seconds = time.perf_counter() - t
+    del scene
+    gc.collect()
+    return image, seconds
 
 
 def compare(chart: chart_scene.Chart, images: dict) -> dict:
@@ -128,7 +137,7 @@ def run(
                 chart, light, material, texture, model_path, width, spp, filter_type=filter_type
             )
             uplift_mitsuba.PROFILE.reset()
-            image, secs, _ = render(d)
+            image, secs = render(d, python_texture=material == "uplift")
             images[(light, material)] = image
             seconds[(light, material)] = secs
             if material == "uplift":

@@ -63,10 +63,12 @@ PROFILE = Profile()
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 
 
-def wavefront_mode() -> None:
-    """Lets a Python texture see whole evaluated wavefronts in vectorised variants."""
-    dr.set_flag(dr.JitFlag.SymbolicCalls, False)
-    dr.set_flag(dr.JitFlag.SymbolicLoops, False)
+def wavefront_mode(on: bool = True) -> None:
+    """Lets a Python texture see whole evaluated wavefronts in vectorised variants (on), or
+    restores Dr.Jit's symbolic calls and loops (off), which scenes without a Python texture
+    render faster with (a scene of many BSDFs is one dispatch instead of one kernel per BSDF)."""
+    dr.set_flag(dr.JitFlag.SymbolicCalls, not on)
+    dr.set_flag(dr.JitFlag.SymbolicLoops, not on)
 
 
 def read_texture(filename: str) -> tuple[np.ndarray, bool]:

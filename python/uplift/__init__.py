@@ -9,6 +9,7 @@ from typing import Iterable, Optional, Union
 import os
 
 from . import _uplift
+from .client import Client, ServiceError
 from ._uplift import (
     Fetched,
     Model,
@@ -24,9 +25,11 @@ from ._uplift import (
 )
 
 __all__ = [
+    "Client",
     "Fetched",
     "Model",
     "SAMPLES",
+    "ServiceError",
     "atlas",
     "delta_e2000",
     "fit",

@@ -6,6 +6,8 @@ import numpy.typing as npt
 
 SAMPLES: int
 
+from .client import Client as Client, ServiceError as ServiceError
+
 class Model:
     """A fitted uplift model (immutable; safe to share between threads)."""
 

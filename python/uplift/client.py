@@ -1,0 +1,109 @@
+"""`uplift.Client`: the uplift service (`uplift-server`) from Python, standard library only.
+
+>>> client = uplift.Client("http://uplift.farm:8080", token=os.environ.get("UPLIFT_TOKEN"))
+>>> [m["id"] for m in client.models()]
+>>> spectra = client.uplift([[0.2, 0.4, 0.6]], encoding="linear")   # (1, 81) float32
+
+Errors: `ServiceError` (the service's problem document: status, title, detail) for answers that
+are not 2xx, `OSError` (`urllib.error.URLError`) when the service cannot be reached.
+"""
+
+from __future__ import annotations
+
+import json
+import urllib.error
+import urllib.parse
+import urllib.request
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+__all__ = ["Client", "ServiceError"]
+
+
+class ServiceError(RuntimeError):
+    """An answer that is not 2xx, with the service's problem document (RFC 9457)."""
+
+    def __init__(self, status: int, problem: Dict[str, Any]):
+        self.status = status
+        self.problem = problem
+        title = problem.get("title", "error")
+        detail = problem.get("detail")
+        super().__init__(f"{status} {title}" + (f": {detail}" if detail else ""))
+
+
+class Client:
+    """A client of one uplift service at `url`, with an optional Bearer `token`."""
+
+    def __init__(self, url: str, token: Optional[str] = None, timeout: float = 30.0):
+        if not url.startswith(("http://", "https://")):
+            raise ValueError(f"url {url!r} must start with http:// or https://")
+        self.url = url.rstrip("/")
+        self.token = token or None
+        self.timeout = timeout
+
+    def _request(self, method: str, path: str, body: Optional[dict] = None) -> Any:
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.url + path, data=data, method=method)
+        req.add_header("Accept", "application/json")
+        if data is not None:
+            req.add_header("Content-Type", "application/json")
+        if self.token:
+            req.add_header("Authorization", f"Bearer {self.token}")
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout) as r:
+                return json.loads(r.read() or b"null")
+        except urllib.error.HTTPError as e:
+            raw = e.read()
+            try:
+                problem = json.loads(raw)
+            except ValueError:
+                problem = {"title": e.reason, "detail": raw.decode(errors="replace")[:500]}
+            raise ServiceError(e.code, problem if isinstance(problem, dict) else {}) from None
+
+    def health(self) -> Dict[str, Any]:
+        """`GET /healthz`."""
+        return self._request("GET", "/healthz")
+
+    def models(self) -> List[Dict[str, Any]]:
+        """The served models (`GET /v1/models`), each as the service describes it."""
+        return self._request("GET", "/v1/models")["models"]
+
+    def model(self, model: str = "default") -> Dict[str, Any]:
+        """One model's detail (`GET /v1/models/{id}`)."""
+        return self._request("GET", f"/v1/models/{urllib.parse.quote(model, safe='')}")
+
+    def uplift(
+        self,
+        rgb: Union[Sequence[Sequence[float]], np.ndarray],
+        model: str = "default",
+        encoding: str = "srgb",
+        wavelengths: Optional[Sequence[float]] = None,
+        full: bool = False,
+    ) -> Union[np.ndarray, Dict[str, Any]]:
+        """`(..., 3)` RGB → `(..., k)` float32 spectra from the service (`POST
+        /v1/models/{id}/uplift`): encoding `srgb`, `linear` or `srgb8` (uint8 arrays are sent
+        as srgb8); `wavelengths` as `(start, end, step)` nm (default 380–780 at 5). With `full`,
+        the answer's dict instead (wavelengths, spectra, the constraint each colour hit)."""
+        a = np.asarray(rgb)
+        if a.ndim == 0 or a.shape[-1] != 3:
+            raise ValueError(f"rgb must have shape (..., 3), not {a.shape}")
+        if a.dtype == np.uint8:
+            encoding = "srgb8"
+        lead = a.shape[:-1]
+        flat = a.reshape(-1, 3)
+        body: Dict[str, Any] = {
+            "rgb": flat.astype(np.int64 if encoding == "srgb8" else np.float64).tolist(),
+            "encoding": encoding,
+        }
+        if wavelengths is not None:
+            if len(wavelengths) != 3:
+                raise ValueError("wavelengths must be (start, end, step) in nm")
+            start, end, step = (float(v) for v in wavelengths)
+            body["wavelengths"] = {"start": start, "end": end, "step": step}
+        path = f"/v1/models/{urllib.parse.quote(model, safe='')}/uplift"
+        answer = self._request("POST", path, body)
+        if full:
+            return answer
+        spectra = np.asarray(answer["spectra"], dtype=np.float32)
+        return spectra.reshape(*lead, len(answer["wavelengths"]))
