@@ -160,6 +160,7 @@ def scene(
     spp: int = 64,
     seed: int = 0,
     filter_type: str = "bilinear",
+    lookup: str = "table",
 ) -> dict:
     """The scene dict: `material` is `bitmap` (Mitsuba's own uplift), `uplift` (`uplift_bitmap`
     with the model at `model_path`) or `measured` (each chip's spectrum as an `irregular`)."""
@@ -182,6 +183,7 @@ def scene(
             "filename": texture_path,
             "model": model_path,
             "filter_type": filter_type,
+            "lookup": lookup,
         }
         shapes["chart"] = _textured(half_w, half_h, _diffuse(tex))
     elif material == "measured":

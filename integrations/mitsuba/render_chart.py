@@ -44,17 +44,30 @@ def set_variant(name: str) -> str:
     return name
 
 
-def render(scene_dict: dict, python_texture: bool = False) -> tuple[np.ndarray, float]:
-    """Renders a scene dict → ((h, w, 3) float64 XYZ, seconds). In a vectorised variant, a scene
-    with a Python texture renders in wavefront mode, any other symbolically; the scene is freed
-    before the next (Dr.Jit refuses to switch modes while a scene of the other mode lives)."""
+def render(
+    scene_dict: dict, python_texture: bool = False, pass_spp: int = 16, first_seed: int = 0
+) -> tuple[np.ndarray, float]:
+    """Renders a scene dict → ((h, w, 3) float64 XYZ, seconds), in passes of `pass_spp` samples
+    (seeds `first_seed`, +1, …: the same in every scene, so the scenes see the same paths)
+    averaged, which
+    bounds a vectorised variant's wavefront. In a vectorised variant a scene whose Python
+    texture runs per wavefront renders in wavefront mode, any other symbolically; the scene is
+    freed before the next (Dr.Jit refuses to switch modes while a scene of the other mode lives)."""
     import uplift_mitsuba
 
     if dr.is_jit_v(mi.Float):
         uplift_mitsuba.wavefront_mode(python_texture)
+    spp = scene_dict["sensor"]["sampler"]["sample_count"]
     t = time.perf_counter()
     scene = mi.load_dict(scene_dict)
-    image = np.array(mi.render(scene), dtype=np.float64)
+    image = None
+    done = 0
+    for seed in range(max(1, -(-spp // pass_spp))):
+        n = min(pass_spp, spp - done)
+        part = np.array(mi.render(scene, seed=first_seed + seed, spp=n), dtype=np.float64)
+        image = part * n if image is None else image + part * n
+        done += n
+    image /= done
     seconds = time.perf_counter() - t
     del scene
     gc.collect()
@@ -123,8 +136,10 @@ def run(
     out: str | None = None,
     texture_dir: str | None = None,
     filter_type: str = "bilinear",
+    lookup: str = "table",
 ) -> dict:
-    """Renders every light × material and returns images, timings and the comparison table."""
+    """Renders every light × material and returns images, timings, the comparison table and
+    the noise (CIEDE2000 between two renders of the measured chart with other seeds)."""
     import uplift_mitsuba
 
     chart = chart_scene.munsell_chart(patches)
@@ -134,10 +149,19 @@ def run(
     for light in lights:
         for material in MATERIALS:
             d = chart_scene.scene(
-                chart, light, material, texture, model_path, width, spp, filter_type=filter_type
+                chart,
+                light,
+                material,
+                texture,
+                model_path,
+                width,
+                spp,
+                filter_type=filter_type,
+                lookup=lookup,
             )
             uplift_mitsuba.PROFILE.reset()
-            image, secs = render(d, python_texture=material == "uplift")
+            per_wavefront = material == "uplift" and lookup == "fetch"
+            image, secs = render(d, python_texture=per_wavefront)
             images[(light, material)] = image
             seconds[(light, material)] = secs
             if material == "uplift":
@@ -145,7 +169,17 @@ def run(
             if out:
                 bmp = mi.Bitmap(image.astype(np.float32), mi.Bitmap.PixelFormat.XYZ)
                 bmp.write(os.path.join(out, f"{light}-{material}.exr"))
+    # Noise: the measured chart again under the first light, with seeds the others did not use.
+    d = chart_scene.scene(chart, lights[0], "measured", texture, None, width, spp)
+    again, _ = render(d, first_seed=1000)
+    noise = np.asarray(
+        uplift.delta_e2000(
+            chart_scene.patch_lab(chart, again),
+            chart_scene.patch_lab(chart, images[(lights[0], "measured")]),
+        )
+    )
     return {
+        "noise": {"light": lights[0], "avg": float(noise.mean()), "max": float(noise.max())},
         "chart": chart,
         "images": images,
         "seconds": seconds,
@@ -165,6 +199,12 @@ def print_table(result: dict, lights) -> None:
             f"| {light} | {u['avg']:.3f} / {u['max']:.3f} / {100 * u['above_1']:.1f}% "
             f"| {b['avg']:.3f} / {b['max']:.3f} / {100 * b['above_1']:.1f}% |"
         )
+    print()
+    noise = result["noise"]
+    print(
+        f"noise (the measured chart under {noise['light']}, two sets of seeds): "
+        f"ΔE2000 avg {noise['avg']:.3f}, max {noise['max']:.3f}"
+    )
     print()
     print("| light | bitmap s | uplift_bitmap s | ratio | in the Python texture s (calls, lanes) |")
     print("|---|---|---|---|---|")
@@ -187,6 +227,12 @@ def main() -> int:
     p.add_argument("--variant", default="llvm_ad_spectral")
     p.add_argument("--lights", default=",".join(chart_scene.LIGHTS))
     p.add_argument("--filter", default="bilinear", choices=("bilinear", "nearest"))
+    p.add_argument(
+        "--lookup",
+        default="table",
+        choices=("table", "fetch"),
+        help="vectorised variants: the palette table in Dr.Jit, or Fetched.eval per wavefront",
+    )
     p.add_argument("--out", default=os.path.join("target", "mitsuba"))
     p.add_argument("--docs", default="docs", help="where the picture grid goes ('' for none)")
     a = p.parse_args()
@@ -205,11 +251,13 @@ def main() -> int:
             uplift.fit(atlas="munsell").save(model_path)
             print(f"fitted the Munsell model in {time.perf_counter() - t:.1f} s: {model_path}")
     lights = [l.strip() for l in a.lights.split(",") if l.strip()]
-    result = run(model_path, a.width, a.spp, a.patches, lights, out, filter_type=a.filter)
+    result = run(
+        model_path, a.width, a.spp, a.patches, lights, out, filter_type=a.filter, lookup=a.lookup
+    )
     chart = result["chart"]
     print(
         f"{a.variant}, {a.width} px wide, {a.spp} spp, {len(chart.names)} chips, "
-        f"filter {a.filter}, model {model_path}"
+        f"filter {a.filter}, lookup {a.lookup}, model {model_path}"
     )
     print_table(result, lights)
     if a.docs:
@@ -223,6 +271,8 @@ def main() -> int:
                 "width": a.width,
                 "spp": a.spp,
                 "chips": len(chart.names),
+                "lookup": a.lookup,
+                "noise": result["noise"],
                 "table": result["table"],
                 "seconds": {f"{l}-{m}": s for (l, m), s in result["seconds"].items()},
                 "callback": result["callback"],

@@ -29,6 +29,7 @@ In vectorised variants (`llvm_ad_*`) the callback must see evaluated arrays, so 
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -91,6 +92,20 @@ def read_texture(filename: str) -> tuple[np.ndarray, bool]:
     return np.ascontiguousarray(a.astype(np.float32)), False
 
 
+_MODELS: dict = {}
+
+
+def load_model(path: str) -> "uplift.Model":
+    """`uplift.Model.load`, once per file version: loading rebuilds the model's vertex cache
+    (seconds for an atlas model), and a scene may be loaded many times in one process."""
+    st = os.stat(path)
+    key = (os.path.realpath(path), st.st_mtime_ns, st.st_size)
+    if key not in _MODELS:
+        _MODELS.clear()
+        _MODELS[key] = uplift.Model.load(path)
+    return _MODELS[key]
+
+
 class UpliftBitmap(mi.Texture):
     """A spectral texture: the model's uplift of an RGB texture (see the module docstring)."""
 
@@ -100,7 +115,7 @@ class UpliftBitmap(mi.Texture):
         if "model_object" in props:
             model = props["model_object"]
         elif "model" in props:
-            model = uplift.Model.load(str(props["model"]))
+            model = load_model(str(props["model"]))
         else:
             raise ValueError("uplift_bitmap needs a model file ('model')")
         texels, eight_bit = read_texture(filename)
@@ -126,6 +141,19 @@ class UpliftBitmap(mi.Texture):
         # Plain lists for the scalar path (indexing a list is cheaper than a numpy element).
         self.index_list = self.index.tolist()
         self.luminance_list = self.luminance.tolist()
+        # How a vectorised variant evaluates: "table" (default) gathers from the palette's
+        # spectra on the model's 5 nm grid in Dr.Jit, so the texture traces into Mitsuba's
+        # kernels like a built-in one; "fetch" calls Fetched.eval on each evaluated wavefront
+        # (needs wavefront_mode()). Both give the model's values: eval interpolates linearly
+        # between the 5 nm samples of the blended corners, which is the interpolation of the
+        # blended grid.
+        self.lookup = props.get("lookup", "table")
+        if self.lookup not in ("table", "fetch"):
+            raise ValueError(f"lookup {self.lookup!r}: use table or fetch")
+        if self.vectorised:
+            self.table = mi.Float(grid.astype(np.float32).ravel())
+            self.table_index = mi.UInt32(self.index.astype(np.uint32))
+            self.table_luminance = mi.Float(self.luminance)
 
     # -- texel addressing -------------------------------------------------------------------
 
@@ -180,6 +208,51 @@ class UpliftBitmap(mi.Texture):
         rows = [index[r0 + c0], index[r0 + c1], index[r1 + c0], index[r1 + c1]]
         return rows, [(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy]
 
+    def _wrap_jit(self, i, n: int):
+        if self.wrap == "repeat":
+            return i - n * dr.floor(i / n)
+        return dr.clip(i, 0, n - 1)
+
+    def _taps_jit(self, si, active):
+        """`_taps` in Dr.Jit (traced, no Python at render time): palette rows (UInt32) and weights."""
+        uv = si.uv
+        rows_of = lambda x, y: dr.gather(  # noqa: E731
+            mi.UInt32,
+            self.table_index,
+            mi.UInt32(self._wrap_jit(y, self.height)) * self.width
+            + mi.UInt32(self._wrap_jit(x, self.width)),
+            active,
+        )
+        if self.filter == "nearest":
+            return [rows_of(dr.floor(uv.x * self.width), dr.floor(uv.y * self.height))], [mi.Float(1.0)]
+        x = uv.x * self.width - 0.5
+        y = uv.y * self.height - 0.5
+        x0 = dr.floor(x)
+        y0 = dr.floor(y)
+        fx = x - x0
+        fy = y - y0
+        rows = [rows_of(x0, y0), rows_of(x0 + 1, y0), rows_of(x0, y0 + 1), rows_of(x0 + 1, y0 + 1)]
+        return rows, [(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy]
+
+    def _eval_table(self, si, active):
+        """The 4 sampled wavelengths from the palette table: per tap, linear between the two
+        5 nm samples around each wavelength (clamped to 380-780 nm, as Fetched.eval)."""
+        rows, weights = self._taps_jit(si, active)
+        n = uplift.SAMPLES
+        out = []
+        for k in range(4):
+            p = dr.clip((si.wavelengths[k] - 380.0) / 5.0, 0.0, n - 1.0)
+            i = dr.minimum(mi.UInt32(p), n - 2)
+            f = p - mi.Float(i)
+            v = mi.Float(0.0)
+            for r, w in zip(rows, weights):
+                at = r * n + i
+                lo = dr.gather(mi.Float, self.table, at, active)
+                hi = dr.gather(mi.Float, self.table, at + 1, active)
+                v += w * dr.lerp(lo, hi, f)
+            out.append(v)
+        return mi.UnpolarizedSpectrum(*out)
+
     # -- mi.Texture --------------------------------------------------------------------------
 
     def eval(self, si, active=True):
@@ -193,6 +266,8 @@ class UpliftBitmap(mi.Texture):
             PROFILE.calls += 1
             PROFILE.lanes += 1
             return result
+        if self.lookup == "table":
+            return self._eval_table(si, active)
         wavelengths = np.array(si.wavelengths, dtype=np.float32).reshape(4, -1).T
         rows, weights = self._taps(si)
         value = np.zeros(wavelengths.shape, dtype=np.float64)
@@ -208,6 +283,9 @@ class UpliftBitmap(mi.Texture):
         if not self.vectorised:
             rows, weights = self._taps_scalar(si.uv[0], si.uv[1])
             return float(sum(w * self.luminance_list[r] for r, w in zip(rows, weights)))
+        if self.lookup == "table":
+            rows, weights = self._taps_jit(si, active)
+            return sum(w * dr.gather(mi.Float, self.table_luminance, r, active) for r, w in zip(rows, weights))
         rows, weights = self._taps(si)
         y = sum(w * self.luminance[r] for r, w in zip(rows, weights))
         return mi.Float(y.astype(np.float32))
