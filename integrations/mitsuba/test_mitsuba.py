@@ -125,3 +125,36 @@ def test_chart_render_matches_measured_spectra_where_the_sigmoid_does_not(model_
     # Under F11 the constrained uplift stays with the measured chips; the sigmoid does not.
     assert table["F11"]["uplift"]["avg"] <= 0.5, table["F11"]
     assert table["F11"]["bitmap"]["avg"] >= 3.0 * table["F11"]["uplift"]["avg"], table["F11"]
+
+
+def llvm_library() -> str | None:
+    """The newest Debian libLLVM (≥ 16: Dr.Jit's kernels need it) for the vectorised variant."""
+    import glob
+    import re
+
+    found = []
+    for path in glob.glob("/usr/lib/*/libLLVM-*.so") + glob.glob("/usr/lib/*/libLLVM.so.*"):
+        m = re.search(r"libLLVM[-.](?:so\.)?(\d+)", os.path.basename(path))
+        if m and int(m.group(1)) >= 16:
+            found.append((int(m.group(1)), path))
+    return max(found)[1] if found else None
+
+
+def test_vectorised_variant_lookups_are_the_models_values(model_path):
+    import subprocess
+
+    env = dict(os.environ)
+    if "DRJIT_LIBLLVM_PATH" not in env:
+        lib = llvm_library()
+        if lib is None:
+            pytest.skip("no libLLVM >= 16 here (Debian: apt-get install libllvm19)")
+        env["DRJIT_LIBLLVM_PATH"] = lib
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "check_vectorised.py")
+    r = subprocess.run(
+        [sys.executable, script, model_path], env=env, capture_output=True, text=True
+    )
+    print(r.stdout, r.stderr[-2000:])
+    if r.returncode == 3:
+        pytest.skip(r.stdout.strip())
+    assert r.returncode == 0, r.stdout + r.stderr[-2000:]
+    assert r.stdout.count("max |texture - model|") == 4
