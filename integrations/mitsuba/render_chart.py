@@ -96,25 +96,24 @@ def compare(chart: chart_scene.Chart, images: dict) -> dict:
 
 
 def to_display(image: np.ndarray, chart: chart_scene.Chart) -> np.ndarray:
-    """XYZ render → 8-bit sRGB, scaled so the white strip is D65 white at 0.9 (von Kries in
-    XYZ), for the picture grid only."""
+    """XYZ render → 8-bit sRGB, white-balanced so the white strip shows as RGB 0.9 (von Kries
+    on the sRGB channels), for the picture grid only."""
     _, white = chart_scene.patch_xyz(chart, image)
-    d65 = np.array([0.95047, 1.0, 1.08883])
-    xyz = image * (0.9 * d65 / white)
-    m = np.array(
-        [
-            [3.2404542, -1.5371385, -0.4985314],
-            [-0.9692660, 1.8760108, 0.0415560],
-            [0.0556434, -0.2040259, 1.0572252],
-        ]
-    )
-    rgb = np.clip(xyz @ m.T, 0.0, None)
-    return uplift.to_srgb8(np.clip(rgb, 0.0, 1.0))
+    rgb = uplift.xyz_to_rgb(image) / uplift.xyz_to_rgb(white)
+    return uplift.to_srgb8(np.clip(0.9 * rgb, 0.0, 1.0))
 
 
-def picture_grid(chart, images: dict, lights, path: str, gap: int = 6) -> None:
-    """Writes the lights × materials grid of renders as one PNG."""
-    tiles = [[to_display(images[(l, m)], chart) for m in MATERIALS] for l in lights]
+def shrink(image: np.ndarray, width: int) -> np.ndarray:
+    """Box-filters an (h, w, 3) linear image by the integer factor that brings it to at most
+    `width` pixels wide (the picture grid stays small; the EXRs keep full size)."""
+    f = max(1, -(-image.shape[1] // width))
+    h, w = (image.shape[0] // f) * f, (image.shape[1] // f) * f
+    return image[:h, :w].reshape(h // f, f, w // f, f, 3).mean(axis=(1, 3))
+
+
+def picture_grid(chart, images: dict, lights, path: str, gap: int = 6, width: int = 340) -> None:
+    """Writes the lights × materials grid of renders as one PNG, each tile at most `width` px."""
+    tiles = [[to_display(shrink(images[(l, m)], width), chart) for m in MATERIALS] for l in lights]
     h, w = tiles[0][0].shape[:2]
     grid = np.full(
         (len(lights) * (h + gap) - gap, len(MATERIALS) * (w + gap) - gap, 3), 255, np.uint8

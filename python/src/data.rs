@@ -39,6 +39,12 @@ fn shaped<'py>(
     PyArray1::from_vec(py, values).reshape(shape)
 }
 
+fn gamut_of(name: &str) -> PyResult<Gamut> {
+    Gamut::parse(name).ok_or_else(|| {
+        PyValueError::new_err(format!("unknown gamut {name:?}: use srgb, p3 or rec2020"))
+    })
+}
+
 fn illuminant_of(name: &str) -> PyResult<Illuminant> {
     Illuminant::by_name(name).map_err(|e| PyValueError::new_err(e.to_string()))
 }
@@ -79,10 +85,7 @@ fn reflectance_rgb<'py>(
     spectra: &Bound<'py, PyAny>,
     gamut: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let gamut = Gamut::parse(gamut).ok_or_else(|| {
-        PyValueError::new_err(format!("unknown gamut {gamut:?}: use srgb, p3 or rec2020"))
-    })?;
-    let space = RgbSpace::shared(gamut);
+    let space = RgbSpace::shared(gamut_of(gamut)?);
     let (lead, flat) = rows(spectra, N_SAMPLES, "spectra")?;
     let out = flat
         .chunks_exact(N_SAMPLES)
@@ -108,6 +111,24 @@ fn reflectance_lab<'py>(
             let lab = meter.lab(s);
             [lab.l, lab.a, lab.b]
         })
+        .collect();
+    shaped(py, out, &lead, Some(3))
+}
+
+/// `(..., 3)` CIE XYZ → `(..., 3)` linear RGB of `gamut` (the white XYZ of reflectance 1 under
+/// D65 maps to `(1, 1, 1)`).
+#[pyfunction]
+#[pyo3(signature = (xyz, gamut = "srgb"))]
+fn xyz_to_rgb<'py>(
+    py: Python<'py>,
+    xyz: &Bound<'py, PyAny>,
+    gamut: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let space = RgbSpace::shared(gamut_of(gamut)?);
+    let (lead, flat) = rows(xyz, 3, "xyz")?;
+    let out = flat
+        .chunks_exact(3)
+        .flat_map(|v| (space.xyz_to_rgb * glam::DVec3::new(v[0], v[1], v[2])).to_array())
         .collect();
     shaped(py, out, &lead, Some(3))
 }
@@ -188,6 +209,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reflectance_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(reflectance_lab, m)?)?;
     m.add_function(wrap_pyfunction!(xyz_to_lab, m)?)?;
+    m.add_function(wrap_pyfunction!(xyz_to_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(delta_e2000, m)?)?;
     m.add_function(wrap_pyfunction!(to_srgb8, m)?)?;
     Ok(())

@@ -282,6 +282,10 @@ def test_colour_data_and_colorimetry():
     white = np.ones((1, 81))
     np.testing.assert_allclose(uplift.reflectance_lab(white, "F11"), [[100.0, 0.0, 0.0]], atol=1e-9)
     np.testing.assert_allclose(uplift.reflectance_rgb(white), [[1.0, 1.0, 1.0]], atol=1e-9)
+    # The D65 white (CIE 15: 0.95047, 1, 1.08883) is RGB white; the sRGB red primary's XYZ
+    # (IEC 61966-2-1: 0.4124, 0.2126, 0.0193) is red.
+    np.testing.assert_allclose(uplift.xyz_to_rgb([0.95047, 1.0, 1.08883]), [1.0, 1.0, 1.0], atol=2e-3)
+    np.testing.assert_allclose(uplift.xyz_to_rgb([[0.4124, 0.2126, 0.0193]]), [[1.0, 0.0, 0.0]], atol=2e-3)
     np.testing.assert_array_equal(uplift.to_srgb8(np.array([[0.0, 0.2158605, 1.0]])), [[0, 128, 255]])
     # Sharma, Wu and Dalal (2005), table 1, pairs 1 and 7.
     lab1 = np.array([[50.0, 2.6772, -79.7751], [50.0, 0.0, 0.0]])

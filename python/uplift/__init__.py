@@ -22,6 +22,7 @@ from ._uplift import (
     reflectance_rgb,
     to_srgb8,
     xyz_to_lab,
+    xyz_to_rgb,
 )
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "reflectance_rgb",
     "to_srgb8",
     "xyz_to_lab",
+    "xyz_to_rgb",
 ]
 
 

@@ -79,5 +79,7 @@ def xyz_to_lab(xyz: npt.ArrayLike, white: Sequence[float]) -> npt.NDArray[np.flo
     """(..., 3) XYZ -> (..., 3) CIELAB relative to white (XYZ on the same scale)."""
 def to_srgb8(rgb: npt.ArrayLike) -> npt.NDArray[np.uint8]:
     """(..., 3) linear RGB -> (..., 3) 8-bit sRGB texels (clamped, encoded, rounded)."""
+def xyz_to_rgb(xyz: npt.ArrayLike, gamut: str = "srgb") -> npt.NDArray[np.float64]:
+    """(..., 3) XYZ -> (..., 3) linear RGB of the gamut (D65 white of reflectance 1 -> (1, 1, 1))."""
 def delta_e2000(lab1: npt.ArrayLike, lab2: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """CIEDE2000 between two (..., 3) CIELAB arrays of one shape -> (...)."""
