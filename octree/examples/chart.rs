@@ -80,10 +80,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut by_y: Vec<usize> = (0..targets.len()).collect();
     by_y.sort_by(|&a, &b| {
         space
-            .d65
+            .light
             .xyz(targets[a].measured)
             .y
-            .total_cmp(&space.d65.xyz(targets[b].measured).y)
+            .total_cmp(&space.light.xyz(targets[b].measured).y)
     });
     let nn = |i: usize| {
         targets

@@ -123,7 +123,7 @@ fn main() {
                         s[i] += w * cs[i];
                     }
                 }
-                delta_e2000(space.lab_of_rgb(x), space.d65.lab(&s))
+                delta_e2000(space.lab_of_rgb(x), space.light.lab(&s))
             })
             .collect();
         let st = Stats::of(errors);

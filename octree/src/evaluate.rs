@@ -96,7 +96,7 @@ pub fn round_trip(u: &dyn Uplifter, space: &RgbSpace, count: usize, seed: u64) -
             let mut s = [0f32; N_SAMPLES];
             u.uplift_linear(rgb, &mut s);
             let want = space.lab_of_rgb(glam::DVec3::from_array(rgb));
-            let got = space.d65.lab_f32(&s);
+            let got = space.light.lab_f32(&s);
             let lo = s.iter().cloned().fold(f32::INFINITY, f32::min);
             let hi = s.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
             (delta_e2000(want, got), lo, hi)

@@ -5,6 +5,7 @@
 //! Modules, from the ground up:
 //! - [`spectrum`]: the 380–780 nm / 5 nm grid, resampling, requested grids (`start:end:step`).
 //! - [`colour`]: colorimetry (observer, illuminants, RGB spaces, encodings, CIELAB, ΔE).
+//! - [`solid`]: the object-colour solid (the RGB a reflectance in [0, 1] can reach).
 //! - [`moments`]: trigonometric moments and the bounded MESE reconstruction.
 //! - [`fit`]: nonlinear least squares (argmin) for moment coefficients.
 //! - [`sigmoid`]: the Jakob & Hanika sigmoid baseline and its fitted table.
@@ -27,6 +28,7 @@ pub mod model;
 pub mod moments;
 pub mod represent;
 pub mod sigmoid;
+pub mod solid;
 pub mod spectrum;
 pub mod tree;
 

@@ -481,7 +481,7 @@ mod tests {
             );
             let spectrum: Samples = std::array::from_fn(|i| out[i] as f64);
             let want = space.lab_of_rgb(DVec3::from_array(rgb));
-            let got = Lab::from_xyz(space.d65.xyz(&spectrum), space.d65.white());
+            let got = Lab::from_xyz(space.light.xyz(&spectrum), space.light.white());
             let de = delta_e2000(want, got);
             sum += de;
             max = max.max(de);

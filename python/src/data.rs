@@ -41,7 +41,7 @@ fn shaped<'py>(
 
 fn gamut_of(name: &str) -> PyResult<Gamut> {
     Gamut::parse(name).ok_or_else(|| {
-        PyValueError::new_err(format!("unknown gamut {name:?}: use srgb, p3 or rec2020"))
+        PyValueError::new_err(format!("unknown gamut {name:?}: use {}", Gamut::NAMES))
     })
 }
 

@@ -463,7 +463,7 @@ fn fit(
     depth: u32,
 ) -> PyResult<Model> {
     let gamut = Gamut::parse(gamut).ok_or_else(|| {
-        PyValueError::new_err(format!("unknown gamut {gamut:?}: use srgb, p3 or rec2020"))
+        PyValueError::new_err(format!("unknown gamut {gamut:?}: use {}", Gamut::NAMES))
     })?;
     let mut sets = vec![];
     for a in &atlas {

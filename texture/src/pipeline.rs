@@ -428,7 +428,7 @@ fn write_spectral(
     cancel: &AtomicBool,
 ) -> Result<(), TextureError> {
     let space = spectra.source.model.space();
-    let white = space.d65.white();
+    let white = space.light.white();
     let sum = white.x + white.y + white.z;
     let p = space.gamut.primaries();
     let uplift = |c: u32, out: &mut [f32; N_SAMPLES]| {

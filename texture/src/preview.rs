@@ -40,7 +40,7 @@ impl Relight {
     pub fn new(illuminant: &Illuminant) -> Relight {
         let judge = Colorimeter::new(illuminant);
         let srgb = RgbSpace::shared(Gamut::Srgb);
-        let m = srgb.xyz_to_rgb * bradford_adaptation(judge.white(), srgb.d65.white());
+        let m = srgb.xyz_to_rgb * bradford_adaptation(judge.white(), srgb.light.white());
         let w = judge.weights();
         let weights = std::array::from_fn(|c| {
             std::array::from_fn(|i| {

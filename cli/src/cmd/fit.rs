@@ -22,7 +22,8 @@ pub struct FitArgs {
     /// Depth of the regular base grid (2^depth cells per axis).
     #[arg(long, default_value_t = 5)]
     depth: u32,
-    /// RGB primaries of the cube: srgb, p3 or rec2020.
+    /// RGB primaries of the cube: srgb, p3, rec2020, acescg or aces2065-1 (OCIO names such as
+    /// lin_rec709 or ACEScg work too).
     #[arg(long, default_value = "srgb")]
     gamut: String,
     /// Vertex fitting threshold: Euclidean distance in linear RGB.
@@ -73,10 +74,7 @@ pub struct FitArgs {
 /// Runs `uplift fit`.
 pub fn run(a: FitArgs) -> Result<(), Failure> {
     let gamut = Gamut::parse(&a.gamut).ok_or_else(|| {
-        Failure::input(anyhow!(
-            "unknown gamut {:?}: use srgb, p3 or rec2020",
-            a.gamut
-        ))
+        Failure::input(anyhow!("unknown gamut {:?}: use {}", a.gamut, Gamut::NAMES))
     })?;
     let outside = match a.outside.as_str() {
         "sigmoid" => OutsidePolicy::Sigmoid,
@@ -171,6 +169,14 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         r.base_vertices, r.base_failures, config.fit.threshold, r.base_worst_distance, r.seconds,
         r.constraints_given, r.constraints_kept, r.merged.len(), r.rejected.len(), r.metamers.len(), r.rounding_collisions.len()
     );
+    if r.base_unreachable > 0 {
+        eprintln!(
+            "  {} base points lie outside what a reflectance in [0, 1] can reach in {} (farthest {:.3} outside): they are fitted to the nearest reachable colour",
+            r.base_unreachable,
+            config.gamut.name(),
+            r.base_unreachable_worst
+        );
+    }
     for m in &r.metamers {
         eprintln!(
             "  true metamers: kept {}, dropped {} (rgb distance {:.2e})",

@@ -9,7 +9,7 @@ use super::load_model;
 use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
-use octree::colour::Encoding;
+use octree::colour::{Encoding, Gamut};
 use octree::model::{Model, QueryError, RgbInput};
 use octree::spectrum::WavelengthGrid;
 use rayon::prelude::*;
@@ -22,7 +22,8 @@ pub struct QueryArgs {
     /// Model file; the embedded default (Munsell-constrained sRGB) when omitted.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// How input values are encoded: srgb, linear, or srgb8 (integers 0–255, 8-bit texels).
+    /// How input values are encoded: srgb, linear, or srgb8 (integers 0–255, 8-bit texels); OCIO
+    /// colour space names (srgb_texture, lin_rec709, ACEScg, …) when they name the model's gamut.
     #[arg(long, default_value = "srgb")]
     encoding: String,
     /// Output wavelengths as start:end:step (nm, within 380–780).
@@ -56,16 +57,25 @@ const CHUNK: usize = 16_384;
 
 /// Runs `uplift query`.
 pub fn run(a: QueryArgs) -> Result<(), Failure> {
-    let input = match a.encoding.to_ascii_lowercase().as_str() {
-        "srgb8" => Input::Srgb8,
-        other => Input::Float(Encoding::parse(other).ok_or_else(|| {
-            Failure::input(anyhow!(
-                "unknown encoding {other:?}: use srgb, linear or srgb8"
-            ))
-        })?),
-    };
     let grid = WavelengthGrid::parse(&a.wavelengths).map_err(Failure::input)?;
+    let srgb8 = a.encoding.eq_ignore_ascii_case("srgb8");
+    let bad_encoding = |e: String| Failure::input(anyhow!("{e} (or srgb8 for 8-bit texels)"));
+    if !srgb8 && Encoding::parse(&a.encoding).is_none() {
+        // Before the model loads: a typo should not wait for a default model's fit.
+        return Err(bad_encoding(
+            Encoding::parse_for(&a.encoding, Gamut::Srgb)
+                .err()
+                .unwrap_or_default(),
+        ));
+    }
     let model = load_model(a.model.as_deref())?;
+    let input = if srgb8 {
+        Input::Srgb8
+    } else {
+        Input::Float(
+            Encoding::parse_for(&a.encoding, model.data().config.gamut).map_err(bad_encoding)?,
+        )
+    };
     let stdin = std::io::stdin().lock();
     let mut out = BufWriter::with_capacity(1 << 20, std::io::stdout().lock());
     if a.header {

@@ -185,11 +185,8 @@ fn section(out: &mut Vec<u8>, tag: &[u8; 4], body: &[u8]) {
 }
 
 fn encode_config(c: &FitConfig, outside: OutsidePolicy) -> Vec<u8> {
-    let gamut = match c.gamut {
-        Gamut::Srgb => 0,
-        Gamut::P3 => 1,
-        Gamut::Rec2020 => 2,
-    };
+    // The gamut's code is its place in `Gamut::ALL`.
+    let gamut = Gamut::ALL.iter().position(|g| *g == c.gamut).unwrap_or(0) as u8;
     let outside = match outside {
         OutsidePolicy::Sigmoid => 0,
         OutsidePolicy::Error => 1,
@@ -207,12 +204,10 @@ fn encode_config(c: &FitConfig, outside: OutsidePolicy) -> Vec<u8> {
 
 fn decode_config(b: &[u8]) -> Result<(FitConfig, OutsidePolicy), ModelError> {
     let mut r = Reader::new(b);
-    let gamut = match r.u8()? {
-        0 => Gamut::Srgb,
-        1 => Gamut::P3,
-        2 => Gamut::Rec2020,
-        g => return Err(ModelError::Inconsistent(format!("unknown gamut code {g}"))),
-    };
+    let code = r.u8()?;
+    let gamut = *Gamut::ALL
+        .get(code as usize)
+        .ok_or_else(|| ModelError::Inconsistent(format!("unknown gamut code {code}")))?;
     let base_depth = r.u8()? as u32;
     let max_depth = r.u8()? as u32;
     let outside = match r.u8()? {

@@ -9,10 +9,11 @@ use super::report::{FitReport, SceneReport};
 use super::{Model, ModelData, ModelError};
 use crate::colour::{check_rgb, srgb_decode, RgbSpace};
 use crate::constraints::Constraint;
-use crate::fit::{fit_grid_where, grid_index, with_prior_chains};
+use crate::fit::{fit_grid_where, grid_index, with_prior_chains, GridFit};
 use crate::lattice::{
     base_cell, cell_box, cell_of, corner_offset, influence_cells, Lattice, MAX_DEPTH, SCALE,
 };
+use crate::solid::ObjectColourSolid;
 use glam::DVec3;
 use std::time::Instant;
 
@@ -119,6 +120,7 @@ impl Model {
         report.base_vertices = grid.fitted();
         report.base_failures = grid.failures(config.fit.threshold);
         report.base_worst_distance = grid.distance.iter().cloned().fold(0.0, f64::max);
+        (report.base_unreachable, report.base_unreachable_worst) = unreachable(&space, &grid);
         report.base_rounds = grid.rounds;
         report.base_seconds = base_start.elapsed().as_secs_f64();
         if let (Some(sc), Some(m)) = (scene, &modelled) {
@@ -150,4 +152,24 @@ impl Model {
         progress(Stage::Tree, 1, 1);
         Ok(model)
     }
+}
+
+/// Fitted vertices of `grid` outside the object-colour solid of `space`, and the farthest
+/// distance outside.
+fn unreachable(space: &RgbSpace, grid: &GridFit) -> (usize, f64) {
+    use rayon::prelude::*;
+    let solid = ObjectColourSolid::new(space);
+    let side = grid.cells + 1;
+    let n = grid.cells as f64;
+    let outside: Vec<f64> = (0..grid.distance.len())
+        .into_par_iter()
+        .filter(|&i| !grid.distance[i].is_nan())
+        .map(|i| {
+            let i = i as u32;
+            let (x, y, z) = (i % side, (i / side) % side, i / side / side);
+            solid.outside_distance(DVec3::new(x as f64, y as f64, z as f64) / n)
+        })
+        .filter(|&d| d > 1e-9)
+        .collect();
+    (outside.len(), outside.iter().cloned().fold(0.0, f64::max))
 }

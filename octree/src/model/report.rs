@@ -47,6 +47,11 @@ pub struct FitReport {
     pub base_failures: usize,
     /// Largest base fitting distance (linear RGB).
     pub base_worst_distance: f64,
+    /// Fitted base vertices outside the object-colour solid ([`crate::solid`]): no reflectance
+    /// in [0, 1] has their RGB, so their fitting distance cannot reach zero.
+    pub base_unreachable: usize,
+    /// How far the farthest of them lies outside the solid (linear RGB).
+    pub base_unreachable_worst: f64,
     /// Outward fitting rounds.
     pub base_rounds: u32,
     /// Constraints given.

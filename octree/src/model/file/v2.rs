@@ -106,6 +106,9 @@ pub(super) fn decode(payload: &[u8]) -> Result<ModelData, ModelError> {
         base_vertices: r.base_vertices,
         base_failures: r.base_failures,
         base_worst_distance: r.base_worst_distance,
+        // Not recorded by version 2 files.
+        base_unreachable: 0,
+        base_unreachable_worst: 0.0,
         base_rounds: r.base_rounds,
         constraints_given: r.constraints_given,
         constraints_kept: r.constraints_kept,

@@ -7,14 +7,18 @@
 //! `X = Σ ρ(λ) x̄(λ) S(λ) / Σ ȳ(λ) S(λ)` (and alike for Y, Z).
 //!
 //! RGB matrices are built from the space's primaries and the white point *computed from the
-//! spectral D65 on this grid*, so ρ = 1 maps to RGB (1, 1, 1) to rounding.
+//! space's white light on this grid* (the spectral D65; CIE daylight at 6000 K, the ACES "D60",
+//! for the ACES spaces), so ρ = 1 maps to RGB (1, 1, 1) to rounding.
 
 use crate::spectrum::{Samples, N_SAMPLES};
 use colorimetry::illuminant::CieIlluminant;
 use colorimetry::observer::Observer;
-use glam::{DMat3, DVec3};
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
-use std::sync::{Arc, LazyLock};
+use std::sync::LazyLock;
+
+mod space;
+pub use space::{colour_space, Gamut, RgbSpace};
 
 /// Colour matching functions of the CIE 1931 2° observer on the 5 nm grid: `[x̄, ȳ, z̄]` per sample.
 pub static CIE1931: LazyLock<[[f64; 3]; N_SAMPLES]> = LazyLock::new(|| {
@@ -122,9 +126,21 @@ impl Illuminant {
         ILLUMINANTS.iter().map(|(n, _)| *n).collect()
     }
 
-    /// CIE D65, the white every RGB space here uses.
+    /// CIE D65, the white of the sRGB, P3 and Rec. 2020 spaces.
     pub fn d65() -> Illuminant {
         Self::from_cie("D65", CieIlluminant::D65)
+    }
+
+    /// CIE daylight at a correlated colour temperature of 6000 K (the D-series formula of CIE
+    /// 15, sampled every 5 nm): the white of the ACES spaces, whose chromaticity (0.32169,
+    /// 0.33780) is within 1.3e-4 of the ACES white point (0.32168, 0.33767), as the Academy
+    /// derived it (TB-2018-001).
+    pub fn d60() -> Illuminant {
+        let one_nm = colorimetry::illuminant::Illuminant::d_illuminant(6000.0)
+            .map(|d| d.as_ref().as_array().to_vec())
+            .unwrap_or_default();
+        let spd = std::array::from_fn(|i| one_nm.get(5 * i).copied().unwrap_or(0.0));
+        Illuminant { name: "D60", spd }
     }
 
     /// Takes the crate's 1 nm data onto the 5 nm grid.
@@ -214,132 +230,6 @@ impl Colorimeter {
     }
 }
 
-/// The RGB primaries a model's cube is built in; all use D65 as white.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Gamut {
-    /// IEC 61966-2-1 sRGB / Rec. 709 primaries.
-    #[default]
-    Srgb,
-    /// Display P3 primaries.
-    P3,
-    /// ITU-R BT.2020 primaries.
-    Rec2020,
-}
-
-impl Gamut {
-    /// CIE xy chromaticities of the red, green and blue primaries.
-    pub fn primaries(self) -> [[f64; 2]; 3] {
-        match self {
-            Gamut::Srgb => [[0.64, 0.33], [0.30, 0.60], [0.15, 0.06]],
-            Gamut::P3 => [[0.680, 0.320], [0.265, 0.690], [0.150, 0.060]],
-            Gamut::Rec2020 => [[0.708, 0.292], [0.170, 0.797], [0.131, 0.046]],
-        }
-    }
-
-    /// Name as written on the command line and in model files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Gamut::Srgb => "srgb",
-            Gamut::P3 => "p3",
-            Gamut::Rec2020 => "rec2020",
-        }
-    }
-
-    /// Parses `srgb`, `p3` (`display-p3`) or `rec2020` (`bt2020`).
-    pub fn parse(text: &str) -> Option<Gamut> {
-        match name_key(text).as_str() {
-            "SRGB" | "REC709" | "BT709" => Some(Gamut::Srgb),
-            "P3" | "DISPLAYP3" => Some(Gamut::P3),
-            "REC2020" | "BT2020" => Some(Gamut::Rec2020),
-            _ => None,
-        }
-    }
-}
-
-/// A linear RGB space: primaries plus the spectral D65 white, with reflectance → RGB weights.
-#[derive(Clone, Debug)]
-pub struct RgbSpace {
-    /// The primaries.
-    pub gamut: Gamut,
-    /// D65 colorimeter the space is defined under.
-    pub d65: Colorimeter,
-    /// Linear RGB → XYZ.
-    pub rgb_to_xyz: DMat3,
-    /// XYZ → linear RGB.
-    pub xyz_to_rgb: DMat3,
-    /// `rgb_weights[c][i]`: contribution of reflectance sample `i` to channel `c`.
-    pub rgb_weights: [[f64; N_SAMPLES]; 3],
-}
-
-impl RgbSpace {
-    /// Builds the space; its white is the XYZ of ρ = 1 under the spectral D65 on the 5 nm grid.
-    pub fn new(gamut: Gamut) -> RgbSpace {
-        let d65 = Colorimeter::new(&Illuminant::d65());
-        let white = d65.white();
-        let col = |[x, y]: [f64; 2]| DVec3::new(x / y, 1.0, (1.0 - x - y) / y);
-        let p = gamut.primaries();
-        let prim = DMat3::from_cols(col(p[0]), col(p[1]), col(p[2]));
-        let scale = prim.inverse() * white;
-        let rgb_to_xyz = prim * DMat3::from_diagonal(scale);
-        let xyz_to_rgb = rgb_to_xyz.inverse();
-        let w = d65.weights();
-        let rgb_weights = std::array::from_fn(|c| {
-            std::array::from_fn(|i| {
-                let v = xyz_to_rgb * DVec3::new(w[0][i], w[1][i], w[2][i]);
-                v[c]
-            })
-        });
-        RgbSpace {
-            gamut,
-            d65,
-            rgb_to_xyz,
-            xyz_to_rgb,
-            rgb_weights,
-        }
-    }
-
-    /// Shared instance per gamut (building one sums a few hundred products; sharing is free).
-    pub fn shared(gamut: Gamut) -> Arc<RgbSpace> {
-        static SPACES: LazyLock<[Arc<RgbSpace>; 3]> = LazyLock::new(|| {
-            [
-                Arc::new(RgbSpace::new(Gamut::Srgb)),
-                Arc::new(RgbSpace::new(Gamut::P3)),
-                Arc::new(RgbSpace::new(Gamut::Rec2020)),
-            ]
-        });
-        SPACES[gamut as usize].clone()
-    }
-
-    /// Linear RGB of a reflectance under D65.
-    #[inline]
-    pub fn rgb(&self, reflectance: &[f64]) -> DVec3 {
-        let w = &self.rgb_weights;
-        let (mut r, mut g, mut b) = (0.0, 0.0, 0.0);
-        for (i, &v) in reflectance.iter().enumerate().take(N_SAMPLES) {
-            r += v * w[0][i];
-            g += v * w[1][i];
-            b += v * w[2][i];
-        }
-        DVec3::new(r, g, b)
-    }
-
-    /// Linear RGB of an `f32` reflectance under D65.
-    pub fn rgb_f32(&self, reflectance: &[f32]) -> DVec3 {
-        let w = &self.rgb_weights;
-        let mut v = DVec3::ZERO;
-        for (i, &s) in reflectance.iter().enumerate().take(N_SAMPLES) {
-            v += s as f64 * DVec3::new(w[0][i], w[1][i], w[2][i]);
-        }
-        v
-    }
-
-    /// CIELAB under D65 of a linear RGB colour of this space.
-    pub fn lab_of_rgb(&self, rgb: DVec3) -> Lab {
-        Lab::from_xyz(self.rgb_to_xyz * rgb, self.d65.white())
-    }
-}
-
 /// sRGB transfer function (IEC 61966-2-1), linear → encoded.
 #[inline]
 pub fn srgb_encode(c: f64) -> f64 {
@@ -372,13 +262,39 @@ pub enum Encoding {
 }
 
 impl Encoding {
-    /// Parses `srgb` or `linear`.
+    /// Parses `srgb` or `linear`, or an OCIO colour space name ([`colour_space`]) for its
+    /// encoding; [`Encoding::parse_for`] also checks the name's primaries.
     pub fn parse(text: &str) -> Option<Encoding> {
         match name_key(text).as_str() {
             "SRGB" | "ENCODED" => Some(Encoding::Srgb),
             "LINEAR" => Some(Encoding::Linear),
-            _ => None,
+            _ => colour_space(text).map(|(_, e)| e),
         }
+    }
+
+    /// [`Encoding::parse`] for values of a model fitted in `gamut`: an OCIO colour space name
+    /// in other primaries is an error (`lin_p3d65` numbers are not sRGB numbers), not a
+    /// silent reinterpretation.
+    pub fn parse_for(text: &str, gamut: Gamut) -> Result<Encoding, String> {
+        if let Some((g, e)) = colour_space(text) {
+            return if g == gamut {
+                Ok(e)
+            } else {
+                Err(format!(
+                    "colour space {text:?} has {} primaries, but the model is fitted in {}; \
+                     convert the values or use a model fitted with --gamut {}",
+                    g.name(),
+                    gamut.name(),
+                    g.name()
+                ))
+            };
+        }
+        Encoding::parse(text).ok_or_else(|| {
+            format!(
+                "unknown encoding {text:?}: use srgb or linear (or an OCIO colour space name: \
+                 srgb_texture, lin_rec709, lin_p3d65, lin_rec2020, ACEScg, ACES2065-1)"
+            )
+        })
     }
 
     /// Converts one channel value to linear.
@@ -531,7 +447,7 @@ mod tests {
 
     #[test]
     fn white_maps_to_rgb_one_in_every_gamut() {
-        for g in [Gamut::Srgb, Gamut::P3, Gamut::Rec2020] {
+        for g in Gamut::ALL {
             let s = RgbSpace::new(g);
             let rgb = s.rgb(&[1.0; N_SAMPLES]);
             assert!(
