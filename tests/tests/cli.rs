@@ -121,6 +121,31 @@ fn query_names_the_bad_line() {
     assert_eq!(out.status.code(), Some(2));
     let out = uplift_with_input(&["query", "--model", m, "--encoding", "cmyk"], "");
     assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("unknown encoding \"cmyk\""));
+    // OCIO colour space names: the model's own primaries are an encoding, others an error.
+    let linear = uplift_with_input(
+        &["query", "--model", m, "--encoding", "linear"],
+        "0.2 0.3 0.4
+",
+    );
+    let ocio = uplift_with_input(
+        &["query", "--model", m, "--encoding", "lin_rec709"],
+        "0.2 0.3 0.4
+",
+    );
+    assert!(ocio.status.success(), "{}", text(&ocio.stderr));
+    assert_eq!(text(&ocio.stdout), text(&linear.stdout));
+    let out = uplift_with_input(
+        &["query", "--model", m, "--encoding", "ACEScg"],
+        "0.2 0.3 0.4
+",
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("acescg primaries"),
+        "{}",
+        text(&out.stderr)
+    );
     let out = uplift_with_input(&["query", "--model", m, "--wavelengths", "300:800:5"], "");
     assert_eq!(out.status.code(), Some(2));
 }

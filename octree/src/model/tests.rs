@@ -1,7 +1,7 @@
 //! Unit tests of the model: RGB exactness, constraints, seams, the file, scene models, settings.
 
 use super::*;
-use crate::colour::{delta_e76, Colorimeter, Illuminant};
+use crate::colour::{delta_e76, Colorimeter, Gamut, Illuminant};
 use crate::constraints::Constraint;
 use crate::fit::FitOptions;
 
@@ -307,4 +307,48 @@ fn fetch_srgb8_keeps_the_snap_and_query_checks_its_input() {
     let again = m.corners(c.index(), c.weight()).unwrap();
     assert_eq!(again.eval(500.0), c.eval(500.0));
     assert!(m.corners([u32::MAX; 8], c.weight()).is_none());
+}
+
+#[test]
+fn wide_gamut_fits_report_the_corners_no_reflectance_reaches() {
+    let fit = |gamut| {
+        let config = FitConfig {
+            gamut,
+            base_depth: 2,
+            ..Default::default()
+        };
+        Model::fit(&config, &[], &|_, _, _| {})
+            .unwrap()
+            .summary()
+            .report
+    };
+    let srgb = fit(Gamut::Srgb);
+    assert_eq!((srgb.base_failures, srgb.base_unreachable), (0, 0));
+    let aces = fit(Gamut::AcesCg);
+    // Of the 5³ base points, the saturated corners and edges of AP1 lie outside the solid; the
+    // fit misses exactly those by more than the threshold (and by no more than they lie out).
+    assert!(aces.base_unreachable > 10, "{aces:?}");
+    assert!(aces.base_unreachable <= aces.base_failures);
+    assert!(
+        aces.base_unreachable_worst > 0.1
+            && aces.base_unreachable_worst <= aces.base_worst_distance + 1e-6
+    );
+}
+
+#[test]
+fn every_gamut_survives_the_file() {
+    for gamut in Gamut::ALL {
+        let config = FitConfig {
+            gamut,
+            base_depth: 1,
+            ..Default::default()
+        };
+        let m = Model::fit(&config, &[], &|_, _, _| {}).unwrap();
+        let back = Model::from_bytes(&m.to_bytes().unwrap()).unwrap();
+        assert_eq!(back.data().config.gamut, gamut);
+        assert_eq!(
+            back.summary().report.base_unreachable,
+            m.summary().report.base_unreachable
+        );
+    }
 }
