@@ -3,7 +3,7 @@
 
 use crate::config::Config;
 use crate::domain::compute::Compute;
-use crate::domain::jobs::{self, JobLimits, Queue, TextureJobs};
+use crate::domain::jobs::{self, Backend, Claiming, JobLimits, TextureJobs};
 use crate::domain::models::{self, ModelPlan, ModelSetupError, ModelSource};
 use crate::domain::uplift::UpliftLimits;
 use crate::http;
@@ -162,11 +162,12 @@ async fn wait_for_signal() -> &'static str {
     }
 }
 
-/// Opens the job system's data directory when `--jobs` is on (a directory that cannot be used
-/// is a configuration error); the dispatcher starts in [`run`].
-fn open_jobs(config: &Config) -> Result<Option<(Arc<TextureJobs>, Queue)>, ServeError> {
+/// Opens the job system when `--jobs` is on: the data directory and the store chosen by
+/// `--jobs-db` (PostgreSQL) or SQLite in the directory; a store that cannot be used is a
+/// configuration error. The workers start in [`run`].
+async fn open_jobs(config: &Config) -> Result<Option<Arc<TextureJobs>>, ServeError> {
     if !config.jobs {
-        tracing::info!("job API off (turn it on with --jobs on a single-replica job service)");
+        tracing::info!("job API off (turn it on with --jobs)");
         return Ok(None);
     }
     let dir = config.data_dir.clone().unwrap_or_else(|| {
@@ -183,9 +184,26 @@ fn open_jobs(config: &Config) -> Result<Option<(Arc<TextureJobs>, Queue)>, Serve
         max_concurrent_uploads: config.max_concurrent_uploads,
         upload_timeout: Duration::from_millis(config.upload_timeout_ms),
     };
-    let opened = TextureJobs::open(&dir, limits)
+    let backend = match &config.jobs_db {
+        Some(url) => Backend::Postgres(url.clone()),
+        None => Backend::Sqlite,
+    };
+    let lease = Duration::from_millis(config.job_lease_ms);
+    let claiming = Claiming {
+        replica: config
+            .replica_id
+            .clone()
+            .unwrap_or_else(jobs::default_replica_id),
+        lease,
+        poll: (lease / 4).min(Duration::from_secs(1)),
+    };
+    let replica = claiming.replica.clone();
+    let opened = TextureJobs::open(&dir, limits, &backend, claiming)
+        .await
         .map_err(|e| ServeError::Config(format!("--data-dir {}: {e}", dir.display())))?;
-    tracing::info!(data_dir = %dir.display(), max_concurrent_jobs = config.max_concurrent_jobs, "jobs enabled");
+    tracing::info!(data_dir = %dir.display(), store = opened.store.engine(), %replica,
+        lease_ms = config.job_lease_ms, max_concurrent_jobs = config.max_concurrent_jobs,
+        "jobs enabled");
     Ok(Some(opened))
 }
 
@@ -216,10 +234,10 @@ fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState
 pub async fn run(config: Config) -> Result<(), ServeError> {
     config.validate().map_err(ServeError::Config)?;
     let plan: ModelPlan = models::plan(&config)?;
-    let jobs = open_jobs(&config)?;
-    let state = state_for(&config, jobs.as_ref().map(|(j, _)| j.clone()))?;
-    if let Some((j, queue)) = jobs {
-        jobs::start(j, queue, state.models.clone());
+    let jobs = open_jobs(&config).await?;
+    let state = state_for(&config, jobs.clone())?;
+    if let Some(j) = jobs {
+        jobs::start(j, state.models.clone());
     }
     let listener = tokio::net::TcpListener::bind(&config.listen)
         .await

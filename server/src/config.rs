@@ -106,14 +106,38 @@ pub struct Config {
         default_value_t = 30_000
     )]
     pub shutdown_grace_ms: u64,
-    /// Serve the durable texture job API (`/v1/jobs`). Off by default: its store is local to
-    /// one process, so only a single-replica job service may turn it on.
+    /// Serve the durable texture job API (`/v1/jobs`). Off by default. With the default
+    /// SQLite store only a single-replica job service may turn it on; with `--jobs-db` any
+    /// number of replicas share one queue.
     #[arg(long, env = "UPLIFT_JOBS")]
     pub jobs: bool,
-    /// Where jobs keep their database, uploads and artifacts (default: `<cache dir>/jobs`;
-    /// needs `--jobs`).
+    /// Where jobs keep their uploads and artifacts, and with SQLite their database (default:
+    /// `<cache dir>/jobs`; needs `--jobs`). With `--jobs-db` it must be given, and be the
+    /// volume every replica mounts.
     #[arg(long, value_name = "DIR", env = "UPLIFT_DATA_DIR")]
     pub data_dir: Option<PathBuf>,
+    /// The job records in a PostgreSQL database shared by many replicas
+    /// (`postgres://user[:password]@host[:port]/db`; needs `--jobs`). Default: SQLite in the
+    /// data directory, one replica.
+    #[arg(
+        long,
+        value_name = "URL",
+        env = "UPLIFT_JOBS_DB",
+        hide_env_values = true
+    )]
+    pub jobs_db: Option<String>,
+    /// How long a replica's claim on a running job holds without a heartbeat, milliseconds
+    /// (heartbeats come every third of it); a dead replica's job is claimed again after it.
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_JOB_LEASE_MS",
+        default_value_t = 30_000
+    )]
+    pub job_lease_ms: u64,
+    /// This replica's name in the job records (default: host name and process id).
+    #[arg(long, value_name = "NAME", env = "UPLIFT_REPLICA_ID")]
+    pub replica_id: Option<String>,
     /// Largest texture upload to `POST /v1/jobs`, bytes (larger → 413).
     #[arg(long, value_name = "N", env = "UPLIFT_MAX_UPLOAD_BYTES", default_value_t = 512 << 20)]
     pub max_upload_bytes: usize,
@@ -202,6 +226,34 @@ impl Config {
                     .into(),
             );
         }
+        if let Some(url) = &self.jobs_db {
+            if !self.jobs {
+                return Err(
+                    "--jobs-db (UPLIFT_JOBS_DB) is the job database; turn the job API on with --jobs (UPLIFT_JOBS=true)"
+                        .into(),
+                );
+            }
+            if !(url.starts_with("postgres://") || url.starts_with("postgresql://")) {
+                return Err(
+                    "--jobs-db must be a PostgreSQL URL, postgres://user@host:port/database (without it jobs use SQLite in --data-dir)"
+                        .into(),
+                );
+            }
+            if self.data_dir.is_none() {
+                return Err(
+                    "--jobs-db needs --data-dir (UPLIFT_DATA_DIR): the uploads and artifacts directory every replica mounts"
+                        .into(),
+                );
+            }
+        }
+        if !(300..=86_400_000).contains(&self.job_lease_ms) {
+            return Err("--job-lease-ms must be in 300..=86400000".into());
+        }
+        if let Some(r) = &self.replica_id {
+            if r.trim().is_empty() || r.len() > 200 {
+                return Err("--replica-id must be 1 to 200 characters".into());
+            }
+        }
         if self.compute_threads == Some(0) {
             return Err("--compute-threads must be at least 1".into());
         }
@@ -250,6 +302,9 @@ impl Default for Config {
             shutdown_grace_ms: 30_000,
             jobs: false,
             data_dir: None,
+            jobs_db: None,
+            job_lease_ms: 30_000,
+            replica_id: None,
             max_upload_bytes: 512 << 20,
             max_concurrent_uploads: 4,
             upload_timeout_ms: 300_000,

@@ -1,7 +1,7 @@
 //! The job routes (`/v1/jobs`): submit, list, status, artifacts, cancel; the job system
 //! itself is [`crate::domain::jobs`].
 
-use crate::domain::jobs::store::{Artifact, JobRecord};
+use crate::domain::jobs::store::{Artifact, JobRecord, StoreError};
 use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs, UploadSink};
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::problem::{Kind, Problem};
@@ -33,19 +33,20 @@ fn jobs_of(st: &AppState) -> Result<&Arc<TextureJobs>, Problem> {
     st.jobs.as_ref().ok_or_else(|| {
         Problem::new(
             Kind::NotReady,
-            "the job API is off on this server (it runs with --jobs / UPLIFT_JOBS=true on the single job service only)",
+            "the job API is off on this server (it runs with --jobs / UPLIFT_JOBS=true on the job service only)",
         )
     })
 }
 
-fn db_error(e: rusqlite::Error) -> Problem {
+fn db_error(e: StoreError) -> Problem {
     Problem::new(Kind::Internal, format!("job database: {e}"))
 }
 
 /// The record of job `id`, or `unknown-job`.
-fn record(jobs: &TextureJobs, id: &str) -> Result<JobRecord, Problem> {
+async fn record(jobs: &TextureJobs, id: &str) -> Result<JobRecord, Problem> {
     jobs.store
         .get(id)
+        .await
         .map_err(db_error)?
         .ok_or_else(|| unknown_job(id))
 }
@@ -259,19 +260,15 @@ pub async fn submit(
             )
             .with_header(header::RETRY_AFTER, "1")
         })??;
-    let j = jobs.clone();
-    let jid = id.clone();
-    tokio::task::spawn_blocking(move || {
-        let r = j.store.insert(&jid, &model, &name, &params_json, len);
-        if r.is_err() {
-            let _ = std::fs::remove_file(j.upload_path(&jid));
-        }
-        r.map_err(|e| format!("job database: {e}"))
-    })
-    .await
-    .map_err(|e| Problem::new(Kind::Internal, format!("storing the job crashed: {e}")))?
-    .map_err(|e| Problem::new(Kind::Internal, e))?;
-    jobs.enqueue(id.clone());
+    let stored = jobs
+        .store
+        .insert(&id, &model, &name, &params_json, len)
+        .await;
+    if let Err(e) = stored {
+        let _ = std::fs::remove_file(jobs.upload_path(&id));
+        return Err(db_error(e));
+    }
+    jobs.enqueue();
     let url = format!("/v1/jobs/{id}");
     tracing::info!(job = %id, bytes = len, "job queued");
     let mut res = json_response(
@@ -352,7 +349,7 @@ pub async fn list(
     }
     // A page past every job is empty; the offset must not wrap (SQLite takes an i64).
     let offset = (page - 1).saturating_mul(per_page).min(i64::MAX as u64);
-    let (rows, total) = jobs.store.list(offset, per_page).map_err(db_error)?;
+    let (rows, total) = jobs.store.list(offset, per_page).await.map_err(db_error)?;
     let list = JobList {
         jobs: rows.into_iter().map(|r| status_of(&jobs, r)).collect(),
         page,
@@ -375,7 +372,7 @@ pub async fn status(
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
     let JobId(id) = id?;
-    let rec = record(&jobs, &id)?;
+    let rec = record(&jobs, &id).await?;
     Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
 }
 
@@ -394,7 +391,7 @@ pub async fn artifact(
 ) -> Result<Response, Problem> {
     let jobs = jobs_of(&st)?.clone();
     let ArtifactPath(id, name) = path?;
-    let rec = record(&jobs, &id)?;
+    let rec = record(&jobs, &id).await?;
     if rec.state != JobState::Done {
         return Err(Problem::new(
             Kind::JobState,
@@ -415,7 +412,7 @@ pub async fn artifact(
             ),
         ));
     };
-    let path = jobs.artifact_dir(&rec.id).join(&a.name);
+    let path = jobs.artifact_dir(&rec).join(&a.name);
     let file = tokio::fs::File::open(&path).await.map_err(|e| {
         Problem::new(
             Kind::Internal,
@@ -457,6 +454,7 @@ pub async fn cancel(
     let was = jobs
         .store
         .cancel(&id)
+        .await
         .map_err(db_error)?
         .ok_or_else(|| unknown_job(&id))?;
     if was.is_finished() {
@@ -470,7 +468,7 @@ pub async fn cancel(
     }
     jobs.cancel(&id, was);
     tracing::info!(job = %id, was = was.as_str(), "job cancelled");
-    let rec = record(&jobs, &id)?;
+    let rec = record(&jobs, &id).await?;
     Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
 }
 

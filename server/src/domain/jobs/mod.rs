@@ -1,17 +1,28 @@
-//! Batch texture jobs (the domain side; the routes are in `http::jobs`): uploads become durable jobs that run the local texture pipeline
-//! ([`texture::process_bytes`]) on blocking threads, at most `--max-concurrent-jobs` at
-//! once, and leave their artifacts in the data directory.
+//! Batch texture jobs (the domain side; the routes are in `http::jobs`): uploads become durable
+//! jobs that run the local texture pipeline ([`texture::process_bytes`]) on blocking threads,
+//! at most `--max-concurrent-jobs` at once per replica, and leave their artifacts in the data
+//! directory.
 //!
-//! - [`store`]: the SQLite job records; [`runner`]: the dispatcher and one job's run.
+//! - [`store`]: the job records, in SQLite (one process) or PostgreSQL (many replicas);
+//! - [`runner`]: the workers (claim, heartbeat, run, commit).
 //!
-//! Layout of `--data-dir`:
-//! - `jobs.sqlite`: the job records ([`store`]);
+//! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts):
+//! - `jobs.sqlite`: the job records, with SQLite ([`store::sqlite`]);
+//! - `store-id`: with PostgreSQL, the token the database also keeps, so a replica with some
+//!   other directory refuses to start ([`store::postgres`]);
 //! - `uploads/<id>`: the uploaded bytes (written to a hidden `.<id>.*.tmp`, synced, renamed);
-//! - `work/<id>/`: outputs of a running job (each file written atomically by the pipeline);
-//! - `artifacts/<id>/`: outputs of a finished job (the work directory, renamed when complete);
-//! - `lock`: held while a server uses the directory.
+//! - `work/<id>.<attempt>/`: outputs of a running attempt (each file written atomically);
+//!   with SQLite, `work/<id>/`;
+//! - `artifacts/<id>.<attempt>/`: outputs of the attempt that finished the job (the work
+//!   directory, renamed when complete, then committed in the store); with SQLite, whose one
+//!   process never runs two attempts at once, `artifacts/<id>/`;
+//! - `lock`: with SQLite, held while a server uses the directory.
 //!
-//! On startup running jobs go back to the queue and run again from the start; queued jobs run in
+//! A job is claimed by one worker at a time, under a lease renewed by heartbeats; if its
+//! replica dies the lease expires and another claims it again as a new attempt. Only the
+//! attempt that still holds the job can commit it, so each job is done exactly once, and an
+//! abandoned attempt's directories are never served and are removed later. With SQLite (one
+//! process) running jobs go back to the queue on startup instead; queued jobs run in
 //! submission order; finished artifacts are left alone.
 
 pub mod runner;
@@ -27,9 +38,12 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use store::{now_ms, Store};
+use std::time::Duration;
+use store::postgres::PgStore;
+use store::sqlite::SqliteStore;
+use store::{now_ms, JobRecord, Store};
 use texture::TextureOptions;
-use tokio::sync::mpsc;
+use tokio::sync::Notify;
 
 /// Job limits, from the configuration.
 #[derive(Clone, Debug)]
@@ -136,13 +150,35 @@ impl JobParams {
 
 /// Progress and the cancel flag of a running job (in memory only).
 pub(crate) struct Live {
+    /// The attempt this replica runs.
+    pub(crate) attempt: i64,
     pub(crate) cancel: Arc<AtomicBool>,
     /// f64 bits of the fraction done.
     pub(crate) progress: Arc<AtomicU64>,
     pub(crate) stage: Arc<Mutex<String>>,
 }
 
-/// The texture job system: store, data directory, limits, queue, running jobs.
+/// Where the job records live.
+#[derive(Clone, Debug)]
+pub enum Backend {
+    /// `jobs.sqlite` in the data directory (one process).
+    Sqlite,
+    /// A PostgreSQL database shared by every replica (`postgres://…`).
+    Postgres(String),
+}
+
+/// How this replica takes part in the queue.
+#[derive(Clone, Debug)]
+pub struct Claiming {
+    /// This replica's name, recorded on its claims.
+    pub replica: String,
+    /// How long a claim holds without a heartbeat (heartbeats every third of it).
+    pub lease: Duration,
+    /// Longest wait between claim attempts of an idle worker (notifications wake it sooner).
+    pub poll: Duration,
+}
+
+/// The texture job system: store, data directory, limits, running jobs.
 pub struct TextureJobs {
     /// The job records.
     pub store: Store,
@@ -150,21 +186,27 @@ pub struct TextureJobs {
     pub dir: PathBuf,
     /// Limits.
     pub limits: JobLimits,
+    /// Replica name, lease and poll interval.
+    pub claiming: Claiming,
     pub(crate) live: Mutex<HashMap<String, Live>>,
     /// One permit per upload being received (`max_concurrent_uploads`).
     pub upload_slots: Arc<tokio::sync::Semaphore>,
-    queue: mpsc::UnboundedSender<String>,
+    /// Wakes idle workers (a job was queued here, or another replica said so).
+    pub(crate) wake: Notify,
     stopping: AtomicBool,
-    _lock: std::fs::File,
+    _lock: Option<std::fs::File>,
 }
 
-/// The queue's receiving end, handed to [`start`].
-pub struct Queue(pub(crate) mpsc::UnboundedReceiver<String>);
-
 impl TextureJobs {
-    /// Opens (creating) the data directory and its database, takes its lock, puts interrupted
-    /// jobs back in the queue and queues every queued job.
-    pub fn open(dir: &Path, limits: JobLimits) -> Result<(Arc<TextureJobs>, Queue), String> {
+    /// Opens (creating) the data directory and the store. With SQLite it takes the
+    /// directory's lock and puts interrupted jobs back in the queue; with PostgreSQL it applies
+    /// the migrations and checks that the directory is the one the other replicas share.
+    pub async fn open(
+        dir: &Path,
+        limits: JobLimits,
+        backend: &Backend,
+        claiming: Claiming,
+    ) -> Result<Arc<TextureJobs>, String> {
         for d in [
             dir.to_path_buf(),
             dir.join("uploads"),
@@ -173,85 +215,60 @@ impl TextureJobs {
         ] {
             private_dir(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
         }
-        let lock_path = dir.join("lock");
-        let lock = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_path)
-            .map_err(|e| format!("cannot open {}: {e}", lock_path.display()))?;
-        lock.try_lock().map_err(|e| {
-            format!(
-                "the data directory {} is in use by another server ({e})",
-                dir.display()
-            )
-        })?;
-        // Nothing runs yet: whatever a killed server left half-written goes.
-        if let Ok(entries) = std::fs::read_dir(dir.join("work")) {
-            for e in entries.flatten() {
-                let _ = std::fs::remove_dir_all(e.path());
+        let (store, lock) = match backend {
+            Backend::Sqlite => {
+                let (store, lock) = open_sqlite(dir)?;
+                (Store::Sqlite(store), Some(lock))
             }
-        }
-        // Uploads cut short by a crash (never acknowledged to the client).
-        if let Ok(entries) = std::fs::read_dir(dir.join("uploads")) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                // `write_atomic`'s temporaries, and the `.part` files of earlier versions.
-                if (name.starts_with('.') && name.ends_with(".tmp")) || name.ends_with(".part") {
-                    let _ = std::fs::remove_file(e.path());
-                }
+            Backend::Postgres(url) => {
+                // Other replicas share the directory: only temporaries older than any upload
+                // could be are abandoned.
+                remove_stale_uploads(
+                    dir,
+                    Some(limits.upload_timeout * 2 + Duration::from_secs(60)),
+                );
+                let store = PgStore::open(url, &claiming.replica, dir)
+                    .await
+                    .map_err(|e| format!("job database {}: {e}", store::postgres::redact(url)))?;
+                (Store::Postgres(Box::new(store)), None)
             }
-        }
-        let db = dir.join("jobs.sqlite");
-        let store = Store::open(&db).map_err(|e| format!("cannot open {}: {e}", db.display()))?;
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            std::fs::set_permissions(&db, std::fs::Permissions::from_mode(0o600))
-                .map_err(|e| format!("cannot make {} private: {e}", db.display()))?;
-        }
-        let requeued = store
-            .requeue_running()
-            .map_err(|e| format!("{}: {e}", db.display()))?;
-        let queued = store
-            .queued()
-            .map_err(|e| format!("{}: {e}", db.display()))?;
-        if requeued > 0 || !queued.is_empty() {
-            tracing::info!(
-                requeued,
-                queued = queued.len(),
-                "resuming jobs from the data directory"
-            );
-        }
-        let (tx, rx) = mpsc::unbounded_channel();
-        for id in queued {
-            let _ = tx.send(id);
-        }
+        };
         let upload_slots = Arc::new(tokio::sync::Semaphore::new(limits.max_concurrent_uploads));
-        let jobs = TextureJobs {
+        Ok(Arc::new(TextureJobs {
             upload_slots,
             store,
             dir: dir.to_path_buf(),
             limits,
+            claiming,
             live: Mutex::new(HashMap::new()),
-            queue: tx,
+            wake: Notify::new(),
             stopping: AtomicBool::new(false),
             _lock: lock,
-        };
-        Ok((Arc::new(jobs), Queue(rx)))
+        }))
     }
 
     pub(crate) fn upload_path(&self, id: &str) -> PathBuf {
         self.dir.join("uploads").join(id)
     }
 
-    pub(crate) fn work_dir(&self, id: &str) -> PathBuf {
-        self.dir.join("work").join(id)
+    /// The name of attempt `attempt`'s work and artifact directories: `<id>.<attempt>` with
+    /// PostgreSQL (attempts on different replicas may overlap), `<id>` with SQLite (one
+    /// process, whose attempts never do).
+    pub(crate) fn attempt_dir(&self, id: &str, attempt: i64) -> String {
+        match self.store {
+            Store::Sqlite(_) => id.to_string(),
+            Store::Postgres(_) => format!("{id}.{attempt}"),
+        }
+    }
+
+    /// The work directory of attempt `attempt` on job `id`.
+    pub(crate) fn work_dir(&self, id: &str, attempt: i64) -> PathBuf {
+        self.dir.join("work").join(self.attempt_dir(id, attempt))
     }
 
     /// Where a finished job's artifacts are.
-    pub fn artifact_dir(&self, id: &str) -> PathBuf {
-        self.dir.join("artifacts").join(id)
+    pub fn artifact_dir(&self, rec: &JobRecord) -> PathBuf {
+        self.dir.join("artifacts").join(rec.artifact_dir_name())
     }
 
     /// Writes an upload atomically and durably ([`octree::atomic::write_atomic`]).
@@ -292,12 +309,12 @@ impl TextureJobs {
         }
     }
 
-    /// Queues a job (already stored) for a worker.
-    pub fn enqueue(&self, id: String) {
-        let _ = self.queue.send(id);
+    /// Wakes the idle workers of this replica (a job was just stored).
+    pub fn enqueue(&self) {
+        self.wake.notify_waiters();
     }
 
-    /// Progress and stage of a running job.
+    /// Progress and stage of a job running on this replica.
     pub fn live_progress(&self, id: &str) -> Option<(f64, String)> {
         let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
         live.get(id).map(|l| {
@@ -308,10 +325,11 @@ impl TextureJobs {
         })
     }
 
-    /// Server shutdown: starts no more jobs and interrupts the running ones, which stay
-    /// `running` in the database and so run again on the next start.
+    /// Server shutdown: starts no more jobs and interrupts the running ones, which go back
+    /// to the queue (for another replica now, or this one on its next start).
     pub fn shutdown(&self) {
         self.stopping.store(true, Ordering::Relaxed);
+        self.wake.notify_waiters();
         let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
         for l in live.values() {
             l.cancel.store(true, Ordering::Relaxed);
@@ -323,21 +341,111 @@ impl TextureJobs {
         self.stopping.load(Ordering::Relaxed)
     }
 
-    /// Cancels a job the store has just marked cancelled: raises the cancel flag of a running
-    /// job; removes a queued job's upload.
+    /// Raises the cancel flag of job `id` if it runs on this replica.
+    pub(crate) fn stop_live(&self, id: &str) {
+        let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(l) = live.get(id) {
+            l.cancel.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// Cancels a job the store has just marked cancelled: raises the cancel flag of a job
+    /// running here (one running elsewhere is told by the store); removes a queued job's
+    /// upload.
     pub fn cancel(&self, id: &str, was: JobState) {
         match was {
-            JobState::Running => {
-                let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
-                if let Some(l) = live.get(id) {
-                    l.cancel.store(true, Ordering::Relaxed);
-                }
-            }
+            JobState::Running => self.stop_live(id),
             _ => {
                 let _ = std::fs::remove_file(self.upload_path(id));
             }
         }
     }
+}
+
+/// Opens the SQLite store of `dir` under the directory's lock, clearing what a killed server
+/// left half-done and putting its running jobs back in the queue.
+fn open_sqlite(dir: &Path) -> Result<(SqliteStore, std::fs::File), String> {
+    let lock_path = dir.join("lock");
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| format!("cannot open {}: {e}", lock_path.display()))?;
+    lock.try_lock().map_err(|e| {
+        format!(
+            "the data directory {} is in use by another server ({e})",
+            dir.display()
+        )
+    })?;
+    // Nothing runs yet: whatever a killed server left half-written goes.
+    if let Ok(entries) = std::fs::read_dir(dir.join("work")) {
+        for e in entries.flatten() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+    remove_stale_uploads(dir, None);
+    let db = dir.join("jobs.sqlite");
+    let store = SqliteStore::open(&db).map_err(|e| format!("cannot open {}: {e}", db.display()))?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&db, std::fs::Permissions::from_mode(0o600))
+            .map_err(|e| format!("cannot make {} private: {e}", db.display()))?;
+    }
+    let requeued = store
+        .requeue_running()
+        .map_err(|e| format!("{}: {e}", db.display()))?;
+    let queued = store
+        .queued_count()
+        .map_err(|e| format!("{}: {e}", db.display()))?;
+    if requeued > 0 || queued > 0 {
+        tracing::info!(requeued, queued, "resuming jobs from the data directory");
+    }
+    Ok((store, lock))
+}
+
+/// Removes uploads cut short by a crash (never acknowledged to the client): `write_atomic`'s
+/// temporaries and the `.part` files of earlier versions; with `older_than`, only those last
+/// written longer ago than that (other replicas may be receiving theirs).
+fn remove_stale_uploads(dir: &Path, older_than: Option<Duration>) {
+    let Ok(entries) = std::fs::read_dir(dir.join("uploads")) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !((name.starts_with('.') && name.ends_with(".tmp")) || name.ends_with(".part")) {
+            continue;
+        }
+        let old_enough = match older_than {
+            None => true,
+            Some(age) => e
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|a| a > age),
+        };
+        if old_enough {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// The default replica name: the host name and the process id (`HOSTNAME` in a pod is the pod
+/// name).
+pub fn default_replica_id() -> String {
+    let host = std::env::var("HOSTNAME")
+        .ok()
+        .filter(|h| !h.is_empty())
+        .or_else(|| {
+            std::fs::read_to_string("/proc/sys/kernel/hostname")
+                .ok()
+                .map(|h| h.trim().to_string())
+                .filter(|h| !h.is_empty())
+        })
+        .unwrap_or_else(|| "host".into());
+    format!("{host}-{}", std::process::id())
 }
 
 pub(crate) use octree::atomic::sync_dir;

@@ -1,108 +1,229 @@
-//! Running jobs: the dispatcher takes queued ids in order, waits for a worker slot and the
-//! models, runs the texture pipeline on a blocking thread and records the outcome.
+//! Running jobs: `--max-concurrent-jobs` workers per replica each claim the oldest claimable
+//! job from the store, run the texture pipeline on a blocking thread while a heartbeat renews
+//! the lease, and commit the outcome fenced by the attempt number.
+//!
+//! An idle worker waits for a wake-up (a submission here, a notification from another
+//! replica) or the poll interval, whichever comes first; the poll also picks up jobs whose
+//! lease expired. Store errors (a database restart) are logged and retried with backoff.
 
-use super::store::{now_ms, Artifact};
-use super::{content_type, sync_dir, JobParams, Live, Queue, TextureJobs};
+use super::store::{Artifact, Claim, Commit, Event, Hold};
+use super::{content_type, sync_dir, JobParams, Live, TextureJobs};
 use crate::domain::models::ModelSource;
-use api::JobState;
-use std::path::Path;
-use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use texture::TextureError;
-use tokio::sync::Semaphore;
 
-/// Starts the dispatcher: takes queued ids in order and runs each on a blocking thread once a
-/// worker slot is free and the models are loaded.
-pub fn start(jobs: Arc<TextureJobs>, queue: Queue, models: Arc<ModelSource>) {
-    let mut rx = queue.0;
-    let slots = Arc::new(Semaphore::new(jobs.limits.max_concurrent_jobs.max(1)));
-    tokio::spawn(async move {
-        while let Some(id) = rx.recv().await {
-            let Ok(permit) = slots.clone().acquire_owned().await else {
-                return;
-            };
-            while !models.is_loaded() && !jobs.is_stopping() {
-                tokio::time::sleep(Duration::from_millis(50)).await;
+/// Longest pause between retries after a store error.
+const MAX_BACKOFF: Duration = Duration::from_secs(5);
+
+/// Why a heartbeat stopped the job ([`Stopped`] values in an `AtomicU8`).
+const RUNNING: u8 = 0;
+const CANCELLED: u8 = 1;
+const LOST: u8 = 2;
+
+/// Starts the workers, and the task that turns other replicas' events into wake-ups and
+/// cancel flags.
+pub fn start(jobs: Arc<TextureJobs>, models: Arc<ModelSource>) {
+    if let Some(mut events) = jobs.store.events() {
+        let j = jobs.clone();
+        tokio::spawn(async move {
+            while let Some(event) = events.recv().await {
+                match event {
+                    Event::Queued => j.wake.notify_waiters(),
+                    Event::Cancelled(id) => j.stop_live(&id),
+                }
             }
-            if jobs.is_stopping() {
-                return;
-            }
-            let jobs = jobs.clone();
-            let models = models.clone();
-            tokio::spawn(async move {
-                run_one(&jobs, &models, &id).await;
-                drop(permit);
-            });
-        }
-    });
+        });
+    }
+    for worker in 0..jobs.limits.max_concurrent_jobs.max(1) {
+        let jobs = jobs.clone();
+        let models = models.clone();
+        tokio::spawn(async move { work(jobs, models, worker).await });
+    }
 }
 
-/// Runs one job to its end and records the outcome.
-async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, id: &str) {
-    let rec = match jobs.store.get(id) {
-        Ok(Some(r)) => r,
-        Ok(None) => return,
-        Err(e) => {
-            tracing::error!(job = id, error = %e, "cannot read the job record");
+/// One worker: claims and runs jobs until shutdown.
+async fn work(jobs: Arc<TextureJobs>, models: Arc<ModelSource>, worker: usize) {
+    while !models.is_loaded() && !jobs.is_stopping() {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let mut pause = Duration::from_millis(100);
+    let c = &jobs.claiming;
+    loop {
+        if jobs.is_stopping() {
             return;
         }
-    };
-    if jobs.is_stopping() {
-        return;
-    }
-    match jobs.store.start(id) {
-        Ok(true) => {}
-        Ok(false) => return,
-        Err(e) => {
-            tracing::error!(job = id, error = %e, "cannot start the job");
-            return;
+        // Registered before the claim, so a wake-up during it is not lost.
+        let notified = jobs.wake.notified();
+        tokio::pin!(notified);
+        notified.as_mut().enable();
+        match jobs.store.claim(&c.replica, c.lease).await {
+            Ok(Some(claim)) => {
+                pause = Duration::from_millis(100);
+                run_one(&jobs, &models, claim).await;
+            }
+            Ok(None) => {
+                pause = Duration::from_millis(100);
+                let _ = tokio::time::timeout(c.poll, notified).await;
+            }
+            Err(e) => {
+                tracing::warn!(worker, error = %e, retry_in_ms = pause.as_millis() as u64,
+                    "cannot claim a job; retrying");
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(MAX_BACKOFF);
+            }
         }
     }
-    tracing::info!(job = id, model = %rec.model, name = %rec.name, attempt = rec.attempts + 1, "job running");
-    let fail = |msg: String| {
-        tracing::info!(job = id, error = %msg, "job failed");
-        if let Err(e) = jobs.store.finish_failed(id, &msg) {
-            tracing::error!(job = id, error = %e, "cannot record the failure");
+}
+
+/// Removes the work and artifact directories of job `id`'s other attempts: with `keep`,
+/// every one but that (its commit succeeded); without, those before `before` (they can no
+/// longer commit).
+fn remove_attempts(jobs: &TextureJobs, id: &str, keep: Option<i64>, before: i64) {
+    let prefix = format!("{id}.");
+    for sub in ["work", "artifacts"] {
+        let Ok(entries) = std::fs::read_dir(jobs.dir.join(sub)) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some(n) = name
+                .strip_prefix(&prefix)
+                .and_then(|n| n.parse::<i64>().ok())
+            else {
+                continue;
+            };
+            let stale = match keep {
+                Some(k) => n != k,
+                None => n < before,
+            };
+            if stale {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
         }
+    }
+}
+
+/// Runs `op` until it succeeds, retrying store errors with backoff (at most `tries` times).
+async fn persist<T, F, Fut>(what: &str, id: &str, tries: u32, op: F) -> Option<T>
+where
+    F: Fn() -> Fut,
+    Fut: std::future::Future<Output = Result<T, super::store::StoreError>>,
+{
+    let mut pause = Duration::from_millis(100);
+    for n in 1..=tries {
+        match op().await {
+            Ok(v) => return Some(v),
+            Err(e) => {
+                tracing::warn!(job = id, error = %e, attempt = n, "cannot record {what}; retrying");
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(MAX_BACKOFF);
+            }
+        }
+    }
+    tracing::error!(
+        job = id,
+        "gave up recording {what}; the lease will expire and the job run again"
+    );
+    None
+}
+
+/// Records a failure (fenced) and removes the upload once it is recorded.
+async fn fail(jobs: &TextureJobs, id: &str, attempt: i64, msg: String) {
+    tracing::info!(job = id, attempt, error = %msg, "job failed");
+    let r = persist("the failure", id, 20, || {
+        jobs.store.finish_failed(id, attempt, &msg)
+    })
+    .await;
+    if matches!(r, Some(Commit::Committed | Commit::Cancelled)) {
         let _ = std::fs::remove_file(jobs.upload_path(id));
-    };
+    }
+}
+
+/// Runs one claimed attempt to its end and records the outcome.
+async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
+    let Claim {
+        record: rec,
+        attempt,
+    } = claim;
+    let id = rec.id.as_str();
+    tracing::info!(job = id, model = %rec.model, name = %rec.name, attempt,
+        replica = %jobs.claiming.replica, "job running");
+    remove_attempts(jobs, id, None, attempt);
     let served = match models.get(&rec.model) {
         Ok(s) => s,
-        Err(e) => return fail(e.to_string()),
+        Err(e) => return fail(jobs, id, attempt, e.to_string()).await,
     };
     let opts = match serde_json::from_str::<JobParams>(&rec.params)
         .map_err(|e| format!("stored parameters unreadable: {e}"))
         .and_then(|p| p.options(jobs.limits.max_job_pixels))
     {
         Ok(o) => o,
-        Err(e) => return fail(e),
+        Err(e) => return fail(jobs, id, attempt, e).await,
     };
     let live = Live {
+        attempt,
         cancel: Arc::new(AtomicBool::new(false)),
         progress: Arc::new(AtomicU64::new(0f64.to_bits())),
         stage: Arc::new(Mutex::new("queued".into())),
     };
     let cancel = live.cancel.clone();
-    let cancel_raised = live.cancel.clone();
     let progress = live.progress.clone();
     let stage = live.stage.clone();
     jobs.live
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .insert(id.to_string(), live);
-    // A DELETE may have raced the start.
-    if let Ok(Some(r)) = jobs.store.get(id) {
-        if r.state == JobState::Cancelled {
-            cancel.store(true, Ordering::Relaxed);
-        }
-    }
+    // The heartbeat: renews the lease every third of it and stores progress; raises the
+    // cancel flag when the job was cancelled or another attempt holds it. Its first beat is
+    // at once, so a cancel that raced the claim (and its notification) is seen now.
+    let stopped = Arc::new(AtomicU8::new(RUNNING));
+    let heartbeat = {
+        let jobs = jobs.clone();
+        let id = id.to_string();
+        let cancel = cancel.clone();
+        let progress = progress.clone();
+        let stopped = stopped.clone();
+        tokio::spawn(async move {
+            let lease = jobs.claiming.lease;
+            let every = lease / 3;
+            let mut first = true;
+            loop {
+                if !first {
+                    tokio::time::sleep(every).await;
+                }
+                first = false;
+                let p = f64::from_bits(progress.load(Ordering::Relaxed));
+                match jobs.store.heartbeat(&id, attempt, p, lease).await {
+                    Ok(Hold::Held) => {}
+                    Ok(hold) => {
+                        let why = if hold == Hold::Cancelled {
+                            CANCELLED
+                        } else {
+                            LOST
+                        };
+                        stopped.store(why, Ordering::Relaxed);
+                        cancel.store(true, Ordering::Relaxed);
+                        if why == LOST {
+                            tracing::warn!(job = %id, attempt,
+                                "lease lost: another attempt holds the job; stopping this one");
+                        }
+                        return;
+                    }
+                    Err(e) => {
+                        tracing::warn!(job = %id, attempt, error = %e, "heartbeat failed; retrying")
+                    }
+                }
+            }
+        })
+    };
 
     let upload = jobs.upload_path(id);
-    let work = jobs.work_dir(id);
+    let work = jobs.work_dir(id, attempt);
     let name = rec.name.clone();
-    let j = jobs.clone();
-    let jid = id.to_string();
+    let flag = cancel.clone();
     let result = tokio::task::spawn_blocking(move || {
         let _ = std::fs::remove_dir_all(&work);
         super::private_dir(&work).map_err(|e| TextureError::Io {
@@ -113,18 +234,12 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, id: &str) {
             path: upload.clone(),
             source: e,
         })?;
-        let last_saved = AtomicI64::new(0);
         let on_progress = |s: &str, f: f64| {
             progress.store(f.clamp(0.0, 1.0).to_bits(), Ordering::Relaxed);
             if let Ok(mut g) = stage.lock() {
                 if g.as_str() != s {
                     *g = s.to_string();
                 }
-            }
-            let now = now_ms();
-            if now - last_saved.load(Ordering::Relaxed) > 500 {
-                last_saved.store(now, Ordering::Relaxed);
-                let _ = j.store.set_progress(&jid, f);
             }
         };
         let report = texture::process_bytes(
@@ -134,69 +249,127 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, id: &str) {
             &work,
             &opts,
             &on_progress,
-            &cancel,
+            &flag,
         )?;
         Ok::<_, TextureError>((report, work))
     })
     .await;
-    jobs.live
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .remove(id);
-
+    heartbeat.abort();
+    {
+        let mut live = jobs.live.lock().unwrap_or_else(|p| p.into_inner());
+        if live.get(id).is_some_and(|l| l.attempt == attempt) {
+            live.remove(id);
+        }
+    }
+    let work = jobs.work_dir(id, attempt);
+    if stopped.load(Ordering::Relaxed) == LOST {
+        // Another attempt runs the job: leave everything to it.
+        let _ = std::fs::remove_dir_all(&work);
+        return;
+    }
+    let cancelled = cancel.load(Ordering::Relaxed);
     match result {
-        Ok(Ok((report, work))) => match publish(jobs, id, &report, &work) {
-            Ok(artifacts) => {
-                let report_json = serde_json::to_string(&report).unwrap_or_else(|_| "{}".into());
-                match jobs.store.finish_done(id, &artifacts, &report_json) {
-                    Ok(true) => {
-                        tracing::info!(job = id, artifacts = artifacts.len(), "job done");
-                        let _ = std::fs::remove_file(jobs.upload_path(id));
-                    }
-                    Ok(false) => {
-                        // Cancelled while finishing.
-                        let _ = std::fs::remove_dir_all(jobs.artifact_dir(id));
-                    }
-                    Err(e) => tracing::error!(job = id, error = %e, "cannot record the result"),
-                }
-            }
-            Err(e) => fail(format!("cannot store the artifacts: {e}")),
-        },
+        Ok(Ok((report, work))) => finish(jobs, id, attempt, &report, &work).await,
         // A stage interrupted by the flag may report it as an I/O or encoder error.
-        Ok(Err(_)) if cancel_raised.load(Ordering::Relaxed) && jobs.is_stopping() => {
-            // Stays `running`: re-queued on the next start; keep the upload.
+        Ok(Err(_))
+            if cancelled && jobs.is_stopping() && stopped.load(Ordering::Relaxed) != CANCELLED =>
+        {
+            let _ = std::fs::remove_dir_all(&work);
+            // Back to the queue (keeping the upload): another replica takes it now, or this
+            // one on its next start; if the release is lost the lease expires.
+            let released = jobs.store.release(id, attempt).await;
             tracing::info!(
                 job = id,
-                "job interrupted by shutdown; it runs again on restart"
+                attempt,
+                released = released.unwrap_or(false),
+                "job interrupted by shutdown; it runs again"
             );
-            let _ = std::fs::remove_dir_all(jobs.work_dir(id));
         }
-        Ok(Err(_)) if cancel_raised.load(Ordering::Relaxed) => {
-            tracing::info!(job = id, "job cancelled");
-            let _ = std::fs::remove_dir_all(jobs.work_dir(id));
+        Ok(Err(_)) if cancelled => {
+            tracing::info!(job = id, attempt, "job cancelled");
+            let _ = std::fs::remove_dir_all(&work);
             let _ = std::fs::remove_file(jobs.upload_path(id));
         }
         Ok(Err(e)) => {
-            let _ = std::fs::remove_dir_all(jobs.work_dir(id));
+            let _ = std::fs::remove_dir_all(&work);
             let msg = match &e {
                 TextureError::Io { source, .. } => {
                     format!("storage error: {e} ({:?})", source.kind())
                 }
                 _ => e.to_string(),
             };
-            fail(msg)
+            fail(jobs, id, attempt, msg).await
         }
         Err(e) => {
-            let _ = std::fs::remove_dir_all(jobs.work_dir(id));
-            fail(format!("the pipeline crashed (a bug): {e}"))
+            let _ = std::fs::remove_dir_all(&work);
+            fail(
+                jobs,
+                id,
+                attempt,
+                format!("the pipeline crashed (a bug): {e}"),
+            )
+            .await
         }
     }
 }
 
-/// Moves a complete work directory into place as the job's artifacts.
-fn publish(
+/// Publishes a finished attempt's outputs as `artifacts/<id>.<attempt>` and commits them.
+async fn finish(
     jobs: &TextureJobs,
     id: &str,
+    attempt: i64,
+    report: &texture::TextureReport,
+    work: &Path,
+) {
+    let dir = jobs.attempt_dir(id, attempt);
+    let artifacts = match publish(jobs, &dir, report, work) {
+        Ok(a) => a,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(work);
+            return fail(
+                jobs,
+                id,
+                attempt,
+                format!("cannot store the artifacts: {e}"),
+            )
+            .await;
+        }
+    };
+    let dest = jobs.dir.join("artifacts").join(&dir);
+    let report_json = serde_json::to_string(report).unwrap_or_else(|_| "{}".into());
+    let r = persist("the result", id, 20, || {
+        jobs.store
+            .finish_done(id, attempt, &artifacts, &report_json, &dir)
+    })
+    .await;
+    match r {
+        Some(Commit::Committed) => {
+            tracing::info!(job = id, attempt, artifacts = artifacts.len(), "job done");
+            let _ = std::fs::remove_file(jobs.upload_path(id));
+            remove_attempts(jobs, id, Some(attempt), 0);
+        }
+        Some(Commit::Cancelled) => {
+            tracing::info!(job = id, attempt, "job cancelled while finishing");
+            let _ = std::fs::remove_dir_all(&dest);
+            let _ = std::fs::remove_file(jobs.upload_path(id));
+        }
+        Some(Commit::Lost) => {
+            tracing::warn!(
+                job = id,
+                attempt,
+                "another attempt holds the job; this result is dropped"
+            );
+            let _ = std::fs::remove_dir_all(&dest);
+        }
+        // Not recorded: the directory stays (nothing refers to it) and the job runs again.
+        None => {}
+    }
+}
+
+/// Moves a complete work directory to `artifacts/<dir>` and lists its files.
+fn publish(
+    jobs: &TextureJobs,
+    dir: &str,
     report: &texture::TextureReport,
     work: &Path,
 ) -> std::io::Result<Vec<Artifact>> {
@@ -212,7 +385,7 @@ fn publish(
             content_type: content_type(name).to_string(),
         });
     }
-    let dest = jobs.artifact_dir(id);
+    let dest: PathBuf = jobs.dir.join("artifacts").join(dir);
     if dest.exists() {
         std::fs::remove_dir_all(&dest)?;
     }
