@@ -4,9 +4,11 @@
 //!   running `uplift` ([`uplift`], [`uplift_with_input`]), the test models ([`tcs_model`], fitted
 //!   by the CLI; [`tiny_model`], fitted by the library), colours for batches ([`spread_colours`]);
 //! - [`server`]: `uplift-server` as a child process ([`server::Server`]);
-//! - [`http`]: a minimal HTTP/1.1 client ([`http::request`], [`http::Resp`]).
+//! - [`http`]: a minimal HTTP/1.1 client ([`http::request`], [`http::Resp`]);
+//! - [`pg`]: a fresh PostgreSQL database per test ([`pg::TestDb`], from `DATABASE_URL`).
 
 pub mod http;
+pub mod pg;
 pub mod server;
 
 use octree::spectrum::N_SAMPLES;

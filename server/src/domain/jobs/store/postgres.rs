@@ -137,6 +137,18 @@ macro_rules! retry {
     }};
 }
 
+/// An error with the server's message and SQLSTATE, or the I/O cause (tokio-postgres's own
+/// text is often just "db error").
+pub fn describe(e: &tokio_postgres::Error) -> String {
+    if let Some(db) = e.as_db_error() {
+        return format!("{} ({})", db.message(), db.code().code());
+    }
+    match std::error::Error::source(e) {
+        Some(cause) => format!("{e}: {cause}"),
+        None => e.to_string(),
+    }
+}
+
 /// The shared job tables.
 pub struct PgStore {
     pool: Pool,
@@ -195,6 +207,8 @@ impl PgStore {
         let mut client = self.pool.get().await?;
         let tx = client.transaction().await?;
         tx.execute("SELECT pg_advisory_xact_lock($1)", &[&MIGRATION_LOCK])
+            .await?;
+        tx.batch_execute("SET LOCAL client_min_messages = warning")
             .await?;
         tx.batch_execute(
             "CREATE TABLE IF NOT EXISTS uplift_migrations (
@@ -662,7 +676,7 @@ impl PgStore {
                         pause = Duration::from_millis(100);
                     }
                     Err(e) => {
-                        tracing::warn!(error = %e, retry_in_ms = pause.as_millis() as u64,
+                        tracing::warn!(error = %describe(&e), retry_in_ms = pause.as_millis() as u64,
                             "job database: cannot listen for notifications");
                         pause = (pause * 2).min(Duration::from_secs(5));
                     }
