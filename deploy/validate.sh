@@ -163,7 +163,7 @@ section "5. cross-checks of the renders"
 if [ ${#renders[@]} -eq 0 ]; then
   bad "no renders to cross-check"
 elif "$py" "$here/checks/check_manifests.py" check "${renders[@]}"; then
-  ok "check_manifests.py: ${#renders[@]} renders, the systemd files, the Dockerfile and server/src/config.rs agree; /v1/jobs reaches only the one job replica"
+  ok "check_manifests.py: ${#renders[@]} renders, the systemd files, the Dockerfile and server/src/config.rs agree; /v1/jobs reaches only job replicas (SQLite: one; PostgreSQL: shared store and volume)"
 else
   bad "check_manifests.py"
 fi

@@ -290,7 +290,9 @@ def check_render(name, docs, uid, baked, flags, envs, script_env):
                     fail(cw, f"mounts {m['name']}, which is no volume of the pod")
             for e in c.get("env", []) or []:
                 ref = (e.get("valueFrom") or {}).get("secretKeyRef")
-                if ref and not ref.get("optional") and ref["name"] not in names("Secret"):
+                # The job database's Secret comes from its operator or by hand (check_shared_jobs).
+                external = e["name"] == "UPLIFT_JOBS_DB"
+                if ref and not ref.get("optional") and not external and ref["name"] not in names("Secret"):
                     fail(cw, f"env {e['name']} needs Secret {ref['name']}, which is not optional nor in the render")
             args = [str(a) for a in c.get("args", []) or []]
             if "--listen" in args:
@@ -368,7 +370,8 @@ def check_render(name, docs, uid, baked, flags, envs, script_env):
 
     for sts in by_kind.get("StatefulSet", {}).values():
         where = f"{name}: StatefulSet/{sts['metadata']['name']}"
-        if sts["spec"].get("replicas", 1) != 1:
+        shared = any(jobs_db(c) for c in containers_of(sts))
+        if sts["spec"].get("replicas", 1) != 1 and not shared:
             fail(where, "the job API's embedded store is single-writer: replicas must be 1")
         if not sts["spec"].get("volumeClaimTemplates"):
             fail(where, "no volumeClaimTemplates for the store")
@@ -391,18 +394,93 @@ def jobs_enabled(c):
 
 TRUTHY = {"true", "1", "yes", "on", "y"}
 
+# Job workloads seen, by store: the single-node one keeps SQLite, the farm's shares PostgreSQL.
+JOB_STORES = {}
+
+
+def jobs_db(c):
+    """True when an uplift-server container keeps its job records in PostgreSQL (--jobs-db or
+    UPLIFT_JOBS_DB), shared by every replica."""
+    args = [str(a) for a in c.get("args", []) or []]
+    if "--jobs-db" in args or any(a.startswith("--jobs-db=") for a in args):
+        return True
+    return any(e["name"] == "UPLIFT_JOBS_DB" for e in c.get("env", []) or [])
+
+
+def check_shared_jobs(where, w, c, by_kind):
+    """A job replica on the shared PostgreSQL store: the URL from a Secret (it holds a password),
+    the data directory on a ReadWriteMany claim every replica mounts, a replica id unique per pod,
+    a sane lease."""
+    env = {e["name"]: e for e in c.get("env", []) or []}
+    db = env.get("UPLIFT_JOBS_DB")
+    if db is not None and "value" in db:
+        fail(where, "UPLIFT_JOBS_DB is a literal; take it from a Secret (secretKeyRef): the URL holds the password")
+    ref = ((db or {}).get("valueFrom") or {}).get("secretKeyRef") or {}
+    if ref.get("optional"):
+        fail(where, "the UPLIFT_JOBS_DB Secret must not be optional: without it the replicas would each fall back to SQLite")
+    data = env_value(c, "UPLIFT_DATA_DIR")
+    if data is None:
+        fail(where, "UPLIFT_DATA_DIR is not set: --jobs-db needs the shared data directory")
+    else:
+        mount = next((m for m in c.get("volumeMounts", []) or [] if m["mountPath"].rstrip("/") == str(data).rstrip("/")), None)
+        vol = None if mount is None else next((v for v in pod_spec(w).get("volumes", []) or [] if v["name"] == mount["name"]), None)
+        claim = ((vol or {}).get("persistentVolumeClaim") or {}).get("claimName")
+        pvc = by_kind.get("PersistentVolumeClaim", {}).get(claim)
+        if mount is None or mount.get("readOnly"):
+            fail(where, f"UPLIFT_DATA_DIR {data} is not a writable volume mount")
+        elif pvc is None:
+            fail(where, f"UPLIFT_DATA_DIR {data} is not on a PersistentVolumeClaim of this render: replicas would not share it")
+        elif "ReadWriteMany" not in (pvc["spec"].get("accessModes") or []):
+            fail(where, f"claim {claim} is not ReadWriteMany: every job replica must mount the same data directory")
+    rid = env.get("UPLIFT_REPLICA_ID")
+    if rid is not None and "value" in rid:
+        fail(where, "UPLIFT_REPLICA_ID is one literal for every pod; use fieldRef metadata.name (or leave the default)")
+    lease = env_value(c, "UPLIFT_JOB_LEASE_MS")
+    if lease is not None and not (300 <= int(lease) <= 86_400_000):
+        fail(where, f"UPLIFT_JOB_LEASE_MS {lease} is outside 300..=86400000 (the server refuses it)")
+
+
+def cnpg_clusters():
+    """The CloudNativePG Cluster manifests under deploy/k8s/postgres: name -> document."""
+    out = {}
+    pg = os.path.join(DEPLOY, "k8s", "postgres")
+    files = sorted(f for f in os.listdir(pg) if f.endswith(".yaml")) if os.path.isdir(pg) else []
+    for f in files:
+        for d in load_docs(os.path.join(pg, f)):
+            if d.get("kind") == "Cluster" and str(d.get("apiVersion", "")).startswith("postgresql.cnpg.io/"):
+                out[d["metadata"]["name"]] = d
+    return out
+
 
 def check_jobs_routing(name, by_kind, workloads, selects):
-    """Jobs are opt-in and live on one replica: no scaled query workload runs its own job store,
-    the job StatefulSet turns them on, and every Ingress sends /v1/jobs to the job service."""
+    """Jobs are opt-in: a job workload is either one SQLite replica (a one-replica StatefulSet)
+    or any number sharing PostgreSQL and a ReadWriteMany data volume; no scaled workload keeps
+    its own job store, and every Ingress sends /v1/jobs to the job service."""
     servers = [w for w in workloads if any("--listen" in [str(a) for a in c.get("args", []) or []] for c in containers_of(w))]
     jobs_on = []
     for w in servers:
         where = f"{name}: {w['kind']}/{w['metadata']['name']}"
         on = any(jobs_enabled(c) for c in containers_of(w))
+        shared = any(jobs_db(c) for c in containers_of(w))
         single = w["kind"] == "StatefulSet" and w["spec"].get("replicas", 1) == 1
-        if on and not single:
-            fail(where, "turns the job API on, but it is not a one-replica StatefulSet: each replica would keep its own job store")
+        if shared and not on:
+            fail(where, "sets UPLIFT_JOBS_DB without --jobs (the server refuses to start)")
+        if on:
+            JOB_STORES.setdefault("postgres" if shared else "sqlite", []).append(where)
+        if on and shared:
+            for c in containers_of(w):
+                if jobs_db(c):
+                    check_shared_jobs(where, w, c, by_kind)
+                    ref = (next((e for e in c.get("env", []) or [] if e["name"] == "UPLIFT_JOBS_DB"), {}).get("valueFrom") or {}).get("secretKeyRef") or {}
+                    secret = ref.get("name", "")
+                    if secret.endswith("-app"):
+                        clusters = cnpg_clusters()
+                        if secret[: -len("-app")] not in clusters:
+                            note(where, f"Secret {secret} looks like CloudNativePG's, but deploy/k8s/postgres has no Cluster {secret[:-4]} (fine for an external database)")
+                        elif ref.get("key") != "uri":
+                            fail(where, f"CloudNativePG's Secret {secret} holds the URL under key uri, not {ref.get('key')}")
+        elif on and not single:
+            fail(where, "turns the job API on with the embedded SQLite store, but it is not a one-replica StatefulSet: each replica would keep its own job store (use UPLIFT_JOBS_DB for many replicas)")
         if w["kind"] == "StatefulSet" and w["spec"].get("volumeClaimTemplates") and not on:
             fail(where, "the job service's StatefulSet does not turn the job API on (--jobs / UPLIFT_JOBS=true)")
         for c in containers_of(w):
@@ -500,6 +578,16 @@ def main():
         counts = check_render(name, load_docs(path), uid, baked, flags, envs, script_env)
         summary = ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
         print(f"  {name}: {summary}")
+    for store in ("sqlite", "postgres"):
+        if store not in JOB_STORES:
+            fail("renders", f"no job-API workload on the {store} store (jobs-api keeps SQLite, the farm overlay PostgreSQL)")
+        else:
+            print(f"  job API on {store}: {', '.join(JOB_STORES[store])}")
+    clusters = cnpg_clusters()
+    for cname, d in clusters.items():
+        if d.get("spec", {}).get("instances", 1) < 1:
+            fail(f"postgres/{cname}", "instances must be at least 1")
+    print(f"  CloudNativePG clusters (deploy/k8s/postgres): {sorted(clusters) or 'none'}")
     for n in notes:
         print(f"  note: {n}")
     for f in failures:

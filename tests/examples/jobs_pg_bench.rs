@@ -1,0 +1,342 @@
+//! Figures of the job API on PostgreSQL (not a test: it prints measurements). Needs
+//! `DATABASE_URL` and the built binaries of the same profile:
+//!
+//! ```sh
+//! cargo build -p server -p cli
+//! DATABASE_URL=postgres://postgres@127.0.0.1:5432/test \
+//!   cargo run -p integration-tests --example jobs_pg_bench [-- latency|throughput|lease|kill]
+//! ```
+//!
+//! - latency: queued → running on an idle 3-replica cluster, 200 jobs one at a time;
+//! - throughput: 1,000 jobs of 64² textures on 1 replica, then on 3;
+//! - lease: kill -9 of the replica running a job → the re-claim, for 2 s and 5 s leases;
+//! - kill: 10 rounds of kill -9 (and restart) of a busy replica while 3 replicas work through
+//!   jobs; counts jobs lost and jobs finished twice.
+//!
+//! Times are the servers' own (`created_ms`, the claim's `claimed_ms`, `finished_ms` in the
+//! database; one machine, one clock).
+
+use integration_tests::http::request;
+use integration_tests::pg::TestDb;
+use integration_tests::server::Server;
+use integration_tests::{tiny_model, Scratch};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+fn replica(db: &TestDb, data: &Path, logs: &Path, name: &str, extra: &[&str]) -> Server {
+    let model = tiny_model().path.to_str().expect("utf-8 path");
+    let data = data.to_str().expect("utf-8 path");
+    let mut args = vec![
+        "--jobs",
+        "--model",
+        model,
+        "--jobs-db",
+        &db.url,
+        "--data-dir",
+        data,
+        "--replica-id",
+        name,
+    ];
+    args.extend_from_slice(extra);
+    let s = Server::start_logging(
+        &args,
+        &[("RUST_LOG", "warn")],
+        &logs.join(format!("{name}.log")),
+    );
+    s.wait_ready(Duration::from_secs(30));
+    s
+}
+
+fn submit(s: &Server, name: &str, body: &[u8]) -> String {
+    let r = request(
+        s.addr,
+        "POST",
+        &format!("/v1/jobs?model=tiny&name={name}"),
+        &[("Content-Type", "application/octet-stream")],
+        Some(body),
+    );
+    assert_eq!(r.status, 202, "{}", r.text());
+    r.json()["id"].as_str().expect("id").to_string()
+}
+
+fn png(w: u32, h: u32, seed: u64) -> Vec<u8> {
+    let mut state = 0x2545_f491_4f6c_dd1du64 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let img = image::RgbImage::from_fn(w, h, |_, _| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let v = state.to_le_bytes();
+        image::Rgb([v[0], v[1], v[2]])
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .expect("png");
+    out.into_inner()
+}
+
+/// Jobs not yet finished.
+fn unfinished(db: &TestDb) -> i64 {
+    db.connect()
+        .query_one(
+            "SELECT count(*) FROM uplift_jobs WHERE state IN ('queued', 'running')",
+            &[],
+        )
+        .expect("count")
+        .get(0)
+}
+
+fn wait_all(db: &TestDb, limit: Duration) {
+    let start = Instant::now();
+    while unfinished(db) > 0 {
+        assert!(
+            start.elapsed() < limit,
+            "jobs still unfinished after {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn latency() {
+    let Some(db) = TestDb::create("latency") else {
+        return;
+    };
+    let dir = Scratch::new("bench-latency");
+    let data = dir.0.join("data");
+    let rs: Vec<Server> = (0..3)
+        .map(|i| replica(&db, &data, &dir.0, &format!("r{i}"), &[]))
+        .collect();
+    let body = png(16, 16, 1);
+    for i in 0..200 {
+        submit(&rs[i % 3], &format!("l{i}.png"), &body);
+        wait_all(&db, Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let mut c = db.connect();
+    let rows = c
+        .query(
+            "SELECT c.claimed_ms - j.created_ms FROM uplift_job_claims c
+             JOIN uplift_jobs j ON j.id = c.job_id WHERE c.attempt = 1",
+            &[],
+        )
+        .expect("claims");
+    let mut ms: Vec<f64> = rows.iter().map(|r| r.get::<_, i64>(0) as f64).collect();
+    ms.sort_by(f64::total_cmp);
+    let other: i64 = c
+        .query_one(
+            "SELECT count(*) FROM uplift_job_claims c JOIN uplift_jobs j ON j.id = c.job_id
+             WHERE split_part(substr(j.name, 2), '.', 1)::int % 3 <> substr(c.replica, 2)::int",
+            &[],
+        )
+        .map(|r| r.get(0))
+        .unwrap_or(-1);
+    println!(
+        "latency: {} jobs, queued -> running p50 {:.0} ms, p99 {:.0} ms, max {:.0} ms; {other} claimed by a replica other than the one that took the upload",
+        ms.len(),
+        percentile(&ms, 0.5),
+        percentile(&ms, 0.99),
+        ms.last().copied().unwrap_or(0.0)
+    );
+}
+
+/// Jobs per second over `n` replicas for 1,000 64² textures.
+fn throughput_with(n: usize) -> f64 {
+    let db = TestDb::create("throughput").expect("DATABASE_URL");
+    let dir = Scratch::new("bench-throughput");
+    let data = dir.0.join("data");
+    let rs: Vec<Server> = (0..n)
+        .map(|i| replica(&db, &data, &dir.0, &format!("r{i}"), &[]))
+        .collect();
+    let bodies: Vec<Vec<u8>> = (0..8).map(|k| png(64, 64, k + 10)).collect();
+    std::thread::scope(|scope| {
+        for t in 0..4 {
+            let rs = &rs;
+            let bodies = &bodies;
+            scope.spawn(move || {
+                for i in (t..1000).step_by(4) {
+                    submit(&rs[i % rs.len()], &format!("t{i}.png"), &bodies[i % 8]);
+                }
+            });
+        }
+    });
+    wait_all(&db, Duration::from_secs(1200));
+    let mut c = db.connect();
+    let row = c
+        .query_one(
+            "SELECT min(created_ms), max(finished_ms), count(*) FILTER (WHERE state = 'done') FROM uplift_jobs",
+            &[],
+        )
+        .expect("span");
+    let (first, last, done): (i64, i64, i64) = (row.get(0), row.get(1), row.get(2));
+    let secs = (last - first) as f64 / 1000.0;
+    let rate = done as f64 / secs;
+    println!("throughput: {n} replica(s), {done} jobs done in {secs:.1} s: {rate:.1} jobs/s");
+    rate
+}
+
+fn throughput() {
+    if std::env::var("DATABASE_URL").is_err() {
+        eprintln!("skipped: DATABASE_URL is unset");
+        return;
+    }
+    let one = throughput_with(1);
+    let three = throughput_with(3);
+    println!("throughput: 3 replicas / 1 replica = {:.2}x", three / one);
+}
+
+fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as i64)
+        .unwrap_or(0)
+}
+
+/// The replica running job `id`, once it runs.
+fn runner_of(db: &TestDb, id: &str) -> String {
+    let mut c = db.connect();
+    let start = Instant::now();
+    loop {
+        let row = c
+            .query_one(
+                "SELECT state, replica FROM uplift_jobs WHERE id = $1",
+                &[&id],
+            )
+            .expect("row");
+        let (state, who): (String, Option<String>) = (row.get(0), row.get(1));
+        if state == "running" {
+            return who.expect("a running job has a replica");
+        }
+        assert!(state == "queued", "job {id} is {state} before the kill");
+        assert!(start.elapsed() < Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn lease() {
+    for lease_ms in [2000u64, 5000] {
+        let Some(db) = TestDb::create("lease") else {
+            return;
+        };
+        let dir = Scratch::new("bench-lease");
+        let data = dir.0.join("data");
+        let lease = lease_ms.to_string();
+        let flags = ["--job-lease-ms", lease.as_str()];
+        let mut names = vec!["r0".to_string(), "r1".to_string()];
+        let mut rs: Vec<Server> = names
+            .iter()
+            .map(|n| replica(&db, &data, &dir.0, n, &flags))
+            .collect();
+        let mut waits = Vec::new();
+        for round in 0..5u64 {
+            let id = submit(&rs[0], &format!("k{round}.png"), &png(448, 448, round + 20));
+            let who = runner_of(&db, &id);
+            let k = names.iter().position(|n| *n == who).expect("known replica");
+            let killed = now_ms();
+            rs[k].kill9();
+            wait_all(&db, Duration::from_secs(120));
+            let claimed: i64 = db
+                .connect()
+                .query_one(
+                    "SELECT claimed_ms FROM uplift_job_claims WHERE job_id = $1 AND attempt = 2",
+                    &[&id],
+                )
+                .expect("second claim")
+                .get(0);
+            waits.push(claimed - killed);
+            names[k] = format!("r{}", 2 + round);
+            rs[k] = replica(&db, &data, &dir.0, &names[k], &flags);
+        }
+        waits.sort();
+        println!(
+            "lease {lease_ms} ms: kill -9 -> re-claim {waits:?} ms over {} rounds (bound: lease + 1 s poll)",
+            waits.len()
+        );
+    }
+}
+
+fn kills() {
+    let Some(db) = TestDb::create("kill") else {
+        return;
+    };
+    let dir = Scratch::new("bench-kill");
+    let data = dir.0.join("data");
+    let flags = ["--job-lease-ms", "2000"];
+    let mut names: Vec<String> = (0..3).map(|i| format!("r{i}")).collect();
+    let mut rs: Vec<Server> = names
+        .iter()
+        .map(|n| replica(&db, &data, &dir.0, n, &flags))
+        .collect();
+    let body = png(192, 192, 3);
+    let total = 150;
+    for i in 0..total {
+        submit(&rs[i % 3], &format!("j{i}.png"), &body);
+    }
+    let mut c = db.connect();
+    let mut rounds = 0;
+    while rounds < 10 && unfinished(&db) > 0 {
+        std::thread::sleep(Duration::from_millis(700));
+        // A replica that is running a job right now.
+        let busy: Vec<String> = c
+            .query(
+                "SELECT DISTINCT replica FROM uplift_jobs WHERE state = 'running'",
+                &[],
+            )
+            .expect("running")
+            .iter()
+            .filter_map(|r| r.get::<_, Option<String>>(0))
+            .collect();
+        let Some(k) = names.iter().position(|n| busy.contains(n)) else {
+            continue;
+        };
+        rs[k].kill9();
+        names[k] = format!("r{}", 3 + rounds);
+        rs[k] = replica(&db, &data, &dir.0, &names[k], &flags);
+        rounds += 1;
+    }
+    wait_all(&db, Duration::from_secs(600));
+    let row = c
+        .query_one(
+            "SELECT count(*) FILTER (WHERE state <> 'done'), count(*) FILTER (WHERE attempts > 1) FROM uplift_jobs",
+            &[],
+        )
+        .expect("jobs");
+    let (lost, rerun): (i64, i64) = (row.get(0), row.get(1));
+    let twice: i64 = c
+        .query_one(
+            "SELECT count(*) FROM (SELECT job_id FROM uplift_job_claims WHERE outcome = 'done'
+             GROUP BY job_id HAVING count(*) > 1) t",
+            &[],
+        )
+        .expect("twice")
+        .get(0);
+    let dirs = std::fs::read_dir(data.join("artifacts"))
+        .map(|d| d.count())
+        .unwrap_or(0);
+    println!(
+        "kill -9: {rounds} rounds, {total} jobs: {lost} lost (not done), {twice} finished twice, {rerun} claimed again after a kill, {dirs} artifact directories"
+    );
+}
+
+fn main() {
+    let which = std::env::args().nth(1).unwrap_or_else(|| "all".into());
+    if std::env::var("DATABASE_URL").is_err() {
+        eprintln!("DATABASE_URL is unset: nothing to measure");
+        return;
+    }
+    if matches!(which.as_str(), "all" | "latency") {
+        latency();
+    }
+    if matches!(which.as_str(), "all" | "throughput") {
+        throughput();
+    }
+    if matches!(which.as_str(), "all" | "lease") {
+        lease();
+    }
+    if matches!(which.as_str(), "all" | "kill") {
+        kills();
+    }
+}
