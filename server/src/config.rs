@@ -315,3 +315,43 @@ impl Default for Config {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(f: impl FnOnce(&mut Config)) -> Result<(), String> {
+        let mut c = Config::default();
+        f(&mut c);
+        c.validate()
+    }
+
+    #[test]
+    fn the_job_database_needs_jobs_a_postgres_url_and_a_data_dir() {
+        let url = "postgres://u@h:5432/db".to_string();
+        let e = with(|c| c.jobs_db = Some(url.clone())).unwrap_err();
+        assert!(e.contains("--jobs"), "{e}");
+        let e = with(|c| {
+            c.jobs = true;
+            c.jobs_db = Some("mysql://h/db".into());
+        })
+        .unwrap_err();
+        assert!(e.contains("PostgreSQL URL"), "{e}");
+        let e = with(|c| {
+            c.jobs = true;
+            c.jobs_db = Some(url.clone());
+        })
+        .unwrap_err();
+        assert!(e.contains("--data-dir"), "{e}");
+        assert!(with(|c| {
+            c.jobs = true;
+            c.jobs_db = Some(url.clone());
+            c.data_dir = Some("/shared".into());
+        })
+        .is_ok());
+        let e = with(|c| c.job_lease_ms = 10).unwrap_err();
+        assert!(e.contains("--job-lease-ms"), "{e}");
+        let e = with(|c| c.replica_id = Some(" ".into())).unwrap_err();
+        assert!(e.contains("--replica-id"), "{e}");
+    }
+}

@@ -143,8 +143,10 @@ fn latency() {
     );
 }
 
-/// Jobs per second over `n` replicas for 1,000 64² textures.
-fn throughput_with(n: usize) -> f64 {
+/// Jobs per second over `n` replicas for 1,000 64² textures: through HTTP (submissions and
+/// processing overlap), and queued all at once (uploads written and rows inserted in one
+/// transaction while the replicas idle: the queue's drain rate alone).
+fn throughput_with(n: usize, prequeued: bool) -> f64 {
     let db = TestDb::create("throughput").expect("DATABASE_URL");
     let dir = Scratch::new("bench-throughput");
     let data = dir.0.join("data");
@@ -152,17 +154,45 @@ fn throughput_with(n: usize) -> f64 {
         .map(|i| replica(&db, &data, &dir.0, &format!("r{i}"), &[]))
         .collect();
     let bodies: Vec<Vec<u8>> = (0..8).map(|k| png(64, 64, k + 10)).collect();
-    std::thread::scope(|scope| {
-        for t in 0..4 {
-            let rs = &rs;
-            let bodies = &bodies;
-            scope.spawn(move || {
-                for i in (t..1000).step_by(4) {
-                    submit(&rs[i % rs.len()], &format!("t{i}.png"), &bodies[i % 8]);
-                }
-            });
+    let started = now_ms();
+    if prequeued {
+        let params = r#"{"encoding":null,"wavelengths":[380.0,780.0,5.0],"half":true,"exr":true,"previews":["D65","FL11","A"],"heatmap":null}"#;
+        let mut c = db.connect();
+        let mut tx = c.transaction().expect("begin");
+        for i in 0..1000 {
+            let id = format!("jbench{i:05}");
+            let body = &bodies[i % 8];
+            std::fs::write(data.join("uploads").join(&id), body).expect("upload");
+            tx.execute(
+                "INSERT INTO uplift_jobs (id, state, model, name, params, input_bytes, created_ms)
+                 VALUES ($1, 'queued', 'tiny', $2, $3, $4, $5)",
+                &[
+                    &id,
+                    &format!("t{i}.png"),
+                    &params,
+                    &(body.len() as i64),
+                    &now_ms(),
+                ],
+            )
+            .expect("insert");
         }
-    });
+        tx.execute("SELECT pg_notify('uplift_jobs', 'queued')", &[])
+            .expect("notify");
+        tx.commit().expect("commit");
+    } else {
+        std::thread::scope(|scope| {
+            for t in 0..4 {
+                let rs = &rs;
+                let bodies = &bodies;
+                scope.spawn(move || {
+                    for i in (t..1000).step_by(4) {
+                        submit(&rs[i % rs.len()], &format!("t{i}.png"), &bodies[i % 8]);
+                    }
+                });
+            }
+        });
+    }
+    let submitted = now_ms();
     wait_all(&db, Duration::from_secs(1200));
     let mut c = db.connect();
     let row = c
@@ -174,7 +204,15 @@ fn throughput_with(n: usize) -> f64 {
     let (first, last, done): (i64, i64, i64) = (row.get(0), row.get(1), row.get(2));
     let secs = (last - first) as f64 / 1000.0;
     let rate = done as f64 / secs;
-    println!("throughput: {n} replica(s), {done} jobs done in {secs:.1} s: {rate:.1} jobs/s");
+    let how = if prequeued {
+        "queued at once"
+    } else {
+        "submitted over HTTP"
+    };
+    println!(
+        "throughput: {n} replica(s), {done} jobs {how} (submission took {:.1} s) done in {secs:.1} s: {rate:.1} jobs/s",
+        (submitted - started) as f64 / 1000.0
+    );
     rate
 }
 
@@ -183,9 +221,11 @@ fn throughput() {
         eprintln!("skipped: DATABASE_URL is unset");
         return;
     }
-    let one = throughput_with(1);
-    let three = throughput_with(3);
-    println!("throughput: 3 replicas / 1 replica = {:.2}x", three / one);
+    for prequeued in [true, false] {
+        let one = throughput_with(1, prequeued);
+        let three = throughput_with(3, prequeued);
+        println!("throughput: 3 replicas / 1 replica = {:.2}x", three / one);
+    }
 }
 
 fn now_ms() -> i64 {
@@ -225,7 +265,7 @@ fn lease() {
         let data = dir.0.join("data");
         let lease = lease_ms.to_string();
         let flags = ["--job-lease-ms", lease.as_str()];
-        let mut names = vec!["r0".to_string(), "r1".to_string()];
+        let mut names = ["r0".to_string(), "r1".to_string()];
         let mut rs: Vec<Server> = names
             .iter()
             .map(|n| replica(&db, &data, &dir.0, n, &flags))
