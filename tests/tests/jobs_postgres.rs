@@ -4,7 +4,8 @@
 //!
 //! What they show: 30 jobs over 3 replicas each done exactly once, claims spread; a replica
 //! killed with `-9` mid-job loses nothing (its job is claimed again after the lease and done
-//! once, with one intact artifact directory); cancel racing claim has a single outcome;
+//! once, with one intact artifact directory); a replica frozen past its lease publishes
+//! nothing when it wakes; cancel racing claim has a single outcome;
 //! jobs carry on when every replica's database connection is terminated (a stand-in for a
 //! PostgreSQL restart, which a test cannot do to the machine's server); concurrent starts
 //! migrate once; a replica whose data directory is not the shared one refuses to start.
@@ -303,6 +304,46 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
             }
         }
     }
+}
+
+#[test]
+fn a_stalled_replica_that_lost_its_lease_publishes_nothing() {
+    let Some(db) = TestDb::create("a_stalled_replica_that_lost_its_lease_publishes_nothing") else {
+        return;
+    };
+    let dir = Scratch::new("pg-stall");
+    let data = dir.0.join("data");
+    let lease = ["--job-lease-ms", "1500"];
+    let a = replica(&db, &data, &dir.0, "a", &lease);
+    let id = submit(&a, "noise.png", "exr,previews", &png(384, 384, 11));
+    let start = Instant::now();
+    while status(&a, &id)["state"] == "queued" {
+        assert!(start.elapsed() < Duration::from_secs(30), "never ran");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // a freezes mid-job (SIGSTOP); b takes the job after the lease and finishes it.
+    a.signal("-STOP");
+    let b = replica(&db, &data, &dir.0, "b", &lease);
+    let v = wait(&b, &id, Duration::from_secs(240));
+    a.signal("-CONT");
+    assert_eq!(v["state"], "done", "{v}");
+    assert_eq!(v["attempts"], 2, "{v}");
+    // a wakes holding a stale attempt: its heartbeat or its commit finds attempt 2.
+    let start = Instant::now();
+    while !(a.log().contains("lease lost") || a.log().contains("this result is dropped")) {
+        assert!(start.elapsed() < Duration::from_secs(60), "{}", a.log());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // It stops and removes its own work directory.
+    let start = Instant::now();
+    while !dirs_of(&data, "work", &id).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(60), "{}", a.log());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_done_once(&db, &data, std::slice::from_ref(&id));
+    let log = claims(&db);
+    assert_eq!(log[&id][0].2.as_deref(), Some("expired"), "{log:?}");
+    assert_eq!(status(&a, &id)["attempts"], 2);
 }
 
 #[test]
