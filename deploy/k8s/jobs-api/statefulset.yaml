@@ -1,6 +1,6 @@
 # The job API: one replica, on purpose.
 #
-# Its store is embedded (an SQLite/redb database file next to the artifacts directory): one
+# Its store is embedded (an SQLite database file next to the artifacts directory): one
 # process owns the file, writes go through that process's lock, and the database is not safe to
 # share over a network file system. A second replica would need its own volume and would then
 # know nothing of the first one's jobs. So: exactly one pod, and a StatefulSet rather than a
@@ -11,10 +11,11 @@
 # disruptions would block every node drain (a drain costs a restart; queued and interrupted jobs
 # resume from the store).
 #
-# Beyond one node: farm batches go through the Indexed Job (deploy/k8s/batch), which needs no
-# server and no database; or run several of these, each with its own volume, sharded by model
-# or tenant (one StatefulSet per shard, clients pick the URL by shard). Single-colour and batch
-# queries go to the stateless query Deployment (deploy/k8s/base), which scales freely.
+# Beyond one node: the farm overlay (deploy/k8s/overlays/farm) runs the job API as a Deployment
+# of N replicas sharing a PostgreSQL queue (UPLIFT_JOBS_DB) and a ReadWriteMany data volume;
+# farm batches can also go through the Indexed Job (deploy/k8s/batch), which needs no server and
+# no database. Single-colour and batch queries go to the stateless query Deployment
+# (deploy/k8s/base), which scales freely.
 apiVersion: apps/v1
 kind: StatefulSet
 metadata:
