@@ -1,8 +1,8 @@
 //! Job records in PostgreSQL, shared by every replica (`--jobs-db postgres://…`).
 //!
-//! - **Schema:** the embedded migrations ([`MIGRATIONS`]) run at start in one transaction under
-//!   `pg_advisory_xact_lock`, so replicas starting together apply each exactly once; tables are
-//!   prefixed `uplift_` so the database can be shared with other applications.
+//! - **Schema** ([`schema`]): the embedded migrations ([`MIGRATIONS`]) run at start in one
+//!   transaction under `pg_advisory_xact_lock`, so replicas starting together apply each exactly
+//!   once; tables are prefixed `uplift_` so the database can be shared with other applications.
 //! - **Claim:** one statement takes the oldest queued job, or a running one whose lease has
 //!   expired, with `FOR UPDATE SKIP LOCKED` (replicas never wait on each other's rows), sets it
 //!   running under a lease of `--job-lease-ms` by the database clock, bumps the attempt number
@@ -11,9 +11,15 @@
 //!   `attempts = <the claim's attempt>`; a re-claim bumps it, so a replica that lost its lease
 //!   can change nothing. The done commit and its claim log are one transaction.
 //! - **Wake-ups:** submissions, releases and cancellations `NOTIFY uplift_jobs`; each replica
-//!   `LISTEN`s on a connection of its own ([`PgStore::listen`]), reconnecting with backoff.
+//!   `LISTEN`s on a connection of its own ([`PgStore::listen`], [`listen`]), reconnecting with
+//!   backoff.
 //! - **Connections:** a deadpool pool; connections found closed (a restarted or terminated
 //!   server) are replaced, and operations that met a broken connection are retried.
+
+mod listen;
+mod schema;
+
+pub use schema::{DATA_DIR_TOKEN, MIGRATIONS};
 
 use super::{now_ms, Artifact, Claim, Commit, Event, Hold, JobRecord, StoreError};
 use api::JobState;
@@ -21,57 +27,14 @@ use deadpool_postgres::{Manager, ManagerConfig, Pool, RecyclingMethod, Runtime};
 use std::path::Path;
 use std::time::Duration;
 use tokio::sync::mpsc;
-use tokio_postgres::{AsyncMessage, NoTls, Row};
+use tokio_postgres::{NoTls, Row};
 
 /// The notification channel.
 const CHANNEL: &str = "uplift_jobs";
 
-/// Key of the advisory lock that serialises migrations (any fixed 64-bit number).
-const MIGRATION_LOCK: i64 = 0x7570_6c69_6674_6a62; // "upliftjb"
-
-/// The schema, in order; each runs once, in the start-up transaction.
-pub const MIGRATIONS: [(i32, &str); 1] = [(
-    1,
-    "CREATE TABLE uplift_jobs (
-        id TEXT PRIMARY KEY,
-        seq BIGINT GENERATED ALWAYS AS IDENTITY UNIQUE,
-        state TEXT NOT NULL,
-        progress DOUBLE PRECISION NOT NULL DEFAULT 0,
-        model TEXT NOT NULL,
-        name TEXT NOT NULL,
-        params TEXT NOT NULL,
-        input_bytes BIGINT NOT NULL,
-        created_ms BIGINT NOT NULL,
-        started_ms BIGINT,
-        finished_ms BIGINT,
-        attempts BIGINT NOT NULL DEFAULT 0,
-        error TEXT,
-        artifacts TEXT,
-        report TEXT,
-        replica TEXT,
-        artifact_dir TEXT,
-        lease_expires_at TIMESTAMPTZ
-    );
-    CREATE INDEX uplift_jobs_claimable ON uplift_jobs (seq) WHERE state IN ('queued', 'running');
-    CREATE TABLE uplift_job_claims (
-        job_id TEXT NOT NULL REFERENCES uplift_jobs (id) ON DELETE CASCADE,
-        attempt BIGINT NOT NULL,
-        replica TEXT NOT NULL,
-        claimed_ms BIGINT NOT NULL,
-        ended_ms BIGINT,
-        outcome TEXT,
-        PRIMARY KEY (job_id, attempt)
-    );
-    CREATE TABLE uplift_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);",
-)];
-
 const COLUMNS: &str = "id, seq, state, progress, model, name, params, input_bytes, created_ms, \
                        started_ms, finished_ms, attempts, error, artifacts, report, replica, \
                        artifact_dir";
-
-/// The file in the data directory that names it; the database keeps the same token, so a
-/// replica whose `--data-dir` is not the shared volume refuses to start.
-pub const DATA_DIR_TOKEN: &str = "store-id";
 
 /// Retries after a broken connection, per operation.
 const RETRIES: u32 = 3;
@@ -198,94 +161,8 @@ impl PgStore {
             .build()
             .map_err(|e| StoreError::Other(format!("connection pool: {e}")))?;
         let store = PgStore { pool, config };
-        retry!("migrate", store.migrate(data_dir))?;
+        retry!("migrate", schema::migrate(&store.pool, data_dir))?;
         Ok(store)
-    }
-
-    /// Applies the missing migrations and checks the data directory, under the advisory lock.
-    async fn migrate(&self, data_dir: &Path) -> Result<(), StoreError> {
-        let mut client = self.pool.get().await?;
-        let tx = client.transaction().await?;
-        tx.execute("SELECT pg_advisory_xact_lock($1)", &[&MIGRATION_LOCK])
-            .await?;
-        tx.batch_execute("SET LOCAL client_min_messages = warning")
-            .await?;
-        tx.batch_execute(
-            "CREATE TABLE IF NOT EXISTS uplift_migrations (
-                version INTEGER PRIMARY KEY,
-                applied_at TIMESTAMPTZ NOT NULL DEFAULT now()
-            )",
-        )
-        .await?;
-        let applied: Vec<i32> = tx
-            .query("SELECT version FROM uplift_migrations", &[])
-            .await?
-            .iter()
-            .map(|r| r.try_get(0))
-            .collect::<Result<_, _>>()?;
-        for (version, sql) in MIGRATIONS {
-            if applied.contains(&version) {
-                continue;
-            }
-            tx.batch_execute(sql).await?;
-            tx.execute(
-                "INSERT INTO uplift_migrations (version) VALUES ($1)",
-                &[&version],
-            )
-            .await?;
-            tracing::info!(version, "job database: migration applied");
-        }
-        let token: Option<String> = tx
-            .query_opt(
-                "SELECT value FROM uplift_meta WHERE key = 'data_dir_token'",
-                &[],
-            )
-            .await?
-            .map(|r| r.try_get(0))
-            .transpose()?;
-        let file = data_dir.join(DATA_DIR_TOKEN);
-        let on_disk = std::fs::read_to_string(&file)
-            .ok()
-            .map(|s| s.trim().to_string());
-        match (token, on_disk) {
-            (Some(db), Some(disk)) if db == disk => {}
-            (Some(db), Some(disk)) => {
-                return Err(StoreError::Other(format!(
-                    "{} holds store token {disk:?} but the job database belongs to the data \
-                     directory with token {db:?}: --data-dir must be the volume every replica \
-                     mounts",
-                    file.display()
-                )))
-            }
-            (Some(db), None) => {
-                return Err(StoreError::Other(format!(
-                    "the job database belongs to a data directory with token {db:?}, and {} \
-                     has none: --data-dir must be the shared volume every replica mounts (if \
-                     that volume was replaced, delete the row: DELETE FROM uplift_meta WHERE \
-                     key = 'data_dir_token')",
-                    data_dir.display()
-                )))
-            }
-            (None, disk) => {
-                let value = match disk {
-                    Some(v) if !v.is_empty() => v,
-                    _ => {
-                        let v = fresh_token();
-                        octree::atomic::write_atomic(&file, format!("{v}\n").as_bytes()).map_err(
-                            |e| StoreError::Other(format!("cannot write {}: {e}", file.display())),
-                        )?;
-                        v
-                    }
-                };
-                tx.execute(
-                    "INSERT INTO uplift_meta (key, value) VALUES ('data_dir_token', $1)",
-                    &[&value],
-                )
-                .await?;
-            }
-        }
-        tx.commit().await?;
-        Ok(())
     }
 
     /// Inserts a queued job and notifies the replicas; returns its sequence number.
@@ -668,7 +545,7 @@ impl PgStore {
             let mut pause = Duration::from_millis(100);
             let mut first = true;
             while !tx.is_closed() {
-                match listen_once(&config, &tx, &mut first).await {
+                match listen::listen_once(&config, &tx, &mut first).await {
                     Ok(()) => {
                         tracing::warn!(
                             "job database: notification connection closed; reconnecting"
@@ -686,55 +563,6 @@ impl PgStore {
         });
         rx
     }
-}
-
-/// One notification connection, until it closes.
-async fn listen_once(
-    config: &tokio_postgres::Config,
-    tx: &mpsc::UnboundedSender<Event>,
-    first: &mut bool,
-) -> Result<(), tokio_postgres::Error> {
-    let (client, mut connection) = config.connect(NoTls).await?;
-    let forward = tx.clone();
-    let driver = tokio::spawn(async move {
-        while let Some(msg) = std::future::poll_fn(|cx| connection.poll_message(cx)).await {
-            match msg {
-                Ok(AsyncMessage::Notification(n)) => {
-                    let event = match n.payload().strip_prefix("cancel ") {
-                        Some(id) => Event::Cancelled(id.to_string()),
-                        None => Event::Queued,
-                    };
-                    if forward.send(event).is_err() {
-                        return Ok(());
-                    }
-                }
-                Ok(_) => {}
-                Err(e) => return Err(e),
-            }
-        }
-        Ok(())
-    });
-    client.batch_execute(&format!("LISTEN {CHANNEL}")).await?;
-    if !*first {
-        // Whatever was queued while this connection was down.
-        let _ = tx.send(Event::Queued);
-    }
-    *first = false;
-    match driver.await {
-        Ok(r) => r,
-        Err(_) => Ok(()),
-    }
-}
-
-/// A fresh random token naming a data directory.
-fn fresh_token() -> String {
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_i64(now_ms());
-    h.write_u32(std::process::id());
-    let a = h.finish();
-    h.write_u64(a);
-    format!("{a:016x}{:016x}", h.finish())
 }
 
 #[cfg(test)]
