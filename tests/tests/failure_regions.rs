@@ -113,7 +113,7 @@ fn munsell() -> Vec<Constraint> {
 
 fn lum(c: &Constraint) -> f64 {
     RgbSpace::shared(octree::Gamut::Srgb)
-        .d65
+        .light
         .xyz(&c.reflectance)
         .y
 }
