@@ -187,7 +187,10 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
 }
 
 /// Runs a decoder step, turning a panic inside a third-party decoder into a decode error.
-fn guarded<T>(name: &str, f: impl FnOnce() -> Result<T, TextureError>) -> Result<T, TextureError> {
+pub(crate) fn guarded<T>(
+    name: &str,
+    f: impl FnOnce() -> Result<T, TextureError>,
+) -> Result<T, TextureError> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,
         Err(p) => Err(decode_error(

@@ -7,6 +7,7 @@
 //! pixel's rank. 16-bit and float RGB are deduplicated by exact value with a hash map.
 
 use crate::decode::Interleaved;
+use crate::strips::Samples;
 use octree::colour::Encoding;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -183,7 +184,7 @@ fn distinct_u8(
 
 /// A multiply–rotate hash for packed integer keys (the std SipHash is 3–4× slower here).
 #[derive(Default)]
-struct KeyHasher(u64);
+pub(crate) struct KeyHasher(u64);
 
 impl Hasher for KeyHasher {
     fn write(&mut self, bytes: &[u8]) {
@@ -230,4 +231,185 @@ fn distinct_hashed<T: Copy, C: Copy>(
         progress(((c + 1) * CHUNK).min(n.max(1)) as f64 / n.max(1) as f64);
     }
     Ok((colours, index))
+}
+
+/// The distinct-colour table built strip by strip ([`TableBuilder::add`]), then shared by the
+/// indexing of every strip ([`Table::index`]). Its colours and their order are those of
+/// [`distinct`] on the whole image.
+#[derive(Default)]
+pub(crate) enum TableBuilder {
+    /// No strip yet.
+    #[default]
+    Empty,
+    /// 8-bit RGB: the 2^24-bit presence bitmap.
+    U8(Vec<AtomicU64>),
+    /// 16-bit RGB: colours in order of first appearance.
+    U16(KeyMap, Vec<[u16; 3]>),
+    /// Float RGB: colours (bit patterns) in order of first appearance.
+    F32(KeyMap, Vec<[f32; 3]>),
+}
+
+/// Packed colour → its index.
+pub(crate) type KeyMap = HashMap<u128, u32, BuildHasherDefault<KeyHasher>>;
+
+const WORDS: usize = (1 << 24) / 64;
+
+#[inline]
+fn key8(p: &[u8]) -> usize {
+    (p[0] as usize) << 16 | (p[1] as usize) << 8 | p[2] as usize
+}
+
+#[inline]
+fn key16(p: &[u16]) -> u128 {
+    (p[0] as u128) << 32 | (p[1] as u128) << 16 | p[2] as u128
+}
+
+#[inline]
+fn key32(p: &[f32]) -> u128 {
+    (p[0].to_bits() as u128) << 64 | (p[1].to_bits() as u128) << 32 | p[2].to_bits() as u128
+}
+
+impl TableBuilder {
+    /// Adds the colours of one strip's interleaved RGB (every strip of one image has one depth).
+    pub(crate) fn add(&mut self, rgb: Samples, cancel: &AtomicBool) -> Result<(), Cancelled> {
+        if matches!(self, TableBuilder::Empty) {
+            *self = match rgb {
+                Samples::U8(_) => TableBuilder::U8((0..WORDS).map(|_| AtomicU64::new(0)).collect()),
+                Samples::U16(_) => TableBuilder::U16(KeyMap::default(), vec![]),
+                Samples::F32(_) => TableBuilder::F32(KeyMap::default(), vec![]),
+            };
+        }
+        match (self, rgb) {
+            (TableBuilder::U8(bitmap), Samples::U8(v)) => {
+                v.par_chunks(3 * CHUNK).for_each(|chunk| {
+                    if cancel.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    for p in chunk.chunks_exact(3) {
+                        let k = key8(p);
+                        let (w, bit) = (k >> 6, 1u64 << (k & 63));
+                        let word = &bitmap[w];
+                        if word.load(Ordering::Relaxed) & bit == 0 {
+                            word.fetch_or(bit, Ordering::Relaxed);
+                        }
+                    }
+                });
+            }
+            (TableBuilder::U16(map, colours), Samples::U16(v)) => {
+                for p in v.chunks_exact(3) {
+                    let next = colours.len() as u32;
+                    map.entry(key16(p)).or_insert_with(|| {
+                        colours.push([p[0], p[1], p[2]]);
+                        next
+                    });
+                }
+            }
+            (TableBuilder::F32(map, colours), Samples::F32(v)) => {
+                for p in v.chunks_exact(3) {
+                    let next = colours.len() as u32;
+                    map.entry(key32(p)).or_insert_with(|| {
+                        colours.push([p[0], p[1], p[2]]);
+                        next
+                    });
+                }
+            }
+            _ => {}
+        }
+        if cancel.load(Ordering::Relaxed) {
+            Err(Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// The table: colours and their lookup.
+    pub(crate) fn finish(self) -> Table {
+        match self {
+            TableBuilder::Empty => Table {
+                colours: Colours::U8(vec![]),
+                lookup: Lookup::Map(KeyMap::default()),
+            },
+            TableBuilder::U8(bitmap) => {
+                let words: Vec<u64> = bitmap.into_iter().map(AtomicU64::into_inner).collect();
+                let mut rank = Vec::with_capacity(WORDS);
+                let mut colours = Vec::new();
+                let mut total = 0u32;
+                for (w, &bits) in words.iter().enumerate() {
+                    rank.push(total);
+                    total += bits.count_ones();
+                    let mut b = bits;
+                    while b != 0 {
+                        let k = (w << 6) | b.trailing_zeros() as usize;
+                        colours.push([(k >> 16) as u8, (k >> 8) as u8, k as u8]);
+                        b &= b - 1;
+                    }
+                }
+                Table {
+                    colours: Colours::U8(colours),
+                    lookup: Lookup::Rank { words, rank },
+                }
+            }
+            TableBuilder::U16(map, colours) => Table {
+                colours: Colours::U16(colours),
+                lookup: Lookup::Map(map),
+            },
+            TableBuilder::F32(map, colours) => Table {
+                colours: Colours::F32(colours),
+                lookup: Lookup::Map(map),
+            },
+        }
+    }
+}
+
+/// The distinct colours of an image and the lookup of a pixel's colour index.
+pub(crate) struct Table {
+    /// The distinct colours.
+    pub colours: Colours,
+    lookup: Lookup,
+}
+
+enum Lookup {
+    /// 8-bit: the presence bitmap and the rank of each of its words.
+    Rank { words: Vec<u64>, rank: Vec<u32> },
+    /// Deeper samples: the packed colour → index map.
+    Map(KeyMap),
+}
+
+impl Table {
+    /// Writes the colour index of every pixel of a strip's interleaved RGB into `out` (in
+    /// parallel). Colours missing from the table (a source that changed between passes) get 0.
+    pub(crate) fn index(&self, rgb: Samples, out: &mut [u32]) {
+        match (&self.lookup, rgb) {
+            (Lookup::Rank { words, rank }, Samples::U8(v)) => {
+                out.par_chunks_mut(CHUNK)
+                    .zip(v.par_chunks(3 * CHUNK))
+                    .for_each(|(o, chunk)| {
+                        for (o, p) in o.iter_mut().zip(chunk.chunks_exact(3)) {
+                            let k = key8(p);
+                            let (w, b) = (k >> 6, k & 63);
+                            *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
+                        }
+                    });
+            }
+            (Lookup::Map(map), Samples::U16(v)) => {
+                out.par_chunks_mut(CHUNK)
+                    .zip(v.par_chunks(3 * CHUNK))
+                    .for_each(|(o, chunk)| {
+                        for (o, p) in o.iter_mut().zip(chunk.chunks_exact(3)) {
+                            *o = map.get(&key16(p)).copied().unwrap_or(0);
+                        }
+                    });
+            }
+            (Lookup::Map(map), Samples::F32(v)) => {
+                out.par_chunks_mut(CHUNK)
+                    .zip(v.par_chunks(3 * CHUNK))
+                    .for_each(|(o, chunk)| {
+                        for (o, p) in o.iter_mut().zip(chunk.chunks_exact(3)) {
+                            *o = map.get(&key32(p)).copied().unwrap_or(0);
+                        }
+                    });
+            }
+            _ => out.fill(0),
+        }
+    }
 }

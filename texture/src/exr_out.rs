@@ -12,24 +12,22 @@
 //! - the header attribute `spectralLayoutVersion = "1.0"`. The layout's `emissiveUnits` and
 //!   `polarisationHandedness` apply to emissive and polarised images only and are not written.
 //!
-//! The file is streamed block by block from the per-colour tables and the per-pixel index (it is
-//! never held in memory whole: 4096² texels × 81 half-float bands alone are 2.7 GB); blocks are
-//! generated and compressed in parallel and written in order.
+//! The file is streamed block by block from the per-colour tables and each strip's per-pixel
+//! index (it is never held in memory whole: 4096² texels × 81 half-float bands alone are 2.7 GB);
+//! [`crate::encode`] generates and compresses the blocks of a strip in parallel and writes them in
+//! order.
 
+use crate::strips::Samples;
 use crate::TextureError;
 use exr::block::chunk::Chunk;
-use exr::block::writer::ChunksWriter;
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::attribute::{ChannelDescription, Chromaticities, SampleType, Text};
 use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use exr::prelude::{f16, AttributeValue, LineOrder, Vec2};
 use octree::spectrum::{WavelengthGrid, N_SAMPLES};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::io::{Seek, Write};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Prefix of a reflective, non-polarised band in the layout.
 pub const REFLECTIVE_PREFIX: &str = "T";
@@ -93,7 +91,7 @@ impl ExrCompression {
         }
     }
 
-    fn exr(self) -> exr::compression::Compression {
+    pub(crate) fn exr(self) -> exr::compression::Compression {
         use exr::compression::Compression as C;
         match self {
             ExrCompression::None => C::Uncompressed,
@@ -107,22 +105,20 @@ impl ExrCompression {
 
 /// Where one channel's samples come from.
 #[derive(Clone, Copy, Debug)]
-enum Source {
+pub(crate) enum Source {
     Alpha,
     Rgb(usize),
     Band(usize),
 }
 
-/// What the writer needs per pixel and per colour.
-pub(crate) struct ExrInput<'a> {
+/// What the writer needs per colour, for the whole image.
+pub(crate) struct ExrSpec<'a> {
     pub width: usize,
     pub height: usize,
-    /// Colour index per pixel.
-    pub index: &'a [u32],
     /// Linear RGB per colour.
     pub rgb: &'a [[f32; 3]],
-    /// Alpha per pixel as a fraction (already converted), if any.
-    pub alpha: Option<&'a crate::decode::Interleaved>,
+    /// Whether the image has alpha (an `A` channel).
+    pub alpha: bool,
     /// Spectral bands per colour.
     pub spectra: &'a SpectraTable,
     /// Wavelengths of the bands, nm.
@@ -136,118 +132,116 @@ pub(crate) struct ExrInput<'a> {
     pub uplift: &'a (dyn Fn(u32, &mut [f32; N_SAMPLES]) + Sync),
 }
 
-/// Writes the spectral OpenEXR to `w`; `progress` gets the fraction of blocks written.
-pub(crate) fn write_spectral_exr<W: Write + Seek>(
-    w: W,
-    input: &ExrInput,
-    path: &Path,
-    progress: &(dyn Fn(f64) + Sync),
-    cancel: &AtomicBool,
-) -> Result<(), TextureError> {
-    let sample_type = if input.half {
-        SampleType::F16
-    } else {
-        SampleType::F32
-    };
-    let mut chans: Vec<(String, Source)> = vec![
-        ("R".into(), Source::Rgb(0)),
-        ("G".into(), Source::Rgb(1)),
-        ("B".into(), Source::Rgb(2)),
-    ];
-    if input.alpha.is_some() {
-        chans.push(("A".into(), Source::Alpha));
-    }
-    for (k, &l) in input.wavelengths.iter().enumerate() {
-        chans.push((band_channel_name(l), Source::Band(k)));
-    }
-    chans.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
-    let encode_err = |m: String| TextureError::Encode {
-        path: path.to_path_buf(),
-        message: m,
-    };
-    let mut list = exr::prelude::SmallVec::<[ChannelDescription; 5]>::new();
-    for (name, src) in &chans {
-        let text =
-            Text::new_or_none(name).ok_or_else(|| encode_err(format!("channel name {name:?}")))?;
-        // Alpha is quantised linearly, colour and reflectance perceptually (lossless here anyway).
-        list.push(ChannelDescription::new(
-            text,
-            sample_type,
-            matches!(src, Source::Alpha),
-        ));
-    }
-    let mut header = Header::new(
-        Text::from("spectral"),
-        Vec2(input.width, input.height),
-        list,
-    )
-    .with_encoding(
-        input.compression.exr(),
-        BlockDescription::ScanLines,
-        LineOrder::Increasing,
-    );
-    header.own_attributes.layer_name = None;
-    header.own_attributes.software_name = Some(Text::from("uplift (texture)"));
-    header.own_attributes.other.insert(
-        Text::from("spectralLayoutVersion"),
-        AttributeValue::Text(Text::from(LAYOUT_VERSION)),
-    );
-    let c = input.chromaticities.map(|p| Vec2(p[0] as f32, p[1] as f32));
-    header.shared_attributes.chromaticities = Some(Chromaticities {
-        red: c[0],
-        green: c[1],
-        blue: c[2],
-        white: c[3],
-    });
+/// What the writer needs per pixel, for the rows of one strip.
+#[derive(Clone, Copy)]
+pub(crate) struct StripRef<'a> {
+    /// First row of the strip.
+    pub y0: usize,
+    /// Colour index per pixel of the strip.
+    pub index: &'a [u32],
+    /// Alpha per pixel of the strip, if any.
+    pub alpha: Option<Samples<'a>>,
+}
 
-    let layout: Vec<Source> = chans.iter().map(|c| c.1).collect();
-    let bytes_per_sample = if input.half { 2 } else { 4 };
-    let exr_err = |e: exr::error::Error| match e {
+impl ExrSpec<'_> {
+    /// Bytes per sample: 2 (half) or 4 (float).
+    pub(crate) fn bytes_per_sample(&self) -> usize {
+        if self.half {
+            2
+        } else {
+            4
+        }
+    }
+
+    /// Scan lines per compressed block of the chosen compression.
+    pub(crate) fn block_lines(&self) -> usize {
+        self.compression.exr().scan_lines_per_block()
+    }
+
+    /// Channels per pixel (R, G, B, optional A, the bands).
+    pub(crate) fn channels(&self) -> usize {
+        3 + self.alpha as usize + self.wavelengths.len()
+    }
+
+    /// The header of the spectral image and, per channel in header order, where it comes from.
+    pub(crate) fn header(&self, path: &Path) -> Result<(Header, Vec<Source>), TextureError> {
+        let sample_type = if self.half {
+            SampleType::F16
+        } else {
+            SampleType::F32
+        };
+        let mut chans: Vec<(String, Source)> = vec![
+            ("R".into(), Source::Rgb(0)),
+            ("G".into(), Source::Rgb(1)),
+            ("B".into(), Source::Rgb(2)),
+        ];
+        if self.alpha {
+            chans.push(("A".into(), Source::Alpha));
+        }
+        for (k, &l) in self.wavelengths.iter().enumerate() {
+            chans.push((band_channel_name(l), Source::Band(k)));
+        }
+        chans.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
+        let mut list = exr::prelude::SmallVec::<[ChannelDescription; 5]>::new();
+        for (name, src) in &chans {
+            let text = Text::new_or_none(name).ok_or_else(|| TextureError::Encode {
+                path: path.to_path_buf(),
+                message: format!("channel name {name:?}"),
+            })?;
+            // Alpha is quantised linearly, colour and reflectance perceptually (lossless here).
+            list.push(ChannelDescription::new(
+                text,
+                sample_type,
+                matches!(src, Source::Alpha),
+            ));
+        }
+        let mut header = Header::new(Text::from("spectral"), Vec2(self.width, self.height), list)
+            .with_encoding(
+                self.compression.exr(),
+                BlockDescription::ScanLines,
+                LineOrder::Increasing,
+            );
+        header.own_attributes.layer_name = None;
+        header.own_attributes.software_name = Some(Text::from("uplift (texture)"));
+        header.own_attributes.other.insert(
+            Text::from("spectralLayoutVersion"),
+            AttributeValue::Text(Text::from(LAYOUT_VERSION)),
+        );
+        let c = self.chromaticities.map(|p| Vec2(p[0] as f32, p[1] as f32));
+        header.shared_attributes.chromaticities = Some(Chromaticities {
+            red: c[0],
+            green: c[1],
+            blue: c[2],
+            white: c[3],
+        });
+        Ok((header, chans.iter().map(|c| c.1).collect()))
+    }
+}
+
+/// An `exr` error as a [`TextureError`] about `path`.
+pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> TextureError {
+    match e {
         exr::error::Error::Io(io) => TextureError::Io {
             path: path.to_path_buf(),
             source: io,
         },
-        other => encode_err(other.to_string()),
-    };
-    let mut cancelled = false;
-    let mut headers = exr::prelude::SmallVec::new();
-    headers.push(header);
-    exr::block::write(w, headers, true, |meta, writer| {
-        let blocks: Vec<(usize, BlockIndex)> =
-            exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
-        let total = blocks.len().max(1);
-        let batch = 4 * rayon::current_num_threads().max(1);
-        let mut done = 0usize;
-        for group in blocks.chunks(batch) {
-            if cancel.load(Ordering::Relaxed) {
-                cancelled = true;
-                return Err(exr::error::Error::Aborted);
-            }
-            let chunks: Vec<exr::error::Result<(usize, Chunk)>> = group
-                .par_iter()
-                .map(|&(i, index)| {
-                    let data = block_bytes(input, &layout, bytes_per_sample, index);
-                    UncompressedBlock { index, data }
-                        .compress_to_chunk(&meta.headers)
-                        .map(|c| (i, c))
-                })
-                .collect();
-            for c in chunks {
-                let (i, chunk) = c?;
-                writer.write_chunk(i, chunk)?;
-            }
-            done += group.len();
-            progress(done as f64 / total as f64);
-        }
-        Ok(())
-    })
-    .map_err(|e| {
-        if cancelled {
-            TextureError::Cancelled
-        } else {
-            exr_err(e)
-        }
-    })
+        other => TextureError::Encode {
+            path: path.to_path_buf(),
+            message: other.to_string(),
+        },
+    }
+}
+
+/// Generates and compresses one block of a strip.
+pub(crate) fn compress_block(
+    spec: &ExrSpec,
+    layout: &[Source],
+    strip: StripRef,
+    index: BlockIndex,
+    headers: &[Header],
+) -> exr::error::Result<Chunk> {
+    let data = block_bytes(spec, layout, strip, index);
+    UncompressedBlock { index, data }.compress_to_chunk(headers)
 }
 
 /// Pixels per tile when transposing spectra into band-planar lines.
@@ -255,7 +249,8 @@ const TILE: usize = 32;
 
 /// The uncompressed bytes of one scan-line block: per line, per channel (in header order), the
 /// line's samples, native-endian.
-fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockIndex) -> Vec<u8> {
+fn block_bytes(input: &ExrSpec, layout: &[Source], strip: StripRef, index: BlockIndex) -> Vec<u8> {
+    let bps = input.bytes_per_sample();
     let w = index.pixel_size.x();
     let lines = index.pixel_size.y();
     let y0 = index.pixel_position.y();
@@ -276,7 +271,7 @@ fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockInde
     for ly in 0..lines {
         let y = y0 + ly;
         let line = &mut data[ly * line_bytes..(ly + 1) * line_bytes];
-        let row = y * input.width + x0;
+        let row = (y - strip.y0) * input.width + x0;
         // Non-band channels.
         for (c, src) in layout.iter().enumerate() {
             let off = c * w * bps;
@@ -284,12 +279,12 @@ fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockInde
                 Source::Band(_) => {}
                 Source::Rgb(k) => {
                     for x in 0..w {
-                        let ci = input.index[row + x] as usize;
+                        let ci = strip.index[row + x] as usize;
                         put(line, off + x * bps, input.rgb[ci][k], bps);
                     }
                 }
                 Source::Alpha => {
-                    if let Some(a) = input.alpha {
+                    if let Some(a) = strip.alpha {
                         for x in 0..w {
                             put(line, off + x * bps, a.unit(row + x), bps);
                         }
@@ -305,7 +300,7 @@ fn block_bytes(input: &ExrInput, layout: &[Source], bps: usize, index: BlockInde
         while x0 < w {
             let nt = TILE.min(w - x0);
             for j in 0..nt {
-                let ci = input.index[row + x0 + j];
+                let ci = strip.index[row + x0 + j];
                 let dst16 = &mut tile16[j * bands..(j + 1) * bands];
                 let dst32 = &mut tile32[j * bands..(j + 1) * bands];
                 match (&input.spectra.data, bps) {

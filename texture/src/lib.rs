@@ -38,11 +38,14 @@
 
 pub mod decode;
 pub mod distinct;
+mod encode;
 pub mod exr_out;
 pub mod options;
 pub mod pipeline;
 pub mod preview;
+pub mod progress;
 pub mod report;
+mod strips;
 
 pub use decode::{
     decode, decode_limited, probe, DecodedImage, InputFormat, Interleaved, DEFAULT_MAX_PIXELS,
@@ -54,37 +57,40 @@ pub use exr_out::{
 pub use options::{TextureOptions, DEFAULT_HEATMAP_RES, DEFAULT_PREVIEWS};
 pub use pipeline::{process_decoded, SPECTRA_BUDGET_BYTES};
 pub use preview::{heat_colour, Relight, HEAT_SCALE, HEAT_SCALE_MAX};
+pub use progress::{Progress, Stage, Update};
 pub use report::{HeatmapReport, TextureError, TextureReport, Timings};
 
 use octree::model::Model;
 use options::plan;
+use progress::Monotone;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Processes the texture file `input` into `out_dir` (created if missing).
 ///
-/// `progress(stage, fraction)` is called with the stage (`decode`, `distinct`, `uplift`,
-/// `encode`) and the overall fraction done (0..1, non-decreasing); `cancel` is polled between
-/// stages and chunks.
+/// `progress` gets the stage (`decode`, `distinct`, `uplift`, `encode`), the fractions done and
+/// an estimate of the time left ([`Update`]; a `Fn(&str, f64)` closure gets the stage's name and
+/// the overall fraction, 0..1, non-decreasing); `cancel` is polled between stages and strips.
 pub fn process_texture(
     model: &Model,
     input: &Path,
     out_dir: &Path,
     opts: &TextureOptions,
-    progress: &(dyn Fn(&str, f64) + Sync),
+    progress: &dyn Progress,
     cancel: &AtomicBool,
 ) -> Result<TextureReport, TextureError> {
     plan(opts)?;
     let t = Instant::now();
-    progress("decode", 0.0);
+    let monotone = Monotone::new(progress);
+    monotone.report(Stage::Decode, 0.0);
     let bytes = std::fs::read(input).map_err(|e| TextureError::Io {
         path: input.to_path_buf(),
         source: e,
     })?;
     let read_s = t.elapsed().as_secs_f64();
     let name = input.display().to_string();
-    let mut r = process_bytes(model, &bytes, &name, out_dir, opts, progress, cancel)?;
+    let mut r = run_bytes(model, &bytes, &name, out_dir, opts, &monotone, cancel)?;
     r.timings.decode_s += read_s;
     Ok(r)
 }
@@ -97,24 +103,40 @@ pub fn process_bytes(
     name_hint: &str,
     out_dir: &Path,
     opts: &TextureOptions,
-    progress: &(dyn Fn(&str, f64) + Sync),
+    progress: &dyn Progress,
     cancel: &AtomicBool,
 ) -> Result<TextureReport, TextureError> {
     plan(opts)?;
+    let monotone = Monotone::new(progress);
+    run_bytes(model, bytes, name_hint, out_dir, opts, &monotone, cancel)
+}
+
+/// Opens the bytes as a strip source (a PNG streams; other formats are decoded whole) and runs
+/// the pipeline on it.
+fn run_bytes(
+    model: &Model,
+    bytes: &[u8],
+    name_hint: &str,
+    out_dir: &Path,
+    opts: &TextureOptions,
+    progress: &Monotone,
+    cancel: &AtomicBool,
+) -> Result<TextureReport, TextureError> {
     let t = Instant::now();
-    progress("decode", 0.0);
-    let image = decode_limited(bytes, name_hint, opts.max_pixels)?;
+    progress.report(Stage::Decode, 0.0);
+    let mut whole = None;
+    let pixels = strips::open(bytes, name_hint, opts.max_pixels, opts.stream, &mut whole)?;
     let decode_s = t.elapsed().as_secs_f64();
     check_cancel(cancel)?;
-    progress("decode", 0.1);
+    progress.report(Stage::Decode, 1.0);
     let stem = Path::new(name_hint)
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut r = process_decoded(
-        model, &image, name_hint, &stem, out_dir, opts, progress, cancel,
+    let mut r = pipeline::process_pixels(
+        model, &pixels, name_hint, &stem, out_dir, opts, progress, cancel,
     )?;
-    r.timings.decode_s = decode_s;
+    r.timings.decode_s += decode_s;
     Ok(r)
 }
 
@@ -124,16 +146,6 @@ pub(crate) fn check_cancel(cancel: &AtomicBool) -> Result<(), TextureError> {
     } else {
         Ok(())
     }
-}
-
-/// Pipes a sub-range of the overall progress to a stage.
-pub(crate) fn sub<'a>(
-    progress: &'a (dyn Fn(&str, f64) + Sync),
-    stage: &'a str,
-    from: f64,
-    to: f64,
-) -> impl Fn(f64) + Sync + 'a {
-    move |f: f64| progress(stage, from + (to - from) * f.clamp(0.0, 1.0))
 }
 
 #[cfg(test)]

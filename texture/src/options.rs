@@ -38,6 +38,12 @@ pub struct TextureOptions {
     pub max_pixels: u64,
     /// Flush every output to disk (`fsync`) before renaming it into place.
     pub durable: bool,
+    /// Rows per strip of the encode pass (rounded up to whole EXR blocks); `None` chooses about
+    /// 96 MB of EXR samples per strip. Outputs do not depend on it.
+    pub strip_rows: Option<usize>,
+    /// Decode a PNG row by row (twice) instead of whole, so that memory does not grow with its
+    /// size (default); outputs do not depend on it.
+    pub stream: bool,
 }
 
 impl Default for TextureOptions {
@@ -53,6 +59,8 @@ impl Default for TextureOptions {
             spectral_exr: true,
             max_pixels: DEFAULT_MAX_PIXELS,
             durable: true,
+            strip_rows: None,
+            stream: true,
         }
     }
 }

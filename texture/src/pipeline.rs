@@ -2,13 +2,16 @@
 //! colours, uplift each distinct colour (`uplift_colours`), count texels (`tally`), and write
 //! the spectral EXR (`write_spectral`) and the PNG layers (`write_layer`), each atomically.
 
+use crate::check_cancel;
 use crate::decode::{self, DecodedImage};
-use crate::distinct::{self, Colours, Palette};
-use crate::exr_out::{self, SpectraData, SpectraTable};
+use crate::distinct::{Colours, TableBuilder};
+use crate::encode::{self, Layer, Looks, Outputs};
+use crate::exr_out::{ExrSpec, SpectraData, SpectraTable};
 use crate::options::{output_names, plan, Plan, TextureOptions};
 use crate::preview::{heat_colour, HEAT_SCALE, HEAT_SCALE_MAX};
+use crate::progress::{Monotone, Progress, Stage};
 use crate::report::{HeatmapReport, TextureError, TextureReport, Timings};
-use crate::{check_cancel, sub};
+use crate::strips::Pixels;
 use octree::atomic::write_atomic_with;
 use octree::colour::{delta_e2000, Colorimeter, Encoding, Lab};
 use octree::model::{Hit, Model};
@@ -16,14 +19,17 @@ use octree::sigmoid::SigmoidTable;
 use octree::spectrum::N_SAMPLES;
 use rayon::prelude::*;
 use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Largest spectral table kept in memory; beyond it spectra are computed per pixel while the
-/// EXR is written (slower, bounded memory: only for textures with tens of millions of colours).
-pub const SPECTRA_BUDGET_BYTES: usize = 1 << 30;
+/// EXR is written (slower, bounded memory: for textures with millions of colours, such as
+/// photographic noise at 4096² and everything at 16384²).
+pub const SPECTRA_BUDGET_BYTES: usize = 640 << 20;
+
+/// Pixels per strip of the distinct-colour pass.
+const DISTINCT_STRIP_PIXELS: usize = 1 << 20;
 
 #[cfg(test)]
 thread_local! {
@@ -42,14 +48,9 @@ fn spectra_budget() -> usize {
 /// Distinct colours uplifted per parallel work item.
 const CHUNK: usize = 4096;
 
-/// A `progress` callback shared by all stages.
-type Progress<'a> = &'a (dyn Fn(&str, f64) + Sync);
-
 /// Per distinct colour: what the outputs need besides the spectrum.
 #[derive(Clone, Copy, Default)]
 struct Derived {
-    /// Linear RGB (clamped) for the EXR's R, G, B.
-    rgb: [f32; 3],
     /// Bit 0: constrained; bit 1: clamped.
     flags: u8,
     /// ΔE2000 against the sigmoid under the heat-map illuminant.
@@ -82,6 +83,8 @@ impl Source<'_> {
 /// What the uplift stage produced per distinct colour.
 struct Uplifted {
     derived: Vec<Derived>,
+    /// Linear RGB (clamped) per distinct colour, for the EXR's R, G, B.
+    rgb: Vec<[f32; 3]>,
     /// `layers` sRGB colours per distinct colour: the previews, then the heat map.
     looks: Vec<[u8; 3]>,
     /// The resampled spectra (or none, to be computed while the EXR is written).
@@ -113,6 +116,15 @@ struct Tally {
     heat_max: f64,
 }
 
+impl Tally {
+    fn add(&mut self, o: &Tally) {
+        self.constrained += o.constrained;
+        self.clamped += o.clamped;
+        self.heat_sum += o.heat_sum;
+        self.heat_max = self.heat_max.max(o.heat_max);
+    }
+}
+
 /// Runs distinct → uplift → encode on a decoded image; `name` is used in messages and reports,
 /// `stem` for the output file names (empty → `texture`). The report's decode time is 0.
 #[allow(clippy::too_many_arguments)]
@@ -123,37 +135,71 @@ pub fn process_decoded(
     stem: &str,
     out_dir: &Path,
     opts: &TextureOptions,
-    progress: &(dyn Fn(&str, f64) + Sync),
+    progress: &dyn Progress,
+    cancel: &AtomicBool,
+) -> Result<TextureReport, TextureError> {
+    check_image(image, name, opts)?;
+    let monotone = Monotone::new(progress);
+    process_pixels(
+        model,
+        &Pixels::Whole(image),
+        name,
+        stem,
+        out_dir,
+        opts,
+        &monotone,
+        cancel,
+    )
+}
+
+/// Runs distinct → uplift → encode on a source of strips (the image's size already checked).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn process_pixels(
+    model: &Model,
+    pixels: &Pixels,
+    name: &str,
+    stem: &str,
+    out_dir: &Path,
+    opts: &TextureOptions,
+    progress: &Monotone,
     cancel: &AtomicBool,
 ) -> Result<TextureReport, TextureError> {
     let plan = plan(opts)?;
     let stem = if stem.is_empty() { "texture" } else { stem };
-    // Workers report from several threads: forward only non-decreasing fractions, one at a time.
-    let last = std::sync::Mutex::new(f64::NEG_INFINITY);
-    let monotone = |stage: &str, f: f64| {
-        if let Ok(mut l) = last.lock() {
-            if f >= *l {
-                *l = f;
-                progress(stage, f);
-            }
-        }
-    };
-    let progress: Progress = &monotone;
-    let n_pixels = check_image(image, name, opts)?;
-    let encoding = opts.encoding.unwrap_or(image.encoding);
+    let info = pixels.info();
+    let encoding = opts.encoding.unwrap_or(info.encoding);
+    let (w, h) = (info.width as usize, info.height as usize);
+    let n_pixels = w * h;
     let mut timings = Timings::default();
 
+    // The distinct colours, a strip at a time (for a streamed PNG, its first decoding pass).
     let t = Instant::now();
-    progress("distinct", 0.1);
-    let palette = distinct::distinct(&image.rgb, &sub(progress, "distinct", 0.1, 0.2), cancel)?;
-    timings.distinct_s = t.elapsed().as_secs_f64();
+    progress.report(Stage::Distinct, 0.0);
+    let mut builder = TableBuilder::default();
+    let mut add_s = 0.0;
+    let rows = (DISTINCT_STRIP_PIXELS / w.max(1)).max(1);
+    pixels.for_each_strip(rows, |strip| {
+        check_cancel(cancel)?;
+        let t = Instant::now();
+        builder.add(strip.rgb, cancel)?;
+        add_s += t.elapsed().as_secs_f64();
+        progress.report(
+            Stage::Distinct,
+            (strip.y0 + strip.rows) as f64 / h.max(1) as f64,
+        );
+        Ok(())
+    })?;
+    let table = builder.finish();
+    let pass_s = t.elapsed().as_secs_f64();
+    timings.distinct_s = add_s;
+    timings.decode_s = pass_s - add_s;
     check_cancel(cancel)?;
 
     let t = Instant::now();
-    progress("uplift", 0.2);
+    progress.report(Stage::Uplift, 0.0);
     let source = Source {
         model,
-        colours: &palette.colours,
+        colours: &table.colours,
         encoding,
     };
     let heat = match &plan.heat {
@@ -168,54 +214,83 @@ pub fn process_decoded(
         None => None,
     };
     let up = uplift_colours(&source, heat.as_ref(), &plan, opts, progress, cancel)?;
-    let tally = tally(&palette.index, &up.derived);
     timings.uplift_s = t.elapsed().as_secs_f64();
     check_cancel(cancel)?;
 
     let t = Instant::now();
-    progress("encode", 0.5);
+    progress.report(Stage::Encode, 0.0);
     std::fs::create_dir_all(out_dir).map_err(|e| TextureError::Io {
         path: out_dir.to_path_buf(),
         source: e,
     })?;
     let layers = layer_count(&plan);
-    let (exr_share, png_share) = encode_shares(opts.spectral_exr, layers);
-    let mut outputs = vec![];
-    let rgb: Vec<[f32; 3]> = up.derived.iter().map(|d| d.rgb).collect();
-    if opts.spectral_exr {
+    let table_spectra = SpectraTable {
+        grid: plan.grid,
+        data: up.data,
+    };
+    let wavelengths = plan.grid.wavelengths();
+    let uplift = |c: u32, out: &mut [f32; N_SAMPLES]| {
+        source.spectrum(c as usize, out);
+    };
+    let mut paths = vec![];
+    let exr = if opts.spectral_exr {
         let path = out_dir.join(format!("{stem}.spectral.exr"));
-        let table = SpectraTable {
-            grid: plan.grid,
-            data: up.data,
+        paths.push(path.clone());
+        let space = model.space();
+        let white = space.d65.white();
+        let sum = white.x + white.y + white.z;
+        let p = space.gamut.primaries();
+        let spec = ExrSpec {
+            width: w,
+            height: h,
+            rgb: &up.rgb,
+            alpha: info.alpha,
+            spectra: &table_spectra,
+            wavelengths: &wavelengths,
+            half: opts.half,
+            compression: opts.compression,
+            chromaticities: [p[0], p[1], p[2], [white.x / sum, white.y / sum]],
+            uplift: &uplift,
         };
-        let f = sub(progress, "encode", 0.5, 0.5 + 0.5 * exr_share);
-        let spectra = Spectra {
-            source: &source,
-            table: &table,
-            rgb: &rgb,
-        };
-        write_spectral(&path, image, &palette, &spectra, opts, &f, cancel)?;
-        outputs.push(path);
-    }
-    let names = output_names(&plan, false, stem);
-    for (layer, file_name) in names.iter().enumerate() {
-        check_cancel(cancel)?;
-        let path = out_dir.join(file_name);
-        write_layer(
-            &path,
-            image,
-            &palette,
-            &up.looks,
-            layers,
+        Some((path, spec))
+    } else {
+        None
+    };
+    let pngs: Vec<Layer> = output_names(&plan, false, stem)
+        .iter()
+        .enumerate()
+        .map(|(layer, file_name)| Layer {
+            path: out_dir.join(file_name),
             layer,
-            opts.durable,
-        )?;
-        outputs.push(path);
-        let start = 0.5 + 0.5 * (exr_share + png_share * (layer + 1) as f64);
-        progress("encode", start.min(1.0));
+        })
+        .collect();
+    paths.extend(pngs.iter().map(|l| l.path.clone()));
+    let outputs = Outputs {
+        exr,
+        pngs,
+        looks: Looks {
+            looks: &up.looks,
+            layers,
+        },
+        durable: opts.durable,
+        strip_rows: opts.strip_rows,
+    };
+    let mut tally = Tally::default();
+    let mut count = |index: &[u32]| tally.add(&self::tally(index, &up.derived));
+    let encoded = encode::encode(
+        pixels,
+        &table,
+        &outputs,
+        &mut count,
+        &progress.of(Stage::Encode),
+        cancel,
+    )?;
+    // A streamed source is decoded again while encoding.
+    if matches!(pixels, Pixels::Png { .. }) {
+        timings.decode_s += encoded.read_s;
     }
     timings.encode_s = t.elapsed().as_secs_f64();
-    progress("encode", 1.0);
+    progress.report(Stage::Encode, 1.0);
 
     let heatmap = plan.heat.as_ref().map(|h| HeatmapReport {
         illuminant: h.name.to_string(),
@@ -227,17 +302,17 @@ pub fn process_decoded(
     });
     Ok(TextureReport {
         input: name.to_string(),
-        format: image.format,
-        bits: image.rgb.bits(),
+        format: info.format,
+        bits: info.bits,
         encoding,
-        width: image.width,
-        height: image.height,
-        pixels: image.pixels(),
-        alpha: image.alpha.is_some(),
-        distinct_colours: palette.colours.len(),
+        width: info.width,
+        height: info.height,
+        pixels: n_pixels as u64,
+        alpha: info.alpha,
+        distinct_colours: table.colours.len(),
         constrained_texels: tally.constrained,
         clamped_texels: tally.clamped,
-        outputs,
+        outputs: paths,
         heatmap,
         timings,
     })
@@ -266,21 +341,6 @@ fn layer_count(plan: &Plan) -> usize {
     plan.previews.len() + plan.heat.is_some() as usize
 }
 
-/// Shares of the encode stage's progress: the EXR's, and each PNG's.
-fn encode_shares(spectral_exr: bool, pngs: usize) -> (f64, f64) {
-    let exr_share = match (spectral_exr, pngs) {
-        (false, _) => 0.0,
-        (true, 0) => 1.0,
-        (true, _) => 0.8,
-    };
-    let png_share = if pngs == 0 {
-        0.0
-    } else {
-        (1.0 - exr_share) / pngs as f64
-    };
-    (exr_share, png_share)
-}
-
 /// The uplift stage: every distinct colour in parallel chunks, into its [`Derived`] values, its
 /// layer colours and (within the memory budget) its spectrum resampled to the output grid.
 fn uplift_colours(
@@ -288,7 +348,7 @@ fn uplift_colours(
     heat: Option<&Heat>,
     plan: &Plan,
     opts: &TextureOptions,
-    progress: Progress,
+    progress: &Monotone,
     cancel: &AtomicBool,
 ) -> Result<Uplifted, TextureError> {
     let n = source.colours.len();
@@ -299,6 +359,7 @@ fn uplift_colours(
             <= spectra_budget();
     let layers = layer_count(plan);
     let mut derived = vec![Derived::default(); n];
+    let mut rgb = vec![[0f32; 3]; n];
     let mut looks = vec![[0u8; 3]; n * layers.max(1)];
     let mut data = match (store, opts.half) {
         (true, true) => SpectraData::F16(vec![0u16; n * bands]),
@@ -307,7 +368,7 @@ fn uplift_colours(
     };
     let chunks = n.div_ceil(CHUNK);
     let done = AtomicUsize::new(0);
-    let up = sub(progress, "uplift", 0.2, 0.5);
+    let up = progress.of(Stage::Uplift);
     let rows: Vec<Rows> = match &mut data {
         SpectraData::F16(v) => v.chunks_mut(CHUNK * bands).map(Rows::F16).collect(),
         SpectraData::F32(v) => v.chunks_mut(CHUNK * bands).map(Rows::F32).collect(),
@@ -315,18 +376,19 @@ fn uplift_colours(
     };
     derived
         .par_chunks_mut(CHUNK)
+        .zip(rgb.par_chunks_mut(CHUNK))
         .zip(looks.par_chunks_mut(CHUNK * layers.max(1)))
         .zip(rows.into_par_iter())
         .enumerate()
-        .for_each(|(ci, ((der, look), mut rows))| {
+        .for_each(|(ci, (((der, lin_rgb), look), mut rows))| {
             if cancel.load(Ordering::Relaxed) {
                 return;
             }
             let mut s = [0f32; N_SAMPLES];
             let mut res: Vec<f32> = Vec::with_capacity(bands);
-            for (j, d) in der.iter_mut().enumerate() {
+            for (j, (d, out_rgb)) in der.iter_mut().zip(lin_rgb.iter_mut()).enumerate() {
                 let (hit, lin, clamped) = source.spectrum(ci * CHUNK + j, &mut s);
-                d.rgb = lin.map(|v| v as f32);
+                *out_rgb = lin.map(|v| v as f32);
                 d.flags =
                     (hit.constraint.is_some() as u8 * CONSTRAINED) | (clamped as u8 * CLAMPED);
                 let look = &mut look[j * layers..(j + 1) * layers];
@@ -346,6 +408,7 @@ fn uplift_colours(
     check_cancel(cancel)?;
     Ok(Uplifted {
         derived,
+        rgb,
         looks,
         data,
     })
@@ -387,7 +450,7 @@ impl Rows<'_> {
     }
 }
 
-/// Counts constrained and clamped texels and sums the heat map over the pixel index.
+/// Counts constrained and clamped texels and sums the heat map over (a strip of) the pixel index.
 fn tally(index: &[u32], derived: &[Derived]) -> Tally {
     index
         .par_chunks(1 << 16)
@@ -410,81 +473,7 @@ fn tally(index: &[u32], derived: &[Derived]) -> Tally {
         })
 }
 
-/// What the spectral EXR is written from: the table (or the source, per pixel) and the RGB.
-struct Spectra<'a> {
-    source: &'a Source<'a>,
-    table: &'a SpectraTable,
-    rgb: &'a [[f32; 3]],
-}
-
-/// Writes the spectral EXR to `path`, atomically.
-fn write_spectral(
-    path: &Path,
-    image: &DecodedImage,
-    palette: &Palette,
-    spectra: &Spectra,
-    opts: &TextureOptions,
-    progress: &(dyn Fn(f64) + Sync),
-    cancel: &AtomicBool,
-) -> Result<(), TextureError> {
-    let space = spectra.source.model.space();
-    let white = space.d65.white();
-    let sum = white.x + white.y + white.z;
-    let p = space.gamut.primaries();
-    let uplift = |c: u32, out: &mut [f32; N_SAMPLES]| {
-        spectra.source.spectrum(c as usize, out);
-    };
-    let input = exr_out::ExrInput {
-        width: image.width as usize,
-        height: image.height as usize,
-        index: &palette.index,
-        rgb: spectra.rgb,
-        alpha: image.alpha.as_ref(),
-        spectra: spectra.table,
-        wavelengths: &spectra.table.grid.wavelengths(),
-        half: opts.half,
-        compression: opts.compression,
-        chromaticities: [p[0], p[1], p[2], [white.x / sum, white.y / sum]],
-        uplift: &uplift,
-    };
-    write_output(path, opts.durable, |file| {
-        let mut bw = BufWriter::with_capacity(1 << 20, file);
-        exr_out::write_spectral_exr(&mut bw, &input, path, progress, cancel)?;
-        bw.flush().map_err(|e| io_error(path, e))?;
-        bw.into_inner().map_err(|e| io_error(path, e.into_error()))
-    })
-}
-
-/// Writes PNG layer `layer` of `layers` (a preview or the heat map) to `path`, atomically.
-fn write_layer(
-    path: &Path,
-    image: &DecodedImage,
-    palette: &Palette,
-    looks: &[[u8; 3]],
-    layers: usize,
-    layer: usize,
-    durable: bool,
-) -> Result<(), TextureError> {
-    let w = image.width as usize;
-    let h = image.height as usize;
-    let ch = if image.alpha.is_some() { 4 } else { 3 };
-    let mut buf = vec![0u8; w * h * ch];
-    buf.par_chunks_mut(w * ch).enumerate().for_each(|(y, row)| {
-        for (x, px) in row.chunks_exact_mut(ch).enumerate() {
-            let p = y * w + x;
-            let c = palette.index[p] as usize;
-            px[..3].copy_from_slice(&looks[c * layers + layer]);
-            if let Some(a) = &image.alpha {
-                px[3] = a.to_u8(p);
-            }
-        }
-    });
-    write_output(path, durable, |file| {
-        write_png(file, path, &buf, image.width, image.height, ch)
-    })
-}
-
-fn io_error(path: &Path, source: std::io::Error) -> TextureError {
+pub(crate) fn io_error(path: &Path, source: std::io::Error) -> TextureError {
     TextureError::Io {
         path: PathBuf::from(path),
         source,
@@ -499,32 +488,4 @@ pub fn write_output(
     write: impl FnOnce(File) -> Result<File, TextureError>,
 ) -> Result<(), TextureError> {
     write_atomic_with(dest, durable, write, io_error)
-}
-
-fn write_png(
-    file: File,
-    path: &Path,
-    buf: &[u8],
-    w: u32,
-    h: u32,
-    ch: usize,
-) -> Result<File, TextureError> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let mut bw = BufWriter::with_capacity(1 << 20, file);
-    let colour = if ch == 4 {
-        image::ExtendedColorType::Rgba8
-    } else {
-        image::ExtendedColorType::Rgb8
-    };
-    PngEncoder::new_with_quality(&mut bw, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(buf, w, h, colour)
-        .map_err(|e| match e {
-            image::ImageError::IoError(io) => io_error(path, io),
-            other => TextureError::Encode {
-                path: path.to_path_buf(),
-                message: other.to_string(),
-            },
-        })?;
-    bw.into_inner().map_err(|e| io_error(path, e.into_error()))
 }

@@ -1,0 +1,324 @@
+//! Where the pixels come from, a strip of rows at a time ([`Pixels`]): a decoded image in memory,
+//! or a PNG decoded row by row (twice: once for the distinct colours, once to encode), so that a
+//! PNG texture is never held in memory whole.
+//!
+//! Only non-interlaced PNGs stream: an Adam7 PNG delivers its rows in seven passes, so it (like
+//! JPEG, TIFF and OpenEXR, whose decoders here return whole images) is decoded whole first.
+//! Both sources deliver the same samples as [`crate::decode()`]: the PNG is read with the `png`
+//! crate's `EXPAND` transformation, as the `image` crate reads it, grey is expanded to RGB and
+//! alpha split off the same way.
+
+use crate::decode::{self, DecodedImage, InputFormat, Interleaved};
+use crate::TextureError;
+use octree::colour::Encoding;
+use std::io::Cursor;
+
+/// Samples of one or more channels, interleaved, borrowed at their stored depth.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Samples<'a> {
+    U8(&'a [u8]),
+    U16(&'a [u16]),
+    F32(&'a [f32]),
+}
+
+impl Samples<'_> {
+    /// Sample `i` as a fraction of the full scale (as [`Interleaved::unit`]).
+    #[inline]
+    pub(crate) fn unit(&self, i: usize) -> f32 {
+        match self {
+            Samples::U8(v) => v[i] as f32 / 255.0,
+            Samples::U16(v) => v[i] as f32 / 65535.0,
+            Samples::F32(v) => v[i],
+        }
+    }
+
+    /// Sample `i` rounded to 8 bits (as [`Interleaved::to_u8`]).
+    #[inline]
+    pub(crate) fn to_u8(&self, i: usize) -> u8 {
+        match self {
+            Samples::U8(v) => v[i],
+            Samples::U16(v) => ((v[i] as u32 + 128) / 257) as u8,
+            Samples::F32(v) => {
+                let x = v[i];
+                if x.is_nan() {
+                    0
+                } else {
+                    (x.clamp(0.0, 1.0) * 255.0).round() as u8
+                }
+            }
+        }
+    }
+}
+
+impl Interleaved {
+    /// Samples `from..to` borrowed.
+    pub(crate) fn slice(&self, from: usize, to: usize) -> Samples<'_> {
+        match self {
+            Interleaved::U8(v) => Samples::U8(&v[from..to]),
+            Interleaved::U16(v) => Samples::U16(&v[from..to]),
+            Interleaved::F32(v) => Samples::F32(&v[from..to]),
+        }
+    }
+}
+
+/// Rows `y0 .. y0 + rows` of an image: interleaved RGB and, when the image has it, alpha.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Strip<'a> {
+    /// First row.
+    pub y0: usize,
+    /// Number of rows.
+    pub rows: usize,
+    /// `3 · width · rows` samples.
+    pub rgb: Samples<'a>,
+    /// `width · rows` samples.
+    pub alpha: Option<Samples<'a>>,
+}
+
+/// What a source says about its image before any pixel is read.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Info {
+    pub width: u32,
+    pub height: u32,
+    pub format: InputFormat,
+    /// Bits per stored sample (8, 16 or 32).
+    pub bits: u32,
+    pub alpha: bool,
+    /// The encoding the format implies.
+    pub encoding: Encoding,
+}
+
+/// A source of pixel strips.
+pub(crate) enum Pixels<'a> {
+    /// A decoded image in memory.
+    Whole(&'a DecodedImage),
+    /// A non-interlaced PNG, decoded row by row on every pass.
+    Png {
+        bytes: &'a [u8],
+        name: &'a str,
+        info: Info,
+    },
+}
+
+impl<'a> Pixels<'a> {
+    /// A streaming source for `bytes` when it is a non-interlaced PNG the `image` crate would
+    /// decode to 8 or 16 bits per sample; `None` otherwise (decode it whole).
+    pub(crate) fn png(bytes: &'a [u8], name: &'a str) -> Option<Pixels<'a>> {
+        if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+            return None;
+        }
+        let mut d = png::Decoder::new(Cursor::new(bytes));
+        d.set_transformations(png::Transformations::EXPAND);
+        let reader = d.read_info().ok()?;
+        if reader.info().interlaced {
+            return None;
+        }
+        let (colour, depth) = reader.output_color_type();
+        let bits = match depth {
+            png::BitDepth::Eight => 8,
+            png::BitDepth::Sixteen => 16,
+            _ => return None,
+        };
+        let alpha = match colour {
+            png::ColorType::Rgb | png::ColorType::Grayscale => false,
+            png::ColorType::Rgba | png::ColorType::GrayscaleAlpha => true,
+            png::ColorType::Indexed => return None,
+        };
+        let info = Info {
+            width: reader.info().width,
+            height: reader.info().height,
+            format: InputFormat::Png,
+            bits,
+            alpha,
+            encoding: Encoding::Srgb,
+        };
+        Some(Pixels::Png { bytes, name, info })
+    }
+
+    /// The image's size, format and depth.
+    pub(crate) fn info(&self) -> Info {
+        match self {
+            Pixels::Whole(im) => Info {
+                width: im.width,
+                height: im.height,
+                format: im.format,
+                bits: im.rgb.bits(),
+                alpha: im.alpha.is_some(),
+                encoding: im.encoding,
+            },
+            Pixels::Png { info, .. } => *info,
+        }
+    }
+
+    /// Calls `f` on every strip of `rows` rows (the last one may be shorter), top to bottom.
+    pub(crate) fn for_each_strip(
+        &self,
+        rows: usize,
+        mut f: impl FnMut(Strip) -> Result<(), TextureError>,
+    ) -> Result<(), TextureError> {
+        let rows = rows.max(1);
+        match self {
+            Pixels::Whole(im) => {
+                let w = im.width as usize;
+                let h = im.height as usize;
+                let mut y0 = 0;
+                while y0 < h {
+                    let n = rows.min(h - y0);
+                    f(Strip {
+                        y0,
+                        rows: n,
+                        rgb: im.rgb.slice(3 * w * y0, 3 * w * (y0 + n)),
+                        alpha: im.alpha.as_ref().map(|a| a.slice(w * y0, w * (y0 + n))),
+                    })?;
+                    y0 += n;
+                }
+                Ok(())
+            }
+            Pixels::Png { bytes, name, info } => png_strips(bytes, name, info, rows, f),
+        }
+    }
+}
+
+/// Decodes the PNG row by row and hands out strips of `rows` rows.
+fn png_strips(
+    bytes: &[u8],
+    name: &str,
+    info: &Info,
+    rows: usize,
+    mut f: impl FnMut(Strip) -> Result<(), TextureError>,
+) -> Result<(), TextureError> {
+    let err = |e: png::DecodingError| TextureError::Decode {
+        name: name.to_string(),
+        message: e.to_string(),
+    };
+    let mut d = png::Decoder::new(Cursor::new(bytes));
+    d.set_transformations(png::Transformations::EXPAND);
+    let mut reader = d.read_info().map_err(err)?;
+    let (colour, _) = reader.output_color_type();
+    let grey = matches!(
+        colour,
+        png::ColorType::Grayscale | png::ColorType::GrayscaleAlpha
+    );
+    let w = info.width as usize;
+    let h = info.height as usize;
+    let mut line = vec![0u8; reader.output_line_size(info.width).unwrap_or(0)];
+    let cap = rows.min(h);
+    let mut rgb = Channels::new(info.bits, 3 * w * cap);
+    let mut alpha = info.alpha.then(|| Channels::new(info.bits, w * cap));
+    let mut y0 = 0;
+    while y0 < h {
+        let n = rows.min(h - y0);
+        rgb.clear();
+        if let Some(a) = alpha.as_mut() {
+            a.clear()
+        }
+        for _ in 0..n {
+            let got = decode::guarded(name, || reader.read_row(&mut line).map_err(err))?;
+            if got.is_none() {
+                return Err(TextureError::Decode {
+                    name: name.to_string(),
+                    message: "the image data ends early".into(),
+                });
+            }
+            rgb.push_row(&line, grey, alpha.as_mut());
+        }
+        if y0 + n == h {
+            // The rest of the file must be whole too, as the whole-image decoder requires.
+            decode::guarded(name, || reader.finish().map_err(err))?;
+        }
+        f(Strip {
+            y0,
+            rows: n,
+            rgb: rgb.samples(),
+            alpha: alpha.as_ref().map(Channels::samples),
+        })?;
+        y0 += n;
+    }
+    Ok(())
+}
+
+/// A strip's samples while it is being filled from decoded PNG rows.
+enum Channels {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+}
+
+impl Channels {
+    fn new(bits: u32, capacity: usize) -> Channels {
+        if bits == 16 {
+            Channels::U16(Vec::with_capacity(capacity))
+        } else {
+            Channels::U8(Vec::with_capacity(capacity))
+        }
+    }
+
+    fn clear(&mut self) {
+        match self {
+            Channels::U8(v) => v.clear(),
+            Channels::U16(v) => v.clear(),
+        }
+    }
+
+    fn samples(&self) -> Samples<'_> {
+        match self {
+            Channels::U8(v) => Samples::U8(v),
+            Channels::U16(v) => Samples::U16(v),
+        }
+    }
+
+    /// Appends one decoded row (grey or RGB, with alpha when `alpha` is given) as RGB here and
+    /// alpha there: the same split as [`crate::decode()`] makes.
+    fn push_row(&mut self, line: &[u8], grey: bool, mut alpha: Option<&mut Channels>) {
+        let colour = if grey { 1 } else { 3 };
+        let per = colour + alpha.is_some() as usize;
+        match self {
+            Channels::U8(v) => {
+                for p in line.chunks_exact(per) {
+                    if grey {
+                        v.extend_from_slice(&[p[0], p[0], p[0]]);
+                    } else {
+                        v.extend_from_slice(&p[..3]);
+                    }
+                    if let Some(Channels::U8(a)) = alpha.as_deref_mut() {
+                        a.push(p[colour]);
+                    }
+                }
+            }
+            Channels::U16(v) => {
+                let s = |p: &[u8], k: usize| u16::from_be_bytes([p[2 * k], p[2 * k + 1]]);
+                for p in line.chunks_exact(2 * per) {
+                    if grey {
+                        let g = s(p, 0);
+                        v.extend_from_slice(&[g, g, g]);
+                    } else {
+                        v.extend_from_slice(&[s(p, 0), s(p, 1), s(p, 2)]);
+                    }
+                    if let Some(Channels::U16(a)) = alpha.as_deref_mut() {
+                        a.push(s(p, colour));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The pixel source for `bytes`: with `stream`, streaming for a PNG that allows it, else the
+/// image decoded whole (into `whole`, which must outlive the source). Checks the size against
+/// `max_pixels` first.
+pub(crate) fn open<'a>(
+    bytes: &'a [u8],
+    name: &'a str,
+    max_pixels: u64,
+    stream: bool,
+    whole: &'a mut Option<DecodedImage>,
+) -> Result<Pixels<'a>, TextureError> {
+    let (_, w, h) = decode::probe(bytes, name)?;
+    decode::check_size(name, w, h, max_pixels)?;
+    if let Some(p) = stream.then(|| Pixels::png(bytes, name)).flatten() {
+        let i = p.info();
+        if i.width == w && i.height == h {
+            return Ok(p);
+        }
+    }
+    let image = whole.insert(decode::decode_limited(bytes, name, max_pixels)?);
+    Ok(Pixels::Whole(image))
+}
