@@ -39,6 +39,7 @@
 pub mod decode;
 pub mod distinct;
 mod encode;
+pub mod estimate;
 pub mod exr_out;
 pub mod options;
 pub mod pipeline;
@@ -51,6 +52,7 @@ pub use decode::{
     decode, decode_limited, probe, DecodedImage, InputFormat, Interleaved, DEFAULT_MAX_PIXELS,
 };
 pub use distinct::{Colours, Palette};
+pub use estimate::{estimate, Estimate};
 pub use exr_out::{
     band_channel_name, parse_band_channel, read_spectral_exr, ExrCompression, SpectralTexels,
 };

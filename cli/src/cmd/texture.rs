@@ -13,11 +13,12 @@ use anyhow::anyhow;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use octree::colour::Encoding;
+use octree::model::Model;
 use octree::spectrum::WavelengthGrid;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use texture::{
-    process_texture, ExrCompression, TextureError, TextureOptions, TextureReport,
+    estimate, process_texture, ExrCompression, TextureError, TextureOptions, TextureReport,
     DEFAULT_MAX_PIXELS,
 };
 
@@ -39,7 +40,10 @@ pub struct TextureArgs {
     /// Bands of the spectral EXR as start:end:step (nm, within 380–780).
     #[arg(long, default_value = "380:780:5")]
     wavelengths: String,
-    /// Store the EXR's channels as 32-bit floats instead of half floats.
+    /// Sample type of the EXR's channels: half (16-bit float, the default) or float (32-bit).
+    #[arg(long, default_value = "half")]
+    pixel_type: String,
+    /// The same as `--pixel-type float`.
     #[arg(long)]
     float: bool,
     /// Preview illuminants, comma-separated (FL11 and F11 both accepted), or `none`.
@@ -63,6 +67,14 @@ pub struct TextureArgs {
     /// Skip the fsync of each output before it is renamed into place (faster, less durable).
     #[arg(long)]
     no_sync: bool,
+    /// Rows per strip of the encode pass (rounded up to whole EXR blocks); by default about
+    /// 96 MB of EXR samples. Outputs do not depend on it.
+    #[arg(long)]
+    strip_rows: Option<usize>,
+    /// Print each output's estimated size and the estimated time (measured on a few sampled
+    /// strips), and write nothing.
+    #[arg(long)]
+    dry_run: bool,
     /// Print a JSON array of reports instead of summary lines.
     #[arg(long)]
     json: bool,
@@ -82,6 +94,16 @@ fn options(a: &TextureArgs) -> Result<TextureOptions, Failure> {
             a.compression
         ))
     })?;
+    let half = match a.pixel_type.to_ascii_lowercase().as_str() {
+        _ if a.float => false,
+        "half" | "f16" => true,
+        "float" | "f32" => false,
+        other => {
+            return Err(Failure::input(anyhow!(
+                "unknown pixel type {other:?}: use half or float"
+            )))
+        }
+    };
     let previews = if a.preview.trim().is_empty() || a.preview.eq_ignore_ascii_case("none") {
         vec![]
     } else {
@@ -90,7 +112,7 @@ fn options(a: &TextureArgs) -> Result<TextureOptions, Failure> {
     let opts = TextureOptions {
         encoding,
         wavelengths,
-        half: !a.float,
+        half,
         compression,
         previews,
         heatmap: a.heatmap.clone(),
@@ -98,6 +120,8 @@ fn options(a: &TextureArgs) -> Result<TextureOptions, Failure> {
         spectral_exr: !a.no_exr,
         max_pixels: a.max_pixels,
         durable: !a.no_sync,
+        strip_rows: a.strip_rows,
+        ..TextureOptions::default()
     };
     opts.validate().map_err(Failure::input)?;
     Ok(opts)
@@ -134,10 +158,51 @@ fn summary(r: &TextureReport) -> String {
     line + &outs.join(", ")
 }
 
+/// Megabytes with one decimal.
+fn mb(bytes: u64) -> String {
+    format!("{:.1} MB", bytes as f64 / 1e6)
+}
+
+/// `--dry-run`: the estimate of each texture, nothing written.
+fn dry_run(a: &TextureArgs, opts: &TextureOptions, model: &Model) -> Result<(), Failure> {
+    let never = AtomicBool::new(false);
+    let mut all = vec![];
+    for input in &a.inputs {
+        let name = input.display().to_string();
+        let bytes = std::fs::read(input).map_err(|e| Failure::input(anyhow!("{name}: {e}")))?;
+        let e = estimate(model, &bytes, &name, opts, &never)
+            .map_err(|e| failure(&e, anyhow!("{e}")))?;
+        if !a.json {
+            let outs: Vec<String> = e
+                .outputs
+                .iter()
+                .map(|(n, b)| format!("{} ≈ {}", a.out.join(n).display(), mb(*b)))
+                .collect();
+            say(&format!(
+                "{name}: {}×{}, would write {} in about {:.1} s (measured on {} sampled rows): {}",
+                e.width,
+                e.height,
+                mb(e.total_bytes()),
+                e.seconds,
+                e.sampled_rows,
+                outs.join(", ")
+            ))?;
+        }
+        all.push(e);
+    }
+    if a.json {
+        say(&serde_json::to_string_pretty(&all)?)?;
+    }
+    Ok(())
+}
+
 /// Runs `uplift texture`.
 pub fn run(a: TextureArgs) -> Result<(), Failure> {
     let opts = options(&a)?;
     let model = load_model(a.model.as_deref())?;
+    if a.dry_run {
+        return dry_run(&a, &opts, &model);
+    }
     let never = AtomicBool::new(false);
     let mut reports = vec![];
     let mut first_error: Option<TextureError> = None;
