@@ -1,19 +1,27 @@
-//! Texture pipeline benchmark (not a test): a 4096 × 4096 8-bit PNG with many distinct colours
-//! (a smooth gradient field plus noise) → spectral EXR + three previews with the default model.
+//! Texture pipeline benchmark (not a test): a generated 8-bit PNG (a smooth gradient field plus
+//! noise) → spectral EXR + three previews with the default model.
 //!
 //! ```text
-//! cargo run --release -p texture --example texture_bench [-- --size 4096 --noise 0.5 --compression rle
-//!     --float --heatmap FL11 --no-exr --no-durable --keep]
-//! /usr/bin/time -v target/release/examples/texture_bench      # peak RSS
+//! cargo run --release -p texture --example texture_bench -- [--size 4096] [--noise 0.5]
+//!     [--compression piz|zip|zips|rle|none] [--float] [--wavelengths 400:700:10] [--strip-rows N]
+//!     [--whole] [--heatmap FL11] [--no-exr] [--no-durable] [--dry-run] [--input FILE] [--keep]
+//! /usr/bin/time -v target/release/examples/texture_bench …      # peak RSS
 //! ```
 //!
-//! The input is generated into a temporary directory (removed afterwards unless `--keep`); the
-//! default model is loaded from (or fitted into) the cache directory first, outside the timing.
+//! `--noise 2.5` gives photographic noise (at 4096², about 6.8 M distinct colours of 16.8 M
+//! texels); the default 0.5 a gradient with light noise (1.35 M). `--whole` decodes the PNG
+//! whole instead of streaming it (the pipeline before strips). The input is generated row by row
+//! into a temporary directory (removed afterwards unless `--keep`), so that generating it does
+//! not count in the peak memory; `--input FILE` uses a file instead. The default model is loaded
+//! from (or fitted into) the cache directory first, outside the timing.
 
 use formats::defaults::{cache_dir, default_model};
+use octree::spectrum::WavelengthGrid;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use texture::{process_texture, ExrCompression, TextureOptions};
+use texture::{estimate, process_texture, ExrCompression, TextureOptions};
 
 fn main() {
     let mut size = 4096u32;
@@ -21,6 +29,8 @@ fn main() {
     let mut keep = false;
     let mut heatmap = None;
     let mut noise = 0.5f64;
+    let mut input: Option<PathBuf> = None;
+    let mut dry_run = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -31,11 +41,27 @@ fn main() {
                     .and_then(|v| ExrCompression::parse(&v))
                     .expect("--compression none|rle|zips|zip|piz")
             }
+            "--wavelengths" => {
+                opts.wavelengths = args
+                    .next()
+                    .and_then(|v| WavelengthGrid::parse(&v).ok())
+                    .expect("--wavelengths start:end:step")
+            }
+            "--strip-rows" => {
+                opts.strip_rows = Some(
+                    args.next()
+                        .and_then(|v| v.parse().ok())
+                        .expect("--strip-rows N"),
+                )
+            }
+            "--whole" => opts.stream = false,
             "--no-durable" => opts.durable = false,
             "--float" => opts.half = false,
             "--heatmap" => heatmap = args.next(),
             "--keep" => keep = true,
             "--no-exr" => opts.spectral_exr = false,
+            "--dry-run" => dry_run = true,
+            "--input" => input = args.next().map(PathBuf::from),
             "--noise" => {
                 noise = args
                     .next()
@@ -46,6 +72,7 @@ fn main() {
         }
     }
     opts.heatmap = heatmap;
+    opts.max_pixels = u32::MAX as u64;
 
     let t = Instant::now();
     let (model, path, fitted) = default_model(&cache_dir(), &|_, _, _| {}).expect("default model");
@@ -58,78 +85,72 @@ fn main() {
 
     let dir = std::env::temp_dir().join(format!("texture-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let input = dir.join("bench.png");
-    let t = Instant::now();
-    let (w, h) = (size, size);
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    for y in 0..h {
-        for x in 0..w {
-            // xorshift noise of ±7.5·noise levels on a smooth field.
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let n = |k: u32| ((state >> (8 * k)) & 15) as f64 - 7.5;
-            let (u, v) = (x as f64 / w as f64, y as f64 / h as f64);
-            let r = 255.0 * u;
-            let g = 255.0 * v;
-            let b = 127.5 + 110.0 * (6.0 * u + 4.0 * v).sin() * (3.0 * v).cos();
-            let i = ((y * w + x) * 3) as usize;
-            rgb[i] = (r + noise * n(0)).round().clamp(0.0, 255.0) as u8;
-            rgb[i + 1] = (g + noise * n(1)).round().clamp(0.0, 255.0) as u8;
-            rgb[i + 2] = (b + noise * n(2)).round().clamp(0.0, 255.0) as u8;
-        }
-    }
-    {
-        use image::ImageEncoder;
-        let f = std::io::BufWriter::new(std::fs::File::create(&input).expect("create input"));
-        image::codecs::png::PngEncoder::new(f)
-            .write_image(&rgb, w, h, image::ExtendedColorType::Rgb8)
-            .expect("encode input");
-    }
-    drop(rgb);
-    let in_bytes = std::fs::metadata(&input).map(|m| m.len()).unwrap_or(0);
-    eprintln!(
-        "input {w}×{h} PNG, {:.1} MB, generated in {:.1} s",
-        in_bytes as f64 / 1e6,
-        t.elapsed().as_secs_f64()
-    );
-
-    let out = dir.join("out");
-    let never = AtomicBool::new(false);
-    let t = Instant::now();
-    // When the spectral EXR is done (progress reaches 0.9 with the default three previews).
-    let exr_done = std::sync::Mutex::new(None);
-    let progress = |_: &str, f: f64| {
-        if let Ok(mut d) = exr_done.lock() {
-            if f >= 0.9 && d.is_none() {
-                *d = Some(t.elapsed().as_secs_f64());
-            }
+    let input = match input {
+        Some(p) => p,
+        None => {
+            let p = dir.join("bench.png");
+            let t = Instant::now();
+            generate(&p, size, noise);
+            let in_bytes = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            eprintln!(
+                "input {size}×{size} PNG (noise {noise}), {:.1} MB, generated in {:.1} s",
+                in_bytes as f64 / 1e6,
+                t.elapsed().as_secs_f64()
+            );
+            p
         }
     };
-    let report = process_texture(&model, &input, &out, &opts, &progress, &never).expect("process");
+
+    let never = AtomicBool::new(false);
+    if dry_run {
+        let bytes = std::fs::read(&input).expect("read input");
+        let t = Instant::now();
+        let e = estimate(&model, &bytes, "bench.png", &opts, &never).expect("estimate");
+        println!(
+            "dry run in {:.2} s: {}×{}, about {:.1} s, {:.1} MB in all (sampled {} rows)",
+            t.elapsed().as_secs_f64(),
+            e.width,
+            e.height,
+            e.seconds,
+            e.total_bytes() as f64 / 1e6,
+            e.sampled_rows
+        );
+        for (n, b) in &e.outputs {
+            println!("  {n} ≈ {:.1} MB", *b as f64 / 1e6);
+        }
+    }
+    let out = dir.join("out");
+    let t = Instant::now();
+    let report = process_texture(&model, &input, &out, &opts, &|_: &str, _: f64| {}, &never)
+        .expect("process");
     let total = t.elapsed().as_secs_f64();
-    let exr_at = exr_done.into_inner().ok().flatten().unwrap_or(total);
     let tm = report.timings;
     println!(
         "{}×{} px, {} distinct colours, {} constrained texels",
         report.width, report.height, report.distinct_colours, report.constrained_texels
     );
     println!(
-        "total {:.2} s: decode {:.2} s, distinct {:.2} s, uplift {:.2} s, encode {:.2} s (compression {:?}, durable {})",
-        total, tm.decode_s, tm.distinct_s, tm.uplift_s, tm.encode_s, opts.compression, opts.durable
+        "total {:.2} s: decode {:.2} s, distinct {:.2} s, uplift {:.2} s, encode {:.2} s \
+         (compression {:?}, {}, {} bands, stream {}, durable {})",
+        total,
+        tm.decode_s,
+        tm.distinct_s,
+        tm.uplift_s,
+        tm.encode_s,
+        opts.compression,
+        if opts.half { "half" } else { "float" },
+        opts.wavelengths.len(),
+        opts.stream,
+        opts.durable
     );
-    if opts.spectral_exr {
-        let encode_start = tm.decode_s + tm.distinct_s + tm.uplift_s;
-        println!(
-            "  of which spectral EXR {:.2} s, previews {:.2} s",
-            exr_at - encode_start,
-            total - exr_at
-        );
-    }
     for o in &report.outputs {
         let b = std::fs::metadata(o).map(|m| m.len()).unwrap_or(0);
-        println!("  {} {:.1} MB", o.display(), b as f64 / 1e6);
+        println!(
+            "  {} {:.1} MB, {:.2} bytes/texel",
+            o.display(),
+            b as f64 / 1e6,
+            b as f64 / report.pixels as f64
+        );
     }
     if let Some(hm) = &report.heatmap {
         println!(
@@ -137,31 +158,81 @@ fn main() {
             hm.illuminant, hm.mean, hm.max
         );
     }
-    // How closely the D65 preview reproduces the input (the model is RGB-exact where its
-    // vertex fits are): texels off by more than one 8-bit level in any channel.
     let d65 = report
         .outputs
         .iter()
         .find(|o| o.to_string_lossy().ends_with(".D65.png"));
-    if let (Some(d65), Ok(src)) = (d65, image::open(&input)) {
-        if let Ok(prev) = image::open(d65) {
-            let (a, b) = (src.to_rgb8(), prev.to_rgb8());
-            let mut off = 0usize;
-            let mut worst = 0i32;
-            for (p, q) in a.as_raw().chunks(3).zip(b.as_raw().chunks(3)) {
-                let d = (0..3)
-                    .map(|c| (p[c] as i32 - q[c] as i32).abs())
-                    .max()
-                    .unwrap_or(0);
-                worst = worst.max(d);
-                off += (d > 1) as usize;
-            }
-            println!(
-                "  D65 preview vs input: {off} texels off by more than 1 level (worst {worst})"
-            );
-        }
+    if let Some(d65) = d65 {
+        let (off, worst) = compare_rows(&input, d65);
+        println!("  D65 preview vs input: {off} texels off by more than 1 level (worst {worst})");
     }
     if !keep {
         let _ = std::fs::remove_dir_all(&dir);
+    } else {
+        eprintln!("kept {}", dir.display());
     }
+}
+
+/// Writes a `size`² 8-bit RGB PNG row by row: a smooth field (red along x, green along y, blue a
+/// product of sines) plus xorshift noise of ±7.5·`noise` levels.
+fn generate(path: &Path, size: u32, noise: f64) {
+    let f = BufWriter::new(std::fs::File::create(path).expect("create input"));
+    let mut e = png::Encoder::new(f, size, size);
+    e.set_color(png::ColorType::Rgb);
+    e.set_depth(png::BitDepth::Eight);
+    let mut w = e.write_header().expect("png header");
+    let mut sw = w.stream_writer().expect("png stream");
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut row = vec![0u8; size as usize * 3];
+    for y in 0..size {
+        for x in 0..size {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let n = |k: u32| ((state >> (8 * k)) & 15) as f64 - 7.5;
+            let (u, v) = (x as f64 / size as f64, y as f64 / size as f64);
+            let r = 255.0 * u;
+            let g = 255.0 * v;
+            let b = 127.5 + 110.0 * (6.0 * u + 4.0 * v).sin() * (3.0 * v).cos();
+            let i = x as usize * 3;
+            row[i] = (r + noise * n(0)).round().clamp(0.0, 255.0) as u8;
+            row[i + 1] = (g + noise * n(1)).round().clamp(0.0, 255.0) as u8;
+            row[i + 2] = (b + noise * n(2)).round().clamp(0.0, 255.0) as u8;
+        }
+        sw.write_all(&row).expect("png row");
+    }
+    sw.finish().expect("png end");
+    w.finish().expect("png finish");
+}
+
+/// How closely the D65 preview reproduces the input (the model is RGB-exact where its vertex
+/// fits are): texels off by more than one 8-bit level in any channel, and the worst difference.
+/// Both PNGs are read row by row.
+fn compare_rows(a: &Path, b: &Path) -> (usize, i32) {
+    let open = |p: &Path| {
+        let d = png::Decoder::new(std::io::BufReader::new(
+            std::fs::File::open(p).expect("open"),
+        ));
+        d.read_info().expect("png info")
+    };
+    let (mut ra, mut rb) = (open(a), open(b));
+    let (ca, cb) = (
+        ra.info().color_type.samples(),
+        rb.info().color_type.samples(),
+    );
+    let mut off = 0usize;
+    let mut worst = 0i32;
+    let mut la = vec![0u8; ra.output_line_size(ra.info().width).unwrap_or(0)];
+    let mut lb = vec![0u8; rb.output_line_size(rb.info().width).unwrap_or(0)];
+    while let (Ok(Some(_)), Ok(Some(_))) = (ra.read_row(&mut la), rb.read_row(&mut lb)) {
+        for (p, q) in la.chunks(ca).zip(lb.chunks(cb)) {
+            let d = (0..3)
+                .map(|c| (p[c] as i32 - q[c] as i32).abs())
+                .max()
+                .unwrap_or(0);
+            worst = worst.max(d);
+            off += (d > 1) as usize;
+        }
+    }
+    (off, worst)
 }

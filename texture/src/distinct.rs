@@ -376,38 +376,27 @@ enum Lookup {
 }
 
 impl Table {
-    /// Writes the colour index of every pixel of a strip's interleaved RGB into `out` (in
-    /// parallel). Colours missing from the table (a source that changed between passes) get 0.
+    /// Writes the colour index of every pixel of a strip's interleaved RGB into `out`, on the
+    /// calling thread. Colours missing from the table (a source that changed between passes)
+    /// get 0.
     pub(crate) fn index(&self, rgb: Samples, out: &mut [u32]) {
         match (&self.lookup, rgb) {
             (Lookup::Rank { words, rank }, Samples::U8(v)) => {
-                out.par_chunks_mut(CHUNK)
-                    .zip(v.par_chunks(3 * CHUNK))
-                    .for_each(|(o, chunk)| {
-                        for (o, p) in o.iter_mut().zip(chunk.chunks_exact(3)) {
-                            let k = key8(p);
-                            let (w, b) = (k >> 6, k & 63);
-                            *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
-                        }
-                    });
+                for (o, p) in out.iter_mut().zip(v.chunks_exact(3)) {
+                    let k = key8(p);
+                    let (w, b) = (k >> 6, k & 63);
+                    *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
+                }
             }
             (Lookup::Map(map), Samples::U16(v)) => {
-                out.par_chunks_mut(CHUNK)
-                    .zip(v.par_chunks(3 * CHUNK))
-                    .for_each(|(o, chunk)| {
-                        for (o, p) in o.iter_mut().zip(chunk.chunks_exact(3)) {
-                            *o = map.get(&key16(p)).copied().unwrap_or(0);
-                        }
-                    });
+                for (o, p) in out.iter_mut().zip(v.chunks_exact(3)) {
+                    *o = map.get(&key16(p)).copied().unwrap_or(0);
+                }
             }
             (Lookup::Map(map), Samples::F32(v)) => {
-                out.par_chunks_mut(CHUNK)
-                    .zip(v.par_chunks(3 * CHUNK))
-                    .for_each(|(o, chunk)| {
-                        for (o, p) in o.iter_mut().zip(chunk.chunks_exact(3)) {
-                            *o = map.get(&key32(p)).copied().unwrap_or(0);
-                        }
-                    });
+                for (o, p) in out.iter_mut().zip(v.chunks_exact(3)) {
+                    *o = map.get(&key32(p)).copied().unwrap_or(0);
+                }
             }
             _ => out.fill(0),
         }

@@ -27,7 +27,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
-use std::time::Instant;
 
 /// Raw bytes of spectral EXR data aimed at per strip (it sets the strip height).
 const STRIP_BUDGET: usize = 96 << 20;
@@ -79,8 +78,8 @@ pub(crate) struct Outputs<'a> {
 
 /// What the encode pass measured.
 pub(crate) struct Encoded {
-    /// Seconds spent reading strips (decoding, for a streamed source).
-    pub read_s: f64,
+    /// Seconds spent decoding strips (for a streamed source; 0 for an image in memory).
+    pub decode_s: f64,
 }
 
 /// The strip height: a multiple of the EXR's block height, near [`STRIP_BUDGET`] bytes of
@@ -121,7 +120,6 @@ pub(crate) fn encode(
     // Raised by a writer that stopped, so that the reader and the other writers stop too.
     let failed = AtomicBool::new(false);
     let stop = || failed.load(Ordering::Relaxed) || cancel.load(Ordering::Relaxed);
-    let mut read_s = 0.0;
     let mut senders: Vec<SyncSender<Arc<StripData>>> = Vec::with_capacity(writers);
     let mut receivers: Vec<Receiver<Arc<StripData>>> = Vec::with_capacity(writers);
     for _ in 0..writers {
@@ -159,7 +157,7 @@ pub(crate) fn encode(
             if stop() {
                 return Err(TextureError::Cancelled);
             }
-            let t = Instant::now();
+            // On this thread: the rayon pool is busy compressing.
             let mut index = vec![0u32; strip.rows * w];
             table.index(strip.rgb, &mut index);
             on_strip(&index);
@@ -169,7 +167,6 @@ pub(crate) fn encode(
                 index,
                 alpha: strip.alpha.map(owned),
             });
-            read_s += t.elapsed().as_secs_f64();
             for tx in &senders {
                 // A writer that went away has failed; its error is the one reported.
                 if tx.send(data.clone()).is_err() {
@@ -203,9 +200,9 @@ pub(crate) fn encode(
     if cancel.load(Ordering::Relaxed) {
         return Err(TextureError::Cancelled);
     }
-    if let Err(e) = read {
+    if let Err(e) = &read {
         if !matches!(e, TextureError::Cancelled) {
-            return Err(e);
+            return Err(read.err().unwrap_or(TextureError::Cancelled));
         }
     }
     for r in written {
@@ -218,7 +215,9 @@ pub(crate) fn encode(
     if failed.load(Ordering::Relaxed) {
         return Err(TextureError::Cancelled);
     }
-    Ok(Encoded { read_s })
+    Ok(Encoded {
+        decode_s: read.unwrap_or(0.0),
+    })
 }
 
 fn owned(s: Samples) -> Interleaved {
@@ -356,18 +355,14 @@ fn write_png(
             buf.clear();
             buf.resize(strip.rows * width * ch, 0);
             let alpha = strip.alpha.as_ref().map(|a| a.slice(0, a.len()));
-            buf.par_chunks_mut(width * ch)
-                .enumerate()
-                .for_each(|(y, row)| {
-                    for (x, px) in row.chunks_exact_mut(ch).enumerate() {
-                        let p = y * width + x;
-                        let c = strip.index[p] as usize;
-                        px[..3].copy_from_slice(&looks.looks[c * looks.layers + layer.layer]);
-                        if let Some(a) = alpha {
-                            px[3] = a.to_u8(p);
-                        }
-                    }
-                });
+            // On this thread: the rayon pool is busy compressing.
+            for (p, px) in buf.chunks_exact_mut(ch).enumerate() {
+                let c = strip.index[p] as usize;
+                px[..3].copy_from_slice(&looks.looks[c * looks.layers + layer.layer]);
+                if let Some(a) = alpha {
+                    px[3] = a.to_u8(p);
+                }
+            }
             sw.write_all(&buf).map_err(|e| io_error(path, e))?;
             rows_done += strip.rows;
         }

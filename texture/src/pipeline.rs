@@ -176,23 +176,17 @@ pub(crate) fn process_pixels(
     let t = Instant::now();
     progress.report(Stage::Distinct, 0.0);
     let mut builder = TableBuilder::default();
-    let mut add_s = 0.0;
     let rows = (DISTINCT_STRIP_PIXELS / w.max(1)).max(1);
-    pixels.for_each_strip(rows, |strip| {
+    let decode_s = pixels.for_each_strip(rows, |strip| {
         check_cancel(cancel)?;
-        let t = Instant::now();
         builder.add(strip.rgb, cancel)?;
-        add_s += t.elapsed().as_secs_f64();
-        progress.report(
-            Stage::Distinct,
-            (strip.y0 + strip.rows) as f64 / h.max(1) as f64,
-        );
+        let done = (strip.y0 + strip.rows) as f64 / h.max(1) as f64;
+        progress.report(Stage::Distinct, done);
         Ok(())
     })?;
     let table = builder.finish();
-    let pass_s = t.elapsed().as_secs_f64();
-    timings.distinct_s = add_s;
-    timings.decode_s = pass_s - add_s;
+    timings.decode_s = decode_s;
+    timings.distinct_s = t.elapsed().as_secs_f64() - decode_s;
     check_cancel(cancel)?;
 
     let t = Instant::now();
@@ -286,10 +280,8 @@ pub(crate) fn process_pixels(
         cancel,
     )?;
     // A streamed source is decoded again while encoding.
-    if matches!(pixels, Pixels::Png { .. }) {
-        timings.decode_s += encoded.read_s;
-    }
-    timings.encode_s = t.elapsed().as_secs_f64();
+    timings.decode_s += encoded.decode_s;
+    timings.encode_s = t.elapsed().as_secs_f64() - encoded.decode_s;
     progress.report(Stage::Encode, 1.0);
 
     let heatmap = plan.heat.as_ref().map(|h| HeatmapReport {

@@ -12,6 +12,7 @@ use crate::decode::{self, DecodedImage, InputFormat, Interleaved};
 use crate::TextureError;
 use octree::colour::Encoding;
 use std::io::Cursor;
+use std::time::Instant;
 
 /// Samples of one or more channels, interleaved, borrowed at their stored depth.
 #[derive(Clone, Copy, Debug)]
@@ -149,12 +150,13 @@ impl<'a> Pixels<'a> {
         }
     }
 
-    /// Calls `f` on every strip of `rows` rows (the last one may be shorter), top to bottom.
+    /// Calls `f` on every strip of `rows` rows (the last one may be shorter), top to bottom; the
+    /// seconds spent decoding (0 for an image in memory).
     pub(crate) fn for_each_strip(
         &self,
         rows: usize,
         mut f: impl FnMut(Strip) -> Result<(), TextureError>,
-    ) -> Result<(), TextureError> {
+    ) -> Result<f64, TextureError> {
         let rows = rows.max(1);
         match self {
             Pixels::Whole(im) => {
@@ -171,7 +173,7 @@ impl<'a> Pixels<'a> {
                     })?;
                     y0 += n;
                 }
-                Ok(())
+                Ok(0.0)
             }
             Pixels::Png { bytes, name, info } => png_strips(bytes, name, info, rows, f),
         }
@@ -185,7 +187,9 @@ fn png_strips(
     info: &Info,
     rows: usize,
     mut f: impl FnMut(Strip) -> Result<(), TextureError>,
-) -> Result<(), TextureError> {
+) -> Result<f64, TextureError> {
+    let t = Instant::now();
+    let mut outside = 0.0;
     let err = |e: png::DecodingError| TextureError::Decode {
         name: name.to_string(),
         message: e.to_string(),
@@ -225,15 +229,17 @@ fn png_strips(
             // The rest of the file must be whole too, as the whole-image decoder requires.
             decode::guarded(name, || reader.finish().map_err(err))?;
         }
+        let t = Instant::now();
         f(Strip {
             y0,
             rows: n,
             rgb: rgb.samples(),
             alpha: alpha.as_ref().map(Channels::samples),
         })?;
+        outside += t.elapsed().as_secs_f64();
         y0 += n;
     }
-    Ok(())
+    Ok(t.elapsed().as_secs_f64() - outside)
 }
 
 /// A strip's samples while it is being filled from decoded PNG rows.

@@ -14,6 +14,7 @@ use std::sync::OnceLock;
 mod control;
 mod inputs;
 mod outputs;
+mod strips;
 
 /// A small unconstrained model (depth 3), fitted once for all tests.
 fn model() -> &'static Model {

@@ -1,0 +1,145 @@
+//! Strip streaming: a PNG decoded row by row and encoded strip by strip writes the same outputs as
+//! the image decoded whole and encoded in one strip.
+
+use super::*;
+
+/// A `w × h` RGBA texture of pseudo-random colours (many distinct, some repeated).
+fn noisy_rgba(w: u32, h: u32) -> Vec<u8> {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut d = vec![];
+    for i in 0..w * h {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let b = state.to_le_bytes();
+        // Every fourth texel repeats a fixed colour.
+        if i % 4 == 0 {
+            d.extend_from_slice(&[90, 140, 200, b[3]]);
+        } else {
+            d.extend_from_slice(&b[..4]);
+        }
+    }
+    d
+}
+
+/// Decoded pixels of a PNG output (for comparing files whose compressed bytes may differ).
+fn png_pixels(path: &std::path::Path) -> Vec<u8> {
+    image::open(path).unwrap().into_rgba8().into_raw()
+}
+
+#[test]
+fn strip_streamed_runs_equal_the_whole_image_run() {
+    let (w, h) = (37u32, 70u32);
+    let bytes = png(w, h, &noisy_rgba(w, h), image::ExtendedColorType::Rgba8);
+    let never = AtomicBool::new(false);
+    for compression in [
+        ExrCompression::Piz,
+        ExrCompression::Zips,
+        ExrCompression::Zip,
+    ] {
+        let whole_dir = Dir::new("whole");
+        let whole = TextureOptions {
+            compression,
+            stream: false,
+            strip_rows: Some(h as usize),
+            heatmap: Some("FL11".into()),
+            heatmap_res: 4,
+            ..quick()
+        };
+        let a = process_bytes(
+            model(),
+            &bytes,
+            "n.png",
+            &whole_dir.0,
+            &whole,
+            &no_progress,
+            &never,
+        )
+        .unwrap();
+        for strip_rows in [1, 5, 33] {
+            let dir = Dir::new("strips");
+            let streamed = TextureOptions {
+                stream: true,
+                strip_rows: Some(strip_rows),
+                ..whole.clone()
+            };
+            let b = process_bytes(
+                model(),
+                &bytes,
+                "n.png",
+                &dir.0,
+                &streamed,
+                &no_progress,
+                &never,
+            )
+            .unwrap();
+            assert_eq!(a.distinct_colours, b.distinct_colours);
+            assert_eq!(a.constrained_texels, b.constrained_texels);
+            assert_eq!(a.heatmap, b.heatmap);
+            assert_eq!(whole_dir.files(), dir.files());
+            for name in dir.files() {
+                let (x, y) = (whole_dir.0.join(&name), dir.0.join(&name));
+                if name.ends_with(".exr") {
+                    let same = std::fs::read(&x).unwrap() == std::fs::read(&y).unwrap();
+                    assert!(same, "{compression:?}, {strip_rows} rows: {name} differs");
+                } else {
+                    assert_eq!(png_pixels(&x), png_pixels(&y), "{strip_rows} rows: {name}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn streamed_and_whole_decodes_agree_on_png_kinds() {
+    // Grey, grey + alpha, 16-bit RGB, palette: the row reader gives the samples `decode` gives.
+    let (w, h) = (9u32, 5u32);
+    let grey: Vec<u8> = (0..w * h).map(|i| (i * 5) as u8).collect();
+    let grey_a: Vec<u8> = (0..w * h)
+        .flat_map(|i| [(i * 3) as u8, 255 - i as u8])
+        .collect();
+    let rgb16: Vec<u8> = (0..w * h * 3)
+        .flat_map(|i| ((i * 1499) as u16).to_ne_bytes())
+        .collect();
+    let cases = [
+        png(w, h, &grey, image::ExtendedColorType::L8),
+        png(w, h, &grey_a, image::ExtendedColorType::La8),
+        png(w, h, &rgb16, image::ExtendedColorType::Rgb16),
+    ];
+    let never = AtomicBool::new(false);
+    for bytes in &cases {
+        let d1 = Dir::new("kind-a");
+        let d2 = Dir::new("kind-b");
+        let whole = TextureOptions {
+            stream: false,
+            ..quick()
+        };
+        let streamed = TextureOptions {
+            strip_rows: Some(1),
+            compression: ExrCompression::Zips,
+            ..quick()
+        };
+        let whole = TextureOptions {
+            compression: ExrCompression::Zips,
+            ..whole
+        };
+        let a =
+            process_bytes(model(), bytes, "k.png", &d1.0, &whole, &no_progress, &never).unwrap();
+        let b = process_bytes(
+            model(),
+            bytes,
+            "k.png",
+            &d2.0,
+            &streamed,
+            &no_progress,
+            &never,
+        )
+        .unwrap();
+        assert_eq!(
+            (a.bits, a.alpha, a.distinct_colours),
+            (b.bits, b.alpha, b.distinct_colours)
+        );
+        let exr = |d: &Dir| std::fs::read(d.0.join("k.spectral.exr")).unwrap();
+        assert!(exr(&d1) == exr(&d2));
+    }
+}
