@@ -15,13 +15,15 @@
 use crate::decode::Interleaved;
 use crate::distinct::Table;
 use crate::exr_out::{self, ExrSpec, StripRef};
+use crate::mip;
 use crate::pipeline::{io_error, write_output};
 use crate::strips::{Pixels, Samples, Strip};
 use crate::TextureError;
 use exr::block::chunk::Chunk;
 use exr::block::writer::ChunksWriter;
-use exr::block::BlockIndex;
+use exr::block::{BlockIndex, UncompressedBlock};
 use rayon::prelude::*;
+use std::collections::HashMap;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -76,12 +78,6 @@ pub(crate) struct Outputs<'a> {
     pub strip_rows: Option<usize>,
 }
 
-/// What the encode pass measured.
-pub(crate) struct Encoded {
-    /// Seconds spent decoding strips (for a streamed source; 0 for an image in memory).
-    pub decode_s: f64,
-}
-
 /// The strip height: a multiple of the EXR's block height, near [`STRIP_BUDGET`] bytes of
 /// samples with at least one block per core, or the one asked for (rounded up to whole blocks).
 pub(crate) fn strip_rows(outputs: &Outputs, width: usize, height: usize) -> usize {
@@ -112,7 +108,7 @@ pub(crate) fn encode(
     on_strip: &mut dyn FnMut(&[u32]),
     progress: &(dyn Fn(f64) + Sync),
     cancel: &AtomicBool,
-) -> Result<Encoded, TextureError> {
+) -> Result<(), TextureError> {
     let info = pixels.info();
     let (w, h) = (info.width as usize, info.height as usize);
     let rows = strip_rows(outputs, w, h);
@@ -215,9 +211,7 @@ pub(crate) fn encode(
     if failed.load(Ordering::Relaxed) {
         return Err(TextureError::Cancelled);
     }
-    Ok(Encoded {
-        decode_s: read.unwrap_or(0.0),
-    })
+    Ok(())
 }
 
 fn owned(s: Samples) -> Interleaved {
@@ -245,8 +239,21 @@ fn write_exr(
         headers.push(header);
         let mut ended_early = false;
         exr::block::write(&mut bw, headers, true, |meta, writer| {
-            let blocks: Vec<(usize, BlockIndex)> =
+            let all: Vec<(usize, BlockIndex)> =
                 exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
+            // Full-resolution blocks in order; the tiles of lower levels by (level, row).
+            let blocks: Vec<(usize, BlockIndex)> =
+                all.iter().filter(|b| b.1.level.x() == 0).copied().collect();
+            let mut tile_rows: HashMap<(usize, usize), Vec<(usize, BlockIndex)>> = HashMap::new();
+            for &(i, b) in all.iter().filter(|b| b.1.level.x() > 0) {
+                tile_rows
+                    .entry((b.level.x(), b.pixel_position.y()))
+                    .or_default()
+                    .push((i, b));
+            }
+            let mut chain = spec
+                .tiled
+                .then(|| mip::Chain::new(spec.width, spec.height, layout.len()));
             let mut next = 0usize;
             let mut pending: Vec<(usize, Chunk)> = vec![];
             for strip in rx.iter() {
@@ -282,6 +289,29 @@ fn write_exr(
                 written?;
                 pending = compressed?;
                 next += count;
+                if let Some(chain) = chain.as_mut() {
+                    let values = mip::strip_values(spec, &layout, strip_ref, strip.rows);
+                    chain.push::<exr::error::Error>(values, &mut |row: mip::TileRow| {
+                        let tiles = tile_rows
+                            .get(&(row.level, row.y0))
+                            .map(Vec::as_slice)
+                            .unwrap_or_default();
+                        let (nch, bps) = (layout.len(), spec.bytes_per_sample());
+                        let chunks = tiles
+                            .par_iter()
+                            .map(|&(i, index)| {
+                                let x0 = index.pixel_position.x();
+                                let data =
+                                    mip::tile_bytes(&row, x0, index.pixel_size.x(), nch, bps);
+                                UncompressedBlock { index, data }
+                                    .compress_to_chunk(&meta.headers)
+                                    .map(|c| (i, c))
+                            })
+                            .collect::<exr::error::Result<Vec<_>>>()?;
+                        pending.extend(chunks);
+                        Ok(())
+                    })?;
+                }
                 progress(end_y as f64 / height.max(1) as f64);
             }
             write_chunks(writer, pending)?;

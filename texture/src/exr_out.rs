@@ -17,11 +17,15 @@
 //! [`crate::encode`] generates and compresses the blocks of a strip in parallel and writes them in
 //! order.
 
+use crate::mip;
 use crate::strips::Samples;
 use crate::TextureError;
 use exr::block::chunk::Chunk;
 use exr::block::{BlockIndex, UncompressedBlock};
-use exr::meta::attribute::{ChannelDescription, Chromaticities, SampleType, Text};
+use exr::math::RoundingMode;
+use exr::meta::attribute::{
+    ChannelDescription, Chromaticities, LevelMode, SampleType, Text, TileDescription,
+};
 use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use exr::prelude::{f16, AttributeValue, LineOrder, Vec2};
@@ -126,6 +130,8 @@ pub(crate) struct ExrSpec<'a> {
     /// f16 (true) or f32 samples.
     pub half: bool,
     pub compression: ExrCompression,
+    /// Tiles of [`mip::TILE`]² with mip levels instead of scan lines.
+    pub tiled: bool,
     /// Chromaticities (red, green, blue, white xy) of the RGB channels.
     pub chromaticities: [[f64; 2]; 4],
     /// Computes a standard-grid spectrum for a colour when the table holds none.
@@ -153,9 +159,13 @@ impl ExrSpec<'_> {
         }
     }
 
-    /// Scan lines per compressed block of the chosen compression.
+    /// Rows per compressed block: the tile side, or the scan lines per block of the compression.
     pub(crate) fn block_lines(&self) -> usize {
-        self.compression.exr().scan_lines_per_block()
+        if self.tiled {
+            mip::TILE
+        } else {
+            self.compression.exr().scan_lines_per_block()
+        }
     }
 
     /// Channels per pixel (R, G, B, optional A, the bands).
@@ -195,12 +205,19 @@ impl ExrSpec<'_> {
                 matches!(src, Source::Alpha),
             ));
         }
+        // Tiles of every level are written as they complete, levels interleaved.
+        let (blocks, order) = if self.tiled {
+            let tiles = TileDescription {
+                tile_size: Vec2(mip::TILE, mip::TILE),
+                level_mode: LevelMode::MipMap,
+                rounding_mode: RoundingMode::Down,
+            };
+            (BlockDescription::Tiles(tiles), LineOrder::Unspecified)
+        } else {
+            (BlockDescription::ScanLines, LineOrder::Increasing)
+        };
         let mut header = Header::new(Text::from("spectral"), Vec2(self.width, self.height), list)
-            .with_encoding(
-                self.compression.exr(),
-                BlockDescription::ScanLines,
-                LineOrder::Increasing,
-            );
+            .with_encoding(self.compression.exr(), blocks, order);
         header.own_attributes.layer_name = None;
         header.own_attributes.software_name = Some(Text::from("uplift (texture)"));
         header.own_attributes.other.insert(

@@ -41,6 +41,7 @@ pub mod distinct;
 mod encode;
 pub mod estimate;
 pub mod exr_out;
+mod mip;
 pub mod options;
 pub mod pipeline;
 pub mod preview;

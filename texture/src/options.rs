@@ -26,6 +26,9 @@ pub struct TextureOptions {
     pub half: bool,
     /// Compression of the spectral EXR (lossless).
     pub compression: ExrCompression,
+    /// Write the spectral EXR as 64 × 64 tiles with mip levels (2 × 2 box averages) instead of
+    /// scan lines.
+    pub tiled: bool,
     /// Preview illuminants by name (default D65, FL11, A); empty for none.
     pub previews: Vec<String>,
     /// Illuminant of the ΔE2000 heat map against the sigmoid baseline (e.g. `Some("FL11")`).
@@ -53,6 +56,7 @@ impl Default for TextureOptions {
             wavelengths: WavelengthGrid::default(),
             half: true,
             compression: ExrCompression::default(),
+            tiled: false,
             previews: DEFAULT_PREVIEWS.iter().map(|s| s.to_string()).collect(),
             heatmap: None,
             heatmap_res: DEFAULT_HEATMAP_RES,

@@ -243,6 +243,7 @@ pub(crate) fn process_pixels(
             wavelengths: &wavelengths,
             half: opts.half,
             compression: opts.compression,
+            tiled: opts.tiled,
             chromaticities: [p[0], p[1], p[2], [white.x / sum, white.y / sum]],
             uplift: &uplift,
         };
@@ -271,7 +272,7 @@ pub(crate) fn process_pixels(
     };
     let mut tally = Tally::default();
     let mut count = |index: &[u32]| tally.add(&self::tally(index, &up.derived));
-    let encoded = encode::encode(
+    encode::encode(
         pixels,
         &table,
         &outputs,
@@ -279,9 +280,9 @@ pub(crate) fn process_pixels(
         &progress.of(Stage::Encode),
         cancel,
     )?;
-    // A streamed source is decoded again while encoding.
-    timings.decode_s += encoded.decode_s;
-    timings.encode_s = t.elapsed().as_secs_f64() - encoded.decode_s;
+    // A streamed source is decoded again while encoding, overlapped with it: that time is the
+    // encode stage's.
+    timings.encode_s = t.elapsed().as_secs_f64();
     progress.report(Stage::Encode, 1.0);
 
     let heatmap = plan.heat.as_ref().map(|h| HeatmapReport {

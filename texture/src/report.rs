@@ -10,13 +10,14 @@ use std::path::PathBuf;
 /// Wall-clock seconds per stage.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct Timings {
-    /// Reading and decoding the file.
+    /// Reading and decoding the file (for a streamed PNG: its first pass; the second runs
+    /// during encoding, overlapped with it, and counts there).
     pub decode_s: f64,
     /// Finding distinct colours and indexing pixels.
     pub distinct_s: f64,
     /// Uplifting distinct colours (and their previews, heat-map values; the sigmoid fit).
     pub uplift_s: f64,
-    /// Writing all outputs.
+    /// Writing all outputs (all at once; for a streamed PNG, with its second decoding pass).
     pub encode_s: f64,
 }
 

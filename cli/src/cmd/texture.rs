@@ -58,6 +58,10 @@ pub struct TextureArgs {
     /// Compression of the spectral EXR: piz, zip, zips, rle or none (all lossless).
     #[arg(long, default_value = "piz")]
     compression: String,
+    /// Write the spectral EXR as 64 × 64 tiles with mip levels (2 × 2 box averages of the
+    /// spectra), for renderers that want them.
+    #[arg(long)]
+    tiled: bool,
     /// Do not write the spectral EXR (previews and heat map only).
     #[arg(long)]
     no_exr: bool,
@@ -114,6 +118,7 @@ fn options(a: &TextureArgs) -> Result<TextureOptions, Failure> {
         wavelengths,
         half,
         compression,
+        tiled: a.tiled,
         previews,
         heatmap: a.heatmap.clone(),
         heatmap_res: a.heatmap_res,

@@ -223,3 +223,94 @@ fn spectra_beyond_the_memory_budget_are_computed_per_pixel_alike() {
         assert!((a - b).abs() < 1e-3);
     }
 }
+
+#[test]
+fn tiled_exr_has_mip_levels_of_box_averaged_spectra() {
+    let (w, h) = (70u32, 37u32);
+    let mut d = vec![];
+    for y in 0..h {
+        for x in 0..w {
+            d.extend_from_slice(&[(x * 3) as u8, (y * 6) as u8, ((x + y) * 2) as u8]);
+        }
+    }
+    let bytes = png(w, h, &d, image::ExtendedColorType::Rgb8);
+    let never = AtomicBool::new(false);
+    let (flat, tiled) = (Dir::new("flat"), Dir::new("tiled"));
+    let opts = TextureOptions {
+        previews: vec![],
+        ..quick()
+    };
+    let tiled_opts = TextureOptions {
+        tiled: true,
+        strip_rows: Some(1),
+        ..opts.clone()
+    };
+    process_bytes(
+        model(),
+        &bytes,
+        "t.png",
+        &flat.0,
+        &opts,
+        &no_progress,
+        &never,
+    )
+    .unwrap();
+    process_bytes(
+        model(),
+        &bytes,
+        "t.png",
+        &tiled.0,
+        &tiled_opts,
+        &no_progress,
+        &never,
+    )
+    .unwrap();
+    let path = tiled.0.join("t.spectral.exr");
+    // Full resolution: the same spectra as the scan-line file.
+    let a = read_spectral_exr(&flat.0.join("t.spectral.exr")).unwrap();
+    let b = read_spectral_exr(&path).unwrap();
+    assert_eq!(a, b);
+
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .all_resolution_levels()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(&path)
+        .unwrap();
+    let band = image
+        .layer_data
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name == Text::from("T.550,000000nm"))
+        .unwrap();
+    let levels = match &band.sample_data {
+        Levels::Mip { level_data, .. } => level_data,
+        _ => panic!("no mip levels"),
+    };
+    // 70×37 → 35×18 → 17×9 → 8×4 → 4×2 → 2×1 → 1×1.
+    assert_eq!(levels.len(), 7);
+    let at = |l: &FlatSamples, i: usize| match l {
+        FlatSamples::F16(v) => v[i].to_f32(),
+        _ => panic!("half samples"),
+    };
+    let k = a.2.iter().position(|&l| l == 550.0).unwrap();
+    let s0 = |x: usize, y: usize| a.3[y * w as usize + x][k];
+    let lw1 = 35usize;
+    for (x, y) in [(0usize, 0usize), (10, 7), (34, 17)] {
+        let mean = (s0(2 * x, 2 * y)
+            + s0(2 * x + 1, 2 * y)
+            + s0(2 * x, 2 * y + 1)
+            + s0(2 * x + 1, 2 * y + 1))
+            / 4.0;
+        let got = at(&levels[1], y * lw1 + x);
+        assert!((got - mean).abs() < 1e-3, "({x}, {y}): {got} vs {mean}");
+    }
+    // The last level is the mean of the second-to-last level's two pixels.
+    let last = at(&levels[6], 0);
+    let prev = (at(&levels[5], 0) + at(&levels[5], 1)) / 2.0;
+    assert!((last - prev).abs() < 2e-3, "{last} vs {prev}");
+}
