@@ -25,7 +25,7 @@ pub(crate) enum Samples<'a> {
 impl Samples<'_> {
     /// Sample `i` as a fraction of the full scale (as [`Interleaved::unit`]).
     #[inline]
-    pub(crate) fn unit(&self, i: usize) -> f32 {
+    pub(crate) fn unit(self, i: usize) -> f32 {
         match self {
             Samples::U8(v) => v[i] as f32 / 255.0,
             Samples::U16(v) => v[i] as f32 / 65535.0,
@@ -35,7 +35,7 @@ impl Samples<'_> {
 
     /// Sample `i` rounded to 8 bits (as [`Interleaved::to_u8`]).
     #[inline]
-    pub(crate) fn to_u8(&self, i: usize) -> u8 {
+    pub(crate) fn to_u8(self, i: usize) -> u8 {
         match self {
             Samples::U8(v) => v[i],
             Samples::U16(v) => ((v[i] as u32 + 128) / 257) as u8,

@@ -285,7 +285,7 @@ fn tiled_exr_has_mip_levels_of_box_averaged_spectra() {
         .channel_data
         .list
         .iter()
-        .find(|c| c.name == Text::from("T.550,000000nm"))
+        .find(|c| c.name.to_string() == "T.550,000000nm")
         .unwrap();
     let levels = match &band.sample_data {
         Levels::Mip { level_data, .. } => level_data,
