@@ -14,7 +14,7 @@
 //!
 //! The file is streamed block by block from the per-colour tables and each strip's per-pixel
 //! index (it is never held in memory whole: 4096² texels × 81 half-float bands alone are 2.7 GB);
-//! [`crate::encode`] generates and compresses the blocks of a strip in parallel and writes them in
+//! the encode pass generates and compresses the blocks of a strip in parallel and writes them in
 //! order.
 
 use crate::mip;

@@ -1,19 +1,24 @@
 //! Textures: RGB(A) images → spectral OpenEXR, re-lit previews and ΔE2000 heat maps.
 //!
-//! The local pipeline the `uplift texture` command runs and the service's job system calls:
+//! The local pipeline the `uplift texture` command runs and the service's job system calls. The
+//! image is handled a strip of rows at a time, so memory does not grow with the pixel count:
 //!
-//! 1. **decode** ([`decode()`]): PNG 8/16-bit, TIFF, JPEG, OpenEXR half/float (`R`, `G`, `B`,
-//!    optional `A`). The size is read from the header first and checked against
-//!    [`TextureOptions::max_pixels`] before any pixel is decoded.
-//! 2. **distinct** ([`distinct`]): the distinct colours and a per-pixel index, so that all the
-//!    colour work is in proportion to distinct colours, not pixels.
+//! 1. **decode**: the size is read from the header first and checked against
+//!    [`TextureOptions::max_pixels`] before any pixel is decoded. A non-interlaced PNG is then
+//!    decoded row by row on each pass; JPEG, TIFF, OpenEXR and interlaced PNGs are decoded whole
+//!    ([`decode()`]: PNG 8/16-bit, TIFF, JPEG, OpenEXR half/float `R`, `G`, `B`, optional `A`).
+//! 2. **distinct**: one pass over the strips builds the table of distinct colours, shared by
+//!    every strip afterwards, so that all the colour work is in proportion to distinct colours.
 //! 3. **uplift**: each distinct colour in parallel (rayon) into a compact table: its spectrum on
-//!    the output grid, its linear RGB, its preview colours and, on request, its ΔE2000 against
+//!    the output grid (within [`SPECTRA_BUDGET_BYTES`]; beyond it spectra are computed per texel
+//!    while encoding), its linear RGB, its preview colours and, on request, its ΔE2000 against
 //!    the sigmoid baseline. 8-bit sRGB texels go through [`Model::uplift_srgb8`], so texels at a
 //!    constraint's rounded RGB snap to its metameric family.
-//! 4. **encode**: the outputs, per pixel by index, each written atomically
-//!    ([`octree::atomic::write_atomic_with`]):
-//!    - `<stem>.spectral.exr`, the Fichet–Pacanowski–Wilkie layout ([`exr_out`]);
+//! 4. **encode**: a second pass over the strips writes every output at once, each atomically
+//!    ([`octree::atomic::write_atomic_with`]): the spectral EXR's blocks compressed on every core,
+//!    each PNG on its own thread:
+//!    - `<stem>.spectral.exr`, the Fichet–Pacanowski–Wilkie layout ([`exr_out`]), scan lines or,
+//!      with [`TextureOptions::tiled`], tiles with mip levels;
 //!    - `<stem>.<ILLUMINANT>.png` per preview illuminant ([`preview`]), canonical names (`F11`
 //!      for `FL11`);
 //!    - `<stem>.delta-e2000-<ILLUMINANT>.png` when a heat map is asked for.
@@ -21,11 +26,17 @@
 //! Modules:
 //! - [`options`]: [`TextureOptions`] and their check ([`TextureOptions::validate`]).
 //! - [`report`]: [`TextureReport`], [`Timings`], [`HeatmapReport`], [`TextureError`].
+//! - [`progress`]: the progress hook ([`Progress`]: [`Stage`], fractions, ETA in an [`Update`]).
 //! - [`decode`](mod@decode): image bytes → [`DecodedImage`] ([`Interleaved`] samples at their stored depth).
-//! - [`distinct`]: distinct colours ([`Colours`]) and the per-pixel index ([`Palette`]).
-//! - [`pipeline`]: [`process_decoded`], the distinct → uplift → encode stages.
-//! - [`exr_out`]: the spectral OpenEXR writer and reader.
+//! - `strips`: where strips of pixels come from (a PNG row by row, or a decoded image).
+//! - [`distinct`]: distinct colours ([`Colours`]): the shared table built strip by strip, and
+//!   the whole-image [`Palette`].
+//! - [`pipeline`]: [`process_decoded`] and the stages.
+//! - `encode`: the encode pass, every output written from each strip.
+//! - [`exr_out`]: the spectral OpenEXR layout, header and blocks, and its reader.
+//! - `mip`: the mip levels of the tiled EXR.
 //! - [`preview`]: re-lit sRGB previews and the heat-map colour scale.
+//! - [`estimate`](mod@estimate): `--dry-run`, sizes and time measured on sampled strips.
 //!
 //! Input encoding: integer samples (PNG, TIFF, JPEG) are sRGB-encoded and float samples
 //! (OpenEXR, float TIFF) linear unless [`TextureOptions::encoding`] says otherwise. Values outside
@@ -33,8 +44,8 @@
 //! [`TextureReport::clamped_texels`]: a reflectance cannot exceed 1.
 //!
 //! Alpha passes through to every output (EXR `A`, RGBA previews and heat map).
-//! [`process_texture`] and [`process_bytes`] check the cancel flag between stages and between
-//! chunks of work and return [`TextureError::Cancelled`], leaving no partial output behind.
+//! [`process_texture`] and [`process_bytes`] check the cancel flag between stages and strips and
+//! return [`TextureError::Cancelled`], leaving no partial output behind.
 
 pub mod decode;
 pub mod distinct;
@@ -87,12 +98,27 @@ pub fn process_texture(
     let t = Instant::now();
     let monotone = Monotone::new(progress);
     monotone.report(Stage::Decode, 0.0);
+    let name = input.display().to_string();
+    // A PNG streams from the file, never read whole.
+    if opts.stream {
+        if let Some(pixels) = strips::open_png_file(input, &name, opts.max_pixels)? {
+            let header_s = t.elapsed().as_secs_f64();
+            let stem = input
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let mut r = pipeline::process_pixels(
+                model, &pixels, &name, &stem, out_dir, opts, &monotone, cancel,
+            )?;
+            r.timings.decode_s += header_s;
+            return Ok(r);
+        }
+    }
     let bytes = std::fs::read(input).map_err(|e| TextureError::Io {
         path: input.to_path_buf(),
         source: e,
     })?;
     let read_s = t.elapsed().as_secs_f64();
-    let name = input.display().to_string();
     let mut r = run_bytes(model, &bytes, &name, out_dir, opts, &monotone, cancel)?;
     r.timings.decode_s += read_s;
     Ok(r)

@@ -11,7 +11,9 @@
 use crate::decode::{self, DecodedImage, InputFormat, Interleaved};
 use crate::TextureError;
 use octree::colour::Encoding;
-use std::io::Cursor;
+use std::fs::File;
+use std::io::{BufRead, BufReader, Cursor, Seek};
+use std::path::Path;
 use std::time::Instant;
 
 /// Samples of one or more channels, interleaved, borrowed at their stored depth.
@@ -88,51 +90,36 @@ pub(crate) struct Info {
     pub encoding: Encoding,
 }
 
+/// Where a streamed PNG's bytes are.
+#[derive(Clone, Copy)]
+pub(crate) enum PngInput<'a> {
+    /// In memory (an upload).
+    Bytes(&'a [u8]),
+    /// In a file, opened again for every pass (so that it is never read into memory whole).
+    File(&'a Path),
+}
+
 /// A source of pixel strips.
 pub(crate) enum Pixels<'a> {
     /// A decoded image in memory.
     Whole(&'a DecodedImage),
     /// A non-interlaced PNG, decoded row by row on every pass.
     Png {
-        bytes: &'a [u8],
+        input: PngInput<'a>,
         name: &'a str,
         info: Info,
     },
 }
 
 impl<'a> Pixels<'a> {
-    /// A streaming source for `bytes` when it is a non-interlaced PNG the `image` crate would
-    /// decode to 8 or 16 bits per sample; `None` otherwise (decode it whole).
-    pub(crate) fn png(bytes: &'a [u8], name: &'a str) -> Option<Pixels<'a>> {
-        if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
-            return None;
-        }
-        let mut d = png::Decoder::new(Cursor::new(bytes));
-        d.set_transformations(png::Transformations::EXPAND);
-        let reader = d.read_info().ok()?;
-        if reader.info().interlaced {
-            return None;
-        }
-        let (colour, depth) = reader.output_color_type();
-        let bits = match depth {
-            png::BitDepth::Eight => 8,
-            png::BitDepth::Sixteen => 16,
-            _ => return None,
+    /// A streaming source when `input` is a non-interlaced PNG the `image` crate would decode to
+    /// 8 or 16 bits per sample; `None` otherwise (decode it whole). Reads the header only.
+    pub(crate) fn png(input: PngInput<'a>, name: &'a str) -> Option<Pixels<'a>> {
+        let info = match input {
+            PngInput::Bytes(b) => png_info(Cursor::new(b))?,
+            PngInput::File(p) => png_info(BufReader::new(File::open(p).ok()?))?,
         };
-        let alpha = match colour {
-            png::ColorType::Rgb | png::ColorType::Grayscale => false,
-            png::ColorType::Rgba | png::ColorType::GrayscaleAlpha => true,
-            png::ColorType::Indexed => return None,
-        };
-        let info = Info {
-            width: reader.info().width,
-            height: reader.info().height,
-            format: InputFormat::Png,
-            bits,
-            alpha,
-            encoding: Encoding::Srgb,
-        };
-        Some(Pixels::Png { bytes, name, info })
+        Some(Pixels::Png { input, name, info })
     }
 
     /// The image's size, format and depth.
@@ -175,14 +162,59 @@ impl<'a> Pixels<'a> {
                 }
                 Ok(0.0)
             }
-            Pixels::Png { bytes, name, info } => png_strips(bytes, name, info, rows, f),
+            Pixels::Png { input, name, info } => match input {
+                PngInput::Bytes(b) => png_strips(Cursor::new(*b), name, info, rows, f),
+                PngInput::File(p) => {
+                    let file = File::open(p).map_err(|e| TextureError::Io {
+                        path: p.to_path_buf(),
+                        source: e,
+                    })?;
+                    png_strips(BufReader::with_capacity(1 << 20, file), name, info, rows, f)
+                }
+            },
         }
     }
 }
 
+/// The size and depth of a PNG that can stream (non-interlaced, 8 or 16 bits after `EXPAND`).
+fn png_info<R: BufRead + Seek>(r: R) -> Option<Info> {
+    let mut head = [0u8; 8];
+    let mut r = r;
+    r.read_exact(&mut head).ok()?;
+    if &head != b"\x89PNG\r\n\x1a\n" {
+        return None;
+    }
+    r.rewind().ok()?;
+    let mut d = png::Decoder::new(r);
+    d.set_transformations(png::Transformations::EXPAND);
+    let reader = d.read_info().ok()?;
+    if reader.info().interlaced {
+        return None;
+    }
+    let (colour, depth) = reader.output_color_type();
+    let bits = match depth {
+        png::BitDepth::Eight => 8,
+        png::BitDepth::Sixteen => 16,
+        _ => return None,
+    };
+    let alpha = match colour {
+        png::ColorType::Rgb | png::ColorType::Grayscale => false,
+        png::ColorType::Rgba | png::ColorType::GrayscaleAlpha => true,
+        png::ColorType::Indexed => return None,
+    };
+    Some(Info {
+        width: reader.info().width,
+        height: reader.info().height,
+        format: InputFormat::Png,
+        bits,
+        alpha,
+        encoding: Encoding::Srgb,
+    })
+}
+
 /// Decodes the PNG row by row and hands out strips of `rows` rows.
-fn png_strips(
-    bytes: &[u8],
+fn png_strips<R: BufRead + Seek>(
+    source: R,
     name: &str,
     info: &Info,
     rows: usize,
@@ -194,9 +226,9 @@ fn png_strips(
         name: name.to_string(),
         message: e.to_string(),
     };
-    let mut d = png::Decoder::new(Cursor::new(bytes));
+    let mut d = png::Decoder::new(source);
     d.set_transformations(png::Transformations::EXPAND);
-    let mut reader = d.read_info().map_err(err)?;
+    let mut reader = decode::guarded(name, || d.read_info().map_err(err))?;
     let (colour, _) = reader.output_color_type();
     let grey = matches!(
         colour,
@@ -319,7 +351,10 @@ pub(crate) fn open<'a>(
 ) -> Result<Pixels<'a>, TextureError> {
     let (_, w, h) = decode::probe(bytes, name)?;
     decode::check_size(name, w, h, max_pixels)?;
-    if let Some(p) = stream.then(|| Pixels::png(bytes, name)).flatten() {
+    if let Some(p) = stream
+        .then(|| Pixels::png(PngInput::Bytes(bytes), name))
+        .flatten()
+    {
         let i = p.info();
         if i.width == w && i.height == h {
             return Ok(p);
@@ -327,4 +362,21 @@ pub(crate) fn open<'a>(
     }
     let image = whole.insert(decode::decode_limited(bytes, name, max_pixels)?);
     Ok(Pixels::Whole(image))
+}
+
+/// A streaming source for the PNG file `path` (checked against `max_pixels`), or `None` when the
+/// file is not a PNG that can stream.
+pub(crate) fn open_png_file<'a>(
+    path: &'a Path,
+    name: &'a str,
+    max_pixels: u64,
+) -> Result<Option<Pixels<'a>>, TextureError> {
+    match Pixels::png(PngInput::File(path), name) {
+        Some(p) => {
+            let i = p.info();
+            decode::check_size(name, i.width, i.height, max_pixels)?;
+            Ok(Some(p))
+        }
+        None => Ok(None),
+    }
 }

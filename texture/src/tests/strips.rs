@@ -143,3 +143,27 @@ fn streamed_and_whole_decodes_agree_on_png_kinds() {
         assert!(exr(&d1) == exr(&d2));
     }
 }
+
+#[test]
+fn a_png_file_streams_alike_and_a_truncated_one_fails_cleanly() {
+    let (w, h) = (40u32, 33u32);
+    let bytes = png(w, h, &noisy_rgba(w, h), image::ExtendedColorType::Rgba8);
+    let dir = Dir::new("file");
+    let input = dir.0.join("f.png");
+    std::fs::write(&input, &bytes).unwrap();
+    let never = AtomicBool::new(false);
+    let (a, b) = (dir.0.join("a"), dir.0.join("b"));
+    process_texture(model(), &input, &a, &quick(), &no_progress, &never).unwrap();
+    process_bytes(model(), &bytes, "f.png", &b, &quick(), &no_progress, &never).unwrap();
+    let exr = |d: &std::path::Path| std::fs::read(d.join("f.spectral.exr")).unwrap();
+    assert!(exr(&a) == exr(&b));
+    for cut in [60, bytes.len() / 2, bytes.len() - 5] {
+        std::fs::write(&input, &bytes[..cut]).unwrap();
+        let out = dir.0.join(format!("cut{cut}"));
+        let e = process_texture(model(), &input, &out, &quick(), &no_progress, &never)
+            .expect_err("truncated");
+        assert!(e.is_input_error(), "{cut}: {e}");
+        let left = std::fs::read_dir(&out).map(|d| d.count()).unwrap_or(0);
+        assert_eq!(left, 0, "{cut}: outputs left behind");
+    }
+}
