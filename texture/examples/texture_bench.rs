@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release -p texture --example texture_bench -- [--size 4096] [--noise 0.5]
 //!     [--compression piz|zip|zips|rle|none] [--float] [--wavelengths 400:700:10] [--strip-rows N]
-//!     [--whole] [--heatmap FL11] [--no-exr] [--no-durable] [--dry-run] [--input FILE] [--keep]
+//!     [--whole] [--tiled] [--heatmap FL11] [--no-exr] [--no-durable] [--dry-run] [--input FILE] [--keep]
 //! /usr/bin/time -v target/release/examples/texture_bench …      # peak RSS
 //! ```
 //!
@@ -55,6 +55,7 @@ fn main() {
                 )
             }
             "--whole" => opts.stream = false,
+            "--tiled" => opts.tiled = true,
             "--no-durable" => opts.durable = false,
             "--float" => opts.half = false,
             "--heatmap" => heatmap = args.next(),

@@ -287,31 +287,20 @@ fn write_exr(
                     },
                 );
                 written?;
-                pending = compressed?;
+                let full_res = compressed?;
                 next += count;
-                if let Some(chain) = chain.as_mut() {
-                    let values = mip::strip_values(spec, &layout, strip_ref, strip.rows);
-                    chain.push::<exr::error::Error>(values, &mut |row: mip::TileRow| {
-                        let tiles = tile_rows
-                            .get(&(row.level, row.y0))
-                            .map(Vec::as_slice)
-                            .unwrap_or_default();
-                        let (nch, bps) = (layout.len(), spec.bytes_per_sample());
-                        let chunks = tiles
-                            .par_iter()
-                            .map(|&(i, index)| {
-                                let x0 = index.pixel_position.x();
-                                let data =
-                                    mip::tile_bytes(&row, x0, index.pixel_size.x(), nch, bps);
-                                UncompressedBlock { index, data }
-                                    .compress_to_chunk(&meta.headers)
-                                    .map(|c| (i, c))
-                            })
-                            .collect::<exr::error::Result<Vec<_>>>()?;
-                        pending.extend(chunks);
-                        Ok(())
-                    })?;
-                }
+                pending = match chain.as_mut() {
+                    None => full_res,
+                    Some(chain) => {
+                        let mip = MipTiles {
+                            spec,
+                            layout: &layout,
+                            tile_rows: &tile_rows,
+                            headers: &meta.headers,
+                        };
+                        mip.interleave(chain, &strip, group, full_res)?
+                    }
+                };
                 progress(end_y as f64 / height.max(1) as f64);
             }
             write_chunks(writer, pending)?;
@@ -332,6 +321,72 @@ fn write_exr(
         drop(bw);
         Ok(file)
     })
+}
+
+/// What the mip levels of a tiled EXR are made from.
+struct MipTiles<'a> {
+    spec: &'a ExrSpec<'a>,
+    layout: &'a [exr_out::Source],
+    /// The tiles of each lower level's tile row, by (level, first row).
+    tile_rows: &'a HashMap<(usize, usize), Vec<(usize, BlockIndex)>>,
+    headers: &'a [exr::meta::header::Header],
+}
+
+impl MipTiles<'_> {
+    /// Feeds a strip to the chain of levels a tile row at a time (bounded memory) and returns
+    /// the chunks to write: each full-resolution tile row followed by the lower-level tiles it
+    /// completed. That order does not depend on the strip height, so neither does the file.
+    fn interleave(
+        &self,
+        chain: &mut mip::Chain,
+        strip: &StripData,
+        group: &[(usize, BlockIndex)],
+        full_res: Vec<(usize, Chunk)>,
+    ) -> exr::error::Result<Vec<(usize, Chunk)>> {
+        let w = self.spec.width;
+        let (nch, bps) = (self.layout.len(), self.spec.bytes_per_sample());
+        let strip_ref = strip.strip_ref();
+        let mut out = Vec::with_capacity(full_res.len());
+        let mut full = group.iter().zip(full_res).peekable();
+        for r0 in (0..strip.rows).step_by(mip::TILE) {
+            let r1 = (r0 + mip::TILE).min(strip.rows);
+            while let Some(((_, b), _)) = full.peek() {
+                if b.pixel_position.y() >= strip.y0 + r1 {
+                    break;
+                }
+                if let Some((_, c)) = full.next() {
+                    out.push(c);
+                }
+            }
+            let part = StripRef {
+                y0: strip.y0 + r0,
+                index: &strip.index[r0 * w..r1 * w],
+                alpha: strip_ref.alpha.map(|a| a.sub(r0 * w, r1 * w)),
+            };
+            let values = mip::strip_values(self.spec, self.layout, part, r1 - r0);
+            chain.push::<exr::error::Error>(values, &mut |row: mip::TileRow| {
+                let tiles = self
+                    .tile_rows
+                    .get(&(row.level, row.y0))
+                    .map(Vec::as_slice)
+                    .unwrap_or_default();
+                let chunks = tiles
+                    .par_iter()
+                    .map(|&(i, index)| {
+                        let x0 = index.pixel_position.x();
+                        let data = mip::tile_bytes(&row, x0, index.pixel_size.x(), nch, bps);
+                        UncompressedBlock { index, data }
+                            .compress_to_chunk(self.headers)
+                            .map(|c| (i, c))
+                    })
+                    .collect::<exr::error::Result<Vec<_>>>()?;
+                out.extend(chunks);
+                Ok(())
+            })?;
+        }
+        out.extend(full.map(|(_, c)| c));
+        Ok(out)
+    }
 }
 
 fn write_chunks(

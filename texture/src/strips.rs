@@ -24,7 +24,16 @@ pub(crate) enum Samples<'a> {
     F32(&'a [f32]),
 }
 
-impl Samples<'_> {
+impl<'a> Samples<'a> {
+    /// Samples `from..to`.
+    pub(crate) fn sub(self, from: usize, to: usize) -> Samples<'a> {
+        match self {
+            Samples::U8(v) => Samples::U8(&v[from..to]),
+            Samples::U16(v) => Samples::U16(&v[from..to]),
+            Samples::F32(v) => Samples::F32(&v[from..to]),
+        }
+    }
+
     /// Sample `i` as a fraction of the full scale (as [`Interleaved::unit`]).
     #[inline]
     pub(crate) fn unit(self, i: usize) -> f32 {

@@ -167,3 +167,34 @@ fn a_png_file_streams_alike_and_a_truncated_one_fails_cleanly() {
         assert_eq!(left, 0, "{cut}: outputs left behind");
     }
 }
+
+#[test]
+fn tiled_files_do_not_depend_on_the_strip_height() {
+    let (w, h) = (50u32, 150u32);
+    let bytes = png(w, h, &noisy_rgba(w, h), image::ExtendedColorType::Rgba8);
+    let never = AtomicBool::new(false);
+    let run = |strip_rows: Option<usize>, stream: bool| {
+        let dir = Dir::new("tiled-strips");
+        let opts = TextureOptions {
+            tiled: true,
+            strip_rows,
+            stream,
+            previews: vec![],
+            ..quick()
+        };
+        process_bytes(
+            model(),
+            &bytes,
+            "m.png",
+            &dir.0,
+            &opts,
+            &no_progress,
+            &never,
+        )
+        .unwrap();
+        std::fs::read(dir.0.join("m.spectral.exr")).unwrap()
+    };
+    let whole = run(Some(h as usize), false);
+    assert!(whole == run(Some(1), true));
+    assert!(whole == run(Some(130), true));
+}
