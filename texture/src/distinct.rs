@@ -5,6 +5,10 @@
 //! colours present, a prefix count over the bitmap words gives each colour its rank (so the
 //! palette comes out sorted by `r·2^16 + g·2^8 + b`), and a second parallel pass writes each
 //! pixel's rank. 16-bit and float RGB are deduplicated by exact value with a hash map.
+//!
+//! The pipeline builds the same table strip by strip (`TableBuilder`) and indexes each strip's
+//! pixels when it needs them (`Table::index`), so that no per-pixel index of the whole image is
+//! held; [`distinct`] does both at once for an image in memory.
 
 use crate::decode::Interleaved;
 use crate::strips::Samples;
