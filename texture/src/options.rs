@@ -26,6 +26,9 @@ pub struct TextureOptions {
     pub half: bool,
     /// Compression of the spectral EXR (lossless).
     pub compression: ExrCompression,
+    /// Write the spectral EXR as 64 × 64 tiles with mip levels (2 × 2 box averages) instead of
+    /// scan lines.
+    pub tiled: bool,
     /// Preview illuminants by name (default D65, FL11, A); empty for none.
     pub previews: Vec<String>,
     /// Illuminant of the ΔE2000 heat map against the sigmoid baseline (e.g. `Some("FL11")`).
@@ -38,6 +41,12 @@ pub struct TextureOptions {
     pub max_pixels: u64,
     /// Flush every output to disk (`fsync`) before renaming it into place.
     pub durable: bool,
+    /// Rows per strip of the encode pass (rounded up to whole EXR blocks); `None` chooses about
+    /// 96 MB of EXR samples per strip. Outputs do not depend on it.
+    pub strip_rows: Option<usize>,
+    /// Decode a PNG row by row (twice) instead of whole, so that memory does not grow with its
+    /// size (default); outputs do not depend on it.
+    pub stream: bool,
 }
 
 impl Default for TextureOptions {
@@ -47,12 +56,15 @@ impl Default for TextureOptions {
             wavelengths: WavelengthGrid::default(),
             half: true,
             compression: ExrCompression::default(),
+            tiled: false,
             previews: DEFAULT_PREVIEWS.iter().map(|s| s.to_string()).collect(),
             heatmap: None,
             heatmap_res: DEFAULT_HEATMAP_RES,
             spectral_exr: true,
             max_pixels: DEFAULT_MAX_PIXELS,
             durable: true,
+            strip_rows: None,
+            stream: true,
         }
     }
 }
