@@ -39,6 +39,7 @@ def service(tmp_path_factory):
         proc.kill()
         pytest.fail(f"server did not start: {line!r}")
     url = "http://" + line.removeprefix("listening on ")
+    uplift.Client(url, token="s3cret").wait_ready(60)
     yield url, model
     proc.kill()
     proc.wait()
@@ -48,6 +49,7 @@ def test_uplift_is_the_local_models(service):
     url, model = service
     client = uplift.Client(url, token="s3cret")
     assert client.health()["status"] == "ok"
+    assert client.wait_ready(1)["models"] == ["tcs"]
     ids = [m["id"] for m in client.models()]
     assert ids == ["tcs"]
     rgb = np.random.default_rng(7).random((2, 3, 3))

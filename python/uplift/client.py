@@ -11,6 +11,7 @@ are not 2xx, `OSError` (`urllib.error.URLError`) when the service cannot be reac
 from __future__ import annotations
 
 import json
+import time
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -64,6 +65,20 @@ class Client:
     def health(self) -> Dict[str, Any]:
         """`GET /healthz`."""
         return self._request("GET", "/healthz")
+
+    def wait_ready(self, timeout: float = 60.0) -> Dict[str, Any]:
+        """Polls `GET /readyz` until the service has loaded its models (it answers 503 while
+        they load); `TimeoutError` after `timeout` seconds."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return self._request("GET", "/readyz")
+            except ServiceError as e:
+                if e.status != 503 or time.monotonic() > deadline:
+                    if e.status == 503:
+                        raise TimeoutError(f"{self.url} not ready after {timeout} s: {e}") from e
+                    raise
+            time.sleep(0.1)
 
     def models(self) -> List[Dict[str, Any]]:
         """The served models (`GET /v1/models`), each as the service describes it."""
