@@ -83,11 +83,15 @@ pub fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::OpenApi)
         .merge(http::uplift::router())
         .route_layer(limits)
         .layer(DefaultBodyLimit::disable());
-    OpenApiRouter::with_openapi(ApiDoc::openapi())
+    let all = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(http::health::router())
-        .merge(v1)
-        .merge(http::jobs::router(state.limits.max_upload_bytes))
-        .split_for_parts()
+        .merge(v1);
+    // The job routes exist (and are documented) only where the job API runs.
+    let all = match &state.jobs {
+        Some(_) => all.merge(http::jobs::router(state.limits.max_upload_bytes)),
+        None => all,
+    };
+    all.split_for_parts()
 }
 
 /// The service: the routers with every layer (request id → problem bodies → metrics → panic

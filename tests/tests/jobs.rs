@@ -436,7 +436,12 @@ fn the_job_api_is_off_without_jobs() {
     // A query replica: no --jobs, so no job store, and /v1/jobs says how to turn it on.
     let s = Server::tiny(&[]);
     let r = upload(&s, "/v1/jobs?model=tiny", &png(4, 4, false));
-    let detail = r.problem(503, "not-ready");
+    let detail = r.problem(404, "not-found");
     assert!(detail.contains("--jobs"), "{detail}");
+    let detail = s.get("/v1/jobs/0123").problem(404, "not-found");
+    assert!(detail.contains("job API is off"), "{detail}");
+    // Not served, so not documented either.
+    let doc = s.get("/openapi.json").json();
+    assert!(doc["paths"].get("/v1/jobs").is_none(), "{}", doc["paths"]);
     assert!(!s.log().contains("jobs enabled"), "{}", s.log());
 }

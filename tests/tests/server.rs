@@ -374,8 +374,9 @@ fn openapi_document(s: &Server) {
             "{method} {path} missing from the document"
         );
     }
-    // 7 above plus /v1/jobs, /v1/jobs/{id}, /v1/jobs/{id}/artifacts/{name} (tests/jobs.rs).
-    assert_eq!(paths.len(), 10);
+    // The 7 paths above; the job paths are served and documented only with --jobs
+    // (tests/openapi_contract.rs reads them from such a server).
+    assert_eq!(paths.len(), 7, "{:?}", paths.keys().collect::<Vec<_>>());
     let post = &paths["/v1/models/{id}/uplift"]["post"];
     for code in [
         "200", "400", "401", "404", "406", "413", "415", "422", "503",

@@ -29,12 +29,10 @@ pub fn router(max_upload_bytes: usize) -> OpenApiRouter<AppState> {
         .layer(DefaultBodyLimit::max(max_upload_bytes))
 }
 
+/// The job service (its routes are mounted only with `--jobs`, so it is there).
 fn jobs_of(st: &AppState) -> Result<&Arc<TextureJobs>, Problem> {
     st.jobs.as_ref().ok_or_else(|| {
-        Problem::new(
-            Kind::NotReady,
-            "the job API is off on this server (it runs with --jobs / UPLIFT_JOBS=true on the job service only)",
-        )
+        Problem::new(Kind::Internal, "job route mounted without the job API")
     })
 }
 
@@ -219,7 +217,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 413, description = "Upload larger than --max-upload-bytes (`body-too-large`)", body = ProblemBody, content_type = "application/problem+json"),
         (status = 422, description = "A parameter value is wrong (`invalid-value`), or the body is empty", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "The job API is off on this server (no `--jobs`), too many uploads at once (`overloaded`, --max-concurrent-uploads) or the upload was too slow (`timeout`, --upload-timeout-ms)", body = ProblemBody, content_type = "application/problem+json"),
+        (status = 503, description = "Too many uploads at once (`overloaded`, --max-concurrent-uploads) or the upload was too slow (`timeout`, --upload-timeout-ms)", body = ProblemBody, content_type = "application/problem+json"),
     ))]
 pub async fn submit(
     State(st): State<AppState>,

@@ -65,14 +65,18 @@ pub async fn refuse_content_encoding(
     }
 }
 
-/// Unknown route.
+/// Unknown route (the job routes, too, on a server without `--jobs`: they are not mounted,
+/// and not in its OpenAPI document).
 pub async fn not_found(req: axum::extract::Request) -> Problem {
+    let path = req.uri().path();
+    if path == "/v1/jobs" || path.starts_with("/v1/jobs/") {
+        return Problem::new(
+            Kind::NotFound,
+            "the job API is off on this server (it runs with --jobs / UPLIFT_JOBS=true on the job service only)",
+        );
+    }
     Problem::new(
         Kind::NotFound,
-        format!(
-            "no route {} {}; see /openapi.json",
-            req.method(),
-            req.uri().path()
-        ),
+        format!("no route {} {path}; see /openapi.json", req.method()),
     )
 }
