@@ -31,9 +31,9 @@ pub fn router(max_upload_bytes: usize) -> OpenApiRouter<AppState> {
 
 /// The job service (its routes are mounted only with `--jobs`, so it is there).
 fn jobs_of(st: &AppState) -> Result<&Arc<TextureJobs>, Problem> {
-    st.jobs.as_ref().ok_or_else(|| {
-        Problem::new(Kind::Internal, "job route mounted without the job API")
-    })
+    st.jobs
+        .as_ref()
+        .ok_or_else(|| Problem::new(Kind::Internal, "job route mounted without the job API"))
 }
 
 fn db_error(e: StoreError) -> Problem {
