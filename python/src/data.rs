@@ -39,7 +39,8 @@ fn shaped<'py>(
     PyArray1::from_vec(py, values).reshape(shape)
 }
 
-fn gamut_of(name: &str) -> PyResult<Gamut> {
+/// A gamut by name; `ValueError` listing the names otherwise.
+pub fn gamut_of(name: &str) -> PyResult<Gamut> {
     Gamut::parse(name).ok_or_else(|| {
         PyValueError::new_err(format!("unknown gamut {name:?}: use {}", Gamut::NAMES))
     })

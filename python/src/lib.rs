@@ -5,7 +5,7 @@
 
 use numpy::ndarray::ArrayViewD;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use octree::colour::{Gamut, RgbError};
+use octree::colour::RgbError;
 use octree::model::{FitConfig, Lookup, ModelError, QueryError, RgbInput};
 use octree::spectrum::{wavelength, N_SAMPLES};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
@@ -452,7 +452,7 @@ impl Model {
 }
 
 /// Fits a model to built-in atlases (`munsell`, `tcs`, `ces`) and constraint files (CSV, ART,
-/// CxF3) in a gamut (`srgb`, `p3`, `rec2020`). Base depth as `uplift fit --depth`.
+/// CxF3) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`, `aces2065-1` or an OCIO name). Base depth as `uplift fit --depth`.
 #[pyfunction]
 #[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5))]
 fn fit(
@@ -462,9 +462,7 @@ fn fit(
     gamut: &str,
     depth: u32,
 ) -> PyResult<Model> {
-    let gamut = Gamut::parse(gamut).ok_or_else(|| {
-        PyValueError::new_err(format!("unknown gamut {gamut:?}: use {}", Gamut::NAMES))
-    })?;
+    let gamut = data::gamut_of(gamut)?;
     let mut sets = vec![];
     for a in &atlas {
         sets.push(formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);

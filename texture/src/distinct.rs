@@ -148,19 +148,7 @@ fn distinct_u8(
     }
     progress(0.4);
     let words: Vec<u64> = bitmap.into_iter().map(AtomicU64::into_inner).collect();
-    let mut rank = Vec::with_capacity(WORDS);
-    let mut colours = Vec::new();
-    let mut total = 0u32;
-    for (w, &bits) in words.iter().enumerate() {
-        rank.push(total);
-        total += bits.count_ones();
-        let mut b = bits;
-        while b != 0 {
-            let k = (w << 6) | b.trailing_zeros() as usize;
-            colours.push([(k >> 16) as u8, (k >> 8) as u8, k as u8]);
-            b &= b - 1;
-        }
-    }
+    let (rank, colours) = ranked_colours(&words);
     progress(0.5);
     let mut index = vec![0u32; n];
     index
@@ -335,19 +323,7 @@ impl TableBuilder {
             },
             TableBuilder::U8(bitmap) => {
                 let words: Vec<u64> = bitmap.into_iter().map(AtomicU64::into_inner).collect();
-                let mut rank = Vec::with_capacity(WORDS);
-                let mut colours = Vec::new();
-                let mut total = 0u32;
-                for (w, &bits) in words.iter().enumerate() {
-                    rank.push(total);
-                    total += bits.count_ones();
-                    let mut b = bits;
-                    while b != 0 {
-                        let k = (w << 6) | b.trailing_zeros() as usize;
-                        colours.push([(k >> 16) as u8, (k >> 8) as u8, k as u8]);
-                        b &= b - 1;
-                    }
-                }
+                let (rank, colours) = ranked_colours(&words);
                 Table {
                     colours: Colours::U8(colours),
                     lookup: Lookup::Rank { words, rank },
@@ -405,4 +381,23 @@ impl Table {
             _ => out.fill(0),
         }
     }
+}
+
+/// The set bits of a 2²⁴-bit colour bitmap as colours in ascending order, and per 64-bit word
+/// the count of colours before it (the rank that turns a colour into its table index).
+fn ranked_colours(words: &[u64]) -> (Vec<u32>, Vec<[u8; 3]>) {
+    let mut rank = Vec::with_capacity(words.len());
+    let mut colours = Vec::new();
+    let mut total = 0u32;
+    for (w, &bits) in words.iter().enumerate() {
+        rank.push(total);
+        total += bits.count_ones();
+        let mut b = bits;
+        while b != 0 {
+            let k = (w << 6) | b.trailing_zeros() as usize;
+            colours.push([(k >> 16) as u8, (k >> 8) as u8, k as u8]);
+            b &= b - 1;
+        }
+    }
+    (rank, colours)
 }
