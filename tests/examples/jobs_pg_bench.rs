@@ -19,6 +19,7 @@
 use integration_tests::http::request;
 use integration_tests::pg::TestDb;
 use integration_tests::server::Server;
+use integration_tests::test_png as png;
 use integration_tests::{tiny_model, Scratch};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -57,21 +58,6 @@ fn submit(s: &Server, name: &str, body: &[u8]) -> String {
     );
     assert_eq!(r.status, 202, "{}", r.text());
     r.json()["id"].as_str().expect("id").to_string()
-}
-
-fn png(w: u32, h: u32, seed: u64) -> Vec<u8> {
-    let mut state = 0x2545_f491_4f6c_dd1du64 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    let img = image::RgbImage::from_fn(w, h, |_, _| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        let v = state.to_le_bytes();
-        image::Rgb([v[0], v[1], v[2]])
-    });
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)
-        .expect("png");
-    out.into_inner()
 }
 
 /// Jobs not yet finished.

@@ -189,3 +189,23 @@ pub fn spread_colours(n: usize, periods: [usize; 3]) -> Vec<[f64; 3]> {
         .map(|i| periods.map(|p| (i % p) as f64 / (p - 1) as f64))
         .collect()
 }
+
+/// A `w`×`h` 8-bit RGB PNG: a gradient (`seed` 0) or pseudo-random noise.
+pub fn test_png(w: u32, h: u32, seed: u64) -> Vec<u8> {
+    let mut state = 0x2545_f491_4f6c_dd1du64 ^ seed;
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        if seed == 0 {
+            image::Rgb([(x * 255 / w.max(1)) as u8, (y * 255 / h.max(1)) as u8, 128])
+        } else {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let v = state.to_le_bytes();
+            image::Rgb([v[0], v[1], v[2]])
+        }
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .expect("encode png");
+    out.into_inner()
+}

@@ -13,6 +13,7 @@
 use integration_tests::http::{request, Resp};
 use integration_tests::pg::TestDb;
 use integration_tests::server::Server;
+use integration_tests::test_png as png;
 use integration_tests::{binary, tiny_model, Scratch};
 use octree::spectrum::N_SAMPLES;
 use serde_json::Value;
@@ -96,26 +97,6 @@ fn wait(s: &Server, id: &str, limit: Duration) -> Value {
         );
         std::thread::sleep(Duration::from_millis(25));
     }
-}
-
-/// A `w`×`h` 8-bit RGB PNG: a gradient (`seed` 0) or pseudo-random noise.
-fn png(w: u32, h: u32, seed: u64) -> Vec<u8> {
-    let mut state = 0x2545_f491_4f6c_dd1du64 ^ seed;
-    let img = image::RgbImage::from_fn(w, h, |x, y| {
-        if seed == 0 {
-            image::Rgb([(x * 255 / w.max(1)) as u8, (y * 255 / h.max(1)) as u8, 128])
-        } else {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let v = state.to_le_bytes();
-            image::Rgb([v[0], v[1], v[2]])
-        }
-    });
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)
-        .expect("encode png");
-    out.into_inner()
 }
 
 /// The claim log: job → [(attempt, replica, outcome)], in attempt order.
