@@ -158,10 +158,18 @@ pub struct JobStatus {
     pub url: String,
     /// `queued`, `running`, `done`, `failed` or `cancelled`.
     pub state: JobState,
-    /// Fraction done, 0..1.
+    /// Fraction of the whole job done, 0..1 (1 once done).
     pub progress: f64,
-    /// Pipeline stage while running (`decode`, `distinct`, `uplift`, `encode`).
+    /// Pipeline stage while running (`decode`, `distinct`, `uplift`, `encode`), when the
+    /// replica answering runs the job.
     pub stage: Option<String>,
+    /// Fraction of `stage` done, 0..1, with `stage`.
+    #[serde(default)]
+    pub stage_fraction: Option<f64>,
+    /// Estimated seconds left, extrapolated from the time taken so far, with `stage` (absent
+    /// until 1% is done).
+    #[serde(default)]
+    pub eta_s: Option<f64>,
     /// Model id.
     pub model: String,
     /// File name of the upload.

@@ -223,6 +223,63 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
 }
 
 #[test]
+fn a_running_job_reports_its_stage_and_time_left() {
+    let dir = Scratch::new("jobs-progress");
+    let s = start_jobs(&dir.0.join("data"), &dir.0, &[]);
+    let id = s.submit(
+        "model=tiny&name=noise.png&outputs=exr,previews",
+        &png(384, 384, true),
+    );
+    let start = Instant::now();
+    let (mut seen, mut last, mut stages) = (0, 0.0, vec![]);
+    let done = loop {
+        let v = s.status(&id);
+        let p = v["progress"].as_f64().expect("progress");
+        assert!(p >= last, "progress went back from {last}: {v}");
+        last = p;
+        match v["state"].as_str() {
+            Some("running") if !v["stage"].is_null() => {
+                seen += 1;
+                let stage = v["stage"].as_str().expect("stage").to_string();
+                assert!(
+                    ["decode", "distinct", "uplift", "encode"].contains(&stage.as_str()),
+                    "{v}"
+                );
+                let f = v["stage_fraction"].as_f64().expect("stage_fraction");
+                assert!((0.0..=1.0).contains(&f), "{v}");
+                if let Some(eta) = v["eta_s"].as_f64() {
+                    assert!(eta.is_finite() && eta >= 0.0, "{v}");
+                }
+                if stages.last() != Some(&stage) {
+                    stages.push(stage);
+                }
+            }
+            Some("done" | "failed" | "cancelled") => break v,
+            _ => {}
+        }
+        assert!(start.elapsed() < Duration::from_secs(240), "{v}");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert_eq!(done["state"], "done", "{done}\n{}", s.log());
+    assert!(done["stage"].is_null() && done["eta_s"].is_null(), "{done}");
+    eprintln!("{seen} running polls, stages {stages:?}");
+    assert!(
+        seen > 0,
+        "the job finished before a poll saw it run; the test needs a bigger texture"
+    );
+    // Stages come in pipeline order.
+    let order = |s: &String| {
+        ["decode", "distinct", "uplift", "encode"]
+            .iter()
+            .position(|n| n == s)
+    };
+    assert!(
+        stages.windows(2).all(|w| order(&w[0]) < order(&w[1])),
+        "{stages:?}"
+    );
+}
+
+#[test]
 fn junk_and_oversized_uploads_fail_cleanly() {
     let dir = Scratch::new("jobs-junk");
     let s = start_jobs(

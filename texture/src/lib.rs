@@ -44,8 +44,8 @@
 //! [`TextureReport::clamped_texels`]: a reflectance cannot exceed 1.
 //!
 //! Alpha passes through to every output (EXR `A`, RGBA previews and heat map).
-//! [`process_texture`] and [`process_bytes`] check the cancel flag between stages and strips and
-//! return [`TextureError::Cancelled`], leaving no partial output behind.
+//! [`process_texture`], [`process_file`] and [`process_bytes`] check the cancel flag between
+//! stages and strips and return [`TextureError::Cancelled`], leaving no partial output behind.
 
 pub mod decode;
 pub mod distinct;
@@ -94,21 +94,38 @@ pub fn process_texture(
     progress: &dyn Progress,
     cancel: &AtomicBool,
 ) -> Result<TextureReport, TextureError> {
+    let name = input.display().to_string();
+    process_file(model, input, &name, out_dir, opts, progress, cancel)
+}
+
+/// [`process_texture`] on a file whose own name is not the texture's (a job's upload):
+/// `name_hint` is the file name used in messages and for the output names (its stem). A PNG
+/// streams from the file, never read whole.
+pub fn process_file(
+    model: &Model,
+    input: &Path,
+    name_hint: &str,
+    out_dir: &Path,
+    opts: &TextureOptions,
+    progress: &dyn Progress,
+    cancel: &AtomicBool,
+) -> Result<TextureReport, TextureError> {
     plan(opts)?;
     let t = Instant::now();
     let monotone = Monotone::new(progress);
     monotone.report(Stage::Decode, 0.0);
-    let name = input.display().to_string();
-    // A PNG streams from the file, never read whole.
     if opts.stream {
-        if let Some(pixels) = strips::open_png_file(input, &name, opts.max_pixels)? {
+        if let Some(pixels) = strips::open_png_file(input, name_hint, opts.max_pixels)? {
             let header_s = t.elapsed().as_secs_f64();
-            let stem = input
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
             let mut r = pipeline::process_pixels(
-                model, &pixels, &name, &stem, out_dir, opts, &monotone, cancel,
+                model,
+                &pixels,
+                name_hint,
+                &stem_of(name_hint),
+                out_dir,
+                opts,
+                &monotone,
+                cancel,
             )?;
             r.timings.decode_s += header_s;
             return Ok(r);
@@ -119,9 +136,17 @@ pub fn process_texture(
         source: e,
     })?;
     let read_s = t.elapsed().as_secs_f64();
-    let mut r = run_bytes(model, &bytes, &name, out_dir, opts, &monotone, cancel)?;
+    let mut r = run_bytes(model, &bytes, name_hint, out_dir, opts, &monotone, cancel)?;
     r.timings.decode_s += read_s;
     Ok(r)
+}
+
+/// The stem of a file name, which names the outputs.
+fn stem_of(name: &str) -> String {
+    Path::new(name)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// [`process_texture`] on bytes held in memory (an upload); `name_hint` is the file name, used in
@@ -158,12 +183,15 @@ fn run_bytes(
     let decode_s = t.elapsed().as_secs_f64();
     check_cancel(cancel)?;
     progress.report(Stage::Decode, 1.0);
-    let stem = Path::new(name_hint)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
     let mut r = pipeline::process_pixels(
-        model, &pixels, name_hint, &stem, out_dir, opts, progress, cancel,
+        model,
+        &pixels,
+        name_hint,
+        &stem_of(name_hint),
+        out_dir,
+        opts,
+        progress,
+        cancel,
     )?;
     r.timings.decode_s += decode_s;
     Ok(r)

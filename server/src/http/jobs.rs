@@ -143,10 +143,14 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
 
 fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
     let url = format!("/v1/jobs/{}", r.id);
-    let (progress, stage) = match (r.state, jobs.live_progress(&r.id)) {
-        (JobState::Running, Some((p, s))) => (p, Some(s)),
-        (JobState::Done, _) => (1.0, None),
-        _ => (r.progress, None),
+    let live = match r.state {
+        JobState::Running => jobs.live_progress(&r.id),
+        _ => None,
+    };
+    let progress = match (r.state, live) {
+        (JobState::Done, _) => 1.0,
+        (_, Some(l)) => l.fraction,
+        _ => r.progress,
     };
     let report: Option<serde_json::Value> = r
         .report
@@ -176,7 +180,9 @@ fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
         url,
         state: r.state,
         progress,
-        stage,
+        stage: live.map(|l| l.stage.to_string()),
+        stage_fraction: live.map(|l| l.stage_fraction),
+        eta_s: live.and_then(|l| l.eta_s),
         model: r.model,
         name: r.name,
         input_bytes: r.input_bytes,

@@ -1,5 +1,6 @@
 //! Batch texture jobs (the domain side; the routes are in `http::jobs`): uploads become durable
-//! jobs that run the local texture pipeline ([`texture::process_bytes`]) on blocking threads,
+//! jobs that run the local texture pipeline ([`texture::process_file`], streaming a PNG upload
+//! from disk) on blocking threads,
 //! at most `--max-concurrent-jobs` at once per replica, and leave their artifacts in the data
 //! directory.
 //!
@@ -153,9 +154,21 @@ pub(crate) struct Live {
     /// The attempt this replica runs.
     pub(crate) attempt: i64,
     pub(crate) cancel: Arc<AtomicBool>,
-    /// f64 bits of the fraction done.
-    pub(crate) progress: Arc<AtomicU64>,
-    pub(crate) stage: Arc<Mutex<String>>,
+    /// The pipeline's last progress report (`None` before its first).
+    pub(crate) progress: Arc<Mutex<Option<texture::Update>>>,
+}
+
+/// Where a job running on this replica is: what the pipeline last reported.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LiveProgress {
+    /// The stage running.
+    pub stage: &'static str,
+    /// Fraction of that stage done, 0..1.
+    pub stage_fraction: f64,
+    /// Fraction of the whole job done, 0..1.
+    pub fraction: f64,
+    /// Estimated seconds left.
+    pub eta_s: Option<f64>,
 }
 
 /// Where the job records live.
@@ -314,14 +327,19 @@ impl TextureJobs {
         self.wake.notify_waiters();
     }
 
-    /// Progress and stage of a job running on this replica.
-    pub fn live_progress(&self, id: &str) -> Option<(f64, String)> {
+    /// Progress of a job running on this replica (`None` elsewhere, or before its first report).
+    pub fn live_progress(&self, id: &str) -> Option<LiveProgress> {
         let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
-        live.get(id).map(|l| {
-            (
-                f64::from_bits(l.progress.load(Ordering::Relaxed)),
-                l.stage.lock().map(|s| s.clone()).unwrap_or_default(),
-            )
+        let update = (*live
+            .get(id)?
+            .progress
+            .lock()
+            .unwrap_or_else(|p| p.into_inner()))?;
+        Some(LiveProgress {
+            stage: update.stage.name(),
+            stage_fraction: update.stage_fraction,
+            fraction: update.fraction,
+            eta_s: update.eta_s,
         })
     }
 

@@ -10,7 +10,7 @@ use super::store::{Artifact, Claim, Commit, Event, Hold};
 use super::{content_type, sync_dir, JobParams, Live, TextureJobs};
 use crate::domain::models::ModelSource;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use texture::TextureError;
@@ -142,6 +142,33 @@ async fn fail(jobs: &TextureJobs, id: &str, attempt: i64, msg: String) {
     }
 }
 
+/// Removes attempt `attempt`'s live entry of job `id` when dropped (at the end of [`run_one`],
+/// whichever way it ends).
+struct Forget<'a> {
+    jobs: &'a TextureJobs,
+    id: &'a str,
+    attempt: i64,
+}
+
+impl Drop for Forget<'_> {
+    fn drop(&mut self) {
+        let mut live = self.jobs.live.lock().unwrap_or_else(|p| p.into_inner());
+        if live.get(self.id).is_some_and(|l| l.attempt == self.attempt) {
+            live.remove(self.id);
+        }
+    }
+}
+
+/// The progress sink of a running job: keeps the pipeline's last report for status reads and
+/// the heartbeat.
+struct Report(Arc<Mutex<Option<texture::Update>>>);
+
+impl texture::Progress for Report {
+    fn update(&self, u: texture::Update) {
+        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(u);
+    }
+}
+
 /// Runs one claimed attempt to its end and records the outcome.
 async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
     let Claim {
@@ -166,16 +193,16 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
     let live = Live {
         attempt,
         cancel: Arc::new(AtomicBool::new(false)),
-        progress: Arc::new(AtomicU64::new(0f64.to_bits())),
-        stage: Arc::new(Mutex::new("queued".into())),
+        progress: Arc::new(Mutex::new(None)),
     };
     let cancel = live.cancel.clone();
     let progress = live.progress.clone();
-    let stage = live.stage.clone();
     jobs.live
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .insert(id.to_string(), live);
+    // Status reads see this attempt's progress until its outcome is recorded.
+    let _live = Forget { jobs, id, attempt };
     // The heartbeat: renews the lease every third of it and stores progress; raises the
     // cancel flag when the job was cancelled or another attempt holds it. Its first beat is
     // at once, so a cancel that raced the claim (and its notification) is seen now.
@@ -195,7 +222,10 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
                     tokio::time::sleep(every).await;
                 }
                 first = false;
-                let p = f64::from_bits(progress.load(Ordering::Relaxed));
+                let p = progress
+                    .lock()
+                    .map(|u| u.map_or(0.0, |u| u.fraction))
+                    .unwrap_or(0.0);
                 match jobs.store.heartbeat(&id, attempt, p, lease).await {
                     Ok(Hold::Held) => {}
                     Ok(hold) => {
@@ -230,21 +260,10 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
             path: work.clone(),
             source: e,
         })?;
-        let bytes = std::fs::read(&upload).map_err(|e| TextureError::Io {
-            path: upload.clone(),
-            source: e,
-        })?;
-        let on_progress = |s: &str, f: f64| {
-            progress.store(f.clamp(0.0, 1.0).to_bits(), Ordering::Relaxed);
-            if let Ok(mut g) = stage.lock() {
-                if g.as_str() != s {
-                    *g = s.to_string();
-                }
-            }
-        };
-        let report = texture::process_bytes(
+        let on_progress = Report(progress);
+        let report = texture::process_file(
             &served.model,
-            &bytes,
+            &upload,
             &name,
             &work,
             &opts,
@@ -255,12 +274,6 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
     })
     .await;
     heartbeat.abort();
-    {
-        let mut live = jobs.live.lock().unwrap_or_else(|p| p.into_inner());
-        if live.get(id).is_some_and(|l| l.attempt == attempt) {
-            live.remove(id);
-        }
-    }
     let work = jobs.work_dir(id, attempt);
     if stopped.load(Ordering::Relaxed) == LOST {
         // Another attempt runs the job: leave everything to it.
