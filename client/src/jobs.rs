@@ -203,7 +203,9 @@ impl Client {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "artifact".into());
         let tmp = dest.with_file_name(format!(".{file_name}.part"));
-        let mut file = tokio::fs::File::create(&tmp).await?;
+        // Written in 1 MiB blocks: each write of a tokio file is a trip to a blocking thread.
+        let mut file =
+            tokio::io::BufWriter::with_capacity(1 << 20, tokio::fs::File::create(&tmp).await?);
         let mut body = res.into_body();
         let mut written = 0u64;
         let r: Result<(), Error> = async {
@@ -212,7 +214,7 @@ impl Client {
                 written += d.len() as u64;
             }
             file.flush().await?;
-            file.sync_all().await?;
+            file.get_ref().sync_all().await?;
             Ok(())
         }
         .await;

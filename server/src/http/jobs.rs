@@ -141,6 +141,9 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
     Ok(params)
 }
 
+/// Bytes read from an artifact file per chunk of its download.
+const DOWNLOAD_CHUNK: usize = 256 << 10;
+
 fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
     let url = format!("/v1/jobs/{}", r.id);
     let live = match r.state {
@@ -427,7 +430,9 @@ pub async fn artifact(
         )
     })?;
     let len = file.metadata().await.map(|m| m.len()).unwrap_or(a.bytes);
-    let stream = tokio_util::io::ReaderStream::new(file);
+    // Chunks of 256 KiB: the default 4 KiB makes a 2 GB spectral EXR half a million blocking
+    // reads, slower than the job that wrote it.
+    let stream = tokio_util::io::ReaderStream::with_capacity(file, DOWNLOAD_CHUNK);
     let mut res = Response::new(Body::from_stream(stream));
     let h = res.headers_mut();
     h.insert(
