@@ -103,8 +103,8 @@ pub struct SubmitQuery {
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct ListQuery {
-    /// Page, from 1 (default 1).
-    #[param(minimum = 1)]
+    /// Page, from 1 (default 1), at most 2⁶³ − 1 (an `int64`).
+    #[param(minimum = 1, maximum = 9_223_372_036_854_775_807_i64)]
     pub page: Option<u64>,
     /// Jobs per page, 1..=100 (default 20).
     #[param(minimum = 1, maximum = 100)]

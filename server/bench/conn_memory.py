@@ -2,11 +2,12 @@
 """Server memory around a peak of idle connections (loopback only, bounded in count and time).
 
     python3 server/bench/conn_memory.py --pid PID --port PORT [--connections 4000] [--rounds 3]
+        [--settle 5]
 
 Each round opens --connections idle TCP connections to 127.0.0.1:PORT (they send nothing; the
 server's --max-connections decides how many it serves at once, the rest wait in the backlog),
 holds them 3 s, samples the server's resident memory (VmRSS of PID), closes them all, waits
-for the server to drop them, and samples again. Prints RSS before, at the peak and after each
+--settle seconds for the server to drop them, and samples again. Prints RSS before, at the peak and after each
 round, so retention (memory kept by the allocator after the peak) and growth across rounds
 (a leak) can be told apart.
 """
@@ -31,6 +32,7 @@ def main() -> None:
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--connections", type=int, default=4000)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--settle", type=float, default=5.0, help="seconds after closing")
     a = ap.parse_args()
     if a.connections > 20000:
         raise SystemExit("at most 20,000 connections")
@@ -50,7 +52,7 @@ def main() -> None:
         peak = rss_mb(a.pid)
         for s in socks:
             s.close()
-        time.sleep(3)
+        time.sleep(a.settle)
         after = rss_mb(a.pid)
         print(f"round {r}: {a.connections} idle connections, peak {peak:.1f} MB, after closing {after:.1f} MB")
 

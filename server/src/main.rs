@@ -2,6 +2,11 @@
 
 use server::config::Config;
 
+/// mimalloc returns freed memory to the system: after a peak of connections or uploads the
+/// server shrinks back, where glibc's arenas kept the peak (README, "Reliability").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     let config = Config::from_env_and_args();
     server::init_logging(config.log_json);

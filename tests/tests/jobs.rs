@@ -356,11 +356,15 @@ fn queued_jobs_cancel_and_pages_list_them() {
     assert_eq!(p2["jobs"][0]["id"], big.as_str());
     let p3 = s.get("/v1/jobs?page=3&per_page=2").json();
     assert_eq!(p3["jobs"].as_array().map(|a| a.len()), Some(0));
-    // A page so far out that its offset once wrapped to the first page.
+    // The last page the document allows (int64): its offset once wrapped to the first page.
     let far = s
-        .get("/v1/jobs?page=18446744073709551615&per_page=100")
+        .get("/v1/jobs?page=9223372036854775807&per_page=100")
         .json();
     assert_eq!(far["jobs"].as_array().map(|a| a.len()), Some(0), "{far}");
+    // Past it, as the document says: a value error, not a page.
+    let past = s.get("/v1/jobs?page=18446744073709551615&per_page=100");
+    assert_eq!(past.status, 422, "{}", past.text());
+    assert!(past.text().contains("largest page"), "{}", past.text());
 
     let vb = s.wait(&big, Duration::from_secs(240));
     assert_eq!(vb["state"], "done", "{vb}");

@@ -349,6 +349,12 @@ pub async fn list(
     if page == 0 {
         return Err(Problem::invalid("page starts at 1"));
     }
+    if page > i64::MAX as u64 {
+        return Err(Problem::invalid(format!(
+            "page = {page} is beyond the largest page, {}",
+            i64::MAX
+        )));
+    }
     if !(1..=100).contains(&per_page) {
         return Err(Problem::invalid(format!(
             "per_page = {per_page} is not in 1..=100"
