@@ -17,6 +17,7 @@ use integration_tests::test_png as png;
 use integration_tests::{binary, tiny_model, Scratch};
 use octree::spectrum::N_SAMPLES;
 use serde_json::Value;
+use server::domain::jobs::store::postgres::schema::MIGRATIONS;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -171,13 +172,13 @@ fn three_replicas_share_one_queue() {
     let dir = Scratch::new("pg-share");
     let data = dir.0.join("data");
     let rs = replicas(&db, &data, &dir.0, 3, &["--max-concurrent-jobs", "1"]);
-    // Three concurrent starts applied the schema once.
+    // Three concurrent starts applied each migration once.
     let mut c = db.connect();
     let n: i64 = c
         .query_one("SELECT count(*) FROM uplift_migrations", &[])
         .expect("migrations")
         .get(0);
-    assert_eq!(n, 1);
+    assert_eq!(n as usize, MIGRATIONS.len());
 
     let body = png(16, 16, 0);
     let ids: Vec<String> = (0..30)
@@ -217,6 +218,47 @@ fn three_replicas_share_one_queue() {
         assert_eq!(r.status, 200);
         assert_eq!(a["bytes"].as_u64(), Some(r.body.len() as u64));
     }
+}
+
+#[test]
+fn every_replica_shows_where_a_running_job_is() {
+    let Some(db) = TestDb::create("every_replica_shows_where_a_running_job_is") else {
+        return;
+    };
+    let dir = Scratch::new("pg-progress");
+    let data = dir.0.join("data");
+    let rs = replicas(&db, &data, &dir.0, 2, &[]);
+    let id = submit(&rs[0], "noise.png", "exr,previews", &png(512, 512, 11));
+    // Polled on both: the replica running the job answers from the pipeline, the other from
+    // the heartbeat (at least once a second).
+    let mut staged = [0usize; 2];
+    let start = Instant::now();
+    loop {
+        let vs: Vec<Value> = rs.iter().map(|r| status(r, &id)).collect();
+        if vs
+            .iter()
+            .any(|v| v["state"] != "running" && v["state"] != "queued")
+        {
+            break;
+        }
+        for (i, v) in vs.iter().enumerate() {
+            if v["state"] == "running" && v["stage"].is_string() {
+                let f = v["stage_fraction"].as_f64().expect("stage_fraction");
+                assert!((0.0..=1.0).contains(&f), "{v}");
+                staged[i] += 1;
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(240), "{vs:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let v = wait(&rs[1], &id, Duration::from_secs(60));
+    assert_eq!(v["state"], "done", "{v}");
+    assert!(v["stage"].is_null(), "{v}");
+    eprintln!("polls showing a stage, per replica: {staged:?}");
+    assert!(
+        staged.iter().all(|n| *n > 0),
+        "each replica should show the stage while the job runs: {staged:?} (a bigger texture?)"
+    );
 }
 
 #[test]

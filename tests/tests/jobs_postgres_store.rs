@@ -7,7 +7,7 @@ use api::JobState;
 use integration_tests::pg::TestDb;
 use integration_tests::Scratch;
 use server::domain::jobs::store::postgres::PgStore;
-use server::domain::jobs::store::{Commit, Hold};
+use server::domain::jobs::store::{Beat, Commit, Hold};
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
@@ -51,7 +51,9 @@ fn a_stale_attempt_can_neither_renew_nor_commit() {
         assert_eq!(cb.record.replica.as_deref(), Some("b"));
         // a's attempt is fenced out, even while b still runs.
         assert_eq!(
-            a.heartbeat("j1", 1, 0.5, short).await.expect("hb"),
+            a.heartbeat("j1", 1, &Beat::default(), short)
+                .await
+                .expect("hb"),
             Hold::Lost
         );
         assert_eq!(
@@ -61,10 +63,19 @@ fn a_stale_attempt_can_neither_renew_nor_commit() {
             Commit::Lost
         );
         assert!(!a.release("j1", 1).await.expect("release"));
+        let beat = Beat {
+            fraction: 0.6,
+            stage: Some("encode".into()),
+            stage_fraction: Some(0.2),
+            eta_s: Some(4.5),
+        };
         assert_eq!(
-            b.heartbeat("j1", 2, 0.5, short).await.expect("hb"),
+            b.heartbeat("j1", 2, &beat, short).await.expect("hb"),
             Hold::Held
         );
+        // Every replica sees where the attempt is.
+        let seen = a.get("j1").await.expect("get").expect("j1");
+        assert_eq!(seen.beat, beat);
         assert_eq!(
             b.finish_done("j1", 2, &[], "{}", "j1.2")
                 .await
@@ -184,7 +195,7 @@ fn cancel_racing_claim_gives_one_outcome() {
                     let c = claimed.expect("the claim won");
                     assert_eq!(c.record.id, id);
                     assert_eq!(
-                        a.heartbeat(&id, c.attempt, 0.1, Duration::from_secs(60))
+                        a.heartbeat(&id, c.attempt, &Beat::default(), Duration::from_secs(60))
                             .await
                             .expect("hb"),
                         Hold::Cancelled

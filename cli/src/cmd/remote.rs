@@ -287,7 +287,9 @@ async fn wait(c: &Client, id: &str, out: Option<&Path>, quiet: bool) -> Result<(
                 .clone()
                 .unwrap_or_else(|| format!("{:?}", s.state).to_lowercase()),
         });
-        b.set_position((s.progress.clamp(0.0, 1.0) * 1000.0) as u64);
+        // Never backwards: polls may reach replicas whose figures are a heartbeat older.
+        let at = (s.progress.clamp(0.0, 1.0) * 1000.0) as u64;
+        b.set_position(at.max(b.position()));
         b.set_message(match (s.stage_fraction, s.eta_s) {
             (Some(f), Some(eta)) => format!("stage {:.0}%, about {eta:.0} s left", f * 100.0),
             (Some(f), None) => format!("stage {:.0}%", f * 100.0),

@@ -146,14 +146,19 @@ const DOWNLOAD_CHUNK: usize = 256 << 10;
 
 fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
     let url = format!("/v1/jobs/{}", r.id);
-    let live = match r.state {
-        JobState::Running => jobs.live_progress(&r.id),
+    // Running here: the pipeline's last report; on another replica: its last heartbeat.
+    let beat = match r.state {
+        JobState::Running => Some(jobs.live_progress(&r.id).unwrap_or_else(|| r.beat.clone())),
         _ => None,
     };
-    let progress = match (r.state, live) {
+    let progress = match (r.state, &beat) {
         (JobState::Done, _) => 1.0,
-        (_, Some(l)) => l.fraction,
+        (_, Some(b)) => b.fraction,
         _ => r.progress,
+    };
+    let (stage, stage_fraction, eta_s) = match beat {
+        Some(b) => (b.stage, b.stage_fraction, b.eta_s),
+        None => (None, None, None),
     };
     let report: Option<serde_json::Value> = r
         .report
@@ -183,9 +188,9 @@ fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
         url,
         state: r.state,
         progress,
-        stage: live.map(|l| l.stage.to_string()),
-        stage_fraction: live.map(|l| l.stage_fraction),
-        eta_s: live.and_then(|l| l.eta_s),
+        stage,
+        stage_fraction,
+        eta_s,
         model: r.model,
         name: r.name,
         input_bytes: r.input_bytes,

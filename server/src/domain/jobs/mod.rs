@@ -158,19 +158,6 @@ pub(crate) struct Live {
     pub(crate) progress: Arc<Mutex<Option<texture::Update>>>,
 }
 
-/// Where a job running on this replica is: what the pipeline last reported.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LiveProgress {
-    /// The stage running.
-    pub stage: &'static str,
-    /// Fraction of that stage done, 0..1.
-    pub stage_fraction: f64,
-    /// Fraction of the whole job done, 0..1.
-    pub fraction: f64,
-    /// Estimated seconds left.
-    pub eta_s: Option<f64>,
-}
-
 /// Where the job records live.
 #[derive(Clone, Debug)]
 pub enum Backend {
@@ -327,20 +314,13 @@ impl TextureJobs {
         self.wake.notify_waiters();
     }
 
-    /// Progress of a job running on this replica (`None` elsewhere, or before its first report).
-    pub fn live_progress(&self, id: &str) -> Option<LiveProgress> {
+    /// Where a job running on this replica is, fresher than its last heartbeat (`None` on
+    /// other replicas, or before the pipeline's first report).
+    pub fn live_progress(&self, id: &str) -> Option<store::Beat> {
         let live = self.live.lock().unwrap_or_else(|p| p.into_inner());
-        let update = (*live
-            .get(id)?
-            .progress
-            .lock()
-            .unwrap_or_else(|p| p.into_inner()))?;
-        Some(LiveProgress {
-            stage: update.stage.name(),
-            stage_fraction: update.stage_fraction,
-            fraction: update.fraction,
-            eta_s: update.eta_s,
-        })
+        let entry = live.get(id)?;
+        let update = *entry.progress.lock().unwrap_or_else(|p| p.into_inner());
+        update.as_ref().map(store::Beat::of)
     }
 
     /// Server shutdown: starts no more jobs and interrupts the running ones, which go back

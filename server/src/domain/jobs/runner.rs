@@ -6,7 +6,7 @@
 //! replica) or the poll interval, whichever comes first; the poll also picks up jobs whose
 //! lease expired. Store errors (a database restart) are logged and retried with backoff.
 
-use super::store::{Artifact, Claim, Commit, Event, Hold};
+use super::store::{Artifact, Beat, Claim, Commit, Event, Hold};
 use super::{content_type, sync_dir, JobParams, Live, TextureJobs};
 use crate::domain::models::ModelSource;
 use std::path::{Path, PathBuf};
@@ -14,6 +14,10 @@ use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use texture::TextureError;
+
+/// Longest pause between heartbeats, which renew the lease (every third of it) and store the
+/// progress other replicas show.
+const BEAT_EVERY: Duration = Duration::from_secs(1);
 
 /// Longest pause between retries after a store error.
 const MAX_BACKOFF: Duration = Duration::from_secs(5);
@@ -203,7 +207,8 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
         .insert(id.to_string(), live);
     // Status reads see this attempt's progress until its outcome is recorded.
     let _live = Forget { jobs, id, attempt };
-    // The heartbeat: renews the lease every third of it and stores progress; raises the
+    // The heartbeat: renews the lease every third of it (at least every second) and stores
+    // where the attempt is; raises the
     // cancel flag when the job was cancelled or another attempt holds it. Its first beat is
     // at once, so a cancel that raced the claim (and its notification) is seen now.
     let stopped = Arc::new(AtomicU8::new(RUNNING));
@@ -215,18 +220,19 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
         let stopped = stopped.clone();
         tokio::spawn(async move {
             let lease = jobs.claiming.lease;
-            let every = lease / 3;
+            let every = (lease / 3).min(BEAT_EVERY);
             let mut first = true;
             loop {
                 if !first {
                     tokio::time::sleep(every).await;
                 }
                 first = false;
-                let p = progress
+                let beat = progress
                     .lock()
-                    .map(|u| u.map_or(0.0, |u| u.fraction))
-                    .unwrap_or(0.0);
-                match jobs.store.heartbeat(&id, attempt, p, lease).await {
+                    .ok()
+                    .and_then(|u| u.map(|u| Beat::of(&u)))
+                    .unwrap_or_default();
+                match jobs.store.heartbeat(&id, attempt, &beat, lease).await {
                     Ok(Hold::Held) => {}
                     Ok(hold) => {
                         let why = if hold == Hold::Cancelled {

@@ -64,6 +64,33 @@ pub struct JobRecord {
     /// Name of the artifact directory under `artifacts/`, once done (`<id>.<attempt>` with
     /// PostgreSQL); `None` for jobs finished by older versions (their directory is `<id>`).
     pub artifact_dir: Option<String>,
+    /// Where the running attempt was at its last heartbeat (`fraction` is `progress`).
+    pub beat: Beat,
+}
+
+/// Where a running attempt is: what its heartbeat stores, so that every replica can show it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Beat {
+    /// Fraction of the whole job done, 0..1.
+    pub fraction: f64,
+    /// The pipeline stage (`decode`, `distinct`, `uplift`, `encode`), once it has reported.
+    pub stage: Option<String>,
+    /// Fraction of that stage done, 0..1.
+    pub stage_fraction: Option<f64>,
+    /// Estimated seconds left.
+    pub eta_s: Option<f64>,
+}
+
+impl Beat {
+    /// The pipeline's progress report as stored.
+    pub fn of(u: &texture::Update) -> Beat {
+        Beat {
+            fraction: u.fraction.clamp(0.0, 1.0),
+            stage: Some(u.stage.name().to_string()),
+            stage_fraction: Some(u.stage_fraction.clamp(0.0, 1.0)),
+            eta_s: u.eta_s.filter(|e| e.is_finite()).map(|e| e.max(0.0)),
+        }
+    }
 }
 
 impl JobRecord {
@@ -211,17 +238,17 @@ impl Store {
         }
     }
 
-    /// Renews the lease of attempt `attempt` on job `id` and stores its progress.
+    /// Renews the lease of attempt `attempt` on job `id` and stores where it is.
     pub async fn heartbeat(
         &self,
         id: &str,
         attempt: i64,
-        progress: f64,
+        beat: &Beat,
         lease: Duration,
     ) -> Result<Hold, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.heartbeat(id, attempt, progress, lease)?),
-            Store::Postgres(s) => s.heartbeat(id, attempt, progress, lease).await,
+            Store::Sqlite(s) => Ok(s.heartbeat(id, attempt, beat, lease)?),
+            Store::Postgres(s) => s.heartbeat(id, attempt, beat, lease).await,
         }
     }
 

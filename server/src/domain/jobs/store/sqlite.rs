@@ -2,7 +2,7 @@
 //! data directory's lock keeps other servers out, so a lease here only renews, never expires
 //! into another replica's hands; on startup running jobs go back to the queue.
 
-use super::{now_ms, Artifact, Claim, Commit, Hold, JobRecord};
+use super::{now_ms, Artifact, Beat, Claim, Commit, Hold, JobRecord};
 use api::JobState;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use std::path::Path;
@@ -17,13 +17,16 @@ pub struct SqliteStore {
 
 const COLUMNS: &str = "id, seq, state, progress, model, name, params, input_bytes, created_ms, \
                        started_ms, finished_ms, attempts, error, artifacts, report, replica, \
-                       artifact_dir";
+                       artifact_dir, stage, stage_fraction, eta_s";
 
 /// Columns added since the first version of the table, with their types.
-const ADDED: [(&str, &str); 3] = [
+const ADDED: [(&str, &str); 6] = [
     ("replica", "TEXT"),
     ("artifact_dir", "TEXT"),
     ("lease_expires_ms", "INTEGER"),
+    ("stage", "TEXT"),
+    ("stage_fraction", "REAL"),
+    ("eta_s", "REAL"),
 ];
 
 fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
@@ -49,6 +52,12 @@ fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
         report: row.get(14)?,
         replica: row.get(15)?,
         artifact_dir: row.get(16)?,
+        beat: Beat {
+            fraction: row.get(3)?,
+            stage: row.get(17)?,
+            stage_fraction: row.get(18)?,
+            eta_s: row.get(19)?,
+        },
     })
 }
 
@@ -171,7 +180,8 @@ impl SqliteStore {
     pub fn requeue_running(&self) -> rusqlite::Result<usize> {
         self.with(|c| {
             c.execute(
-                "UPDATE jobs SET state = 'queued', progress = 0, started_ms = NULL,
+                "UPDATE jobs SET state = 'queued', progress = 0,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = NULL,
                  lease_expires_ms = NULL WHERE state = 'running'",
                 [],
             )
@@ -184,7 +194,8 @@ impl SqliteStore {
         self.with(|c| {
             c.query_row(
                 &format!(
-                    "UPDATE jobs SET state = 'running', progress = 0, started_ms = ?1,
+                    "UPDATE jobs SET state = 'running', progress = 0,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = ?1,
                         attempts = attempts + 1, replica = ?2, lease_expires_ms = ?3
                      WHERE id = (SELECT id FROM jobs WHERE state = 'queued' ORDER BY seq LIMIT 1)
                      RETURNING {COLUMNS}"
@@ -213,19 +224,28 @@ impl SqliteStore {
         })
     }
 
-    /// Renews the lease and stores progress.
+    /// Renews the lease and stores where the attempt is.
     pub fn heartbeat(
         &self,
         id: &str,
         attempt: i64,
-        progress: f64,
+        beat: &Beat,
         lease: Duration,
     ) -> rusqlite::Result<Hold> {
         self.with(|c| {
             let n = c.execute(
-                "UPDATE jobs SET progress = ?3, lease_expires_ms = ?4
+                "UPDATE jobs SET progress = ?3, lease_expires_ms = ?4, stage = ?5,
+                    stage_fraction = ?6, eta_s = ?7
                  WHERE id = ?1 AND attempts = ?2 AND state = 'running'",
-                params![id, attempt, progress, now_ms() + lease.as_millis() as i64],
+                params![
+                    id,
+                    attempt,
+                    beat.fraction,
+                    now_ms() + lease.as_millis() as i64,
+                    beat.stage,
+                    beat.stage_fraction,
+                    beat.eta_s
+                ],
             )?;
             if n == 1 {
                 Ok(Hold::Held)
@@ -247,7 +267,8 @@ impl SqliteStore {
         let a = serde_json::to_string(artifacts).unwrap_or_else(|_| "[]".into());
         self.with(|c| {
             let n = c.execute(
-                "UPDATE jobs SET state = 'done', progress = 1, finished_ms = ?3, artifacts = ?4,
+                "UPDATE jobs SET state = 'done', progress = 1,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, finished_ms = ?3, artifacts = ?4,
                     report = ?5, artifact_dir = ?6, lease_expires_ms = NULL
                  WHERE id = ?1 AND attempts = ?2 AND state = 'running'",
                 params![id, attempt, now_ms(), a, report, dir],
@@ -285,7 +306,8 @@ impl SqliteStore {
     pub fn release(&self, id: &str, attempt: i64) -> rusqlite::Result<bool> {
         self.with(|c| {
             c.execute(
-                "UPDATE jobs SET state = 'queued', progress = 0, started_ms = NULL,
+                "UPDATE jobs SET state = 'queued', progress = 0,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = NULL,
                     lease_expires_ms = NULL
                  WHERE id = ?1 AND attempts = ?2 AND state = 'running'",
                 params![id, attempt],
@@ -345,12 +367,19 @@ mod tests {
         assert_eq!(cb.record.id, "b");
         assert!(s.claim("r1", lease).expect("claim").is_none());
         // A stale attempt can neither renew nor finish.
-        assert_eq!(s.heartbeat("a", 0, 0.5, lease).expect("hb"), Hold::Lost);
+        let half = Beat {
+            fraction: 0.5,
+            stage: Some("encode".into()),
+            stage_fraction: Some(0.25),
+            eta_s: Some(12.0),
+        };
+        assert_eq!(s.heartbeat("a", 0, &half, lease).expect("hb"), Hold::Lost);
         assert_eq!(
             s.finish_done("a", 0, &[], "{}", "a.0").expect("done"),
             Commit::Lost
         );
-        assert_eq!(s.heartbeat("a", 1, 0.5, lease).expect("hb"), Hold::Held);
+        assert_eq!(s.heartbeat("a", 1, &half, lease).expect("hb"), Hold::Held);
+        assert_eq!(s.get("a").expect("get").expect("a").beat, half);
         assert_eq!(
             s.finish_done("a", 1, &[], "{}", "a.1").expect("done"),
             Commit::Committed
@@ -358,10 +387,11 @@ mod tests {
         let a = s.get("a").expect("get").expect("a");
         assert_eq!(a.state, JobState::Done);
         assert_eq!(a.artifact_dir_name(), "a.1");
+        assert_eq!(a.beat.stage, None, "a finished job keeps no stage");
         // Cancel wins over a later finish.
         assert_eq!(s.cancel("b").expect("cancel"), Some(JobState::Running));
         assert_eq!(
-            s.heartbeat("b", 1, 0.5, lease).expect("hb"),
+            s.heartbeat("b", 1, &half, lease).expect("hb"),
             Hold::Cancelled
         );
         assert_eq!(

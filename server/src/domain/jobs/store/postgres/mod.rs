@@ -17,11 +17,11 @@
 //!   server) are replaced, and operations that met a broken connection are retried.
 
 mod listen;
-mod schema;
+pub mod schema;
 
 pub use schema::{DATA_DIR_TOKEN, MIGRATIONS};
 
-use super::{now_ms, Artifact, Claim, Commit, Event, Hold, JobRecord, StoreError};
+use super::{now_ms, Artifact, Beat, Claim, Commit, Event, Hold, JobRecord, StoreError};
 use api::JobState;
 use deadpool_postgres::{Manager, ManagerConfig, Pool, RecyclingMethod, Runtime};
 use std::path::Path;
@@ -34,7 +34,7 @@ const CHANNEL: &str = "uplift_jobs";
 
 const COLUMNS: &str = "id, seq, state, progress, model, name, params, input_bytes, created_ms, \
                        started_ms, finished_ms, attempts, error, artifacts, report, replica, \
-                       artifact_dir";
+                       artifact_dir, stage, stage_fraction, eta_s";
 
 /// Retries after a broken connection, per operation.
 const RETRIES: u32 = 3;
@@ -62,6 +62,12 @@ fn record(row: &Row) -> Result<JobRecord, StoreError> {
         report: row.try_get(14)?,
         replica: row.try_get(15)?,
         artifact_dir: row.try_get(16)?,
+        beat: Beat {
+            fraction: row.try_get(3)?,
+            stage: row.try_get(17)?,
+            stage_fraction: row.try_get(18)?,
+            eta_s: row.try_get(19)?,
+        },
     })
 }
 
@@ -283,7 +289,8 @@ impl PgStore {
                     FOR UPDATE SKIP LOCKED
                     LIMIT 1
                  ), claimed AS (
-                    UPDATE uplift_jobs j SET state = 'running', progress = 0, started_ms = $3,
+                    UPDATE uplift_jobs j SET state = 'running', progress = 0,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = $3,
                         attempts = j.attempts + 1, replica = $1,
                         lease_expires_at = clock_timestamp() + $2::float8 * interval '1 millisecond'
                     FROM picked WHERE j.id = picked.id
@@ -336,38 +343,47 @@ impl PgStore {
         })
     }
 
-    /// Renews the lease and stores progress.
+    /// Renews the lease and stores where the attempt is.
     pub async fn heartbeat(
         &self,
         id: &str,
         attempt: i64,
-        progress: f64,
+        beat: &Beat,
         lease: Duration,
     ) -> Result<Hold, StoreError> {
-        retry!(
-            "heartbeat",
-            self.heartbeat_once(id, attempt, progress, lease)
-        )
+        retry!("heartbeat", self.heartbeat_once(id, attempt, beat, lease))
     }
 
     async fn heartbeat_once(
         &self,
         id: &str,
         attempt: i64,
-        progress: f64,
+        beat: &Beat,
         lease: Duration,
     ) -> Result<Hold, StoreError> {
         let client = self.pool.get().await?;
         let st = client
             .prepare_cached(
                 "UPDATE uplift_jobs SET progress = $3,
-                    lease_expires_at = clock_timestamp() + $4::float8 * interval '1 millisecond'
+                    lease_expires_at = clock_timestamp() + $4::float8 * interval '1 millisecond',
+                    stage = $5, stage_fraction = $6, eta_s = $7
                  WHERE id = $1 AND attempts = $2 AND state = 'running'",
             )
             .await?;
         let lease_ms = lease.as_millis().min(i64::MAX as u128) as f64;
         let n = client
-            .execute(&st, &[&id, &attempt, &progress, &lease_ms])
+            .execute(
+                &st,
+                &[
+                    &id,
+                    &attempt,
+                    &beat.fraction,
+                    &lease_ms,
+                    &beat.stage,
+                    &beat.stage_fraction,
+                    &beat.eta_s,
+                ],
+            )
             .await?;
         if n == 1 {
             return Ok(Hold::Held);
@@ -423,7 +439,8 @@ impl PgStore {
         let n = match done {
             Some((artifacts, report, dir)) => {
                 tx.execute(
-                    "UPDATE uplift_jobs SET state = 'done', progress = 1, finished_ms = $3,
+                    "UPDATE uplift_jobs SET state = 'done', progress = 1,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, finished_ms = $3,
                         artifacts = $4, report = $5, artifact_dir = $6, lease_expires_at = NULL
                      WHERE id = $1 AND attempts = $2 AND state = 'running'",
                     &[&id, &attempt, &now, &artifacts, &report, &dir],
@@ -475,7 +492,8 @@ impl PgStore {
         let tx = client.transaction().await?;
         let n = tx
             .execute(
-                "UPDATE uplift_jobs SET state = 'queued', progress = 0, started_ms = NULL,
+                "UPDATE uplift_jobs SET state = 'queued', progress = 0,
+                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = NULL,
                     lease_expires_at = NULL
                  WHERE id = $1 AND attempts = $2 AND state = 'running'",
                 &[&id, &attempt],

@@ -10,9 +10,10 @@ use std::path::Path;
 const MIGRATION_LOCK: i64 = 0x7570_6c69_6674_6a62; // "upliftjb"
 
 /// The schema, in order; each runs once, in the start-up transaction.
-pub const MIGRATIONS: [(i32, &str); 1] = [(
-    1,
-    "CREATE TABLE uplift_jobs (
+pub const MIGRATIONS: [(i32, &str); 2] = [
+    (
+        1,
+        "CREATE TABLE uplift_jobs (
         id TEXT PRIMARY KEY,
         seq BIGINT GENERATED ALWAYS AS IDENTITY UNIQUE,
         state TEXT NOT NULL,
@@ -43,7 +44,14 @@ pub const MIGRATIONS: [(i32, &str); 1] = [(
         PRIMARY KEY (job_id, attempt)
     );
     CREATE TABLE uplift_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);",
-)];
+    ),
+    // Where a running attempt is, for status reads on any replica.
+    (
+        2,
+        "ALTER TABLE uplift_jobs ADD COLUMN stage TEXT,
+            ADD COLUMN stage_fraction DOUBLE PRECISION, ADD COLUMN eta_s DOUBLE PRECISION;",
+    ),
+];
 
 /// The file in the data directory that names it; the database keeps the same token, so a
 /// replica whose `--data-dir` is not the shared volume refuses to start.
