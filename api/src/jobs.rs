@@ -71,6 +71,35 @@ impl TextureEncoding {
     }
 }
 
+/// Compression of a job's spectral EXR (README: size against time for each).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ExrCompressionName {
+    /// PIZ (wavelet + Huffman).
+    Piz,
+    /// ZIP over blocks of 16 scan lines.
+    Zip,
+    /// ZIP per scan line.
+    Zips,
+    /// Run-length.
+    Rle,
+    /// Uncompressed.
+    None,
+}
+
+impl ExrCompressionName {
+    /// Name as written in requests.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExrCompressionName::Piz => "piz",
+            ExrCompressionName::Zip => "zip",
+            ExrCompressionName::Zips => "zips",
+            ExrCompressionName::Rle => "rle",
+            ExrCompressionName::None => "none",
+        }
+    }
+}
+
 /// Query parameters of `POST /v1/jobs`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
@@ -94,6 +123,11 @@ pub struct SubmitQuery {
     pub previews: Option<String>,
     /// Heat-map illuminant (default `FL11` when `outputs` has `heatmap`).
     pub heatmap: Option<String>,
+    /// Compression of the spectral EXR (default as `uplift texture`).
+    #[param(inline)]
+    pub compression: Option<ExrCompressionName>,
+    /// A tiled spectral EXR (64² tiles) with mip levels, instead of scan lines (default false).
+    pub tiled: Option<bool>,
     /// Original file name (format hint and output names), e.g. `wood.png`.
     pub name: Option<String>,
 }

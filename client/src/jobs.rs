@@ -35,6 +35,10 @@ pub struct JobOptions {
     pub previews: Vec<String>,
     /// Heat-map illuminant.
     pub heatmap: Option<String>,
+    /// Spectral EXR compression: `piz`, `zip`, `zips`, `rle` or `none`.
+    pub compression: Option<String>,
+    /// A tiled spectral EXR with mip levels.
+    pub tiled: bool,
     /// Original file name (format hint).
     pub name: Option<String>,
 }
@@ -60,6 +64,12 @@ impl JobOptions {
         }
         if !self.previews.is_empty() {
             q.push(("previews", self.previews.join(",")));
+        }
+        if let Some(v) = &self.compression {
+            q.push(("compression", v.clone()));
+        }
+        if self.tiled {
+            q.push(("tiled", "true".into()));
         }
         if let Some(v) = &self.heatmap {
             q.push(("heatmap", v.clone()));
@@ -247,6 +257,12 @@ mod tests {
             o.query(),
             "model=tiny&outputs=exr%2Cpreviews&half=false&name=my%20wood.png"
         );
+        let t = JobOptions {
+            compression: Some("zips".into()),
+            tiled: true,
+            ..Default::default()
+        };
+        assert_eq!(t.query(), "compression=zips&tiled=true");
         let p: api::ProblemBody = serde_json::from_str(r#"{"type":"urn:uplift:problem:unknown-job","title":"t","status":404,"detail":"no job","instance":"/v1/jobs/x","request_id":"r"}"#).expect("parse");
         assert_eq!(p.slug(), "unknown-job");
     }

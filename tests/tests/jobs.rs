@@ -280,6 +280,65 @@ fn a_running_job_reports_its_stage_and_time_left() {
 }
 
 #[test]
+fn a_job_writes_what_the_local_pipeline_writes_with_the_same_options() {
+    let dir = Scratch::new("jobs-options");
+    let s = start_jobs(&dir.0.join("data"), &dir.0, &[]);
+    let input = png(80, 48, true);
+    let id = s.submit(
+        "model=tiny&name=tex.png&outputs=exr&tiled=true&compression=zips&wavelengths=400:700:10",
+        &input,
+    );
+    let v = s.wait(&id, Duration::from_secs(120));
+    assert_eq!(v["state"], "done", "{v}\n{}", s.log());
+    let remote = s
+        .get(&format!("/v1/jobs/{id}/artifacts/tex.spectral.exr"))
+        .body;
+
+    let model = octree::Model::load(&integration_tests::tiny_model().path).expect("model");
+    let opts = texture::TextureOptions {
+        tiled: true,
+        compression: texture::ExrCompression::Zips,
+        wavelengths: octree::spectrum::WavelengthGrid::parse("400:700:10").expect("grid"),
+        previews: vec![],
+        ..Default::default()
+    };
+    let out = dir.0.join("local");
+    let never = std::sync::atomic::AtomicBool::new(false);
+    texture::process_bytes(
+        &model,
+        &input,
+        "tex.png",
+        &out,
+        &opts,
+        &|_: &str, _: f64| {},
+        &never,
+    )
+    .expect("local pipeline");
+    let local = std::fs::read(out.join("tex.spectral.exr")).expect("local exr");
+    assert!(
+        remote == local,
+        "the job's EXR differs from the local pipeline's"
+    );
+    // And it is what was asked for: tiled, with mip levels, ZIPS, 31 bands.
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&remote), false)
+        .expect("exr header");
+    let h = &meta.headers[0];
+    assert!(h.blocks.has_tiles(), "scan lines, not tiles");
+    assert_eq!(h.compression, exr::compression::Compression::ZIP1);
+    let bands = h
+        .channels
+        .list
+        .iter()
+        .filter(|c| c.name.to_string().starts_with("T."))
+        .count();
+    assert_eq!(bands, 31);
+    // An unknown compression is refused at submission.
+    let r = upload(&s, "/v1/jobs?model=tiny&name=t.png&compression=lzma", &input);
+    assert_eq!(r.status, 422, "{}", r.text());
+    assert!(r.text().contains("compression"), "{}", r.text());
+}
+
+#[test]
 fn junk_and_oversized_uploads_fail_cleanly() {
     let dir = Scratch::new("jobs-junk");
     let s = start_jobs(

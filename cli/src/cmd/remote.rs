@@ -120,6 +120,12 @@ struct SubmitArgs {
     /// Heat-map illuminant.
     #[arg(long)]
     heatmap: Option<String>,
+    /// Spectral EXR compression: piz, zip, zips, rle or none (default as `uplift texture`).
+    #[arg(long)]
+    compression: Option<String>,
+    /// A tiled spectral EXR (64² tiles) with mip levels.
+    #[arg(long)]
+    tiled: bool,
     /// Wait for the job (progress bar) and print its final status.
     #[arg(long)]
     wait: bool,
@@ -220,6 +226,8 @@ async fn texture(c: &Client, command: TextureCommand, quiet: bool) -> Result<(),
                 half: a.float.then_some(false),
                 previews: a.previews.clone(),
                 heatmap: a.heatmap.clone(),
+                compression: a.compression.clone(),
+                tiled: a.tiled,
                 name: a
                     .input
                     .file_name()

@@ -131,6 +131,8 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
         } else {
             None
         },
+        compression: q.compression.map(|c| c.name().to_string()),
+        tiled: q.tiled.unwrap_or(false),
     };
     if q.heatmap.is_some() && !heat {
         return Err(Problem::invalid(

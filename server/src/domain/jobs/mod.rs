@@ -118,6 +118,12 @@ pub struct JobParams {
     pub previews: Vec<String>,
     /// Heat-map illuminant, when asked for.
     pub heatmap: Option<String>,
+    /// Spectral EXR compression (`None`: the pipeline's default).
+    #[serde(default)]
+    pub compression: Option<String>,
+    /// A tiled spectral EXR with mip levels.
+    #[serde(default)]
+    pub tiled: bool,
 }
 
 impl JobParams {
@@ -133,16 +139,24 @@ impl JobParams {
         let [s, e, st] = self.wavelengths;
         let wavelengths = WavelengthGrid::new(s, e, st)
             .map_err(|err| format!("wavelengths {s}:{e}:{st}: {err}"))?;
+        let defaults = TextureOptions::default();
+        let compression = match &self.compression {
+            None => defaults.compression,
+            Some(c) => texture::ExrCompression::parse(c)
+                .ok_or_else(|| format!("compression {c:?} is not piz, zip, zips, rle or none"))?,
+        };
         let opts = TextureOptions {
             encoding,
             wavelengths,
+            compression,
+            tiled: self.tiled,
             half: self.half,
             previews: self.previews.clone(),
             heatmap: self.heatmap.clone(),
             spectral_exr: self.exr,
             max_pixels,
             durable: true,
-            ..TextureOptions::default()
+            ..defaults
         };
         opts.validate().map_err(|e| e.to_string())?;
         Ok(opts)
