@@ -250,6 +250,10 @@ pub(super) fn quantize(s: &Samples) -> Stored {
 }
 
 /// `out = Σ w_c · spectra[corners[c]]`: the trilinear blend of a leaf's corner spectra.
+///
+/// The same arithmetic at every vector width (a product per corner, then a fixed tree of sums):
+/// on x86-64 CPUs with AVX2 (detected at run time) the loop runs 8 samples at a time, with the
+/// same values as the SSE2 build everywhere else.
 #[inline]
 pub(super) fn blend8(
     spectra: &[Stored],
@@ -259,6 +263,39 @@ pub(super) fn blend8(
 ) {
     let w = w.map(|x| x / UNIT);
     let c: [&Stored; 8] = std::array::from_fn(|i| &spectra[corners[i] as usize]);
+    #[cfg(target_arch = "x86_64")]
+    if simd_mode() == 1 && std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { blend8_avx2(&c, &w, out) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if simd_mode() == 2 && std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F (checked just above).
+        return unsafe { blend8_avx512(&c, &w, out) };
+    }
+    blend8_body(&c, &w, out)
+}
+
+fn simd_mode() -> u8 {
+    static M: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
+    *M.get_or_init(|| std::env::var("UPLIFT_SIMD").ok().and_then(|v| v.parse().ok()).unwrap_or(1))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn blend8_avx2(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
+    blend8_body(c, w, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn blend8_avx512(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
+    blend8_body(c, w, out)
+}
+
+/// The loop of [`blend8`], compiled once per instruction set.
+#[inline(always)]
+fn blend8_body(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
     for i in 0..N_SAMPLES {
         let v = |k: usize| c[k][i] as f32;
         out[i] = (w[0] * v(0) + w[1] * v(1))

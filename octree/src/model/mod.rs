@@ -45,6 +45,7 @@ pub mod config;
 pub mod file;
 pub mod fit;
 pub mod lookup;
+pub(crate) mod memory;
 pub mod place;
 pub mod query;
 pub mod report;
@@ -304,7 +305,7 @@ impl Model {
             data,
             space,
             tree,
-            spectra,
+            spectra: memory::huge_copy(spectra),
             leaf_constraint,
             families,
             snap: HashMap::new(),
