@@ -23,20 +23,33 @@ pub struct Leaf {
 /// of the first of their 8 consecutive children.
 const LEAF_BIT: u32 = 1 << 31;
 
+/// Deepest level of the grid table [`Octree::locate`] starts from (`8^6` entries, 1 MiB).
+const GRID_MAX_DEPTH: u32 = 6;
+
 /// The octree.
+///
+/// Every leaf is at least `grid_depth` deep (the largest such depth up to [`GRID_MAX_DEPTH`]), so
+/// the tree is a full regular grid down to that level: `grid` holds each grid cell's node, and
+/// point location starts there instead of at the root. The vertices of that grid come first, in
+/// grid order `x + (n+1)(y + (n+1) z)`, so the corners of a grid-level leaf follow from its cell
+/// alone; the others follow in the order leaves visited in Morton (Z) order first use them.
 #[derive(Clone, Debug, Default)]
 pub struct Octree {
     nodes: Vec<u32>,
     leaves: Vec<Leaf>,
     vertices: Vec<Lattice>,
+    grid_depth: u32,
+    grid: Vec<u32>,
 }
 
-/// Where a point lies: the leaf, its origin and the point's position inside it (each in [0, 1]).
+/// Where a point lies: the leaf, its corner vertices and the point's position inside it.
 #[derive(Clone, Copy, Debug)]
 pub struct Location {
     /// Index of the leaf.
     pub leaf: u32,
-    /// Fractional position inside the leaf per axis.
+    /// The leaf's corner vertices, as [`Leaf::corners`].
+    pub corners: [u32; 8],
+    /// Fractional position inside the leaf per axis (each in [0, 1]).
     pub t: [f32; 3],
 }
 
@@ -90,8 +103,7 @@ impl Octree {
     pub fn from_shape(shape: &[u8]) -> Option<Octree> {
         let mut t = Octree {
             nodes: vec![0],
-            leaves: vec![],
-            vertices: vec![],
+            ..Octree::default()
         };
         let mut vmap: HashMap<u64, u32> = HashMap::new();
         // Stack of (node index, origin, depth) still to be read, in pre-order.
@@ -132,7 +144,65 @@ impl Octree {
                 _ => return None,
             }
         }
-        (pos == shape.len()).then_some(t)
+        if pos != shape.len() {
+            return None;
+        }
+        t.index_grid(&vmap);
+        Some(t)
+    }
+
+    /// Fills the grid table and numbers the grid's vertices first (see [`Octree`]).
+    fn index_grid(&mut self, vmap: &HashMap<u64, u32>) {
+        let g = self
+            .leaves
+            .iter()
+            .map(|l| l.depth as u32)
+            .min()
+            .unwrap_or(0)
+            .min(GRID_MAX_DEPTH);
+        let n = 1u32 << g;
+        self.grid_depth = g;
+        self.grid = vec![0; (n * n * n) as usize];
+        // Above depth `g` every node is internal: no leaf is shallower.
+        let mut stack = vec![(self.nodes[0], [0u32; 3], 0u32)];
+        while let Some((v, o, d)) = stack.pop() {
+            if d == g {
+                let c = o.map(|x| x >> (MAX_DEPTH - g));
+                self.grid[(c[0] + n * (c[1] + n * c[2])) as usize] = v;
+                continue;
+            }
+            let h = SCALE >> (d + 1);
+            for c in 0..8u32 {
+                stack.push((self.nodes[(v + c) as usize], corner(o, h, c), d + 1));
+            }
+        }
+        // Every grid point is a vertex: the corner of the leaf in that corner of a grid cell.
+        let side = n + 1;
+        let step = SCALE >> g;
+        let count = self.vertices.len();
+        let mut renumber = vec![u32::MAX; count];
+        let mut order = Vec::with_capacity(count);
+        for z in 0..side {
+            for y in 0..side {
+                for x in 0..side {
+                    let old = vmap[&key([x * step, y * step, z * step])];
+                    renumber[old as usize] = order.len() as u32;
+                    order.push(old);
+                }
+            }
+        }
+        for (old, new) in renumber.iter_mut().enumerate() {
+            if *new == u32::MAX {
+                *new = order.len() as u32;
+                order.push(old as u32);
+            }
+        }
+        self.vertices = order.iter().map(|&o| self.vertices[o as usize]).collect();
+        for l in &mut self.leaves {
+            for c in &mut l.corners {
+                *c = renumber[*c as usize];
+            }
+        }
     }
 
     /// The leaves.
@@ -150,32 +220,65 @@ impl Octree {
         self.nodes.len()
     }
 
-    /// Leaf containing the finest cell `c` (coordinates `< SCALE`), with its lattice origin.
-    #[inline]
-    pub fn leaf_of_cell(&self, c: Lattice) -> (u32, Lattice) {
-        let mut n = self.nodes[0];
-        let mut d = 0;
-        while n & LEAF_BIT == 0 {
+    /// Node at the grid cell holding the finest cell `c`, descended to its leaf: the node value
+    /// and the leaf's depth.
+    #[inline(always)]
+    fn descend(&self, c: Lattice) -> (u32, u32) {
+        let g = self.grid_depth;
+        let n = 1u32 << g;
+        let b = c.map(|v| v >> (MAX_DEPTH - g));
+        let mut v = self.grid[(b[0] + n * (b[1] + n * b[2])) as usize];
+        let mut d = g;
+        while v & LEAF_BIT == 0 {
             d += 1;
             let s = MAX_DEPTH - d;
             let child = ((c[0] >> s) & 1) | (((c[1] >> s) & 1) << 1) | (((c[2] >> s) & 1) << 2);
-            n = self.nodes[(n + child) as usize];
+            v = self.nodes[(v + child) as usize];
         }
+        (v, d)
+    }
+
+    /// Leaf containing the finest cell `c` (coordinates `< SCALE`), with its lattice origin.
+    #[inline]
+    pub fn leaf_of_cell(&self, c: Lattice) -> (u32, Lattice) {
+        let (v, d) = self.descend(c);
         let s = MAX_DEPTH - d;
-        (n & !LEAF_BIT, c.map(|v| (v >> s) << s))
+        (v & !LEAF_BIT, c.map(|v| (v >> s) << s))
     }
 
     /// Locates a point of the unit cube (clamped into it).
     #[inline]
     pub fn locate(&self, x: [f64; 3]) -> Location {
         let cell = cell_of(x);
-        let (leaf, origin) = self.leaf_of_cell(cell);
-        let size = (SCALE >> self.leaves[leaf as usize].depth) as f64;
+        let (v, d) = self.descend(cell);
+        let leaf = v & !LEAF_BIT;
+        let g = self.grid_depth;
+        let corners = if d == g {
+            // A grid-level leaf: its corners are grid vertices, numbered in grid order.
+            let side = (1u32 << g) + 1;
+            let b = cell.map(|v| v >> (MAX_DEPTH - g));
+            let v0 = b[0] + side * (b[1] + side * b[2]);
+            let (y, z) = (side, side * side);
+            [
+                v0,
+                v0 + 1,
+                v0 + y,
+                v0 + y + 1,
+                v0 + z,
+                v0 + z + 1,
+                v0 + z + y,
+                v0 + z + y + 1,
+            ]
+        } else {
+            self.leaves[leaf as usize].corners
+        };
+        let s = MAX_DEPTH - d;
+        let size = (SCALE >> d) as f64;
         let t = std::array::from_fn(|a| {
-            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin[a] as f64) / size).clamp(0.0, 1.0)
-                as f32
+            let origin = (cell[a] >> s) << s;
+            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin as f64) / size).clamp(0.0, 1.0) as f32
         });
-        Location { leaf, t }
+        Location { leaf, corners, t }
     }
 
     /// Leaves whose closed box contains vertex `v` (up to 8, one per octant around it).
@@ -320,6 +423,46 @@ mod tests {
             .map(|&l| t.leaves()[l as usize].depth)
             .collect();
         assert!(depths.contains(&1) && depths.contains(&2), "{depths:?}");
+    }
+
+    #[test]
+    fn locate_agrees_with_the_leaves_and_the_grid_comes_first() {
+        // Refined towards one corner: leaves of every depth from 2 to 7.
+        let t = Octree::build(&|o, d| d < 2 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)));
+        assert_eq!(t.grid_depth, 2);
+        let side = 5u32;
+        for (i, v) in t.vertices()[..125].iter().enumerate() {
+            let i = i as u32;
+            let g = [i % side, (i / side) % side, i / side / side];
+            assert_eq!(*v, g.map(|c| c * (SCALE / 4)), "grid vertex {i}");
+        }
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut depths = std::collections::BTreeSet::new();
+        for k in 0..20_000 {
+            // Half the points near the refined corner.
+            let scale = if k % 2 == 0 { 1.0 } else { 0.02 };
+            let x = [next() * scale, next() * scale, next() * scale];
+            let loc = t.locate(x);
+            let leaf = t.leaves()[loc.leaf as usize];
+            depths.insert(leaf.depth);
+            assert_eq!(loc.corners, leaf.corners);
+            let o = t.leaf_origin(loc.leaf);
+            let size = SCALE >> leaf.depth;
+            for a in 0..3 {
+                let p = x[a] * SCALE as f64;
+                assert!(p >= o[a] as f64 && p <= (o[a] + size) as f64);
+            }
+            for (c, &v) in leaf.corners.iter().enumerate() {
+                assert_eq!(t.vertices()[v as usize], corner(o, size, c as u32));
+            }
+        }
+        assert_eq!(depths.len(), 6, "{depths:?}");
     }
 
     #[test]

@@ -278,7 +278,12 @@ pub(super) fn blend8(
 
 fn simd_mode() -> u8 {
     static M: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
-    *M.get_or_init(|| std::env::var("UPLIFT_SIMD").ok().and_then(|v| v.parse().ok()).unwrap_or(1))
+    *M.get_or_init(|| {
+        std::env::var("UPLIFT_SIMD")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1)
+    })
 }
 
 #[cfg(target_arch = "x86_64")]

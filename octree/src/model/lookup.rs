@@ -182,11 +182,10 @@ impl Model {
         if k == UNMODELLED {
             return self.outside(rgb);
         }
-        let leaf = &self.tree.leaves()[loc.leaf as usize];
         Lookup {
             source: Source::Corners(Corners {
                 spectra: &self.spectra,
-                index: leaf.corners,
+                index: loc.corners,
                 weight: trilinear_weights(loc.t),
             }),
             hit: Hit {
