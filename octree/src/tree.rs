@@ -179,25 +179,59 @@ impl Octree {
         // Every grid point is a vertex: the corner of the leaf in that corner of a grid cell.
         let side = n + 1;
         let step = SCALE >> g;
-        let count = self.vertices.len();
-        let mut renumber = vec![u32::MAX; count];
-        let mut order = Vec::with_capacity(count);
+        let mut renumber = vec![u32::MAX; self.vertices.len()];
+        let mut next = 0u32;
         for z in 0..side {
             for y in 0..side {
                 for x in 0..side {
-                    let old = vmap[&key([x * step, y * step, z * step])];
-                    renumber[old as usize] = order.len() as u32;
-                    order.push(old);
+                    renumber[vmap[&key([x * step, y * step, z * step])] as usize] = next;
+                    next += 1;
                 }
             }
         }
-        for (old, new) in renumber.iter_mut().enumerate() {
-            if *new == u32::MAX {
-                *new = order.len() as u32;
-                order.push(old as u32);
+        self.renumber(renumber, next);
+    }
+
+    /// Number of grid vertices (the first vertex indices).
+    fn grid_vertices(&self) -> usize {
+        let side = (1usize << self.grid_depth) + 1;
+        side * side * side
+    }
+
+    /// Renumbers the vertices so that, after the grid's, the corners of `leaves` come first, each
+    /// leaf's together and in the given order: the working set of queries concentrated on those
+    /// leaves (a texture of the constraints' colours) then spans the fewest cache lines.
+    pub fn cluster_corners(&mut self, leaves: &[u32]) {
+        let grid = self.grid_vertices();
+        let mut renumber = vec![u32::MAX; self.vertices.len()];
+        for (v, slot) in renumber[..grid].iter_mut().enumerate() {
+            *slot = v as u32;
+        }
+        let mut next = grid as u32;
+        for &l in leaves {
+            for &c in &self.leaves[l as usize].corners {
+                if renumber[c as usize] == u32::MAX {
+                    renumber[c as usize] = next;
+                    next += 1;
+                }
             }
         }
-        self.vertices = order.iter().map(|&o| self.vertices[o as usize]).collect();
+        self.renumber(renumber, next);
+    }
+
+    /// Applies a renumbering given for some vertices (`u32::MAX` elsewhere, `assigned` of them):
+    /// the others follow in their current order.
+    fn renumber(&mut self, mut renumber: Vec<u32>, assigned: u32) {
+        let mut next = assigned;
+        for new in renumber.iter_mut().filter(|n| **n == u32::MAX) {
+            *new = next;
+            next += 1;
+        }
+        let mut vertices = vec![[0u32; 3]; self.vertices.len()];
+        for (old, &new) in renumber.iter().enumerate() {
+            vertices[new as usize] = self.vertices[old];
+        }
+        self.vertices = vertices;
         for l in &mut self.leaves {
             for c in &mut l.corners {
                 *c = renumber[*c as usize];
@@ -463,6 +497,43 @@ mod tests {
             }
         }
         assert_eq!(depths.len(), 6, "{depths:?}");
+    }
+
+    #[test]
+    fn clustered_leaves_have_consecutive_corners() {
+        let mut t = Octree::build(&|o, d| d < 2 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)));
+        let before: Vec<[Lattice; 8]> = t
+            .leaves()
+            .iter()
+            .map(|l| l.corners.map(|c| t.vertices()[c as usize]))
+            .collect();
+        // Some deep leaves, out of tree order.
+        let mut chosen: Vec<u32> = (0..t.leaves().len() as u32)
+            .filter(|&l| t.leaves()[l as usize].depth >= 4)
+            .step_by(5)
+            .collect();
+        chosen.reverse();
+        assert!(chosen.len() > 3);
+        t.cluster_corners(&chosen);
+        let grid = t.grid_vertices() as u32;
+        let mut next = grid;
+        for &l in &chosen {
+            for &c in &t.leaves()[l as usize].corners {
+                assert!(c < grid || c <= next, "leaf {l} corner {c} after {next}");
+                if c == next {
+                    next += 1;
+                }
+            }
+        }
+        // Same positions at every leaf corner, and location still agrees with the leaves.
+        for (l, leaf) in t.leaves().iter().enumerate() {
+            assert_eq!(leaf.corners.map(|c| t.vertices()[c as usize]), before[l]);
+        }
+        for k in 0..2000 {
+            let x = [k as f64 / 2000.0, (k * 7 % 2000) as f64 / 20000.0, 0.01];
+            let loc = t.locate(x);
+            assert_eq!(loc.corners, t.leaves()[loc.leaf as usize].corners);
+        }
     }
 
     #[test]

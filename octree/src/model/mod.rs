@@ -190,7 +190,7 @@ impl Model {
                 data.base_coeffs.len()
             )));
         }
-        let tree = Octree::from_shape(&data.shape)
+        let mut tree = Octree::from_shape(&data.shape)
             .ok_or_else(|| bad("tree shape does not decode".into()))?;
         if tree.leaves().iter().any(|l| (l.depth as u32) < depth) {
             return Err(bad("tree is coarser than its base grid".into()));
@@ -283,6 +283,13 @@ impl Model {
             families.push(fam);
             boxes.push(b);
         }
+
+        // The constraints' leaves hold the corners texel-heavy queries read: keep each together.
+        let mut owned: Vec<u32> = (0..tree.leaves().len() as u32)
+            .filter(|&l| leaf_constraint[l as usize] < UNMODELLED)
+            .collect();
+        owned.sort_unstable();
+        tree.cluster_corners(&owned);
 
         let mut needed = vec![false; tree.vertices().len()];
         for (l, leaf) in tree.leaves().iter().enumerate() {
