@@ -198,10 +198,76 @@ impl Octree {
         side * side * side
     }
 
-    /// Renumbers the vertices so that, after the grid's, the corners of `leaves` come first, each
-    /// leaf's together and in the given order: the working set of queries concentrated on those
-    /// leaves (a texture of the constraints' colours) then spans the fewest cache lines.
-    pub fn cluster_corners(&mut self, leaves: &[u32]) {
+    /// Moves `leaves` to the front: they take the first leaf indices (in the given order), the
+    /// node groups on their paths the first node slots, and their corners the first vertex
+    /// indices after the grid's, each leaf's together. The working set of queries concentrated on
+    /// those leaves (a texture of the constraints' colours) then spans the fewest cache lines.
+    /// Returns the new index of every old leaf; the tree's shape is unchanged.
+    pub fn cluster(&mut self, leaves: &[u32]) -> Vec<u32> {
+        let first_of = |order: &mut Vec<u32>, count: usize, hot: &mut dyn Iterator<Item = u32>| {
+            order.resize(count, u32::MAX);
+            let mut next = 0u32;
+            for i in hot {
+                if order[i as usize] == u32::MAX {
+                    order[i as usize] = next;
+                    next += 1;
+                }
+            }
+            for slot in order.iter_mut().filter(|s| **s == u32::MAX) {
+                *slot = next;
+                next += 1;
+            }
+        };
+        let mut leaf_new = vec![];
+        first_of(
+            &mut leaf_new,
+            self.leaves.len(),
+            &mut leaves.iter().copied(),
+        );
+        // Node groups (8 children from index 1 + 8 g) met walking down to each leaf.
+        let mut path = vec![];
+        for &l in leaves {
+            let c = self.leaf_origin(l);
+            let mut v = self.nodes[0];
+            let mut d = 0;
+            while v & LEAF_BIT == 0 {
+                path.push((v - 1) / 8);
+                d += 1;
+                let s = MAX_DEPTH - d;
+                let child = ((c[0] >> s) & 1) | (((c[1] >> s) & 1) << 1) | (((c[2] >> s) & 1) << 2);
+                v = self.nodes[(v + child) as usize];
+            }
+        }
+        let mut group_new = vec![];
+        first_of(
+            &mut group_new,
+            (self.nodes.len() - 1) / 8,
+            &mut path.into_iter(),
+        );
+        let map = |v: u32| {
+            if v & LEAF_BIT != 0 {
+                LEAF_BIT | leaf_new[(v & !LEAF_BIT) as usize]
+            } else {
+                1 + 8 * group_new[((v - 1) / 8) as usize]
+            }
+        };
+        let mut nodes = vec![map(self.nodes[0])];
+        nodes.resize(self.nodes.len(), 0);
+        for (g, &new) in group_new.iter().enumerate() {
+            for c in 0..8 {
+                nodes[1 + 8 * new as usize + c] = map(self.nodes[1 + 8 * g + c]);
+            }
+        }
+        self.nodes = nodes;
+        for v in &mut self.grid {
+            *v = map(*v);
+        }
+        let mut moved = self.leaves.clone();
+        for (l, &new) in leaf_new.iter().enumerate() {
+            moved[new as usize] = self.leaves[l];
+        }
+        self.leaves = moved;
+        // Vertices: the grid's keep their numbers, then the leaves' corners.
         let grid = self.grid_vertices();
         let mut renumber = vec![u32::MAX; self.vertices.len()];
         for (v, slot) in renumber[..grid].iter_mut().enumerate() {
@@ -209,7 +275,7 @@ impl Octree {
         }
         let mut next = grid as u32;
         for &l in leaves {
-            for &c in &self.leaves[l as usize].corners {
+            for &c in &self.leaves[leaf_new[l as usize] as usize].corners {
                 if renumber[c as usize] == u32::MAX {
                     renumber[c as usize] = next;
                     next += 1;
@@ -217,6 +283,7 @@ impl Octree {
             }
         }
         self.renumber(renumber, next);
+        leaf_new
     }
 
     /// Applies a renumbering given for some vertices (`u32::MAX` elsewhere, `assigned` of them):
@@ -500,7 +567,7 @@ mod tests {
     }
 
     #[test]
-    fn clustered_leaves_have_consecutive_corners() {
+    fn clustered_leaves_come_first_with_consecutive_corners() {
         let mut t = Octree::build(&|o, d| d < 2 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)));
         let before: Vec<[Lattice; 8]> = t
             .leaves()
@@ -514,11 +581,14 @@ mod tests {
             .collect();
         chosen.reverse();
         assert!(chosen.len() > 3);
-        t.cluster_corners(&chosen);
+        let shape = t.shape();
+        let new = t.cluster(&chosen);
+        assert_eq!(t.shape(), shape);
         let grid = t.grid_vertices() as u32;
         let mut next = grid;
-        for &l in &chosen {
-            for &c in &t.leaves()[l as usize].corners {
+        for (i, &l) in chosen.iter().enumerate() {
+            assert_eq!(new[l as usize], i as u32);
+            for &c in &t.leaves()[i].corners {
                 assert!(c < grid || c <= next, "leaf {l} corner {c} after {next}");
                 if c == next {
                     next += 1;
@@ -526,8 +596,9 @@ mod tests {
             }
         }
         // Same positions at every leaf corner, and location still agrees with the leaves.
-        for (l, leaf) in t.leaves().iter().enumerate() {
-            assert_eq!(leaf.corners.map(|c| t.vertices()[c as usize]), before[l]);
+        for (l, corners) in before.iter().enumerate() {
+            let leaf = t.leaves()[new[l] as usize];
+            assert_eq!(leaf.corners.map(|c| t.vertices()[c as usize]), *corners);
         }
         for k in 0..2000 {
             let x = [k as f64 / 2000.0, (k * 7 % 2000) as f64 / 20000.0, 0.01];

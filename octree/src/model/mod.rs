@@ -285,11 +285,15 @@ impl Model {
         }
 
         // The constraints' leaves hold the corners texel-heavy queries read: keep each together.
-        let mut owned: Vec<u32> = (0..tree.leaves().len() as u32)
+        let owned: Vec<u32> = (0..tree.leaves().len() as u32)
             .filter(|&l| leaf_constraint[l as usize] < UNMODELLED)
             .collect();
-        owned.sort_unstable();
-        tree.cluster_corners(&owned);
+        let moved = tree.cluster(&owned);
+        let mut by_new = vec![NONE; leaf_constraint.len()];
+        for (l, &k) in leaf_constraint.iter().enumerate() {
+            by_new[moved[l] as usize] = k;
+        }
+        let leaf_constraint = by_new;
 
         let mut needed = vec![false; tree.vertices().len()];
         for (l, leaf) in tree.leaves().iter().enumerate() {
