@@ -353,33 +353,54 @@ impl Octree {
         let cell = cell_of(x);
         let (v, d) = self.descend(cell);
         let leaf = v & !LEAF_BIT;
-        let g = self.grid_depth;
-        let corners = if d == g {
-            // A grid-level leaf: its corners are grid vertices, numbered in grid order.
-            let side = (1u32 << g) + 1;
-            let b = cell.map(|v| v >> (MAX_DEPTH - g));
-            let v0 = b[0] + side * (b[1] + side * b[2]);
-            let (y, z) = (side, side * side);
-            [
-                v0,
-                v0 + 1,
-                v0 + y,
-                v0 + y + 1,
-                v0 + z,
-                v0 + z + 1,
-                v0 + z + y,
-                v0 + z + y + 1,
-            ]
+        let corners = if d == self.grid_depth {
+            self.grid_corners(cell)
         } else {
             self.leaves[leaf as usize].corners
         };
-        let s = MAX_DEPTH - d;
-        let size = (SCALE >> d) as f64;
-        let t = std::array::from_fn(|a| {
-            let origin = (cell[a] >> s) << s;
-            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin as f64) / size).clamp(0.0, 1.0) as f32
-        });
+        let t = position(x, cell, d);
         Location { leaf, corners, t }
+    }
+
+    /// Depth of the grid table (every leaf is at least this deep).
+    pub fn grid_depth(&self) -> u32 {
+        self.grid_depth
+    }
+
+    /// Index `x + n(y + n z)` of the grid cell holding the finest cell `c`.
+    #[inline(always)]
+    pub fn grid_cell(&self, c: Lattice) -> usize {
+        let g = self.grid_depth;
+        let n = 1usize << g;
+        let b = c.map(|v| (v >> (MAX_DEPTH - g)) as usize);
+        b[0] + n * (b[1] + n * b[2])
+    }
+
+    /// The leaf filling grid cell `cell` (an index of [`Octree::grid_cell`]), if it is one.
+    pub fn grid_leaf(&self, cell: usize) -> Option<u32> {
+        let v = *self.grid.get(cell)?;
+        (v & LEAF_BIT != 0).then_some(v & !LEAF_BIT)
+    }
+
+    /// Corners of the grid cell holding the finest cell `c`: grid vertices, numbered in grid
+    /// order (they are the leaf's corners when that cell is a leaf).
+    #[inline(always)]
+    pub fn grid_corners(&self, c: Lattice) -> [u32; 8] {
+        let g = self.grid_depth;
+        let side = (1u32 << g) + 1;
+        let b = c.map(|v| v >> (MAX_DEPTH - g));
+        let v0 = b[0] + side * (b[1] + side * b[2]);
+        let (y, z) = (side, side * side);
+        [
+            v0,
+            v0 + 1,
+            v0 + y,
+            v0 + y + 1,
+            v0 + z,
+            v0 + z + 1,
+            v0 + z + y,
+            v0 + z + y + 1,
+        ]
     }
 
     /// Leaves whose closed box contains vertex `v` (up to 8, one per octant around it).
@@ -451,6 +472,19 @@ impl Octree {
         }
         h
     }
+}
+
+/// Position of `x` (clamped into the cube) inside the depth-`d` cell holding the finest cell
+/// `cell` (that is `cell_of(x)`), each axis in [0, 1].
+#[inline(always)]
+pub fn position(x: [f64; 3], cell: Lattice, d: u32) -> [f32; 3] {
+    let s = MAX_DEPTH - d;
+    // The cell's size is a power of two: multiplying by its reciprocal is the exact division.
+    let inv = 1.0 / (SCALE >> d) as f64;
+    std::array::from_fn(|a| {
+        let origin = (cell[a] >> s) << s;
+        (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin as f64) * inv).clamp(0.0, 1.0) as f32
+    })
 }
 
 /// Trilinear weights of the 8 corners (bit 0 = +x, bit 1 = +y, bit 2 = +z) at `t`.
@@ -604,6 +638,33 @@ mod tests {
             let x = [k as f64 / 2000.0, (k * 7 % 2000) as f64 / 20000.0, 0.01];
             let loc = t.locate(x);
             assert_eq!(loc.corners, t.leaves()[loc.leaf as usize].corners);
+        }
+    }
+
+    #[test]
+    fn position_is_the_division_by_the_cell_size() {
+        let mut k = 1u64;
+        for _ in 0..100_000 {
+            k = k
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let x = [
+                (k >> 11) as f64 / (1u64 << 53) as f64,
+                (k % 1000) as f64 / 999.0,
+                1.2,
+            ];
+            let cell = cell_of(x);
+            let d = (k >> 7) as u32 % (MAX_DEPTH + 1);
+            let s = MAX_DEPTH - d;
+            let size = (SCALE >> d) as f64;
+            let divided: [f32; 3] = std::array::from_fn(|a| {
+                let origin = ((cell[a] >> s) << s) as f64;
+                (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin) / size).clamp(0.0, 1.0) as f32
+            });
+            assert_eq!(
+                position(x, cell, d).map(f32::to_bits),
+                divided.map(f32::to_bits)
+            );
         }
     }
 

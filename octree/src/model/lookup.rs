@@ -9,8 +9,9 @@ use super::config::OutsidePolicy;
 use super::{Hit, Model, Unmodelled, NONE, UNMODELLED};
 use crate::colour::{check_rgb, srgb_decode, Encoding, RgbError};
 use crate::family::bounded_mix;
+use crate::lattice::cell_of;
 use crate::spectrum::{Samples, LAMBDA_MIN, LAMBDA_STEP, N_SAMPLES};
-use crate::tree::trilinear_weights;
+use crate::tree::{position, trilinear_weights, Octree};
 use glam::DVec3;
 
 /// A colour as a caller has it: linear, sRGB-encoded (both in `[0, 1]`), or an 8-bit sRGB texel.
@@ -118,6 +119,22 @@ fn srgb8_table() -> &'static [f64; 256] {
     TABLE.get_or_init(|| std::array::from_fn(|v| srgb_decode(v as f64 / 255.0)))
 }
 
+/// One bit per grid cell of `tree`: set where the cell is a single leaf, modelled and owned by no
+/// constraint (its lookup needs only the cell: [`Model::fetch`]'s fast path).
+pub(super) fn plain_cells(tree: &Octree, leaf_constraint: &[u32]) -> Vec<u64> {
+    let n = 1usize << (3 * tree.grid_depth());
+    let mut bits = vec![0u64; n.div_ceil(64)];
+    for cell in 0..n {
+        if tree
+            .grid_leaf(cell)
+            .is_some_and(|l| leaf_constraint[l as usize] == NONE)
+        {
+            bits[cell / 64] |= 1 << (cell % 64);
+        }
+    }
+    bits
+}
+
 /// Where a [`Lookup`] reads its values from.
 #[derive(Clone, Debug)]
 pub enum Source<'m> {
@@ -177,6 +194,22 @@ impl Model {
     /// `hit.modelled` false); [`Model::query`] turns that into an error.
     #[inline]
     pub fn fetch(&self, rgb: [f64; 3]) -> Lookup<'_> {
+        let cell = cell_of(rgb);
+        let g = self.tree.grid_cell(cell);
+        if (self.plain_cells[g / 64] >> (g % 64)) & 1 != 0 {
+            // A grid-level leaf, modelled and no constraint's: no tree or leaf table to read.
+            return Lookup {
+                source: Source::Corners(Corners {
+                    spectra: &self.spectra,
+                    index: self.tree.grid_corners(cell),
+                    weight: trilinear_weights(position(rgb, cell, self.tree.grid_depth())),
+                }),
+                hit: Hit {
+                    constraint: None,
+                    modelled: true,
+                },
+            };
+        }
         let loc = self.tree.locate(rgb);
         let k = self.leaf_constraint[loc.leaf as usize];
         if k == UNMODELLED {
@@ -264,5 +297,41 @@ impl Model {
                 modelled: false,
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluate::random_rgb;
+    use crate::model::FitConfig;
+
+    /// The fast path of [`Model::fetch`] (grid-level leaves) answers exactly as the tree does.
+    #[test]
+    fn fetch_matches_the_located_leaf() {
+        let config = FitConfig {
+            base_depth: 3,
+            ..FitConfig::default()
+        };
+        let m = Model::fit(&config, &[], &|_, _, _| {}).unwrap();
+        let mut fast = 0;
+        for rgb in random_rgb(3000, 5).into_iter().chain([
+            [0.0; 3],
+            [1.0; 3],
+            [0.5, 1.0, 0.0],
+            [f64::NAN, 0.2, 2.0],
+        ]) {
+            let loc = m.tree.locate(rgb);
+            let g = m.tree.grid_cell(cell_of(rgb));
+            fast += ((m.plain_cells[g / 64] >> (g % 64)) & 1) as usize;
+            let Source::Corners(c) = m.fetch(rgb).source else {
+                panic!("full model");
+            };
+            assert_eq!(c.index(), loc.corners);
+            assert_eq!(c.index(), m.tree.leaves()[loc.leaf as usize].corners);
+            let w = trilinear_weights(loc.t);
+            assert_eq!(c.weight().map(f32::to_bits), w.map(f32::to_bits));
+        }
+        assert!(fast > 2900, "{fast} fast lookups");
     }
 }

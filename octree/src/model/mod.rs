@@ -169,6 +169,8 @@ pub struct Model {
     spectra: Vec<Stored>,
     /// Per leaf: its constraint, [`NONE`], or [`UNMODELLED`].
     leaf_constraint: Vec<u32>,
+    /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
+    plain_cells: Vec<u64>,
     families: Vec<Family>,
     snap: HashMap<[u8; 3], u32>,
 }
@@ -312,11 +314,13 @@ impl Model {
             &boxes,
             &needed,
         );
+        let plain_cells = lookup::plain_cells(&tree, &leaf_constraint);
         let mut model = Model {
             data,
             space,
             tree,
             spectra: memory::huge_copy(spectra),
+            plain_cells,
             leaf_constraint,
             families,
             snap: HashMap::new(),
