@@ -289,10 +289,8 @@ impl Octree {
     /// Applies a renumbering given for some vertices (`u32::MAX` elsewhere, `assigned` of them):
     /// the others follow in their current order.
     fn renumber(&mut self, mut renumber: Vec<u32>, assigned: u32) {
-        let mut next = assigned;
-        for new in renumber.iter_mut().filter(|n| **n == u32::MAX) {
+        for (next, new) in (assigned..).zip(renumber.iter_mut().filter(|n| **n == u32::MAX)) {
             *new = next;
-            next += 1;
         }
         let mut vertices = vec![[0u32; 3]; self.vertices.len()];
         for (old, &new) in renumber.iter().enumerate() {

@@ -264,37 +264,16 @@ pub(super) fn blend8(
     let w = w.map(|x| x / UNIT);
     let c: [&Stored; 8] = std::array::from_fn(|i| &spectra[corners[i] as usize]);
     #[cfg(target_arch = "x86_64")]
-    if simd_mode() == 1 && std::is_x86_feature_detected!("avx2") {
+    if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above).
         return unsafe { blend8_avx2(&c, &w, out) };
     }
-    #[cfg(target_arch = "x86_64")]
-    if simd_mode() == 2 && std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F (checked just above).
-        return unsafe { blend8_avx512(&c, &w, out) };
-    }
     blend8_body(&c, &w, out)
-}
-
-fn simd_mode() -> u8 {
-    static M: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
-    *M.get_or_init(|| {
-        std::env::var("UPLIFT_SIMD")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1)
-    })
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn blend8_avx2(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
-    blend8_body(c, w, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
-fn blend8_avx512(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
     blend8_body(c, w, out)
 }
 

@@ -79,23 +79,23 @@ impl<'m> Corners<'m> {
     /// The value at `lambda_nm` (linear between the 5 nm samples, clamped to 380–780 nm).
     #[inline]
     pub fn eval(&self, lambda_nm: f32) -> f32 {
-        let (i, f) = sample_position(lambda_nm);
-        let (mut lo, mut hi) = (0.0f32, 0.0f32);
-        for k in 0..8 {
-            // In bounds: `Model::corners` and `Model::fetch` only build valid indices.
-            let s = &self.spectra[self.index[k] as usize];
-            lo += self.weight[k] * s[i] as f32;
-            hi += self.weight[k] * s[i + 1] as f32;
-        }
-        ((1.0 - f) * lo + f * hi) * (1.0 / UNIT)
+        eval_at(&self.spectra(), &self.weight, lambda_nm)
     }
 
     /// [`Corners::eval`] at each of `lambda_nm` into `out` (up to the shorter of the two).
     #[inline]
     pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
+        let c = self.spectra();
         for (o, &l) in out.iter_mut().zip(lambda_nm) {
-            *o = self.eval(l);
+            *o = eval_at(&c, &self.weight, l);
         }
+    }
+
+    /// The 8 corner spectra.
+    #[inline(always)]
+    fn spectra(&self) -> [&'m Stored; 8] {
+        // In bounds: `Model::corners` and `Model::fetch` only build valid indices.
+        std::array::from_fn(|k| &self.spectra[self.index[k] as usize])
     }
 
     /// The 81 samples on the standard grid (the same arithmetic as [`Model::uplift`]).
@@ -103,6 +103,18 @@ impl<'m> Corners<'m> {
     pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
         blend8(self.spectra, &self.index, &self.weight, out);
     }
+}
+
+/// [`Corners::eval`] on the corner spectra `c`.
+#[inline(always)]
+fn eval_at(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: f32) -> f32 {
+    let (i, f) = sample_position(lambda_nm);
+    let (mut lo, mut hi) = (0.0f32, 0.0f32);
+    for k in 0..8 {
+        lo += weight[k] * c[k][i] as f32;
+        hi += weight[k] * c[k][i + 1] as f32;
+    }
+    ((1.0 - f) * lo + f * hi) * (1.0 / UNIT)
 }
 
 /// Linear interpolation of a standard-grid spectrum at `lambda_nm` (clamped to 380–780 nm).

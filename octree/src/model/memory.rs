@@ -9,9 +9,7 @@ const HUGE_PAGE: usize = 2 << 20;
 /// `src` copied into a fresh allocation advised for transparent huge pages before its pages are
 /// first touched (tables smaller than a huge page are returned as they are).
 pub(crate) fn huge_copy<T: Copy>(src: Vec<T>) -> Vec<T> {
-    if std::mem::size_of_val(src.as_slice()) < 2 * HUGE_PAGE
-        || std::env::var_os("UPLIFT_NOHUGE").is_some()
-    {
+    if std::mem::size_of_val(src.as_slice()) < 2 * HUGE_PAGE {
         return src;
     }
     // A large `with_capacity` is a fresh anonymous mapping whose pages are not yet touched: the
