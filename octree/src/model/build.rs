@@ -120,7 +120,7 @@ pub(super) fn vertex_spectra(
     }
 
     let verts = tree.vertices();
-    let mut spectra = vec![[0u16; N_SAMPLES]; verts.len()];
+    let mut spectra = super::memory::zeroed_table(verts.len(), [0u16; N_SAMPLES]);
     spectra
         .par_iter_mut()
         .enumerate()

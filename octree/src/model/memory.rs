@@ -1,23 +1,20 @@
-//! Where the hot query tables live in memory: copies of large tables into allocations that ask the
-//! kernel for transparent huge pages (`madvise(MADV_HUGEPAGE)` on Linux), so a random query's
-//! scattered corner spectra cost no TLB misses. Only a hint: where huge pages are not enabled
-//! (or on other systems) the copy is an ordinary `Vec`.
+//! Where the hot query tables live in memory: the vertex cache asks the kernel for transparent
+//! huge pages (`madvise(MADV_HUGEPAGE)` on Linux) before it is first written, so a random query's
+//! scattered corner spectra cost fewer TLB misses. Only a hint: where transparent huge pages are
+//! disabled (or on other systems) the memory stays as it is.
 
-/// Smallest table worth a huge-page allocation (one 2 MiB page).
+/// Size of a huge page on x86-64 and aarch64 Linux.
 const HUGE_PAGE: usize = 2 << 20;
 
-/// `src` copied into a fresh allocation advised for transparent huge pages before its pages are
-/// first touched (tables smaller than a huge page are returned as they are).
-pub(crate) fn huge_copy<T: Copy>(src: Vec<T>) -> Vec<T> {
-    if std::mem::size_of_val(src.as_slice()) < 2 * HUGE_PAGE {
-        return src;
-    }
-    // A large `with_capacity` is a fresh anonymous mapping whose pages are not yet touched: the
-    // advice applies before the copy faults them in.
-    let mut out = Vec::with_capacity(src.len());
-    advise_huge_pages(out.as_ptr() as usize, src.len() * std::mem::size_of::<T>());
-    out.extend_from_slice(&src);
-    out
+/// A table of `len` zero values whose pages are advised for transparent huge pages before they
+/// are first touched (a large zeroed `Vec` is a fresh anonymous mapping).
+pub(crate) fn zeroed_table<T: Copy>(len: usize, zero: T) -> Vec<T> {
+    let table = vec![zero; len];
+    advise_huge_pages(
+        table.as_ptr() as usize,
+        std::mem::size_of_val(table.as_slice()),
+    );
+    table
 }
 
 #[cfg(target_os = "linux")]
@@ -47,12 +44,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn copies_are_equal() {
-        let small: Vec<u32> = (0..1000).collect();
-        assert_eq!(huge_copy(small.clone()), small);
-        let large: Vec<[u16; 81]> = (0..40_000u32)
-            .map(|i| std::array::from_fn(|k| (i as usize * 81 + k) as u16))
-            .collect();
-        assert_eq!(huge_copy(large.clone()), large);
+    fn tables_are_zeroed_and_writable() {
+        for len in [0, 10, 100_000] {
+            let mut t = zeroed_table(len, [0u16; 81]);
+            assert_eq!(t.len(), len);
+            assert!(t.iter().all(|s| s.iter().all(|&v| v == 0)));
+            for (i, s) in t.iter_mut().enumerate() {
+                s[i % 81] = i as u16;
+            }
+            assert!(t.iter().enumerate().all(|(i, s)| s[i % 81] == i as u16));
+        }
     }
 }

@@ -319,7 +319,7 @@ impl Model {
             data,
             space,
             tree,
-            spectra: memory::huge_copy(spectra),
+            spectra,
             plain_cells,
             leaf_constraint,
             families,
