@@ -6,14 +6,13 @@
 /// Size of a huge page on x86-64 and aarch64 Linux.
 const HUGE_PAGE: usize = 2 << 20;
 
-/// A table of `len` zero values whose pages are advised for transparent huge pages before they
-/// are first touched (a large zeroed `Vec` is a fresh anonymous mapping).
+/// A table of `len` copies of `zero` whose pages are advised for transparent huge pages before
+/// they are first written (a large allocation is a fresh anonymous mapping, untouched until the
+/// fill faults its pages in).
 pub(crate) fn zeroed_table<T: Copy>(len: usize, zero: T) -> Vec<T> {
-    let table = vec![zero; len];
-    advise_huge_pages(
-        table.as_ptr() as usize,
-        std::mem::size_of_val(table.as_slice()),
-    );
+    let mut table = Vec::with_capacity(len);
+    advise_huge_pages(table.as_ptr() as usize, len * std::mem::size_of::<T>());
+    table.resize(len, zero);
     table
 }
 
