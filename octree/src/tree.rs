@@ -23,20 +23,33 @@ pub struct Leaf {
 /// of the first of their 8 consecutive children.
 const LEAF_BIT: u32 = 1 << 31;
 
+/// Deepest level of the grid table [`Octree::locate`] starts from (`8^6` entries, 1 MiB).
+const GRID_MAX_DEPTH: u32 = 6;
+
 /// The octree.
+///
+/// Every leaf is at least `grid_depth` deep (the largest such depth up to [`GRID_MAX_DEPTH`]), so
+/// the tree is a full regular grid down to that level: `grid` holds each grid cell's node, and
+/// point location starts there instead of at the root. The vertices of that grid come first, in
+/// grid order `x + (n+1)(y + (n+1) z)`, so the corners of a grid-level leaf follow from its cell
+/// alone; the others follow in the order leaves visited in Morton (Z) order first use them.
 #[derive(Clone, Debug, Default)]
 pub struct Octree {
     nodes: Vec<u32>,
     leaves: Vec<Leaf>,
     vertices: Vec<Lattice>,
+    grid_depth: u32,
+    grid: Vec<u32>,
 }
 
-/// Where a point lies: the leaf, its origin and the point's position inside it (each in [0, 1]).
+/// Where a point lies: the leaf, its corner vertices and the point's position inside it.
 #[derive(Clone, Copy, Debug)]
 pub struct Location {
     /// Index of the leaf.
     pub leaf: u32,
-    /// Fractional position inside the leaf per axis.
+    /// The leaf's corner vertices, as [`Leaf::corners`].
+    pub corners: [u32; 8],
+    /// Fractional position inside the leaf per axis (each in [0, 1]).
     pub t: [f32; 3],
 }
 
@@ -90,8 +103,7 @@ impl Octree {
     pub fn from_shape(shape: &[u8]) -> Option<Octree> {
         let mut t = Octree {
             nodes: vec![0],
-            leaves: vec![],
-            vertices: vec![],
+            ..Octree::default()
         };
         let mut vmap: HashMap<u64, u32> = HashMap::new();
         // Stack of (node index, origin, depth) still to be read, in pre-order.
@@ -132,7 +144,164 @@ impl Octree {
                 _ => return None,
             }
         }
-        (pos == shape.len()).then_some(t)
+        if pos != shape.len() {
+            return None;
+        }
+        t.index_grid(&vmap);
+        Some(t)
+    }
+
+    /// Fills the grid table and numbers the grid's vertices first (see [`Octree`]).
+    fn index_grid(&mut self, vmap: &HashMap<u64, u32>) {
+        let g = self
+            .leaves
+            .iter()
+            .map(|l| l.depth as u32)
+            .min()
+            .unwrap_or(0)
+            .min(GRID_MAX_DEPTH);
+        let n = 1u32 << g;
+        self.grid_depth = g;
+        self.grid = vec![0; (n * n * n) as usize];
+        // Above depth `g` every node is internal: no leaf is shallower.
+        let mut stack = vec![(self.nodes[0], [0u32; 3], 0u32)];
+        while let Some((v, o, d)) = stack.pop() {
+            if d == g {
+                let c = o.map(|x| x >> (MAX_DEPTH - g));
+                self.grid[(c[0] + n * (c[1] + n * c[2])) as usize] = v;
+                continue;
+            }
+            let h = SCALE >> (d + 1);
+            for c in 0..8u32 {
+                stack.push((self.nodes[(v + c) as usize], corner(o, h, c), d + 1));
+            }
+        }
+        // Every grid point is a vertex: the corner of the leaf in that corner of a grid cell.
+        let side = n + 1;
+        let step = SCALE >> g;
+        let mut renumber = vec![u32::MAX; self.vertices.len()];
+        let mut next = 0u32;
+        for z in 0..side {
+            for y in 0..side {
+                for x in 0..side {
+                    renumber[vmap[&key([x * step, y * step, z * step])] as usize] = next;
+                    next += 1;
+                }
+            }
+        }
+        self.renumber(renumber, next);
+    }
+
+    /// Number of grid vertices (the first vertex indices).
+    fn grid_vertices(&self) -> usize {
+        let side = (1usize << self.grid_depth) + 1;
+        side * side * side
+    }
+
+    /// Moves `leaves` to the front: they take the first leaf indices (in the given order), the
+    /// node groups on their paths the first node slots, and their corners the first vertex
+    /// indices after the grid's, each leaf's together. The working set of queries concentrated on
+    /// those leaves (a texture of the constraints' colours) then spans the fewest cache lines.
+    /// Returns the new index of every old leaf; the tree's shape is unchanged.
+    pub fn cluster(&mut self, leaves: &[u32]) -> Vec<u32> {
+        let first_of = |order: &mut Vec<u32>, count: usize, hot: &mut dyn Iterator<Item = u32>| {
+            order.resize(count, u32::MAX);
+            let mut next = 0u32;
+            for i in hot {
+                if order[i as usize] == u32::MAX {
+                    order[i as usize] = next;
+                    next += 1;
+                }
+            }
+            for slot in order.iter_mut().filter(|s| **s == u32::MAX) {
+                *slot = next;
+                next += 1;
+            }
+        };
+        let mut leaf_new = vec![];
+        first_of(
+            &mut leaf_new,
+            self.leaves.len(),
+            &mut leaves.iter().copied(),
+        );
+        // Node groups (8 children from index 1 + 8 g) met walking down to each leaf.
+        let mut path = vec![];
+        for &l in leaves {
+            let c = self.leaf_origin(l);
+            let mut v = self.nodes[0];
+            let mut d = 0;
+            while v & LEAF_BIT == 0 {
+                path.push((v - 1) / 8);
+                d += 1;
+                let s = MAX_DEPTH - d;
+                let child = ((c[0] >> s) & 1) | (((c[1] >> s) & 1) << 1) | (((c[2] >> s) & 1) << 2);
+                v = self.nodes[(v + child) as usize];
+            }
+        }
+        let mut group_new = vec![];
+        first_of(
+            &mut group_new,
+            (self.nodes.len() - 1) / 8,
+            &mut path.into_iter(),
+        );
+        let map = |v: u32| {
+            if v & LEAF_BIT != 0 {
+                LEAF_BIT | leaf_new[(v & !LEAF_BIT) as usize]
+            } else {
+                1 + 8 * group_new[((v - 1) / 8) as usize]
+            }
+        };
+        let mut nodes = vec![map(self.nodes[0])];
+        nodes.resize(self.nodes.len(), 0);
+        for (g, &new) in group_new.iter().enumerate() {
+            for c in 0..8 {
+                nodes[1 + 8 * new as usize + c] = map(self.nodes[1 + 8 * g + c]);
+            }
+        }
+        self.nodes = nodes;
+        for v in &mut self.grid {
+            *v = map(*v);
+        }
+        let mut moved = self.leaves.clone();
+        for (l, &new) in leaf_new.iter().enumerate() {
+            moved[new as usize] = self.leaves[l];
+        }
+        self.leaves = moved;
+        // Vertices: the grid's keep their numbers, then the leaves' corners.
+        let grid = self.grid_vertices();
+        let mut renumber = vec![u32::MAX; self.vertices.len()];
+        for (v, slot) in renumber[..grid].iter_mut().enumerate() {
+            *slot = v as u32;
+        }
+        let mut next = grid as u32;
+        for &l in leaves {
+            for &c in &self.leaves[leaf_new[l as usize] as usize].corners {
+                if renumber[c as usize] == u32::MAX {
+                    renumber[c as usize] = next;
+                    next += 1;
+                }
+            }
+        }
+        self.renumber(renumber, next);
+        leaf_new
+    }
+
+    /// Applies a renumbering given for some vertices (`u32::MAX` elsewhere, `assigned` of them):
+    /// the others follow in their current order.
+    fn renumber(&mut self, mut renumber: Vec<u32>, assigned: u32) {
+        for (next, new) in (assigned..).zip(renumber.iter_mut().filter(|n| **n == u32::MAX)) {
+            *new = next;
+        }
+        let mut vertices = vec![[0u32; 3]; self.vertices.len()];
+        for (old, &new) in renumber.iter().enumerate() {
+            vertices[new as usize] = self.vertices[old];
+        }
+        self.vertices = vertices;
+        for l in &mut self.leaves {
+            for c in &mut l.corners {
+                *c = renumber[*c as usize];
+            }
+        }
     }
 
     /// The leaves.
@@ -150,32 +319,86 @@ impl Octree {
         self.nodes.len()
     }
 
-    /// Leaf containing the finest cell `c` (coordinates `< SCALE`), with its lattice origin.
-    #[inline]
-    pub fn leaf_of_cell(&self, c: Lattice) -> (u32, Lattice) {
-        let mut n = self.nodes[0];
-        let mut d = 0;
-        while n & LEAF_BIT == 0 {
+    /// Node at the grid cell holding the finest cell `c`, descended to its leaf: the node value
+    /// and the leaf's depth.
+    #[inline(always)]
+    fn descend(&self, c: Lattice) -> (u32, u32) {
+        let g = self.grid_depth;
+        let n = 1u32 << g;
+        let b = c.map(|v| v >> (MAX_DEPTH - g));
+        let mut v = self.grid[(b[0] + n * (b[1] + n * b[2])) as usize];
+        let mut d = g;
+        while v & LEAF_BIT == 0 {
             d += 1;
             let s = MAX_DEPTH - d;
             let child = ((c[0] >> s) & 1) | (((c[1] >> s) & 1) << 1) | (((c[2] >> s) & 1) << 2);
-            n = self.nodes[(n + child) as usize];
+            v = self.nodes[(v + child) as usize];
         }
+        (v, d)
+    }
+
+    /// Leaf containing the finest cell `c` (coordinates `< SCALE`), with its lattice origin.
+    #[inline]
+    pub fn leaf_of_cell(&self, c: Lattice) -> (u32, Lattice) {
+        let (v, d) = self.descend(c);
         let s = MAX_DEPTH - d;
-        (n & !LEAF_BIT, c.map(|v| (v >> s) << s))
+        (v & !LEAF_BIT, c.map(|v| (v >> s) << s))
     }
 
     /// Locates a point of the unit cube (clamped into it).
     #[inline]
     pub fn locate(&self, x: [f64; 3]) -> Location {
         let cell = cell_of(x);
-        let (leaf, origin) = self.leaf_of_cell(cell);
-        let size = (SCALE >> self.leaves[leaf as usize].depth) as f64;
-        let t = std::array::from_fn(|a| {
-            (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin[a] as f64) / size).clamp(0.0, 1.0)
-                as f32
-        });
-        Location { leaf, t }
+        let (v, d) = self.descend(cell);
+        let leaf = v & !LEAF_BIT;
+        let corners = if d == self.grid_depth {
+            self.grid_corners(cell)
+        } else {
+            self.leaves[leaf as usize].corners
+        };
+        let t = position(x, cell, d);
+        Location { leaf, corners, t }
+    }
+
+    /// Depth of the grid table (every leaf is at least this deep).
+    pub fn grid_depth(&self) -> u32 {
+        self.grid_depth
+    }
+
+    /// Index `x + n(y + n z)` of the grid cell holding the finest cell `c`.
+    #[inline(always)]
+    pub fn grid_cell(&self, c: Lattice) -> usize {
+        let g = self.grid_depth;
+        let n = 1usize << g;
+        let b = c.map(|v| (v >> (MAX_DEPTH - g)) as usize);
+        b[0] + n * (b[1] + n * b[2])
+    }
+
+    /// The leaf filling grid cell `cell` (an index of [`Octree::grid_cell`]), if it is one.
+    pub fn grid_leaf(&self, cell: usize) -> Option<u32> {
+        let v = *self.grid.get(cell)?;
+        (v & LEAF_BIT != 0).then_some(v & !LEAF_BIT)
+    }
+
+    /// Corners of the grid cell holding the finest cell `c`: grid vertices, numbered in grid
+    /// order (they are the leaf's corners when that cell is a leaf).
+    #[inline(always)]
+    pub fn grid_corners(&self, c: Lattice) -> [u32; 8] {
+        let g = self.grid_depth;
+        let side = (1u32 << g) + 1;
+        let b = c.map(|v| v >> (MAX_DEPTH - g));
+        let v0 = b[0] + side * (b[1] + side * b[2]);
+        let (y, z) = (side, side * side);
+        [
+            v0,
+            v0 + 1,
+            v0 + y,
+            v0 + y + 1,
+            v0 + z,
+            v0 + z + 1,
+            v0 + z + y,
+            v0 + z + y + 1,
+        ]
     }
 
     /// Leaves whose closed box contains vertex `v` (up to 8, one per octant around it).
@@ -249,6 +472,19 @@ impl Octree {
     }
 }
 
+/// Position of `x` (clamped into the cube) inside the depth-`d` cell holding the finest cell
+/// `cell` (that is `cell_of(x)`), each axis in [0, 1].
+#[inline(always)]
+pub fn position(x: [f64; 3], cell: Lattice, d: u32) -> [f32; 3] {
+    let s = MAX_DEPTH - d;
+    // The cell's size is a power of two: multiplying by its reciprocal is the exact division.
+    let inv = 1.0 / (SCALE >> d) as f64;
+    std::array::from_fn(|a| {
+        let origin = (cell[a] >> s) << s;
+        (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin as f64) * inv).clamp(0.0, 1.0) as f32
+    })
+}
+
 /// Trilinear weights of the 8 corners (bit 0 = +x, bit 1 = +y, bit 2 = +z) at `t`.
 #[inline]
 pub fn trilinear_weights(t: [f32; 3]) -> [f32; 8] {
@@ -320,6 +556,114 @@ mod tests {
             .map(|&l| t.leaves()[l as usize].depth)
             .collect();
         assert!(depths.contains(&1) && depths.contains(&2), "{depths:?}");
+    }
+
+    #[test]
+    fn locate_agrees_with_the_leaves_and_the_grid_comes_first() {
+        // Refined towards one corner: leaves of every depth from 2 to 7.
+        let t = Octree::build(&|o, d| d < 2 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)));
+        assert_eq!(t.grid_depth, 2);
+        let side = 5u32;
+        for (i, v) in t.vertices()[..125].iter().enumerate() {
+            let i = i as u32;
+            let g = [i % side, (i / side) % side, i / side / side];
+            assert_eq!(*v, g.map(|c| c * (SCALE / 4)), "grid vertex {i}");
+        }
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut depths = std::collections::BTreeSet::new();
+        for k in 0..20_000 {
+            // Half the points near the refined corner.
+            let scale = if k % 2 == 0 { 1.0 } else { 0.02 };
+            let x = [next() * scale, next() * scale, next() * scale];
+            let loc = t.locate(x);
+            let leaf = t.leaves()[loc.leaf as usize];
+            depths.insert(leaf.depth);
+            assert_eq!(loc.corners, leaf.corners);
+            let o = t.leaf_origin(loc.leaf);
+            let size = SCALE >> leaf.depth;
+            for a in 0..3 {
+                let p = x[a] * SCALE as f64;
+                assert!(p >= o[a] as f64 && p <= (o[a] + size) as f64);
+            }
+            for (c, &v) in leaf.corners.iter().enumerate() {
+                assert_eq!(t.vertices()[v as usize], corner(o, size, c as u32));
+            }
+        }
+        assert_eq!(depths.len(), 6, "{depths:?}");
+    }
+
+    #[test]
+    fn clustered_leaves_come_first_with_consecutive_corners() {
+        let mut t = Octree::build(&|o, d| d < 2 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)));
+        let before: Vec<[Lattice; 8]> = t
+            .leaves()
+            .iter()
+            .map(|l| l.corners.map(|c| t.vertices()[c as usize]))
+            .collect();
+        // Some deep leaves, out of tree order.
+        let mut chosen: Vec<u32> = (0..t.leaves().len() as u32)
+            .filter(|&l| t.leaves()[l as usize].depth >= 4)
+            .step_by(5)
+            .collect();
+        chosen.reverse();
+        assert!(chosen.len() > 3);
+        let shape = t.shape();
+        let new = t.cluster(&chosen);
+        assert_eq!(t.shape(), shape);
+        let grid = t.grid_vertices() as u32;
+        let mut next = grid;
+        for (i, &l) in chosen.iter().enumerate() {
+            assert_eq!(new[l as usize], i as u32);
+            for &c in &t.leaves()[i].corners {
+                assert!(c < grid || c <= next, "leaf {l} corner {c} after {next}");
+                if c == next {
+                    next += 1;
+                }
+            }
+        }
+        // Same positions at every leaf corner, and location still agrees with the leaves.
+        for (l, corners) in before.iter().enumerate() {
+            let leaf = t.leaves()[new[l] as usize];
+            assert_eq!(leaf.corners.map(|c| t.vertices()[c as usize]), *corners);
+        }
+        for k in 0..2000 {
+            let x = [k as f64 / 2000.0, (k * 7 % 2000) as f64 / 20000.0, 0.01];
+            let loc = t.locate(x);
+            assert_eq!(loc.corners, t.leaves()[loc.leaf as usize].corners);
+        }
+    }
+
+    #[test]
+    fn position_is_the_division_by_the_cell_size() {
+        let mut k = 1u64;
+        for _ in 0..100_000 {
+            k = k
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let x = [
+                (k >> 11) as f64 / (1u64 << 53) as f64,
+                (k % 1000) as f64 / 999.0,
+                1.2,
+            ];
+            let cell = cell_of(x);
+            let d = (k >> 7) as u32 % (MAX_DEPTH + 1);
+            let s = MAX_DEPTH - d;
+            let size = (SCALE >> d) as f64;
+            let divided: [f32; 3] = std::array::from_fn(|a| {
+                let origin = ((cell[a] >> s) << s) as f64;
+                (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin) / size).clamp(0.0, 1.0) as f32
+            });
+            assert_eq!(
+                position(x, cell, d).map(f32::to_bits),
+                divided.map(f32::to_bits)
+            );
+        }
     }
 
     #[test]

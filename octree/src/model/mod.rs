@@ -45,6 +45,7 @@ pub mod config;
 pub mod file;
 pub mod fit;
 pub mod lookup;
+pub(crate) mod memory;
 pub mod place;
 pub mod query;
 pub mod report;
@@ -168,6 +169,8 @@ pub struct Model {
     spectra: Vec<Stored>,
     /// Per leaf: its constraint, [`NONE`], or [`UNMODELLED`].
     leaf_constraint: Vec<u32>,
+    /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
+    plain_cells: Vec<u64>,
     families: Vec<Family>,
     snap: HashMap<[u8; 3], u32>,
 }
@@ -189,7 +192,7 @@ impl Model {
                 data.base_coeffs.len()
             )));
         }
-        let tree = Octree::from_shape(&data.shape)
+        let mut tree = Octree::from_shape(&data.shape)
             .ok_or_else(|| bad("tree shape does not decode".into()))?;
         if tree.leaves().iter().any(|l| (l.depth as u32) < depth) {
             return Err(bad("tree is coarser than its base grid".into()));
@@ -283,6 +286,17 @@ impl Model {
             boxes.push(b);
         }
 
+        // The constraints' leaves hold the corners texel-heavy queries read: keep each together.
+        let owned: Vec<u32> = (0..tree.leaves().len() as u32)
+            .filter(|&l| leaf_constraint[l as usize] < UNMODELLED)
+            .collect();
+        let moved = tree.cluster(&owned);
+        let mut by_new = vec![NONE; leaf_constraint.len()];
+        for (l, &k) in leaf_constraint.iter().enumerate() {
+            by_new[moved[l] as usize] = k;
+        }
+        let leaf_constraint = by_new;
+
         let mut needed = vec![false; tree.vertices().len()];
         for (l, leaf) in tree.leaves().iter().enumerate() {
             if leaf_constraint[l] != UNMODELLED {
@@ -300,11 +314,13 @@ impl Model {
             &boxes,
             &needed,
         );
+        let plain_cells = lookup::plain_cells(&tree, &leaf_constraint);
         let mut model = Model {
             data,
             space,
             tree,
             spectra,
+            plain_cells,
             leaf_constraint,
             families,
             snap: HashMap::new(),
