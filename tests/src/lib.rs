@@ -5,9 +5,11 @@
 //!   by the CLI; [`tiny_model`], fitted by the library), colours for batches ([`spread_colours`]);
 //! - [`server`]: `uplift-server` as a child process ([`server::Server`]);
 //! - [`http`]: a minimal HTTP/1.1 client ([`http::request`], [`http::Resp`]);
-//! - [`pg`]: a fresh PostgreSQL database per test ([`pg::TestDb`], from `DATABASE_URL`).
+//! - [`pg`]: a fresh PostgreSQL database per test ([`pg::TestDb`], from `DATABASE_URL`);
+//! - [`images`]: tiny textures in every input format and byte mutations of them (fuzzing).
 
 pub mod http;
+pub mod images;
 pub mod pg;
 pub mod server;
 

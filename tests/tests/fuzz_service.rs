@@ -1,0 +1,791 @@
+//! Property-based fuzzing of the service's request parsers through the real axum router, in
+//! process (no network): the uplift query string (`GET`), the JSON uplift body (`POST`), raw
+//! and damaged bodies asking for the binary answer, and job submission (query and upload), with
+//! the job status, artifact, cancel and list routes of each submitted job.
+//!
+//! The property for every request: never a 5xx (a panic in a handler is a 500 through the
+//! panic catcher, in the compute pool an internal error), every 4xx an RFC 9457
+//! `application/problem+json` body whose `status` is the response's, and every 200 or 202 the
+//! documented shape (an [`api::UpliftResponse`] with one spectrum per colour at the listed
+//! wavelengths, in [0, 1]; a binary answer of `X-Spectrum-Rows` × `X-Spectrum-Samples` f32; a
+//! [`api::Submitted`] whose job then reads back as queued).
+//!
+//! The served model is the harness's tiny one (base depth 3, four constraints). CI runs a
+//! short budget (a few seconds per target); `PROPTEST_CASES=N` runs N cases per target (see
+//! the README's reliability table for the long run).
+
+use api::{JobList, JobState, JobStatus, ProblemBody, Submitted, UpliftResponse};
+use axum::body::{Body, Bytes};
+use axum::http::{HeaderMap, Method, Request, StatusCode};
+use http_body_util::BodyExt;
+use integration_tests::images::{fix_png_crcs, mutate, mutations, samples, Mutation};
+use integration_tests::{tiny_model, Scratch};
+use octree::spectrum::WavelengthGrid;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestCaseError, TestRunner};
+use serde_json::{json, Map, Value};
+use server::domain::compute::Compute;
+use server::domain::jobs::{Backend, Claiming, JobLimits, TextureJobs};
+use server::domain::models::{self, ModelPlan, ModelSource};
+use server::domain::uplift::UpliftLimits;
+use server::http::state::{AppState, Limits};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
+use std::time::{Duration, Instant};
+use tower::ServiceExt;
+
+/// Cases for a target: `PROPTEST_CASES` when set, else its short CI budget.
+fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Most colours per request, so that both limits (colours and body bytes) are reachable.
+const MAX_COLOURS: usize = 400;
+const MAX_BODY_BYTES: usize = 24 * 1024;
+const MAX_UPLOAD_BYTES: usize = 64 * 1024;
+
+/// The router on the tiny model with the job API (SQLite, no workers: submitted jobs stay
+/// queued), and the runtime it runs on.
+struct App {
+    rt: tokio::runtime::Runtime,
+    router: axum::Router,
+    _dir: Scratch,
+}
+
+fn app() -> &'static App {
+    static A: OnceLock<App> = OnceLock::new();
+    A.get_or_init(|| {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .expect("runtime");
+        let dir = Scratch::new("fuzz-service");
+        let plan = ModelPlan::Files(vec![("tiny".into(), tiny_model().path.clone())]);
+        let registry = models::load(&plan).expect("load the tiny model");
+        let source = Arc::new(ModelSource::default());
+        source.install(registry);
+        let compute = Arc::new(Compute::new(2).expect("compute pool"));
+        let limits = Limits {
+            max_body_bytes: MAX_BODY_BYTES,
+            uplift: UpliftLimits {
+                max_colours: MAX_COLOURS,
+            },
+            timeout: Duration::from_secs(120),
+            max_concurrent: 64,
+            max_upload_bytes: MAX_UPLOAD_BYTES,
+        };
+        let job_limits = JobLimits {
+            max_upload_bytes: MAX_UPLOAD_BYTES,
+            max_job_pixels: 4096,
+            max_concurrent_jobs: 1,
+            max_concurrent_uploads: 8,
+            upload_timeout: Duration::from_secs(60),
+        };
+        let claiming = Claiming {
+            replica: "fuzz".into(),
+            lease: Duration::from_secs(60),
+            poll: Duration::from_secs(1),
+        };
+        let jobs_dir = dir.0.join("jobs");
+        let router = rt.block_on(async {
+            let jobs = TextureJobs::open(&jobs_dir, job_limits, &Backend::Sqlite, claiming)
+                .await
+                .expect("job store");
+            server::router(AppState::new(limits, None, source, compute, Some(jobs)))
+        });
+        App {
+            rt,
+            router,
+            _dir: dir,
+        }
+    })
+}
+
+struct Answer {
+    status: StatusCode,
+    headers: HeaderMap,
+    body: Bytes,
+}
+
+impl Answer {
+    fn header(&self, name: &str) -> Option<&str> {
+        self.headers.get(name).and_then(|v| v.to_str().ok())
+    }
+
+    fn content_type(&self) -> &str {
+        self.header("content-type").unwrap_or("")
+    }
+}
+
+/// Sends one request through the router.
+fn send(req: Request<Body>) -> Answer {
+    let a = app();
+    a.rt.block_on(async {
+        let res = a.router.clone().oneshot(req).await.expect("infallible");
+        let (parts, body) = res.into_parts();
+        let body = body.collect().await.expect("response body").to_bytes();
+        Answer {
+            status: parts.status,
+            headers: parts.headers,
+            body,
+        }
+    })
+}
+
+/// A request, or `None` when the generated URI or a header is not one HTTP can carry (hyper
+/// refuses those before any router sees them).
+fn request(
+    method: Method,
+    uri: &str,
+    headers: &[(&str, &str)],
+    body: Vec<u8>,
+) -> Option<Request<Body>> {
+    let mut b = Request::builder().method(method).uri(uri);
+    for (k, v) in headers {
+        b = b.header(*k, *v);
+    }
+    b.body(Body::from(body)).ok()
+}
+
+/// What every answer must be: no 5xx; a 4xx is a problem document agreeing with the status.
+fn check_common(a: &Answer, what: &str) -> Result<(), TestCaseError> {
+    let body = String::from_utf8_lossy(&a.body);
+    prop_assert!(
+        !a.status.is_server_error(),
+        "{what}: {} {body}",
+        a.status
+    );
+    prop_assert!(
+        a.status.is_success() || a.status.is_client_error(),
+        "{what}: unexpected {} {body}",
+        a.status
+    );
+    prop_assert!(a.header("x-request-id").is_some(), "{what}: no request id");
+    if a.status.is_client_error() {
+        prop_assert_eq!(
+            a.content_type(),
+            "application/problem+json",
+            "{}: {} {}",
+            what,
+            a.status,
+            body
+        );
+        let p: ProblemBody = serde_json::from_slice(&a.body)
+            .map_err(|e| TestCaseError::fail(format!("{what}: problem body {e}: {body}")))?;
+        prop_assert_eq!(p.status, a.status.as_u16(), "{}: {}", what, body);
+        prop_assert!(
+            p.r#type.starts_with(api::problem::PROBLEM_TYPE_PREFIX),
+            "{what}: {body}"
+        );
+        prop_assert!(!p.detail.is_empty() && !p.title.is_empty(), "{what}: {body}");
+        prop_assert_eq!(Some(p.request_id.as_str()), a.header("x-request-id"));
+    }
+    Ok(())
+}
+
+fn reflectance(v: f32) -> bool {
+    v.is_finite() && (-1e-6..=1.0 + 1e-6).contains(&v)
+}
+
+/// A 200 from an uplift route: the JSON or binary shape, `rows` colours when known.
+fn check_uplift_ok(a: &Answer, rows: Option<usize>, what: &str) -> Result<(), TestCaseError> {
+    prop_assert_eq!(a.header("x-model"), Some("tiny"), "{}", what);
+    match a.content_type() {
+        "application/json" => {
+            let r: UpliftResponse = serde_json::from_slice(&a.body).map_err(|e| {
+                TestCaseError::fail(format!(
+                    "{what}: answer {e}: {}",
+                    String::from_utf8_lossy(&a.body)
+                ))
+            })?;
+            prop_assert_eq!(&r.model, "tiny");
+            let n = r.spectra.len();
+            if let Some(rows) = rows {
+                prop_assert_eq!(n, rows, "{}", what);
+            }
+            prop_assert_eq!(r.constraints.len(), n);
+            prop_assert_eq!(r.modelled.len(), n);
+            prop_assert!(!r.wavelengths.is_empty());
+            prop_assert!(r.wavelengths.windows(2).all(|w| w[0] < w[1]), "{what}");
+            prop_assert!(
+                r.wavelengths
+                    .iter()
+                    .all(|l| (380.0..=780.0 + 1e-6).contains(l)),
+                "{what}"
+            );
+            for s in &r.spectra {
+                prop_assert_eq!(s.len(), r.wavelengths.len(), "{}", what);
+                prop_assert!(s.iter().all(|v| reflectance(*v)), "{what}: {s:?}");
+            }
+        }
+        "application/octet-stream" => {
+            let num = |h: &str| -> Result<usize, TestCaseError> {
+                a.header(h)
+                    .and_then(|v| v.parse().ok())
+                    .ok_or_else(|| TestCaseError::fail(format!("{what}: header {h}")))
+            };
+            let n = num("x-spectrum-rows")?;
+            let samples = num("x-spectrum-samples")?;
+            let hits = num("x-constraint-hits")?;
+            if let Some(rows) = rows {
+                prop_assert_eq!(n, rows, "{}", what);
+            }
+            prop_assert!(hits <= n);
+            prop_assert_eq!(a.body.len(), n * samples * 4, "{}", what);
+            let grid = a
+                .header("x-wavelengths")
+                .and_then(|g| WavelengthGrid::parse(g).ok())
+                .ok_or_else(|| TestCaseError::fail(format!("{what}: X-Wavelengths")))?;
+            prop_assert_eq!(grid.len(), samples, "{}", what);
+            for c in a.body.chunks_exact(4) {
+                let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                prop_assert!(reflectance(v), "{what}: {v}");
+            }
+        }
+        other => prop_assert!(false, "{what}: content type {other:?}"),
+    }
+    Ok(())
+}
+
+/// Percent-encodes everything but the unreserved characters (and, when `loose`, `,` and `:`,
+/// which clients leave as they are).
+fn encode(s: &str, loose: bool) -> String {
+    let mut out = String::new();
+    for b in s.bytes() {
+        if b.is_ascii_alphanumeric()
+            || matches!(b, b'-' | b'.' | b'_' | b'~')
+            || (loose && matches!(b, b',' | b':'))
+        {
+            out.push(b as char);
+        } else {
+            out.push_str(&format!("%{b:02X}"));
+        }
+    }
+    out
+}
+
+/// Number-like text, as a channel of `rgb=` or anywhere a number is read.
+fn number_text() -> impl Strategy<Value = String> {
+    prop_oneof![
+        4 => (0.0f64..=1.0).prop_map(|v| v.to_string()),
+        2 => (0u32..=300).prop_map(|v| v.to_string()),
+        1 => any::<f64>().prop_map(|v| v.to_string()),
+        2 => prop::sample::select(vec![
+            "", " ", "0", "1", "-0", "1.0", "1e-3", "1e400", "-1e-400", "NaN", "nan", "inf",
+            "-inf", "+0.5", ".5", "5.", "0x10", "0.5 ", "１", "1_0", "255", "256", "254.5",
+        ])
+        .prop_map(String::from),
+        1 => "[0-9.eE+\\- ]{0,12}",
+    ]
+}
+
+/// `start:end:step` text, mostly close to valid.
+fn grid_text() -> impl Strategy<Value = String> {
+    prop_oneof![
+        2 => Just("380:780:5".to_string()),
+        3 => (370.0f64..790.0, 370.0f64..790.0, -2.0f64..60.0)
+            .prop_map(|(a, b, c)| format!("{a}:{b}:{c}")),
+        1 => (380u32..=780, 380u32..=780, prop::sample::select(vec![0.001, 0.01, 0.1, 1.0, 400.0]))
+            .prop_map(|(a, b, c)| format!("{a}:{b}:{c}")),
+        1 => "[0-9.eE+\\-:]{0,30}",
+        1 => any::<String>(),
+    ]
+}
+
+fn encoding_text() -> impl Strategy<Value = String> {
+    prop_oneof![
+        4 => prop::sample::select(vec!["srgb", "linear", "srgb8"]).prop_map(String::from),
+        1 => prop::sample::select(vec!["SRGB", "", "null", "rgb", "srgb ", "linear\0"])
+            .prop_map(String::from),
+        1 => "[a-z0-9]{0,8}",
+    ]
+}
+
+/// A query string of the uplift `GET`: known parameters (sometimes repeated or missing),
+/// unknown ones, raw fragments.
+fn uplift_query() -> impl Strategy<Value = String> {
+    let param = prop_oneof![
+        4 => prop::collection::vec(number_text(), 0..5)
+            .prop_map(|v| ("rgb".to_string(), v.join(","))),
+        2 => encoding_text().prop_map(|e| ("encoding".to_string(), e)),
+        2 => grid_text().prop_map(|g| ("wavelengths".to_string(), g)),
+        1 => ("[a-z_]{0,8}", any::<String>()),
+    ];
+    let piece = (param, any::<bool>())
+        .prop_map(|((k, v), loose)| format!("{}={}", encode(&k, false), encode(&v, loose)));
+    let raw = prop_oneof![
+        Just(String::new()),
+        Just("rgb".to_string()),
+        Just("=".to_string()),
+        "[a-z0-9=&%+,:;.]{0,12}",
+    ];
+    (
+        prop::collection::vec(piece, 0..5),
+        prop::option::weighted(0.15, raw),
+    )
+        .prop_map(|(mut pieces, raw)| {
+            pieces.extend(raw);
+            pieces.join("&")
+        })
+}
+
+fn model_id() -> impl Strategy<Value = String> {
+    prop_oneof![
+        8 => Just("tiny".to_string()),
+        2 => prop::sample::select(vec!["default", "nope", "tiny%00", "%FF", "ti%6Ey", "TINY", "..", "tiny.uplift"])
+            .prop_map(String::from),
+        1 => "[a-zA-Z0-9._~-]{0,10}",
+    ]
+}
+
+fn accept() -> impl Strategy<Value = Option<String>> {
+    prop::option::weighted(
+        0.7,
+        prop_oneof![
+            3 => prop::sample::select(vec![
+                "application/json",
+                "application/octet-stream",
+                "*/*",
+                "application/*",
+                "application/octet-stream;q=0",
+                "image/png",
+                "application/json;q=0.2, application/octet-stream",
+                "text/html, */*;q=0.1",
+                "",
+            ])
+            .prop_map(String::from),
+            1 => "[ -~]{0,24}",
+        ],
+    )
+}
+
+fn content_type() -> impl Strategy<Value = Option<String>> {
+    prop::option::weighted(
+        0.85,
+        prop_oneof![
+            6 => Just("application/json".to_string()),
+            2 => prop::sample::select(vec![
+                "application/json; charset=utf-8",
+                "APPLICATION/JSON",
+                "application/problem+json",
+                "application/x+json",
+                "text/plain",
+                "application/octet-stream",
+                "multipart/form-data; boundary=x",
+                "",
+            ])
+            .prop_map(String::from),
+            1 => "[ -~]{0,24}",
+        ],
+    )
+}
+
+fn headers_of<'a>(accept: &'a Option<String>, ct: &'a Option<String>) -> Vec<(&'a str, &'a str)> {
+    let mut h = vec![];
+    if let Some(a) = accept {
+        h.push(("accept", a.as_str()));
+    }
+    if let Some(c) = ct {
+        h.push(("content-type", c.as_str()));
+    }
+    h
+}
+
+/// A JSON number (or not quite) for a channel.
+fn json_channel() -> impl Strategy<Value = Value> {
+    prop_oneof![
+        10 => (0.0f64..=1.0).prop_map(Value::from),
+        4 => (0u64..=300).prop_map(Value::from),
+        1 => (-3i64..=3).prop_map(Value::from),
+        1 => any::<f64>().prop_filter_map("finite", |v| serde_json::Number::from_f64(v).map(Value::Number)),
+        1 => Just(Value::Null),
+        1 => "[a-z0-9.]{0,4}".prop_map(Value::from),
+        1 => any::<bool>().prop_map(Value::from),
+        1 => Just(json!([0.5])),
+    ]
+}
+
+fn json_colour() -> impl Strategy<Value = Value> {
+    prop_oneof![
+        10 => prop::collection::vec(json_channel(), 3..=3).prop_map(Value::Array),
+        2 => prop::collection::vec(json_channel(), 0..6).prop_map(Value::Array),
+        1 => json_channel(),
+    ]
+}
+
+/// `rgb`: a few colours, sometimes many (past `--max-colours`, or a body past
+/// `--max-body-bytes`), sometimes not an array.
+fn json_rgb() -> impl Strategy<Value = Value> {
+    prop_oneof![
+        10 => prop::collection::vec(json_colour(), 0..8).prop_map(Value::Array),
+        1 => (json_colour(), 1usize..1200).prop_map(|(c, n)| Value::Array(vec![c; n])),
+        1 => prop_oneof![Just(Value::Null), Just(json!({})), Just(json!("0.5,0.5,0.5")), Just(json!(0.5))],
+    ]
+}
+
+fn json_wavelengths() -> impl Strategy<Value = Value> {
+    let n = || {
+        prop_oneof![
+            4 => (370.0f64..790.0).prop_map(Value::from),
+            2 => prop::sample::select(vec![0.001, 0.5, 1.0, 5.0, 10.0, 400.0, 0.0, -5.0]).prop_map(Value::from),
+            1 => json_channel(),
+        ]
+    };
+    prop_oneof![
+        6 => (n(), n(), n()).prop_map(|(s, e, st)| json!({"start": s, "end": e, "step": st})),
+        2 => (380u32..=500, 500u32..=780, prop::sample::select(vec![1.0, 2.5, 5.0, 10.0]))
+            .prop_map(|(s, e, st)| json!({"start": s, "end": e, "step": st})),
+        1 => Just(json!({"start": 380, "end": 780})),
+        1 => Just(json!({"start": 380, "end": 780, "step": 5, "unit": "nm"})),
+        1 => Just(Value::Null),
+        1 => Just(json!("380:780:5")),
+    ]
+}
+
+/// A JSON uplift body: `rgb`, maybe `encoding` and `wavelengths`, maybe an unknown field; and
+/// the number of colours a valid answer has.
+fn json_body() -> impl Strategy<Value = (Value, Option<usize>)> {
+    let encoding = prop_oneof![
+        6 => encoding_text().prop_map(Value::from),
+        1 => json_channel(),
+    ];
+    (
+        json_rgb(),
+        prop::option::weighted(0.5, encoding),
+        prop::option::weighted(0.4, json_wavelengths()),
+        prop::option::weighted(0.05, ("[a-z]{1,6}", json_channel())),
+    )
+        .prop_map(|(rgb, enc, wl, extra)| {
+            let rows = rgb.as_array().map(|a| a.len());
+            let mut m = Map::new();
+            m.insert("rgb".into(), rgb);
+            if let Some(e) = enc {
+                m.insert("encoding".into(), e);
+            }
+            if let Some(w) = wl {
+                m.insert("wavelengths".into(), w);
+            }
+            if let Some((k, v)) = extra {
+                m.insert(k, v);
+            }
+            (Value::Object(m), rows)
+        })
+}
+
+/// JSON tokens spliced into bodies: numbers serde_json refuses or rounds, deep nesting.
+fn splice_token() -> impl Strategy<Value = Mutation> {
+    (
+        any::<usize>(),
+        prop::sample::select(vec![
+            "1e999", "-0", "NaN", "1e-400", "00", "1.", "\"\\ud800\"", "[[[[[[[[[[[[", "]]", "}",
+            "{", ",", "null", "\u{feff}", "\"rgb\":", "123456789012345678901234567890",
+        ]),
+    )
+        .prop_map(|(i, t)| Mutation::Insert(i, t.as_bytes().to_vec()))
+}
+
+/// Counts of outcomes, printed after each target (how much of the input space got past the
+/// parsers).
+#[derive(Default)]
+struct Tally(Vec<(String, AtomicU64)>);
+
+impl Tally {
+    fn new(names: &[&str]) -> Tally {
+        Tally(
+            names
+                .iter()
+                .map(|n| (n.to_string(), AtomicU64::new(0)))
+                .collect(),
+        )
+    }
+
+    fn add(&self, name: &str) {
+        if let Some((_, c)) = self.0.iter().find(|(n, _)| n == name) {
+            c.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    fn status(&self, s: StatusCode) {
+        self.add(&s.as_u16().to_string());
+    }
+
+    fn show(&self) -> String {
+        self.0
+            .iter()
+            .map(|(n, c)| format!("{n}: {}", c.load(Ordering::Relaxed)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+const STATUSES: [&str; 10] = [
+    "200", "202", "400", "404", "405", "406", "409", "413", "415", "422",
+];
+
+/// Runs `test` on `cases` values of `strategy`, then prints the cases, time and `tally`.
+fn run<S: Strategy>(
+    name: &str,
+    cases: u32,
+    strategy: S,
+    tally: &Tally,
+    test: impl Fn(S::Value) -> Result<(), TestCaseError>,
+) {
+    let mut runner = TestRunner::new(Config {
+        cases,
+        source_file: Some(file!()),
+        ..Config::default()
+    });
+    let start = Instant::now();
+    if let Err(e) = runner.run(&strategy, test) {
+        panic!("{name}: {e}");
+    }
+    eprintln!(
+        "{name}: {cases} cases, 0 failures, {:.1} s; {}",
+        start.elapsed().as_secs_f64(),
+        tally.show()
+    );
+}
+
+#[test]
+fn uplift_get_queries_never_fail_the_server() {
+    app();
+    let tally = Tally::new(&STATUSES);
+    run(
+        "uplift GET",
+        cases(512),
+        (model_id(), uplift_query(), accept()),
+        &tally,
+        |(id, query, accept)| {
+            let uri = format!("/v1/models/{id}/uplift?{query}");
+            let headers = headers_of(&accept, &None);
+            let Some(req) = request(Method::GET, &uri, &headers, vec![]) else {
+                return Ok(());
+            };
+            let a = send(req);
+            tally.status(a.status);
+            let what = format!("GET {uri} {headers:?}");
+            check_common(&a, &what)?;
+            if a.status == StatusCode::OK {
+                check_uplift_ok(&a, Some(1), &what)?;
+            }
+            Ok(())
+        },
+    );
+}
+
+#[test]
+fn uplift_json_bodies_never_fail_the_server() {
+    app();
+    let tally = Tally::new(&STATUSES);
+    let damage = prop::option::weighted(
+        0.3,
+        prop_oneof![3 => mutations(3), 1 => prop::collection::vec(splice_token(), 1..3)],
+    );
+    run(
+        "uplift POST JSON",
+        cases(512),
+        (model_id(), json_body(), damage, accept(), content_type()),
+        &tally,
+        |(id, (body, rows), damage, accept, ct)| {
+            let text = serde_json::to_vec(&body).expect("serialise");
+            let (bytes, rows) = match &damage {
+                Some(m) if !m.is_empty() => (mutate(&text, m), None),
+                _ => (text, rows),
+            };
+            let uri = format!("/v1/models/{id}/uplift");
+            let headers = headers_of(&accept, &ct);
+            let what = format!(
+                "POST {uri} {headers:?} {}",
+                String::from_utf8_lossy(&bytes[..bytes.len().min(400)])
+            );
+            let Some(req) = request(Method::POST, &uri, &headers, bytes) else {
+                return Ok(());
+            };
+            let a = send(req);
+            tally.status(a.status);
+            check_common(&a, &what)?;
+            if a.status == StatusCode::OK {
+                check_uplift_ok(&a, rows, &what)?;
+            }
+            Ok(())
+        },
+    );
+}
+
+#[test]
+fn raw_and_damaged_bodies_for_binary_answers_never_fail_the_server() {
+    app();
+    let tally = Tally::new(&STATUSES);
+    let body = prop_oneof![
+        2 => prop::collection::vec(any::<u8>(), 0..600),
+        3 => (json_body(), mutations(6)).prop_map(|((v, _), m)| {
+            mutate(&serde_json::to_vec(&v).expect("serialise"), &m)
+        }),
+        1 => (0usize..(MAX_BODY_BYTES + 4096)).prop_map(|n| {
+            // Around the body limit: a valid start, then padding.
+            let mut b = br#"{"rgb":[[0.1,0.2,0.3]]"#.to_vec();
+            b.resize(n.max(b.len()), b' ');
+            b.push(b'}');
+            b
+        }),
+    ];
+    let accept = prop_oneof![
+        6 => Just(Some("application/octet-stream".to_string())),
+        1 => accept(),
+    ];
+    run(
+        "uplift POST raw bodies, binary answers",
+        cases(512),
+        (body, accept, content_type()),
+        &tally,
+        |(bytes, accept, ct)| {
+            let uri = "/v1/models/tiny/uplift";
+            let headers = headers_of(&accept, &ct);
+            let what = format!(
+                "POST {uri} {headers:?} {:?}",
+                &bytes[..bytes.len().min(200)]
+            );
+            let Some(req) = request(Method::POST, uri, &headers, bytes) else {
+                return Ok(());
+            };
+            let a = send(req);
+            tally.status(a.status);
+            check_common(&a, &what)?;
+            if a.status == StatusCode::OK {
+                check_uplift_ok(&a, None, &what)?;
+            }
+            Ok(())
+        },
+    );
+}
+
+/// A job submission's query string.
+fn submit_query() -> impl Strategy<Value = String> {
+    let list = |words: Vec<&'static str>| {
+        prop::collection::vec(
+            prop_oneof![4 => prop::sample::select(words), 1 => Just("x")],
+            0..4,
+        )
+        .prop_map(|v| v.join(","))
+    };
+    let param = prop_oneof![
+        4 => model_id().prop_map(|m| ("model".to_string(), m)),
+        2 => encoding_text().prop_map(|e| ("encoding".to_string(), e)),
+        3 => list(vec!["exr", "previews", "heatmap", "EXR", ""]).prop_map(|o| ("outputs".to_string(), o)),
+        2 => grid_text().prop_map(|g| ("wavelengths".to_string(), g)),
+        1 => prop::sample::select(vec!["true", "false", "1", "yes", ""]).prop_map(|h| ("half".to_string(), h.to_string())),
+        2 => list(vec!["D65", "FL11", "A", "F2", "d65", "E", "none"]).prop_map(|p| ("previews".to_string(), p)),
+        1 => prop::sample::select(vec!["FL11", "D65", "A", "nope", ""]).prop_map(|h| ("heatmap".to_string(), h.to_string())),
+        3 => prop_oneof![
+            prop::sample::select(vec!["a.png", "../../etc/passwd", "x.jpg", "y.tif", "z.exr", ".hidden", "/", "a\\b.png", "noext"]).prop_map(String::from),
+            any::<String>(),
+        ].prop_map(|n| ("name".to_string(), n)),
+        1 => ("[a-z_]{0,8}", "[ -~]{0,8}"),
+    ];
+    prop::collection::vec(param, 0..6).prop_map(|ps| {
+        ps.iter()
+            .map(|(k, v)| format!("{}={}", encode(k, false), encode(v, true)))
+            .collect::<Vec<_>>()
+            .join("&")
+    })
+}
+
+/// An upload: a sample texture damaged (PNG checksums mostly recomputed), random bytes, or
+/// nothing.
+fn upload_body() -> impl Strategy<Value = Vec<u8>> {
+    prop_oneof![
+        8 => (0..samples().len(), mutations(4), any::<bool>()).prop_map(|(i, m, fix)| {
+            let mut b = mutate(&samples()[i].bytes, &m);
+            if fix {
+                fix_png_crcs(&mut b);
+            }
+            b
+        }),
+        1 => prop::collection::vec(any::<u8>(), 0..300),
+        1 => Just(vec![]),
+    ]
+}
+
+#[test]
+fn job_submissions_never_fail_the_server() {
+    app();
+    let tally = Tally::new(&STATUSES);
+    let list_query = (
+        prop::option::of(prop_oneof![number_text(), Just("0".into()), Just("18446744073709551616".into())]),
+        prop::option::of(prop_oneof![number_text(), Just("1000".into()), Just("101".into())]),
+    );
+    let artifact = prop_oneof![
+        Just("texture.spectral.exr".to_string()),
+        Just("..%2Fjobs.sqlite".to_string()),
+        "[a-zA-Z0-9._-]{1,16}",
+    ];
+    run(
+        "job submission",
+        cases(128),
+        (submit_query(), upload_body(), list_query, artifact, any::<bool>()),
+        &tally,
+        |(query, body, (page, per_page), artifact, cancel)| {
+            let uri = format!("/v1/jobs?{query}");
+            let len = body.len();
+            let what = format!("POST {uri} ({len} bytes)");
+            let headers = [("content-type", "application/octet-stream")];
+            let Some(req) = request(Method::POST, &uri, &headers, body) else {
+                return Ok(());
+            };
+            let a = send(req);
+            tally.status(a.status);
+            check_common(&a, &what)?;
+            if a.status.is_success() {
+                prop_assert_eq!(a.status, StatusCode::ACCEPTED, "{}", what);
+                let s: Submitted = serde_json::from_slice(&a.body)
+                    .map_err(|e| TestCaseError::fail(format!("{what}: {e}")))?;
+                prop_assert_eq!(s.state, JobState::Queued);
+                prop_assert_eq!(&s.url, &format!("/v1/jobs/{}", s.id));
+                prop_assert_eq!(a.header("location"), Some(s.url.as_str()));
+                // The job reads back (no worker runs here: it stays queued).
+                let r = send(request(Method::GET, &s.url, &[], vec![]).expect("status request"));
+                check_common(&r, &format!("{what}: GET {}", s.url))?;
+                prop_assert_eq!(r.status, StatusCode::OK);
+                let st: JobStatus = serde_json::from_slice(&r.body)
+                    .map_err(|e| TestCaseError::fail(format!("{what}: status {e}")))?;
+                prop_assert_eq!(st.state, JobState::Queued);
+                prop_assert_eq!(st.input_bytes, len as u64);
+                prop_assert!(st.artifacts.is_empty());
+                // No artifacts yet: a problem, whatever the name.
+                let uri = format!("{}/artifacts/{artifact}", s.url);
+                if let Some(req) = request(Method::GET, &uri, &[], vec![]) {
+                    let r = send(req);
+                    check_common(&r, &format!("{what}: GET {uri}"))?;
+                    prop_assert!(r.status.is_client_error(), "{what}: GET {uri}: {}", r.status);
+                }
+                if cancel {
+                    let r = send(request(Method::DELETE, &s.url, &[], vec![]).expect("cancel request"));
+                    check_common(&r, &format!("{what}: DELETE"))?;
+                    prop_assert!(r.status.is_success(), "{what}: DELETE {}", r.status);
+                }
+            }
+            // A page of the list, with generated paging.
+            let mut q = vec![];
+            if let Some(p) = &page {
+                q.push(format!("page={}", encode(p, false)));
+            }
+            if let Some(p) = &per_page {
+                q.push(format!("per_page={}", encode(p, false)));
+            }
+            let uri = format!("/v1/jobs?{}", q.join("&"));
+            if let Some(req) = request(Method::GET, &uri, &[], vec![]) {
+                let r = send(req);
+                check_common(&r, &format!("GET {uri}"))?;
+                if r.status == StatusCode::OK {
+                    let _: JobList = serde_json::from_slice(&r.body)
+                        .map_err(|e| TestCaseError::fail(format!("GET {uri}: {e}")))?;
+                }
+            }
+            Ok(())
+        },
+    );
+}
