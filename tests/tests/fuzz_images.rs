@@ -15,7 +15,7 @@
 use integration_tests::images::{fix_png_crcs, mutate, mutations, samples};
 use integration_tests::{tiny_model, Scratch};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestCaseError, TestRunner};
+use proptest::test_runner::{Config, FileFailurePersistence, TestCaseError, TestRunner};
 use server::domain::jobs::JobParams;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
@@ -67,6 +67,9 @@ fn run<S: Strategy>(
     let mut runner = TestRunner::new(Config {
         cases,
         source_file: Some(file!()),
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
         ..Config::default()
     });
     let start = Instant::now();
@@ -141,7 +144,7 @@ fn probe_and_decode_refuse_damage_cleanly() {
     let tally = Tally::default();
     run(
         "texture probe and decode",
-        cases(2048),
+        cases(8192),
         (damaged(), max_pixels()),
         &tally,
         |((bytes, name), max)| {
@@ -199,7 +202,7 @@ fn the_job_pipeline_refuses_damaged_textures_cleanly() {
     let n = AtomicU64::new(0);
     run(
         "texture job pipeline (process_bytes)",
-        cases(256),
+        cases(1024),
         (damaged(), max_pixels(), job_params()),
         &tally,
         |((bytes, name), max, params)| {

@@ -22,7 +22,7 @@ use integration_tests::images::{fix_png_crcs, mutate, mutations, samples, Mutati
 use integration_tests::{tiny_model, Scratch};
 use octree::spectrum::WavelengthGrid;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestCaseError, TestRunner};
+use proptest::test_runner::{Config, FileFailurePersistence, TestCaseError, TestRunner};
 use serde_json::{json, Map, Value};
 use server::domain::compute::Compute;
 use server::domain::jobs::{Backend, Claiming, JobLimits, TextureJobs};
@@ -287,7 +287,9 @@ fn number_text() -> impl Strategy<Value = String> {
 fn grid_text() -> impl Strategy<Value = String> {
     prop_oneof![
         2 => Just("380:780:5".to_string()),
-        3 => (370.0f64..790.0, 370.0f64..790.0, -2.0f64..60.0)
+        4 => (380u32..=600, 0u32..=180, prop::sample::select(vec![0.5, 1.0, 2.5, 5.0, 10.0, 20.0]))
+            .prop_map(|(a, d, c)| format!("{a}:{}:{c}", a + d)),
+        2 => (370.0f64..790.0, 370.0f64..790.0, -2.0f64..60.0)
             .prop_map(|(a, b, c)| format!("{a}:{b}:{c}")),
         1 => (380u32..=780, 380u32..=780, prop::sample::select(vec![0.001, 0.01, 0.1, 1.0, 400.0]))
             .prop_map(|(a, b, c)| format!("{a}:{b}:{c}")),
@@ -298,25 +300,31 @@ fn grid_text() -> impl Strategy<Value = String> {
 
 fn encoding_text() -> impl Strategy<Value = String> {
     prop_oneof![
-        4 => prop::sample::select(vec!["srgb", "linear", "srgb8"]).prop_map(String::from),
+        6 => prop::sample::select(vec!["srgb", "linear", "srgb8"]).prop_map(String::from),
         1 => prop::sample::select(vec!["SRGB", "", "null", "rgb", "srgb ", "linear\0"])
             .prop_map(String::from),
         1 => "[a-z0-9]{0,8}",
     ]
 }
 
-/// A query string of the uplift `GET`: known parameters (sometimes repeated or missing),
-/// unknown ones, raw fragments.
+/// `r,g,b` text: fractions, 8-bit integers, or anything number-like.
+fn rgb_text() -> impl Strategy<Value = String> {
+    prop_oneof![
+        6 => (0.0f64..=1.0, 0.0f64..=1.0, 0.0f64..=1.0).prop_map(|(r, g, b)| format!("{r},{g},{b}")),
+        2 => any::<[u8; 3]>().prop_map(|[r, g, b]| format!("{r},{g},{b}")),
+        2 => prop::collection::vec(number_text(), 0..5).prop_map(|v| v.join(",")),
+    ]
+}
+
+/// A query string of the uplift `GET`: `rgb` (rarely missing), maybe `encoding` and
+/// `wavelengths`, sometimes repeated, unknown or raw parameters, in any order.
 fn uplift_query() -> impl Strategy<Value = String> {
-    let param = prop_oneof![
-        4 => prop::collection::vec(number_text(), 0..5)
-            .prop_map(|v| ("rgb".to_string(), v.join(","))),
-        2 => encoding_text().prop_map(|e| ("encoding".to_string(), e)),
-        2 => grid_text().prop_map(|g| ("wavelengths".to_string(), g)),
-        1 => ("[a-z_]{0,8}", any::<String>()),
+    let extra = prop_oneof![
+        2 => rgb_text().prop_map(|v| ("rgb".to_string(), v)),
+        1 => encoding_text().prop_map(|e| ("encoding".to_string(), e)),
+        1 => grid_text().prop_map(|g| ("wavelengths".to_string(), g)),
+        2 => ("[a-z_]{0,8}", any::<String>()),
     ];
-    let piece = (param, any::<bool>())
-        .prop_map(|((k, v), loose)| format!("{}={}", encode(&k, false), encode(&v, loose)));
     let raw = prop_oneof![
         Just(String::new()),
         Just("rgb".to_string()),
@@ -324,10 +332,28 @@ fn uplift_query() -> impl Strategy<Value = String> {
         "[a-z0-9=&%+,:;.]{0,12}",
     ];
     (
-        prop::collection::vec(piece, 0..5),
-        prop::option::weighted(0.15, raw),
+        prop::option::weighted(0.97, rgb_text()),
+        prop::option::weighted(0.5, encoding_text()),
+        prop::option::weighted(0.4, grid_text()),
+        prop::option::weighted(0.1, prop::collection::vec(extra, 1..3)),
+        prop::option::weighted(0.05, raw),
+        any::<bool>(),
+        any::<prop::sample::Index>(),
     )
-        .prop_map(|(mut pieces, raw)| {
+        .prop_map(|(rgb, enc, grid, extra, raw, loose, rotate)| {
+            let mut params: Vec<(String, String)> = vec![];
+            params.extend(rgb.map(|v| ("rgb".to_string(), v)));
+            params.extend(enc.map(|v| ("encoding".to_string(), v)));
+            params.extend(grid.map(|v| ("wavelengths".to_string(), v)));
+            params.extend(extra.unwrap_or_default());
+            let mut pieces: Vec<String> = params
+                .iter()
+                .map(|(k, v)| format!("{}={}", encode(k, false), encode(v, loose)))
+                .collect();
+            if !pieces.is_empty() {
+                let n = rotate.index(pieces.len());
+                pieces.rotate_left(n);
+            }
             pieces.extend(raw);
             pieces.join("&")
         })
@@ -335,7 +361,7 @@ fn uplift_query() -> impl Strategy<Value = String> {
 
 fn model_id() -> impl Strategy<Value = String> {
     prop_oneof![
-        8 => Just("tiny".to_string()),
+        16 => Just("tiny".to_string()),
         2 => prop::sample::select(vec!["default", "nope", "tiny%00", "%FF", "ti%6Ey", "TINY", "..", "tiny.uplift"])
             .prop_map(String::from),
         1 => "[a-zA-Z0-9._~-]{0,10}",
@@ -344,9 +370,18 @@ fn model_id() -> impl Strategy<Value = String> {
 
 fn accept() -> impl Strategy<Value = Option<String>> {
     prop::option::weighted(
-        0.7,
+        0.5,
         prop_oneof![
-            3 => prop::sample::select(vec![
+            12 => prop::sample::select(vec![
+                "application/json",
+                "application/octet-stream",
+                "*/*",
+                "application/*",
+                "application/json;q=0.2, application/octet-stream",
+                "text/html, */*;q=0.1",
+            ])
+            .prop_map(String::from),
+            2 => prop::sample::select(vec![
                 "application/json",
                 "application/octet-stream",
                 "*/*",
@@ -367,7 +402,7 @@ fn content_type() -> impl Strategy<Value = Option<String>> {
     prop::option::weighted(
         0.85,
         prop_oneof![
-            6 => Just("application/json".to_string()),
+            16 => Just("application/json".to_string()),
             2 => prop::sample::select(vec![
                 "application/json; charset=utf-8",
                 "APPLICATION/JSON",
@@ -411,7 +446,9 @@ fn json_channel() -> impl Strategy<Value = Value> {
 
 fn json_colour() -> impl Strategy<Value = Value> {
     prop_oneof![
-        10 => prop::collection::vec(json_channel(), 3..=3).prop_map(Value::Array),
+        12 => (0.0f64..=1.0, 0.0f64..=1.0, 0.0f64..=1.0).prop_map(|(r, g, b)| json!([r, g, b])),
+        4 => any::<[u8; 3]>().prop_map(|c| json!(c)),
+        4 => prop::collection::vec(json_channel(), 3..=3).prop_map(Value::Array),
         2 => prop::collection::vec(json_channel(), 0..6).prop_map(Value::Array),
         1 => json_channel(),
     ]
@@ -436,8 +473,8 @@ fn json_wavelengths() -> impl Strategy<Value = Value> {
         ]
     };
     prop_oneof![
-        6 => (n(), n(), n()).prop_map(|(s, e, st)| json!({"start": s, "end": e, "step": st})),
-        2 => (380u32..=500, 500u32..=780, prop::sample::select(vec![1.0, 2.5, 5.0, 10.0]))
+        2 => (n(), n(), n()).prop_map(|(s, e, st)| json!({"start": s, "end": e, "step": st})),
+        6 => (380u32..=500, 500u32..=780, prop::sample::select(vec![1.0, 2.5, 5.0, 10.0]))
             .prop_map(|(s, e, st)| json!({"start": s, "end": e, "step": st})),
         1 => Just(json!({"start": 380, "end": 780})),
         1 => Just(json!({"start": 380, "end": 780, "step": 5, "unit": "nm"})),
@@ -449,17 +486,28 @@ fn json_wavelengths() -> impl Strategy<Value = Value> {
 /// A JSON uplift body: `rgb`, maybe `encoding` and `wavelengths`, maybe an unknown field; and
 /// the number of colours a valid answer has.
 fn json_body() -> impl Strategy<Value = (Value, Option<usize>)> {
-    let encoding = prop_oneof![
+    let any_encoding = prop_oneof![
         6 => encoding_text().prop_map(Value::from),
         1 => json_channel(),
     ];
+    let fraction = || (0.0f64..=1.0, 0.0f64..=1.0, 0.0f64..=1.0).prop_map(|(r, g, b)| json!([r, g, b]));
+    // Colours and an encoding that agree (mostly), or anything.
+    let colours = prop_oneof![
+        4 => (
+            prop::collection::vec(fraction(), 0..8),
+            prop::option::weighted(0.5, prop::sample::select(vec!["srgb", "linear"])),
+        )
+            .prop_map(|(c, e)| (Value::Array(c), e.map(Value::from))),
+        2 => prop::collection::vec(any::<[u8; 3]>().prop_map(|c| json!(c)), 0..8)
+            .prop_map(|c| (Value::Array(c), Some(Value::from("srgb8")))),
+        3 => (json_rgb(), prop::option::weighted(0.4, any_encoding)),
+    ];
     (
-        json_rgb(),
-        prop::option::weighted(0.5, encoding),
+        colours,
         prop::option::weighted(0.4, json_wavelengths()),
         prop::option::weighted(0.05, ("[a-z]{1,6}", json_channel())),
     )
-        .prop_map(|(rgb, enc, wl, extra)| {
+        .prop_map(|((rgb, enc), wl, extra)| {
             let rows = rgb.as_array().map(|a| a.len());
             let mut m = Map::new();
             m.insert("rgb".into(), rgb);
@@ -537,6 +585,9 @@ fn run<S: Strategy>(
     let mut runner = TestRunner::new(Config {
         cases,
         source_file: Some(file!()),
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
         ..Config::default()
     });
     let start = Instant::now();
@@ -556,7 +607,7 @@ fn uplift_get_queries_never_fail_the_server() {
     let tally = Tally::new(&STATUSES);
     run(
         "uplift GET",
-        cases(512),
+        cases(4096),
         (model_id(), uplift_query(), accept()),
         &tally,
         |(id, query, accept)| {
@@ -587,7 +638,7 @@ fn uplift_json_bodies_never_fail_the_server() {
     );
     run(
         "uplift POST JSON",
-        cases(512),
+        cases(4096),
         (model_id(), json_body(), damage, accept(), content_type()),
         &tally,
         |(id, (body, rows), damage, accept, ct)| {
@@ -639,7 +690,7 @@ fn raw_and_damaged_bodies_for_binary_answers_never_fail_the_server() {
     ];
     run(
         "uplift POST raw bodies, binary answers",
-        cases(512),
+        cases(4096),
         (body, accept, content_type()),
         &tally,
         |(bytes, accept, ct)| {
@@ -725,7 +776,7 @@ fn job_submissions_never_fail_the_server() {
     ];
     run(
         "job submission",
-        cases(128),
+        cases(512),
         (submit_query(), upload_body(), list_query, artifact, any::<bool>()),
         &tally,
         |(query, body, (page, per_page), artifact, cancel)| {
