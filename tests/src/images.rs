@@ -60,8 +60,9 @@ pub fn samples() -> &'static [Sample] {
         let rgba8 = image::RgbaImage::from_fn(4, 6, |x, y| {
             image::Rgba([(x * 60) as u8, 200, (y * 40) as u8, (x * 50 + 5) as u8])
         });
-        let rgb16: ImageBuffer<image::Rgb<u16>, Vec<u16>> =
-            ImageBuffer::from_fn(5, 4, |x, y| image::Rgb([x as u16 * 9000, y as u16 * 13000, 777]));
+        let rgb16: ImageBuffer<image::Rgb<u16>, Vec<u16>> = ImageBuffer::from_fn(5, 4, |x, y| {
+            image::Rgb([x as u16 * 9000, y as u16 * 13000, 777])
+        });
         let luma8 = image::GrayImage::from_fn(6, 3, |x, y| image::Luma([(x * 40 + y) as u8]));
         vec![
             Sample {
@@ -149,7 +150,11 @@ pub fn mutate(bytes: &[u8], mutations: &[Mutation]) -> Vec<u8> {
             Mutation::Word(i, v, big) => {
                 if b.len() >= 4 {
                     let i = at(*i, b.len() - 3);
-                    let w = if *big { v.to_be_bytes() } else { v.to_le_bytes() };
+                    let w = if *big {
+                        v.to_be_bytes()
+                    } else {
+                        v.to_le_bytes()
+                    };
                     b[i..i + 4].copy_from_slice(&w);
                 }
             }

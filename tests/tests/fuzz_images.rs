@@ -96,16 +96,20 @@ fn damaged() -> impl Strategy<Value = (Vec<u8>, String)> {
     let names = prop::sample::select(vec![
         "t.png", "t.jpg", "t.jpeg", "t.tif", "t.tiff", "t.exr", "t", "t.bin", "T.PNG",
     ]);
-    let mutated = (0..samples().len(), mutations(5), any::<bool>(), any::<bool>()).prop_map(
-        |(i, m, fix, own_name)| {
+    let mutated = (
+        0..samples().len(),
+        mutations(5),
+        any::<bool>(),
+        any::<bool>(),
+    )
+        .prop_map(|(i, m, fix, own_name)| {
             let s = &samples()[i];
             let mut b = mutate(&s.bytes, &m);
             if fix {
                 fix_png_crcs(&mut b);
             }
             (b, own_name.then(|| s.name.to_string()))
-        },
-    );
+        });
     let random = (
         prop::sample::select(vec![
             &[0x89u8, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'][..],
@@ -123,10 +127,7 @@ fn damaged() -> impl Strategy<Value = (Vec<u8>, String)> {
             b.extend(rest);
             (b, None)
         });
-    (
-        prop_oneof![6 => mutated, 1 => random],
-        names,
-    )
+    (prop_oneof![6 => mutated, 1 => random], names)
         .prop_map(|((b, own), name)| (b, own.unwrap_or_else(|| name.to_string())))
 }
 
@@ -157,8 +158,9 @@ fn probe_and_decode_refuse_damage_cleanly() {
             tally.record(&decoded);
             match decoded {
                 Ok(img) => {
-                    let (_, w, h) = probed
-                        .map_err(|e| TestCaseError::fail(format!("{what}: decoded, but probe: {e}")))?;
+                    let (_, w, h) = probed.map_err(|e| {
+                        TestCaseError::fail(format!("{what}: decoded, but probe: {e}"))
+                    })?;
                     prop_assert_eq!((img.width, img.height), (w, h), "{}", what);
                     prop_assert!(img.pixels() > 0 && img.pixels() <= max, "{what}");
                     prop_assert_eq!(img.rgb.len() as u64, 3 * img.pixels(), "{}", what);
@@ -177,21 +179,27 @@ fn probe_and_decode_refuse_damage_cleanly() {
 fn job_params() -> impl Strategy<Value = JobParams> {
     (
         prop::option::weighted(0.3, prop::sample::select(vec!["srgb", "linear"])),
-        prop::sample::select(vec![[380.0, 780.0, 5.0], [400.0, 700.0, 10.0], [380.0, 780.0, 1.0]]),
+        prop::sample::select(vec![
+            [380.0, 780.0, 5.0],
+            [400.0, 700.0, 10.0],
+            [380.0, 780.0, 1.0],
+        ]),
         any::<bool>(),
         any::<bool>(),
         prop::sample::select(vec![vec![], vec!["D65"], vec!["D65", "FL11", "A"]]),
         prop::option::weighted(0.1, Just("FL11")),
     )
-        .prop_map(|(encoding, wavelengths, half, exr, previews, heatmap)| JobParams {
-            encoding: encoding.map(String::from),
-            wavelengths,
-            half,
-            // At least one output, as the submit route requires.
-            exr: exr || (previews.is_empty() && heatmap.is_none()),
-            previews: previews.into_iter().map(String::from).collect(),
-            heatmap: heatmap.map(String::from),
-        })
+        .prop_map(
+            |(encoding, wavelengths, half, exr, previews, heatmap)| JobParams {
+                encoding: encoding.map(String::from),
+                wavelengths,
+                half,
+                // At least one output, as the submit route requires.
+                exr: exr || (previews.is_empty() && heatmap.is_none()),
+                previews: previews.into_iter().map(String::from).collect(),
+                heatmap: heatmap.map(String::from),
+            },
+        )
 }
 
 #[test]
@@ -206,7 +214,10 @@ fn the_job_pipeline_refuses_damaged_textures_cleanly() {
         (damaged(), max_pixels(), job_params()),
         &tally,
         |((bytes, name), max, params)| {
-            let what = format!("{name} ({} bytes), max_pixels {max}, {params:?}", bytes.len());
+            let what = format!(
+                "{name} ({} bytes), max_pixels {max}, {params:?}",
+                bytes.len()
+            );
             let mut opts = params
                 .options(max)
                 .map_err(|e| TestCaseError::fail(format!("{what}: options {e}")))?;
@@ -230,7 +241,10 @@ fn the_job_pipeline_refuses_damaged_textures_cleanly() {
                     let wanted = usize::from(params.exr)
                         + params.previews.len()
                         + usize::from(params.heatmap.is_some());
-                    prop_assert!(written >= wanted, "{what}: {written} files, {wanted} wanted");
+                    prop_assert!(
+                        written >= wanted,
+                        "{what}: {written} files, {wanted} wanted"
+                    );
                 }
                 Err(e) => check_error(&e, &what)?,
             }

@@ -154,11 +154,7 @@ fn request(
 /// What every answer must be: no 5xx; a 4xx is a problem document agreeing with the status.
 fn check_common(a: &Answer, what: &str) -> Result<(), TestCaseError> {
     let body = String::from_utf8_lossy(&a.body);
-    prop_assert!(
-        !a.status.is_server_error(),
-        "{what}: {} {body}",
-        a.status
-    );
+    prop_assert!(!a.status.is_server_error(), "{what}: {} {body}", a.status);
     prop_assert!(
         a.status.is_success() || a.status.is_client_error(),
         "{what}: unexpected {} {body}",
@@ -181,7 +177,10 @@ fn check_common(a: &Answer, what: &str) -> Result<(), TestCaseError> {
             p.r#type.starts_with(api::problem::PROBLEM_TYPE_PREFIX),
             "{what}: {body}"
         );
-        prop_assert!(!p.detail.is_empty() && !p.title.is_empty(), "{what}: {body}");
+        prop_assert!(
+            !p.detail.is_empty() && !p.title.is_empty(),
+            "{what}: {body}"
+        );
         prop_assert_eq!(Some(p.request_id.as_str()), a.header("x-request-id"));
     }
     Ok(())
@@ -490,7 +489,8 @@ fn json_body() -> impl Strategy<Value = (Value, Option<usize>)> {
         6 => encoding_text().prop_map(Value::from),
         1 => json_channel(),
     ];
-    let fraction = || (0.0f64..=1.0, 0.0f64..=1.0, 0.0f64..=1.0).prop_map(|(r, g, b)| json!([r, g, b]));
+    let fraction =
+        || (0.0f64..=1.0, 0.0f64..=1.0, 0.0f64..=1.0).prop_map(|(r, g, b)| json!([r, g, b]));
     // Colours and an encoding that agree (mostly), or anything.
     let colours = prop_oneof![
         4 => (
@@ -529,8 +529,22 @@ fn splice_token() -> impl Strategy<Value = Mutation> {
     (
         any::<usize>(),
         prop::sample::select(vec![
-            "1e999", "-0", "NaN", "1e-400", "00", "1.", "\"\\ud800\"", "[[[[[[[[[[[[", "]]", "}",
-            "{", ",", "null", "\u{feff}", "\"rgb\":", "123456789012345678901234567890",
+            "1e999",
+            "-0",
+            "NaN",
+            "1e-400",
+            "00",
+            "1.",
+            "\"\\ud800\"",
+            "[[[[[[[[[[[[",
+            "]]",
+            "}",
+            "{",
+            ",",
+            "null",
+            "\u{feff}",
+            "\"rgb\":",
+            "123456789012345678901234567890",
         ]),
     )
         .prop_map(|(i, t)| Mutation::Insert(i, t.as_bytes().to_vec()))
@@ -766,8 +780,16 @@ fn job_submissions_never_fail_the_server() {
     app();
     let tally = Tally::new(&STATUSES);
     let list_query = (
-        prop::option::of(prop_oneof![number_text(), Just("0".into()), Just("18446744073709551616".into())]),
-        prop::option::of(prop_oneof![number_text(), Just("1000".into()), Just("101".into())]),
+        prop::option::of(prop_oneof![
+            number_text(),
+            Just("0".into()),
+            Just("18446744073709551616".into())
+        ]),
+        prop::option::of(prop_oneof![
+            number_text(),
+            Just("1000".into()),
+            Just("101".into())
+        ]),
     );
     let artifact = prop_oneof![
         Just("texture.spectral.exr".to_string()),
@@ -777,7 +799,13 @@ fn job_submissions_never_fail_the_server() {
     run(
         "job submission",
         cases(512),
-        (submit_query(), upload_body(), list_query, artifact, any::<bool>()),
+        (
+            submit_query(),
+            upload_body(),
+            list_query,
+            artifact,
+            any::<bool>(),
+        ),
         &tally,
         |(query, body, (page, per_page), artifact, cancel)| {
             let uri = format!("/v1/jobs?{query}");
@@ -811,10 +839,15 @@ fn job_submissions_never_fail_the_server() {
                 if let Some(req) = request(Method::GET, &uri, &[], vec![]) {
                     let r = send(req);
                     check_common(&r, &format!("{what}: GET {uri}"))?;
-                    prop_assert!(r.status.is_client_error(), "{what}: GET {uri}: {}", r.status);
+                    prop_assert!(
+                        r.status.is_client_error(),
+                        "{what}: GET {uri}: {}",
+                        r.status
+                    );
                 }
                 if cancel {
-                    let r = send(request(Method::DELETE, &s.url, &[], vec![]).expect("cancel request"));
+                    let r =
+                        send(request(Method::DELETE, &s.url, &[], vec![]).expect("cancel request"));
                     check_common(&r, &format!("{what}: DELETE"))?;
                     prop_assert!(r.status.is_success(), "{what}: DELETE {}", r.status);
                 }

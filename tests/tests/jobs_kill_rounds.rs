@@ -1,5 +1,5 @@
 //! Repeated `kill -9` of the single-node (SQLite) job server in the middle of jobs: six rounds,
-//! each killing the server while a job runs (at a different point of its progress) and
+//! each killing the server while a job runs (after a different delay) and
 //! restarting it on the same data directory, with more jobs submitted to the restarted
 //! servers. Afterwards no job is lost (every one is done, the list holds them all, each
 //! interrupted job ran again) and every artifact is byte-identical to the one an uninterrupted
@@ -93,18 +93,57 @@ fn jobs() -> Vec<(String, Vec<u8>)> {
         (q("a.png", "outputs=exr,previews"), test_png(288, 288, 1)),
         (q("b.png", "outputs=exr"), test_png(256, 256, 2)),
         (
-            q("c.png", "outputs=exr,previews&wavelengths=400:700:10&half=false"),
+            q(
+                "c.png",
+                "outputs=exr,previews&wavelengths=400:700:10&half=false",
+            ),
             test_png(256, 224, 3),
         ),
-        (q("d.png", "outputs=previews&previews=D65,A"), test_png(288, 256, 4)),
-        (q("e.png", "outputs=exr,previews"), test_png(64, 48, 0)),
+        (
+            q("d.png", "outputs=previews&previews=D65,A"),
+            test_png(288, 256, 4),
+        ),
+        (q("e.png", "outputs=exr,previews"), test_png(256, 240, 6)),
         (q("f.png", "outputs=exr,previews"), test_png(272, 272, 5)),
+        (
+            q("g.png", "outputs=exr,previews&half=false"),
+            test_png(256, 256, 7),
+        ),
+        (q("h.png", "outputs=exr,previews"), test_png(64, 48, 0)),
     ]
 }
 
-/// How far the running job should be when round `r` kills the server.
-fn kill_at(r: usize) -> f64 {
-    [0.0, 0.5, 0.2, 0.8, 0.05, 0.65][r % 6]
+/// How long round `r` lets the running job go on before the kill.
+fn delay(r: usize) -> Duration {
+    Duration::from_millis([0, 150, 40, 250, 90, 200][r % 6])
+}
+
+/// `requeued=N` of the server's "resuming jobs" line: jobs it found interrupted mid-run.
+fn requeued(log: &str) -> usize {
+    let mut plain = String::new();
+    let mut chars = log.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            // An ANSI colour sequence: up to its final letter.
+            for d in chars.by_ref() {
+                if d.is_ascii_alphabetic() {
+                    break;
+                }
+            }
+        } else {
+            plain.push(c);
+        }
+    }
+    plain
+        .lines()
+        .filter(|l| l.contains("resuming jobs"))
+        .filter_map(|l| l.split("requeued=").nth(1))
+        .filter_map(|v| {
+            v.split_whitespace()
+                .next()
+                .and_then(|n| n.parse::<usize>().ok())
+        })
+        .sum()
 }
 
 #[test]
@@ -126,43 +165,77 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
             .collect::<Vec<_>>()
     };
 
-    // The same jobs on a server killed six times: half submitted at first, the rest one by one
-    // to the restarted servers.
+    // The same jobs on a server killed six times, each time in another job: half submitted at
+    // first, the rest one by one to the restarted servers.
     let data = dir.0.join("crashed");
     let mut n = 0;
     let mut s = start(&data, &logs, n);
-    let first = jobs.len() / 2;
-    let mut ids: Vec<String> = jobs[..first].iter().map(|(q, b)| submit(&s, q, b)).collect();
-    let mut killed: Vec<(usize, String, f64)> = vec![];
-    for round in 0..ROUNDS {
-        let target = kill_at(round);
+    let first = 3;
+    let mut ids: Vec<String> = jobs[..first]
+        .iter()
+        .map(|(q, b)| submit(&s, q, b))
+        .collect();
+    // A round counts when the restarted server found the job interrupted (a kill that lands
+    // just as a job finishes does not, and the round is run again).
+    let mut rounds = 0;
+    let mut tries = 0;
+    while rounds < ROUNDS {
+        tries += 1;
+        assert!(
+            tries <= ROUNDS + 4,
+            "only {rounds} of {tries} kills landed mid-job"
+        );
         let start_wait = Instant::now();
         let (victim, progress) = loop {
-            let running = ids.iter().enumerate().find_map(|(i, id)| {
-                let v = status(&s, id);
-                let p = v["progress"].as_f64().unwrap_or(0.0);
-                (v["state"] == "running" && p >= target && p < 1.0).then_some((i, p))
-            });
-            if let Some(r) = running {
-                break r;
+            let running = ids
+                .iter()
+                .position(|id| status(&s, id)["state"] == "running");
+            if let Some(i) = running {
+                std::thread::sleep(delay(rounds));
+                let v = status(&s, &ids[i]);
+                if v["state"] == "running" {
+                    break (i, v["progress"].as_f64().unwrap_or(0.0));
+                }
             }
             assert!(
-                start_wait.elapsed() < Duration::from_secs(120),
-                "round {round}: no job running past {target} of its progress: {:?}\n{}",
+                start_wait.elapsed() < Duration::from_secs(60),
+                "round {rounds}: no job running: {:?}\n{}",
                 ids.iter().map(|id| status(&s, id)).collect::<Vec<_>>(),
                 s.log()
             );
             std::thread::sleep(Duration::from_millis(2));
         };
         s.kill9();
-        killed.push((victim, ids[victim].clone(), progress));
-        eprintln!("round {round}: kill -9 with job {victim} running at {progress:.2}");
         n += 1;
         s = start(&data, &logs, n);
-        if first + round < jobs.len() {
-            let (q, b) = &jobs[first + round];
+        let found = requeued(&s.log());
+        eprintln!(
+            "kill {tries}: job {victim} running at {progress:.2}; the restarted server requeued {found}"
+        );
+        if found == 0 {
+            continue;
+        }
+        assert_eq!(found, 1, "one job runs at a time");
+        if first + rounds < jobs.len() {
+            let (q, b) = &jobs[first + rounds];
             ids.push(submit(&s, q, b));
         }
+        rounds += 1;
+        // The next round kills another job: this one finishes first.
+        let start_wait = Instant::now();
+        while status(&s, &ids[victim])["state"] != "done" {
+            assert!(
+                start_wait.elapsed() < Duration::from_secs(120),
+                "job {victim} never finished: {}\n{}",
+                status(&s, &ids[victim]),
+                s.log()
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    // The rest of the jobs go to the last server.
+    for (q, b) in &jobs[ids.len()..] {
+        ids.push(submit(&s, q, b));
     }
     assert_eq!(ids.len(), jobs.len());
     let done = wait_all(&s, &ids, Duration::from_secs(600));
@@ -174,11 +247,12 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
     }
     let list = s.get("/v1/jobs?per_page=100").json();
     assert_eq!(list["total"], jobs.len(), "{list}");
-    // Each interrupted job ran again: one more attempt per kill that hit it.
-    for (i, v) in done.iter().enumerate() {
-        let kills = killed.iter().filter(|(k, _, _)| *k == i).count() as i64;
-        assert_eq!(v["attempts"].as_i64(), Some(1 + kills), "job {i}: {v}");
-    }
+    // Each interrupted run was run again: one more attempt per round.
+    let attempts: i64 = done
+        .iter()
+        .map(|v| v["attempts"].as_i64().expect("attempts"))
+        .sum();
+    assert_eq!(attempts, (jobs.len() + ROUNDS) as i64, "{done:?}");
     // And its artifacts are the uninterrupted server's, byte for byte.
     for (i, v) in done.iter().enumerate() {
         let got = artifacts(&s, v);
@@ -189,7 +263,10 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
             "job {i}"
         );
         for (name, bytes) in want {
-            assert!(got[name] == *bytes, "job {i}: {name} differs after the kills");
+            assert!(
+                got[name] == *bytes,
+                "job {i}: {name} differs after the kills"
+            );
         }
     }
     // No attempt's work directory is left behind.
