@@ -333,7 +333,11 @@ fn a_job_writes_what_the_local_pipeline_writes_with_the_same_options() {
         .count();
     assert_eq!(bands, 31);
     // An unknown compression is refused at submission.
-    let r = upload(&s, "/v1/jobs?model=tiny&name=t.png&compression=lzma", &input);
+    let r = upload(
+        &s,
+        "/v1/jobs?model=tiny&name=t.png&compression=lzma",
+        &input,
+    );
     assert_eq!(r.status, 422, "{}", r.text());
     assert!(r.text().contains("compression"), "{}", r.text());
 }

@@ -39,13 +39,14 @@
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
 //! - [`query`]: RGB and 8-bit texels → spectra.
 //! - [`mod@file`]: the versioned file layout (sections), reading version 2 too.
+//! - [`memory`]: large tables advised for transparent huge pages.
 
 pub mod build;
 pub mod config;
 pub mod file;
 pub mod fit;
 pub mod lookup;
-pub(crate) mod memory;
+pub mod memory;
 pub mod place;
 pub mod query;
 pub mod report;
