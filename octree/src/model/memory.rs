@@ -9,8 +9,7 @@ const HUGE_PAGE: usize = 2 << 20;
 /// A table of `len` copies of `zero` whose pages are advised for transparent huge pages before
 /// they are first written. When `zero` is all zero bits (numbers, arrays of them), a large table
 /// is a fresh zeroed mapping from the allocator (`calloc`), untouched until its first writer
-/// faults the pages in, so no pass writes the zeros; a Python batch's 5 GB output is filled
-/// once, by the uplift.
+/// faults the pages in, so no pass writes the zeros.
 pub fn zeroed_table<T: Copy>(len: usize, zero: T) -> Vec<T> {
     let table = vec![zero; len];
     advise_huge_pages(table.as_ptr() as usize, len * std::mem::size_of::<T>());
