@@ -233,6 +233,37 @@ fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState
     ))
 }
 
+/// Connections the kernel queues before the server accepts them (capped by the system's
+/// `net.core.somaxconn`). Tokio's default, 1,024, reset part of a burst of 2,000 connections.
+const LISTEN_BACKLOG: u32 = 4096;
+
+/// Listens on the first address `listen` (`host:port`) resolves to that can be bound, with a
+/// backlog of [`LISTEN_BACKLOG`].
+async fn bind(listen: &str) -> std::io::Result<tokio::net::TcpListener> {
+    let mut last = None;
+    for addr in tokio::net::lookup_host(listen).await? {
+        let socket = if addr.is_ipv4() {
+            tokio::net::TcpSocket::new_v4()?
+        } else {
+            tokio::net::TcpSocket::new_v6()?
+        };
+        socket.set_reuseaddr(true)?;
+        match socket
+            .bind(addr)
+            .and_then(|()| socket.listen(LISTEN_BACKLOG))
+        {
+            Ok(listener) => return Ok(listener),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.unwrap_or_else(|| {
+        std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            "the address resolves to nothing",
+        )
+    }))
+}
+
 /// Binds, prints `listening on ADDR` on stdout, loads the models in the background and serves
 /// until SIGTERM/SIGINT, then finishes in-flight requests (within the grace period).
 pub async fn run(config: Config) -> Result<(), ServeError> {
@@ -243,11 +274,9 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
     if let Some(j) = jobs {
         jobs::start(j, state.models.clone());
     }
-    let listener = tokio::net::TcpListener::bind(&config.listen)
-        .await
-        .map_err(|e| {
-            std::io::Error::new(e.kind(), format!("cannot listen on {}: {e}", config.listen))
-        })?;
+    let listener = bind(&config.listen).await.map_err(|e| {
+        std::io::Error::new(e.kind(), format!("cannot listen on {}: {e}", config.listen))
+    })?;
     let addr = listener.local_addr()?;
     {
         let mut out = std::io::stdout().lock();

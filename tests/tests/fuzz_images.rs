@@ -188,9 +188,14 @@ fn job_params() -> impl Strategy<Value = JobParams> {
         any::<bool>(),
         prop::sample::select(vec![vec![], vec!["D65"], vec!["D65", "FL11", "A"]]),
         prop::option::weighted(0.1, Just("FL11")),
+        prop::option::weighted(
+            0.3,
+            prop::sample::select(vec!["piz", "zip", "zips", "rle", "none"]),
+        ),
+        prop::bool::weighted(0.2),
     )
         .prop_map(
-            |(encoding, wavelengths, half, exr, previews, heatmap)| JobParams {
+            |(encoding, wavelengths, half, exr, previews, heatmap, compression, tiled)| JobParams {
                 encoding: encoding.map(String::from),
                 wavelengths,
                 half,
@@ -198,6 +203,8 @@ fn job_params() -> impl Strategy<Value = JobParams> {
                 exr: exr || (previews.is_empty() && heatmap.is_none()),
                 previews: previews.into_iter().map(String::from).collect(),
                 heatmap: heatmap.map(String::from),
+                compression: compression.map(String::from),
+                tiled,
             },
         )
 }

@@ -46,17 +46,18 @@ fn upload_files(data: &Path) -> Vec<String> {
 #[test]
 #[cfg(target_os = "linux")]
 fn concurrent_large_uploads_are_streamed_to_disk() {
-    const UPLOADS: usize = 6;
-    const SIZE: usize = 96 << 20;
+    // The hardening issue's case: 8 concurrent uploads of 256 MiB (2 GiB through the server).
+    const UPLOADS: usize = 8;
+    const SIZE: usize = 256 << 20;
     let dir = Scratch::new("jobs-stream");
     let data = dir.0.join("data");
     let s = start_jobs(
         &data,
         &[
             "--max-upload-bytes",
-            "134217728",
+            "300000000",
             "--max-concurrent-uploads",
-            "6",
+            "8",
         ],
     );
     let before = peak_rss(s.pid());
@@ -84,7 +85,7 @@ fn concurrent_large_uploads_are_streamed_to_disk() {
         assert_eq!(r.status, 202, "{}", r.text());
     }
     assert!(
-        start.elapsed() < Duration::from_secs(120),
+        start.elapsed() < Duration::from_secs(300),
         "{:?}",
         start.elapsed()
     );

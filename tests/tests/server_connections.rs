@@ -59,7 +59,7 @@ fn idle_slow_and_kept_alive_connections_are_closed_while_the_service_answers() {
     ]);
     let addr = s.addr;
     // Many connections that never send a byte.
-    let mut idle: Vec<TcpStream> = (0..1000).map(|_| connect(addr)).collect();
+    let mut idle: Vec<TcpStream> = (0..2000).map(|_| connect(addr)).collect();
     // One that answered a request and is kept alive.
     let mut kept = connect(addr);
     kept.write_all(b"GET /healthz HTTP/1.1\r\nHost: localhost\r\n\r\n")
@@ -79,18 +79,26 @@ fn idle_slow_and_kept_alive_connections_are_closed_while_the_service_answers() {
         None
     });
 
-    // With all of them open, the service answers.
-    for _ in 0..5 {
-        let t = Instant::now();
-        assert_eq!(s.get("/healthz").status, 200);
-        let r = s.get("/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&encoding=srgb");
-        assert_eq!(r.status, 200, "{}", r.text());
-        assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+    // With all of them open, the service answers (the slowest answer is printed; the bound
+    // asserted is loose, for a shared machine).
+    let mut slowest = Duration::ZERO;
+    for _ in 0..10 {
+        for path in [
+            "/healthz",
+            "/v1/models/tiny/uplift?rgb=0.2,0.4,0.6&encoding=srgb",
+        ] {
+            let t = Instant::now();
+            let r = s.get(path);
+            assert_eq!(r.status, 200, "{}", r.text());
+            slowest = slowest.max(t.elapsed());
+        }
         std::thread::sleep(Duration::from_millis(100));
     }
+    eprintln!("2,000 idle connections and a slowloris open: slowest answer {slowest:?}");
+    assert!(slowest < Duration::from_secs(2), "{slowest:?}");
     let open_now = idle.iter_mut().map(closed).filter(|c| !c).count();
     assert!(
-        open_now > 900,
+        open_now > 1900,
         "idle connections are kept until the header-read timeout: {open_now} open"
     );
 
