@@ -110,6 +110,13 @@ fn jobs() -> Vec<(String, Vec<u8>)> {
             test_png(256, 256, 7),
         ),
         (q("h.png", "outputs=exr,previews"), test_png(64, 48, 0)),
+        (q("i.png", "outputs=exr,previews"), test_png(288, 256, 8)),
+        (q("j.png", "outputs=exr"), test_png(272, 256, 9)),
+        (
+            q("k.png", "outputs=exr,previews&tiled=true"),
+            test_png(256, 256, 10),
+        ),
+        (q("l.png", "outputs=exr,previews"), test_png(256, 272, 11)),
     ]
 }
 
@@ -165,8 +172,8 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
             .collect::<Vec<_>>()
     };
 
-    // The same jobs on a server killed six times, each time in another job: half submitted at
-    // first, the rest one by one to the restarted servers.
+    // The same jobs on a server killed six times, each time in another job: three submitted at
+    // first, then one whenever the queue runs dry, the rest to the last server.
     let data = dir.0.join("crashed");
     let mut n = 0;
     let mut s = start(&data, &logs, n);
@@ -187,9 +194,20 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
         );
         let start_wait = Instant::now();
         let (victim, progress) = loop {
-            let running = ids
+            let states: Vec<Value> = ids
                 .iter()
-                .position(|id| status(&s, id)["state"] == "running");
+                .map(|id| status(&s, id)["state"].clone())
+                .collect();
+            let running = states.iter().position(|st| st == "running");
+            // Jobs finish faster than rounds go: keep one in the queue while any is left.
+            if running.is_none()
+                && !states.iter().any(|st| st == "queued")
+                && ids.len() < jobs.len()
+            {
+                let (q, b) = &jobs[ids.len()];
+                ids.push(submit(&s, q, b));
+                continue;
+            }
             if let Some(i) = running {
                 std::thread::sleep(delay(rounds));
                 let v = status(&s, &ids[i]);
@@ -216,10 +234,6 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
             continue;
         }
         assert_eq!(found, 1, "one job runs at a time");
-        if first + rounds < jobs.len() {
-            let (q, b) = &jobs[first + rounds];
-            ids.push(submit(&s, q, b));
-        }
         rounds += 1;
         // The next round kills another job: this one finishes first.
         let start_wait = Instant::now();
