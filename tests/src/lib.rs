@@ -6,8 +6,10 @@
 //! - [`server`]: `uplift-server` as a child process ([`server::Server`]);
 //! - [`http`]: a minimal HTTP/1.1 client ([`http::request`], [`http::Resp`]);
 //! - [`pg`]: a fresh PostgreSQL database per test ([`pg::TestDb`], from `DATABASE_URL`);
-//! - [`images`]: tiny textures in every input format and byte mutations of them (fuzzing).
+//! - [`images`]: tiny textures in every input format and byte mutations of them (fuzzing);
+//! - [`fuzz`]: the one proptest runner of the fuzz targets.
 
+pub mod fuzz;
 pub mod http;
 pub mod images;
 pub mod pg;

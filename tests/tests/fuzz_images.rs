@@ -15,10 +15,9 @@
 use integration_tests::images::{fix_png_crcs, mutate, mutations, samples};
 use integration_tests::{tiny_model, Scratch};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use server::domain::jobs::JobParams;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
 use texture::TextureError;
 
 fn cases(default: u32) -> u32 {
@@ -57,6 +56,7 @@ impl Tally {
     }
 }
 
+/// [`integration_tests::fuzz::run`] with this file's regressions and `tally`'s figures.
 fn run<S: Strategy>(
     name: &str,
     cases: u32,
@@ -64,23 +64,7 @@ fn run<S: Strategy>(
     tally: &Tally,
     test: impl Fn(S::Value) -> Result<(), TestCaseError>,
 ) {
-    let mut runner = TestRunner::new(Config {
-        cases,
-        source_file: Some(file!()),
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
-            "proptest-regressions",
-        ))),
-        ..Config::default()
-    });
-    let start = Instant::now();
-    if let Err(e) = runner.run(&strategy, test) {
-        panic!("{name}: {e}");
-    }
-    eprintln!(
-        "{name}: {cases} cases, 0 failures, {:.1} s; {}",
-        start.elapsed().as_secs_f64(),
-        tally.show()
-    );
+    integration_tests::fuzz::run(file!(), name, cases, strategy, || tally.show(), test)
 }
 
 /// An error must be a clean one about the input, with a message.

@@ -22,7 +22,7 @@ use integration_tests::images::{fix_png_crcs, mutate, mutations, samples, Mutati
 use integration_tests::{tiny_model, Scratch};
 use octree::spectrum::WavelengthGrid;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence, TestCaseError, TestRunner};
+use proptest::test_runner::TestCaseError;
 use serde_json::{json, Map, Value};
 use server::domain::compute::Compute;
 use server::domain::jobs::{Backend, Claiming, JobLimits, TextureJobs};
@@ -31,7 +31,7 @@ use server::domain::uplift::UpliftLimits;
 use server::http::state::{AppState, Limits};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tower::ServiceExt;
 
 /// Cases for a target: `PROPTEST_CASES` when set, else its short CI budget.
@@ -588,7 +588,7 @@ const STATUSES: [&str; 10] = [
     "200", "202", "400", "404", "405", "406", "409", "413", "415", "422",
 ];
 
-/// Runs `test` on `cases` values of `strategy`, then prints the cases, time and `tally`.
+/// [`integration_tests::fuzz::run`] with this file's regressions and `tally`'s figures.
 fn run<S: Strategy>(
     name: &str,
     cases: u32,
@@ -596,23 +596,7 @@ fn run<S: Strategy>(
     tally: &Tally,
     test: impl Fn(S::Value) -> Result<(), TestCaseError>,
 ) {
-    let mut runner = TestRunner::new(Config {
-        cases,
-        source_file: Some(file!()),
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
-            "proptest-regressions",
-        ))),
-        ..Config::default()
-    });
-    let start = Instant::now();
-    if let Err(e) = runner.run(&strategy, test) {
-        panic!("{name}: {e}");
-    }
-    eprintln!(
-        "{name}: {cases} cases, 0 failures, {:.1} s; {}",
-        start.elapsed().as_secs_f64(),
-        tally.show()
-    );
+    integration_tests::fuzz::run(file!(), name, cases, strategy, || tally.show(), test)
 }
 
 #[test]
