@@ -32,6 +32,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.vertices,
         model.cache_bytes() as f64 / 1e6
     );
+    // A checksum of the answers (FNV-1a over the f32 bits at 20,000 random colours), so a change
+    // that should keep the field can be checked to keep it.
+    let mut sum: u64 = 0xcbf2_9ce4_8422_2325;
+    for rgb in octree::evaluate::random_rgb(20_000, 99) {
+        let mut s = [0f32; octree::spectrum::N_SAMPLES];
+        model.uplift(rgb, &mut s);
+        for v in s {
+            sum = (sum ^ v.to_bits() as u64).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    println!("answers checksum {sum:016x}");
     let kept: std::collections::HashSet<&str> = model
         .constraints()
         .iter()
