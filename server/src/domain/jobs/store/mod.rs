@@ -148,6 +148,53 @@ pub enum StoreError {
     Other(String),
 }
 
+/// The columns every record query selects, in the order [`record_from_row!`] reads them.
+pub(crate) const COLUMNS: &str = "id, seq, state, progress, model, name, params, input_bytes, \
+                                  created_ms, started_ms, finished_ms, attempts, error, artifacts, \
+                                  report, replica, artifact_dir, stage, stage_fraction, eta_s";
+
+/// The assignments that clear a heartbeat's stage: every move out of `running` makes them.
+pub(crate) const CLEAR_STAGE: &str = "stage = NULL, stage_fraction = NULL, eta_s = NULL";
+
+/// A [`JobRecord`] from a row selected with [`COLUMNS`]. `$get` names the driver's fallible
+/// getter by position (`get` for rusqlite, `try_get` for tokio-postgres), so both engines read
+/// one column list one way; the caller's error type takes each `?`.
+macro_rules! record_from_row {
+    ($row:expr, $get:ident) => {{
+        let row = $row;
+        let state: String = row.$get(2)?;
+        let artifacts: Option<String> = row.$get(13)?;
+        Ok($crate::domain::jobs::store::JobRecord {
+            id: row.$get(0)?,
+            seq: row.$get(1)?,
+            state: ::api::JobState::from_name(&state),
+            progress: row.$get(3)?,
+            model: row.$get(4)?,
+            name: row.$get(5)?,
+            params: row.$get(6)?,
+            input_bytes: row.$get::<_, i64>(7)?.max(0) as u64,
+            created_ms: row.$get(8)?,
+            started_ms: row.$get(9)?,
+            finished_ms: row.$get(10)?,
+            attempts: row.$get(11)?,
+            error: row.$get(12)?,
+            artifacts: artifacts
+                .and_then(|a| serde_json::from_str(&a).ok())
+                .unwrap_or_default(),
+            report: row.$get(14)?,
+            replica: row.$get(15)?,
+            artifact_dir: row.$get(16)?,
+            beat: $crate::domain::jobs::store::Beat {
+                fraction: row.$get(3)?,
+                stage: row.$get(17)?,
+                stage_fraction: row.$get(18)?,
+                eta_s: row.$get(19)?,
+            },
+        })
+    }};
+}
+pub(crate) use record_from_row;
+
 /// Milliseconds since the Unix epoch.
 pub fn now_ms() -> i64 {
     SystemTime::now()
@@ -174,6 +221,19 @@ pub enum Event {
     Cancelled(String),
 }
 
+/// Runs a SQLite call on tokio's blocking pool: its writes wait for an fsync, which must not
+/// hold an async worker thread.
+async fn blocking<T: Send + 'static>(
+    s: &sqlite::SqliteStore,
+    f: impl FnOnce(&sqlite::SqliteStore) -> rusqlite::Result<T> + Send + 'static,
+) -> Result<T, StoreError> {
+    let s = s.clone();
+    tokio::task::spawn_blocking(move || f(&s))
+        .await
+        .map_err(|e| StoreError::Other(format!("a job database call crashed: {e}")))?
+        .map_err(StoreError::from)
+}
+
 impl Store {
     /// `sqlite` or `postgres`.
     pub fn engine(&self) -> &'static str {
@@ -193,21 +253,17 @@ impl Store {
         input_bytes: u64,
     ) -> Result<i64, StoreError> {
         match self {
-            // A synchronous write (fsync): off the async threads.
             Store::Sqlite(s) => {
-                let s = s.clone();
                 let (id, model, name, params) = (
                     id.to_string(),
                     model.to_string(),
                     name.to_string(),
                     params.to_string(),
                 );
-                tokio::task::spawn_blocking(move || {
+                blocking(s, move |s| {
                     s.insert(&id, &model, &name, &params, input_bytes)
                 })
                 .await
-                .map_err(|e| StoreError::Other(format!("storing the job crashed: {e}")))?
-                .map_err(StoreError::from)
             }
             Store::Postgres(s) => s.insert(id, model, name, params, input_bytes).await,
         }
@@ -216,7 +272,10 @@ impl Store {
     /// One job.
     pub async fn get(&self, id: &str) -> Result<Option<JobRecord>, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.get(id)?),
+            Store::Sqlite(s) => {
+                let id = id.to_string();
+                blocking(s, move |s| s.get(&id)).await
+            }
             Store::Postgres(s) => s.get(id).await,
         }
     }
@@ -224,7 +283,7 @@ impl Store {
     /// A page of jobs, newest first, and the total count.
     pub async fn list(&self, offset: u64, limit: u64) -> Result<(Vec<JobRecord>, u64), StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.list(offset, limit)?),
+            Store::Sqlite(s) => blocking(s, move |s| s.list(offset, limit)).await,
             Store::Postgres(s) => s.list(offset, limit).await,
         }
     }
@@ -233,7 +292,10 @@ impl Store {
     /// `replica`, holding it for `lease`.
     pub async fn claim(&self, replica: &str, lease: Duration) -> Result<Option<Claim>, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.claim(replica, lease)?),
+            Store::Sqlite(s) => {
+                let replica = replica.to_string();
+                blocking(s, move |s| s.claim(&replica, lease)).await
+            }
             Store::Postgres(s) => s.claim(replica, lease).await,
         }
     }
@@ -247,7 +309,10 @@ impl Store {
         lease: Duration,
     ) -> Result<Hold, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.heartbeat(id, attempt, beat, lease)?),
+            Store::Sqlite(s) => {
+                let (id, beat) = (id.to_string(), beat.clone());
+                blocking(s, move |s| s.heartbeat(&id, attempt, &beat, lease)).await
+            }
             Store::Postgres(s) => s.heartbeat(id, attempt, beat, lease).await,
         }
     }
@@ -263,7 +328,14 @@ impl Store {
         dir: &str,
     ) -> Result<Commit, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.finish_done(id, attempt, artifacts, report, dir)?),
+            Store::Sqlite(s) => {
+                let (id, artifacts) = (id.to_string(), artifacts.to_vec());
+                let (report, dir) = (report.to_string(), dir.to_string());
+                blocking(s, move |s| {
+                    s.finish_done(&id, attempt, &artifacts, &report, &dir)
+                })
+                .await
+            }
             Store::Postgres(s) => s.finish_done(id, attempt, artifacts, report, dir).await,
         }
     }
@@ -276,7 +348,10 @@ impl Store {
         error: &str,
     ) -> Result<Commit, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.finish_failed(id, attempt, error)?),
+            Store::Sqlite(s) => {
+                let (id, error) = (id.to_string(), error.to_string());
+                blocking(s, move |s| s.finish_failed(&id, attempt, &error)).await
+            }
             Store::Postgres(s) => s.finish_failed(id, attempt, error).await,
         }
     }
@@ -284,7 +359,10 @@ impl Store {
     /// Gives job `id` back to the queue (shutdown) if attempt `attempt` still holds it.
     pub async fn release(&self, id: &str, attempt: i64) -> Result<bool, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.release(id, attempt)?),
+            Store::Sqlite(s) => {
+                let id = id.to_string();
+                blocking(s, move |s| s.release(&id, attempt)).await
+            }
             Store::Postgres(s) => s.release(id, attempt).await,
         }
     }
@@ -293,7 +371,10 @@ impl Store {
     /// before, or `None` for an unknown id.
     pub async fn cancel(&self, id: &str) -> Result<Option<JobState>, StoreError> {
         match self {
-            Store::Sqlite(s) => Ok(s.cancel(id)?),
+            Store::Sqlite(s) => {
+                let id = id.to_string();
+                blocking(s, move |s| s.cancel(&id)).await
+            }
             Store::Postgres(s) => s.cancel(id).await,
         }
     }

@@ -2,7 +2,9 @@
 //! data directory's lock keeps other servers out, so a lease here only renews, never expires
 //! into another replica's hands; on startup running jobs go back to the queue.
 
-use super::{now_ms, Artifact, Beat, Claim, Commit, Hold, JobRecord};
+use super::{
+    now_ms, record_from_row, Artifact, Beat, Claim, Commit, Hold, JobRecord, CLEAR_STAGE, COLUMNS,
+};
 use api::JobState;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use std::path::Path;
@@ -15,10 +17,6 @@ pub struct SqliteStore {
     conn: Arc<Mutex<Connection>>,
 }
 
-const COLUMNS: &str = "id, seq, state, progress, model, name, params, input_bytes, created_ms, \
-                       started_ms, finished_ms, attempts, error, artifacts, report, replica, \
-                       artifact_dir, stage, stage_fraction, eta_s";
-
 /// Columns added since the first version of the table, with their types.
 const ADDED: [(&str, &str); 6] = [
     ("replica", "TEXT"),
@@ -30,35 +28,7 @@ const ADDED: [(&str, &str); 6] = [
 ];
 
 fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
-    let state: String = row.get(2)?;
-    let artifacts: Option<String> = row.get(13)?;
-    Ok(JobRecord {
-        id: row.get(0)?,
-        seq: row.get(1)?,
-        state: JobState::from_name(&state),
-        progress: row.get(3)?,
-        model: row.get(4)?,
-        name: row.get(5)?,
-        params: row.get(6)?,
-        input_bytes: row.get::<_, i64>(7)?.max(0) as u64,
-        created_ms: row.get(8)?,
-        started_ms: row.get(9)?,
-        finished_ms: row.get(10)?,
-        attempts: row.get(11)?,
-        error: row.get(12)?,
-        artifacts: artifacts
-            .and_then(|a| serde_json::from_str(&a).ok())
-            .unwrap_or_default(),
-        report: row.get(14)?,
-        replica: row.get(15)?,
-        artifact_dir: row.get(16)?,
-        beat: Beat {
-            fraction: row.get(3)?,
-            stage: row.get(17)?,
-            stage_fraction: row.get(18)?,
-            eta_s: row.get(19)?,
-        },
-    })
+    record_from_row!(row, get)
 }
 
 impl SqliteStore {
@@ -180,9 +150,11 @@ impl SqliteStore {
     pub fn requeue_running(&self) -> rusqlite::Result<usize> {
         self.with(|c| {
             c.execute(
-                "UPDATE jobs SET state = 'queued', progress = 0,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = NULL,
-                 lease_expires_ms = NULL WHERE state = 'running'",
+                &format!(
+                    "UPDATE jobs SET state = 'queued', progress = 0,
+                    {CLEAR_STAGE}, started_ms = NULL,
+                 lease_expires_ms = NULL WHERE state = 'running'"
+                ),
                 [],
             )
         })
@@ -195,7 +167,7 @@ impl SqliteStore {
             c.query_row(
                 &format!(
                     "UPDATE jobs SET state = 'running', progress = 0,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = ?1,
+                    {CLEAR_STAGE}, started_ms = ?1,
                         attempts = attempts + 1, replica = ?2, lease_expires_ms = ?3
                      WHERE id = (SELECT id FROM jobs WHERE state = 'queued' ORDER BY seq LIMIT 1)
                      RETURNING {COLUMNS}"
@@ -267,10 +239,12 @@ impl SqliteStore {
         let a = serde_json::to_string(artifacts).unwrap_or_else(|_| "[]".into());
         self.with(|c| {
             let n = c.execute(
-                "UPDATE jobs SET state = 'done', progress = 1,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, finished_ms = ?3, artifacts = ?4,
+                &format!(
+                    "UPDATE jobs SET state = 'done', progress = 1,
+                    {CLEAR_STAGE}, finished_ms = ?3, artifacts = ?4,
                     report = ?5, artifact_dir = ?6, lease_expires_ms = NULL
-                 WHERE id = ?1 AND attempts = ?2 AND state = 'running'",
+                 WHERE id = ?1 AND attempts = ?2 AND state = 'running'"
+                ),
                 params![id, attempt, now_ms(), a, report, dir],
             )?;
             if n == 1 {
@@ -306,10 +280,12 @@ impl SqliteStore {
     pub fn release(&self, id: &str, attempt: i64) -> rusqlite::Result<bool> {
         self.with(|c| {
             c.execute(
-                "UPDATE jobs SET state = 'queued', progress = 0,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = NULL,
+                &format!(
+                    "UPDATE jobs SET state = 'queued', progress = 0,
+                    {CLEAR_STAGE}, started_ms = NULL,
                     lease_expires_ms = NULL
-                 WHERE id = ?1 AND attempts = ?2 AND state = 'running'",
+                 WHERE id = ?1 AND attempts = ?2 AND state = 'running'"
+                ),
                 params![id, attempt],
             )
             .map(|n| n == 1)

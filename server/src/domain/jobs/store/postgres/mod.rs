@@ -21,7 +21,10 @@ pub mod schema;
 
 pub use schema::{DATA_DIR_TOKEN, MIGRATIONS};
 
-use super::{now_ms, Artifact, Beat, Claim, Commit, Event, Hold, JobRecord, StoreError};
+use super::{
+    now_ms, record_from_row, Artifact, Beat, Claim, Commit, Event, Hold, JobRecord, StoreError,
+    CLEAR_STAGE, COLUMNS,
+};
 use api::JobState;
 use deadpool_postgres::{Manager, ManagerConfig, Pool, RecyclingMethod, Runtime};
 use std::path::Path;
@@ -32,43 +35,11 @@ use tokio_postgres::{NoTls, Row};
 /// The notification channel.
 const CHANNEL: &str = "uplift_jobs";
 
-const COLUMNS: &str = "id, seq, state, progress, model, name, params, input_bytes, created_ms, \
-                       started_ms, finished_ms, attempts, error, artifacts, report, replica, \
-                       artifact_dir, stage, stage_fraction, eta_s";
-
 /// Retries after a broken connection, per operation.
 const RETRIES: u32 = 3;
 
 fn record(row: &Row) -> Result<JobRecord, StoreError> {
-    let state: String = row.try_get(2)?;
-    let artifacts: Option<String> = row.try_get(13)?;
-    Ok(JobRecord {
-        id: row.try_get(0)?,
-        seq: row.try_get(1)?,
-        state: JobState::from_name(&state),
-        progress: row.try_get(3)?,
-        model: row.try_get(4)?,
-        name: row.try_get(5)?,
-        params: row.try_get(6)?,
-        input_bytes: row.try_get::<_, i64>(7)?.max(0) as u64,
-        created_ms: row.try_get(8)?,
-        started_ms: row.try_get(9)?,
-        finished_ms: row.try_get(10)?,
-        attempts: row.try_get(11)?,
-        error: row.try_get(12)?,
-        artifacts: artifacts
-            .and_then(|a| serde_json::from_str(&a).ok())
-            .unwrap_or_default(),
-        report: row.try_get(14)?,
-        replica: row.try_get(15)?,
-        artifact_dir: row.try_get(16)?,
-        beat: Beat {
-            fraction: row.try_get(3)?,
-            stage: row.try_get(17)?,
-            stage_fraction: row.try_get(18)?,
-            eta_s: row.try_get(19)?,
-        },
-    })
+    record_from_row!(row, try_get)
 }
 
 impl StoreError {
@@ -290,7 +261,7 @@ impl PgStore {
                     LIMIT 1
                  ), claimed AS (
                     UPDATE uplift_jobs j SET state = 'running', progress = 0,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = $3,
+                    {CLEAR_STAGE}, started_ms = $3,
                         attempts = j.attempts + 1, replica = $1,
                         lease_expires_at = clock_timestamp() + $2::float8 * interval '1 millisecond'
                     FROM picked WHERE j.id = picked.id
@@ -439,10 +410,12 @@ impl PgStore {
         let n = match done {
             Some((artifacts, report, dir)) => {
                 tx.execute(
-                    "UPDATE uplift_jobs SET state = 'done', progress = 1,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, finished_ms = $3,
+                    &format!(
+                        "UPDATE uplift_jobs SET state = 'done', progress = 1,
+                    {CLEAR_STAGE}, finished_ms = $3,
                         artifacts = $4, report = $5, artifact_dir = $6, lease_expires_at = NULL
-                     WHERE id = $1 AND attempts = $2 AND state = 'running'",
+                     WHERE id = $1 AND attempts = $2 AND state = 'running'"
+                    ),
                     &[&id, &attempt, &now, &artifacts, &report, &dir],
                 )
                 .await?
@@ -492,10 +465,12 @@ impl PgStore {
         let tx = client.transaction().await?;
         let n = tx
             .execute(
-                "UPDATE uplift_jobs SET state = 'queued', progress = 0,
-                    stage = NULL, stage_fraction = NULL, eta_s = NULL, started_ms = NULL,
+                &format!(
+                    "UPDATE uplift_jobs SET state = 'queued', progress = 0,
+                    {CLEAR_STAGE}, started_ms = NULL,
                     lease_expires_at = NULL
-                 WHERE id = $1 AND attempts = $2 AND state = 'running'",
+                 WHERE id = $1 AND attempts = $2 AND state = 'running'"
+                ),
                 &[&id, &attempt],
             )
             .await?;
