@@ -3,7 +3,11 @@
 //!
 //! `cargo bench -p capi --bench overhead -- --measurement-time 2 --warm-up-time 1`. Setup fits
 //! the Munsell model (about 6 s) and writes it to a temporary file for `uplift_model_load`.
+//!
+//! Times are the benchmark thread's CPU time (Linux; wall time elsewhere): on a shared machine
+//! wall time also counts the slices other processes run in, which swamps a few-ns difference.
 
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use formats::{builtin, merge};
 use octree::evaluate::random_rgb;
@@ -11,7 +15,59 @@ use octree::model::FitConfig;
 use octree::Model;
 use uplift::*;
 
-fn bench(c: &mut Criterion) {
+/// The calling thread's CPU time, ns (`CLOCK_THREAD_CPUTIME_ID`).
+#[cfg(target_os = "linux")]
+fn thread_ns() -> u64 {
+    #[repr(C)]
+    struct Timespec {
+        sec: i64,
+        nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: a valid clock id and a writable timespec.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID)");
+    ts.sec as u64 * 1_000_000_000 + ts.nsec as u64
+}
+
+#[cfg(not(target_os = "linux"))]
+fn thread_ns() -> u64 {
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START.get_or_init(std::time::Instant::now).elapsed().as_nanos() as u64
+}
+
+/// Criterion's measurement by [`thread_ns`], shown as durations.
+struct ThreadTime;
+
+impl Measurement for ThreadTime {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_ns()
+    }
+    fn end(&self, start: u64) -> u64 {
+        thread_ns() - start
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        static WALL: WallTime = WallTime;
+        WALL.formatter()
+    }
+}
+
+fn bench(c: &mut Criterion<ThreadTime>) {
     let (chips, report) = builtin("munsell").expect("atlas");
     let (chips, _) = merge(vec![(chips, report)]);
     let model = Model::fit(&FitConfig::default(), &chips, &|_, _, _| {}).expect("fit");
@@ -120,5 +176,9 @@ fn bench(c: &mut Criterion) {
     unsafe { uplift_model_free(cmodel) };
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadTime);
+    targets = bench
+}
 criterion_main!(benches);

@@ -340,8 +340,14 @@ pub unsafe extern "C" fn uplift_eval_many(
                 std::slice::from_raw_parts_mut(out, n),
             )
         };
-        for (o, &l) in out.iter_mut().zip(lambda) {
-            *o = v.at(l);
+        match v {
+            // The Rust API's own loop (corner spectra taken once for all wavelengths).
+            Values::Corners(c) => c.eval_many(lambda, out),
+            Values::Samples(s) => {
+                for (o, &l) in out.iter_mut().zip(lambda) {
+                    *o = eval_samples(s, l);
+                }
+            }
         }
         UpliftStatus::UPLIFT_OK
     })
