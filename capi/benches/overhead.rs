@@ -37,7 +37,10 @@ fn thread_ns() -> u64 {
 #[cfg(not(target_os = "linux"))]
 fn thread_ns() -> u64 {
     static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    START.get_or_init(std::time::Instant::now).elapsed().as_nanos() as u64
+    START
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_nanos() as u64
 }
 
 /// Criterion's measurement by [`thread_ns`], shown as durations.
@@ -84,7 +87,11 @@ fn bench(c: &mut Criterion<ThreadTime>) {
         .into_iter()
         .map(|p| p.map(|v| v as f32))
         .collect();
-    let lambdas = [412.0f32, 512.0, 612.0, 712.0];
+    // A run-time slice on both sides: with a fixed-size array the Rust call's only call site
+    // passes length 4, and LLVM compiles `Lookup::eval_many` for exactly 4 wavelengths (unrolled,
+    // no length checks), which no caller through the C ABI can get (10–20 ns of the old gap).
+    let hero = [412.0f32, 512.0, 612.0, 712.0];
+    let lambdas: &[f32] = black_box(&hero[..]);
     let mut g = c.benchmark_group("capi");
     g.throughput(Throughput::Elements(points.len() as u64));
     let mut four = [0f32; 4];
@@ -94,7 +101,7 @@ fn bench(c: &mut Criterion<ThreadTime>) {
             for p in &points {
                 let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
                 if let Ok(l) = model.query(black_box(rgb)) {
-                    l.eval_many(&lambdas, &mut four);
+                    l.eval_many(lambdas, black_box(&mut four[..]));
                 }
                 black_box(&four);
             }
@@ -109,7 +116,12 @@ fn bench(c: &mut Criterion<ThreadTime>) {
                     if uplift_fetch(cmodel, black_box(p).as_ptr(), UPLIFT_LINEAR, &mut lookup)
                         == UpliftStatus::UPLIFT_OK
                     {
-                        uplift_eval_many(&lookup, lambdas.as_ptr(), 4, four.as_mut_ptr());
+                        uplift_eval_many(
+                            &lookup,
+                            lambdas.as_ptr(),
+                            lambdas.len(),
+                            four.as_mut_ptr(),
+                        );
                     }
                 }
                 black_box(&four);
@@ -148,7 +160,7 @@ fn bench(c: &mut Criterion<ThreadTime>) {
             for p in &hot {
                 let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
                 if let Ok(l) = model.query(black_box(rgb)) {
-                    l.eval_many(&lambdas, &mut four);
+                    l.eval_many(lambdas, black_box(&mut four[..]));
                 }
                 black_box(&four);
             }
@@ -163,7 +175,12 @@ fn bench(c: &mut Criterion<ThreadTime>) {
                         if uplift_fetch(cmodel, black_box(p).as_ptr(), UPLIFT_LINEAR, &mut lookup)
                             == UpliftStatus::UPLIFT_OK
                         {
-                            uplift_eval_many(&lookup, lambdas.as_ptr(), 4, four.as_mut_ptr());
+                            uplift_eval_many(
+                                &lookup,
+                                lambdas.as_ptr(),
+                                lambdas.len(),
+                                four.as_mut_ptr(),
+                            );
                         }
                     }
                     black_box(&four);
