@@ -278,7 +278,10 @@ impl Values<'_> {
     }
 }
 
-/// The values of a C lookup, checked (non-NULL, corners of its model).
+/// The values of a C lookup, checked (non-NULL, corners of its model). The corner indices are
+/// checked on every call, not once at fetch: the lookup is plain data the caller owns, and a
+/// validity stamp set at fetch could be copied along with overwritten indices. The check is 8
+/// compares (no measurable time in the overhead bench); the model pointer cannot be checked.
 #[inline(always)]
 fn values<'a>(lookup: *const UpliftLookup) -> Result<Values<'a>, UpliftStatus> {
     if lookup.is_null() {
