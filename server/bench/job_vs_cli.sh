@@ -29,6 +29,8 @@ while [ $# -gt 0 ]; do
 done
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+# shellcheck source=server/bench/server.sh
+. "$ROOT/server/bench/server.sh"
 TARGET=${CARGO_TARGET_DIR:-$ROOT/target}
 export UPLIFT_CACHE_DIR=${UPLIFT_CACHE_DIR:-$TARGET/bench-cache}
 if [ "$BUILD" = 1 ]; then
@@ -64,20 +66,8 @@ rss() { sed -n 's/.*Maximum resident set size (kbytes): //p' "$1" | awk '{ print
 echo "local  uplift texture: $(wall "$WORK/local.time") s wall, peak RSS $(rss "$WORK/local.time") MB"
 
 # 2. Through the job API.
-/usr/bin/time -v -o "$WORK/server.time" "$SERVER" --listen 127.0.0.1:0 --jobs --data-dir "$WORK/data" \
-  --max-upload-bytes 2147483648 > "$WORK/server.out" 2> "$WORK/server.err" &
-TIME_PID=$!
-for _ in $(seq 100); do
-  grep -q '^listening on ' "$WORK/server.out" 2>/dev/null && break
-  sleep 0.1
-done
-ADDR=$(sed -n 's/^listening on //p' "$WORK/server.out")
-[ -n "$ADDR" ] || { echo "server did not start:"; cat "$WORK/server.err"; exit 1; }
-SERVER_PID=$(pgrep -P "$TIME_PID" | head -n 1)
-for _ in $(seq 1200); do
-  curl -sf "http://$ADDR/readyz" >/dev/null 2>&1 && break
-  sleep 0.1
-done
+start_server "$SERVER" "$WORK/server.time" "$WORK/server.out" "$WORK/server.err" \
+  --jobs --data-dir "$WORK/data" --max-upload-bytes 2147483648
 /usr/bin/time -v -o "$WORK/remote.time" "$CLI" remote --url "http://$ADDR" --quiet texture submit "$IN" \
   --outputs exr,previews --previews D65,FL11,A --wait --out "$WORK/remote" \
   > "$WORK/remote.out" 2> "$WORK/remote.err" || { cat "$WORK/remote.err"; tail -20 "$WORK/server.err"; exit 1; }

@@ -35,6 +35,8 @@ while [ $# -gt 0 ]; do
 done
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+# shellcheck source=server/bench/server.sh
+. "$ROOT/server/bench/server.sh"
 TARGET=${CARGO_TARGET_DIR:-$ROOT/target}
 BIN="$TARGET/release/uplift-server"
 CACHE=${UPLIFT_CACHE_DIR:-$TARGET/bench-cache}
@@ -88,24 +90,10 @@ wrk.headers["Accept"] = os.getenv("ACCEPT") or "application/json"
 EOF
 
 # --- Server ----------------------------------------------------------------------------------
-ARGS=(--listen 127.0.0.1:0 --cache-dir "$CACHE" --max-concurrent 4096)
+ARGS=(--cache-dir "$CACHE" --max-concurrent 4096)
 [ -n "$MODEL" ] && ARGS+=(--model "$MODEL")
-/usr/bin/time -v -o "$WORK/time.txt" "$BIN" "${ARGS[@]}" > "$WORK/stdout" 2> "$WORK/stderr" &
-TIME_PID=$!
-for _ in $(seq 100); do
-  grep -q '^listening on ' "$WORK/stdout" 2>/dev/null && break
-  sleep 0.1
-done
-ADDR=$(sed -n 's/^listening on //p' "$WORK/stdout")
-[ -n "$ADDR" ] || { echo "server did not start:"; cat "$WORK/stderr"; exit 1; }
-SERVER_PID=$(pgrep -P "$TIME_PID" | head -n 1)
+start_server "$BIN" "$WORK/time.txt" "$WORK/stdout" "$WORK/stderr" "${ARGS[@]}"
 BASE="http://$ADDR"
-for _ in $(seq 1200); do
-  curl -sf "$BASE/readyz" >/dev/null 2>&1 && break
-  kill -0 "$SERVER_PID" 2>/dev/null || { echo "server exited:"; cat "$WORK/stderr"; exit 1; }
-  sleep 0.1
-done
-curl -sf "$BASE/readyz" >/dev/null || { echo "server not ready after 120 s"; exit 1; }
 MODEL_ID=$(curl -s "$BASE/readyz" | sed 's/.*"models":\["\([^"]*\)".*/\1/')
 INFO=$(curl -s "$BASE/v1/models/$MODEL_ID" | head -c 400 | sed 's/,"depth_histogram.*//')
 
