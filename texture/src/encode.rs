@@ -14,6 +14,7 @@
 
 use crate::decode::Interleaved;
 use crate::distinct::Table;
+use crate::exr_blocks;
 use crate::exr_out::{self, ExrSpec, StripRef};
 use crate::mip;
 use crate::pipeline::{io_error, write_output};
@@ -21,7 +22,7 @@ use crate::strips::{Pixels, Samples, Strip};
 use crate::TextureError;
 use exr::block::chunk::Chunk;
 use exr::block::writer::ChunksWriter;
-use exr::block::{BlockIndex, UncompressedBlock};
+use exr::block::BlockIndex;
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::io::{BufWriter, Write};
@@ -274,7 +275,7 @@ fn write_exr(
                         group
                             .par_iter()
                             .map(|&(i, index)| {
-                                exr_out::compress_block(
+                                exr_blocks::compress_block(
                                     spec,
                                     &layout,
                                     strip_ref,
@@ -375,8 +376,7 @@ impl MipTiles<'_> {
                     .map(|&(i, index)| {
                         let x0 = index.pixel_position.x();
                         let data = mip::tile_bytes(&row, x0, index.pixel_size.x(), nch, bps);
-                        UncompressedBlock { index, data }
-                            .compress_to_chunk(self.headers)
+                        exr_blocks::to_chunk(self.spec.compression, index, data, self.headers)
                             .map(|c| (i, c))
                     })
                     .collect::<exr::error::Result<Vec<_>>>()?;

@@ -20,15 +20,13 @@
 use crate::mip;
 use crate::strips::Samples;
 use crate::TextureError;
-use exr::block::chunk::Chunk;
-use exr::block::{BlockIndex, UncompressedBlock};
 use exr::math::RoundingMode;
 use exr::meta::attribute::{
     ChannelDescription, Chromaticities, LevelMode, SampleType, Text, TileDescription,
 };
 use exr::meta::header::Header;
 use exr::meta::BlockDescription;
-use exr::prelude::{f16, AttributeValue, LineOrder, Vec2};
+use exr::prelude::{AttributeValue, LineOrder, Vec2};
 use octree::spectrum::{WavelengthGrid, N_SAMPLES};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -246,141 +244,6 @@ pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> TextureError {
             path: path.to_path_buf(),
             message: other.to_string(),
         },
-    }
-}
-
-/// Generates and compresses one block of a strip.
-pub(crate) fn compress_block(
-    spec: &ExrSpec,
-    layout: &[Source],
-    strip: StripRef,
-    index: BlockIndex,
-    headers: &[Header],
-) -> exr::error::Result<Chunk> {
-    let data = block_bytes(spec, layout, strip, index);
-    UncompressedBlock { index, data }.compress_to_chunk(headers)
-}
-
-/// Pixels per tile when transposing spectra into band-planar lines.
-const TILE: usize = 32;
-
-/// The uncompressed bytes of one scan-line block: per line, per channel (in header order), the
-/// line's samples, native-endian.
-fn block_bytes(input: &ExrSpec, layout: &[Source], strip: StripRef, index: BlockIndex) -> Vec<u8> {
-    let bps = input.bytes_per_sample();
-    let w = index.pixel_size.x();
-    let lines = index.pixel_size.y();
-    let y0 = index.pixel_position.y();
-    let x0 = index.pixel_position.x();
-    let nch = layout.len();
-    let line_bytes = w * nch * bps;
-    let mut data = vec![0u8; line_bytes * lines];
-    let bands = input.wavelengths.len();
-    let first_band = layout
-        .iter()
-        .position(|s| matches!(s, Source::Band(0)))
-        .unwrap_or(0);
-    let mut spectrum = [0f32; N_SAMPLES];
-    let mut resampled: Vec<f32> = Vec::with_capacity(bands);
-    let mut tile16 = vec![0u16; TILE * bands];
-    let mut tile32 = vec![0f32; TILE * bands];
-    let grid = input.spectra.grid;
-    for ly in 0..lines {
-        let y = y0 + ly;
-        let line = &mut data[ly * line_bytes..(ly + 1) * line_bytes];
-        let row = (y - strip.y0) * input.width + x0;
-        // Non-band channels.
-        for (c, src) in layout.iter().enumerate() {
-            let off = c * w * bps;
-            match *src {
-                Source::Band(_) => {}
-                Source::Rgb(k) => {
-                    for x in 0..w {
-                        let ci = strip.index[row + x] as usize;
-                        put(line, off + x * bps, input.rgb[ci][k], bps);
-                    }
-                }
-                Source::Alpha => {
-                    if let Some(a) = strip.alpha {
-                        for x in 0..w {
-                            put(line, off + x * bps, a.unit(row + x), bps);
-                        }
-                    }
-                }
-            }
-        }
-        // Bands: contiguous channels from `first_band`, in wavelength order. Pixels go in tiles:
-        // their spectra are gathered (table rows or computed), then each band's run of the tile
-        // is written contiguously, so writes fill whole cache lines.
-        let band_off = first_band * w * bps;
-        let mut x0 = 0;
-        while x0 < w {
-            let nt = TILE.min(w - x0);
-            for j in 0..nt {
-                let ci = strip.index[row + x0 + j];
-                let dst16 = &mut tile16[j * bands..(j + 1) * bands];
-                let dst32 = &mut tile32[j * bands..(j + 1) * bands];
-                match (&input.spectra.data, bps) {
-                    (SpectraData::F16(t), 2) => {
-                        dst16.copy_from_slice(&t[ci as usize * bands..(ci as usize + 1) * bands])
-                    }
-                    (SpectraData::F16(t), _) => {
-                        for (d, &v) in dst32
-                            .iter_mut()
-                            .zip(&t[ci as usize * bands..(ci as usize + 1) * bands])
-                        {
-                            *d = f16::from_bits(v).to_f32();
-                        }
-                    }
-                    (SpectraData::F32(t), 2) => {
-                        for (d, &v) in dst16
-                            .iter_mut()
-                            .zip(&t[ci as usize * bands..(ci as usize + 1) * bands])
-                        {
-                            *d = f16::from_f32(v).to_bits();
-                        }
-                    }
-                    (SpectraData::F32(t), _) => {
-                        dst32.copy_from_slice(&t[ci as usize * bands..(ci as usize + 1) * bands])
-                    }
-                    (SpectraData::OnTheFly, _) => {
-                        (input.uplift)(ci, &mut spectrum);
-                        resampled.clear();
-                        grid.resample_into(&spectrum, &mut resampled);
-                        for ((d16, d32), &v) in
-                            dst16.iter_mut().zip(dst32.iter_mut()).zip(&resampled)
-                        {
-                            *d16 = f16::from_f32(v).to_bits();
-                            *d32 = v;
-                        }
-                    }
-                }
-            }
-            for k in 0..bands {
-                let at = band_off + (k * w + x0) * bps;
-                let dst = &mut line[at..at + nt * bps];
-                if bps == 2 {
-                    for (j, d) in dst.chunks_exact_mut(2).enumerate() {
-                        d.copy_from_slice(&tile16[j * bands + k].to_ne_bytes());
-                    }
-                } else {
-                    for (j, d) in dst.chunks_exact_mut(4).enumerate() {
-                        d.copy_from_slice(&tile32[j * bands + k].to_ne_bytes());
-                    }
-                }
-            }
-            x0 += nt;
-        }
-    }
-    data
-}
-
-#[inline]
-fn put(line: &mut [u8], at: usize, v: f32, bps: usize) {
-    if bps == 2 {
-        line[at..at + 2].copy_from_slice(&f16::from_f32(v).to_bits().to_ne_bytes());
-    } else {
-        line[at..at + 4].copy_from_slice(&v.to_ne_bytes());
     }
 }
 

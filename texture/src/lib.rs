@@ -48,9 +48,11 @@
 //! stages and strips and return [`TextureError::Cancelled`], leaving no partial output behind.
 
 pub mod decode;
+mod deflate;
 pub mod distinct;
 mod encode;
 pub mod estimate;
+mod exr_blocks;
 pub mod exr_out;
 mod mip;
 pub mod options;
@@ -59,6 +61,7 @@ pub mod preview;
 pub mod progress;
 pub mod report;
 mod strips;
+mod zip_block;
 
 pub use decode::{
     decode, decode_limited, probe, DecodedImage, InputFormat, Interleaved, DEFAULT_MAX_PIXELS,

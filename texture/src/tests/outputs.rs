@@ -314,3 +314,75 @@ fn tiled_exr_has_mip_levels_of_box_averaged_spectra() {
     let prev = (at(&levels[5], 0) + at(&levels[5], 1)) / 2.0;
     assert!((last - prev).abs() < 2e-3, "{last} vs {prev}");
 }
+
+/// Every channel of every level of an EXR, decoded by the `exr` crate: (name, samples) per level.
+fn decoded_levels(path: &std::path::Path) -> Vec<(String, exr::prelude::FlatSamples)> {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .all_resolution_levels()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .unwrap();
+    let mut out = vec![];
+    for c in &image.layer_data.channel_data.list {
+        for level in c.sample_data.levels_as_slice() {
+            out.push((c.name.to_string(), level.clone()));
+        }
+    }
+    out
+}
+
+#[test]
+fn fast_zip_chunks_decode_to_the_uncompressed_samples() {
+    // Odd sizes (a last block of fewer lines, partial tiles), alpha, half and float.
+    let (w, h) = (67u32, 75u32);
+    let bytes = png(
+        w,
+        h,
+        &super::strips::noisy_rgba(w, h),
+        image::ExtendedColorType::Rgba8,
+    );
+    let never = AtomicBool::new(false);
+    for (tiled, half) in [(false, true), (true, true), (false, false)] {
+        let run = |compression: ExrCompression| {
+            let dir = Dir::new("fast-zip");
+            let opts = TextureOptions {
+                compression,
+                tiled,
+                half,
+                previews: vec![],
+                ..quick()
+            };
+            process_bytes(
+                model(),
+                &bytes,
+                "z.png",
+                &dir.0,
+                &opts,
+                &no_progress,
+                &never,
+            )
+            .unwrap();
+            let path = dir.0.join("z.spectral.exr");
+            (
+                decoded_levels(&path),
+                std::fs::metadata(&path).unwrap().len(),
+            )
+        };
+        let (plain, plain_len) = run(ExrCompression::None);
+        assert_eq!(plain.len(), if tiled { 85 * 7 } else { 85 });
+        for c in [ExrCompression::Zip, ExrCompression::Zips] {
+            let (zipped, len) = run(c);
+            assert!(zipped == plain, "{c:?}, tiled {tiled}, half {half}");
+            // Blocks that do not get smaller are stored (the float bands of random colours in
+            // one-line blocks).
+            assert!(
+                len < plain_len || (!half && len == plain_len),
+                "{c:?}: {len}, {plain_len}"
+            );
+        }
+    }
+}

@@ -4,7 +4,7 @@
 use super::*;
 
 /// A `w × h` RGBA texture of pseudo-random colours (many distinct, some repeated).
-fn noisy_rgba(w: u32, h: u32) -> Vec<u8> {
+pub(super) fn noisy_rgba(w: u32, h: u32) -> Vec<u8> {
     let mut state = 0x2545_f491_4f6c_dd1du64;
     let mut d = vec![];
     for i in 0..w * h {
