@@ -33,6 +33,10 @@ impl Colours {
     /// Linear RGB in `[0, 1]` of colour `i` read with `encoding`, and whether it had to be
     /// clamped (values outside `[0, 1]`; NaN reads as 0): the one texel → linear RGB conversion.
     pub fn linear(&self, i: usize, encoding: Encoding) -> ([f64; 3], bool) {
+        if let (Colours::U8(c), Encoding::Srgb) = (self, encoding) {
+            // The same conversion, looked up: 8-bit values are never clamped.
+            return (c[i].map(|v| srgb8_linear()[v as usize]), false);
+        }
         let unit: [f64; 3] = match self {
             Colours::U8(c) => c[i].map(|v| v as f64 / 255.0),
             Colours::U16(c) => c[i].map(|v| v as f64 / 65535.0),
@@ -60,6 +64,14 @@ impl Colours {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+}
+
+/// `Encoding::Srgb.rgb_to_linear` of each 8-bit value `v / 255`, computed once.
+fn srgb8_linear() -> &'static [f64; 256] {
+    static TABLE: std::sync::OnceLock<[f64; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|v| Encoding::Srgb.rgb_to_linear([v as f64 / 255.0; 3])[0])
+    })
 }
 
 /// Distinct colours plus, per pixel, the index of its colour.
@@ -400,4 +412,22 @@ fn ranked_colours(words: &[u64]) -> (Vec<u32>, Vec<[u8; 3]>) {
         }
     }
     (rank, colours)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb8_linear_is_the_computed_conversion() {
+        let c = Colours::U8((0..=255u8).map(|v| [v, 255 - v, v / 2]).collect());
+        for i in 0..256 {
+            let Colours::U8(v) = &c else { unreachable!() };
+            let unit = v[i].map(|x| x as f64 / 255.0);
+            assert_eq!(
+                c.linear(i, Encoding::Srgb),
+                (Encoding::Srgb.rgb_to_linear(unit), false)
+            );
+        }
+    }
 }

@@ -75,11 +75,38 @@ impl Relight {
     }
 }
 
-/// Linear `[0, 1]` (clipped; NaN → 0) → 8-bit sRGB.
+/// Linear `[0, 1]` (clipped; NaN → 0) → 8-bit sRGB: `round(255 · srgb_encode(v))`, found among
+/// the 255 linear values where the result steps up (no `powf` per call; the same values).
 #[inline]
 pub fn encode8(v: f64) -> u8 {
     let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
+    steps().partition_point(|&t| t <= v) as u8
+}
+
+/// `round(255 · srgb_encode(v))` of a linear `v` in `[0, 1]`, computed.
+fn encode8_exact(v: f64) -> u8 {
     (srgb_encode(v) * 255.0).round() as u8
+}
+
+/// `steps()[k]` is the least linear value in `[0, 1]` that [`encode8_exact`] takes to `k + 1`
+/// or more (found by bisection on the bits of the doubles, which order non-negative values).
+fn steps() -> &'static [f64; 255] {
+    static STEPS: std::sync::OnceLock<[f64; 255]> = std::sync::OnceLock::new();
+    STEPS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let target = k as u8 + 1;
+            let (mut lo, mut hi) = (0u64, 1f64.to_bits());
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if encode8_exact(f64::from_bits(mid)) >= target {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            f64::from_bits(hi)
+        })
+    })
 }
 
 /// ΔE2000 that maps to white in the heat map; larger differences saturate.
@@ -121,6 +148,29 @@ pub fn heat_colour(de: f64) -> [u8; 3] {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn encode8_steps_give_the_computed_values() {
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        for i in 0..400_000u32 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let v = (state >> 11) as f64 / (1u64 << 53) as f64;
+            // Uniform, then dense near black, where the curve is steepest.
+            let v = if i % 2 == 0 { v } else { v * v * v * 0.01 };
+            assert_eq!(encode8(v), encode8_exact(v), "{v}");
+        }
+        for &t in steps() {
+            for d in [-2i64, -1, 0, 1, 2] {
+                let v = f64::from_bits((t.to_bits() as i64 + d).max(0) as u64).min(1.0);
+                assert_eq!(encode8(v), encode8_exact(v), "{v}");
+            }
+        }
+        assert_eq!(encode8(f64::NAN), 0);
+        assert_eq!(encode8(-1.0), 0);
+        assert_eq!(encode8(2.0), 255);
+    }
     use super::*;
 
     #[test]
