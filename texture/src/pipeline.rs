@@ -9,7 +9,7 @@ use crate::encode::{self, Layer, Looks, Outputs};
 use crate::exr_out::{ExrSpec, SpectraData, SpectraTable};
 use crate::options::{output_names, plan, Plan, TextureOptions};
 use crate::preview::{heat_colour, HEAT_SCALE, HEAT_SCALE_MAX};
-use crate::progress::{Monotone, Progress, Stage};
+use crate::progress::{compression_cost, ExrWork, Monotone, Progress, Stage, Work};
 use crate::report::{HeatmapReport, TextureError, TextureReport, Timings};
 use crate::strips::Pixels;
 use octree::atomic::write_atomic_with;
@@ -45,6 +45,14 @@ fn spectra_budget() -> usize {
     SPECTRA_BUDGET_BYTES
 }
 
+/// Whether the spectra of `colours` colours on `bands` bands fit the table's memory budget.
+fn fits_budget(colours: usize, bands: usize, half: bool) -> bool {
+    colours
+        .saturating_mul(bands)
+        .saturating_mul(if half { 2 } else { 4 })
+        <= spectra_budget()
+}
+
 /// Distinct colours uplifted per parallel work item.
 const CHUNK: usize = 4096;
 
@@ -77,6 +85,19 @@ impl Source<'_> {
             _ => self.model.uplift(lin, out),
         };
         (hit, lin, clamped)
+    }
+
+    /// Uplifts distinct colour `i` into `out`, as [`Source::spectrum`] does, without the linear
+    /// RGB when the lookup does not need it (8-bit sRGB: no `powf` per texel while encoding).
+    fn spectrum_only(&self, i: usize, out: &mut [f32; N_SAMPLES]) {
+        match (self.colours, self.encoding) {
+            (Colours::U8(c), Encoding::Srgb) => {
+                self.model.uplift_srgb8(c[i], out);
+            }
+            _ => {
+                self.spectrum(i, out);
+            }
+        }
     }
 }
 
@@ -171,6 +192,27 @@ pub(crate) fn process_pixels(
     let (w, h) = (info.width as usize, info.height as usize);
     let n_pixels = w * h;
     let mut timings = Timings::default();
+    let mut work = Work {
+        pixels: n_pixels as u64,
+        colours: None,
+        decoded_whole: matches!(pixels, Pixels::Whole(_)),
+        layers: layer_count(&plan),
+        exr: None,
+    };
+    let exr_work = |colours: usize| {
+        opts.spectral_exr.then(|| {
+            let bands = plan.grid.len();
+            let bps = if opts.half { 2 } else { 4 };
+            ExrWork {
+                texel_bytes: (3 + info.alpha as usize + bands) * bps,
+                bands,
+                s_per_byte: compression_cost(opts.compression),
+                per_texel_spectra: !fits_budget(colours, bands, opts.half),
+            }
+        })
+    };
+    work.exr = exr_work(n_pixels);
+    progress.plan(&work);
 
     // The distinct colours, a strip at a time (for a streamed PNG, its first decoding pass).
     let t = Instant::now();
@@ -185,6 +227,9 @@ pub(crate) fn process_pixels(
         Ok(())
     })?;
     let table = builder.finish();
+    work.colours = Some(table.colours.len() as u64);
+    work.exr = exr_work(table.colours.len());
+    progress.plan(&work);
     timings.decode_s = decode_s;
     timings.distinct_s = t.elapsed().as_secs_f64() - decode_s;
     check_cancel(cancel)?;
@@ -223,9 +268,7 @@ pub(crate) fn process_pixels(
         data: up.data,
     };
     let wavelengths = plan.grid.wavelengths();
-    let uplift = |c: u32, out: &mut [f32; N_SAMPLES]| {
-        source.spectrum(c as usize, out);
-    };
+    let uplift = |c: u32, out: &mut [f32; N_SAMPLES]| source.spectrum_only(c as usize, out);
     let mut paths = vec![];
     let exr = if opts.spectral_exr {
         let path = out_dir.join(format!("{stem}.spectral.exr"));
@@ -346,10 +389,7 @@ fn uplift_colours(
 ) -> Result<Uplifted, TextureError> {
     let n = source.colours.len();
     let bands = plan.grid.len();
-    let store = opts.spectral_exr
-        && n.saturating_mul(bands)
-            .saturating_mul(if opts.half { 2 } else { 4 })
-            <= spectra_budget();
+    let store = opts.spectral_exr && fits_budget(n, bands, opts.half);
     let layers = layer_count(plan);
     let mut derived = vec![Derived::default(); n];
     let mut rgb = vec![[0f32; 3]; n];
