@@ -121,15 +121,20 @@ fn main() {
         }
     }
     let out = dir.join("out");
+    let cpu0 = cpu_seconds();
     let t = Instant::now();
     let report = process_texture(&model, &input, &out, &opts, &|_: &str, _: f64| {}, &never)
         .expect("process");
     let total = t.elapsed().as_secs_f64();
+    let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let tm = report.timings;
     println!(
         "{}×{} px, {} distinct colours, {} constrained texels",
         report.width, report.height, report.distinct_colours, report.constrained_texels
     );
+    if let Some(cpu) = cpu {
+        println!("pipeline CPU (user + sys) {cpu:.2} s");
+    }
     println!(
         "total {:.2} s: decode {:.2} s, distinct {:.2} s, uplift {:.2} s, encode {:.2} s \
          (compression {:?}, {}, {} bands, stream {}, durable {})",
@@ -236,4 +241,16 @@ fn compare_rows(a: &Path, b: &Path) -> (usize, i32) {
         }
     }
     (off, worst)
+}
+
+/// User + system CPU seconds of this process so far, from `/proc/self/stat` (Linux; clock ticks
+/// of 1/100 s), or `None` elsewhere.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name, which is in parentheses and may contain spaces.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name and state.
+    Some((ticks(11)? + ticks(12)?) / 100.0)
 }
