@@ -16,7 +16,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-/// Rows per sampled strip (whole PIZ blocks).
+/// Rows per sampled strip (whole blocks of every compression).
 const SAMPLE_ROWS: usize = 64;
 /// Number of sampled strips.
 const SAMPLES: usize = 3;

@@ -69,14 +69,14 @@ pub enum ExrCompression {
     None,
     /// Run-length encoding.
     Rle,
-    /// zlib per scan line (`ZIPS`).
+    /// zlib per scan line (`ZIPS`), compressed here as `Zip` is (files about 2% larger).
     Zips,
-    /// zlib per 16 scan lines (`ZIP`), the common default of OpenEXR tools (slow on 81 bands:
-    /// about 3× the time of PIZ for a larger file on noisy textures).
-    Zip,
-    /// Wavelet + Huffman per 32 scan lines (`PIZ`): the default, the smallest files and the
-    /// fastest of the compressing codecs here.
+    /// zlib per 16 scan lines (`ZIP`), the common default of OpenEXR tools and the default here:
+    /// compressed with this crate's literal-only deflate, it takes about 0.6× the CPU time of PIZ
+    /// on noisy 81-band textures for a file about 3% larger (the README's texture table).
     #[default]
+    Zip,
+    /// Wavelet + Huffman per 32 scan lines (`PIZ`, by the `exr` crate): the smallest files.
     Piz,
 }
 

@@ -55,8 +55,9 @@ pub struct TextureArgs {
     /// Resolution of the sigmoid table fitted for the heat map (2–64; 64 takes ~10 s).
     #[arg(long, default_value_t = texture::DEFAULT_HEATMAP_RES)]
     heatmap_res: usize,
-    /// Compression of the spectral EXR: piz, zip, zips, rle or none (all lossless).
-    #[arg(long, default_value = "piz")]
+    /// Compression of the spectral EXR: zip, piz, zips, rle or none (all lossless; PIZ files
+    /// are about 3% smaller, ZIP is faster to write).
+    #[arg(long, default_value = "zip")]
     compression: String,
     /// Write the spectral EXR as 64 × 64 tiles with mip levels (2 × 2 box averages of the
     /// spectra), for renderers that want them.
