@@ -141,7 +141,7 @@ fn literal_block(w: &mut BitWriter, data: &[u8], last: bool) {
         }
     }
     // The literals: two codes of at most 15 bits per flush check.
-    let table: Vec<(u32, u32)> = (0..256).map(|s| (lit_code[s], lit_len[s] as u32)).collect();
+    let table: [(u32, u32); 256] = std::array::from_fn(|s| (lit_code[s], lit_len[s] as u32));
     let mut pairs = data.chunks_exact(2);
     for p in &mut pairs {
         let (c0, l0) = table[p[0] as usize];

@@ -8,10 +8,11 @@ use crate::distinct::{Colours, TableBuilder};
 use crate::encode::{self, Layer, Looks, Outputs};
 use crate::exr_out::{ExrSpec, SpectraData, SpectraTable};
 use crate::options::{output_names, plan, Plan, TextureOptions};
-use crate::preview::{heat_colour, HEAT_SCALE, HEAT_SCALE_MAX};
+use crate::preview::{heat_colour, srgb8_all, HEAT_SCALE, HEAT_SCALE_MAX};
 use crate::progress::{compression_cost, ExrWork, Monotone, Progress, Stage, Work};
 use crate::report::{HeatmapReport, TextureError, TextureReport, Timings};
 use crate::strips::Pixels;
+use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
 use octree::atomic::write_atomic_with;
 use octree::colour::{delta_e2000, Colorimeter, Encoding, Lab};
 use octree::model::{Hit, Model};
@@ -425,9 +426,7 @@ fn uplift_colours(
                 d.flags =
                     (hit.constraint.is_some() as u8 * CONSTRAINED) | (clamped as u8 * CLAMPED);
                 let look = &mut look[j * layers..(j + 1) * layers];
-                for (slot, r) in look.iter_mut().zip(&plan.previews) {
-                    *slot = r.srgb8(&s);
-                }
+                srgb8_all(&plan.previews, &s, look);
                 if let Some(heat) = heat {
                     let de = heat.delta_e(&s, lin);
                     d.heat = de as f32;
@@ -470,9 +469,9 @@ impl Rows<'_> {
             Rows::F16(out) => {
                 res.clear();
                 plan.grid.resample_into(s, res);
-                for (o, &v) in out[row].iter_mut().zip(res.iter()) {
-                    *o = exr::prelude::f16::from_f32(v).to_bits();
-                }
+                out[row]
+                    .reinterpret_cast_mut::<half::f16>()
+                    .convert_from_f32_slice(res);
             }
             Rows::F32(out) => {
                 res.clear();

@@ -75,6 +75,37 @@ impl Relight {
     }
 }
 
+/// [`Relight::srgb8`] under each of `relights` into `out` (one per relight): the same sums, three
+/// illuminants at a time in one pass over the spectrum (nine independent sums instead of three).
+pub fn srgb8_all(relights: &[Relight], s: &[f32; N_SAMPLES], out: &mut [[u8; 3]]) {
+    let mut groups = relights.chunks_exact(3);
+    let mut outs = out.chunks_exact_mut(3);
+    for (g, o) in (&mut groups).zip(&mut outs) {
+        let (w0, w1, w2) = (&g[0].weights, &g[1].weights, &g[2].weights);
+        let mut acc = [0f64; 9];
+        for (i, &v) in s.iter().enumerate() {
+            let v = v as f64;
+            acc[0] += v * w0[0][i];
+            acc[1] += v * w0[1][i];
+            acc[2] += v * w0[2][i];
+            acc[3] += v * w1[0][i];
+            acc[4] += v * w1[1][i];
+            acc[5] += v * w1[2][i];
+            acc[6] += v * w2[0][i];
+            acc[7] += v * w2[1][i];
+            acc[8] += v * w2[2][i];
+        }
+        for (k, px) in o.iter_mut().enumerate() {
+            *px = [acc[3 * k], acc[3 * k + 1], acc[3 * k + 2]].map(encode8);
+        }
+    }
+    let rest = relights.len() - relights.len() % 3;
+    let start = rest.min(out.len());
+    for (r, px) in relights[rest..].iter().zip(out[start..].iter_mut()) {
+        *px = r.srgb8(s);
+    }
+}
+
 /// Linear `[0, 1]` (clipped; NaN → 0) → 8-bit sRGB: `round(255 · srgb_encode(v))`, found among
 /// the 255 linear values where the result steps up (no `powf` per call; the same values).
 #[inline]
@@ -148,6 +179,24 @@ pub fn heat_colour(de: f64) -> [u8; 3] {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn srgb8_all_gives_each_relights_srgb8() {
+        let relights: Vec<Relight> = ["D65", "F11", "A", "D50", "LED-B1"]
+            .iter()
+            .map(|n| Relight::new(&octree::colour::Illuminant::by_name(n).unwrap()))
+            .collect();
+        let mut s = [0f32; N_SAMPLES];
+        for (k, v) in s.iter_mut().enumerate() {
+            *v = 0.2 + 0.6 * ((k as f32) * 0.13).sin().abs();
+        }
+        for n in 0..=relights.len() {
+            let mut out = vec![[0u8; 3]; n];
+            srgb8_all(&relights[..n], &s, &mut out);
+            let want: Vec<[u8; 3]> = relights[..n].iter().map(|r| r.srgb8(&s)).collect();
+            assert_eq!(out, want, "{n} illuminants");
+        }
+    }
 
     #[test]
     fn encode8_steps_give_the_computed_values() {

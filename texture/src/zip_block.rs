@@ -24,24 +24,33 @@ pub(crate) fn compress(raw: &[u8]) -> Vec<u8> {
 }
 
 /// OpenEXR's ZIP predictor: `raw`'s even bytes then its odd bytes, as differences (+128).
+///
+/// In one pass over pairs of bytes: the difference of an even (odd) byte is from the even (odd)
+/// byte of the pair before, except for the first odd byte, whose predecessor is the last even
+/// byte.
 fn predict(raw: &[u8], out: &mut [u8]) {
+    if raw.len() < 2 {
+        out.copy_from_slice(raw);
+        return;
+    }
     let half = raw.len().div_ceil(2);
     let (even, odd) = out.split_at_mut(half);
-    for (pair, (e, o)) in raw.chunks_exact(2).zip(even.iter_mut().zip(odd.iter_mut())) {
-        *e = pair[0];
-        *o = pair[1];
+    let d = |a: u8, b: u8| a.wrapping_sub(b).wrapping_add(128);
+    even[0] = raw[0];
+    let (cur, prev) = (&raw[2..], raw);
+    for ((c, p), (e, o)) in cur
+        .chunks_exact(2)
+        .zip(prev.chunks_exact(2))
+        .zip(even[1..].iter_mut().zip(odd[1..].iter_mut()))
+    {
+        *e = d(c[0], p[0]);
+        *o = d(c[1], p[1]);
     }
     if raw.len() % 2 == 1 {
-        if let (Some(e), Some(&r)) = (even.last_mut(), raw.last()) {
-            *e = r;
-        }
+        // The last even byte has no odd partner.
+        even[half - 1] = d(raw[raw.len() - 1], raw[raw.len() - 3]);
     }
-    let mut prev = out.first().copied().unwrap_or(0);
-    for b in out.iter_mut().skip(1) {
-        let cur = *b;
-        *b = cur.wrapping_sub(prev).wrapping_add(128);
-        prev = cur;
-    }
+    odd[0] = d(raw[1], raw[2 * (half - 1)]);
 }
 
 #[cfg(test)]
@@ -72,7 +81,7 @@ mod tests {
         let mut out = [0u8; 5];
         predict(&raw, &mut out);
         assert_eq!(out, [10, 128 + 3, 128 - 6, 128 + 13, 128 + 5]);
-        for len in [0usize, 1, 2, 3, 64, 1001] {
+        for len in [0usize, 1, 2, 3, 4, 5, 64, 1001] {
             let raw: Vec<u8> = (0..len).map(|i| (i * 37 % 251) as u8).collect();
             let mut p = vec![0u8; len];
             predict(&raw, &mut p);
