@@ -123,8 +123,8 @@ fn main() {
     let out = dir.join("out");
     let cpu0 = cpu_seconds();
     let t = Instant::now();
-    let report = process_texture(&model, &input, &out, &opts, &|_: &str, _: f64| {}, &never)
-        .expect("process");
+    let eta = EtaLog::default();
+    let report = process_texture(&model, &input, &out, &opts, &eta, &never).expect("process");
     let total = t.elapsed().as_secs_f64();
     let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let tm = report.timings;
@@ -149,6 +149,14 @@ fn main() {
         opts.stream,
         opts.durable
     );
+    // How honest the time left was: elapsed + eta_s, the predicted total, as the run went.
+    if let Ok(seen) = eta.0.lock() {
+        let predicted: Vec<String> = seen
+            .iter()
+            .map(|(t, f, e)| format!("{:.0}% {:.1} s", 100.0 * f, t + e))
+            .collect();
+        println!("predicted totals (at % done): {}", predicted.join(", "));
+    }
     for o in &report.outputs {
         let b = std::fs::metadata(o).map(|m| m.len()).unwrap_or(0);
         println!(
@@ -253,4 +261,23 @@ fn cpu_seconds() -> Option<f64> {
     let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
     // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name and state.
     Some((ticks(11)? + ticks(12)?) / 100.0)
+}
+
+/// Records (seconds so far, fraction, eta_s) at the first report past each tenth of the run.
+#[derive(Default)]
+struct EtaLog(
+    std::sync::Mutex<Vec<(f64, f64, f64)>>,
+    std::sync::OnceLock<Instant>,
+);
+
+impl texture::Progress for EtaLog {
+    fn update(&self, u: texture::Update) {
+        let start = *self.1.get_or_init(Instant::now);
+        if let (Ok(mut seen), Some(eta)) = (self.0.lock(), u.eta_s) {
+            let tenth = (u.fraction * 10.0).floor();
+            if seen.last().is_none_or(|l| (l.1 * 10.0).floor() < tenth) {
+                seen.push((start.elapsed().as_secs_f64(), u.fraction, eta));
+            }
+        }
+    }
 }
