@@ -75,11 +75,69 @@ impl Relight {
     }
 }
 
-/// Linear `[0, 1]` (clipped; NaN → 0) → 8-bit sRGB.
+/// [`Relight::srgb8`] under each of `relights` into `out` (one per relight): the same sums, three
+/// illuminants at a time in one pass over the spectrum (nine independent sums instead of three).
+pub fn srgb8_all(relights: &[Relight], s: &[f32; N_SAMPLES], out: &mut [[u8; 3]]) {
+    let mut groups = relights.chunks_exact(3);
+    let mut outs = out.chunks_exact_mut(3);
+    for (g, o) in (&mut groups).zip(&mut outs) {
+        let (w0, w1, w2) = (&g[0].weights, &g[1].weights, &g[2].weights);
+        let mut acc = [0f64; 9];
+        for (i, &v) in s.iter().enumerate() {
+            let v = v as f64;
+            acc[0] += v * w0[0][i];
+            acc[1] += v * w0[1][i];
+            acc[2] += v * w0[2][i];
+            acc[3] += v * w1[0][i];
+            acc[4] += v * w1[1][i];
+            acc[5] += v * w1[2][i];
+            acc[6] += v * w2[0][i];
+            acc[7] += v * w2[1][i];
+            acc[8] += v * w2[2][i];
+        }
+        for (k, px) in o.iter_mut().enumerate() {
+            *px = [acc[3 * k], acc[3 * k + 1], acc[3 * k + 2]].map(encode8);
+        }
+    }
+    let rest = relights.len() - relights.len() % 3;
+    let start = rest.min(out.len());
+    for (r, px) in relights[rest..].iter().zip(out[start..].iter_mut()) {
+        *px = r.srgb8(s);
+    }
+}
+
+/// Linear `[0, 1]` (clipped; NaN → 0) → 8-bit sRGB: `round(255 · srgb_encode(v))`, found among
+/// the 255 linear values where the result steps up (no `powf` per call; the same values).
 #[inline]
 pub fn encode8(v: f64) -> u8 {
     let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
+    steps().partition_point(|&t| t <= v) as u8
+}
+
+/// `round(255 · srgb_encode(v))` of a linear `v` in `[0, 1]`, computed.
+fn encode8_exact(v: f64) -> u8 {
     (srgb_encode(v) * 255.0).round() as u8
+}
+
+/// `steps()[k]` is the least linear value in `[0, 1]` that [`encode8_exact`] takes to `k + 1`
+/// or more (found by bisection on the bits of the doubles, which order non-negative values).
+fn steps() -> &'static [f64; 255] {
+    static STEPS: std::sync::OnceLock<[f64; 255]> = std::sync::OnceLock::new();
+    STEPS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let target = k as u8 + 1;
+            let (mut lo, mut hi) = (0u64, 1f64.to_bits());
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if encode8_exact(f64::from_bits(mid)) >= target {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            f64::from_bits(hi)
+        })
+    })
 }
 
 /// ΔE2000 that maps to white in the heat map; larger differences saturate.
@@ -121,6 +179,47 @@ pub fn heat_colour(de: f64) -> [u8; 3] {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn srgb8_all_gives_each_relights_srgb8() {
+        let relights: Vec<Relight> = ["D65", "F11", "A", "D50", "LED-B1"]
+            .iter()
+            .map(|n| Relight::new(&octree::colour::Illuminant::by_name(n).unwrap()))
+            .collect();
+        let mut s = [0f32; N_SAMPLES];
+        for (k, v) in s.iter_mut().enumerate() {
+            *v = 0.2 + 0.6 * ((k as f32) * 0.13).sin().abs();
+        }
+        for n in 0..=relights.len() {
+            let mut out = vec![[0u8; 3]; n];
+            srgb8_all(&relights[..n], &s, &mut out);
+            let want: Vec<[u8; 3]> = relights[..n].iter().map(|r| r.srgb8(&s)).collect();
+            assert_eq!(out, want, "{n} illuminants");
+        }
+    }
+
+    #[test]
+    fn encode8_steps_give_the_computed_values() {
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        for i in 0..400_000u32 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let v = (state >> 11) as f64 / (1u64 << 53) as f64;
+            // Uniform, then dense near black, where the curve is steepest.
+            let v = if i % 2 == 0 { v } else { v * v * v * 0.01 };
+            assert_eq!(encode8(v), encode8_exact(v), "{v}");
+        }
+        for &t in steps() {
+            for d in [-2i64, -1, 0, 1, 2] {
+                let v = f64::from_bits((t.to_bits() as i64 + d).max(0) as u64).min(1.0);
+                assert_eq!(encode8(v), encode8_exact(v), "{v}");
+            }
+        }
+        assert_eq!(encode8(f64::NAN), 0);
+        assert_eq!(encode8(-1.0), 0);
+        assert_eq!(encode8(2.0), 255);
+    }
     use super::*;
 
     #[test]
