@@ -77,7 +77,7 @@ impl TextureEncoding {
 pub enum ExrCompressionName {
     /// PIZ (wavelet + Huffman).
     Piz,
-    /// ZIP over blocks of 16 scan lines.
+    /// ZIP over blocks of 16 scan lines (the default).
     Zip,
     /// ZIP per scan line.
     Zips,
@@ -123,7 +123,7 @@ pub struct SubmitQuery {
     pub previews: Option<String>,
     /// Heat-map illuminant (default `FL11` when `outputs` has `heatmap`).
     pub heatmap: Option<String>,
-    /// Compression of the spectral EXR (default as `uplift texture`).
+    /// Compression of the spectral EXR (default `zip`, as `uplift texture`).
     #[param(inline)]
     pub compression: Option<ExrCompressionName>,
     /// A tiled spectral EXR (64² tiles) with mip levels, instead of scan lines (default false).
