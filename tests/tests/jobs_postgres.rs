@@ -228,7 +228,8 @@ fn every_replica_shows_where_a_running_job_is() {
     let dir = Scratch::new("pg-progress");
     let data = dir.0.join("data");
     let rs = replicas(&db, &data, &dir.0, 2, &[]);
-    let id = submit(&rs[0], "noise.png", "exr,previews", &png(512, 512, 11));
+    // Large enough to run for seconds with ZIP (a 512² job finished before the first heartbeat).
+    let id = submit(&rs[0], "noise.png", "exr,previews", &png(1536, 1536, 11));
     // Polled on both: the replica running the job answers from the pipeline, the other from
     // the heartbeat (at least once a second).
     let mut staged = [0usize; 2];
