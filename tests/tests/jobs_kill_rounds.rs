@@ -122,7 +122,8 @@ fn jobs() -> Vec<(String, Vec<u8>)> {
 
 /// How long round `r` lets the running job go on before the kill.
 fn delay(r: usize) -> Duration {
-    Duration::from_millis([0, 150, 40, 250, 90, 200][r % 6])
+    // Shorter than a job (with ZIP the 256² jobs run for a few hundred milliseconds).
+    Duration::from_millis([0, 60, 15, 100, 35, 80][r % 6])
 }
 
 /// `requeued=N` of the server's "resuming jobs" line: jobs it found interrupted mid-run.
