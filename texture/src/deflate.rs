@@ -268,20 +268,9 @@ mod tests {
         miniz_oxide::inflate::decompress_to_vec_zlib(z).expect("a valid zlib stream")
     }
 
-    fn xorshift(n: usize, mut state: u64) -> Vec<u8> {
-        (0..n)
-            .map(|_| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                state as u8
-            })
-            .collect()
-    }
-
     #[test]
     fn streams_inflate_to_their_data() {
-        let skewed: Vec<u8> = xorshift(300_000, 7)
+        let skewed: Vec<u8> = crate::tests::noise_bytes(7, 300_000)
             .iter()
             .map(|&r| 128u8.wrapping_add((r % 7).wrapping_sub(3)))
             .collect();
@@ -297,7 +286,7 @@ mod tests {
             vec![42],
             vec![7; 100_000],
             (0..=255).collect(),
-            xorshift(200_001, 3),
+            crate::tests::noise_bytes(3, 200_001),
             skewed.clone(),
             fib,
         ];

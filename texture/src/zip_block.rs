@@ -91,15 +91,7 @@ mod tests {
 
     #[test]
     fn incompressible_blocks_are_stored_raw() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let raw: Vec<u8> = (0..4096)
-            .map(|_| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                state as u8
-            })
-            .collect();
+        let raw = crate::tests::noise_bytes(0x2545_f491_4f6c_dd1d, 4096);
         assert_eq!(compress(&raw), raw);
         let smooth: Vec<u8> = (0..4096).map(|i| (i / 64) as u8).collect();
         assert!(compress(&smooth).len() < smooth.len() / 4);

@@ -123,15 +123,7 @@ fn junk_gives_clear_errors_not_panics() {
         process_bytes(model(), bytes, name, &dir.0, &quick(), &no_progress, &never)
     };
     // Random bytes.
-    let mut rng = 0x1234_5678_u64;
-    let noise: Vec<u8> = (0..4096)
-        .map(|_| {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            rng as u8
-        })
-        .collect();
+    let noise = super::noise_bytes(0x1234_5678, 4096);
     assert!(matches!(
         run(&noise, "noise.png"),
         Err(TextureError::Unsupported { .. })

@@ -82,6 +82,19 @@ fn test_rgb8() -> (u32, u32, Vec<u8>) {
 
 fn no_progress(_: &str, _: f64) {}
 
+/// `n` bytes of xorshift64 noise from `seed` (incompressible test data).
+pub(crate) fn noise_bytes(seed: u64, n: usize) -> Vec<u8> {
+    let mut state = seed;
+    (0..n)
+        .map(|_| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state as u8
+        })
+        .collect()
+}
+
 fn quick() -> TextureOptions {
     TextureOptions {
         durable: false,

@@ -272,25 +272,11 @@ fn tiled_exr_has_mip_levels_of_box_averaged_spectra() {
     assert_eq!(a, b);
 
     use exr::prelude::*;
-    let image = read()
-        .no_deep_data()
-        .all_resolution_levels()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(&path)
-        .unwrap();
-    let band = image
-        .layer_data
-        .channel_data
-        .list
-        .iter()
-        .find(|c| c.name.to_string() == "T.550,000000nm")
-        .unwrap();
-    let levels = match &band.sample_data {
-        Levels::Mip { level_data, .. } => level_data,
-        _ => panic!("no mip levels"),
-    };
+    let levels: Vec<FlatSamples> = decoded_levels(&path)
+        .into_iter()
+        .filter(|(name, _)| name == "T.550,000000nm")
+        .map(|(_, level)| level)
+        .collect();
     // 70×37 → 35×18 → 17×9 → 8×4 → 4×2 → 2×1 → 1×1.
     assert_eq!(levels.len(), 7);
     let at = |l: &FlatSamples, i: usize| match l {
