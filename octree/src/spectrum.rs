@@ -135,17 +135,93 @@ impl WavelengthGrid {
         }
         for i in 0..self.len() {
             let lambda = self.start + self.step * i as f64;
-            out.push(sample_at(spectrum, lambda));
+            out.push(tap(lambda).apply(spectrum));
         }
+    }
+}
+
+/// Where a wavelength falls between the standard samples: the lower sample `i` and the fraction
+/// `t` towards sample `i + 1`. The value there is `s[i] (1 − t) + s[i + 1] t`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Tap {
+    i: usize,
+    t: f32,
+}
+
+/// The [`Tap`] of `lambda` (clamped to 380–780 nm).
+fn tap(lambda: f64) -> Tap {
+    let x = ((lambda - LAMBDA_MIN) / LAMBDA_STEP).clamp(0.0, (N_SAMPLES - 1) as f64);
+    let i = (x.floor() as usize).min(N_SAMPLES - 2);
+    Tap {
+        i,
+        t: (x - i as f64) as f32,
+    }
+}
+
+impl Tap {
+    #[inline(always)]
+    fn apply(self, spectrum: &[f32; N_SAMPLES]) -> f32 {
+        spectrum[self.i] * (1.0 - self.t) + spectrum[self.i + 1] * self.t
     }
 }
 
 /// Linear interpolation of a standard-grid spectrum at `lambda` (clamped to 380–780 nm).
 pub fn sample_at(spectrum: &[f32; N_SAMPLES], lambda: f64) -> f32 {
-    let x = ((lambda - LAMBDA_MIN) / LAMBDA_STEP).clamp(0.0, (N_SAMPLES - 1) as f64);
-    let i = (x.floor() as usize).min(N_SAMPLES - 2);
-    let t = (x - i as f64) as f32;
-    spectrum[i] * (1.0 - t) + spectrum[i + 1] * t
+    tap(lambda).apply(spectrum)
+}
+
+/// [`WavelengthGrid::resample_into`] with the grid's taps computed once, for resampling many
+/// spectra onto one grid (the same values, without the per-sample division and `floor`).
+#[derive(Clone, Debug)]
+pub struct Resampler {
+    /// One tap per output sample; empty for the standard grid (a copy).
+    taps: Vec<Tap>,
+    len: usize,
+}
+
+impl Resampler {
+    /// The taps of `grid`.
+    pub fn new(grid: &WavelengthGrid) -> Resampler {
+        let taps = if grid.is_standard() {
+            vec![]
+        } else {
+            (0..grid.len())
+                .map(|i| tap(grid.start + grid.step * i as f64))
+                .collect()
+        };
+        Resampler {
+            taps,
+            len: grid.len(),
+        }
+    }
+
+    /// Number of output samples.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Always false: a grid has at least one sample.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// True for the standard grid (resampling copies).
+    pub fn is_standard(&self) -> bool {
+        self.taps.is_empty()
+    }
+
+    /// `spectrum` resampled into `out` (up to the shorter of `out` and [`Resampler::len`]).
+    #[inline]
+    pub fn resample(&self, spectrum: &[f32; N_SAMPLES], out: &mut [f32]) {
+        if self.is_standard() {
+            let n = out.len().min(N_SAMPLES);
+            out[..n].copy_from_slice(&spectrum[..n]);
+            return;
+        }
+        for (o, tap) in out.iter_mut().zip(&self.taps) {
+            *o = tap.apply(spectrum);
+        }
+    }
 }
 
 /// Resamples arbitrary `(wavelength, value)` data onto the standard grid by linear interpolation.
@@ -186,6 +262,30 @@ pub fn resample_to_standard(lambdas: &[f64], values: &[f64]) -> Option<Samples> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resampler_gives_resample_into_values() {
+        let spectrum: [f32; N_SAMPLES] =
+            std::array::from_fn(|i| (i as f32 * 0.37).sin() * 0.4 + 0.5);
+        for (start, end, step) in [
+            (400.0, 700.0, 10.0),
+            (380.0, 780.0, 5.0),
+            (381.3, 779.0, 2.7),
+            (550.0, 550.0, 1.0),
+            (380.0, 780.0, 0.1),
+        ] {
+            let grid = WavelengthGrid::new(start, end, step).unwrap();
+            let mut want = vec![];
+            grid.resample_into(&spectrum, &mut want);
+            let r = Resampler::new(&grid);
+            assert_eq!(r.len(), want.len());
+            assert_eq!(r.is_standard(), grid.is_standard());
+            let mut got = vec![f32::NAN; r.len()];
+            r.resample(&spectrum, &mut got);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{start}:{end}:{step}");
+        }
+    }
 
     #[test]
     fn standard_grid_has_81_samples() {

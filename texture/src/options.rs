@@ -6,7 +6,7 @@ use crate::exr_out::ExrCompression;
 use crate::preview::Relight;
 use crate::TextureError;
 use octree::colour::{Encoding, Illuminant};
-use octree::spectrum::WavelengthGrid;
+use octree::spectrum::{Resampler, WavelengthGrid};
 
 /// Default preview illuminants.
 pub const DEFAULT_PREVIEWS: [&str; 3] = ["D65", "FL11", "A"];
@@ -104,6 +104,8 @@ pub(crate) fn output_names(plan: &Plan, exr: bool, stem: &str) -> Vec<String> {
 /// Options checked and resolved.
 pub(crate) struct Plan {
     pub(crate) grid: WavelengthGrid,
+    /// The grid's resampling taps.
+    pub(crate) resampler: Resampler,
     pub(crate) previews: Vec<Relight>,
     pub(crate) heat: Option<Illuminant>,
 }
@@ -145,6 +147,7 @@ pub(crate) fn plan(opts: &TextureOptions) -> Result<Plan, TextureError> {
     }
     Ok(Plan {
         grid,
+        resampler: Resampler::new(&grid),
         previews,
         heat,
     })
