@@ -6,7 +6,7 @@ use crate::domain::compute::Cancel;
 use crate::domain::models::ServedModel;
 use api::RgbEncoding;
 use bytes::Bytes;
-use octree::spectrum::{WavelengthGrid, N_SAMPLES};
+use octree::spectrum::{Resampler, WavelengthGrid, N_SAMPLES};
 use octree::Encoding;
 use rayon::prelude::*;
 use std::sync::LazyLock;
@@ -76,19 +76,20 @@ type Part = (Vec<u8>, Vec<u8>, Vec<u8>, Rows);
 
 /// One row's spectrum on the batch's grid: the model's 81 samples, resampled when the grid is
 /// not the standard one (buffers reused across rows).
-struct Spectrum<'g> {
-    grid: &'g WavelengthGrid,
+struct Spectrum {
+    resampler: Resampler,
     buf: [f32; N_SAMPLES],
     resampled: Vec<f32>,
 }
 
-impl<'g> Spectrum<'g> {
-    fn new(grid: &'g WavelengthGrid) -> Spectrum<'g> {
-        let cap = if grid.is_standard() { 0 } else { grid.len() };
+impl Spectrum {
+    fn new(grid: &WavelengthGrid) -> Spectrum {
+        let resampler = Resampler::new(grid);
+        let len = if resampler.is_standard() { 0 } else { resampler.len() };
         Spectrum {
-            grid,
+            resampler,
             buf: [0f32; N_SAMPLES],
-            resampled: Vec::with_capacity(cap),
+            resampled: vec![0f32; len],
         }
     }
 
@@ -100,11 +101,10 @@ impl<'g> Spectrum<'g> {
         i: usize,
     ) -> (octree::Hit, &[f32]) {
         let hit = uplift_one(served, batch.encoding, batch.rgb[i], &mut self.buf);
-        if self.grid.is_standard() {
+        if self.resampler.is_standard() {
             return (hit, &self.buf);
         }
-        self.resampled.clear();
-        self.grid.resample_into(&self.buf, &mut self.resampled);
+        self.resampler.resample(&self.buf, &mut self.resampled);
         (hit, &self.resampled)
     }
 }
