@@ -85,7 +85,11 @@ struct Spectrum {
 impl Spectrum {
     fn new(grid: &WavelengthGrid) -> Spectrum {
         let resampler = Resampler::new(grid);
-        let len = if resampler.is_standard() { 0 } else { resampler.len() };
+        let len = if resampler.is_standard() {
+            0
+        } else {
+            resampler.len()
+        };
         Spectrum {
             resampler,
             buf: [0f32; N_SAMPLES],
