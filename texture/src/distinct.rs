@@ -455,7 +455,7 @@ mod tests {
                     let k = key8(&[r, g, b]);
                     assert!(!seen[k], "{r} {g} {b}");
                     seen[k] = true;
-                    if (r as usize + g as usize * 7 + b as usize * 13) % 97 == 0 {
+                    if (r as usize + g as usize * 7 + b as usize * 13).is_multiple_of(97) {
                         assert_eq!(colour_of_key8(k), [r, g, b]);
                     }
                 }
