@@ -4,8 +4,10 @@
 //! not searched for. About 1 ns a byte against 10–30 for a zlib at levels 1–4, for a stream 2–4 %
 //! larger than level 4's on noisy spectral textures. Any inflater decodes it.
 
+use simd_adler32::Adler32;
+
 /// Bytes per deflate block (each gets a Huffman code fitted to its bytes).
-const BLOCK: usize = 64 << 10;
+pub(crate) const BLOCK: usize = 64 << 10;
 
 /// Longest literal/length code (RFC 1951).
 const MAX_BITS: u32 = 15;
@@ -21,21 +23,52 @@ const CL_ORDER: [usize; 19] = [
 /// `data` as a zlib stream, appended to `out`.
 pub(crate) fn zlib_literals(data: &[u8], out: &mut Vec<u8>) {
     out.reserve(data.len() + data.len() / 64 + 64);
-    // CMF: deflate, 32 KiB window; FLG: fastest, no dictionary, check bits.
-    out.extend_from_slice(&[0x78, 0x01]);
-    let mut w = BitWriter { out, bits: 0, n: 0 };
+    let mut z = ZlibLiterals::new(out);
     let mut blocks = data.chunks(BLOCK).peekable();
     if blocks.peek().is_none() {
-        literal_block(&mut w, &[], true);
+        z.block(&[], true);
     }
     while let Some(block) = blocks.next() {
-        literal_block(&mut w, block, blocks.peek().is_none());
+        z.block(block, blocks.peek().is_none());
     }
-    w.flush();
-    out.extend_from_slice(&adler32(data).to_be_bytes());
+    z.finish();
 }
 
-/// Least significant bit first, as deflate packs them.
+/// A zlib stream written a deflate block at a time, for callers that produce the data in
+/// pieces (at most [`BLOCK`] bytes each keeps the codes fitted to the data).
+pub(crate) struct ZlibLiterals<'a> {
+    w: BitWriter<'a>,
+    /// The checksum of the data so far.
+    adler: Adler32,
+}
+
+impl<'a> ZlibLiterals<'a> {
+    /// Starts a stream at the end of `out`.
+    pub(crate) fn new(out: &'a mut Vec<u8>) -> Self {
+        // CMF: deflate, 32 KiB window; FLG: fastest, no dictionary, check bits.
+        out.extend_from_slice(&[0x78, 0x01]);
+        ZlibLiterals {
+            w: BitWriter { out, bits: 0, n: 0 },
+            adler: Adler32::new(),
+        }
+    }
+
+    /// Appends `data` as one dynamic-Huffman block, the stream's final one if `last`.
+    pub(crate) fn block(&mut self, data: &[u8], last: bool) {
+        self.adler.write(data);
+        literal_block(&mut self.w, data, last);
+    }
+
+    /// Ends the stream (after the block marked `last`) with its checksum.
+    pub(crate) fn finish(mut self) {
+        self.w.flush();
+        let adler = self.adler.finish();
+        self.w.out.extend_from_slice(&adler.to_be_bytes());
+    }
+}
+
+/// Least significant bit first, as deflate packs them. Between calls fewer than 8 bits are
+/// pending.
 struct BitWriter<'a> {
     out: &'a mut Vec<u8>,
     bits: u64,
@@ -43,29 +76,67 @@ struct BitWriter<'a> {
 }
 
 impl BitWriter<'_> {
-    /// Appends the `len` low bits of `v` (`len` ≤ 32; at most 32 bits pending before).
-    #[inline(always)]
+    /// Appends the `len` low bits of `v` (`len` ≤ 32), bytewise: for headers.
     fn put(&mut self, v: u32, len: u32) {
         self.bits |= (v as u64) << self.n;
         self.n += len;
-        if self.n >= 32 {
-            self.out
-                .extend_from_slice(&(self.bits as u32).to_le_bytes());
-            self.bits >>= 32;
-            self.n -= 32;
+        while self.n >= 8 {
+            self.out.push(self.bits as u8);
+            self.bits >>= 8;
+            self.n -= 8;
         }
+    }
+
+    /// Appends the codes of `data`'s bytes (`table`: code and length per byte, lengths at most
+    /// [`MAX_BITS`]), `total` bits in all. The output is sized first, then written with
+    /// 8-byte stores, each after [`PER_STORE`] codes.
+    fn put_literals(&mut self, data: &[u8], table: &[(u32, u32); 256], total: u64) {
+        let start = self.out.len();
+        // The whole bytes, and 8 bytes of room for the last store.
+        let size = (self.n as u64 + total) / 8 + 8;
+        self.out.resize(start + size as usize, 0);
+        let buf = &mut self.out[start..];
+        let (mut pos, mut bits, mut n) = (0usize, self.bits, self.n);
+        let mut groups = data.chunks_exact(PER_STORE);
+        for g in &mut groups {
+            // The codes of the group, joined (at most 7 + PER_STORE × MAX_BITS < 64 bits).
+            let (mut codes, mut len) = (0u64, 0u32);
+            for &b in g {
+                let (c, l) = table[b as usize];
+                codes |= (c as u64) << len;
+                len += l;
+            }
+            bits |= codes << n;
+            n += len;
+            buf[pos..pos + 8].copy_from_slice(&bits.to_le_bytes());
+            pos += (n / 8) as usize;
+            bits >>= n & !7;
+            n &= 7;
+        }
+        for &b in groups.remainder() {
+            let (c, l) = table[b as usize];
+            bits |= (c as u64) << n;
+            n += l;
+            buf[pos..pos + 8].copy_from_slice(&bits.to_le_bytes());
+            pos += (n / 8) as usize;
+            bits >>= n & !7;
+            n &= 7;
+        }
+        self.out.truncate(start + pos);
+        (self.bits, self.n) = (bits, n);
     }
 
     /// Writes the pending bits, padded to a byte.
     fn flush(&mut self) {
-        while self.n > 0 {
+        if self.n > 0 {
             self.out.push(self.bits as u8);
-            self.bits >>= 8;
-            self.n = self.n.saturating_sub(8);
         }
-        self.bits = 0;
+        (self.bits, self.n) = (0, 0);
     }
 }
+
+/// Literal codes per 8-byte store: with fewer than 8 bits pending, they must fit in 57 bits.
+const PER_STORE: usize = (57 / MAX_BITS) as usize;
 
 /// One dynamic-Huffman block holding `data` as literals.
 fn literal_block(w: &mut BitWriter, data: &[u8], last: bool) {
@@ -140,18 +211,9 @@ fn literal_block(w: &mut BitWriter, data: &[u8], last: bool) {
             w.put(extra, extra_len);
         }
     }
-    // The literals: two codes of at most 15 bits per flush check.
     let table: [(u32, u32); 256] = std::array::from_fn(|s| (lit_code[s], lit_len[s] as u32));
-    let mut pairs = data.chunks_exact(2);
-    for p in &mut pairs {
-        let (c0, l0) = table[p[0] as usize];
-        let (c1, l1) = table[p[1] as usize];
-        w.put(c0 | (c1 << l0), l0 + l1);
-    }
-    for &b in pairs.remainder() {
-        let (c, l) = table[b as usize];
-        w.put(c, l);
-    }
+    let total: u64 = (0..256).map(|s| freq[s] as u64 * lit_len[s] as u64).sum();
+    w.put_literals(data, &table, total);
     w.put(lit_code[256], lit_len[256] as u32);
 }
 
@@ -243,23 +305,6 @@ fn canonical_codes(lengths: &[u8]) -> Vec<u32> {
         .collect()
 }
 
-/// The Adler-32 checksum of `data` (RFC 1950).
-fn adler32(data: &[u8]) -> u32 {
-    const MOD: u32 = 65521;
-    // The most bytes before the sums can overflow 32 bits.
-    const NMAX: usize = 5552;
-    let (mut a, mut b) = (1u32, 0u32);
-    for chunk in data.chunks(NMAX) {
-        for &x in chunk {
-            a += x as u32;
-            b += a;
-        }
-        a %= MOD;
-        b %= MOD;
-    }
-    (b << 16) | a
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -314,16 +359,36 @@ mod tests {
         assert_eq!(one.iter().filter(|&&l| l == 1).count(), 2);
     }
 
-    #[test]
-    fn adler32_matches_the_reference() {
-        assert_eq!(adler32(b"Wikipedia"), 0x11E6_0398);
-        assert_eq!(adler32(&[]), 1);
-        let big = vec![255u8; 100_000];
-        let (mut a, mut b) = (1u64, 0u64);
-        for &x in &big {
-            a = (a + x as u64) % 65521;
+    /// The Adler-32 checksum of `data`, computed as RFC 1950 defines it.
+    fn adler32_reference(data: &[u8]) -> u32 {
+        let (mut a, mut b) = (1u32, 0u32);
+        for &x in data {
+            a = (a + x as u32) % 65521;
             b = (b + a) % 65521;
         }
-        assert_eq!(adler32(&big), ((b << 16) | a) as u32);
+        (b << 16) | a
+    }
+
+    #[test]
+    fn adler32_matches_the_reference() {
+        let adler = |pieces: &[&[u8]]| {
+            let mut h = Adler32::new();
+            pieces.iter().for_each(|p| h.write(p));
+            h.finish()
+        };
+        assert_eq!(adler(&[b"Wikipedia"]), 0x11E6_0398);
+        assert_eq!(adler(&[]), 1);
+        let noise = crate::tests::noise_bytes(5, 200_003);
+        let ones = vec![255u8; 100_000];
+        for len in [
+            0, 1, 15, 16, 17, 63, 5551, 5552, 5553, 11_104, 65_537, 200_003,
+        ] {
+            for data in [&noise[..len], &ones[..len.min(ones.len())]] {
+                assert_eq!(adler(&[data]), adler32_reference(data), "{len} bytes");
+                // In pieces, as the stream feeds it.
+                let (p, q) = data.split_at(len / 3);
+                assert_eq!(adler(&[p, q]), adler32_reference(data), "{len} bytes");
+            }
+        }
     }
 }
