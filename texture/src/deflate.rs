@@ -20,7 +20,9 @@ const CL_ORDER: [usize; 19] = [
     16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15,
 ];
 
-/// `data` as a zlib stream, appended to `out`.
+/// `data` as a zlib stream, appended to `out` (the tests' and benches' entry point; the
+/// encoder feeds [`ZlibLiterals`] a block at a time).
+#[cfg(test)]
 pub(crate) fn zlib_literals(data: &[u8], out: &mut Vec<u8>) {
     out.reserve(data.len() + data.len() / 64 + 64);
     let mut z = ZlibLiterals::new(out);
