@@ -168,12 +168,17 @@ fn literal_block(w: &mut BitWriter, data: &[u8], last: bool) {
     lengths[257] = 1;
     lengths[258] = 1;
 
-    // The code lengths, run-length coded: (symbol, extra bits, extra length).
+    // The code lengths, runs of zeros run-length coded: (symbol, extra bits, extra length).
     let mut runs: Vec<(u8, u32, u32)> = Vec::with_capacity(259);
     let mut i = 0;
     while i < lengths.len() {
         let l = lengths[i];
-        let run = lengths[i..].iter().take_while(|&&x| x == l).count();
+        // Only zeros are counted (counting every run from each of its lengths is quadratic:
+        // near-uniform bytes give 256 equal lengths).
+        let run = match l {
+            0 => lengths[i..].iter().take_while(|&&x| x == 0).count(),
+            _ => 1,
+        };
         if l == 0 && run >= 11 {
             let r = run.min(138);
             runs.push((18, r as u32 - 11, 7));
@@ -231,16 +236,17 @@ fn code_lengths(freq: &[u32], max_bits: u32, lengths: &mut [u8]) {
     }
     loop {
         lengths.iter_mut().for_each(|l| *l = 0);
-        let mut leaves: Vec<(u64, usize)> = f
+        // Frequency and symbol in one integer: sorting integers is several times faster.
+        let mut leaves: Vec<u64> = f
             .iter()
             .enumerate()
             .filter(|(_, &x)| x > 0)
-            .map(|(s, &x)| (x, s))
+            .map(|(s, &x)| (x << 16) | s as u64)
             .collect();
         leaves.sort_unstable();
         // Two-queue Huffman: leaves in order, then internal nodes in order of creation.
         let n = leaves.len();
-        let mut weight: Vec<u64> = leaves.iter().map(|l| l.0).collect();
+        let mut weight: Vec<u64> = leaves.iter().map(|l| l >> 16).collect();
         let mut parent = vec![0usize; 2 * n - 1];
         let (mut next_leaf, mut next_node) = (0usize, n);
         for _ in 0..n - 1 {
@@ -268,8 +274,8 @@ fn code_lengths(freq: &[u32], max_bits: u32, lengths: &mut [u8]) {
             depth[i] = depth[parent[i]] + 1;
         }
         if depth[..n].iter().all(|&d| d <= max_bits) {
-            for (&(_, s), &d) in leaves.iter().zip(&depth[..n]) {
-                lengths[s] = d as u8;
+            for (&l, &d) in leaves.iter().zip(&depth[..n]) {
+                lengths[(l & 0xffff) as usize] = d as u8;
             }
             return;
         }
