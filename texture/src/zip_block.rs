@@ -149,9 +149,8 @@ mod tests {
                 let l = k as f32 / bands as f32 - 0.5;
                 for x in 0..w {
                     let g = x as f32 / w as f32;
-                    let c: Vec<f32> = (0..3)
-                        .map(|i| (n[3 * x + i] as f32 - 127.5) / 400.0)
-                        .collect();
+                    let c: [f32; 3] =
+                        std::array::from_fn(|i| (n[3 * x + i] as f32 - 127.5) / 400.0);
                     let z =
                         (g - 0.5 + c[0]) * 3.0 + (2.0 * g + c[1] * 8.0) * l + (c[2] * 30.0) * l * l;
                     let v = 0.5 + z / (2.0 * (1.0 + z * z).sqrt());
@@ -160,6 +159,16 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn compressed_blocks_inflate_to_the_prediction() {
+        // Over a megabyte: many deflate blocks, one across the middle of the prediction.
+        let raw = spectral_block(2, 81);
+        let z = compress(&raw);
+        assert!(z.len() < raw.len() * 9 / 10, "{} of {}", z.len(), raw.len());
+        let mut p = miniz_oxide::inflate::decompress_to_vec_zlib(&z).expect("a zlib stream");
+        assert_eq!(unpredict(&mut p), raw);
     }
 
     /// Throughput of [`compress`] on a realistic block (`cargo test --release -p texture
