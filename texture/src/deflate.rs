@@ -1,8 +1,10 @@
 //! A fast zlib (RFC 1950) stream of literal-only deflate (RFC 1951) blocks, each with its own
 //! Huffman code: what OpenEXR's ZIP predictor leaves for noisy half floats (the low bytes near
 //! random, the high bytes small differences) gets almost nothing from LZ77 matches, so they are
-//! not searched for. About 1 ns a byte against 10–30 for a zlib at levels 1–4, for a stream 2–4 %
-//! larger than level 4's on noisy spectral textures. Any inflater decodes it.
+//! not searched for. About 1.5 ns a byte, histogram and checksum included (650 MB/s on one core
+//! for a real 11 MB spectral block; `zip_block`'s `zip_throughput` bench), against 10–30 for a
+//! zlib at levels 1–4, for a stream 2–4 % larger than level 4's on noisy spectral textures. Any
+//! inflater decodes it.
 
 use simd_adler32::Adler32;
 
