@@ -2,14 +2,9 @@
 //!
 //! Textures repeat colours heavily, so everything downstream works on the distinct colours and
 //! writes pixels by index. 8-bit RGB uses a 2^24-bit bitmap (2 MiB): one parallel pass marks the
-//! colours present, a prefix count over the bitmap words gives each colour its rank, and a second
-//! parallel pass writes each pixel's rank. 16-bit and float RGB are deduplicated by exact value
-//! with a hash map.
-//!
-//! The bitmap is indexed by the colour's Morton (Z-order) code, the bits of r, g and b
-//! interleaved ([`key8`]), so the 8-bit palette comes out in Z order: colours near each other in
-//! RGB, as the texels of one region of a texture are, get nearby indices, and the per-colour tables
-//! the encoder reads for every texel are read from nearby memory.
+//! colours present, a prefix count over the bitmap words gives each colour its rank (so the
+//! palette comes out sorted by `r·2^16 + g·2^8 + b`), and a second parallel pass writes each
+//! pixel's rank. 16-bit and float RGB are deduplicated by exact value with a hash map.
 //!
 //! The pipeline builds the same table strip by strip (`TableBuilder`) and indexes each strip's
 //! pixels when it needs them (`Table::index`), so that no per-pixel index of the whole image is
@@ -26,7 +21,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 /// The distinct RGB triples of a texture, at their stored depth.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Colours {
-    /// 8-bit triples, in the Z order of their bits (see [`key8`]).
+    /// 8-bit triples, sorted by `r·2^16 + g·2^8 + b`.
     U8(Vec<[u8; 3]>),
     /// 16-bit triples, in order of first appearance.
     U16(Vec<[u16; 3]>),
@@ -146,12 +141,13 @@ fn distinct_u8(
     const WORDS: usize = (1 << 24) / 64;
     let n = rgb.len() / 3;
     let bitmap: Vec<AtomicU64> = (0..WORDS).map(|_| AtomicU64::new(0)).collect();
+    let key = |p: &[u8]| (p[0] as usize) << 16 | (p[1] as usize) << 8 | p[2] as usize;
     rgb.par_chunks(3 * CHUNK).for_each(|chunk| {
         if cancel.load(Ordering::Relaxed) {
             return;
         }
         for p in chunk.chunks_exact(3) {
-            let k = key8(p);
+            let k = key(p);
             let (w, bit) = (k >> 6, 1u64 << (k & 63));
             let word = &bitmap[w];
             if word.load(Ordering::Relaxed) & bit == 0 {
@@ -175,7 +171,7 @@ fn distinct_u8(
                 return;
             }
             for (o, p) in out.iter_mut().zip(chunk.chunks_exact(3)) {
-                let k = key8(p);
+                let k = key(p);
                 let (w, b) = (k >> 6, k & 63);
                 *o = rank[w] + (words[w] & ((1u64 << b) - 1)).count_ones();
             }
@@ -262,33 +258,9 @@ pub(crate) type KeyMap = HashMap<u128, u32, BuildHasherDefault<KeyHasher>>;
 
 const WORDS: usize = (1 << 24) / 64;
 
-/// Each bit `i` of a byte moved to bit `3 i`.
-const SPREAD: [u32; 256] = {
-    let mut t = [0u32; 256];
-    let mut v = 0;
-    while v < 256 {
-        let mut i = 0;
-        while i < 8 {
-            t[v] |= ((v as u32 >> i) & 1) << (3 * i);
-            i += 1;
-        }
-        v += 1;
-    }
-    t
-};
-
-/// The bitmap index of an 8-bit colour: its Morton code, bit `i` of r, g and b at bits
-/// `3 i + 2`, `3 i + 1` and `3 i`.
 #[inline]
-pub(crate) fn key8(p: &[u8]) -> usize {
-    (SPREAD[p[0] as usize] << 2 | SPREAD[p[1] as usize] << 1 | SPREAD[p[2] as usize]) as usize
-}
-
-/// The colour of bitmap index `k` (the inverse of [`key8`]).
-fn colour_of_key8(k: usize) -> [u8; 3] {
-    let channel =
-        |shift: usize| (0..8).fold(0u8, |v, i| v | ((((k >> (3 * i + shift)) & 1) as u8) << i));
-    [channel(2), channel(1), channel(0)]
+fn key8(p: &[u8]) -> usize {
+    (p[0] as usize) << 16 | (p[1] as usize) << 8 | p[2] as usize
 }
 
 #[inline]
@@ -423,7 +395,7 @@ impl Table {
     }
 }
 
-/// The set bits of a 2²⁴-bit colour bitmap as colours in bitmap order, and per 64-bit word
+/// The set bits of a 2²⁴-bit colour bitmap as colours in ascending order, and per 64-bit word
 /// the count of colours before it (the rank that turns a colour into its table index).
 fn ranked_colours(words: &[u64]) -> (Vec<u32>, Vec<[u8; 3]>) {
     let mut rank = Vec::with_capacity(words.len());
@@ -435,7 +407,7 @@ fn ranked_colours(words: &[u64]) -> (Vec<u32>, Vec<[u8; 3]>) {
         let mut b = bits;
         while b != 0 {
             let k = (w << 6) | b.trailing_zeros() as usize;
-            colours.push(colour_of_key8(k));
+            colours.push([(k >> 16) as u8, (k >> 8) as u8, k as u8]);
             b &= b - 1;
         }
     }
@@ -445,29 +417,6 @@ fn ranked_colours(words: &[u64]) -> (Vec<u32>, Vec<[u8; 3]>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn key8_is_a_bijection_that_keeps_neighbours_near() {
-        let mut seen = vec![false; 1 << 24];
-        for r in 0..=255u8 {
-            for g in 0..=255u8 {
-                for b in 0..=255u8 {
-                    let k = key8(&[r, g, b]);
-                    assert!(!seen[k], "{r} {g} {b}");
-                    seen[k] = true;
-                    if (r as usize + g as usize * 7 + b as usize * 13).is_multiple_of(97) {
-                        assert_eq!(colour_of_key8(k), [r, g, b]);
-                    }
-                }
-            }
-        }
-        // Within an aligned 4×4×4 block the keys are 64 consecutive numbers.
-        let base = key8(&[128, 64, 32]);
-        for d in 0..64u8 {
-            let k = key8(&[128 + (d >> 4), 64 + ((d >> 2) & 3), 32 + (d & 3)]);
-            assert!(k >= base && k < base + 64);
-        }
-    }
 
     #[test]
     fn srgb8_linear_is_the_computed_conversion() {

@@ -172,64 +172,47 @@ pub(crate) fn block_bytes(
 }
 
 /// The spectra of the tile of pixels with colours `index` into `s.tile16` (half) or `s.tile32`
-/// (float), pixel-major: a colour's table row when it has one, else computed here.
+/// (float), pixel-major.
 fn gather_tile(input: &ExrSpec, index: &[u32], bands: usize, bps: usize, s: &mut Scratch) {
+    let n = index.len() * bands;
     let resampler = &input.spectra.resampler;
     let standard = resampler.is_standard() && bands == N_SAMPLES;
-    // The spectrum of a colour without a row, on the output grid, into `dst`.
-    let compute = |ci: u32, dst: &mut [f32], s_spectrum: &mut [f32; N_SAMPLES]| {
-        if standard {
-            if let Ok(out) = <&mut [f32; N_SAMPLES]>::try_from(&mut *dst) {
-                (input.uplift)(ci, out);
-                return;
-            }
-        }
-        (input.uplift)(ci, s_spectrum);
-        resampler.resample(s_spectrum, dst);
-    };
-    let Scratch {
-        tile16,
-        tile32,
-        spectrum,
-        ..
-    } = s;
     match &input.spectra.data {
         SpectraData::F16(t) => {
-            // Half output (the table is kept at the output's precision).
-            let row32 = &mut tile32[..bands];
-            for (dst, &ci) in tile16.chunks_exact_mut(bands).zip(index) {
-                let at = ci as usize * bands;
-                match t.get(at..at + bands) {
-                    Some(row) => dst.copy_from_slice(row),
-                    None => {
-                        compute(ci, row32, spectrum);
-                        dst.reinterpret_cast_mut::<f16>()
-                            .convert_from_f32_slice(row32);
-                    }
-                }
+            for (dst, &ci) in s.tile16.chunks_exact_mut(bands).zip(index) {
+                let ci = ci as usize;
+                dst.copy_from_slice(&t[ci * bands..(ci + 1) * bands]);
             }
             if bps != 2 {
-                let n = index.len() * bands;
-                tile16[..n]
+                s.tile16[..n]
                     .reinterpret_cast::<f16>()
-                    .convert_to_f32_slice(&mut tile32[..n]);
+                    .convert_to_f32_slice(&mut s.tile32[..n]);
             }
+            return;
         }
         SpectraData::F32(t) => {
-            for (dst, &ci) in tile32.chunks_exact_mut(bands).zip(index) {
-                let at = ci as usize * bands;
-                match t.get(at..at + bands) {
-                    Some(row) => dst.copy_from_slice(row),
-                    None => compute(ci, dst, spectrum),
-                }
-            }
-            if bps == 2 {
-                let n = index.len() * bands;
-                tile16[..n]
-                    .reinterpret_cast_mut::<f16>()
-                    .convert_from_f32_slice(&tile32[..n]);
+            for (dst, &ci) in s.tile32.chunks_exact_mut(bands).zip(index) {
+                let ci = ci as usize;
+                dst.copy_from_slice(&t[ci * bands..(ci + 1) * bands]);
             }
         }
+        SpectraData::OnTheFly => {
+            for (dst, &ci) in s.tile32.chunks_exact_mut(bands).zip(index) {
+                if standard {
+                    if let Ok(out) = <&mut [f32; N_SAMPLES]>::try_from(&mut *dst) {
+                        (input.uplift)(ci, out);
+                        continue;
+                    }
+                }
+                (input.uplift)(ci, &mut s.spectrum);
+                resampler.resample(&s.spectrum, dst);
+            }
+        }
+    }
+    if bps == 2 {
+        s.tile16[..n]
+            .reinterpret_cast_mut::<f16>()
+            .convert_from_f32_slice(&s.tile32[..n]);
     }
 }
 

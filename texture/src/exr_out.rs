@@ -247,42 +247,22 @@ pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> TextureError {
     }
 }
 
-/// The per-colour spectral bands on the output grid: a row of `resampler.len()` bands for each of the
-/// first colours, as many as the memory budget holds; the others are computed per texel.
+/// The per-colour spectral bands on the output grid.
 pub(crate) struct SpectraTable {
-    /// Resamples onto the output grid (used when spectra are computed per texel).
+    /// Resamples onto the output grid (used when spectra are computed on the fly).
     pub resampler: Resampler,
-    /// The rows, `resampler.len()` bands per colour, of colours `0..kept()`.
+    /// The bands, `resampler.len()` per colour.
     pub data: SpectraData,
 }
 
-/// Storage of the per-colour spectral bands (see [`SpectraTable`]).
+/// Storage of the per-colour spectral bands.
 pub(crate) enum SpectraData {
     /// Half floats, as bits.
     F16(Vec<u16>),
     /// Floats.
     F32(Vec<f32>),
-}
-
-impl SpectraTable {
-    /// Number of colours with a row (colours `0..kept()`).
-    pub fn kept(&self) -> usize {
-        let bands = self.resampler.len().max(1);
-        match &self.data {
-            SpectraData::F16(v) => v.len() / bands,
-            SpectraData::F32(v) => v.len() / bands,
-        }
-    }
-
-    /// Band `k` of colour `colour`, if the colour has a row.
-    #[inline]
-    pub fn band(&self, colour: usize, k: usize) -> Option<f32> {
-        let i = colour * self.resampler.len() + k;
-        match &self.data {
-            SpectraData::F16(v) => v.get(i).map(|&b| half::f16::from_bits(b).to_f32()),
-            SpectraData::F32(v) => v.get(i).copied(),
-        }
-    }
+    /// Not stored (the table would exceed the memory budget): computed per pixel when writing.
+    OnTheFly,
 }
 
 /// A spectral image as read back: width, height, band wavelengths (nm), one spectrum per texel

@@ -7,7 +7,7 @@
 //! level's spectrum is the mean of the texels it covers; they are rounded to the output sample
 //! type once, when written. Only a strip's rows and less than one tile row per level are held.
 
-use crate::exr_out::{ExrSpec, Source, StripRef};
+use crate::exr_out::{ExrSpec, Source, SpectraData, StripRef};
 use exr::prelude::f16;
 use octree::spectrum::N_SAMPLES;
 use rayon::prelude::*;
@@ -31,17 +31,18 @@ pub(crate) fn strip_values(
         .for_each(|(y, row)| {
             let mut spectrum = [0f32; N_SAMPLES];
             let mut resampled = vec![0f32; bands];
-            let kept = spec.spectra.kept();
             for (x, px) in row.chunks_exact_mut(nch).enumerate() {
                 let p = y * w + x;
                 let ci = strip.index[p] as usize;
-                if ci >= kept {
+                let band = |k: usize, resampled: &[f32]| match &spec.spectra.data {
+                    SpectraData::F16(t) => f16::from_bits(t[ci * bands + k]).to_f32(),
+                    SpectraData::F32(t) => t[ci * bands + k],
+                    SpectraData::OnTheFly => resampled[k],
+                };
+                if matches!(spec.spectra.data, SpectraData::OnTheFly) {
                     (spec.uplift)(ci as u32, &mut spectrum);
                     spec.spectra.resampler.resample(&spectrum, &mut resampled);
                 }
-                let band = |k: usize, resampled: &[f32]| {
-                    spec.spectra.band(ci, k).unwrap_or_else(|| resampled[k])
-                };
                 for (v, src) in px.iter_mut().zip(layout) {
                     *v = match *src {
                         Source::Rgb(k) => spec.rgb[ci][k],

@@ -24,11 +24,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-/// Largest spectral table kept in memory. It holds the spectra of as many distinct colours as fit;
-/// the others' are computed per texel while the EXR is written (slower, bounded memory: textures
-/// with millions of colours, such as photographic noise at 4096² and most of 16384², have more
-/// than fit).
-pub const SPECTRA_BUDGET_BYTES: usize = 448 << 20;
+/// Largest spectral table kept in memory; beyond it spectra are computed per pixel while the
+/// EXR is written (slower, bounded memory: for textures with millions of colours, such as
+/// photographic noise at 4096² and everything at 16384²).
+pub const SPECTRA_BUDGET_BYTES: usize = 640 << 20;
 
 /// Pixels per strip of the distinct-colour pass.
 const DISTINCT_STRIP_PIXELS: usize = 1 << 20;
@@ -47,11 +46,12 @@ fn spectra_budget() -> usize {
     SPECTRA_BUDGET_BYTES
 }
 
-/// How many of `colours` colours have their spectra on `bands` bands kept in the table (the
-/// first ones, as many as the memory budget holds).
-fn kept_colours(colours: usize, bands: usize, half: bool) -> usize {
-    let row = bands.max(1) * if half { 2 } else { 4 };
-    colours.min(spectra_budget() / row)
+/// Whether the spectra of `colours` colours on `bands` bands fit the table's memory budget.
+fn fits_budget(colours: usize, bands: usize, half: bool) -> bool {
+    colours
+        .saturating_mul(bands)
+        .saturating_mul(if half { 2 } else { 4 })
+        <= spectra_budget()
 }
 
 /// Distinct colours uplifted per parallel work item.
@@ -208,8 +208,7 @@ pub(crate) fn process_pixels(
                 texel_bytes: (3 + info.alpha as usize + bands) * bps,
                 bands,
                 s_per_byte: compression_cost(opts.compression),
-                per_texel_share: 1.0
-                    - kept_colours(colours, bands, opts.half) as f64 / colours.max(1) as f64,
+                per_texel_spectra: !fits_budget(colours, bands, opts.half),
             }
         })
     };
@@ -391,29 +390,24 @@ fn uplift_colours(
 ) -> Result<Uplifted, TextureError> {
     let n = source.colours.len();
     let bands = plan.grid.len();
-    let kept = if opts.spectral_exr {
-        kept_colours(n, bands, opts.half)
-    } else {
-        0
-    };
+    let store = opts.spectral_exr && fits_budget(n, bands, opts.half);
     let layers = layer_count(plan);
     let mut derived = vec![Derived::default(); n];
     let mut rgb = vec![[0f32; 3]; n];
     let mut looks = vec![[0u8; 3]; n * layers.max(1)];
-    let mut data = if opts.half {
-        SpectraData::F16(vec![0u16; kept * bands])
-    } else {
-        SpectraData::F32(vec![0f32; kept * bands])
+    let mut data = match (store, opts.half) {
+        (true, true) => SpectraData::F16(vec![0u16; n * bands]),
+        (true, false) => SpectraData::F32(vec![0f32; n * bands]),
+        (false, _) => SpectraData::OnTheFly,
     };
     let chunks = n.div_ceil(CHUNK);
     let done = AtomicUsize::new(0);
     let up = progress.of(Stage::Uplift);
-    // Each chunk's rows: whole chunks, then a part of one, then none.
-    let mut rows: Vec<Rows> = match &mut data {
+    let rows: Vec<Rows> = match &mut data {
         SpectraData::F16(v) => v.chunks_mut(CHUNK * bands).map(Rows::F16).collect(),
         SpectraData::F32(v) => v.chunks_mut(CHUNK * bands).map(Rows::F32).collect(),
+        SpectraData::OnTheFly => (0..chunks).map(|_| Rows::None).collect(),
     };
-    rows.resize_with(chunks, || Rows::None);
     derived
         .par_chunks_mut(CHUNK)
         .zip(rgb.par_chunks_mut(CHUNK))
@@ -452,7 +446,7 @@ fn uplift_colours(
     })
 }
 
-/// One chunk's rows of the spectral table (of its first colours, or none).
+/// One chunk's rows of the spectral table, when it is kept.
 enum Rows<'a> {
     F16(&'a mut [u16]),
     F32(&'a mut [f32]),
@@ -460,8 +454,7 @@ enum Rows<'a> {
 }
 
 impl Rows<'_> {
-    /// Stores spectrum `s`, resampled to the output grid, as row `j` if the chunk keeps it (`res`
-    /// is scratch space).
+    /// Stores spectrum `s`, resampled to the output grid, as row `j` (`res` is scratch space).
     fn store(
         &mut self,
         j: usize,
@@ -474,17 +467,12 @@ impl Rows<'_> {
         match self {
             Rows::None => {}
             Rows::F16(out) => {
-                if let Some(out) = out.get_mut(row) {
-                    plan.resampler.resample(s, res);
-                    out.reinterpret_cast_mut::<half::f16>()
-                        .convert_from_f32_slice(res);
-                }
+                plan.resampler.resample(s, res);
+                out[row]
+                    .reinterpret_cast_mut::<half::f16>()
+                    .convert_from_f32_slice(res);
             }
-            Rows::F32(out) => {
-                if let Some(out) = out.get_mut(row) {
-                    plan.resampler.resample(s, out);
-                }
-            }
+            Rows::F32(out) => plan.resampler.resample(s, &mut out[row]),
         }
     }
 }

@@ -105,9 +105,8 @@ pub(crate) struct ExrWork {
     pub bands: usize,
     /// Seconds per uncompressed byte of the compression (see [`compression_cost`]).
     pub s_per_byte: f64,
-    /// The share of distinct colours whose spectra are computed per texel (beyond the table's
-    /// memory budget) rather than copied from the table.
-    pub per_texel_share: f64,
+    /// Spectra are computed per texel (the table was over budget) rather than copied.
+    pub per_texel_spectra: bool,
 }
 
 /// Estimated cost of each stage, in nominal seconds on two cores of the machine the README's
@@ -158,8 +157,11 @@ impl Costs {
         let distinct = DISTINCT_S_PER_PX * px + pass;
         let uplift = colours * (UPLIFT_S_PER_COLOUR + UPLIFT_S_PER_LAYER * work.layers as f64);
         let exr = work.exr.map_or(0.0, |e| {
-            let share = e.per_texel_share.clamp(0.0, 1.0);
-            let per_band = share * SPECTRUM_S_PER_BAND + (1.0 - share) * COPY_S_PER_BAND;
+            let per_band = if e.per_texel_spectra {
+                SPECTRUM_S_PER_BAND
+            } else {
+                COPY_S_PER_BAND
+            };
             px * (e.bands as f64 * per_band + e.texel_bytes as f64 * e.s_per_byte)
         });
         let encode = pass + exr + PNG_S_PER_PX * px * work.layers as f64;
@@ -310,7 +312,7 @@ mod tests {
                 texel_bytes: 168,
                 bands: 81,
                 s_per_byte: compression_cost(crate::ExrCompression::Zip),
-                per_texel_share: 1.0,
+                per_texel_spectra: true,
             }),
         }
     }

@@ -11,11 +11,7 @@ fn dedupe_counts_and_indexes_8bit() {
     let Colours::U8(c) = &p.colours else {
         panic!("8-bit palette expected")
     };
-    let keys: Vec<usize> = c.iter().map(|c| distinct::key8(c)).collect();
-    assert!(
-        keys.windows(2).all(|w| w[0] < w[1]),
-        "in Z order and unique"
-    );
+    assert!(c.windows(2).all(|w| w[0] < w[1]), "sorted and unique");
     for (i, px) in d.chunks_exact(3).enumerate() {
         assert_eq!(&c[p.index[i] as usize][..], px);
     }

@@ -205,35 +205,22 @@ fn spectra_beyond_the_memory_budget_are_computed_per_pixel_alike() {
     let (w, h, d) = test_rgb8();
     let bytes = png(w, h, &d, image::ExtendedColorType::Rgb8);
     let never = AtomicBool::new(false);
-    let run = |budget: Option<usize>, half: bool| {
+    let mut outs = vec![];
+    for (budget, half) in [(None, true), (Some(0), true), (Some(0), false)] {
         TEST_BUDGET.with(|b| b.set(budget));
         let opts = TextureOptions {
             half,
             previews: vec![],
             ..quick()
         };
-        let name = format!("b{}{}.png", budget.unwrap_or(usize::MAX), half as u8);
-        let r = process_bytes(model(), &bytes, &name, &dir.0, &opts, &no_progress, &never);
-        TEST_BUDGET.with(|b| b.set(None));
-        let r = r.unwrap();
-        let (_, _, wl, texels) = read_spectral_exr(&r.outputs[0]).unwrap();
-        (r.distinct_colours, wl.len(), texels)
-    };
-    let (colours, bands, whole) = run(None, true);
-    assert!(colours > 4, "{colours} colours");
-    // No row, a row for about a third of the colours (a table that ends inside a chunk), all rows.
-    for kept in [0, colours / 3, colours] {
-        let (_, _, texels) = run(Some(kept * bands * 2), true);
-        assert_eq!(
-            texels, whole,
-            "{kept} of {colours} colours kept: the same half floats"
-        );
+        let name = format!("b{}{}.png", budget.is_some() as u8, half as u8);
+        let r = process_bytes(model(), &bytes, &name, &dir.0, &opts, &no_progress, &never).unwrap();
+        outs.push(read_spectral_exr(&r.outputs[0]).unwrap().3);
     }
-    for kept in [0, colours / 3] {
-        let (_, _, texels) = run(Some(kept * bands * 4), false);
-        for (a, b) in whole.iter().flatten().zip(texels.iter().flatten()) {
-            assert!((a - b).abs() < 1e-3, "{kept} kept, float: {a} against {b}");
-        }
+    TEST_BUDGET.with(|b| b.set(None));
+    assert_eq!(outs[0], outs[1], "table and per-pixel paths agree exactly");
+    for (a, b) in outs[0].iter().flatten().zip(outs[2].iter().flatten()) {
+        assert!((a - b).abs() < 1e-3);
     }
 }
 
