@@ -13,6 +13,7 @@
 //! half-written.
 
 use crate::decode::Interleaved;
+use crate::direct::DirectWriter;
 use crate::distinct::Table;
 use crate::exr_blocks;
 use crate::exr_out::{self, ExrSpec, StripRef};
@@ -25,7 +26,7 @@ use exr::block::writer::ChunksWriter;
 use exr::block::BlockIndex;
 use rayon::prelude::*;
 use std::collections::HashMap;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
@@ -235,7 +236,7 @@ fn write_exr(
 ) -> Result<(), TextureError> {
     let (header, layout) = spec.header(path)?;
     write_output(path, durable, |file| {
-        let mut bw = BufWriter::with_capacity(1 << 20, &file);
+        let mut bw = DirectWriter::new(&file);
         let mut headers = exr::prelude::SmallVec::new();
         headers.push(header);
         let mut ended_early = false;
@@ -318,8 +319,7 @@ fn write_exr(
                 exr_out::exr_error(path, e)
             }
         })?;
-        bw.flush().map_err(|e| io_error(path, e))?;
-        drop(bw);
+        bw.finish().map_err(|e| io_error(path, e))?;
         Ok(file)
     })
 }

@@ -49,6 +49,7 @@
 
 pub mod decode;
 mod deflate;
+mod direct;
 pub mod distinct;
 mod encode;
 pub mod estimate;
