@@ -165,7 +165,10 @@ mod tests {
         let mut w = DirectWriter::new(&file);
         let started_direct = w.direct;
         let mut at = 0;
-        for size in [1usize, 4095, 4097, PIECE - 3, 7, PIECE + 100].into_iter().cycle() {
+        for size in [1usize, 4095, 4097, PIECE - 3, 7, PIECE + 100]
+            .into_iter()
+            .cycle()
+        {
             if at == total {
                 break;
             }
