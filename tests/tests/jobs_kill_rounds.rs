@@ -85,44 +85,45 @@ fn artifacts(s: &Server, v: &Value) -> BTreeMap<String, Vec<u8>> {
         .collect()
 }
 
-/// The jobs: noisy textures (many colours, so each runs long enough to be killed in) with
-/// different outputs and grids.
+/// The jobs: noisy textures (many colours, so each runs long enough to be killed in: about half a
+/// million texels, a few hundred milliseconds since the encode's second round) with different
+/// outputs and grids, and one tiny one.
 fn jobs() -> Vec<(String, Vec<u8>)> {
     let q = |name: &str, extra: &str| format!("model=tiny&name={name}&{extra}");
     vec![
-        (q("a.png", "outputs=exr,previews"), test_png(288, 288, 1)),
-        (q("b.png", "outputs=exr"), test_png(256, 256, 2)),
+        (q("a.png", "outputs=exr,previews"), test_png(576, 576, 1)),
+        (q("b.png", "outputs=exr"), test_png(512, 512, 2)),
         (
             q(
                 "c.png",
                 "outputs=exr,previews&wavelengths=400:700:10&half=false",
             ),
-            test_png(256, 224, 3),
+            test_png(512, 448, 3),
         ),
         (
             q("d.png", "outputs=previews&previews=D65,A"),
-            test_png(288, 256, 4),
+            test_png(576, 512, 4),
         ),
-        (q("e.png", "outputs=exr,previews"), test_png(256, 240, 6)),
-        (q("f.png", "outputs=exr,previews"), test_png(272, 272, 5)),
+        (q("e.png", "outputs=exr,previews"), test_png(512, 480, 6)),
+        (q("f.png", "outputs=exr,previews"), test_png(544, 544, 5)),
         (
             q("g.png", "outputs=exr,previews&half=false"),
-            test_png(256, 256, 7),
+            test_png(512, 512, 7),
         ),
         (q("h.png", "outputs=exr,previews"), test_png(64, 48, 0)),
-        (q("i.png", "outputs=exr,previews"), test_png(288, 256, 8)),
-        (q("j.png", "outputs=exr"), test_png(272, 256, 9)),
+        (q("i.png", "outputs=exr,previews"), test_png(576, 512, 8)),
+        (q("j.png", "outputs=exr"), test_png(544, 512, 9)),
         (
             q("k.png", "outputs=exr,previews&tiled=true"),
-            test_png(256, 256, 10),
+            test_png(512, 512, 10),
         ),
-        (q("l.png", "outputs=exr,previews"), test_png(256, 272, 11)),
+        (q("l.png", "outputs=exr,previews"), test_png(512, 544, 11)),
     ]
 }
 
 /// How long round `r` lets the running job go on before the kill.
 fn delay(r: usize) -> Duration {
-    // Shorter than a job (with ZIP the 256² jobs run for a few hundred milliseconds).
+    // Shorter than a job (the 512² jobs run for a few hundred milliseconds).
     Duration::from_millis([0, 60, 15, 100, 35, 80][r % 6])
 }
 
@@ -209,6 +210,12 @@ fn six_rounds_of_kill_9_mid_job_lose_nothing_and_change_no_byte() {
                 ids.push(submit(&s, q, b));
                 continue;
             }
+            assert!(
+                running.is_some() || states.iter().any(|st| st == "queued"),
+                "the {} jobs ran out after {rounds} kills landed mid-job (jobs finish within \
+                 the kill delays): {states:?}",
+                jobs.len()
+            );
             if let Some(i) = running {
                 std::thread::sleep(delay(rounds));
                 let v = status(&s, &ids[i]);
