@@ -133,10 +133,12 @@ impl WavelengthGrid {
             out.extend_from_slice(spectrum);
             return;
         }
-        for i in 0..self.len() {
-            let lambda = self.start + self.step * i as f64;
-            out.push(tap(lambda).apply(spectrum));
-        }
+        out.extend(self.taps().map(|t| t.apply(spectrum)));
+    }
+
+    /// The interpolation tap of each of this grid's wavelengths.
+    fn taps(&self) -> impl Iterator<Item = Tap> + '_ {
+        (0..self.len()).map(|i| tap(self.start + self.step * i as f64))
     }
 }
 
@@ -176,7 +178,6 @@ pub fn sample_at(spectrum: &[f32; N_SAMPLES], lambda: f64) -> f32 {
 pub struct Resampler {
     /// One tap per output sample; empty for the standard grid (a copy).
     taps: Vec<Tap>,
-    len: usize,
 }
 
 impl Resampler {
@@ -185,19 +186,18 @@ impl Resampler {
         let taps = if grid.is_standard() {
             vec![]
         } else {
-            (0..grid.len())
-                .map(|i| tap(grid.start + grid.step * i as f64))
-                .collect()
+            grid.taps().collect()
         };
-        Resampler {
-            taps,
-            len: grid.len(),
-        }
+        Resampler { taps }
     }
 
     /// Number of output samples.
     pub fn len(&self) -> usize {
-        self.len
+        if self.is_standard() {
+            N_SAMPLES
+        } else {
+            self.taps.len()
+        }
     }
 
     /// Always false: a grid has at least one sample.
