@@ -192,10 +192,12 @@ impl Client {
         }
     }
 
-    /// Downloads an artifact to `dest` (a temporary file next to it, then a rename); returns
-    /// the bytes written.
+    /// Downloads an artifact to `dest` atomically and durably ([`durable::write_atomic_with`]);
+    /// returns the bytes written. The body is read here and written on a blocking thread, the two
+    /// overlapping, in pieces that bypass the page cache ([`durable::DirectWriter`]: a 2 GB
+    /// spectral EXR through the page cache costs seconds of system time). On any error, or when
+    /// this future is dropped, `dest` is untouched and no temporary file is left.
     pub async fn download_artifact(&self, id: &str, name: &str, dest: &Path) -> Result<u64, Error> {
-        use tokio::io::AsyncWriteExt;
         let path = format!("/v1/jobs/{}/artifacts/{}", encode(id), encode(name));
         let make = || {
             self.request(
@@ -208,34 +210,63 @@ impl Client {
         };
         let res = self.send(&make).await?;
         let res = self.check(res).await?;
-        let file_name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "artifact".into());
-        let tmp = dest.with_file_name(format!(".{file_name}.part"));
-        // Written in 1 MiB blocks: each write of a tokio file is a trip to a blocking thread.
-        let mut file =
-            tokio::io::BufWriter::with_capacity(1 << 20, tokio::fs::File::create(&tmp).await?);
+        // `Some(chunk)` is data and `None` the end of the body: a writer whose sender goes away
+        // without the end (an error here, or this future dropped) discards the file.
+        let (tx, rx) = tokio::sync::mpsc::channel::<Option<Bytes>>(32);
+        let writer = tokio::task::spawn_blocking({
+            let dest = dest.to_path_buf();
+            move || write_chunks(&dest, rx)
+        });
         let mut body = res.into_body();
-        let mut written = 0u64;
-        let r: Result<(), Error> = async {
+        let read: Result<(), Error> = async {
             while let Some(d) = self.next_chunk(&mut body).await? {
-                file.write_all(&d).await?;
-                written += d.len() as u64;
+                if tx.send(Some(d)).await.is_err() {
+                    // The writer failed: its error is the one to report.
+                    return Ok(());
+                }
             }
-            file.flush().await?;
-            file.get_ref().sync_all().await?;
+            let _ = tx.send(None).await;
             Ok(())
         }
         .await;
-        drop(file);
-        if let Err(e) = r {
-            let _ = tokio::fs::remove_file(&tmp).await;
-            return Err(e);
-        }
-        tokio::fs::rename(&tmp, dest).await?;
-        Ok(written)
+        drop(tx);
+        let written = writer
+            .await
+            .map_err(|e| Error::Io(std::io::Error::other(format!("download writer: {e}"))));
+        read?;
+        Ok(written??)
     }
+}
+
+/// Writes the chunks `rx` delivers to `dest` atomically, until the end marker (`None`); returns
+/// the bytes written.
+fn write_chunks(
+    dest: &Path,
+    mut rx: tokio::sync::mpsc::Receiver<Option<Bytes>>,
+) -> std::io::Result<u64> {
+    use std::io::Write;
+    let mut written = 0u64;
+    durable::write_atomic_with(
+        dest,
+        true,
+        |file| {
+            let mut w = durable::DirectWriter::new(&file);
+            loop {
+                match rx.blocking_recv() {
+                    Some(Some(d)) => {
+                        w.write_all(&d)?;
+                        written += d.len() as u64;
+                    }
+                    Some(None) => break,
+                    None => return Err(std::io::Error::other("the download was interrupted")),
+                }
+            }
+            w.finish()?;
+            Ok(file)
+        },
+        |p, e| std::io::Error::new(e.kind(), format!("{}: {e}", p.display())),
+    )?;
+    Ok(written)
 }
 
 #[cfg(test)]
@@ -265,5 +296,46 @@ mod tests {
         assert_eq!(t.query(), "compression=zips&tiled=true");
         let p: api::ProblemBody = serde_json::from_str(r#"{"type":"urn:uplift:problem:unknown-job","title":"t","status":404,"detail":"no job","instance":"/v1/jobs/x","request_id":"r"}"#).expect("parse");
         assert_eq!(p.slug(), "unknown-job");
+    }
+
+    /// A download completes only with the end marker: a sender gone without it (a network
+    /// error, the future dropped) leaves the old file and no temporary one.
+    #[test]
+    fn downloads_are_all_or_nothing() {
+        let dir = std::env::temp_dir().join(format!("client-download-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let dest = dir.join("a.exr");
+        std::fs::write(&dest, b"old").expect("old file");
+        let run = |chunks: Vec<Option<Bytes>>| {
+            let (tx, rx) = tokio::sync::mpsc::channel(chunks.len().max(1));
+            for c in chunks {
+                tx.try_send(c).expect("room");
+            }
+            drop(tx);
+            write_chunks(&dest, rx)
+        };
+        let big = Bytes::from(vec![7u8; 9 << 20]);
+        let cut = run(vec![Some(big.clone()), Some(Bytes::from_static(b"tail"))]);
+        assert!(cut.is_err(), "{cut:?}");
+        assert_eq!(std::fs::read(&dest).expect("read"), b"old");
+        let whole = run(vec![
+            Some(big.clone()),
+            Some(Bytes::from_static(b"tail")),
+            None,
+        ]);
+        assert_eq!(whole.expect("written"), big.len() as u64 + 4);
+        let got = std::fs::read(&dest).expect("read");
+        assert!(
+            got.len() == big.len() + 4
+                && got[..big.len()] == big[..]
+                && &got[big.len()..] == b"tail"
+        );
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .expect("list")
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("a.exr")]);
+        std::fs::remove_dir_all(&dir).expect("clean up");
     }
 }

@@ -15,9 +15,7 @@
 //! - [`tree`]: the adaptive octree over the RGB cube (topology, point location, vertices).
 //! - [`model`]: the uplift model: fit, file format, queries.
 //! - [`evaluate`]: measurements of any uplift method (round trip, continuity, reproduction).
-//! - [`atomic`]: the one atomic (and durable) file write.
 
-pub mod atomic;
 pub mod colour;
 pub mod constraints;
 pub mod evaluate;

@@ -69,12 +69,17 @@ echo "local  uplift texture: $(wall "$WORK/local.time") s wall, peak RSS $(rss "
 # 2. Through the job API.
 start_server "$SERVER" "$WORK/server.time" "$WORK/server.out" "$WORK/server.err" \
   --jobs --data-dir "$WORK/data" --max-upload-bytes 2147483648
+# Its stderr lines ("job … queued", "wrote …") are stamped with the seconds since the start.
+stamp() { python3 -u -c 'import sys, time
+t = time.monotonic()
+for line in sys.stdin: print(f"{time.monotonic() - t:6.2f} s  {line}", end="", flush=True)'; }
 /usr/bin/time -v -o "$WORK/remote.time" "$CLI" remote --url "http://$ADDR" --quiet texture submit "$IN" \
   --outputs exr,previews --previews D65,FL11,A --wait --out "$WORK/remote" \
-  > "$WORK/remote.out" 2> "$WORK/remote.err" || { cat "$WORK/remote.err"; tail -20 "$WORK/server.err"; exit 1; }
+  > "$WORK/remote.out" 2> >(stamp > "$WORK/remote.err") || { sleep 0.2; cat "$WORK/remote.err"; tail -20 "$WORK/server.err"; exit 1; }
 kill -TERM "$SERVER_PID"
 wait "$TIME_PID" 2>/dev/null || true
 SERVER_PID=""
+sed 's/^/  client: /' "$WORK/remote.err"
 echo "remote job (upload, run, download): $(wall "$WORK/remote.time") s wall, server peak RSS $(rss "$WORK/server.time") MB"
 python3 - "$WORK/remote.out" "$(wall "$WORK/remote.time")" <<'PY'
 import json, sys

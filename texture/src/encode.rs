@@ -13,7 +13,6 @@
 //! half-written.
 
 use crate::decode::Interleaved;
-use crate::direct::DirectWriter;
 use crate::distinct::Table;
 use crate::exr_blocks;
 use crate::exr_out::{self, ExrSpec, StripRef};
@@ -21,6 +20,7 @@ use crate::mip;
 use crate::pipeline::{io_error, write_output};
 use crate::strips::{Pixels, Samples, Strip};
 use crate::TextureError;
+use durable::DirectWriter;
 use exr::block::chunk::Chunk;
 use exr::block::writer::ChunksWriter;
 use exr::block::BlockIndex;

@@ -15,7 +15,7 @@
 //!    the sigmoid baseline. 8-bit sRGB texels go through [`Model::uplift_srgb8`], so texels at a
 //!    constraint's rounded RGB snap to its metameric family.
 //! 4. **encode**: a second pass over the strips writes every output at once, each atomically
-//!    ([`octree::atomic::write_atomic_with`]): the spectral EXR's blocks compressed on every core,
+//!    ([`durable::write_atomic_with`]): the spectral EXR's blocks compressed on every core,
 //!    each PNG on its own thread:
 //!    - `<stem>.spectral.exr`, the Fichet–Pacanowski–Wilkie layout ([`exr_out`]), scan lines or,
 //!      with [`TextureOptions::tiled`], tiles with mip levels;
@@ -49,7 +49,6 @@
 
 pub mod decode;
 mod deflate;
-mod direct;
 pub mod distinct;
 mod encode;
 pub mod estimate;

@@ -312,6 +312,12 @@ async fn wait(c: &Client, id: &str, out: Option<&Path>, quiet: bool) -> Result<(
     match s.state {
         JobState::Done => {
             if let Some(dir) = out {
+                let bytes: u64 = s.artifacts.iter().map(|a| a.bytes).sum();
+                eprintln!(
+                    "uplift: job {id} done; downloading {} artifacts ({:.1} MB)",
+                    s.artifacts.len(),
+                    bytes as f64 / 1e6
+                );
                 download(c, &s, &[], dir).await?;
             }
             super::say(&serde_json::to_string_pretty(&s)?)

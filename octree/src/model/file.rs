@@ -110,7 +110,7 @@ impl Model {
     /// Writes the model to `path` atomically (temporary file, fsync, rename); returns bytes written.
     pub fn save(&self, path: &Path) -> Result<usize, ModelError> {
         let bytes = self.to_bytes()?;
-        crate::atomic::write_atomic(path, &bytes).map_err(|e| ModelError::Io {
+        durable::write_atomic(path, &bytes).map_err(|e| ModelError::Io {
             path: path.display().to_string(),
             source: e,
         })?;

@@ -4,6 +4,7 @@
 use crate::domain::jobs::store::{Artifact, JobRecord, StoreError};
 use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs, UploadSink};
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
+use crate::http::file_body::FileBody;
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
 use api::{
@@ -142,9 +143,6 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
     params.options(max_pixels).map_err(Problem::invalid)?;
     Ok(params)
 }
-
-/// Bytes read from an artifact file per chunk of its download.
-const DOWNLOAD_CHUNK: usize = 256 << 10;
 
 fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
     let url = format!("/v1/jobs/{}", r.id);
@@ -443,10 +441,7 @@ pub async fn artifact(
         )
     })?;
     let len = file.metadata().await.map(|m| m.len()).unwrap_or(a.bytes);
-    // Chunks of 256 KiB: the default 4 KiB makes a 2 GB spectral EXR half a million blocking
-    // reads, slower than the job that wrote it.
-    let stream = tokio_util::io::ReaderStream::with_capacity(file, DOWNLOAD_CHUNK);
-    let mut res = Response::new(Body::from_stream(stream));
+    let mut res = Response::new(Body::new(FileBody::new(file.into_std().await, len)));
     let h = res.headers_mut();
     h.insert(
         header::CONTENT_TYPE,

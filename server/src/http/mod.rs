@@ -5,6 +5,7 @@
 //! - [`models`]: `/v1/models`, `/v1/models/{id}`.
 //! - [`uplift`]: `/v1/models/{id}/uplift` (`GET`, `POST`).
 //! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`).
+//! - [`file_body`]: a response body streaming a large file around the page cache.
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
 //! - [`problem`]: RFC 9457 problems, and the domain errors' statuses.
 //! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds).
@@ -14,6 +15,7 @@
 
 pub mod auth;
 pub mod extract;
+pub mod file_body;
 pub mod health;
 pub mod jobs;
 pub mod metrics;

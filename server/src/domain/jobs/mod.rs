@@ -285,9 +285,9 @@ impl TextureJobs {
         self.dir.join("artifacts").join(rec.artifact_dir_name())
     }
 
-    /// Writes an upload atomically and durably ([`octree::atomic::write_atomic`]).
+    /// Writes an upload atomically and durably ([`durable::write_atomic`]).
     pub fn write_upload(&self, id: &str, bytes: &[u8]) -> std::io::Result<()> {
-        octree::atomic::write_atomic(&self.upload_path(id), bytes)
+        durable::write_atomic(&self.upload_path(id), bytes)
     }
 
     /// Starts streaming upload `id` to disk: chunks go to a blocking thread that writes a
@@ -299,7 +299,7 @@ impl TextureJobs {
         let path = self.upload_path(id);
         let c = commit.clone();
         let done = tokio::task::spawn_blocking(move || {
-            octree::atomic::write_atomic_with(
+            durable::write_atomic_with(
                 &path,
                 true,
                 |mut f| {
@@ -460,7 +460,7 @@ pub fn default_replica_id() -> String {
     format!("{host}-{}", std::process::id())
 }
 
-pub(crate) use octree::atomic::sync_dir;
+pub(crate) use durable::sync_dir;
 
 /// Creates `dir` (and its parents) and makes it private to the server's user (0700 on Unix):
 /// uploads and artifacts are the studio's textures.

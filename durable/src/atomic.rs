@@ -92,7 +92,7 @@ mod tests {
 
     #[test]
     fn writes_replaces_and_leaves_nothing_behind() {
-        let dir = std::env::temp_dir().join(format!("octree-atomic-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("durable-atomic-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");
         let path = dir.join("a.bin");
         write_atomic(&path, b"one").expect("first write");

@@ -1,11 +1,12 @@
-//! The spectral EXR's writer: buffered like `BufWriter`, but on Linux its whole 8 MiB pieces go to
-//! the file with `O_DIRECT`, around the page cache. A 4096² spectral EXR is 2 GB and a 16384² one
-//! tens of GB: copying them into the page cache costs as much CPU as compressing them on a virtual
-//! machine whose freed memory goes back to the host, and evicts everything else cached.
+//! The writer of large outputs (spectral EXRs, their downloads): buffered like `BufWriter`, but on
+//! Linux its whole 8 MiB pieces go to the file with `O_DIRECT`, around the page cache. A 4096²
+//! spectral EXR is 2 GB and a 16384² one tens of GB: copying them into the page cache costs as much
+//! CPU as compressing them on a virtual machine whose freed memory goes back to the host, and
+//! evicts everything else cached.
 //!
 //! `O_DIRECT` needs aligned buffers, lengths and file offsets, so only whole pieces are written
 //! that way, from an aligned buffer, at offsets that are multiples of the piece. The first seek
-//! (the EXR writer's seek back to its offset tables, at the end), a flush or [`DirectWriter::finish`]
+//! (an EXR writer's seek back to its offset tables, at the end), a flush or [`DirectWriter::finish`]
 //! writes what is pending through the page cache and turns `O_DIRECT` off for good. Where the file
 //! system refuses `O_DIRECT` (tmpfs, some network file systems) the writer is a plain buffered one.
 
@@ -19,7 +20,7 @@ const ALIGN: usize = 4096;
 const PIECE: usize = 8 << 20;
 
 /// A buffered writer of `file` that writes whole pieces with `O_DIRECT` where it can.
-pub(crate) struct DirectWriter<'f> {
+pub struct DirectWriter<'f> {
     file: &'f File,
     /// Over-allocated by [`ALIGN`], so that `buf[start..start + PIECE]` is aligned.
     buf: Vec<u8>,
@@ -34,7 +35,7 @@ pub(crate) struct DirectWriter<'f> {
 
 impl<'f> DirectWriter<'f> {
     /// A writer at the start of `file` (just created, empty), with `O_DIRECT` set if allowed.
-    pub(crate) fn new(file: &'f File) -> DirectWriter<'f> {
+    pub fn new(file: &'f File) -> DirectWriter<'f> {
         let buf = vec![0u8; PIECE + ALIGN];
         let start = buf.as_ptr().align_offset(ALIGN).min(ALIGN);
         DirectWriter {
@@ -48,7 +49,7 @@ impl<'f> DirectWriter<'f> {
     }
 
     /// Writes what is pending and turns `O_DIRECT` off: the file is then an ordinary one.
-    pub(crate) fn finish(mut self) -> std::io::Result<()> {
+    pub fn finish(mut self) -> std::io::Result<()> {
         self.drain()
     }
 
@@ -116,6 +117,72 @@ impl Seek for DirectWriter<'_> {
     }
 }
 
+/// A buffered reader of `file` that reads whole pieces with `O_DIRECT` where it can: for
+/// serving a large file once (a download of a spectral EXR just written with [`DirectWriter`])
+/// without filling the page cache with it. Where a direct read is refused, it reads plainly.
+pub struct DirectReader {
+    file: File,
+    /// Over-allocated by [`ALIGN`], so that `buf[start..start + PIECE]` is aligned.
+    buf: Vec<u8>,
+    start: usize,
+    /// The unread bytes are `buf[pos..end]`.
+    pos: usize,
+    end: usize,
+    /// Whether `O_DIRECT` is set on the file.
+    direct: bool,
+}
+
+impl DirectReader {
+    /// A reader from the start of `file` (just opened), with `O_DIRECT` set if allowed.
+    pub fn new(file: File) -> DirectReader {
+        let buf = vec![0u8; PIECE + ALIGN];
+        let start = buf.as_ptr().align_offset(ALIGN).min(ALIGN);
+        let direct = set_direct(&file, true).is_ok();
+        DirectReader {
+            file,
+            buf,
+            start,
+            pos: start,
+            end: start,
+            direct,
+        }
+    }
+
+    /// Reads the next piece into the buffer; `Ok(false)` at the end of the file. A direct read
+    /// the file system refuses (or an offset left unaligned by a short read) turns `O_DIRECT`
+    /// off and is retried plainly.
+    fn fill(&mut self) -> std::io::Result<bool> {
+        use std::io::Read;
+        let piece = self.start..self.start + PIECE;
+        let n = loop {
+            match self.file.read(&mut self.buf[piece.clone()]) {
+                Ok(n) => break n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) if self.direct && e.kind() == std::io::ErrorKind::InvalidInput => {
+                    self.direct = false;
+                    set_direct(&self.file, false)?;
+                }
+                Err(e) => return Err(e),
+            }
+        };
+        self.pos = self.start;
+        self.end = self.start + n;
+        Ok(n > 0)
+    }
+}
+
+impl std::io::Read for DirectReader {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        if self.pos == self.end && !self.fill()? {
+            return Ok(0);
+        }
+        let n = out.len().min(self.end - self.pos);
+        out[..n].copy_from_slice(&self.buf[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+}
+
 /// Sets or clears `O_DIRECT` on `file`.
 #[cfg(target_os = "linux")]
 fn set_direct(file: &File, on: bool) -> std::io::Result<()> {
@@ -145,10 +212,10 @@ mod tests {
     use std::io::Read;
 
     /// Pieces, a partial piece, writes of awkward sizes, a seek back and an overwrite: the file
-    /// holds exactly what a plain file would.
+    /// holds exactly what a plain file would, and the direct reader reads it back.
     #[test]
     fn writes_what_a_plain_file_would() {
-        let dir = std::env::temp_dir().join(format!("texture-direct-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("durable-direct-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");
         let path = dir.join("out.bin");
         let total = 2 * PIECE + 12_345;
@@ -188,6 +255,23 @@ mod tests {
             .read_to_end(&mut got)
             .expect("read");
         assert!(got == want, "{} bytes against {}", got.len(), want.len());
+        // Read back through the direct reader in reads of awkward sizes.
+        let mut r = DirectReader::new(File::open(&path).expect("open"));
+        let mut back = vec![];
+        let mut piece = vec![0u8; 3 * ALIGN + 5];
+        loop {
+            let n = r.read(&mut piece).expect("read");
+            if n == 0 {
+                break;
+            }
+            back.extend_from_slice(&piece[..n]);
+        }
+        assert!(
+            back == want,
+            "read back {} bytes of {}",
+            back.len(),
+            want.len()
+        );
         println!("O_DIRECT at the start: {started_direct}");
         std::fs::remove_dir_all(&dir).expect("clean up");
     }
