@@ -55,6 +55,47 @@ impl Family {
         })
     }
 
+    /// `acc += phi · bounded_mix(base, self.at(x))`, the same values computed sample by sample
+    /// without either spectrum in memory: the model's load blends millions of family members.
+    /// On x86-64 CPUs with AVX2 (detected at run time) the loops run four samples at a time, with
+    /// the same operations, so the same bits.
+    pub fn add_bounded(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present.
+            return unsafe { self.add_bounded_avx2(base, x, phi, acc) };
+        }
+        self.add_bounded_any(base, x, phi, acc)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn add_bounded_avx2(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
+        self.add_bounded_any(base, x, phi, acc)
+    }
+
+    /// [`Family::add_bounded`]: whether the member leaves `[0, 1]` first (a vectorised test),
+    /// the step of [`bounded_mix`] only when it does, then the sum; each member sample computed
+    /// as [`Family::at`] does.
+    #[inline(always)]
+    fn add_bounded_any(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
+        let dx = x - self.p;
+        let member =
+            |i: usize| self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i];
+        let outside = (0..N_SAMPLES).fold(false, |o, i| {
+            let t = member(i);
+            o | (t < 0.0) | (t > 1.0)
+        });
+        let s = if outside {
+            bounded_mix(base, &self.at(x)).1
+        } else {
+            1.0
+        };
+        for i in 0..N_SAMPLES {
+            acc[i] += phi * (base[i] + s * (member(i) - base[i])).clamp(0.0, 1.0);
+        }
+    }
+
     /// Whether the family member at `x` is a valid reflectance (inside `[0, 1]`).
     pub fn fits_at(&self, x: DVec3) -> bool {
         self.at(x).iter().all(|v| (0.0..=1.0).contains(v))
@@ -89,6 +130,39 @@ mod tests {
 
     fn chip() -> Samples {
         std::array::from_fn(|i| 0.1 + 0.6 / (1.0 + (-(i as f64 - 50.0) / 6.0).exp()))
+    }
+
+    /// The fused blend gives the bits of `bounded_mix` followed by the sum, inside the family's
+    /// reach and far outside it (where the step is cut).
+    #[test]
+    fn add_bounded_is_bounded_mix_bit_for_bit() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        let f = Family::new(&space, &chip());
+        let base: Samples = std::array::from_fn(|i| 0.02 + 0.9 * (i as f64 / 80.0).powi(2));
+        for (k, dx) in [
+            DVec3::ZERO,
+            DVec3::new(0.01, -0.005, 0.002),
+            DVec3::new(0.4, -0.3, 0.2),
+            DVec3::new(-0.5, 0.6, 0.9),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let x = f.p + dx;
+            let phi = 0.3 + 0.1 * k as f64;
+            let mut want: Samples = std::array::from_fn(|i| i as f64 * 1e-3);
+            let mut got = want;
+            for (w, m) in want.iter_mut().zip(bounded_mix(&base, &f.at(x)).0) {
+                *w += phi * m;
+            }
+            f.add_bounded(&base, x, phi, &mut got);
+            assert!(
+                want.iter()
+                    .zip(&got)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "offset {dx}"
+            );
+        }
     }
 
     #[test]

@@ -14,6 +14,7 @@
 //! - [`represent`]: storing a measured spectrum as few moments, or as samples.
 //! - [`tree`]: the adaptive octree over the RGB cube (topology, point location, vertices).
 //! - [`model`]: the uplift model: fit, file format, queries.
+//! - [`hash`]: a fast hash for maps keyed by packed integers.
 //! - [`evaluate`]: measurements of any uplift method (round trip, continuity, reproduction).
 
 pub mod colour;
@@ -21,6 +22,7 @@ pub mod constraints;
 pub mod evaluate;
 pub mod family;
 pub mod fit;
+pub mod hash;
 pub mod lattice;
 pub mod model;
 pub mod moments;

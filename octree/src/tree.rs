@@ -5,7 +5,7 @@
 //! `2^(MAX_DEPTH − d)` units, and a vertex is a lattice point of that finest grid. A regular grid
 //! with `2^d` cells per axis is the tree refined uniformly to depth `d`.
 
-use std::collections::HashMap;
+use crate::hash::KeyMap;
 
 pub use crate::lattice::{cell_of, Lattice, MAX_DEPTH, SCALE};
 use crate::lattice::{corner, key};
@@ -105,7 +105,7 @@ impl Octree {
             nodes: vec![0],
             ..Octree::default()
         };
-        let mut vmap: HashMap<u64, u32> = HashMap::new();
+        let mut vmap: KeyMap<u64, u32> = KeyMap::default();
         // Stack of (node index, origin, depth) still to be read, in pre-order.
         let mut stack = vec![(0usize, [0u32; 3], 0u32)];
         let mut pos = 0usize;
@@ -152,7 +152,7 @@ impl Octree {
     }
 
     /// Fills the grid table and numbers the grid's vertices first (see [`Octree`]).
-    fn index_grid(&mut self, vmap: &HashMap<u64, u32>) {
+    fn index_grid(&mut self, vmap: &KeyMap<u64, u32>) {
         let g = self
             .leaves
             .iter()

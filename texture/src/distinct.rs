@@ -13,9 +13,8 @@
 use crate::decode::Interleaved;
 use crate::strips::Samples;
 use octree::colour::Encoding;
+use octree::hash::KeyMap;
 use rayon::prelude::*;
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// The distinct RGB triples of a texture, at their stored depth.
@@ -186,28 +185,6 @@ fn distinct_u8(
     })
 }
 
-/// A multiply–rotate hash for packed integer keys (the std SipHash is 3–4× slower here).
-#[derive(Default)]
-pub(crate) struct KeyHasher(u64);
-
-impl Hasher for KeyHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
-        }
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
-    }
-    fn write_u128(&mut self, v: u128) {
-        self.write_u64(v as u64);
-        self.write_u64((v >> 64) as u64);
-    }
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
 fn distinct_hashed<T: Copy, C: Copy>(
     samples: &[T],
     triple: impl Fn(&[T]) -> C,
@@ -216,7 +193,7 @@ fn distinct_hashed<T: Copy, C: Copy>(
     cancel: &AtomicBool,
 ) -> Result<(Vec<C>, Vec<u32>), Cancelled> {
     let n = samples.len() / 3;
-    let mut map: HashMap<u128, u32, BuildHasherDefault<KeyHasher>> = HashMap::default();
+    let mut map = ColourMap::default();
     let mut colours = Vec::new();
     let mut index = Vec::with_capacity(n);
     for (c, chunk) in samples.chunks(3 * CHUNK).enumerate() {
@@ -248,13 +225,13 @@ pub(crate) enum TableBuilder {
     /// 8-bit RGB: the 2^24-bit presence bitmap.
     U8(Vec<AtomicU64>),
     /// 16-bit RGB: colours in order of first appearance.
-    U16(KeyMap, Vec<[u16; 3]>),
+    U16(ColourMap, Vec<[u16; 3]>),
     /// Float RGB: colours (bit patterns) in order of first appearance.
-    F32(KeyMap, Vec<[f32; 3]>),
+    F32(ColourMap, Vec<[f32; 3]>),
 }
 
 /// Packed colour → its index.
-pub(crate) type KeyMap = HashMap<u128, u32, BuildHasherDefault<KeyHasher>>;
+pub(crate) type ColourMap = KeyMap<u128, u32>;
 
 const WORDS: usize = (1 << 24) / 64;
 
@@ -279,8 +256,8 @@ impl TableBuilder {
         if matches!(self, TableBuilder::Empty) {
             *self = match rgb {
                 Samples::U8(_) => TableBuilder::U8((0..WORDS).map(|_| AtomicU64::new(0)).collect()),
-                Samples::U16(_) => TableBuilder::U16(KeyMap::default(), vec![]),
-                Samples::F32(_) => TableBuilder::F32(KeyMap::default(), vec![]),
+                Samples::U16(_) => TableBuilder::U16(ColourMap::default(), vec![]),
+                Samples::F32(_) => TableBuilder::F32(ColourMap::default(), vec![]),
             };
         }
         match (self, rgb) {
@@ -331,7 +308,7 @@ impl TableBuilder {
         match self {
             TableBuilder::Empty => Table {
                 colours: Colours::U8(vec![]),
-                lookup: Lookup::Map(KeyMap::default()),
+                lookup: Lookup::Map(ColourMap::default()),
             },
             TableBuilder::U8(bitmap) => {
                 let words: Vec<u64> = bitmap.into_iter().map(AtomicU64::into_inner).collect();
@@ -364,7 +341,7 @@ enum Lookup {
     /// 8-bit: the presence bitmap and the rank of each of its words.
     Rank { words: Vec<u64>, rank: Vec<u32> },
     /// Deeper samples: the packed colour → index map.
-    Map(KeyMap),
+    Map(ColourMap),
 }
 
 impl Table {

@@ -3,6 +3,7 @@
 
 use super::StoredConstraint;
 use crate::family::{bounded_mix, Family};
+use crate::hash::KeyMap;
 use crate::lattice::{
     base_cell, box_distance, cell_box, corner_offset, influence_cells, nearest_box_gaps, Lattice,
     LatticeBox, SCALE,
@@ -11,7 +12,6 @@ use crate::spectrum::{Samples, N_SAMPLES};
 use crate::tree::{trilinear_weights, Octree};
 use glam::DVec3;
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// Distance (linear RGB, L∞) from a constraint's leaf within which the tree is graded.
 const ROBUST_DISTANCE: f64 = 2.0 / 255.0;
@@ -47,7 +47,7 @@ pub(super) fn build_shape(
     // leaf) overlaps.
     let cells = 1u32 << base_depth;
     let unit = SCALE >> base_depth;
-    let mut buckets: HashMap<u32, Vec<usize>> = HashMap::new();
+    let mut buckets: KeyMap<u32, Vec<usize>> = KeyMap::default();
     for (k, &(b, r)) in geo.iter().enumerate() {
         for cell in influence_cells(base_depth, b, r.max(1), 0) {
             buckets.entry(cell).or_default().push(k);
@@ -111,7 +111,7 @@ pub(super) fn vertex_spectra(
     };
 
     // Constraints by the base cells their support (leaf box dilated by R_k) overlaps.
-    let mut buckets: HashMap<u32, Vec<u32>> = HashMap::new();
+    let mut buckets: KeyMap<u32, Vec<u32>> = KeyMap::default();
     for (k, c) in constraints.iter().enumerate() {
         let r = (c.radius * SCALE as f64) as u32;
         for cell in influence_cells(base_depth, boxes[k], r, 0) {
@@ -125,7 +125,7 @@ pub(super) fn vertex_spectra(
         .par_iter_mut()
         .enumerate()
         .filter(|(v, _)| needed[*v])
-        .for_each(|(v, out)| {
+        .for_each_init(Vec::new, |scratch, (v, out)| {
             let pos = verts[v];
             let b = base_at(pos);
             let near = buckets
@@ -136,6 +136,7 @@ pub(super) fn vertex_spectra(
             let value = blend_families(
                 &b,
                 x,
+                scratch,
                 near.iter().map(|&k| {
                     let c = &constraints[k as usize];
                     let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
@@ -145,7 +146,9 @@ pub(super) fn vertex_spectra(
             *out = quantize(&value);
         });
 
-    // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on.
+    // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on. That
+    // leaf is coarser than every leaf the vertex is a corner of, so its corners are settled at a
+    // smaller `min_depth`: the vertices of one `min_depth` are independent, done in parallel.
     let mut min_depth = vec![u8::MAX; verts.len()];
     for l in tree.leaves() {
         for &c in &l.corners {
@@ -156,21 +159,28 @@ pub(super) fn vertex_spectra(
         .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
         .collect();
     order.sort_by_key(|&v| min_depth[v as usize]);
-    for v in order {
-        let pos = verts[v as usize];
-        let coarse = tree
-            .leaves_around(pos)
-            .into_iter()
-            .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
-            .min_by_key(|&l| tree.leaves()[l as usize].depth);
-        let Some(l) = coarse else { continue };
-        let leaf = tree.leaves()[l as usize];
-        let o = tree.leaf_origin(l);
-        let size = (SCALE >> leaf.depth) as f64;
-        let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
-        let mut value = [0f32; N_SAMPLES];
-        blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
-        spectra[v as usize] = quantize(&value.map(|x| x as f64));
+    for level in order.chunk_by(|a, b| min_depth[*a as usize] == min_depth[*b as usize]) {
+        let settled: Vec<(u32, Stored)> = level
+            .par_iter()
+            .filter_map(|&v| {
+                let pos = verts[v as usize];
+                let l = tree
+                    .leaves_around(pos)
+                    .into_iter()
+                    .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
+                    .min_by_key(|&l| tree.leaves()[l as usize].depth)?;
+                let leaf = tree.leaves()[l as usize];
+                let o = tree.leaf_origin(l);
+                let size = (SCALE >> leaf.depth) as f64;
+                let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
+                let mut value = [0f32; N_SAMPLES];
+                blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
+                Some((v, quantize(&value.map(|x| x as f64))))
+            })
+            .collect();
+        for (v, s) in settled {
+            spectra[v as usize] = s;
+        }
     }
     spectra
 }
@@ -198,14 +208,16 @@ const SHEPARD_POWER: i32 = 5;
 /// (Shepard's inverse-distance weights with compact support), so between close constraints the
 /// field blends their families instead of dipping to the base; the base takes over only where
 /// every support fades. On a constraint's own leaf (`d_k = 0`) the value is its family alone.
-/// Every term has RGB `x` and lies in `[0, 1]`, so the value does too.
+/// Every term has RGB `x` and lies in `[0, 1]`, so the value does too. `weighted` is scratch
+/// space, reused from one vertex to the next.
 fn blend_families<'a>(
     b: &Samples,
     x: DVec3,
+    weighted: &mut Vec<(&'a Family, f64)>,
     near: impl Iterator<Item = (&'a Family, f64, f64)>,
 ) -> Samples {
     let mut cover: f64 = 0.0;
-    let mut weighted: Vec<(&Family, f64)> = vec![];
+    weighted.clear();
     for (fam, d, r) in near {
         let k = support(d, r);
         if k <= 0.0 {
@@ -225,12 +237,8 @@ fn blend_families<'a>(
     weighted.retain(|w| w.1 >= 1e-5 * largest);
     let total: f64 = weighted.iter().map(|w| w.1).sum();
     let mut value: Samples = b.map(|v| (1.0 - cover) * v);
-    for (fam, w) in weighted {
-        let member = bounded_mix(b, &fam.at(x)).0;
-        let phi = cover * w / total;
-        for (o, m) in value.iter_mut().zip(member) {
-            *o += phi * m;
-        }
+    for &(fam, w) in weighted.iter() {
+        fam.add_bounded(b, x, cover * w / total, &mut value);
     }
     value
 }
