@@ -84,7 +84,7 @@ impl Family {
             |i: usize| self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i];
         let outside = (0..N_SAMPLES).fold(false, |o, i| {
             let t = member(i);
-            o | (t < 0.0) | (t > 1.0)
+            o | !(0.0..=1.0).contains(&t)
         });
         let s = if outside {
             bounded_mix(base, &self.at(x)).1
