@@ -5,16 +5,16 @@
 //! of system time filling the page cache on a virtual machine; read directly it costs a tenth.
 //! Dropping the body (the client went away) closes the channel and stops the reader.
 
-use bytes::{Bytes, BytesMut};
+use bytes::Bytes;
 use http_body::{Body, Frame, SizeHint};
 use std::fs::File;
-use std::io::Read;
+use std::io::BufRead;
 use std::pin::Pin;
 use std::task::{Context, Poll};
 use tokio::sync::mpsc;
 
-/// Bytes per chunk handed to the connection.
-const CHUNK: usize = 256 << 10;
+/// Bytes per chunk handed to the connection (at most; a piece's tail may be shorter).
+const CHUNK: usize = 1 << 20;
 
 /// Chunks in flight between the reader and the connection.
 const IN_FLIGHT: usize = 16;
@@ -32,12 +32,13 @@ impl FileBody {
         tokio::task::spawn_blocking(move || {
             let mut reader = durable::DirectReader::new(file);
             loop {
-                let mut chunk = BytesMut::zeroed(CHUNK);
-                let item = match read_full(&mut reader, &mut chunk) {
-                    Ok(0) => return,
-                    Ok(n) => {
-                        chunk.truncate(n);
-                        Ok(chunk.freeze())
+                // One copy, from the reader's aligned piece into the chunk sent.
+                let item = match reader.fill_buf() {
+                    Ok([]) => return,
+                    Ok(data) => {
+                        let chunk = Bytes::copy_from_slice(&data[..data.len().min(CHUNK)]);
+                        reader.consume(chunk.len());
+                        Ok(chunk)
                     }
                     Err(e) => Err(e),
                 };
@@ -49,20 +50,6 @@ impl FileBody {
         });
         FileBody { rx, remaining: len }
     }
-}
-
-/// Fills `buf` from `r` as far as the file goes; returns the bytes read (0 at the end).
-fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
-    let mut n = 0;
-    while n < buf.len() {
-        match r.read(&mut buf[n..]) {
-            Ok(0) => break,
-            Ok(k) => n += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(n)
 }
 
 impl Body for FileBody {
