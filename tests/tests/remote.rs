@@ -140,6 +140,35 @@ fn the_cli_drives_the_service() {
     ));
     assert!(one.join("wood.A.png").exists());
     assert!(!one.join("wood.D65.png").exists());
+    // Downloads run at once and leave only the artifacts (no temporary files).
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .expect("list")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["wood.A.png", "wood.D65.png", "wood.spectral.exr"]);
+    // A name the job lacks is refused before anything is downloaded.
+    let none = dir.0.join("none");
+    let o = uplift(
+        &url,
+        &[
+            "texture",
+            "download",
+            &id,
+            "wood.D65.png",
+            "wood.F11.png",
+            "--out",
+            none.to_str().expect("utf-8"),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("has no artifact \"wood.F11.png\""),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!none.exists(), "nothing is written for a refused download");
 
     // Submit --wait in one go.
     let out2 = dir.0.join("out2");

@@ -338,7 +338,18 @@ async fn download(c: &Client, s: &JobStatus, names: &[String], dir: &Path) -> Re
             s.state
         )));
     }
+    for n in names {
+        if !s.artifacts.iter().any(|a| &a.name == n) {
+            return Err(Failure::input(anyhow!(
+                "job {} has no artifact {n:?}",
+                s.id
+            )));
+        }
+    }
     std::fs::create_dir_all(dir).map_err(|e| anyhow!("cannot create {}: {e}", dir.display()))?;
+    // All at once (the previews beside the spectral EXR); the first failure cancels the rest,
+    // and a cancelled download leaves nothing behind.
+    let mut downloads = tokio::task::JoinSet::new();
     for a in &s.artifacts {
         if !names.is_empty() && !names.contains(&a.name) {
             continue;
@@ -347,20 +358,17 @@ async fn download(c: &Client, s: &JobStatus, names: &[String], dir: &Path) -> Re
         let Some(file) = Path::new(&a.name).file_name() else {
             continue;
         };
-        let dest = dir.join(file);
-        let n = c
-            .download_artifact(&s.id, &a.name, &dest)
-            .await
+        let (c, id, name, dest) = (c.clone(), s.id.clone(), a.name.clone(), dir.join(file));
+        downloads.spawn(async move {
+            let n = c.download_artifact(&id, &name, &dest).await?;
+            Ok::<_, client::Error>((dest, n))
+        });
+    }
+    while let Some(done) = downloads.join_next().await {
+        let (dest, n) = done
+            .map_err(|e| Failure::from(anyhow!("download task: {e}")))?
             .map_err(failure)?;
         eprintln!("uplift: wrote {} ({n} bytes)", dest.display());
-    }
-    for n in names {
-        if !s.artifacts.iter().any(|a| &a.name == n) {
-            return Err(Failure::input(anyhow!(
-                "job {} has no artifact {n:?}",
-                s.id
-            )));
-        }
     }
     Ok(())
 }
