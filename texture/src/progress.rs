@@ -120,8 +120,8 @@ const DECODE_S_PER_PX: f64 = 2.0e-8;
 /// Per texel of the distinct-colour pass (besides decoding).
 const DISTINCT_S_PER_PX: f64 = 1.0e-8;
 /// Per distinct colour of the uplift, and per colour and PNG layer.
-const UPLIFT_S_PER_COLOUR: f64 = 3.0e-7;
-const UPLIFT_S_PER_LAYER: f64 = 1.0e-7;
+const UPLIFT_S_PER_COLOUR: f64 = 1.5e-7;
+const UPLIFT_S_PER_LAYER: f64 = 0.5e-7;
 /// Per texel and PNG layer written (indexing, filtering, deflate).
 const PNG_S_PER_PX: f64 = 4.0e-8;
 /// Per texel and band: spectra computed per texel, or copied from the table.
@@ -134,7 +134,7 @@ pub(crate) fn compression_cost(c: crate::ExrCompression) -> f64 {
     match c {
         C::None => 1.0e-9,
         C::Rle => 3.0e-9,
-        C::Zip | C::Zips => 3.0e-9,
+        C::Zip | C::Zips => 2.0e-9,
         C::Piz => 7.0e-9,
     }
 }
