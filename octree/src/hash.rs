@@ -16,7 +16,13 @@ impl Hasher for KeyHasher {
             self.write_u64(b as u64);
         }
     }
+    fn write_u8(&mut self, v: u8) {
+        self.write_u64(v as u64);
+    }
     fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    fn write_usize(&mut self, v: usize) {
         self.write_u64(v as u64);
     }
     fn write_u64(&mut self, v: u64) {

@@ -67,6 +67,7 @@ pub use report::{
 use crate::colour::{check_rgb, RgbSpace};
 use crate::family::Family;
 use crate::fit::grid_index;
+use crate::hash::KeyMap;
 use crate::lattice::{base_cell, cell_box, cell_of, corner_offset, MAX_DEPTH, SCALE};
 use crate::moments::Mese;
 use crate::represent::Representation;
@@ -75,7 +76,6 @@ use crate::tree::Octree;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::sync::Arc;
 
 /// Constraints whose RGBs lie closer than this (linear RGB, per channel) are true metamers here.
@@ -173,7 +173,7 @@ pub struct Model {
     /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
     plain_cells: Vec<u64>,
     families: Vec<Family>,
-    snap: HashMap<[u8; 3], u32>,
+    snap: KeyMap<[u8; 3], u32>,
 }
 
 impl Model {
@@ -324,7 +324,7 @@ impl Model {
             plain_cells,
             leaf_constraint,
             families,
-            snap: HashMap::new(),
+            snap: KeyMap::default(),
         };
         model.snap = query::snap_table(&model);
         Ok(model)

@@ -4,6 +4,7 @@
 use super::report::RoundingCollision;
 use super::{Hit, Model};
 use crate::colour::{check_rgb, srgb_decode, srgb_encode, RgbError};
+use crate::hash::KeyMap;
 use crate::spectrum::N_SAMPLES;
 use glam::DVec3;
 use std::collections::{BTreeMap, HashMap};
@@ -44,7 +45,7 @@ pub fn to_srgb8(p: DVec3) -> [u8; 3] {
 }
 
 /// 8-bit sRGB value → constraint honoured there (the nearest when several round to it).
-pub(super) fn snap_table(model: &Model) -> HashMap<[u8; 3], u32> {
+pub(super) fn snap_table(model: &Model) -> KeyMap<[u8; 3], u32> {
     let mut best: HashMap<[u8; 3], (u32, f64)> = HashMap::new();
     for (k, f) in model.families.iter().enumerate() {
         let q = to_srgb8(f.p);
