@@ -19,13 +19,34 @@ const ALIGN: usize = 4096;
 /// Bytes per direct write (a multiple of [`ALIGN`]).
 const PIECE: usize = 8 << 20;
 
-/// A buffered writer of `file` that writes whole pieces with `O_DIRECT` where it can.
-pub struct DirectWriter<'f> {
-    file: &'f File,
+/// One piece of memory aligned for `O_DIRECT`: `PIECE` bytes at an [`ALIGN`]ed address.
+struct AlignedPiece {
     /// Over-allocated by [`ALIGN`], so that `buf[start..start + PIECE]` is aligned.
     buf: Vec<u8>,
     start: usize,
-    /// Bytes pending in `buf[start..]`.
+}
+
+impl AlignedPiece {
+    fn new() -> AlignedPiece {
+        let buf = vec![0u8; PIECE + ALIGN];
+        let start = buf.as_ptr().align_offset(ALIGN).min(ALIGN);
+        AlignedPiece { buf, start }
+    }
+
+    fn bytes(&self) -> &[u8] {
+        &self.buf[self.start..self.start + PIECE]
+    }
+
+    fn bytes_mut(&mut self) -> &mut [u8] {
+        &mut self.buf[self.start..self.start + PIECE]
+    }
+}
+
+/// A buffered writer of `file` that writes whole pieces with `O_DIRECT` where it can.
+pub struct DirectWriter<'f> {
+    file: &'f File,
+    piece: AlignedPiece,
+    /// Bytes pending at the start of `piece`.
     len: usize,
     /// Whether `O_DIRECT` is set on the file.
     direct: bool,
@@ -36,12 +57,9 @@ pub struct DirectWriter<'f> {
 impl<'f> DirectWriter<'f> {
     /// A writer at the start of `file` (just created, empty), with `O_DIRECT` set if allowed.
     pub fn new(file: &'f File) -> DirectWriter<'f> {
-        let buf = vec![0u8; PIECE + ALIGN];
-        let start = buf.as_ptr().align_offset(ALIGN).min(ALIGN);
         DirectWriter {
             file,
-            buf,
-            start,
+            piece: AlignedPiece::new(),
             len: 0,
             direct: set_direct(file, true).is_ok(),
             written: 0,
@@ -56,7 +74,7 @@ impl<'f> DirectWriter<'f> {
     /// Writes the pending bytes (a whole piece when `O_DIRECT` is set). If the file system
     /// refuses a direct write, the piece and everything after it go through the page cache.
     fn write_piece(&mut self) -> std::io::Result<()> {
-        let piece = &self.buf[self.start..self.start + self.len];
+        let piece = &self.piece.bytes()[..self.len];
         if self.direct {
             match self.file.write_all(piece) {
                 Ok(()) => {
@@ -98,8 +116,7 @@ impl Write for DirectWriter<'_> {
             self.write_piece()?;
         }
         let n = data.len().min(PIECE - self.len);
-        let at = self.start + self.len;
-        self.buf[at..at + n].copy_from_slice(&data[..n]);
+        self.piece.bytes_mut()[self.len..self.len + n].copy_from_slice(&data[..n]);
         self.len += n;
         Ok(n)
     }
@@ -122,10 +139,8 @@ impl Seek for DirectWriter<'_> {
 /// without filling the page cache with it. Where a direct read is refused, it reads plainly.
 pub struct DirectReader {
     file: File,
-    /// Over-allocated by [`ALIGN`], so that `buf[start..start + PIECE]` is aligned.
-    buf: Vec<u8>,
-    start: usize,
-    /// The unread bytes are `buf[pos..end]`.
+    piece: AlignedPiece,
+    /// The unread bytes are `piece.bytes()[pos..end]`.
     pos: usize,
     end: usize,
     /// Whether `O_DIRECT` is set on the file.
@@ -135,27 +150,23 @@ pub struct DirectReader {
 impl DirectReader {
     /// A reader from the start of `file` (just opened), with `O_DIRECT` set if allowed.
     pub fn new(file: File) -> DirectReader {
-        let buf = vec![0u8; PIECE + ALIGN];
-        let start = buf.as_ptr().align_offset(ALIGN).min(ALIGN);
         let direct = set_direct(&file, true).is_ok();
         DirectReader {
             file,
-            buf,
-            start,
-            pos: start,
-            end: start,
+            piece: AlignedPiece::new(),
+            pos: 0,
+            end: 0,
             direct,
         }
     }
 
-    /// Reads the next piece into the buffer; `Ok(false)` at the end of the file. A direct read
+    /// Reads the next piece into the buffer (nothing at the end of the file). A direct read
     /// the file system refuses (or an offset left unaligned by a short read) turns `O_DIRECT`
     /// off and is retried plainly.
-    fn fill(&mut self) -> std::io::Result<bool> {
+    fn fill(&mut self) -> std::io::Result<()> {
         use std::io::Read;
-        let piece = self.start..self.start + PIECE;
         let n = loop {
-            match self.file.read(&mut self.buf[piece.clone()]) {
+            match self.file.read(self.piece.bytes_mut()) {
                 Ok(n) => break n,
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                 Err(e) if self.direct && e.kind() == std::io::ErrorKind::InvalidInput => {
@@ -165,9 +176,9 @@ impl DirectReader {
                 Err(e) => return Err(e),
             }
         };
-        self.pos = self.start;
-        self.end = self.start + n;
-        Ok(n > 0)
+        self.pos = 0;
+        self.end = n;
+        Ok(())
     }
 }
 
@@ -188,7 +199,7 @@ impl std::io::BufRead for DirectReader {
         if self.pos == self.end {
             self.fill()?;
         }
-        Ok(&self.buf[self.pos..self.end])
+        Ok(&self.piece.bytes()[self.pos..self.end])
     }
 
     fn consume(&mut self, n: usize) {

@@ -87,7 +87,7 @@ impl Family {
             o | !(0.0..=1.0).contains(&t)
         });
         let s = if outside {
-            bounded_mix(base, &self.at(x)).1
+            bounded_step(base, &self.at(x))
         } else {
             1.0
         };
@@ -107,6 +107,16 @@ impl Family {
 ///
 /// When both spectra have the same RGB, so does the result (RGB is linear).
 pub fn bounded_mix(base: &Samples, target: &Samples) -> (Samples, f64) {
+    let s = bounded_step(base, target);
+    (
+        std::array::from_fn(|i| (base[i] + s * (target[i] - base[i])).clamp(0.0, 1.0)),
+        s,
+    )
+}
+
+/// The `s` of [`bounded_mix`]: the largest step in `[0, 1]` from `base` (clamped into `[0, 1]`)
+/// towards `target` that stays inside `[0, 1]`.
+pub fn bounded_step(base: &Samples, target: &Samples) -> f64 {
     let mut s: f64 = 1.0;
     for i in 0..N_SAMPLES {
         let (b, t) = (base[i].clamp(0.0, 1.0), target[i]);
@@ -116,11 +126,7 @@ pub fn bounded_mix(base: &Samples, target: &Samples) -> (Samples, f64) {
             s = s.min(b / (b - t));
         }
     }
-    let s = s.max(0.0);
-    (
-        std::array::from_fn(|i| (base[i] + s * (target[i] - base[i])).clamp(0.0, 1.0)),
-        s,
-    )
+    s.max(0.0)
 }
 
 #[cfg(test)]
