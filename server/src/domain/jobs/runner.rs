@@ -141,8 +141,19 @@ async fn fail(jobs: &TextureJobs, id: &str, attempt: i64, msg: String) {
         jobs.store.finish_failed(id, attempt, &msg)
     })
     .await;
-    if matches!(r, Some(Commit::Committed | Commit::Cancelled)) {
-        let _ = std::fs::remove_file(jobs.upload_path(id));
+    match r {
+        Some(Commit::Committed | Commit::Cancelled) => {
+            let _ = std::fs::remove_file(jobs.upload_path(id));
+        }
+        // A stale attempt (frozen past its lease) may fail only because the attempt that
+        // took the job over has finished and removed the upload: its failure is not the job's.
+        Some(Commit::Lost) => tracing::warn!(
+            job = id,
+            attempt,
+            outcome = "failed",
+            "another attempt holds the job; this result is dropped"
+        ),
+        None => {}
     }
 }
 
