@@ -159,8 +159,12 @@ pub(super) fn vertex_spectra(
         .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
         .collect();
     order.sort_by_key(|&v| min_depth[v as usize]);
-    for level in order.chunk_by(|a, b| min_depth[*a as usize] == min_depth[*b as usize]) {
-        let settled: Vec<(u32, Stored)> = level
+    // A level's results are held a bounded slice at a time (a library's level can hold
+    // millions of vertices, 164 bytes each).
+    const SETTLE_CHUNK: usize = 1 << 16;
+    let levels = order.chunk_by(|a, b| min_depth[*a as usize] == min_depth[*b as usize]);
+    for part in levels.flat_map(|level| level.chunks(SETTLE_CHUNK)) {
+        let settled: Vec<(u32, Stored)> = part
             .par_iter()
             .filter_map(|&v| {
                 let pos = verts[v as usize];
