@@ -89,8 +89,16 @@ fn a_stale_attempt_can_neither_renew_nor_commit() {
                 .expect("finish"),
             Commit::Committed
         );
+        // The stale attempt, waking after b finished, fails (b removed the upload): fenced too.
+        assert_eq!(
+            a.finish_failed("j1", 1, "storage error: upload gone")
+                .await
+                .expect("fail"),
+            Commit::Lost
+        );
         let rec = a.get("j1").await.expect("get").expect("j1");
         assert_eq!(rec.state, JobState::Done);
+        assert_eq!(rec.error, None);
         assert_eq!(rec.artifact_dir.as_deref(), Some("j1.2"));
         // Once done, nothing claims it again.
         tokio::time::sleep(Duration::from_millis(400)).await;
