@@ -136,13 +136,17 @@ where
 
 /// Records a failure (fenced) and removes the upload once it is recorded.
 async fn fail(jobs: &TextureJobs, id: &str, attempt: i64, msg: String) {
-    tracing::info!(job = id, attempt, error = %msg, "job failed");
     let r = persist("the failure", id, 20, || {
         jobs.store.finish_failed(id, attempt, &msg)
     })
     .await;
     match r {
-        Some(Commit::Committed | Commit::Cancelled) => {
+        Some(Commit::Committed) => {
+            tracing::info!(job = id, attempt, error = %msg, "job failed");
+            let _ = std::fs::remove_file(jobs.upload_path(id));
+        }
+        Some(Commit::Cancelled) => {
+            tracing::info!(job = id, attempt, error = %msg, "job cancelled while failing");
             let _ = std::fs::remove_file(jobs.upload_path(id));
         }
         // A stale attempt (frozen past its lease) may fail only because the attempt that
@@ -150,10 +154,11 @@ async fn fail(jobs: &TextureJobs, id: &str, attempt: i64, msg: String) {
         Some(Commit::Lost) => tracing::warn!(
             job = id,
             attempt,
-            outcome = "failed",
+            error = %msg,
             "another attempt holds the job; this result is dropped"
         ),
-        None => {}
+        // Not recorded: the lease expires and the job runs again.
+        None => tracing::warn!(job = id, attempt, error = %msg, "attempt failed; not recorded"),
     }
 }
 
