@@ -55,8 +55,9 @@ impl Family {
         })
     }
 
-    /// `acc += phi · bounded_mix(base, self.at(x))`, the same values computed sample by sample
-    /// without either spectrum in memory: the model's load blends millions of family members.
+    /// `acc += phi · bounded_mix(base, self.at(x))`, the same values without building the mixed
+    /// spectrum, and the member's bounded step only when it leaves `[0, 1]`: the model's load
+    /// blends millions of family members.
     /// On x86-64 CPUs with AVX2 (detected at run time) the loops run four samples at a time, with
     /// the same operations, so the same bits.
     pub fn add_bounded(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
@@ -74,25 +75,25 @@ impl Family {
         self.add_bounded_any(base, x, phi, acc)
     }
 
-    /// [`Family::add_bounded`]: whether the member leaves `[0, 1]` first (a vectorised test),
-    /// the step of [`bounded_mix`] only when it does, then the sum; each member sample computed
-    /// as [`Family::at`] does.
+    /// [`Family::add_bounded`]: the member (as [`Family::at`] computes it) and whether it leaves
+    /// `[0, 1]`, the step of [`bounded_mix`] only when it does, then the sum.
     #[inline(always)]
     fn add_bounded_any(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
         let dx = x - self.p;
-        let member =
-            |i: usize| self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i];
-        let outside = (0..N_SAMPLES).fold(false, |o, i| {
-            let t = member(i);
-            o | !(0.0..=1.0).contains(&t)
-        });
+        // The member, computed once into the stack (the family's 2.6 KB are read once).
+        let mut member = [0.0; N_SAMPLES];
+        let mut outside = false;
+        for (i, m) in member.iter_mut().enumerate() {
+            *m = self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i];
+            outside |= !(0.0..=1.0).contains(m);
+        }
         let s = if outside {
-            bounded_step(base, &self.at(x))
+            bounded_step(base, &member)
         } else {
             1.0
         };
         for i in 0..N_SAMPLES {
-            acc[i] += phi * (base[i] + s * (member(i) - base[i])).clamp(0.0, 1.0);
+            acc[i] += phi * (base[i] + s * (member[i] - base[i])).clamp(0.0, 1.0);
         }
     }
 
