@@ -75,23 +75,21 @@ impl<'f> DirectWriter<'f> {
     /// refuses a direct write, the piece and everything after it go through the page cache.
     fn write_piece(&mut self) -> std::io::Result<()> {
         let piece = &self.piece.bytes()[..self.len];
-        if self.direct {
-            match self.file.write_all(piece) {
-                Ok(()) => {
-                    self.written += piece.len() as u64;
-                    self.len = 0;
-                    return Ok(());
-                }
+        let written_direct = self.direct
+            && match self.file.write_all(piece) {
+                Ok(()) => true,
                 Err(e) if e.kind() == std::io::ErrorKind::InvalidInput => {
                     self.direct = false;
                     set_direct(self.file, false)?;
                     // Where the piece starts, whatever part of it went through.
                     self.file.seek(SeekFrom::Start(self.written))?;
+                    false
                 }
                 Err(e) => return Err(e),
-            }
+            };
+        if !written_direct {
+            self.file.write_all(piece)?;
         }
-        self.file.write_all(piece)?;
         self.written += piece.len() as u64;
         self.len = 0;
         Ok(())

@@ -50,9 +50,13 @@ impl Family {
     /// The family member at RGB `x` (may leave `[0, 1]` far from `p`; see [`Family::fits_at`]).
     pub fn at(&self, x: DVec3) -> Samples {
         let dx = x - self.p;
-        std::array::from_fn(|i| {
-            self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i]
-        })
+        std::array::from_fn(|i| self.member_sample(dx, i))
+    }
+
+    /// Sample `i` of the member at `p + dx`: `S_i + dx · D_i`.
+    #[inline(always)]
+    fn member_sample(&self, dx: DVec3, i: usize) -> f64 {
+        self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i]
     }
 
     /// `acc += phi · bounded_mix(base, self.at(x))`, the same values without building the mixed
@@ -84,7 +88,7 @@ impl Family {
         let mut member = [0.0; N_SAMPLES];
         let mut outside = false;
         for (i, m) in member.iter_mut().enumerate() {
-            *m = self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i];
+            *m = self.member_sample(dx, i);
             outside |= !(0.0..=1.0).contains(m);
         }
         let s = if outside {

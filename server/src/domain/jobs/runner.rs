@@ -157,8 +157,8 @@ async fn fail(jobs: &TextureJobs, id: &str, attempt: i64, msg: String) {
             error = %msg,
             "another attempt holds the job; this result is dropped"
         ),
-        // Not recorded: the lease expires and the job runs again.
-        None => tracing::warn!(job = id, attempt, error = %msg, "attempt failed; not recorded"),
+        // Not recorded ([`persist`] has said so): the lease expires and the job runs again.
+        None => {}
     }
 }
 
