@@ -120,11 +120,16 @@ pub(super) fn vertex_spectra(
     }
 
     let verts = tree.vertices();
+    let hanging = hanging_vertices(tree, base_depth, needed);
+    let mut blended = needed.to_vec();
+    for &(v, _) in &hanging {
+        blended[v as usize] = false;
+    }
     let mut spectra = super::memory::zeroed_table(verts.len(), [0u16; N_SAMPLES]);
     spectra
         .par_iter_mut()
         .enumerate()
-        .filter(|(v, _)| needed[*v])
+        .filter(|(v, _)| blended[*v])
         .for_each_init(Vec::new, |scratch, (v, out)| {
             let pos = verts[v];
             let b = base_at(pos);
@@ -145,41 +150,29 @@ pub(super) fn vertex_spectra(
             );
             *out = quantize(&value);
         });
+    drop(blended);
 
-    // Seams: hanging vertices take the interpolation of the coarsest leaf they lie on. That
-    // leaf is coarser than every leaf the vertex is a corner of, so its corners are settled at a
-    // smaller `min_depth`: the vertices of one `min_depth` are independent, done in parallel.
-    let mut min_depth = vec![u8::MAX; verts.len()];
-    for l in tree.leaves() {
-        for &c in &l.corners {
-            min_depth[c as usize] = min_depth[c as usize].min(l.depth);
-        }
-    }
-    let mut order: Vec<u32> = (0..verts.len() as u32)
-        .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
-        .collect();
-    order.sort_by_key(|&v| min_depth[v as usize]);
+    // Seams: a hanging vertex takes the interpolation of the coarsest leaf it lies on. That
+    // leaf's corners were settled first: they are either not hanging (blended above) or hanging
+    // on a still coarser leaf, so in order of that leaf's depth the vertices of one depth are
+    // independent, done in parallel.
     // A level's results are held a bounded slice at a time (a library's level can hold
     // millions of vertices, 164 bytes each).
     const SETTLE_CHUNK: usize = 1 << 16;
-    let levels = order.chunk_by(|a, b| min_depth[*a as usize] == min_depth[*b as usize]);
+    let depth_of = |&(_, l): &(u32, u32)| tree.leaves()[l as usize].depth;
+    let levels = hanging.chunk_by(|a, b| depth_of(a) == depth_of(b));
     for part in levels.flat_map(|level| level.chunks(SETTLE_CHUNK)) {
         let settled: Vec<(u32, Stored)> = part
             .par_iter()
-            .filter_map(|&v| {
+            .map(|&(v, l)| {
                 let pos = verts[v as usize];
-                let l = tree
-                    .leaves_around(pos)
-                    .into_iter()
-                    .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
-                    .min_by_key(|&l| tree.leaves()[l as usize].depth)?;
                 let leaf = tree.leaves()[l as usize];
                 let o = tree.leaf_origin(l);
                 let size = (SCALE >> leaf.depth) as f64;
                 let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
                 let mut value = [0f32; N_SAMPLES];
                 blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
-                Some((v, quantize(&value.map(|x| x as f64))))
+                (v, quantize(&value.map(|x| x as f64)))
             })
             .collect();
         for (v, s) in settled {
@@ -187,6 +180,34 @@ pub(super) fn vertex_spectra(
         }
     }
     spectra
+}
+
+/// The needed vertices that hang on a coarser leaf (lie on its face or edge without being its
+/// corner), each with the coarsest such leaf, ordered by that leaf's depth (coarsest first).
+fn hanging_vertices(tree: &Octree, base_depth: u32, needed: &[bool]) -> Vec<(u32, u32)> {
+    // A vertex's coarsest leaf among those it is a corner of: a vertex of the base grid alone
+    // (every leaf it touches at the base depth) cannot hang.
+    let mut min_depth = vec![u8::MAX; needed.len()];
+    for l in tree.leaves() {
+        for &c in &l.corners {
+            min_depth[c as usize] = min_depth[c as usize].min(l.depth);
+        }
+    }
+    let verts = tree.vertices();
+    let mut hanging: Vec<(u32, u32)> = (0..verts.len() as u32)
+        .into_par_iter()
+        .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
+        .filter_map(|v| {
+            let coarse = tree
+                .leaves_around(verts[v as usize])
+                .into_iter()
+                .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
+                .min_by_key(|&l| tree.leaves()[l as usize].depth)?;
+            Some((v, coarse))
+        })
+        .collect();
+    hanging.sort_by_key(|&(v, l)| (tree.leaves()[l as usize].depth, v));
+    hanging
 }
 
 fn smoothstep(t: f64) -> f64 {
