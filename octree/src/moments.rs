@@ -29,21 +29,27 @@ pub fn grid_phase(i: usize) -> f64 {
 /// integrated exactly: each segment `g = aφ + b` contributes
 /// `[(aφ + b) sin(jφ)/j + a cos(jφ)/j²]` (and `[aφ²/2 + bφ]` for `j = 0`).
 pub fn coefficients(samples: &Samples, count: usize) -> Vec<f64> {
-    let mut c = vec![0.0; count];
+    (0..count).map(|j| coefficient(samples, j)).collect()
+}
+
+/// Coefficient `c_j` alone, as [`coefficients`] computes it (the same bits): `c_j` does not
+/// depend on how many coefficients are taken, so a growing count needs only the new ones.
+pub fn coefficient(samples: &Samples, j: usize) -> f64 {
+    let jf = j as f64;
+    let mut c = 0.0;
     for i in 0..N_SAMPLES - 1 {
         let (p0, p1) = (grid_phase(i), grid_phase(i + 1));
         let (g0, g1) = (samples[i], samples[i + 1]);
         let a = (g1 - g0) / (p1 - p0);
         let b = g0 - a * p0;
-        c[0] += (a * p1 * p1 / 2.0 + b * p1) - (a * p0 * p0 / 2.0 + b * p0);
-        for (j, cj) in c.iter_mut().enumerate().skip(1) {
-            let jf = j as f64;
+        c += if j == 0 {
+            (a * p1 * p1 / 2.0 + b * p1) - (a * p0 * p0 / 2.0 + b * p0)
+        } else {
             let prim = |p: f64| (a * p + b) * (jf * p).sin() / jf + a * (jf * p).cos() / (jf * jf);
-            *cj += prim(p1) - prim(p0);
-        }
+            prim(p1) - prim(p0)
+        };
     }
-    c.iter_mut().for_each(|v| *v /= PI);
-    c
+    c / PI
 }
 
 /// Why coefficients have no bounded reconstruction (they lie outside the moment space of

@@ -3,7 +3,7 @@
 //! exact samples where moments up to the cap cannot.
 
 use crate::colour::{delta_e76, Colorimeter, Illuminant};
-use crate::moments::{coefficients, reconstruct};
+use crate::moments::{coefficient, reconstruct};
 use crate::spectrum::{Samples, N_SAMPLES};
 use serde::{Deserialize, Serialize};
 
@@ -92,8 +92,11 @@ pub fn worst_delta_e(a: &Samples, b: &Samples, judges: &[Colorimeter]) -> (f64, 
 /// The smallest count from 4 to `cap` whose round trip stays within `threshold` ΔE76 under every
 /// judge; exact samples when none does.
 pub fn sufficient(s: &Samples, judges: &[Colorimeter], threshold: f64, cap: usize) -> Represented {
+    // Each count's coefficients are the previous count's plus one (`c_j` does not depend on
+    // the count), so only the new one is computed.
+    let mut c: Vec<f64> = Vec::with_capacity(cap);
     for count in 4..=cap {
-        let c = coefficients(s, count);
+        c.extend((c.len()..count).map(|j| coefficient(s, j)));
         let Ok(rec) = reconstruct(&c) else { continue };
         let (de, ill) = worst_delta_e(s, &rec, judges);
         if de <= threshold {
