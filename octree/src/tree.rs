@@ -57,6 +57,12 @@ impl Octree {
     /// Builds a tree top-down: `split(origin, depth)` says whether the cell at `origin`
     /// (lattice units) and `depth` must be divided. Cells at [`MAX_DEPTH`] are never split.
     pub fn build(split: &dyn Fn(Lattice, u32) -> bool) -> Octree {
+        // The shape came from a well-formed walk, so it always decodes.
+        Self::from_shape(&Self::shape_of(split)).unwrap_or_default()
+    }
+
+    /// The [`Octree::shape`] of the tree [`Octree::build`] makes, without building it.
+    pub fn shape_of(split: &dyn Fn(Lattice, u32) -> bool) -> Vec<u8> {
         let mut shape = vec![];
         fn walk(o: Lattice, d: u32, split: &dyn Fn(Lattice, u32) -> bool, shape: &mut Vec<u8>) {
             if d < MAX_DEPTH && split(o, d) {
@@ -71,8 +77,7 @@ impl Octree {
             }
         }
         walk([0; 3], 0, split, &mut shape);
-        // `shape` came from a well-formed walk, so it always decodes.
-        Self::from_shape(&shape).unwrap_or_default()
+        shape
     }
 
     /// A tree refined uniformly to `depth` (a regular grid of `2^depth` cells per axis).
@@ -512,6 +517,19 @@ mod tests {
         assert_eq!(t.leaves().len(), 512);
         assert_eq!(t.vertices().len(), 9 * 9 * 9);
         assert_eq!(t.depth_histogram()[3], 512);
+    }
+
+    /// The shape alone is the shape of the tree built from the same rule.
+    #[test]
+    fn shape_of_is_the_built_trees_shape() {
+        let rules: [&dyn Fn(Lattice, u32) -> bool; 3] = [
+            &|_, d| d < 3,
+            &|o, d| d < 2 || (d < 6 && o == [0, 0, 0]),
+            &|o, d| d < 1 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)),
+        ];
+        for split in rules {
+            assert_eq!(Octree::shape_of(split), Octree::build(split).shape());
+        }
     }
 
     #[test]

@@ -75,7 +75,7 @@ pub(super) fn build_shape(
                 || (dist < reach && size as f64 > (bx.1.max(dist) as f64) * GRADING)
         })
     };
-    Octree::build(&split).shape()
+    Octree::shape_of(&split)
 }
 
 /// Spectra of every vertex: base, constraint families blended in, hanging vertices resolved.
