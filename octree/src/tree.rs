@@ -9,6 +9,7 @@ use crate::hash::KeyMap;
 
 pub use crate::lattice::{cell_of, Lattice, MAX_DEPTH, SCALE};
 use crate::lattice::{corner, key};
+use rayon::prelude::*;
 
 /// A leaf: its 8 corner vertices (bit 0 = +x, bit 1 = +y, bit 2 = +z) and depth.
 #[derive(Clone, Copy, Debug)]
@@ -53,29 +54,46 @@ pub struct Location {
     pub t: [f32; 3],
 }
 
+/// Depth above which [`Octree::shape_of`] walks the children of a node in parallel.
+const PARALLEL_WALK_DEPTH: u32 = 3;
+
 impl Octree {
     /// Builds a tree top-down: `split(origin, depth)` says whether the cell at `origin`
     /// (lattice units) and `depth` must be divided. Cells at [`MAX_DEPTH`] are never split.
-    pub fn build(split: &dyn Fn(Lattice, u32) -> bool) -> Octree {
+    pub fn build(split: &(dyn Fn(Lattice, u32) -> bool + Sync)) -> Octree {
         // The shape came from a well-formed walk, so it always decodes.
         Self::from_shape(&Self::shape_of(split)).unwrap_or_default()
     }
 
-    /// The [`Octree::shape`] of the tree [`Octree::build`] makes, without building it.
-    pub fn shape_of(split: &dyn Fn(Lattice, u32) -> bool) -> Vec<u8> {
-        let mut shape = vec![];
-        fn walk(o: Lattice, d: u32, split: &dyn Fn(Lattice, u32) -> bool, shape: &mut Vec<u8>) {
+    /// The [`Octree::shape`] of the tree [`Octree::build`] makes, without building it. The
+    /// subtrees below depth [`PARALLEL_WALK_DEPTH`] are walked in parallel (a pre-order
+    /// subtree's bytes are contiguous, so they are joined in order: the same bytes).
+    pub fn shape_of(split: &(dyn Fn(Lattice, u32) -> bool + Sync)) -> Vec<u8> {
+        type Split<'a> = &'a (dyn Fn(Lattice, u32) -> bool + Sync);
+        fn walk(o: Lattice, d: u32, split: Split, shape: &mut Vec<u8>) {
             if d < MAX_DEPTH && split(o, d) {
                 shape.push(1);
                 let h = SCALE >> (d + 1);
-                for c in 0..8u32 {
-                    let child = corner(o, h, c);
-                    walk(child, d + 1, split, shape);
+                if d < PARALLEL_WALK_DEPTH {
+                    let parts: Vec<Vec<u8>> = (0..8u32)
+                        .into_par_iter()
+                        .map(|c| {
+                            let mut part = vec![];
+                            walk(corner(o, h, c), d + 1, split, &mut part);
+                            part
+                        })
+                        .collect();
+                    parts.iter().for_each(|p| shape.extend_from_slice(p));
+                } else {
+                    for c in 0..8u32 {
+                        walk(corner(o, h, c), d + 1, split, shape);
+                    }
                 }
             } else {
                 shape.push(0);
             }
         }
+        let mut shape = vec![];
         walk([0; 3], 0, split, &mut shape);
         shape
     }
@@ -522,13 +540,27 @@ mod tests {
     /// The shape alone is the shape of the tree built from the same rule.
     #[test]
     fn shape_of_is_the_built_trees_shape() {
-        let rules: [&dyn Fn(Lattice, u32) -> bool; 3] = [
+        let rules: [&(dyn Fn(Lattice, u32) -> bool + Sync); 3] = [
             &|_, d| d < 3,
             &|o, d| d < 2 || (d < 6 && o == [0, 0, 0]),
             &|o, d| d < 1 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)),
         ];
+        // The plain serial pre-order walk, to compare the parallel one with.
+        fn serial(o: Lattice, d: u32, split: &dyn Fn(Lattice, u32) -> bool, out: &mut Vec<u8>) {
+            if d < MAX_DEPTH && split(o, d) {
+                out.push(1);
+                for c in 0..8u32 {
+                    serial(corner(o, SCALE >> (d + 1), c), d + 1, split, out);
+                }
+            } else {
+                out.push(0);
+            }
+        }
         for split in rules {
-            assert_eq!(Octree::shape_of(split), Octree::build(split).shape());
+            let mut plain = vec![];
+            serial([0; 3], 0, split, &mut plain);
+            assert_eq!(Octree::shape_of(split), plain);
+            assert_eq!(Octree::build(split).shape(), plain);
         }
     }
 

@@ -206,7 +206,8 @@ fn hanging_vertices(tree: &Octree, base_depth: u32, needed: &[bool]) -> Vec<(u32
             Some((v, coarse))
         })
         .collect();
-    hanging.sort_by_key(|&(v, l)| (tree.leaves()[l as usize].depth, v));
+    // Keys are distinct (one entry per vertex), so the unstable sort's order is determined.
+    hanging.par_sort_unstable_by_key(|&(v, l)| (tree.leaves()[l as usize].depth, v));
     hanging
 }
 
