@@ -242,25 +242,33 @@ fn blend_families<'a>(
     weighted: &mut Vec<(&'a Family, f64)>,
     near: impl Iterator<Item = (&'a Family, f64, f64)>,
 ) -> Samples {
+    // Whether a support reaches the point is as good as random from one constraint to the next,
+    // so the scan and the cut below do not branch on it: every candidate is written, and the
+    // count of kept ones advances by the test's outcome (a support that does not reach the point
+    // has `K_k = 0`, so weight 0, or NaN on its own leaf; neither passes the cut).
     let mut cover: f64 = 0.0;
     weighted.clear();
     for (fam, d, r) in near {
         let k = support(d, r);
-        if k <= 0.0 {
-            continue;
-        }
-        if d == 0.0 {
+        if d == 0.0 && k > 0.0 {
             return bounded_mix(b, &fam.at(x)).0;
         }
         cover = cover.max(k);
         weighted.push((fam, k / d.powi(SHEPARD_POWER)));
     }
-    if weighted.is_empty() {
+    if cover <= 0.0 {
         return *b;
     }
     // Terms below 1e-5 of the largest change the value by less than the 16-bit cache resolves.
     let largest = weighted.iter().map(|w| w.1).fold(0.0, f64::max);
-    weighted.retain(|w| w.1 >= 1e-5 * largest);
+    let cut = 1e-5 * largest;
+    let mut kept = 0;
+    for i in 0..weighted.len() {
+        let w = weighted[i];
+        weighted[kept] = w;
+        kept += (w.1 >= cut) as usize;
+    }
+    weighted.truncate(kept);
     let total: f64 = weighted.iter().map(|w| w.1).sum();
     let mut value: Samples = b.map(|v| (1.0 - cover) * v);
     for &(fam, w) in weighted.iter() {
