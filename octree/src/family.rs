@@ -48,15 +48,12 @@ impl Family {
     }
 
     /// The family member at RGB `x` (may leave `[0, 1]` far from `p`; see [`Family::fits_at`]).
+    #[inline]
     pub fn at(&self, x: DVec3) -> Samples {
         let dx = x - self.p;
-        std::array::from_fn(|i| self.member_sample(dx, i))
-    }
-
-    /// Sample `i` of the member at `p + dx`: `S_i + dx · D_i`.
-    #[inline(always)]
-    fn member_sample(&self, dx: DVec3, i: usize) -> f64 {
-        self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i]
+        std::array::from_fn(|i| {
+            self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i]
+        })
     }
 
     /// `acc += phi · bounded_mix(base, self.at(x))`, the same values without building the mixed
@@ -83,14 +80,11 @@ impl Family {
     /// `[0, 1]`, the step of [`bounded_mix`] only when it does, then the sum.
     #[inline(always)]
     fn add_bounded_any(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
-        let dx = x - self.p;
         // The member, computed once into the stack (the family's 2.6 KB are read once).
-        let mut member = [0.0; N_SAMPLES];
-        let mut outside = false;
-        for (i, m) in member.iter_mut().enumerate() {
-            *m = self.member_sample(dx, i);
-            outside |= !(0.0..=1.0).contains(m);
-        }
+        let member = self.at(x);
+        let outside = member
+            .iter()
+            .fold(false, |o, m| o | !(0.0..=1.0).contains(m));
         let s = if outside {
             bounded_step(base, &member)
         } else {
