@@ -125,31 +125,45 @@ pub(super) fn vertex_spectra(
     for &(v, _) in &hanging {
         blended[v as usize] = false;
     }
+    let radii: Vec<f64> = constraints.iter().map(|c| c.radius).collect();
     let mut spectra = super::memory::zeroed_table(verts.len(), [0u16; N_SAMPLES]);
-    spectra
-        .par_iter_mut()
-        .enumerate()
-        .filter(|(v, _)| blended[*v])
-        .for_each_init(Vec::new, |scratch, (v, out)| {
-            let pos = verts[v];
-            let b = base_at(pos);
-            let near = buckets
-                .get(&base_cell(base_depth, pos))
-                .map(Vec::as_slice)
-                .unwrap_or_default();
-            let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
-            let value = blend_families(
-                &b,
-                x,
-                scratch,
-                near.iter().map(|&k| {
-                    let c = &constraints[k as usize];
-                    let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
-                    (&families[k as usize], d, c.radius)
-                }),
+    // Vertices in runs of consecutive indices (neighbours in the tree's pre-order, so close in
+    // space), each run's vertices of one base cell sharing a shortlist of that cell's bucket.
+    spectra.par_chunks_mut(BLEND_RUN).enumerate().for_each_init(
+        || (Vec::new(), Vec::new(), Vec::new(), Vec::new()),
+        |(scratch, run, bounds, short), (chunk, outs)| {
+            let first = chunk * BLEND_RUN;
+            run.clear();
+            run.extend(
+                (first..first + outs.len())
+                    .filter(|&v| blended[v])
+                    .map(|v| (base_cell(base_depth, verts[v]), v)),
             );
-            *out = quantize(&value);
-        });
+            run.sort_unstable();
+            for group in run.chunk_by(|a, b| a.0 == b.0) {
+                let near = buckets
+                    .get(&group[0].0)
+                    .map(Vec::as_slice)
+                    .unwrap_or_default();
+                let span = lattice_span(group.iter().map(|&(_, v)| verts[v]));
+                shortlist(near, span, boxes, &radii, bounds, short);
+                for &(_, v) in group {
+                    let pos = verts[v];
+                    let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
+                    let value = blend_families(
+                        &base_at(pos),
+                        x,
+                        scratch,
+                        short.iter().map(|&k| {
+                            let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
+                            (&families[k as usize], d, radii[k as usize])
+                        }),
+                    );
+                    outs[v - first] = quantize(&value);
+                }
+            }
+        },
+    );
     drop(blended);
 
     // Seams: a hanging vertex takes the interpolation of the coarsest leaf it lies on. That
@@ -219,6 +233,98 @@ fn smoothstep(t: f64) -> f64 {
 /// Falloff of a constraint's support: 1 up to half its radius `r`, then smoothly to 0 at `r`.
 fn support(d: f64, r: f64) -> f64 {
     smoothstep(2.0 * (1.0 - d / r))
+}
+
+/// Consecutive vertex indices blended together, sharing shortlists of candidate constraints.
+const BLEND_RUN: usize = 128;
+
+/// Per axis, the smallest and largest coordinate of `points` (a box around them).
+fn lattice_span(points: impl Iterator<Item = Lattice>) -> [[u32; 2]; 3] {
+    points.fold([[u32::MAX, 0]; 3], |s, p| {
+        std::array::from_fn(|a| [s[a][0].min(p[a]), s[a][1].max(p[a])])
+    })
+}
+
+/// L∞ distance from the box `b` to the nearest and to the farthest point of `span`, as a
+/// fraction of the cube.
+fn span_distances(span: &[[u32; 2]; 3], b: LatticeBox) -> (f64, f64) {
+    let (mut near, mut far) = (0u32, 0u32);
+    for (a, &[lo, hi]) in span.iter().enumerate() {
+        let (b0, b1) = (b.0[a], b.0[a] + b.1);
+        near = near.max(b0.saturating_sub(hi).max(lo.saturating_sub(b1)));
+        far = far.max(b0.saturating_sub(lo).max(hi.saturating_sub(b1)));
+    }
+    (near as f64 / SCALE as f64, far as f64 / SCALE as f64)
+}
+
+/// Relative margin on the bounds of [`shortlist`], far above the rounding of a few operations.
+const SHORTLIST_MARGIN: f64 = 1e-9;
+
+/// The constraints of `near` (in its order) that can change [`blend_families`] at some point of
+/// `span`, into `out`; blending over them gives the same bits as over all of `near`. `bounds` is
+/// scratch space.
+///
+/// Every point's own distances lie between the nearest and the farthest over the span, and
+/// [`support`] and the weight `K / d^p` fall with distance. So a constraint `j` is passed over
+/// when, everywhere in the span, its support does not reach (`K_j = 0`), or its weight stays
+/// below the cut (`1e-5` of the largest, which some `i` reaching the whole span bounds from below
+/// by `K_i(far_i) / far_i^p`) and its falloff cannot raise the cover `T` above what the kept ones
+/// give (`K_i(far_i) = 1` for one of them, or more than `j` can reach). Constraints whose leaf
+/// the span touches are always kept: a point on a leaf takes that family alone.
+fn shortlist(
+    near: &[u32],
+    span: [[u32; 2]; 3],
+    boxes: &[LatticeBox],
+    radii: &[f64],
+    bounds: &mut Vec<SpanBound>,
+    out: &mut Vec<u32>,
+) {
+    bounds.clear();
+    bounds.extend(near.iter().map(|&k| {
+        let (nearest, far) = span_distances(&span, boxes[k as usize]);
+        let r = radii[k as usize];
+        SpanBound {
+            nearest,
+            most: support(nearest, r),
+            least: support(far, r),
+            far,
+        }
+    }));
+    // A lower bound, over the span, of the largest weight.
+    let weight_floor = bounds
+        .iter()
+        .filter(|b| b.far > 0.0)
+        .map(|b| b.least / b.far.powi(SHEPARD_POWER))
+        .fold(0.0, f64::max);
+    let weight_cut = 1e-5 * weight_floor * (1.0 - SHORTLIST_MARGIN);
+    let weighs = |b: &SpanBound| {
+        b.nearest == 0.0 || (b.most > 0.0 && b.most / b.nearest.powi(SHEPARD_POWER) >= weight_cut)
+    };
+    // A lower bound, over the span, of the cover the constraints kept for their weight give.
+    let cover_floor = bounds
+        .iter()
+        .filter(|b| weighs(b))
+        .map(|b| b.least)
+        .fold(0.0, f64::max);
+    let cover_cut = cover_floor * (1.0 - SHORTLIST_MARGIN);
+    out.clear();
+    out.extend(near.iter().zip(bounds.iter()).filter_map(|(&k, b)| {
+        let covers = cover_floor < 1.0 && b.most > 0.0 && b.most >= cover_cut;
+        (weighs(b) || covers).then_some(k)
+    }));
+}
+
+/// A constraint's distance and falloff bounds over a span of points (see [`shortlist`]).
+#[derive(Clone, Copy, Debug)]
+struct SpanBound {
+    /// Distance to the nearest point of the span.
+    nearest: f64,
+    /// Distance to the farthest point.
+    far: f64,
+    /// The falloff at the nearest point (the most any point gets).
+    most: f64,
+    /// The falloff at the farthest point (the least any point gets).
+    least: f64,
 }
 
 /// Power of the inverse-distance weights that share a point among the constraints covering it.
@@ -327,5 +433,90 @@ fn blend8_body(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
         out[i] = (w[0] * v(0) + w[1] * v(1))
             + (w[2] * v(2) + w[3] * v(3))
             + ((w[4] * v(4) + w[5] * v(5)) + (w[6] * v(6) + w[7] * v(7)));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::colour::{Gamut, RgbSpace};
+    use rand::{Rng, SeedableRng};
+
+    /// Blending over a span's shortlist gives the bits of blending over the whole bucket, for
+    /// points anywhere in the span, with crowded constraints of mixed radii (some touching the
+    /// span, some whose support just reaches it, most far).
+    #[test]
+    fn shortlist_blends_the_same_bits_as_the_whole_bucket() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let unit = SCALE >> 9;
+        let mut kept = 0;
+        let mut all = 0;
+        for case in 0..90 {
+            let n = [6, 12, 60][case % 3];
+            // Points in a small cube at `lo`; constraints at L∞ offsets from it, mostly near and
+            // narrow, every sixth far (twenty times as far) and wide: where a near support is
+            // fading, a far constraint with a tiny weight can still cover more.
+            let lo: [u32; 3] = std::array::from_fn(|_| rng.random_range(SCALE / 4..SCALE / 2));
+            let size = unit * rng.random_range(1..6);
+            let reach = unit * [2, 8, 30][case / 3 % 3];
+            let (boxes, radii): (Vec<LatticeBox>, Vec<f64>) = (0..n)
+                .map(|k| {
+                    let far = k % 6 == 0;
+                    let r = if far { 20 * reach } else { reach };
+                    let o =
+                        lo.map(|c| (c + size / 2 + rng.random_range(0..2 * r)).saturating_sub(r));
+                    let d = r as f64 / SCALE as f64;
+                    let radius = if far {
+                        rng.random_range(0.2..0.4)
+                    } else {
+                        d * rng.random_range(1.0..2.5)
+                    };
+                    ((o, unit), radius)
+                })
+                .unzip();
+            let families: Vec<Family> = (0..n)
+                .map(|k| {
+                    let s: Samples = std::array::from_fn(|i| {
+                        0.1 + 0.8 / (1.0 + (-(i as f64 - 10.0 - k as f64) / 5.0).exp())
+                    });
+                    Family::new(&space, &s)
+                })
+                .collect();
+            let near: Vec<u32> = (0..n as u32).collect();
+            let points: Vec<Lattice> = (0..30)
+                .map(|_| std::array::from_fn(|a| lo[a] + rng.random_range(0..=size)))
+                .collect();
+            let span = lattice_span(points.iter().copied());
+            let mut short = Vec::new();
+            shortlist(&near, span, &boxes, &radii, &mut Vec::new(), &mut short);
+            kept += short.len();
+            all += near.len();
+            let base: Samples = std::array::from_fn(|i| 0.3 + 0.002 * i as f64);
+            let mut scratch = Vec::new();
+            for &pos in &points {
+                let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
+                let terms = |list: &[u32]| {
+                    list.iter()
+                        .map(|&k| {
+                            let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
+                            (&families[k as usize], d, radii[k as usize])
+                        })
+                        .collect::<Vec<_>>()
+                };
+                let want = blend_families(&base, x, &mut scratch, terms(&near).into_iter());
+                let got = blend_families(&base, x, &mut scratch, terms(&short).into_iter());
+                assert!(
+                    want.iter()
+                        .zip(&got)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "case {case} at {pos:?}"
+                );
+            }
+        }
+        assert!(
+            kept < all,
+            "the shortlists pass over some ({kept} of {all})"
+        );
     }
 }
