@@ -241,7 +241,18 @@ fn bad_settings_are_errors() {
 fn fetch_eval_matches_uplift_and_the_interpolated_grid() {
     let m = small(&[chip("bumpy", bumpy)]);
     let p = m.constraint_rgb(0).unwrap().to_array();
-    let lambdas: Vec<f32> = vec![380.0, 382.5, 431.7, 555.0, 699.99, 780.0, 300.0, 900.0];
+    // Two groups of four and one left over (`eval_many` takes four at a time), NaN among them.
+    let lambdas: Vec<f32> = vec![
+        380.0,
+        382.5,
+        f32::NAN,
+        431.7,
+        555.0,
+        699.99,
+        780.0,
+        300.0,
+        900.0,
+    ];
     let (mut grid, mut want) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
     for rgb in [p, [0.2, 0.4, 0.6], [0.0; 3], [1.0; 3], [0.9, 0.05, 0.3]] {
         let hit = m.uplift(rgb, &mut want);
@@ -252,9 +263,11 @@ fn fetch_eval_matches_uplift_and_the_interpolated_grid() {
         let mut many = vec![0f32; lambdas.len()];
         l.eval_many(&lambdas, &mut many);
         for (&lambda, &v) in lambdas.iter().zip(&many) {
-            let s = crate::spectrum::sample_at(&want, lambda as f64);
-            assert!((v - s).abs() < 2e-6, "{rgb:?} at {lambda}: {v} vs {s}");
-            assert_eq!(v, l.eval(lambda));
+            assert_eq!(v.to_bits(), l.eval(lambda).to_bits(), "{rgb:?} at {lambda}");
+            if !lambda.is_nan() {
+                let s = crate::spectrum::sample_at(&want, lambda as f64);
+                assert!((v - s).abs() < 2e-6, "{rgb:?} at {lambda}: {v} vs {s}");
+            }
         }
         // At the grid's own wavelengths the value is the sample.
         for (i, w) in want.iter().enumerate() {
