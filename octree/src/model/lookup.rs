@@ -86,15 +86,7 @@ impl<'m> Corners<'m> {
     #[inline]
     pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
         let c = self.spectra();
-        let n = out.len().min(lambda_nm.len());
-        let (out, lambda_nm) = (&mut out[..n], &lambda_nm[..n]);
-        let mut outs = out.chunks_exact_mut(4);
-        let mut lambdas = lambda_nm.chunks_exact(4);
-        for (o, l) in (&mut outs).zip(&mut lambdas) {
-            let l: &[f32; 4] = l.try_into().expect("chunks of 4");
-            o.copy_from_slice(&eval4(&c, &self.weight, l));
-        }
-        for (o, &l) in outs.into_remainder().iter_mut().zip(lambdas.remainder()) {
+        for (o, &l) in out.iter_mut().zip(lambda_nm) {
             *o = eval_at(&c, &self.weight, l);
         }
     }
@@ -123,27 +115,6 @@ fn eval_at(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: f32) -> f32 {
         hi += weight[k] * c[k][i + 1] as f32;
     }
     ((1.0 - f) * lo + f * hi) * (1.0 / UNIT)
-}
-
-/// [`eval_at`] at four wavelengths (a renderer's hero wavelengths) at once: the two samples
-/// around each wavelength side by side, so each corner's products and sums run 8 lanes wide, with
-/// the operations of [`eval_at`] in each lane (so the same bits).
-#[inline(always)]
-fn eval4(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: &[f32; 4]) -> [f32; 4] {
-    let at = lambda_nm.map(sample_position);
-    // Lanes: the lower and upper sample of each wavelength in turn.
-    let mut sum = [0f32; 8];
-    for k in 0..8 {
-        let pairs = at.map(|(i, _)| [c[k][i], c[k][i + 1]]);
-        let v = pairs.as_flattened();
-        for j in 0..8 {
-            sum[j] += weight[k] * v[j] as f32;
-        }
-    }
-    std::array::from_fn(|j| {
-        let f = at[j].1;
-        ((1.0 - f) * sum[2 * j] + f * sum[2 * j + 1]) * (1.0 / UNIT)
-    })
 }
 
 /// Linear interpolation of a standard-grid spectrum at `lambda_nm` (clamped to 380–780 nm).
