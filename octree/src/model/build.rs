@@ -126,7 +126,7 @@ pub(super) fn vertex_spectra(
         blended[v as usize] = false;
     }
     let radii: Vec<f64> = constraints.iter().map(|c| c.radius).collect();
-    let mut spectra = super::memory::zeroed_table(verts.len(), [0u16; N_SAMPLES]);
+    let mut spectra = super::memory::zeroed_rows::<N_SAMPLES>(verts.len());
     // Vertices in runs of consecutive indices (neighbours in the tree's pre-order, so close in
     // space), each run's vertices of one base cell sharing a shortlist of that cell's bucket.
     spectra.par_chunks_mut(BLEND_RUN).enumerate().for_each_init(

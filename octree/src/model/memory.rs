@@ -6,13 +6,29 @@
 /// Size of a huge page on x86-64 and aarch64 Linux.
 const HUGE_PAGE: usize = 2 << 20;
 
-/// A table of `len` copies of `zero` whose pages are advised for transparent huge pages before
-/// they are first written. When `zero` is all zero bits (numbers, arrays of them), a large table
-/// is a fresh zeroed mapping from the allocator (`calloc`), untouched until its first writer
-/// faults the pages in, so no pass writes the zeros.
-pub fn zeroed_table<T: Copy>(len: usize, zero: T) -> Vec<T> {
-    let table = vec![zero; len];
-    advise_huge_pages(table.as_ptr() as usize, len * std::mem::size_of::<T>());
+/// A table of `len` zeroed rows whose pages are advised for transparent huge pages before they
+/// are first written: a fresh zeroed mapping from the allocator (`calloc`), untouched until its
+/// first writer faults the pages in, so no pass writes the zeros.
+///
+/// (`vec![[0u16; N]; len]` would write them: the standard library takes the zeroed allocation
+/// only for arrays of up to 16 elements. A vector of `u16` zeros takes it, so the table is that
+/// vector seen as rows.)
+pub fn zeroed_rows<const N: usize>(len: usize) -> Vec<[u16; N]> {
+    let flat = std::mem::ManuallyDrop::new(vec![0u16; len.checked_mul(N).expect("table size")]);
+    let table = if N > 0 && flat.capacity() == len * N {
+        // SAFETY: the allocation holds `len · N` initialised `u16`, which is `len` rows of
+        // `[u16; N]` (same alignment, no padding), and its layout (`len · N · 2` bytes, align 2)
+        // is the layout of `len` rows, so the rows' vector frees it correctly. `flat` is not
+        // dropped (ManuallyDrop), so the allocation has one owner.
+        unsafe { Vec::from_raw_parts(flat.as_ptr() as *mut [u16; N], len, len) }
+    } else {
+        drop(std::mem::ManuallyDrop::into_inner(flat));
+        vec![[0u16; N]; len]
+    };
+    advise_huge_pages(
+        table.as_ptr() as usize,
+        std::mem::size_of_val(table.as_slice()),
+    );
     table
 }
 
@@ -45,7 +61,7 @@ mod tests {
     #[test]
     fn tables_are_zeroed_and_writable() {
         for len in [0, 10, 100_000] {
-            let mut t = zeroed_table(len, [0u16; 81]);
+            let mut t = zeroed_rows::<81>(len);
             assert_eq!(t.len(), len);
             assert!(t.iter().all(|s| s.iter().all(|&v| v == 0)));
             for (i, s) in t.iter_mut().enumerate() {
