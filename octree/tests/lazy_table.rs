@@ -23,7 +23,7 @@ fn a_large_zeroed_table_is_not_written_when_allocated() {
     assert!(
         after.saturating_sub(before) < 64 << 20,
         "allocating {} MB made {} MB resident",
-        rows * 162 >> 20,
+        (rows * 162) >> 20,
         after.saturating_sub(before) >> 20
     );
     // Reading and writing it works as for any zeroed table.
