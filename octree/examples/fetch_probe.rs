@@ -47,6 +47,27 @@ fn main() {
         m.tree().leaves().len(),
         depths.iter().max().unwrap()
     );
+    // Random colours split by where their lookup ends: a grid-level leaf (the fast path, one
+    // table) or a deeper leaf (the walk down the tree, then the leaf table).
+    let grid_depth = m.tree().grid_depth() as u8;
+    let (plain, deep): (Vec<[f64; 3]>, Vec<[f64; 3]>) = points
+        .iter()
+        .partition(|p| m.tree().leaves()[m.tree().locate(**p).leaf as usize].depth == grid_depth);
+    println!(
+        "random: {} in grid-level leaves, {} deeper",
+        plain.len(),
+        deep.len()
+    );
+    for (name, pts) in [("random grid-level", &plain), ("random deeper", &deep)] {
+        let hero = [412.0f32, 512.0, 612.0, 712.0];
+        time(&format!("{name} fetch+4λ"), pts.len(), || {
+            let mut four = [0f32; 4];
+            for p in pts.iter() {
+                m.fetch(black_box(*p)).eval_many(&hero, &mut four);
+                black_box(&four);
+            }
+        });
+    }
     for (name, pts) in [("random", &points), ("chips", &at)] {
         time(&format!("{name} locate"), pts.len(), || {
             for p in pts.iter() {
