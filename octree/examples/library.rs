@@ -19,16 +19,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t = Instant::now();
     let model = Model::fit(&FitConfig::default(), &library, &|_, _, _| {})?;
     let fit_s = t.elapsed().as_secs_f64();
+    let file_bytes = model.to_bytes()?.len();
+    // The process's peak so far: the fit and its file, before the measurements below add theirs.
+    let fit_peak = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map(|kb| format!("{:.2} GB ({kb} kB)", kb / 1e6))
+        .unwrap_or_else(|| "unknown".into());
     let space = model.space();
     let r = &model.data().report;
     let s = model.summary();
     println!(
-        "{count} given, {} kept, {} merged, {} metamers, {} rejected; fit {fit_s:.1} s; file {} bytes; {} vertices, cached spectra {:.1} MB",
+        "{count} given, {} kept, {} merged, {} metamers, {} rejected; fit {fit_s:.1} s, peak RSS {fit_peak} with the file encoded; file {file_bytes} bytes; {} vertices, cached spectra {:.1} MB",
         r.constraints_kept,
         r.merged.len(),
         r.metamers.len(),
         r.rejected.len(),
-        model.to_bytes()?.len(),
         s.vertices,
         model.cache_bytes() as f64 / 1e6
     );

@@ -33,6 +33,9 @@ mod v2;
 pub const MAGIC: [u8; 8] = *b"UPLIFTOC";
 /// Version of the layout written; [`Model::from_bytes`] also reads version 2.
 pub const FORMAT_VERSION: u32 = 3;
+
+/// Bytes before the payload: magic, version, payload length (`u64`) and its CRC-32.
+const HEADER: usize = 24;
 /// Largest payload read (1 GiB): a guard against a corrupt length.
 const MAX_PAYLOAD: u64 = 1 << 30;
 
@@ -40,30 +43,35 @@ impl Model {
     /// Serialises to the file layout of [`FORMAT_VERSION`] (see the module documentation).
     pub fn to_bytes(&self) -> Result<Vec<u8>, ModelError> {
         let d = &self.data;
-        let mut payload = Vec::new();
-        section(&mut payload, b"CONF", &encode_config(&d.config, d.outside));
+        // The header, with the payload's length and checksum filled in once the sections are
+        // written after it (one buffer: a library's file is tens of megabytes).
+        let mut out = Vec::with_capacity(HEADER + d.shape.len() + 64 * d.constraints.len());
+        out.extend_from_slice(&MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        let len_at = out.len();
+        out.extend_from_slice(&[0; 12]);
+        debug_assert_eq!(out.len(), HEADER);
+        section(&mut out, b"CONF", &encode_config(&d.config, d.outside));
         section(
-            &mut payload,
+            &mut out,
             b"BASE",
             &encode_base(&d.base_coeffs, &d.base_distance),
         );
-        section(&mut payload, b"TREE", &d.shape);
-        section(&mut payload, b"CONS", &encode_constraints(&d.constraints));
+        section(&mut out, b"TREE", &d.shape);
+        section(&mut out, b"CONS", &encode_constraints(&d.constraints));
         if let Some(cells) = &d.modelled_cells {
             let mut w = Vec::with_capacity(4 + 4 * cells.len());
             put_u32(&mut w, cells.len() as u32);
             cells.iter().for_each(|&c| put_u32(&mut w, c));
-            section(&mut payload, b"CELL", &w);
+            section(&mut out, b"CELL", &w);
         }
         let report = serde_json::to_vec(&d.report)
             .map_err(|e| ModelError::Inconsistent(format!("cannot encode the report: {e}")))?;
-        section(&mut payload, b"REPT", &report);
-        let mut out = Vec::with_capacity(payload.len() + 24);
-        out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-        out.extend_from_slice(&payload);
+        section(&mut out, b"REPT", &report);
+        let payload_len = (out.len() - HEADER) as u64;
+        let crc = crc32fast::hash(&out[HEADER..]);
+        out[len_at..len_at + 8].copy_from_slice(&payload_len.to_le_bytes());
+        out[len_at + 8..HEADER].copy_from_slice(&crc.to_le_bytes());
         Ok(out)
     }
 
@@ -74,7 +82,7 @@ impl Model {
         }
         let mut header = Reader::new(
             bytes
-                .get(8..24)
+                .get(8..HEADER)
                 .ok_or_else(|| ModelError::Truncated("header".into()))?,
         );
         let version = header.u32()?;
@@ -83,7 +91,7 @@ impl Model {
         if version != FORMAT_VERSION && version != 2 {
             return Err(ModelError::Version { found: version });
         }
-        let payload = &bytes[24..];
+        let payload = &bytes[HEADER..];
         if len > MAX_PAYLOAD || (payload.len() as u64) < len {
             return Err(ModelError::Truncated(format!(
                 "payload has {} of {len} bytes",
@@ -478,7 +486,7 @@ mod tests {
         let m = Model::from_bytes(&v2_file()).unwrap();
         let bytes = m.to_bytes().unwrap();
         // Rewrite the payload with a damaged REPT section and a later version's extra section.
-        let payload = &bytes[24..];
+        let payload = &bytes[HEADER..];
         let mut r = Reader::new(payload);
         let mut rebuilt = Vec::new();
         while !r.done() {
@@ -507,7 +515,7 @@ mod tests {
         let m = Model::from_bytes(&v2_file()).unwrap();
         let bytes = m.to_bytes().unwrap();
         for cut in [25, 40, 100, 1000, bytes.len() - 1] {
-            let mut payload = bytes[24..cut.min(bytes.len())].to_vec();
+            let mut payload = bytes[HEADER..cut.min(bytes.len())].to_vec();
             // Valid frame around a short payload: the sections themselves are cut.
             let mut file = bytes[..12].to_vec();
             file.extend_from_slice(&(payload.len() as u64).to_le_bytes());

@@ -296,6 +296,9 @@ impl Model {
         for (l, &k) in leaf_constraint.iter().enumerate() {
             by_new[moved[l] as usize] = k;
         }
+        // Freed before the vertex spectra are built (a library's tree has millions of leaves).
+        drop(moved);
+        drop(leaf_constraint);
         let leaf_constraint = by_new;
 
         let mut needed = vec![false; tree.vertices().len()];
