@@ -14,13 +14,13 @@ const HUGE_PAGE: usize = 2 << 20;
 /// only for arrays of up to 16 elements. A vector of `u16` zeros takes it, so the table is that
 /// vector seen as rows.)
 pub fn zeroed_rows<const N: usize>(len: usize) -> Vec<[u16; N]> {
-    let flat = std::mem::ManuallyDrop::new(vec![0u16; len.checked_mul(N).expect("table size")]);
+    let mut flat = std::mem::ManuallyDrop::new(vec![0u16; len.checked_mul(N).expect("table size")]);
     let table = if N > 0 && flat.capacity() == len * N {
         // SAFETY: the allocation holds `len · N` initialised `u16`, which is `len` rows of
         // `[u16; N]` (same alignment, no padding), and its layout (`len · N · 2` bytes, align 2)
         // is the layout of `len` rows, so the rows' vector frees it correctly. `flat` is not
         // dropped (ManuallyDrop), so the allocation has one owner.
-        unsafe { Vec::from_raw_parts(flat.as_ptr() as *mut [u16; N], len, len) }
+        unsafe { Vec::from_raw_parts(flat.as_mut_ptr().cast::<[u16; N]>(), len, len) }
     } else {
         drop(std::mem::ManuallyDrop::into_inner(flat));
         vec![[0u16; N]; len]
