@@ -6,7 +6,7 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use formats::{builtin, merge};
 use octree::colour::{Gamut, RgbSpace};
-use octree::evaluate::random_rgb;
+use octree::evaluate::{hero_wavelengths, random_rgb};
 use octree::model::{FitConfig, Model};
 use octree::sigmoid::SigmoidTable;
 
@@ -72,13 +72,7 @@ fn bench(c: &mut Criterion) {
 
     // rgb2spec's calls: fetch once, then eval at the 4 hero wavelengths of a path sample (a
     // random first wavelength, the others 100 nm apart, wrapping), or the whole 81-sample grid.
-    let hero: Vec<[f32; 4]> = random_rgb(points.len(), 11)
-        .into_iter()
-        .map(|r| {
-            let l0 = 380.0 + 400.0 * r[0] as f32;
-            std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0)
-        })
-        .collect();
+    let hero = hero_wavelengths(points.len(), 11);
     let mut g = c.benchmark_group("fetch+eval");
     g.throughput(Throughput::Elements(points.len() as u64));
     let mut four = [0f32; 4];

@@ -58,17 +58,12 @@ fn main() {
         plain.len(),
         deep.len()
     );
-    for (name, pts) in [("random grid-level", &plain), ("random deeper", &deep)] {
-        let hero = [412.0f32, 512.0, 612.0, 712.0];
-        time(&format!("{name} fetch+4λ"), pts.len(), || {
-            let mut four = [0f32; 4];
-            for p in pts.iter() {
-                m.fetch(black_box(*p)).eval_many(&hero, &mut four);
-                black_box(&four);
-            }
-        });
-    }
-    for (name, pts) in [("random", &points), ("chips", &at)] {
+    for (name, pts) in [
+        ("random", &points),
+        ("random grid-level", &plain),
+        ("random deeper", &deep),
+        ("chips", &at),
+    ] {
         time(&format!("{name} locate"), pts.len(), || {
             for p in pts.iter() {
                 black_box(m.tree().locate(black_box(*p)));

@@ -9,7 +9,7 @@
 
 use formats::{builtin, merge};
 use octree::colour::{Gamut, RgbSpace};
-use octree::evaluate::random_rgb;
+use octree::evaluate::{hero_wavelengths, random_rgb};
 use octree::model::{FitConfig, Model};
 use octree::sigmoid::SigmoidTable;
 use std::hint::black_box;
@@ -85,13 +85,7 @@ fn main() {
     let table = SigmoidTable::fit(&space, 64);
     let points = random_rgb(4096, 7);
     // As the benchmark: a random first wavelength, the others 100 nm apart, wrapping.
-    let hero: Vec<[f32; 4]> = random_rgb(points.len(), 11)
-        .into_iter()
-        .map(|r| {
-            let l0 = 380.0 + 400.0 * r[0] as f32;
-            std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0)
-        })
-        .collect();
+    let hero = hero_wavelengths(points.len(), 11);
     let at_chips: Vec<[f64; 3]> = (0..munsell.constraints().len() as u32)
         .filter_map(|k| munsell.constraint_rgb(k))
         .map(|p| p.to_array())

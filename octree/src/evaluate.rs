@@ -87,6 +87,19 @@ pub fn random_rgb(count: usize, seed: u64) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// Hero wavelengths as a spectral renderer samples them, from a fixed seed: for each of `count`
+/// path samples a random first wavelength in 380–780 nm and three more a quarter of the range
+/// (100 nm) apart, wrapping (the queries of the `fetch+eval` benchmark).
+pub fn hero_wavelengths(count: usize, seed: u64) -> Vec<[f32; 4]> {
+    random_rgb(count, seed)
+        .into_iter()
+        .map(|r| {
+            let l0 = 380.0 + 400.0 * r[0] as f32;
+            std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0)
+        })
+        .collect()
+}
+
 /// D65 round trip over `count` random linear RGB values.
 pub fn round_trip(u: &dyn Uplifter, space: &RgbSpace, count: usize, seed: u64) -> RoundTrip {
     let pts = random_rgb(count, seed);
