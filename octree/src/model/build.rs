@@ -155,7 +155,7 @@ pub(super) fn vertex_spectra(
                         x,
                         scratch,
                         short.iter().map(|&k| {
-                            let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
+                            let d = leaf_distance(pos, boxes[k as usize]);
                             (&families[k as usize], d, radii[k as usize])
                         }),
                     );
@@ -245,6 +245,16 @@ fn lattice_span(points: impl Iterator<Item = Lattice>) -> [[u32; 2]; 3] {
     })
 }
 
+/// A lattice length as a fraction of the cube's edge (the unit of support radii).
+fn fraction(lattice_units: u32) -> f64 {
+    lattice_units as f64 / SCALE as f64
+}
+
+/// L∞ distance from lattice point `pos` to the leaf box `b`, as a fraction of the cube.
+fn leaf_distance(pos: Lattice, b: LatticeBox) -> f64 {
+    fraction(box_distance((pos, 0), b))
+}
+
 /// L∞ distance from the box `b` to the nearest and to the farthest point of `span`, as a
 /// fraction of the cube.
 fn span_distances(span: &[[u32; 2]; 3], b: LatticeBox) -> (f64, f64) {
@@ -254,7 +264,7 @@ fn span_distances(span: &[[u32; 2]; 3], b: LatticeBox) -> (f64, f64) {
         near = near.max(b0.saturating_sub(hi).max(lo.saturating_sub(b1)));
         far = far.max(b0.saturating_sub(lo).max(hi.saturating_sub(b1)));
     }
-    (near as f64 / SCALE as f64, far as f64 / SCALE as f64)
+    (fraction(near), fraction(far))
 }
 
 /// Relative margin on the bounds of [`shortlist`], far above the rounding of a few operations.
@@ -288,6 +298,7 @@ fn shortlist(
             most: support(nearest, r),
             least: support(far, r),
             far,
+            weighs: false,
         }
     }));
     // A lower bound, over the span, of the largest weight.
@@ -297,20 +308,20 @@ fn shortlist(
         .map(|b| b.least / b.far.powi(SHEPARD_POWER))
         .fold(0.0, f64::max);
     let weight_cut = 1e-5 * weight_floor * (1.0 - SHORTLIST_MARGIN);
-    let weighs = |b: &SpanBound| {
-        b.nearest == 0.0 || (b.most > 0.0 && b.most / b.nearest.powi(SHEPARD_POWER) >= weight_cut)
-    };
-    // A lower bound, over the span, of the cover the constraints kept for their weight give.
-    let cover_floor = bounds
-        .iter()
-        .filter(|b| weighs(b))
-        .map(|b| b.least)
-        .fold(0.0, f64::max);
+    // Which may pass the cut, and a lower bound, over the span, of the cover those give.
+    let mut cover_floor: f64 = 0.0;
+    for b in bounds.iter_mut() {
+        b.weighs = b.nearest == 0.0
+            || (b.most > 0.0 && b.most / b.nearest.powi(SHEPARD_POWER) >= weight_cut);
+        if b.weighs {
+            cover_floor = cover_floor.max(b.least);
+        }
+    }
     let cover_cut = cover_floor * (1.0 - SHORTLIST_MARGIN);
     out.clear();
     out.extend(near.iter().zip(bounds.iter()).filter_map(|(&k, b)| {
         let covers = cover_floor < 1.0 && b.most > 0.0 && b.most >= cover_cut;
-        (weighs(b) || covers).then_some(k)
+        (b.weighs || covers).then_some(k)
     }));
 }
 
@@ -325,6 +336,8 @@ struct SpanBound {
     most: f64,
     /// The falloff at the farthest point (the least any point gets).
     least: f64,
+    /// Whether its weight may pass the cut somewhere in the span.
+    weighs: bool,
 }
 
 /// Power of the inverse-distance weights that share a point among the constraints covering it.
@@ -499,7 +512,7 @@ mod tests {
                 let terms = |list: &[u32]| {
                     list.iter()
                         .map(|&k| {
-                            let d = box_distance((pos, 0), boxes[k as usize]) as f64 / SCALE as f64;
+                            let d = leaf_distance(pos, boxes[k as usize]);
                             (&families[k as usize], d, radii[k as usize])
                         })
                         .collect::<Vec<_>>()

@@ -241,7 +241,7 @@ fn bad_settings_are_errors() {
 fn fetch_eval_matches_uplift_and_the_interpolated_grid() {
     let m = small(&[chip("bumpy", bumpy)]);
     let p = m.constraint_rgb(0).unwrap().to_array();
-    // Two groups of four and one left over (`eval_many` takes four at a time), NaN among them.
+    // Nine wavelengths (not a multiple of four), NaN and both ends of the range among them.
     let lambdas: Vec<f32> = vec![
         380.0,
         382.5,
