@@ -56,12 +56,58 @@ impl Family {
         })
     }
 
-    /// `acc += phi · bounded_mix(base, self.at(x))`, the same values without building the mixed
-    /// spectrum, and the member's bounded step only when it leaves `[0, 1]`: the model's load
-    /// blends millions of family members.
-    /// On x86-64 CPUs with AVX2 (detected at run time) the loops run four samples at a time, with
-    /// the same operations, so the same bits.
-    pub fn add_bounded(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
+    /// Whether the family member at `x` is a valid reflectance (inside `[0, 1]`).
+    pub fn fits_at(&self, x: DVec3) -> bool {
+        self.at(x).iter().all(|v| (0.0..=1.0).contains(v))
+    }
+}
+
+/// A family as the model stores and blends it: [`Family`]'s numbers in `f32`, on purpose. Half
+/// the bytes (a library's 18,550 families: 24 MB instead of 48, read millions of times by the
+/// load's blend) and twice the vector lanes, while every value it feeds is cached in 16-bit fixed
+/// point (steps of 1.5e-5, far above `f32`'s 6e-8 relative round-off).
+#[derive(Clone, Debug)]
+pub struct PackedFamily {
+    /// RGB of the constraint spectrum (kept in `f64`: distances to it decide the blend).
+    pub p: DVec3,
+    s: [f32; N_SAMPLES],
+    d: [[f32; N_SAMPLES]; 3],
+}
+
+impl From<&Family> for PackedFamily {
+    fn from(f: &Family) -> PackedFamily {
+        PackedFamily {
+            p: f.p,
+            s: f.s.map(|v| v as f32),
+            d: f.d.map(|d| d.map(|v| v as f32)),
+        }
+    }
+}
+
+impl PackedFamily {
+    /// The family member at RGB `x`, as [`Family::at`] (in `f64` from the stored `f32`).
+    pub fn at(&self, x: DVec3) -> Samples {
+        let dx = x - self.p;
+        std::array::from_fn(|i| {
+            self.s[i] as f64
+                + dx.x * self.d[0][i] as f64
+                + dx.y * self.d[1][i] as f64
+                + dx.z * self.d[2][i] as f64
+        })
+    }
+
+    /// `acc += phi · bounded_mix(base, self.at(x))` in `f32`, without building the mixed
+    /// spectrum: a member inside `[0, 1]` (the common case) is added as it is, and only one that
+    /// leaves it takes [`bounded_step`] towards `base`. The model's load blends millions of
+    /// family members. On x86-64 CPUs with AVX2 (detected at run time) the loops run eight
+    /// samples at a time, with the same operations, so the same bits.
+    pub fn add_bounded(
+        &self,
+        base: &[f32; N_SAMPLES],
+        x: DVec3,
+        phi: f32,
+        acc: &mut [f32; N_SAMPLES],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is present.
@@ -72,32 +118,43 @@ impl Family {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn add_bounded_avx2(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
+    fn add_bounded_avx2(
+        &self,
+        base: &[f32; N_SAMPLES],
+        x: DVec3,
+        phi: f32,
+        acc: &mut [f32; N_SAMPLES],
+    ) {
         self.add_bounded_any(base, x, phi, acc)
     }
 
-    /// [`Family::add_bounded`]: the member (as [`Family::at`] computes it) and whether it leaves
-    /// `[0, 1]`, the step of [`bounded_mix`] only when it does, then the sum.
+    /// [`PackedFamily::add_bounded`]: the member into the stack and whether it leaves `[0, 1]`,
+    /// then the sum, through the bounded step only when it does.
     #[inline(always)]
-    fn add_bounded_any(&self, base: &Samples, x: DVec3, phi: f64, acc: &mut Samples) {
-        // The member, computed once into the stack (the family's 2.6 KB are read once).
-        let member = self.at(x);
+    fn add_bounded_any(
+        &self,
+        base: &[f32; N_SAMPLES],
+        x: DVec3,
+        phi: f32,
+        acc: &mut [f32; N_SAMPLES],
+    ) {
+        let dx = (x - self.p).as_vec3();
+        let member: [f32; N_SAMPLES] = std::array::from_fn(|i| {
+            self.s[i] + dx.x * self.d[0][i] + dx.y * self.d[1][i] + dx.z * self.d[2][i]
+        });
         let outside = member
             .iter()
             .fold(false, |o, m| o | !(0.0..=1.0).contains(m));
-        let s = if outside {
-            bounded_step(base, &member)
-        } else {
-            1.0
-        };
+        if !outside {
+            for i in 0..N_SAMPLES {
+                acc[i] += phi * member[i];
+            }
+            return;
+        }
+        let s = bounded_step(&base.map(|v| v as f64), &member.map(|v| v as f64)) as f32;
         for i in 0..N_SAMPLES {
             acc[i] += phi * (base[i] + s * (member[i] - base[i])).clamp(0.0, 1.0);
         }
-    }
-
-    /// Whether the family member at `x` is a valid reflectance (inside `[0, 1]`).
-    pub fn fits_at(&self, x: DVec3) -> bool {
-        self.at(x).iter().all(|v| (0.0..=1.0).contains(v))
     }
 }
 
@@ -137,12 +194,13 @@ mod tests {
         std::array::from_fn(|i| 0.1 + 0.6 / (1.0 + (-(i as f64 - 50.0) / 6.0).exp()))
     }
 
-    /// The fused blend gives the bits of `bounded_mix` followed by the sum, inside the family's
-    /// reach and far outside it (where the step is cut).
+    /// The packed family's fused blend gives `bounded_mix` followed by the sum to `f32` round-off,
+    /// inside the family's reach (the member added as it is) and far outside it (the step cut).
     #[test]
-    fn add_bounded_is_bounded_mix_bit_for_bit() {
+    fn packed_add_bounded_is_bounded_mix_then_sum() {
         let space = RgbSpace::new(Gamut::Srgb);
         let f = Family::new(&space, &chip());
+        let packed = PackedFamily::from(&f);
         let base: Samples = std::array::from_fn(|i| 0.02 + 0.9 * (i as f64 / 80.0).powi(2));
         for (k, dx) in [
             DVec3::ZERO,
@@ -156,17 +214,21 @@ mod tests {
             let x = f.p + dx;
             let phi = 0.3 + 0.1 * k as f64;
             let mut want: Samples = std::array::from_fn(|i| i as f64 * 1e-3);
-            let mut got = want;
-            for (w, m) in want.iter_mut().zip(bounded_mix(&base, &f.at(x)).0) {
+            let mut got = want.map(|v| v as f32);
+            let (mixed, step) = bounded_mix(&base, &f.at(x));
+            assert_eq!(step < 1.0, k >= 2, "offset {dx}: step {step}");
+            for (w, m) in want.iter_mut().zip(mixed) {
                 *w += phi * m;
             }
-            f.add_bounded(&base, x, phi, &mut got);
-            assert!(
-                want.iter()
-                    .zip(&got)
-                    .all(|(a, b)| a.to_bits() == b.to_bits()),
-                "offset {dx}"
-            );
+            packed.add_bounded(&base.map(|v| v as f32), x, phi as f32, &mut got);
+            let worst = want
+                .iter()
+                .zip(&got)
+                .map(|(a, b)| (a - *b as f64).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-6, "offset {dx}: {worst:e}");
+            let at = packed.at(x);
+            assert!(at.iter().zip(f.at(x)).all(|(a, b)| (a - b).abs() < 1e-6));
         }
     }
 

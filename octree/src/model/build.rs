@@ -2,7 +2,7 @@
 //! vertex (base, constraint families shared by a partition of unity, seams resolved).
 
 use super::StoredConstraint;
-use crate::family::{bounded_mix, Family};
+use crate::family::{bounded_mix, PackedFamily};
 use crate::hash::KeyMap;
 use crate::lattice::{
     base_cell, box_distance, cell_box, corner_offset, influence_cells, nearest_box_gaps, Lattice,
@@ -84,7 +84,7 @@ pub(super) fn vertex_spectra(
     base_depth: u32,
     base: &[Samples],
     constraints: &[StoredConstraint],
-    families: &[Family],
+    families: &[PackedFamily],
     boxes: &[LatticeBox],
     needed: &[bool],
 ) -> Vec<Stored> {
@@ -358,8 +358,8 @@ const SHEPARD_POWER: i32 = 5;
 fn blend_families<'a>(
     b: &Samples,
     x: DVec3,
-    weighted: &mut Vec<(&'a Family, f64)>,
-    near: impl Iterator<Item = (&'a Family, f64, f64)>,
+    weighted: &mut Vec<(&'a PackedFamily, f64)>,
+    near: impl Iterator<Item = (&'a PackedFamily, f64, f64)>,
 ) -> Samples {
     // Whether a support reaches the point is as good as random from one constraint to the next,
     // so the scan and the cut below do not branch on it: every candidate is written, and the
@@ -389,11 +389,13 @@ fn blend_families<'a>(
     }
     weighted.truncate(kept);
     let total: f64 = weighted.iter().map(|w| w.1).sum();
-    let mut value: Samples = b.map(|v| (1.0 - cover) * v);
+    // Summed in `f32` (see [`PackedFamily`]): the result is cached in 16 bits.
+    let b32 = b.map(|v| v as f32);
+    let mut value = b.map(|v| ((1.0 - cover) * v) as f32);
     for &(fam, w) in weighted.iter() {
-        fam.add_bounded(b, x, cover * w / total, &mut value);
+        fam.add_bounded(&b32, x, (cover * w / total) as f32, &mut value);
     }
-    value
+    value.map(f64::from)
 }
 
 /// A cached vertex spectrum: reflectance in 16-bit fixed point, `v / 65535` (steps of 1.5e-5).
@@ -453,6 +455,7 @@ fn blend8_body(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
 mod tests {
     use super::*;
     use crate::colour::{Gamut, RgbSpace};
+    use crate::family::Family;
     use rand::{Rng, SeedableRng};
 
     /// Blending over a span's shortlist gives the bits of blending over the whole bucket, for
@@ -488,12 +491,12 @@ mod tests {
                     ((o, unit), radius)
                 })
                 .unzip();
-            let families: Vec<Family> = (0..n)
+            let families: Vec<PackedFamily> = (0..n)
                 .map(|k| {
                     let s: Samples = std::array::from_fn(|i| {
                         0.1 + 0.8 / (1.0 + (-(i as f64 - 10.0 - k as f64) / 5.0).exp())
                     });
-                    Family::new(&space, &s)
+                    PackedFamily::from(&Family::new(&space, &s))
                 })
                 .collect();
             let near: Vec<u32> = (0..n as u32).collect();

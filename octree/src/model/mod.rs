@@ -65,7 +65,7 @@ pub use report::{
 };
 
 use crate::colour::{check_rgb, RgbSpace};
-use crate::family::Family;
+use crate::family::{Family, PackedFamily};
 use crate::fit::grid_index;
 use crate::hash::KeyMap;
 use crate::lattice::{base_cell, cell_box, cell_of, corner_offset, MAX_DEPTH, SCALE};
@@ -172,7 +172,7 @@ pub struct Model {
     leaf_constraint: Vec<u32>,
     /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
     plain_cells: Vec<u64>,
-    families: Vec<Family>,
+    families: Vec<PackedFamily>,
     snap: KeyMap<[u8; 3], u32>,
 }
 
@@ -283,7 +283,7 @@ impl Model {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
             }
             leaf_constraint[leaf as usize] = k as u32;
-            families.push(fam);
+            families.push(PackedFamily::from(&fam));
             boxes.push(b);
         }
 
