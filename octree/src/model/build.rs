@@ -130,8 +130,8 @@ pub(super) fn vertex_spectra(
     // Vertices in runs of consecutive indices (neighbours in the tree's pre-order, so close in
     // space), each run's vertices of one base cell sharing a shortlist of that cell's bucket.
     spectra.par_chunks_mut(BLEND_RUN).enumerate().for_each_init(
-        || (Vec::new(), Vec::new(), Vec::new(), Vec::new()),
-        |(scratch, run, bounds, short), (chunk, outs)| {
+        || (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new()),
+        |(scratch, run, bounds, short, candidates), (chunk, outs)| {
             let first = chunk * BLEND_RUN;
             run.clear();
             run.extend(
@@ -147,6 +147,14 @@ pub(super) fn vertex_spectra(
                     .unwrap_or_default();
                 let span = lattice_span(group.iter().map(|&(_, v)| verts[v]));
                 shortlist(near, span, boxes, &radii, bounds, short);
+                // The shortlist's boxes and radii side by side: every vertex of the group scans
+                // them in order instead of fetching each from the whole table.
+                candidates.clear();
+                candidates.extend(
+                    short
+                        .iter()
+                        .map(|&k| (boxes[k as usize], radii[k as usize], &families[k as usize])),
+                );
                 for &(_, v) in group {
                     let pos = verts[v];
                     let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
@@ -154,10 +162,9 @@ pub(super) fn vertex_spectra(
                         &base_at(pos),
                         x,
                         scratch,
-                        short.iter().map(|&k| {
-                            let d = leaf_distance(pos, boxes[k as usize]);
-                            (&families[k as usize], d, radii[k as usize])
-                        }),
+                        candidates
+                            .iter()
+                            .map(|&(b, r, fam)| (fam, leaf_distance(pos, b), r)),
                     );
                     outs[v - first] = quantize(&value);
                 }
