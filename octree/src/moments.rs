@@ -25,6 +25,14 @@ pub fn grid_phase(i: usize) -> f64 {
     PI * i as f64 / (N_SAMPLES - 1) as f64 - PI
 }
 
+/// `e^{−iφ}` at every [`grid_phase`], computed once: the base fit and the representation search
+/// evaluate millions of spectra on the grid, and a sine and cosine per sample were a tenth of
+/// their time.
+fn grid_phasors() -> &'static [Complex64; N_SAMPLES] {
+    static TABLE: std::sync::OnceLock<[Complex64; N_SAMPLES]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|i| Complex64::from_polar(1.0, -grid_phase(i))))
+}
+
 /// `count` coefficients `c_0 … c_{count−1}` of a standard-grid spectrum joined by straight lines,
 /// integrated exactly: each segment `g = aφ + b` contributes
 /// `[(aφ + b) sin(jφ)/j + a cos(jφ)/j²]` (and `[aφ²/2 + bφ]` for `j = 0`).
@@ -127,8 +135,13 @@ impl Mese {
     /// transform `H = e_0 + 2 Σ_{j=1}^{m} p_{m−j} e_j / p_m`, `p_j = q_j + p_{j−1} z̄`, `z = e^{iφ}`.
     #[inline]
     pub fn eval(&self, phi: f64) -> f64 {
+        self.eval_at(Complex64::from_polar(1.0, -phi))
+    }
+
+    /// [`Mese::eval`] at the phase whose conjugate unit phasor `e^{−iφ}` is `zc`.
+    #[inline]
+    fn eval_at(&self, zc: Complex64) -> f64 {
         let m = self.e.len() - 1;
-        let zc = Complex64::from_polar(1.0, -phi);
         // p_j for j = 0..=m; the sum needs p_{m-j} for j = 1..=m, i.e. p_0..p_{m-1}.
         let mut p = self.q[0];
         let mut sum = Complex64::new(0.0, 0.0);
@@ -143,7 +156,8 @@ impl Mese {
 
     /// Reconstruction on the standard grid.
     pub fn eval_grid(&self) -> Samples {
-        std::array::from_fn(|i| self.eval(grid_phase(i)))
+        let phasors = grid_phasors();
+        std::array::from_fn(|i| self.eval_at(phasors[i]))
     }
 }
 

@@ -2,7 +2,7 @@
 //! shipped illuminant (thesis 4.1.2, judged under all illuminants rather than FL11 alone), or the
 //! exact samples where moments up to the cap cannot.
 
-use crate::colour::{delta_e76, Colorimeter, Illuminant};
+use crate::colour::{delta_e76, Colorimeter, Illuminant, Lab};
 use crate::moments::{coefficient, reconstruct};
 use crate::spectrum::{Samples, N_SAMPLES};
 use serde::{Deserialize, Serialize};
@@ -92,14 +92,23 @@ pub fn worst_delta_e(a: &Samples, b: &Samples, judges: &[Colorimeter]) -> (f64, 
 /// The smallest count from 4 to `cap` whose round trip stays within `threshold` ΔE76 under every
 /// judge; exact samples when none does.
 pub fn sufficient(s: &Samples, judges: &[Colorimeter], threshold: f64, cap: usize) -> Represented {
+    // The measurement's colour under each judge, once; a count is passed over at the first
+    // judge it fails (as the worst of all would, NaN included).
+    let measured: Vec<Lab> = judges.iter().map(|j| j.lab(s)).collect();
+    let within = |rec: &Samples| {
+        judges.iter().zip(&measured).all(|(j, m)| {
+            let d = delta_e76(*m, j.lab(rec));
+            d <= threshold || d.is_nan()
+        })
+    };
     // Each count's coefficients are the previous count's plus one (`c_j` does not depend on
     // the count), so only the new one is computed.
     let mut c: Vec<f64> = Vec::with_capacity(cap);
     for count in 4..=cap {
         c.extend((c.len()..count).map(|j| coefficient(s, j)));
         let Ok(rec) = reconstruct(&c) else { continue };
-        let (de, ill) = worst_delta_e(s, &rec, judges);
-        if de <= threshold {
+        if within(&rec) {
+            let (de, ill) = worst_delta_e(s, &rec, judges);
             return Represented {
                 representation: Representation::Moments(c),
                 spectrum: rec,

@@ -128,7 +128,19 @@ impl Octree {
             nodes: vec![0],
             ..Octree::default()
         };
+        // Sized up front: a library's tree has millions of vertices, and growing the map
+        // rehashes every entry each time it doubles. Vertices number at least about as many as
+        // leaves (one new corner per leaf in a regular grid; a third more in a graded library).
+        // A well-formed shape has 7 more leaves per internal node, plus one: checked first, so
+        // that bad bytes are not given memory.
+        let leaves = shape.iter().filter(|&&b| b == 0).count();
+        if leaves != 7 * (shape.len() - leaves) + 1 {
+            return None;
+        }
+        t.nodes.reserve(shape.len());
+        t.leaves.reserve(leaves);
         let mut vmap: KeyMap<u64, u32> = KeyMap::default();
+        vmap.reserve(leaves);
         // Stack of (node index, origin, depth) still to be read, in pre-order.
         let mut stack = vec![(0usize, [0u32; 3], 0u32)];
         let mut pos = 0usize;
