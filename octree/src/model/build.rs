@@ -130,8 +130,8 @@ pub(super) fn vertex_spectra(
     // Vertices in runs of consecutive indices (neighbours in the tree's pre-order, so close in
     // space), each run's vertices of one base cell sharing a shortlist of that cell's bucket.
     spectra.par_chunks_mut(BLEND_RUN).enumerate().for_each_init(
-        || (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new()),
-        |(scratch, run, bounds, short, candidates), (chunk, outs)| {
+        || (Vec::new(), Vec::new(), Vec::new(), Candidates::default()),
+        |(run, bounds, short, candidates), (chunk, outs)| {
             let first = chunk * BLEND_RUN;
             run.clear();
             run.extend(
@@ -147,25 +147,10 @@ pub(super) fn vertex_spectra(
                     .unwrap_or_default();
                 let span = lattice_span(group.iter().map(|&(_, v)| verts[v]));
                 shortlist(near, span, boxes, &radii, bounds, short);
-                // The shortlist's boxes and radii side by side: every vertex of the group scans
-                // them in order instead of fetching each from the whole table.
-                candidates.clear();
-                candidates.extend(
-                    short
-                        .iter()
-                        .map(|&k| (boxes[k as usize], radii[k as usize], &families[k as usize])),
-                );
+                candidates.fill(short, boxes, &radii, families);
                 for &(_, v) in group {
                     let pos = verts[v];
-                    let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
-                    let value = blend_families(
-                        &base_at(pos),
-                        x,
-                        scratch,
-                        candidates
-                            .iter()
-                            .map(|&(b, r, fam)| (fam, leaf_distance(pos, b), r)),
-                    );
+                    let value = blend_families(&base_at(pos), pos, candidates);
                     outs[v - first] = quantize(&value);
                 }
             }
@@ -257,11 +242,6 @@ fn fraction(lattice_units: u32) -> f64 {
     lattice_units as f64 / SCALE as f64
 }
 
-/// L∞ distance from lattice point `pos` to the leaf box `b`, as a fraction of the cube.
-fn leaf_distance(pos: Lattice, b: LatticeBox) -> f64 {
-    fraction(box_distance((pos, 0), b))
-}
-
 /// L∞ distance from the box `b` to the nearest and to the farthest point of `span`, as a
 /// fraction of the cube.
 fn span_distances(span: &[[u32; 2]; 3], b: LatticeBox) -> (f64, f64) {
@@ -350,57 +330,144 @@ struct SpanBound {
 /// Power of the inverse-distance weights that share a point among the constraints covering it.
 const SHEPARD_POWER: i32 = 5;
 
-/// The field at `x` given the base spectrum `b` there and the constraints whose support may
-/// cover `x`, each as (family, L∞ distance from `x` to its leaf, support radius):
+/// The constraints a group of vertices blends (its [`shortlist`]), one array per field, with
+/// per-vertex scratch: each vertex's scan of them runs in vector lanes, in order, instead of
+/// fetching each constraint's box and radius from the whole table.
+#[derive(Default)]
+struct Candidates<'a> {
+    /// Per axis, the low and high faces of each candidate's leaf box (lattice units).
+    lo: [Vec<u32>; 3],
+    hi: [Vec<u32>; 3],
+    /// Support radius.
+    radius: Vec<f64>,
+    family: Vec<&'a PackedFamily>,
+    /// At the vertex being blended: L∞ distance to each leaf, falloff `K` and weight `K / d^p`.
+    distance: Vec<f64>,
+    falloff: Vec<f64>,
+    weight: Vec<f64>,
+    /// The candidates whose weight passes the cut.
+    kept: Vec<u32>,
+}
+
+impl<'a> Candidates<'a> {
+    /// The constraints `list` (indices into the other arguments), in its order.
+    fn fill(
+        &mut self,
+        list: &[u32],
+        boxes: &[LatticeBox],
+        radii: &[f64],
+        families: &'a [PackedFamily],
+    ) {
+        for a in 0..3 {
+            self.lo[a].clear();
+            self.lo[a].extend(list.iter().map(|&k| boxes[k as usize].0[a]));
+            self.hi[a].clear();
+            self.hi[a].extend(list.iter().map(|&k| {
+                let (o, size) = boxes[k as usize];
+                o[a] + size
+            }));
+        }
+        self.radius.clear();
+        self.radius.extend(list.iter().map(|&k| radii[k as usize]));
+        self.family.clear();
+        self.family
+            .extend(list.iter().map(|&k| &families[k as usize]));
+        let n = list.len();
+        self.distance.resize(n, 0.0);
+        self.falloff.resize(n, 0.0);
+        self.weight.resize(n, 0.0);
+    }
+
+    /// Fills `distance`, `falloff` and `weight` at lattice point `pos`, as [`box_distance`],
+    /// [`support`] and `K / d^p` give them one at a time (the same operations, so the same bits),
+    /// in AVX2's four lanes where the CPU has it (detected at run time).
+    fn scan(&mut self, pos: Lattice) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present.
+            return unsafe { self.scan_avx2(pos) };
+        }
+        self.scan_any(pos)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn scan_avx2(&mut self, pos: Lattice) {
+        self.scan_any(pos)
+    }
+
+    /// The loop of [`Candidates::scan`]: no branch, so it vectorizes.
+    #[inline(always)]
+    fn scan_any(&mut self, pos: Lattice) {
+        let n = self.radius.len();
+        let (lo, hi) = (&self.lo, &self.hi);
+        let (d_out, k_out, w_out) = (
+            &mut self.distance[..n],
+            &mut self.falloff[..n],
+            &mut self.weight[..n],
+        );
+        for i in 0..n {
+            // `box_distance` from the point: per axis the gap below or above the box.
+            let mut gap = 0u32;
+            for a in 0..3 {
+                let below = lo[a][i].max(pos[a]) - pos[a];
+                let above = pos[a].max(hi[a][i]) - hi[a][i];
+                gap = gap.max(below.max(above));
+            }
+            let d = fraction(gap);
+            let k = support(d, self.radius[i]);
+            d_out[i] = d;
+            k_out[i] = k;
+            w_out[i] = k / d.powi(SHEPARD_POWER);
+        }
+    }
+}
+
+/// The field at lattice point `pos` given the base spectrum `b` there and the constraints whose
+/// support may cover it (`candidates`, each with its family, leaf and support radius):
 ///
 /// `value = (1 − T) b + T Σ_k φ_k F̃_k(x)`,  `T = max_k K_k`,  `φ_k = (K_k / d_k^p) / Σ_j (K_j / d_j^p)`
 ///
-/// with `K_k` the [`support`] falloff and `F̃_k(x)` the family member moved towards `b` as far as
-/// `[0, 1]` requires ([`bounded_mix`]). The `φ_k` are a partition of unity over the constraints
-/// (Shepard's inverse-distance weights with compact support), so between close constraints the
-/// field blends their families instead of dipping to the base; the base takes over only where
-/// every support fades. On a constraint's own leaf (`d_k = 0`) the value is its family alone.
-/// Every term has RGB `x` and lies in `[0, 1]`, so the value does too. `weighted` is scratch
-/// space, reused from one vertex to the next.
-fn blend_families<'a>(
-    b: &Samples,
-    x: DVec3,
-    weighted: &mut Vec<(&'a PackedFamily, f64)>,
-    near: impl Iterator<Item = (&'a PackedFamily, f64, f64)>,
-) -> Samples {
-    // Whether a support reaches the point is as good as random from one constraint to the next,
-    // so the scan and the cut below do not branch on it: every candidate is written, and the
-    // count of kept ones advances by the test's outcome (a support that does not reach the point
-    // has `K_k = 0`, so weight 0, or NaN on its own leaf; neither passes the cut).
-    let mut cover: f64 = 0.0;
-    weighted.clear();
-    for (fam, d, r) in near {
-        let k = support(d, r);
-        if d == 0.0 && k > 0.0 {
-            return bounded_mix(b, &fam.at(x)).0;
-        }
-        cover = cover.max(k);
-        weighted.push((fam, k / d.powi(SHEPARD_POWER)));
+/// with `d_k` the L∞ distance from `x` to constraint k's leaf, `K_k` the [`support`] falloff and
+/// `F̃_k(x)` the family member moved towards `b` as far as `[0, 1]` requires ([`bounded_mix`]).
+/// The `φ_k` are a partition of unity over the constraints (Shepard's inverse-distance weights
+/// with compact support), so between close constraints the field blends their families instead
+/// of dipping to the base; the base takes over only where every support fades. On a
+/// constraint's own leaf (`d_k = 0`) the value is its family alone. Every term has RGB `x` and
+/// lies in `[0, 1]`, so the value does too.
+fn blend_families(b: &Samples, pos: Lattice, candidates: &mut Candidates) -> Samples {
+    let x = DVec3::from_array(pos.map(fraction));
+    candidates.scan(pos);
+    let c = &mut *candidates;
+    let n = c.radius.len();
+    if let Some(i) = (0..n).find(|&i| c.distance[i] == 0.0 && c.falloff[i] > 0.0) {
+        return bounded_mix(b, &c.family[i].at(x)).0;
     }
+    let cover = c.falloff.iter().copied().fold(0.0, f64::max);
     if cover <= 0.0 {
         return *b;
     }
     // Terms below 1e-5 of the largest change the value by less than the 16-bit cache resolves.
-    let largest = weighted.iter().map(|w| w.1).fold(0.0, f64::max);
+    // Whether a support reaches the point is as good as random from one constraint to the next,
+    // so the cut does not branch on it: every index is written, and the count of kept ones
+    // advances by the test's outcome (a support that does not reach the point has `K_k = 0`, so
+    // weight 0, or NaN on its own leaf; neither passes the cut).
+    let largest = c.weight.iter().copied().fold(0.0, f64::max);
     let cut = 1e-5 * largest;
+    c.kept.resize(n, 0);
     let mut kept = 0;
-    for i in 0..weighted.len() {
-        let w = weighted[i];
-        weighted[kept] = w;
-        kept += (w.1 >= cut) as usize;
+    for i in 0..n {
+        c.kept[kept] = i as u32;
+        kept += (c.weight[i] >= cut) as usize;
     }
-    weighted.truncate(kept);
-    let total: f64 = weighted.iter().map(|w| w.1).sum();
+    let kept = &c.kept[..kept];
+    let total: f64 = kept.iter().map(|&i| c.weight[i as usize]).sum();
     // Summed in `f32` (see [`PackedFamily`]): the result is cached in 16 bits.
     let b32 = b.map(|v| v as f32);
     let mut value = b.map(|v| ((1.0 - cover) * v) as f32);
-    for &(fam, w) in weighted.iter() {
-        fam.add_bounded(&b32, x, (cover * w / total) as f32, &mut value);
+    for &i in kept {
+        let phi = cover * c.weight[i as usize] / total;
+        c.family[i as usize].add_bounded(&b32, x, phi as f32, &mut value);
     }
     value.map(f64::from)
 }
@@ -516,19 +583,12 @@ mod tests {
             kept += short.len();
             all += near.len();
             let base: Samples = std::array::from_fn(|i| 0.3 + 0.002 * i as f64);
-            let mut scratch = Vec::new();
+            let (mut whole, mut listed) = (Candidates::default(), Candidates::default());
+            whole.fill(&near, &boxes, &radii, &families);
+            listed.fill(&short, &boxes, &radii, &families);
             for &pos in &points {
-                let x = DVec3::from_array(pos.map(|c| c as f64 / SCALE as f64));
-                let terms = |list: &[u32]| {
-                    list.iter()
-                        .map(|&k| {
-                            let d = leaf_distance(pos, boxes[k as usize]);
-                            (&families[k as usize], d, radii[k as usize])
-                        })
-                        .collect::<Vec<_>>()
-                };
-                let want = blend_families(&base, x, &mut scratch, terms(&near).into_iter());
-                let got = blend_families(&base, x, &mut scratch, terms(&short).into_iter());
+                let want = blend_families(&base, pos, &mut whole);
+                let got = blend_families(&base, pos, &mut listed);
                 assert!(
                     want.iter()
                         .zip(&got)
