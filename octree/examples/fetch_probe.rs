@@ -30,7 +30,7 @@ fn main() {
         .collect();
     let depths: Vec<u8> = at
         .iter()
-        .map(|p| m.tree().leaves()[m.tree().locate(*p).leaf as usize].depth)
+        .map(|p| m.tree().leaf_depth(m.tree().locate(*p).leaf))
         .collect();
     println!(
         "{}",
@@ -52,7 +52,7 @@ fn main() {
     let grid_depth = m.tree().grid_depth() as u8;
     let (plain, deep): (Vec<[f64; 3]>, Vec<[f64; 3]>) = points
         .iter()
-        .partition(|p| m.tree().leaves()[m.tree().locate(**p).leaf as usize].depth == grid_depth);
+        .partition(|p| m.tree().leaf_depth(m.tree().locate(**p).leaf) == grid_depth);
     println!(
         "random: {} in grid-level leaves, {} deeper",
         plain.len(),

@@ -11,13 +11,13 @@ pub use crate::lattice::{cell_of, Lattice, MAX_DEPTH, SCALE};
 use crate::lattice::{corner, key};
 use rayon::prelude::*;
 
-/// A leaf: its 8 corner vertices (bit 0 = +x, bit 1 = +y, bit 2 = +z) and depth.
+/// A leaf: its 8 corner vertices (bit 0 = +x, bit 1 = +y, bit 2 = +z). Its depth is kept apart
+/// ([`Octree::leaf_depth`]), so a leaf is 32 bytes, two to a cache line: a library's tree has
+/// millions, and a query reads one.
 #[derive(Clone, Copy, Debug)]
 pub struct Leaf {
     /// Vertex indices of the corners.
     pub corners: [u32; 8],
-    /// Depth of the leaf (0 = the whole cube).
-    pub depth: u8,
 }
 
 /// Node encoding: leaves have the top bit set and hold a leaf index; internal nodes hold the index
@@ -38,6 +38,8 @@ const GRID_MAX_DEPTH: u32 = 6;
 pub struct Octree {
     nodes: Vec<u32>,
     leaves: Vec<Leaf>,
+    /// Depth of each leaf (0 = the whole cube).
+    depths: Vec<u8>,
     vertices: Vec<Lattice>,
     grid_depth: u32,
     grid: Vec<u32>,
@@ -139,6 +141,7 @@ impl Octree {
         }
         t.nodes.reserve(shape.len());
         t.leaves.reserve(leaves);
+        t.depths.reserve(leaves);
         let mut vmap: KeyMap<u64, u32> = KeyMap::default();
         vmap.reserve(leaves);
         // Stack of (node index, origin, depth) still to be read, in pre-order.
@@ -161,10 +164,8 @@ impl Octree {
                         });
                     }
                     t.nodes[n] = LEAF_BIT | t.leaves.len() as u32;
-                    t.leaves.push(Leaf {
-                        corners,
-                        depth: d as u8,
-                    });
+                    t.leaves.push(Leaf { corners });
+                    t.depths.push(d as u8);
                 }
                 1 if d < MAX_DEPTH => {
                     let first = t.nodes.len();
@@ -189,9 +190,9 @@ impl Octree {
     /// Fills the grid table and numbers the grid's vertices first (see [`Octree`]).
     fn index_grid(&mut self, vmap: &KeyMap<u64, u32>) {
         let g = self
-            .leaves
+            .depths
             .iter()
-            .map(|l| l.depth as u32)
+            .map(|&d| d as u32)
             .min()
             .unwrap_or(0)
             .min(GRID_MAX_DEPTH);
@@ -298,10 +299,13 @@ impl Octree {
             *v = map(*v);
         }
         let mut moved = self.leaves.clone();
+        let mut depths = self.depths.clone();
         for (l, &new) in leaf_new.iter().enumerate() {
             moved[new as usize] = self.leaves[l];
+            depths[new as usize] = self.depths[l];
         }
         self.leaves = moved;
+        self.depths = depths;
         // Vertices: the grid's keep their numbers, then the leaves' corners.
         let grid = self.grid_vertices();
         let mut renumber = vec![u32::MAX; self.vertices.len()];
@@ -342,6 +346,16 @@ impl Octree {
     /// The leaves.
     pub fn leaves(&self) -> &[Leaf] {
         &self.leaves
+    }
+
+    /// Depth of every leaf, in leaf order.
+    pub fn leaf_depths(&self) -> &[u8] {
+        &self.depths
+    }
+
+    /// Depth of leaf `leaf` (0 = the whole cube).
+    pub fn leaf_depth(&self, leaf: u32) -> u8 {
+        self.depths[leaf as usize]
     }
 
     /// Lattice positions of the vertices.
@@ -497,8 +511,8 @@ impl Octree {
     /// Number of leaves per depth, index = depth.
     pub fn depth_histogram(&self) -> Vec<usize> {
         let mut h = vec![0; MAX_DEPTH as usize + 1];
-        for l in &self.leaves {
-            h[l.depth as usize] += 1;
+        for &d in &self.depths {
+            h[d as usize] += 1;
         }
         while h.len() > 1 && h[h.len() - 1] == 0 {
             h.pop();
@@ -597,9 +611,9 @@ mod tests {
     fn locate_finds_the_deep_leaf() {
         let t = Octree::build(&|o, d| d < 1 || (d < 8 && o == [0, 0, 0]));
         let loc = t.locate([1e-4, 1e-4, 1e-4]);
-        assert_eq!(t.leaves()[loc.leaf as usize].depth, 8);
+        assert_eq!(t.leaf_depth(loc.leaf), 8);
         let loc = t.locate([0.9, 0.9, 0.9]);
-        assert_eq!(t.leaves()[loc.leaf as usize].depth, 1);
+        assert_eq!(t.leaf_depth(loc.leaf), 1);
         assert!((loc.t[0] - 0.8).abs() < 1e-5);
         // Out-of-cube points clamp.
         let loc = t.locate([2.0, -1.0, 0.5]);
@@ -613,10 +627,7 @@ mod tests {
         // Vertex at (1/2, 1/4, 1/4) lies on the face between the fine octant and a coarse leaf.
         let v = [SCALE / 2, SCALE / 4, SCALE / 4];
         let around = t.leaves_around(v);
-        let depths: Vec<u8> = around
-            .iter()
-            .map(|&l| t.leaves()[l as usize].depth)
-            .collect();
+        let depths: Vec<u8> = around.iter().map(|&l| t.leaf_depth(l)).collect();
         assert!(depths.contains(&1) && depths.contains(&2), "{depths:?}");
     }
 
@@ -645,10 +656,10 @@ mod tests {
             let x = [next() * scale, next() * scale, next() * scale];
             let loc = t.locate(x);
             let leaf = t.leaves()[loc.leaf as usize];
-            depths.insert(leaf.depth);
+            depths.insert(t.leaf_depth(loc.leaf));
             assert_eq!(loc.corners, leaf.corners);
             let o = t.leaf_origin(loc.leaf);
-            let size = SCALE >> leaf.depth;
+            let size = SCALE >> t.leaf_depth(loc.leaf);
             for a in 0..3 {
                 let p = x[a] * SCALE as f64;
                 assert!(p >= o[a] as f64 && p <= (o[a] + size) as f64);
@@ -670,7 +681,7 @@ mod tests {
             .collect();
         // Some deep leaves, out of tree order.
         let mut chosen: Vec<u32> = (0..t.leaves().len() as u32)
-            .filter(|&l| t.leaves()[l as usize].depth >= 4)
+            .filter(|&l| t.leaf_depth(l) >= 4)
             .step_by(5)
             .collect();
         chosen.reverse();

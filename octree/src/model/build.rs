@@ -165,7 +165,7 @@ pub(super) fn vertex_spectra(
     // A level's results are held a bounded slice at a time (a library's level can hold
     // millions of vertices, 164 bytes each).
     const SETTLE_CHUNK: usize = 1 << 16;
-    let depth_of = |&(_, l): &(u32, u32)| tree.leaves()[l as usize].depth;
+    let depth_of = |&(_, l): &(u32, u32)| tree.leaf_depth(l);
     let levels = hanging.chunk_by(|a, b| depth_of(a) == depth_of(b));
     for part in levels.flat_map(|level| level.chunks(SETTLE_CHUNK)) {
         let settled: Vec<(u32, Stored)> = part
@@ -174,7 +174,7 @@ pub(super) fn vertex_spectra(
                 let pos = verts[v as usize];
                 let leaf = tree.leaves()[l as usize];
                 let o = tree.leaf_origin(l);
-                let size = (SCALE >> leaf.depth) as f64;
+                let size = (SCALE >> tree.leaf_depth(l)) as f64;
                 let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
                 let mut value = [0f32; N_SAMPLES];
                 blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
@@ -194,9 +194,9 @@ fn hanging_vertices(tree: &Octree, base_depth: u32, needed: &[bool]) -> Vec<(u32
     // A vertex's coarsest leaf among those it is a corner of: a vertex of the base grid alone
     // (every leaf it touches at the base depth) cannot hang.
     let mut min_depth = vec![u8::MAX; needed.len()];
-    for l in tree.leaves() {
+    for (l, &depth) in tree.leaves().iter().zip(tree.leaf_depths()) {
         for &c in &l.corners {
-            min_depth[c as usize] = min_depth[c as usize].min(l.depth);
+            min_depth[c as usize] = min_depth[c as usize].min(depth);
         }
     }
     let verts = tree.vertices();
@@ -208,12 +208,12 @@ fn hanging_vertices(tree: &Octree, base_depth: u32, needed: &[bool]) -> Vec<(u32
                 .leaves_around(verts[v as usize])
                 .into_iter()
                 .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
-                .min_by_key(|&l| tree.leaves()[l as usize].depth)?;
+                .min_by_key(|&l| tree.leaf_depth(l))?;
             Some((v, coarse))
         })
         .collect();
     // Keys are distinct (one entry per vertex), so the unstable sort's order is determined.
-    hanging.par_sort_unstable_by_key(|&(v, l)| (tree.leaves()[l as usize].depth, v));
+    hanging.par_sort_unstable_by_key(|&(v, l)| (tree.leaf_depth(l), v));
     hanging
 }
 

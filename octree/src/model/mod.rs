@@ -195,7 +195,7 @@ impl Model {
         }
         let mut tree = Octree::from_shape(&data.shape)
             .ok_or_else(|| bad("tree shape does not decode".into()))?;
-        if tree.leaves().iter().any(|l| (l.depth as u32) < depth) {
+        if tree.leaf_depths().iter().any(|&d| (d as u32) < depth) {
             return Err(bad("tree is coarser than its base grid".into()));
         }
         let space = RgbSpace::shared(data.config.gamut);
@@ -277,7 +277,7 @@ impl Model {
             let b = cell_box(p, c.depth as u32);
             let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
             if origin != b.0
-                || tree.leaves()[leaf as usize].depth != c.depth
+                || tree.leaf_depth(leaf) != c.depth
                 || leaf_constraint[leaf as usize] != NONE
             {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
