@@ -41,6 +41,8 @@ pub struct Octree {
     /// Depth of each leaf (0 = the whole cube).
     depths: Vec<u8>,
     vertices: Vec<Lattice>,
+    /// How many vertices there were when [`Octree::drop_positions`] freed their positions.
+    dropped_vertices: usize,
     grid_depth: u32,
     grid: Vec<u32>,
 }
@@ -358,9 +360,23 @@ impl Octree {
         self.depths[leaf as usize]
     }
 
-    /// Lattice positions of the vertices.
+    /// Lattice positions of the vertices (empty after [`Octree::drop_positions`]).
     pub fn vertices(&self) -> &[Lattice] {
         &self.vertices
+    }
+
+    /// Number of vertices, also after [`Octree::drop_positions`].
+    pub fn vertex_count(&self) -> usize {
+        self.vertices.len().max(self.dropped_vertices)
+    }
+
+    /// Frees the vertices' lattice positions, which only building a model's spectra needs:
+    /// queries locate a point through the grid table and the nodes. A library's tree has 6.5 M
+    /// vertices, 78 MB of positions. Afterwards [`Octree::vertices`] is empty and
+    /// [`Octree::leaf_origin`] must not be called; everything else answers as before.
+    pub fn drop_positions(&mut self) {
+        self.dropped_vertices = self.vertices.len();
+        self.vertices = Vec::new();
     }
 
     /// Number of nodes, internal and leaves.
@@ -421,6 +437,14 @@ impl Octree {
         let n = 1usize << g;
         let b = c.map(|v| (v >> (MAX_DEPTH - g)) as usize);
         b[0] + n * (b[1] + n * b[2])
+    }
+
+    /// Lattice origin of grid cell `cell` (an index of [`Octree::grid_cell`]).
+    pub fn grid_cell_origin(&self, cell: usize) -> Lattice {
+        let g = self.grid_depth;
+        let n = 1usize << g;
+        let b = [cell % n, (cell / n) % n, cell / n / n];
+        b.map(|v| (v as u32) << (MAX_DEPTH - g))
     }
 
     /// The leaf filling grid cell `cell` (an index of [`Octree::grid_cell`]), if it is one.
@@ -503,7 +527,7 @@ impl Octree {
         out
     }
 
-    /// Lattice origin of a leaf (its corner 0).
+    /// Lattice origin of a leaf (its corner 0). Needs the positions ([`Octree::drop_positions`]).
     pub fn leaf_origin(&self, leaf: u32) -> Lattice {
         self.vertices[self.leaves[leaf as usize].corners[0] as usize]
     }

@@ -6,6 +6,7 @@
 
 use super::build::{blend8, Stored, UNIT};
 use super::config::OutsidePolicy;
+use super::owners::LeafOwners;
 use super::{Hit, Model, Unmodelled, NONE, UNMODELLED};
 use crate::colour::{check_rgb, srgb_decode, Encoding, RgbError};
 use crate::family::bounded_mix;
@@ -133,13 +134,13 @@ fn srgb8_table() -> &'static [f64; 256] {
 
 /// One bit per grid cell of `tree`: set where the cell is a single leaf, modelled and owned by no
 /// constraint (its lookup needs only the cell: [`Model::fetch`]'s fast path).
-pub(super) fn plain_cells(tree: &Octree, leaf_constraint: &[u32]) -> Vec<u64> {
+pub(super) fn plain_cells(tree: &Octree, owners: &LeafOwners) -> Vec<u64> {
     let n = 1usize << (3 * tree.grid_depth());
     let mut bits = vec![0u64; n.div_ceil(64)];
     for cell in 0..n {
         if tree
             .grid_leaf(cell)
-            .is_some_and(|l| leaf_constraint[l as usize] == NONE)
+            .is_some_and(|l| owners.of(l, tree.grid_cell_origin(cell)) == NONE)
         {
             bits[cell / 64] |= 1 << (cell % 64);
         }
@@ -223,7 +224,7 @@ impl Model {
             };
         }
         let loc = self.tree.locate(rgb);
-        let k = self.leaf_constraint[loc.leaf as usize];
+        let k = self.owners.of(loc.leaf, cell);
         if k == UNMODELLED {
             return self.outside(rgb);
         }

@@ -47,6 +47,7 @@ pub mod file;
 pub mod fit;
 pub mod lookup;
 pub mod memory;
+mod owners;
 pub mod place;
 pub mod query;
 pub mod report;
@@ -81,10 +82,10 @@ use std::sync::Arc;
 /// Constraints whose RGBs lie closer than this (linear RGB, per channel) are true metamers here.
 pub const METAMER_DISTANCE: f64 = 4.0 / SCALE as f64;
 
-/// Sentinel for "no constraint" in the per-leaf table.
+/// A leaf owned by no constraint ([`owners::LeafOwners::of`]).
 const NONE: u32 = u32::MAX;
 
-/// Sentinel for "outside the modelled region" in the per-leaf table.
+/// A leaf outside a scene model's modelled region ([`owners::LeafOwners::of`]).
 const UNMODELLED: u32 = u32::MAX - 1;
 
 /// A constraint as stored.
@@ -169,7 +170,7 @@ pub struct Model {
     tree: Octree,
     spectra: Vec<Stored>,
     /// Per leaf: its constraint, [`NONE`], or [`UNMODELLED`].
-    leaf_constraint: Vec<u32>,
+    owners: owners::LeafOwners,
     /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
     plain_cells: Vec<u64>,
     families: Vec<PackedFamily>,
@@ -239,21 +240,14 @@ impl Model {
                 }
             }
         }
-        let mut leaf_constraint: Vec<u32> = tree
-            .leaves()
-            .iter()
-            .enumerate()
-            .map(|(l, _)| {
-                let cell = base_cell(depth, tree.leaf_origin(l as u32));
-                match &modelled_set {
-                    Some(set) if !set.contains(&cell) => UNMODELLED,
-                    _ => NONE,
-                }
-            })
-            .collect();
+        let modelled_leaf = |l: u32| {
+            let cell = base_cell(depth, tree.leaf_origin(l));
+            modelled_set.as_ref().is_none_or(|set| set.contains(&cell))
+        };
 
         // Constraint families and leaves.
         let mut families = Vec::with_capacity(data.constraints.len());
+        let mut owned: Vec<(u32, u32)> = Vec::with_capacity(data.constraints.len());
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
             let stored = c
@@ -276,34 +270,33 @@ impl Model {
             fam.p = p;
             let b = cell_box(p, c.depth as u32);
             let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
-            if origin != b.0
-                || tree.leaf_depth(leaf) != c.depth
-                || leaf_constraint[leaf as usize] != NONE
-            {
+            if origin != b.0 || tree.leaf_depth(leaf) != c.depth || !modelled_leaf(leaf) {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
             }
-            leaf_constraint[leaf as usize] = k as u32;
+            owned.push((leaf, k as u32));
             families.push(PackedFamily::from(&fam));
             boxes.push(b);
         }
 
-        // The constraints' leaves hold the corners texel-heavy queries read: keep each together.
-        let owned: Vec<u32> = (0..tree.leaves().len() as u32)
-            .filter(|&l| leaf_constraint[l as usize] < UNMODELLED)
-            .collect();
-        let moved = tree.cluster(&owned);
-        let mut by_new = vec![NONE; leaf_constraint.len()];
-        for (l, &k) in leaf_constraint.iter().enumerate() {
-            by_new[moved[l] as usize] = k;
+        // One constraint per leaf (two in one leaf: the second does not own it).
+        owned.sort_unstable();
+        if let Some(w) = owned.windows(2).find(|w| w[0].0 == w[1].0) {
+            let name = &data.constraints[w[1].1 as usize].name;
+            return Err(bad(format!("constraint {name} does not own its leaf")));
         }
-        // Freed before the vertex spectra are built (a library's tree has millions of leaves).
-        drop(moved);
-        drop(leaf_constraint);
-        let leaf_constraint = by_new;
+        // The constraints' leaves hold the corners texel-heavy queries read: keep each together,
+        // first in the tree, which lets the owners be a table over those leaves alone.
+        let owned_leaves: Vec<u32> = owned.iter().map(|&(l, _)| l).collect();
+        drop(tree.cluster(&owned_leaves));
+        let owners = owners::LeafOwners::new(
+            owned.iter().map(|&(_, k)| k).collect(),
+            depth,
+            data.modelled_cells.as_deref(),
+        );
 
         let mut needed = vec![false; tree.vertices().len()];
         for (l, leaf) in tree.leaves().iter().enumerate() {
-            if leaf_constraint[l] != UNMODELLED {
+            if owners.of(l as u32, tree.leaf_origin(l as u32)) != UNMODELLED {
                 for &c in &leaf.corners {
                     needed[c as usize] = true;
                 }
@@ -318,14 +311,16 @@ impl Model {
             &boxes,
             &needed,
         );
-        let plain_cells = lookup::plain_cells(&tree, &leaf_constraint);
+        let plain_cells = lookup::plain_cells(&tree, &owners);
+        // Positions served the build; a loaded model's queries do not read them.
+        tree.drop_positions();
         let mut model = Model {
             data,
             space,
             tree,
             spectra,
             plain_cells,
-            leaf_constraint,
+            owners,
             families,
             snap: KeyMap::default(),
         };
@@ -401,7 +396,7 @@ impl Model {
             constraints: d.constraints.len(),
             nodes: self.tree.node_count(),
             leaves: self.tree.leaves().len(),
-            vertices: self.tree.vertices().len(),
+            vertices: self.tree.vertex_count(),
             depth_histogram: self.tree.depth_histogram(),
             bytes: ByteCounts {
                 base_coefficients: d.base_coeffs.iter().filter(|c| !c[0].is_nan()).count() * 3 * 8,

@@ -1,0 +1,54 @@
+//! Which constraint owns a leaf, and which leaves lie outside a scene model's region, without a
+//! table over every leaf (a library's tree has 4.9 M leaves and 18,550 constraints).
+
+use super::{NONE, UNMODELLED};
+use crate::lattice::{base_cell, Lattice};
+
+/// Per leaf: its constraint, [`NONE`] or [`UNMODELLED`]. The constraints' leaves come first in
+/// the tree ([`crate::tree::Octree::cluster`]), so leaf `l` belongs to constraint `owner[l]`
+/// when `l < owner.len()` and to none otherwise; a scene model's unmodelled leaves are those in
+/// its unmodelled base cells (a leaf never spans two, being at least as deep as the grid).
+pub(super) struct LeafOwners {
+    owner: Vec<u32>,
+    base_depth: u32,
+    /// One bit per base cell, set where modelled; `None` for a full model (all modelled).
+    modelled: Option<Vec<u64>>,
+}
+
+impl LeafOwners {
+    /// Leaves `0..owner.len()` owned by constraints `owner`, the others by none; `modelled_cells`
+    /// as [`super::ModelData::modelled_cells`] (indices of base cells, each below `8^base_depth`).
+    pub(super) fn new(owner: Vec<u32>, base_depth: u32, modelled_cells: Option<&[u32]>) -> Self {
+        let modelled = modelled_cells.map(|cells| {
+            let mut bits = vec![0u64; (1usize << (3 * base_depth)).div_ceil(64)];
+            for &c in cells {
+                bits[c as usize / 64] |= 1 << (c % 64);
+            }
+            bits
+        });
+        LeafOwners {
+            owner,
+            base_depth,
+            modelled,
+        }
+    }
+
+    /// Whether the base cell holding lattice point `at` is modelled.
+    pub(super) fn is_modelled(&self, at: Lattice) -> bool {
+        self.modelled.as_ref().is_none_or(|bits| {
+            let c = base_cell(self.base_depth, at) as usize;
+            (bits[c / 64] >> (c % 64)) & 1 != 0
+        })
+    }
+
+    /// The constraint owning `leaf`, [`NONE`] or [`UNMODELLED`]; `at` is any lattice point of the
+    /// leaf.
+    #[inline]
+    pub(super) fn of(&self, leaf: u32, at: Lattice) -> u32 {
+        match self.owner.get(leaf as usize) {
+            Some(&k) => k,
+            None if self.is_modelled(at) => NONE,
+            None => UNMODELLED,
+        }
+    }
+}
