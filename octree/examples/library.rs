@@ -11,6 +11,8 @@ use octree::model::{FitConfig, Model};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    // As the `uplift` binary does: freed large blocks go back to the system.
+    octree::model::memory::return_large_frees();
     let count: usize = match std::env::args().nth(1) {
         Some(a) => a.parse()?,
         None => 20_000,

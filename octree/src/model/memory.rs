@@ -54,6 +54,30 @@ fn advise_huge_pages(start: usize, len: usize) {
 #[cfg(not(target_os = "linux"))]
 fn advise_huge_pages(_start: usize, _len: usize) {}
 
+/// Asks glibc's allocator to give every block of 1 MiB or more its own mapping, returned to the
+/// system when freed. By default glibc raises that threshold, up to 32 MiB, each time a large
+/// block is freed, so the many freed blocks of 1–32 MiB of a model build stay in its heap and
+/// count in the process's memory: 62 MB at the peak of the library fit through `uplift fit`
+/// (1,502,376 kB by default, 1,440,684 kB with this). Process-wide, so for binaries to call at
+/// start-up (`uplift` does; `uplift-server` runs on mimalloc); a no-op with other C libraries
+/// and systems.
+pub fn return_large_frees() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        use std::ffi::c_int;
+        extern "C" {
+            fn mallopt(param: c_int, value: c_int) -> c_int;
+        }
+        // glibc's `M_MMAP_THRESHOLD` (malloc.h); setting it also stops the dynamic raise.
+        const M_MMAP_THRESHOLD: c_int = -3;
+        // SAFETY: mallopt only sets an allocator tunable (any value is valid; an error leaves
+        // the default, and its result is ignored).
+        unsafe {
+            mallopt(M_MMAP_THRESHOLD, 1 << 20);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
