@@ -178,6 +178,17 @@ mod tests {
         })
     }
 
+    /// The grid's tabled phasors give the bits of evaluating at each grid phase.
+    #[test]
+    fn eval_grid_is_eval_at_each_grid_phase() {
+        let c = coefficients(&smooth(0.4, 0.3, 1.7), 12);
+        let m = Mese::new(&c).unwrap();
+        let grid = m.eval_grid();
+        for (i, v) in grid.iter().enumerate() {
+            assert_eq!(v.to_bits(), m.eval(grid_phase(i)).to_bits(), "sample {i}");
+        }
+    }
+
     #[test]
     fn constants_reproduce_for_every_count() {
         for r in [0.01, 0.2, 0.5, 0.83, 0.99] {

@@ -629,6 +629,26 @@ mod tests {
         long.push(0);
         assert!(Octree::from_shape(&long).is_none());
         assert!(Octree::from_shape(&[]).is_none());
+        // Counted before anything is sized: a megabyte of leaves is not a tree.
+        assert!(Octree::from_shape(&vec![0u8; 1 << 20]).is_none());
+    }
+
+    #[test]
+    fn queries_answer_the_same_without_vertex_positions() {
+        let t = Octree::build(&|o, d| d < 2 || (d < 7 && o.iter().all(|&v| v < SCALE >> d)));
+        let mut u = t.clone();
+        u.drop_positions();
+        assert!(u.vertices().is_empty());
+        assert_eq!(u.vertex_count(), t.vertices().len());
+        for k in 0..3000 {
+            let x = [
+                k as f64 / 3000.0,
+                (k * 7 % 3000) as f64 / 30000.0,
+                0.003 * (k % 11) as f64,
+            ];
+            let (a, b) = (t.locate(x), u.locate(x));
+            assert_eq!((a.leaf, a.corners, a.t), (b.leaf, b.corners, b.t));
+        }
     }
 
     #[test]

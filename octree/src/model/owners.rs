@@ -52,3 +52,25 @@ impl LeafOwners {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::SCALE;
+
+    #[test]
+    fn the_first_leaves_are_owned_and_unmodelled_cells_say_so() {
+        let full = LeafOwners::new(vec![4, 9], 2, None);
+        assert_eq!(full.of(0, [0; 3]), 4);
+        assert_eq!(full.of(1, [SCALE - 1; 3]), 9);
+        assert_eq!(full.of(2, [0; 3]), NONE);
+        // Base depth 2: cell 0 at the origin modelled, cell 63 (the far corner) not.
+        let scene = LeafOwners::new(vec![7], 2, Some(&[0, 5]));
+        assert_eq!(scene.of(0, [0; 3]), 7);
+        assert_eq!(scene.of(3, [1; 3]), NONE);
+        assert_eq!(scene.of(3, [SCALE - 1; 3]), UNMODELLED);
+        // Cell 5 is (1, 1, 0) in `x + 4 (y + 4 z)`; cell 1 is (1, 0, 0).
+        assert!(scene.is_modelled([SCALE / 4, SCALE / 4, 0]));
+        assert!(!scene.is_modelled([SCALE / 4, 0, 0]));
+    }
+}
