@@ -69,7 +69,7 @@ use crate::colour::{check_rgb, RgbSpace};
 use crate::family::{Family, PackedFamily};
 use crate::fit::grid_index;
 use crate::hash::KeyMap;
-use crate::lattice::{base_cell, cell_box, cell_of, corner_offset, MAX_DEPTH, SCALE};
+use crate::lattice::{cell_box, cell_of, corner_offset, MAX_DEPTH, SCALE};
 use crate::moments::Mese;
 use crate::represent::Representation;
 use crate::spectrum::{Samples, N_SAMPLES};
@@ -223,12 +223,8 @@ impl Model {
 
         // Which leaves are modelled: those in modelled base cells, whose base corners are fitted.
         let cells = 1u32 << depth;
-        let modelled_set: Option<std::collections::HashSet<u32>> = data
-            .modelled_cells
-            .as_ref()
-            .map(|v| v.iter().copied().collect());
-        if let Some(set) = &modelled_set {
-            for &c in set {
+        if let Some(modelled) = &data.modelled_cells {
+            for &c in modelled {
                 let (x, y, z) = (c % cells, (c / cells) % cells, c / cells / cells);
                 if c >= cells * cells * cells
                     || (0..8u32).any(|k| {
@@ -240,10 +236,7 @@ impl Model {
                 }
             }
         }
-        let modelled_leaf = |l: u32| {
-            let cell = base_cell(depth, tree.leaf_origin(l));
-            modelled_set.as_ref().is_none_or(|set| set.contains(&cell))
-        };
+        let modelled = owners::ModelledCells::new(depth, data.modelled_cells.as_deref());
 
         // Constraint families and leaves.
         let mut families = Vec::with_capacity(data.constraints.len());
@@ -270,7 +263,7 @@ impl Model {
             fam.p = p;
             let b = cell_box(p, c.depth as u32);
             let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
-            if origin != b.0 || tree.leaf_depth(leaf) != c.depth || !modelled_leaf(leaf) {
+            if origin != b.0 || tree.leaf_depth(leaf) != c.depth || !modelled.contains(origin) {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
             }
             owned.push((leaf, k as u32));
@@ -288,11 +281,7 @@ impl Model {
         // first in the tree, which lets the owners be a table over those leaves alone.
         let owned_leaves: Vec<u32> = owned.iter().map(|&(l, _)| l).collect();
         drop(tree.cluster(&owned_leaves));
-        let owners = owners::LeafOwners::new(
-            owned.iter().map(|&(_, k)| k).collect(),
-            depth,
-            data.modelled_cells.as_deref(),
-        );
+        let owners = owners::LeafOwners::new(owned.iter().map(|&(_, k)| k).collect(), modelled);
 
         let mut needed = vec![false; tree.vertices().len()];
         for (l, leaf) in tree.leaves().iter().enumerate() {
