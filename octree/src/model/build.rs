@@ -1,6 +1,7 @@
 //! Building the field: the tree's shape around the constraints, and the spectrum of every
 //! vertex (base, constraint families shared by a partition of unity, seams resolved).
 
+use super::row::{blend8_rows, quantize, quantize_row, Stored};
 use super::StoredConstraint;
 use crate::family::{bounded_mix, PackedFamily};
 use crate::hash::KeyMap;
@@ -177,8 +178,8 @@ pub(super) fn vertex_spectra(
                 let size = (SCALE >> tree.leaf_depth(l)) as f64;
                 let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
                 let mut value = [0f32; N_SAMPLES];
-                blend8(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
-                (v, quantize(&value.map(|x| x as f64)))
+                blend8_rows(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
+                (v, quantize_row(&value))
             })
             .collect();
         for (v, s) in settled {
@@ -470,59 +471,6 @@ fn blend_families(b: &Samples, pos: Lattice, candidates: &mut Candidates) -> Sam
         c.family[i as usize].add_bounded(&b32, x, phi as f32, &mut value);
     }
     value.map(f64::from)
-}
-
-/// A cached vertex spectrum: reflectance in 16-bit fixed point, `v / 65535` (steps of 1.5e-5).
-///
-/// Half the bytes of `f32` (random queries are bound by memory traffic, not arithmetic), exact
-/// bounds by construction, and an RGB error below 1e-6 after averaging over 81 samples.
-pub type Stored = [u16; N_SAMPLES];
-
-/// Largest stored value, reflectance 1.
-pub(super) const UNIT: f32 = 65535.0;
-
-/// Rounds a spectrum in `[0, 1]` to [`Stored`].
-pub(super) fn quantize(s: &Samples) -> Stored {
-    s.map(|v| (v.clamp(0.0, 1.0) * UNIT as f64).round() as u16)
-}
-
-/// `out = Σ w_c · spectra[corners[c]]`: the trilinear blend of a leaf's corner spectra.
-///
-/// The same arithmetic at every vector width (a product per corner, then a fixed tree of sums):
-/// on x86-64 CPUs with AVX2 (detected at run time) the loop runs 8 samples at a time, with the
-/// same values as the SSE2 build everywhere else.
-#[inline]
-pub(super) fn blend8(
-    spectra: &[Stored],
-    corners: &[u32; 8],
-    w: &[f32; 8],
-    out: &mut [f32; N_SAMPLES],
-) {
-    let w = w.map(|x| x / UNIT);
-    let c: [&Stored; 8] = std::array::from_fn(|i| &spectra[corners[i] as usize]);
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2 (checked just above).
-        return unsafe { blend8_avx2(&c, &w, out) };
-    }
-    blend8_body(&c, &w, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn blend8_avx2(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
-    blend8_body(c, w, out)
-}
-
-/// The loop of [`blend8`], compiled once per instruction set.
-#[inline(always)]
-fn blend8_body(c: &[&Stored; 8], w: &[f32; 8], out: &mut [f32; N_SAMPLES]) {
-    for i in 0..N_SAMPLES {
-        let v = |k: usize| c[k][i] as f32;
-        out[i] = (w[0] * v(0) + w[1] * v(1))
-            + (w[2] * v(2) + w[3] * v(3))
-            + ((w[4] * v(4) + w[5] * v(5)) + (w[6] * v(6) + w[7] * v(7)));
-    }
 }
 
 #[cfg(test)]

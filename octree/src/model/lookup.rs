@@ -4,14 +4,14 @@
 //! point for typed inputs ([`RgbInput`]), called by the service, the CLI, the texture pipeline
 //! and the bindings.
 
-use super::build::{blend8, Stored, UNIT};
 use super::config::OutsidePolicy;
 use super::owners::LeafOwners;
+use super::row::{blend8, eval_at, eval_hero, sample_position, Stored};
 use super::{Hit, Model, Unmodelled, NONE, UNMODELLED};
 use crate::colour::{check_rgb, srgb_decode, Encoding, RgbError};
 use crate::family::bounded_mix;
 use crate::lattice::cell_of;
-use crate::spectrum::{Samples, LAMBDA_MIN, LAMBDA_STEP, N_SAMPLES};
+use crate::spectrum::{Samples, N_SAMPLES};
 use crate::tree::{position, trilinear_weights, Octree};
 use glam::DVec3;
 
@@ -56,16 +56,6 @@ pub struct Corners<'m> {
     weight: [f32; 8],
 }
 
-/// Position of `lambda_nm` between the 5 nm samples: lower sample and fraction towards the next.
-/// Clamped to 380–780 nm; NaN gives a NaN fraction (so a NaN value).
-#[inline(always)]
-fn sample_position(lambda_nm: f32) -> (usize, f32) {
-    let x = ((lambda_nm - LAMBDA_MIN as f32) * (1.0 / LAMBDA_STEP as f32))
-        .clamp(0.0, (N_SAMPLES - 1) as f32);
-    let i = (x as usize).min(N_SAMPLES - 2);
-    (i, x - i as f32)
-}
-
 impl<'m> Corners<'m> {
     /// Corner indices into the model's vertex cache (see [`Model::corners`]).
     pub fn index(&self) -> [u32; 8] {
@@ -84,10 +74,27 @@ impl<'m> Corners<'m> {
     }
 
     /// [`Corners::eval`] at each of `lambda_nm` into `out` (up to the shorter of the two).
+    /// Each four in turn that are hero wavelengths (100 nm apart, wrapping) read one block of
+    /// each corner's row ([`super::row`]); the values are the same either way.
     #[inline]
     pub fn eval_many(&self, lambda_nm: &[f32], out: &mut [f32]) {
         let c = self.spectra();
-        for (o, &l) in out.iter_mut().zip(lambda_nm) {
+        let n = lambda_nm.len().min(out.len());
+        let (lambda_nm, out) = (&lambda_nm[..n], &mut out[..n]);
+        let mut fours = out.chunks_exact_mut(4);
+        for (o, l) in (&mut fours).zip(lambda_nm.chunks_exact(4)) {
+            let l: [f32; 4] = std::array::from_fn(|k| l[k]);
+            match eval_hero(&c, &self.weight, l) {
+                Some(v) => o.copy_from_slice(&v),
+                None => {
+                    for (o, &l) in o.iter_mut().zip(&l) {
+                        *o = eval_at(&c, &self.weight, l);
+                    }
+                }
+            }
+        }
+        let done = n - n % 4;
+        for (o, &l) in fours.into_remainder().iter_mut().zip(&lambda_nm[done..]) {
             *o = eval_at(&c, &self.weight, l);
         }
     }
@@ -104,18 +111,6 @@ impl<'m> Corners<'m> {
     pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
         blend8(self.spectra, &self.index, &self.weight, out);
     }
-}
-
-/// [`Corners::eval`] on the corner spectra `c`.
-#[inline(always)]
-fn eval_at(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: f32) -> f32 {
-    let (i, f) = sample_position(lambda_nm);
-    let (mut lo, mut hi) = (0.0f32, 0.0f32);
-    for k in 0..8 {
-        lo += weight[k] * c[k][i] as f32;
-        hi += weight[k] * c[k][i + 1] as f32;
-    }
-    ((1.0 - f) * lo + f * hi) * (1.0 / UNIT)
 }
 
 /// Linear interpolation of a standard-grid spectrum at `lambda_nm` (clamped to 380–780 nm).
@@ -346,5 +341,35 @@ mod tests {
             assert_eq!(c.weight().map(f32::to_bits), w.map(f32::to_bits));
         }
         assert!(fast > 2900, "{fast} fast lookups");
+    }
+
+    /// `eval_many` gives each wavelength's `eval`, bit for bit, whether it reads hero blocks
+    /// (four at a time) or single wavelengths (the rest, and sets that share no block).
+    #[test]
+    fn eval_many_is_eval_at_each_wavelength() {
+        let config = FitConfig {
+            base_depth: 3,
+            ..FitConfig::default()
+        };
+        let m = Model::fit(&config, &[], &|_, _, _| {}).unwrap();
+        let hero = crate::evaluate::hero_wavelengths(500, 3);
+        for (n, (rgb, h)) in random_rgb(500, 9).into_iter().zip(hero).enumerate() {
+            let l = m.fetch(rgb);
+            // Hero sets, then a set sharing no block, then a tail of three.
+            let lambda: Vec<f32> = h
+                .iter()
+                .chain(&[400.0, 433.0, 512.5, 780.0, 380.0, 777.7, 555.0])
+                .copied()
+                .collect();
+            let mut out = vec![0f32; lambda.len() + n % 2];
+            l.eval_many(&lambda, &mut out);
+            for (k, (&x, &o)) in lambda.iter().zip(&out).enumerate() {
+                assert_eq!(
+                    o.to_bits(),
+                    l.eval(x).to_bits(),
+                    "rgb {rgb:?}, λ {x} (#{k})"
+                );
+            }
+        }
     }
 }

@@ -39,6 +39,7 @@
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
 //! - [`query`]: RGB and 8-bit texels → spectra.
 //! - [`mod@file`]: the versioned file layout (sections), reading version 2 too.
+//! - [`row`]: a vertex's cached spectrum, 16-bit samples in hero order.
 //! - [`memory`]: large tables advised for transparent huge pages.
 
 pub mod build;
@@ -51,10 +52,10 @@ mod owners;
 pub mod place;
 pub mod query;
 pub mod report;
+pub mod row;
 #[cfg(test)]
 mod tests;
 
-pub use build::Stored;
 pub use config::{FitConfig, OutsidePolicy, Progress, Scene, Stage};
 pub use file::{FORMAT_VERSION, MAGIC};
 pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
@@ -64,6 +65,7 @@ pub use report::{
     ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection, RoundingCollision,
     SceneReport,
 };
+pub use row::Stored;
 
 use crate::colour::{check_rgb, RgbSpace};
 use crate::family::{Family, PackedFamily};
