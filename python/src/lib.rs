@@ -213,51 +213,74 @@ fn texture(
     batch(model, colours, enc, lead, N_SAMPLES, out, grid)
 }
 
-/// Large 8-bit textures repeat colours: uplifts each distinct texel once and copies its row.
-/// Returns false (nothing written) when the texture is small, mostly distinct, or a texel fails
-/// (the caller's per-texel pass then reports the right element).
+/// Fewest texels for [`deduplicated`]: its colour table (64 MiB) and first-occurrence index
+/// (4 bytes a texel) then stay below a tenth of the output (324 bytes a texel).
+const DEDUPLICATE_FROM: usize = 1 << 22;
+
+/// Large 8-bit textures repeat colours: uplifts each distinct texel once, into the row of its
+/// first occurrence, and copies that row to the others. The output is its own table, so the
+/// extra memory is the index alone (1.2 % of the output) whatever the number of colours.
+/// Returns false when the texture is small or a texel fails (the caller's per-texel pass then
+/// writes every row and reports the right element).
 fn deduplicated(model: &octree::Model, texels: &[[u8; 3]], out: &mut [f32]) -> bool {
     let n = texels.len();
-    if n < 1 << 16 || out.len() != n * N_SAMPLES {
+    if n < DEDUPLICATE_FROM || out.len() != n * N_SAMPLES || u32::try_from(n).is_err() {
         return false;
     }
-    let mut slot = vec![u32::MAX; 1 << 24];
-    let mut distinct: Vec<[u8; 3]> = vec![];
-    let mut index = Vec::with_capacity(n);
-    for q in texels {
-        let key = (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
-        if slot[key] == u32::MAX {
-            slot[key] = distinct.len() as u32;
-            distinct.push(*q);
-        }
-        index.push(slot[key]);
-    }
-    drop(slot);
-    if distinct.len() * 2 > n {
-        return false;
-    }
-    let mut rows = vec![0f32; distinct.len() * N_SAMPLES];
-    let ok = rows
-        .par_chunks_mut(N_SAMPLES)
-        .zip(distinct.par_iter())
-        .all(|(row, &q)| match model.query(RgbInput::Srgb8(q)) {
-            Ok(l) => {
-                if let Ok(row) = <&mut [f32; N_SAMPLES]>::try_from(row) {
-                    l.eval_grid(row);
-                }
-                true
+    // first[i]: the texel where texel i's colour first occurs (i itself for a first occurrence).
+    let mut first = Vec::with_capacity(n);
+    {
+        let mut seen = vec![u32::MAX; 1 << 24];
+        for (i, q) in texels.iter().enumerate() {
+            let key = (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
+            if seen[key] == u32::MAX {
+                seen[key] = i as u32;
             }
-            Err(_) => false,
-        });
+            first.push(seen[key]);
+        }
+    }
+    let ok = out
+        .par_chunks_mut(N_SAMPLES)
+        .zip(texels.par_iter())
+        .zip(first.par_iter())
+        .enumerate()
+        .filter(|&(i, (_, &f))| f as usize == i)
+        .all(
+            |(_, ((row, &q), _))| match model.query(RgbInput::Srgb8(q)) {
+                Ok(l) => {
+                    if let Ok(row) = <&mut [f32; N_SAMPLES]>::try_from(row) {
+                        l.eval_grid(row);
+                    }
+                    true
+                }
+                Err(_) => false,
+            },
+        );
     if !ok {
         return false;
     }
-    out.par_chunks_mut(N_SAMPLES)
-        .zip(index.par_iter())
-        .for_each(|(row, &k)| {
-            let k = k as usize * N_SAMPLES;
-            row.copy_from_slice(&rows[k..k + N_SAMPLES]);
-        });
+    /// The output's rows, shared by the copying threads.
+    struct Rows(*mut f32);
+    // SAFETY: see the copy below: the threads write disjoint rows and read only rows no thread
+    // writes.
+    unsafe impl Sync for Rows {}
+    let rows = Rows(out.as_mut_ptr());
+    first.par_iter().enumerate().for_each(|(i, &f)| {
+        let f = f as usize;
+        if f != i {
+            let rows = &rows;
+            // SAFETY: `f` and `i` are below `n`, so both rows lie in `out` (`n * N_SAMPLES`
+            // values). Row `f` is a first occurrence, written above and only read here; row `i`
+            // is not one and is written by this iteration alone. The rows differ (`f != i`).
+            unsafe {
+                std::ptr::copy_nonoverlapping(
+                    rows.0.add(f * N_SAMPLES),
+                    rows.0.add(i * N_SAMPLES),
+                    N_SAMPLES,
+                );
+            }
+        }
+    });
     true
 }
 
