@@ -225,10 +225,11 @@ def test_out_is_filled_in_place(model):
 
 
 def test_large_textures_take_the_distinct_colour_path_with_the_same_answers(model):
-    # 300 x 300 texels of 64 colours: uplifted once per colour, then copied; row by row the same.
+    # 2048 x 2048 texels (the size from which colours are deduplicated) of 64 colours: each
+    # uplifted once, into its first texel's row, then copied; row by row the same answers.
     rng = np.random.default_rng(6)
     palette = rng.integers(0, 256, (64, 3), dtype=np.uint8)
-    tex = palette[rng.integers(0, 64, (300, 300))]
+    tex = palette[rng.integers(0, 64, (2048, 2048))]
     out = model.uplift(tex)
     np.testing.assert_array_equal(out[17, 5], model.uplift(tex[17, 5]))
     np.testing.assert_array_equal(out.reshape(-1, 81)[::997], model.uplift(tex.reshape(-1, 3)[::997]))
