@@ -4,7 +4,7 @@
 //! property for each: no panic, and a clear error or a valid answer.
 //!
 //! CI runs a short budget (`PROPTEST_CASES`, default 256 per target here). The long run of every
-//! fuzz target (this file's, `fuzz_service.rs`'s and `fuzz_images.rs`'s; figures in the README):
+//! fuzz target (this file's, `fuzz_service/`'s and `fuzz_images.rs`'s; figures in the README):
 //! `PROPTEST_CASES=1000000 cargo test -p integration-tests --test fuzz_parsers --test fuzz_service
 //! --test fuzz_images -- --nocapture`.
 
