@@ -12,6 +12,7 @@ use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 
 mod data;
@@ -227,18 +228,23 @@ fn deduplicated(model: &octree::Model, texels: &[[u8; 3]], out: &mut [f32]) -> b
     if n < DEDUPLICATE_FROM || out.len() != n * N_SAMPLES || u32::try_from(n).is_err() {
         return false;
     }
-    // first[i]: the texel where texel i's colour first occurs (i itself for a first occurrence).
-    let mut first = Vec::with_capacity(n);
-    {
-        let mut seen = vec![u32::MAX; 1 << 24];
-        for (i, q) in texels.iter().enumerate() {
-            let key = (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
-            if seen[key] == u32::MAX {
-                seen[key] = i as u32;
+    // first[i]: the texel where texel i's colour first occurs (i itself for a first occurrence):
+    // the least index of each colour, found by both threads at once (an atomic minimum per colour,
+    // written only when it lowers), then read back per texel.
+    let key = |q: &[u8; 3]| (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
+    let first: Vec<u32> = {
+        let seen: Vec<AtomicU32> = (0..1 << 24).map(|_| AtomicU32::new(u32::MAX)).collect();
+        texels.par_iter().enumerate().for_each(|(i, q)| {
+            let least = &seen[key(q)];
+            if least.load(Ordering::Relaxed) > i as u32 {
+                least.fetch_min(i as u32, Ordering::Relaxed);
             }
-            first.push(seen[key]);
-        }
-    }
+        });
+        texels
+            .par_iter()
+            .map(|q| seen[key(q)].load(Ordering::Relaxed))
+            .collect()
+    };
     let ok = out
         .par_chunks_mut(N_SAMPLES)
         .zip(texels.par_iter())
