@@ -6,6 +6,11 @@
 
 Errors: `ServiceError` (the service's problem document: status, title, detail) for answers that
 are not 2xx, `OSError` (`urllib.error.URLError`) when the service cannot be reached.
+
+Every call the client makes is safe to repeat (reads, and uplifts, which are pure), so a call
+that meets a busy service (429 or 503, whose `Retry-After` it honours, up to 30 s) or a refused
+or dropped connection is tried again, `retries` times (default 2), waiting `backoff` seconds
+doubled each time when the service names no delay. Other errors are raised at once.
 """
 
 from __future__ import annotations
@@ -21,6 +26,26 @@ import numpy as np
 
 __all__ = ["Client", "ServiceError"]
 
+#: Answers that mean "busy, ask again": too many requests, service unavailable.
+RETRY_STATUSES = (429, 503)
+#: The longest wait between tries, whatever `Retry-After` says.
+MAX_RETRY_DELAY = 30.0
+
+
+def _seconds(retry_after: Optional[str]) -> Optional[float]:
+    """A `Retry-After` in seconds (the delay form); None when absent or a date."""
+    try:
+        s = float(retry_after) if retry_after is not None else None
+    except ValueError:
+        return None
+    return s if s is not None and s >= 0 else None
+
+
+def _connection_lost(e: urllib.error.URLError) -> bool:
+    """Whether `e` is a refused, reset or dropped connection (worth trying again), not a bad
+    address or a TLS failure."""
+    return isinstance(e.reason, ConnectionError)
+
 
 class ServiceError(RuntimeError):
     """An answer that is not 2xx, with the service's problem document (RFC 9457)."""
@@ -28,6 +53,7 @@ class ServiceError(RuntimeError):
     def __init__(self, status: int, problem: Dict[str, Any]):
         self.status = status
         self.problem = problem
+        self.retry_after: Optional[float] = None
         title = problem.get("title", "error")
         detail = problem.get("detail")
         super().__init__(f"{status} {title}" + (f": {detail}" if detail else ""))
@@ -36,14 +62,52 @@ class ServiceError(RuntimeError):
 class Client:
     """A client of one uplift service at `url`, with an optional Bearer `token`."""
 
-    def __init__(self, url: str, token: Optional[str] = None, timeout: float = 30.0):
+    def __init__(
+        self,
+        url: str,
+        token: Optional[str] = None,
+        timeout: float = 30.0,
+        retries: int = 2,
+        backoff: float = 0.5,
+    ):
         if not url.startswith(("http://", "https://")):
             raise ValueError(f"url {url!r} must start with http:// or https://")
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be a whole number >= 0, not {retries!r}")
+        if not backoff >= 0:
+            raise ValueError(f"backoff must be >= 0 seconds, not {backoff!r}")
         self.url = url.rstrip("/")
         self.token = token or None
         self.timeout = timeout
+        self.retries = retries
+        self.backoff = backoff
 
-    def _request(self, method: str, path: str, body: Optional[dict] = None) -> Any:
+    def _request(
+        self, method: str, path: str, body: Optional[dict] = None, retry: bool = True
+    ) -> Any:
+        """One call, tried again on a busy service or a lost connection (see the module)."""
+        attempt = 0
+        while True:
+            try:
+                return self._request_once(method, path, body)
+            except ServiceError as e:
+                if not retry or attempt >= self.retries or e.status not in RETRY_STATUSES:
+                    raise
+                delay = e.retry_after
+            except urllib.error.URLError as e:
+                if not retry or attempt >= self.retries or not _connection_lost(e):
+                    raise
+                delay = None
+            except ConnectionError:
+                if not retry or attempt >= self.retries:
+                    raise
+                delay = None
+            if delay is None:
+                delay = self.backoff * 2**attempt
+            time.sleep(min(delay, MAX_RETRY_DELAY))
+            attempt += 1
+
+    def _request_once(self, method: str, path: str, body: Optional[dict]) -> Any:
         data = None if body is None else json.dumps(body).encode()
         req = urllib.request.Request(self.url + path, data=data, method=method)
         req.add_header("Accept", "application/json")
@@ -60,7 +124,9 @@ class Client:
                 problem = json.loads(raw)
             except ValueError:
                 problem = {"title": e.reason, "detail": raw.decode(errors="replace")[:500]}
-            raise ServiceError(e.code, problem if isinstance(problem, dict) else {}) from None
+            error = ServiceError(e.code, problem if isinstance(problem, dict) else {})
+            error.retry_after = _seconds(e.headers.get("Retry-After"))
+            raise error from None
 
     def health(self) -> Dict[str, Any]:
         """`GET /healthz`."""
@@ -72,7 +138,7 @@ class Client:
         deadline = time.monotonic() + timeout
         while True:
             try:
-                return self._request("GET", "/readyz")
+                return self._request("GET", "/readyz", retry=False)
             except ServiceError as e:
                 if e.status != 503 or time.monotonic() > deadline:
                     if e.status == 503:
