@@ -229,7 +229,7 @@ fn deduplicated(model: &octree::Model, texels: &[[u8; 3]], out: &mut [f32]) -> b
         return false;
     }
     // first[i]: the texel where texel i's colour first occurs (i itself for a first occurrence):
-    // the least index of each colour, found by both threads at once (an atomic minimum per colour,
+    // the least index of each colour, found by every thread at once (an atomic minimum per colour,
     // written only when it lowers), then read back per texel.
     let key = |q: &[u8; 3]| (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
     let first: Vec<u32> = {
