@@ -33,27 +33,34 @@ MAX_RETRY_DELAY = 30.0
 
 
 def _seconds(retry_after: Optional[str]) -> Optional[float]:
-    """A `Retry-After` in seconds (the delay form); None when absent or a date."""
+    """A `Retry-After` in seconds (the delay form); None when absent, a date or negative."""
     try:
-        s = float(retry_after) if retry_after is not None else None
+        s = float(retry_after or "")
     except ValueError:
         return None
-    return s if s is not None and s >= 0 else None
+    return s if s >= 0 else None
 
 
-def _connection_lost(e: urllib.error.URLError) -> bool:
-    """Whether `e` is a refused, reset or dropped connection (worth trying again), not a bad
-    address or a TLS failure."""
-    return isinstance(e.reason, ConnectionError)
+def _retryable(e: Exception) -> bool:
+    """Whether `e` is worth trying again: a busy service, or a refused, reset or dropped
+    connection (not a bad address, a TLS failure or any other answer)."""
+    if isinstance(e, ServiceError):
+        return e.status in RETRY_STATUSES
+    if isinstance(e, urllib.error.URLError):
+        return isinstance(e.reason, ConnectionError)
+    return isinstance(e, ConnectionError)
 
 
 class ServiceError(RuntimeError):
     """An answer that is not 2xx, with the service's problem document (RFC 9457)."""
 
-    def __init__(self, status: int, problem: Dict[str, Any]):
+    def __init__(
+        self, status: int, problem: Dict[str, Any], retry_after: Optional[float] = None
+    ):
         self.status = status
         self.problem = problem
-        self.retry_after: Optional[float] = None
+        #: The answer's `Retry-After` in seconds, when it gave one.
+        self.retry_after = retry_after
         title = problem.get("title", "error")
         detail = problem.get("detail")
         super().__init__(f"{status} {title}" + (f": {detail}" if detail else ""))
@@ -90,20 +97,11 @@ class Client:
         while True:
             try:
                 return self._request_once(method, path, body)
-            except ServiceError as e:
-                if not retry or attempt >= self.retries or e.status not in RETRY_STATUSES:
+            except (ServiceError, urllib.error.URLError, ConnectionError) as e:
+                if not retry or attempt >= self.retries or not _retryable(e):
                     raise
-                delay = e.retry_after
-            except urllib.error.URLError as e:
-                if not retry or attempt >= self.retries or not _connection_lost(e):
-                    raise
-                delay = None
-            except ConnectionError:
-                if not retry or attempt >= self.retries:
-                    raise
-                delay = None
-            if delay is None:
-                delay = self.backoff * 2**attempt
+                named = e.retry_after if isinstance(e, ServiceError) else None
+                delay = self.backoff * 2**attempt if named is None else named
             time.sleep(min(delay, MAX_RETRY_DELAY))
             attempt += 1
 
@@ -124,9 +122,11 @@ class Client:
                 problem = json.loads(raw)
             except ValueError:
                 problem = {"title": e.reason, "detail": raw.decode(errors="replace")[:500]}
-            error = ServiceError(e.code, problem if isinstance(problem, dict) else {})
-            error.retry_after = _seconds(e.headers.get("Retry-After"))
-            raise error from None
+            raise ServiceError(
+                e.code,
+                problem if isinstance(problem, dict) else {},
+                _seconds(e.headers.get("Retry-After")),
+            ) from None
 
     def health(self) -> Dict[str, Any]:
         """`GET /healthz`."""
