@@ -5,7 +5,9 @@
 //! paired rounds compare the same moment. The queries are those of `benches/query.rs` (group
 //! `fetch+eval`): 4,096 random RGB with hero wavelengths, and the 1,231 chips.
 //!
-//! `cargo run --release -p octree --example fetch_ratio [-- ROUNDS]` (default 300 rounds).
+//! `cargo run --release -p octree --example fetch_ratio [-- ROUNDS [library]]` (default 300
+//! rounds). With `library`, the model is the 20,000-swatch synthetic library of issue 10
+//! (a direct field), the chips its swatches, and the 81-sample passes also time `uplift`.
 
 use formats::{builtin, merge};
 use octree::colour::{Gamut, RgbSpace};
@@ -78,9 +80,14 @@ fn main() {
             }
         },
     };
+    let library = std::env::args().nth(2).as_deref() == Some("library");
     let space = RgbSpace::new(Gamut::Srgb);
-    let (chips, report) = builtin("munsell").expect("the embedded atlas");
-    let (chips, _) = merge(vec![(chips, report)]);
+    let chips = if library {
+        octree::evaluate::synthetic_library(20_000, 2026)
+    } else {
+        let (chips, report) = builtin("munsell").expect("the embedded atlas");
+        merge(vec![(chips, report)]).0
+    };
     let munsell = Model::fit(&FitConfig::default(), &chips, &|_, _, _| {}).expect("fit");
     let table = SigmoidTable::fit(&space, 64);
     let points = random_rgb(4096, 7);
@@ -91,9 +98,10 @@ fn main() {
         .map(|p| p.to_array())
         .collect();
     println!(
-        "{rounds} paired rounds; {} random RGB, {} chips",
+        "{rounds} paired rounds; {} random RGB, {} chips; {} field",
         points.len(),
-        at_chips.len()
+        at_chips.len(),
+        munsell.field_kind().name()
     );
     let (four, grid) = ([0f32; 4], [0f32; 81]);
     for (set, pts, target4, target81) in [
@@ -138,5 +146,26 @@ fn main() {
                 }
             },
         );
+        if library {
+            let (mut a, mut b) = (grid, grid);
+            paired(
+                &format!("uplift 81, {set}"),
+                Some(2.0),
+                pts.len(),
+                rounds,
+                &mut || {
+                    for p in pts.iter() {
+                        munsell.uplift(black_box(*p), &mut a);
+                        black_box(&a);
+                    }
+                },
+                &mut || {
+                    for p in pts.iter() {
+                        table.fetch(black_box(*p)).eval_grid(&mut b);
+                        black_box(&b);
+                    }
+                },
+            );
+        }
     }
 }

@@ -3,11 +3,14 @@
 //! the Munsell atlas: fit time, file and cache sizes, reproduction at the exact RGB and at RGB
 //! moved by 1e-5 (round-off between colorimetries), and the 8-bit robustness figures (FL11 ΔE76).
 //!
-//! `/usr/bin/time -v cargo run --release -p octree --example library [-- COUNT]`
+//! `/usr/bin/time -v cargo run --release -p octree --example library [-- COUNT [FIELD]]`, with
+//! FIELD `auto` (the default: direct for a library this size), `cached` or `direct`.
 
 use octree::colour::{Colorimeter, Illuminant};
-use octree::evaluate::{in_gamut_targets, reproduction, robustness, synthetic_library, Target};
-use octree::model::{FitConfig, Model};
+use octree::evaluate::{
+    continuity, in_gamut_targets, reproduction, robustness, synthetic_library, Target,
+};
+use octree::model::{FieldKind, FitConfig, Model};
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -17,9 +20,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(a) => a.parse()?,
         None => 20_000,
     };
+    let field = match std::env::args().nth(2).as_deref() {
+        None | Some("auto") => FieldKind::Auto,
+        Some("cached") => FieldKind::Cached,
+        Some("direct") => FieldKind::Direct,
+        Some(f) => return Err(format!("field {f}: auto, cached or direct").into()),
+    };
     let library = synthetic_library(count, 2026);
     let t = Instant::now();
-    let model = Model::fit(&FitConfig::default(), &library, &|_, _, _| {})?;
+    let config = FitConfig {
+        field,
+        ..FitConfig::default()
+    };
+    let model = Model::fit(&config, &library, &|_, _, _| {})?;
     let fit_s = t.elapsed().as_secs_f64();
     let file_bytes = model.to_bytes()?.len();
     // The process's peak so far: the fit and its file, before the measurements below add theirs.
@@ -35,11 +48,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let r = &model.data().report;
     let s = model.summary();
     println!(
-        "{count} given, {} kept, {} merged, {} metamers, {} rejected; fit {fit_s:.1} s, peak RSS {fit_peak} with the file encoded; file {file_bytes} bytes; {} vertices, cached spectra {:.1} MB",
+        "{count} given, {} kept, {} merged, {} metamers, {} rejected; {} field; fit {fit_s:.1} s, peak RSS {fit_peak} with the file encoded; file {file_bytes} bytes; {} vertices, built for queries {:.1} MB",
         r.constraints_kept,
         r.merged.len(),
         r.metamers.len(),
         r.rejected.len(),
+        model.field_kind().name(),
         s.vertices,
         model.cache_bytes() as f64 / 1e6
     );
@@ -99,6 +113,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 judge.illuminant, n.query, v.avg, v.max, v.above_1, o.p99, o.max, near.count, o.count, near.max
             );
         }
+        let c = continuity(&model, judge, 300, 1.0 / 1024.0, 7);
+        println!(
+            "{}: continuity, CIEDE2000 between queries 1/1024 apart on 300 random lines, max {:.3} p99 {:.3}",
+            judge.illuminant, c.delta_e2000.max, c.delta_e2000.p99
+        );
     }
     Ok(())
 }

@@ -29,13 +29,7 @@ impl Family {
     /// Builds the family of `s` in `space`.
     pub fn new(space: &RgbSpace, s: &Samples) -> Family {
         let g = &space.rgb_weights;
-        let w: Samples = std::array::from_fn(|i| (s[i] * (1.0 - s[i])).max(1e-9));
-        let mut a = DMat3::ZERO;
-        for i in 0..N_SAMPLES {
-            let gi = DVec3::new(g[0][i], g[1][i], g[2][i]);
-            a += DMat3::from_cols(gi * gi.x, gi * gi.y, gi * gi.z) * w[i];
-        }
-        let ainv = a.inverse();
+        let (w, ainv) = headroom_metric(g, s);
         let d = std::array::from_fn(|j| {
             let m = ainv.col(j);
             std::array::from_fn(|i| w[i] * (m.x * g[0][i] + m.y * g[1][i] + m.z * g[2][i]))
@@ -59,6 +53,121 @@ impl Family {
     /// Whether the family member at `x` is a valid reflectance (inside `[0, 1]`).
     pub fn fits_at(&self, x: DVec3) -> bool {
         self.at(x).iter().all(|v| (0.0..=1.0).contains(v))
+    }
+}
+
+/// The headroom weights `w = S (1 − S)` (at least 1e-9, so `A` stays invertible) and `A⁻¹`,
+/// `A = G diag(w) Gᵀ`, for the weight rows `g`.
+fn headroom_metric(g: &[[f64; N_SAMPLES]; 3], s: &Samples) -> (Samples, DMat3) {
+    let w: Samples = std::array::from_fn(|i| (s[i] * (1.0 - s[i])).max(1e-9));
+    let mut a = DMat3::ZERO;
+    for i in 0..N_SAMPLES {
+        let gi = DVec3::new(g[0][i], g[1][i], g[2][i]);
+        a += DMat3::from_cols(gi * gi.x, gi * gi.y, gi * gi.z) * w[i];
+    }
+    (w, a.inverse())
+}
+
+/// The RGB weight rows `G` of a space in `f32`, shared by every [`CompactFamily`] of it.
+#[derive(Clone, Debug)]
+pub struct WeightRows([[f32; N_SAMPLES]; 3]);
+
+impl WeightRows {
+    /// The rows of `space`.
+    pub fn new(space: &RgbSpace) -> WeightRows {
+        WeightRows(space.rgb_weights.map(|row| row.map(|v| v as f32)))
+    }
+}
+
+/// A family as the direct field reads it: the spectrum and `A⁻¹` in `f32`, the directions formed
+/// at evaluation from the space's [`WeightRows`],
+///
+/// `F(x)_i = S_i + w_i Σ_m G_m,i c_m`,   `c = A⁻¹ (x − p)`,   `w_i = S_i (1 − S_i)`,
+///
+/// which is [`Family::at`] with `D_j = w ⊙ Gᵀ A⁻¹ e_j` multiplied out. 384 bytes against
+/// [`PackedFamily`]'s 1,320, so a 20,000-swatch library's families (7 MB) stay in a CPU's
+/// last-level cache, where queries read them at random.
+#[derive(Clone, Debug)]
+pub struct CompactFamily {
+    /// RGB of the constraint spectrum.
+    pub p: DVec3,
+    s: [f32; N_SAMPLES],
+    /// Columns of `A⁻¹`.
+    a_inv: [[f32; 3]; 3],
+}
+
+impl CompactFamily {
+    /// The family of `s` in `space`, centred at `p` (the constraint's placed RGB).
+    pub fn new(space: &RgbSpace, s: &Samples, p: DVec3) -> CompactFamily {
+        let (_, ainv) = headroom_metric(&space.rgb_weights, s);
+        CompactFamily {
+            p,
+            s: s.map(|v| v as f32),
+            a_inv: std::array::from_fn(|j| ainv.col(j).as_vec3().to_array()),
+        }
+    }
+
+    /// Asks the CPU to start loading this family (a hint: no effect on results), so that a
+    /// later evaluation finds it in cache.
+    #[inline]
+    pub fn prefetch(&self) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let start = (self as *const CompactFamily).cast::<i8>();
+            for line in (0..std::mem::size_of::<CompactFamily>()).step_by(64) {
+                // SAFETY: prefetching never faults, and every address lies inside `self`.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(line)) };
+            }
+        }
+    }
+
+    /// `c = A⁻¹ (x − p)`.
+    #[inline(always)]
+    fn coefficients(&self, x: DVec3) -> [f32; 3] {
+        let dx = (x - self.p).as_vec3();
+        let m = &self.a_inv;
+        std::array::from_fn(|r| m[0][r] * dx.x + m[1][r] * dx.y + m[2][r] * dx.z)
+    }
+
+    /// The family member at `x` (in `f64` from the stored `f32`).
+    pub fn at(&self, g: &WeightRows, x: DVec3) -> Samples {
+        let c = self.coefficients(x);
+        std::array::from_fn(|i| {
+            let s = self.s[i];
+            let w = (s * (1.0 - s)).max(1e-9);
+            (s + w * (c[0] * g.0[0][i] + c[1] * g.0[1][i] + c[2] * g.0[2][i])) as f64
+        })
+    }
+
+    /// `acc += phi · clamp(self.at(x), 0, 1)` in `f32`: for points where the member is a valid
+    /// reflectance (the clamp only catches round-off), as the direct field's supports are.
+    /// AVX2 where the CPU has it (detected at run time), with the same operations.
+    #[inline]
+    pub fn add_member(&self, g: &WeightRows, x: DVec3, phi: f32, acc: &mut [f32; N_SAMPLES]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present.
+            return unsafe { self.add_member_avx2(g, x, phi, acc) };
+        }
+        self.add_member_any(g, x, phi, acc)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn add_member_avx2(&self, g: &WeightRows, x: DVec3, phi: f32, acc: &mut [f32; N_SAMPLES]) {
+        self.add_member_any(g, x, phi, acc)
+    }
+
+    #[inline(always)]
+    fn add_member_any(&self, g: &WeightRows, x: DVec3, phi: f32, acc: &mut [f32; N_SAMPLES]) {
+        let c = self.coefficients(x);
+        for i in 0..N_SAMPLES {
+            let s = self.s[i];
+            let w = (s * (1.0 - s)).max(1e-9);
+            let m = s + w * (c[0] * g.0[0][i] + c[1] * g.0[1][i] + c[2] * g.0[2][i]);
+            acc[i] += phi * m.clamp(0.0, 1.0);
+        }
     }
 }
 

@@ -29,6 +29,49 @@ pub struct FitConfig {
     /// cell would share a corner with an earlier one's is dropped and reported. For comparisons.
     #[serde(default = "default_max_depth")]
     pub max_depth: u32,
+    /// How the constraint field is held: cached on a graded tree, or evaluated at the query.
+    #[serde(default)]
+    pub field: FieldKind,
+}
+
+/// How a model holds its constraint field.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FieldKind {
+    /// Chosen by the fit: [`FieldKind::Direct`] for a full model of more than
+    /// [`FieldKind::DIRECT_ABOVE`] constraints, else [`FieldKind::Cached`]. A fitted model
+    /// stores the choice.
+    #[default]
+    Auto,
+    /// Sampled on the vertices of a tree graded around each constraint and interpolated: the
+    /// fastest queries, about 57 kB of cached spectra per constraint.
+    Cached,
+    /// The families evaluated at the query over the base grid (`model::direct`): a few kB per
+    /// constraint, for libraries of many thousands of swatches. Full models only.
+    Direct,
+}
+
+impl FieldKind {
+    /// Above this many constraints `Auto` takes the direct field (the cache would pass 200 MB).
+    pub const DIRECT_ABOVE: usize = 4_000;
+
+    /// The field a fit with `constraints` kept takes (`scene`: a scene model, always cached).
+    pub fn resolve(self, constraints: usize, scene: bool) -> FieldKind {
+        match self {
+            FieldKind::Auto if !scene && constraints > Self::DIRECT_ABOVE => FieldKind::Direct,
+            FieldKind::Auto => FieldKind::Cached,
+            k => k,
+        }
+    }
+
+    /// The name used on the command line and in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            FieldKind::Auto => "auto",
+            FieldKind::Cached => "cached",
+            FieldKind::Direct => "direct",
+        }
+    }
 }
 
 fn default_max_depth() -> u32 {
@@ -46,6 +89,7 @@ impl Default for FitConfig {
             influence: 1.0 / 16.0,
             prefer: vec![],
             max_depth: MAX_DEPTH,
+            field: FieldKind::Auto,
         }
     }
 }

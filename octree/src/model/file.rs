@@ -6,7 +6,8 @@
 //! ```
 //!
 //! Sections of version 3 (required unless marked):
-//! - `CONF`: the fit settings ([`FitConfig`]) and the outside policy, field by field.
+//! - `CONF`: the fit settings ([`FitConfig`]) and the outside policy, field by field; a model
+//!   whose field is direct ends it with the byte 1.
 //! - `BASE`: base vertex count, a bitmask of the fitted vertices, then per fitted vertex its 3
 //!   coefficients (`f64`) and its fitting distance (`f32`). Scene models leave vertices unfitted.
 //! - `TREE`: the tree's shape ([`Octree::shape`](crate::tree::Octree::shape)).
@@ -19,7 +20,7 @@
 //! Unknown sections are skipped, so a later version can add optional ones. Strings are a `u32`
 //! byte count and UTF-8. Version 2 files (bincode of the fit's structs) are still read (`file/v2.rs`).
 
-use super::config::{FitConfig, OutsidePolicy};
+use super::config::{FieldKind, FitConfig, OutsidePolicy};
 use super::report::FitReport;
 use super::{Model, ModelData, ModelError, StoredConstraint};
 use crate::colour::Gamut;
@@ -207,6 +208,12 @@ fn encode_config(c: &FitConfig, outside: OutsidePolicy) -> Vec<u8> {
     put_f64(&mut w, c.influence);
     put_u32(&mut w, c.prefer.len() as u32);
     c.prefer.iter().for_each(|p| put_str(&mut w, p));
+    // The field's code ends the section only for a direct field: a cached model's bytes are
+    // those of earlier releases, and a release that predates the direct field refuses a direct
+    // model (an unexpected byte) instead of building a different field from it.
+    if c.field == FieldKind::Direct {
+        w.push(1);
+    }
     w
 }
 
@@ -236,6 +243,14 @@ fn decode_config(b: &[u8]) -> Result<(FitConfig, OutsidePolicy), ModelError> {
     let influence = r.f64()?;
     let n = r.count(4)?;
     let prefer = (0..n).map(|_| r.str()).collect::<Result<Vec<_>, _>>()?;
+    let field = if r.done() {
+        FieldKind::Cached
+    } else {
+        match r.u8()? {
+            1 => FieldKind::Direct,
+            f => return Err(ModelError::Inconsistent(format!("unknown field code {f}"))),
+        }
+    };
     r.finish("CONF")?;
     Ok((
         FitConfig {
@@ -247,6 +262,7 @@ fn decode_config(b: &[u8]) -> Result<(FitConfig, OutsidePolicy), ModelError> {
             influence,
             prefer,
             max_depth,
+            field,
         },
         outside,
     ))

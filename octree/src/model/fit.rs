@@ -2,7 +2,7 @@
 //! is needed, shape the tree, and build the runtime model.
 
 use super::build::build_shape;
-use super::config::{FitConfig, Progress, Scene, Stage};
+use super::config::{FieldKind, FitConfig, Progress, Scene, Stage};
 use super::place::place_constraints;
 use super::query::find_rounding_collisions;
 use super::report::{FitReport, SceneReport};
@@ -14,6 +14,7 @@ use crate::lattice::{
     base_cell, cell_box, cell_of, corner_offset, influence_cells, Lattice, MAX_DEPTH, SCALE,
 };
 use crate::solid::ObjectColourSolid;
+use crate::tree::Octree;
 use glam::DVec3;
 use std::time::Instant;
 
@@ -135,9 +136,21 @@ impl Model {
         }
 
         progress(Stage::Tree, 0, 1);
-        let shape = build_shape(depth, &stored, config.max_depth >= MAX_DEPTH);
+        let field = config.field.resolve(stored.len(), scene.is_some());
+        if field == FieldKind::Direct && scene.is_some() {
+            return Err(ModelError::Config(
+                "the direct field is for full models; a scene model caches its field".into(),
+            ));
+        }
+        let shape = match field {
+            FieldKind::Direct => Octree::uniform(depth).shape(),
+            _ => build_shape(depth, &stored, config.max_depth >= MAX_DEPTH),
+        };
         let data = ModelData {
-            config: config.clone(),
+            config: FitConfig {
+                field,
+                ..config.clone()
+            },
             base_coeffs: grid.coeffs,
             base_distance: grid.distance.iter().map(|&d| d as f32).collect(),
             shape,

@@ -5,12 +5,13 @@
 //! and the bindings.
 
 use super::config::OutsidePolicy;
+use super::direct::DirectField;
 use super::owners::LeafOwners;
 use super::row::{blend8, eval_at, eval_hero, sample_position, Stored};
 use super::{Hit, Model, Unmodelled, NONE, UNMODELLED};
 use crate::colour::{check_rgb, srgb_decode, Encoding, RgbError};
 use crate::family::bounded_mix;
-use crate::lattice::cell_of;
+use crate::lattice::{cell_of, Lattice};
 use crate::spectrum::{Samples, N_SAMPLES};
 use crate::tree::{position, trilinear_weights, Octree};
 use glam::DVec3;
@@ -96,6 +97,21 @@ impl<'m> Corners<'m> {
         let done = n - n % 4;
         for (o, &l) in fours.into_remainder().iter_mut().zip(&lambda_nm[done..]) {
             *o = eval_at(&c, &self.weight, l);
+        }
+    }
+
+    /// Asks the CPU to start loading the corner rows (a hint: no effect on results), for a
+    /// caller that has other memory to wait for before it reads them.
+    #[inline]
+    pub(super) fn prefetch(&self) {
+        #[cfg(target_arch = "x86_64")]
+        for row in self.spectra() {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let start = row.as_ptr().cast::<i8>();
+            for offset in [0, 64, 128, std::mem::size_of::<Stored>() - 1] {
+                // SAFETY: prefetching never faults, and every address lies inside the row.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
+            }
         }
     }
 
@@ -202,16 +218,15 @@ impl Model {
     /// `hit.modelled` false); [`Model::query`] turns that into an error.
     #[inline]
     pub fn fetch(&self, rgb: [f64; 3]) -> Lookup<'_> {
+        if let Some(field) = &self.direct {
+            return self.fetch_direct(field, rgb);
+        }
         let cell = cell_of(rgb);
         let g = self.tree.grid_cell(cell);
         if (self.plain_cells[g / 64] >> (g % 64)) & 1 != 0 {
             // A grid-level leaf, modelled and no constraint's: no tree or leaf table to read.
             return Lookup {
-                source: Source::Corners(Corners {
-                    spectra: &self.spectra,
-                    index: self.tree.grid_corners(cell),
-                    weight: trilinear_weights(position(rgb, cell, self.tree.grid_depth())),
-                }),
+                source: Source::Corners(self.grid_corners(rgb, cell)),
                 hit: Hit {
                     constraint: None,
                     modelled: true,
@@ -236,6 +251,67 @@ impl Model {
         }
     }
 
+    /// The corners of the grid cell holding lattice point `cell` of `rgb`.
+    #[inline]
+    fn grid_corners(&self, rgb: [f64; 3], cell: Lattice) -> Corners<'_> {
+        Corners {
+            spectra: &self.spectra,
+            index: self.tree.grid_corners(cell),
+            weight: trilinear_weights(position(rgb, cell, self.tree.grid_depth())),
+        }
+    }
+
+    /// [`Model::fetch`] of a direct field: the base's corners where no constraint reaches,
+    /// else the field's value at `rgb` (an owned spectrum).
+    fn fetch_direct(&self, field: &DirectField, rgb: [f64; 3]) -> Lookup<'_> {
+        let cell = cell_of(rgb);
+        let base = self.grid_corners(rgb, cell);
+        let modelled = Hit {
+            constraint: None,
+            modelled: true,
+        };
+        if field.is_base_at(rgb) {
+            return Lookup {
+                source: Source::Corners(base),
+                hit: modelled,
+            };
+        }
+        let mut value = Box::new([0f32; N_SAMPLES]);
+        let constraint = field.eval(rgb, |b| base.eval_grid(b), &mut value);
+        Lookup {
+            source: Source::Spectrum(value),
+            hit: Hit {
+                constraint,
+                ..modelled
+            },
+        }
+    }
+
+    /// [`Model::uplift`] of a direct field, without the owned spectrum of [`Model::fetch`].
+    #[inline]
+    pub(super) fn uplift_direct(
+        &self,
+        field: &DirectField,
+        rgb: [f64; 3],
+        out: &mut [f32; N_SAMPLES],
+    ) -> Hit {
+        let cell = cell_of(rgb);
+        let base = self.grid_corners(rgb, cell);
+        base.prefetch();
+        let modelled = Hit {
+            constraint: None,
+            modelled: true,
+        };
+        if field.is_base_at(rgb) {
+            base.eval_grid(out);
+            return modelled;
+        }
+        Hit {
+            constraint: field.eval(rgb, |b| base.eval_grid(b), out),
+            ..modelled
+        }
+    }
+
     /// An 8-bit sRGB texel → its [`Lookup`]; a texel that is a constraint's rounded RGB uplifts
     /// into that constraint's metameric family (an owned spectrum).
     pub fn fetch_srgb8(&self, q: [u8; 3]) -> Lookup<'_> {
@@ -248,7 +324,12 @@ impl Model {
         let mut grid = [0f32; N_SAMPLES];
         lookup.eval_grid(&mut grid);
         let here: Samples = std::array::from_fn(|i| grid[i] as f64);
-        let (mixed, _) = bounded_mix(&here, &self.families[k as usize].at(DVec3::from_array(x)));
+        let x = DVec3::from_array(x);
+        let member = match &self.direct {
+            Some(field) => field.member_at(k, x),
+            None => self.families[k as usize].at(x),
+        };
+        let (mixed, _) = bounded_mix(&here, &member);
         Lookup {
             source: Source::Spectrum(Box::new(mixed.map(|v| v as f32))),
             hit: Hit {

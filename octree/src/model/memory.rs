@@ -32,6 +32,19 @@ pub fn zeroed_rows<const N: usize>(len: usize) -> Vec<[u16; N]> {
     table
 }
 
+/// A copy of `values` in a fresh table advised for transparent huge pages before it is written
+/// (as [`zeroed_rows`]): for tables read at random, where 4 kB pages would cost a TLB miss per
+/// read. For integer types, whose zeroed table comes from the allocator untouched.
+pub fn huge_copy<T: Copy + Default>(values: &[T]) -> Vec<T> {
+    let mut table = vec![T::default(); values.len()];
+    advise_huge_pages(
+        table.as_ptr() as usize,
+        std::mem::size_of_val(table.as_slice()),
+    );
+    table.copy_from_slice(values);
+    table
+}
+
 #[cfg(target_os = "linux")]
 fn advise_huge_pages(start: usize, len: usize) {
     use std::ffi::{c_int, c_void};

@@ -44,6 +44,7 @@
 
 pub mod build;
 pub mod config;
+mod direct;
 pub mod file;
 pub mod fit;
 pub mod lookup;
@@ -56,7 +57,7 @@ pub mod row;
 #[cfg(test)]
 mod tests;
 
-pub use config::{FitConfig, OutsidePolicy, Progress, Scene, Stage};
+pub use config::{FieldKind, FitConfig, OutsidePolicy, Progress, Scene, Stage};
 pub use file::{FORMAT_VERSION, MAGIC};
 pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use place::placed_spectrum;
@@ -175,8 +176,12 @@ pub struct Model {
     owners: owners::LeafOwners,
     /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
     plain_cells: Vec<u64>,
+    /// The constraints' families (none for a direct field, which holds its own).
     families: Vec<PackedFamily>,
     snap: KeyMap<[u8; 3], u32>,
+    /// The constraint field evaluated at the query ([`FieldKind::Direct`]); the tree and its
+    /// cache are then the base grid's alone.
+    direct: Option<direct::DirectField>,
 }
 
 impl Model {
@@ -200,6 +205,19 @@ impl Model {
             .ok_or_else(|| bad("tree shape does not decode".into()))?;
         if tree.leaf_depths().iter().any(|&d| (d as u32) < depth) {
             return Err(bad("tree is coarser than its base grid".into()));
+        }
+        let is_direct = match data.config.field {
+            FieldKind::Direct => true,
+            FieldKind::Cached => false,
+            FieldKind::Auto => return Err(bad("the field kind was not resolved".into())),
+        };
+        if is_direct
+            && (data.modelled_cells.is_some()
+                || tree.leaf_depths().iter().any(|&d| d as u32 != depth))
+        {
+            return Err(bad(
+                "a direct field belongs to a full model on its regular base grid".into(),
+            ));
         }
         let space = RgbSpace::shared(data.config.gamut);
 
@@ -242,6 +260,7 @@ impl Model {
 
         // Constraint families and leaves.
         let mut families = Vec::with_capacity(data.constraints.len());
+        let mut exact_families = Vec::new();
         let mut owned: Vec<(u32, u32)> = Vec::with_capacity(data.constraints.len());
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
@@ -263,13 +282,18 @@ impl Model {
             let p = DVec3::from_array(c.rgb);
             let mut fam = Family::new(&space, &placed_spectrum(&space, &stored, p));
             fam.p = p;
+            if is_direct {
+                // No leaf of its own: the field is evaluated at the query.
+                exact_families.push(fam);
+                continue;
+            }
+            families.push(PackedFamily::from(&fam));
             let b = cell_box(p, c.depth as u32);
             let (leaf, origin) = tree.leaf_of_cell(cell_of(c.rgb));
             if origin != b.0 || tree.leaf_depth(leaf) != c.depth || !modelled.contains(origin) {
                 return Err(bad(format!("constraint {} does not own its leaf", c.name)));
             }
             owned.push((leaf, k as u32));
-            families.push(PackedFamily::from(&fam));
             boxes.push(b);
         }
 
@@ -293,15 +317,20 @@ impl Model {
                 }
             }
         }
-        let spectra = build::vertex_spectra(
-            &tree,
-            depth,
-            &base,
-            &data.constraints,
-            &families,
-            &boxes,
-            &needed,
-        );
+        // A direct field's tree is the base grid, its vertices the base's spectra.
+        let cached = if is_direct {
+            &[][..]
+        } else {
+            &data.constraints[..]
+        };
+        let spectra =
+            build::vertex_spectra(&tree, depth, &base, cached, &families, &boxes, &needed);
+        let direct = is_direct.then(|| {
+            let radii: Vec<f64> = data.constraints.iter().map(|c| c.radius).collect();
+            let depths: Vec<u8> = data.constraints.iter().map(|c| c.depth).collect();
+            direct::DirectField::new(&space, &exact_families, &radii, &depths)
+        });
+        drop(exact_families);
         let plain_cells = lookup::plain_cells(&tree, &owners);
         // Positions served the build; a loaded model's queries do not read them.
         tree.drop_positions();
@@ -314,6 +343,7 @@ impl Model {
             owners,
             families,
             snap: KeyMap::default(),
+            direct,
         };
         model.snap = query::snap_table(&model);
         Ok(model)
@@ -344,7 +374,10 @@ impl Model {
 
     /// Linear RGB of constraint `k` (where its spectrum comes back exactly).
     pub fn constraint_rgb(&self, k: u32) -> Option<DVec3> {
-        self.families.get(k as usize).map(|f| f.p)
+        self.data
+            .constraints
+            .get(k as usize)
+            .map(|c| DVec3::from_array(c.rgb))
     }
 
     /// The RGB space of the cube.
@@ -367,9 +400,16 @@ impl Model {
         &self.tree
     }
 
-    /// Bytes of the cached vertex spectra in memory.
+    /// Bytes of what loading builds for queries: the cached vertex spectra, and a direct
+    /// field's families and candidate index.
     pub fn cache_bytes(&self) -> usize {
-        self.spectra.len() * std::mem::size_of::<Stored>()
+        let direct = self.direct.as_ref().map_or(0, |d| d.bytes());
+        self.spectra.len() * std::mem::size_of::<Stored>() + direct
+    }
+
+    /// How the constraint field is held (never [`FieldKind::Auto`] in a fitted model).
+    pub fn field_kind(&self) -> FieldKind {
+        self.data.config.field
     }
 
     /// What `uplift inspect` and the service show about the model.

@@ -14,6 +14,9 @@ impl Model {
     /// [`Model::fetch`] then [`super::Lookup::eval_grid`].
     #[inline]
     pub fn uplift(&self, rgb: [f64; 3], out: &mut [f32; N_SAMPLES]) -> Hit {
+        if let Some(field) = &self.direct {
+            return self.uplift_direct(field, rgb, out);
+        }
         let lookup = self.fetch(rgb);
         lookup.eval_grid(out);
         lookup.hit
@@ -47,10 +50,11 @@ pub fn to_srgb8(p: DVec3) -> [u8; 3] {
 /// 8-bit sRGB value → constraint honoured there (the nearest when several round to it).
 pub(super) fn snap_table(model: &Model) -> KeyMap<[u8; 3], u32> {
     let mut best: HashMap<[u8; 3], (u32, f64)> = HashMap::new();
-    for (k, f) in model.families.iter().enumerate() {
-        let q = to_srgb8(f.p);
+    for (k, c) in model.data.constraints.iter().enumerate() {
+        let p = DVec3::from_array(c.rgb);
+        let q = to_srgb8(p);
         let centre = DVec3::from_array(q.map(|v| srgb_decode(v as f64 / 255.0)));
-        let d = (f.p - centre).length();
+        let d = (p - centre).length();
         let e = best.entry(q).or_insert((k as u32, d));
         if d < e.1 {
             *e = (k as u32, d);
@@ -61,8 +65,11 @@ pub(super) fn snap_table(model: &Model) -> KeyMap<[u8; 3], u32> {
 
 pub(super) fn find_rounding_collisions(model: &mut Model) {
     let mut groups: BTreeMap<[u8; 3], Vec<u32>> = BTreeMap::new();
-    for (k, f) in model.families.iter().enumerate() {
-        groups.entry(to_srgb8(f.p)).or_default().push(k as u32);
+    for (k, c) in model.data.constraints.iter().enumerate() {
+        groups
+            .entry(to_srgb8(DVec3::from_array(c.rgb)))
+            .or_default()
+            .push(k as u32);
     }
     let names = |k: u32| model.data.constraints[k as usize].name.clone();
     let collisions = groups

@@ -167,6 +167,7 @@ pub(super) fn decode(payload: &[u8]) -> Result<ModelData, ModelError> {
             influence: d.config.influence,
             prefer: d.config.prefer,
             max_depth: d.config.max_depth,
+            field: crate::model::FieldKind::Cached,
         },
         base_coeffs: d.base_coeffs,
         base_distance: d.base_distance,

@@ -1,0 +1,456 @@
+//! The direct field: the constraint families evaluated at the query instead of cached on a
+//! graded tree's vertices. For libraries of many thousands of swatches, where the cache would
+//! take gigabytes (a 20,000-swatch library: 6.5 M vertices, 1.05 GB of spectra); here a model
+//! holds the base grid's vertex spectra, the families and a candidate index.
+//!
+//! With `b(x)` the base field (the regular grid's spectra, interpolated), `F_k` constraint k's
+//! metameric family ([`crate::family`]), `d_k = |x − p_k|∞` and `K_k = support(d_k, r_k)`:
+//!
+//! `value(x) = b(x) + Σ_k α_k (F_k(x) − b(x))`,   `α_k = K_k ψ_k / Σ_j ψ_j`,
+//! `ψ_k = 1 − smoothstep((e_k / e_min − 1) / (SHARE_RATIO − 1))`,   `e_k = d_k / √K_k`,
+//!
+//! with `e_min` the least `e_k`. Only constraints nearly as near as the nearest (in the distance
+//! `e`, which grows as a support fades) share a point, so around a swatch its own family holds
+//! exactly until another swatch is nearly as close, and between close swatches the field blends
+//! their families instead of dipping to the base. Every weight is continuous in `x` (a share
+//! reaches 0 before its constraint leaves the sharing set), so the field is too.
+//!
+//! Each support radius is the fit's, capped at the radius within which the family stays inside
+//! `[0, 1]` (closed form, `F_k` being affine: `min_i min(S_i, 1 − S_i) / Σ_j |D_j,i|`), so every
+//! term has RGB `x` and is a valid reflectance, and so is the value. At `x = p_k` the value is
+//! `F_k(p_k)`, the measured spectrum.
+//!
+//! The candidate index is a regular grid of `2^INDEX_DEPTH` cells per axis, each listing the
+//! constraints that can share some point of it (the test in [`filter`]), built per coarse cell
+//! by refining the coarse cell's list through the octants.
+
+use super::memory::huge_copy;
+use crate::colour::RgbSpace;
+use crate::family::{CompactFamily, Family, WeightRows};
+use crate::lattice::{cell_box, cell_of, LatticeBox, MAX_DEPTH};
+use crate::spectrum::N_SAMPLES;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// A constraint takes a share where its `e` is below this multiple of the nearest one's.
+const SHARE_RATIO: f64 = 1.5;
+
+/// Depth of the index's coarse cells: each is refined on its own (in parallel).
+const COARSE_DEPTH: u32 = 4;
+
+/// Depth of the index's cells (`2^7 = 128` per axis).
+const INDEX_DEPTH: u32 = 7;
+
+/// Fine cells per coarse cell.
+const FINE_PER_COARSE: usize = 1 << (3 * (INDEX_DEPTH - COARSE_DEPTH));
+
+/// Relative margin of the index's bounds, far above the rounding of a few operations.
+const MARGIN: f64 = 1e-9;
+
+/// Where a constraint is and how far it reaches.
+#[derive(Clone, Copy, Debug)]
+struct Site {
+    /// Linear RGB of the constraint.
+    p: DVec3,
+    /// Support radius `r_k` (L∞).
+    radius: f64,
+}
+
+/// The constraints' sites and the candidate index (see the module documentation).
+pub(super) struct DirectField {
+    sites: Vec<Site>,
+    /// Each constraint's leaf (a query inside it hits the constraint).
+    leaves: Vec<LatticeBox>,
+    /// The constraints' families.
+    members: Vec<CompactFamily>,
+    weights: WeightRows,
+    /// Start of each fine cell's list in `entries` (cells coarse-major, octant order within).
+    offsets: Vec<u32>,
+    entries: Entries,
+}
+
+/// The index's lists of constraint indices: `u16` while there are at most 65,536 constraints
+/// (half the bytes, so more of the index stays in cache), else `u32`.
+enum Entries {
+    Narrow(Vec<u16>),
+    Wide(Vec<u32>),
+}
+
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Falloff of a support of radius `r` at distance `d`: 1 to `r / 2`, smoothly 0 by `r`.
+#[inline]
+fn support(d: f64, r: f64) -> f64 {
+    smoothstep(2.0 * (1.0 - d / r))
+}
+
+/// The effective distance `e = d / √K` (infinite where the support does not reach).
+#[inline]
+fn effective(d: f64, r: f64) -> f64 {
+    let k = support(d, r);
+    if k > 0.0 {
+        d / k.sqrt()
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The L∞ radius around `f.p` within which the family stays inside `[0, 1]`.
+pub(super) fn valid_radius(f: &Family) -> f64 {
+    let mut r = f64::INFINITY;
+    for i in 0..N_SAMPLES {
+        let spread: f64 = (0..3).map(|j| f.d[j][i].abs()).sum();
+        if spread > 0.0 {
+            let room = f.s[i].min(1.0 - f.s[i]).max(0.0);
+            r = r.min(room / spread);
+        }
+    }
+    r
+}
+
+/// L∞ distances from `p` to the nearest and the farthest point of the box `lo..hi`.
+fn box_range(p: DVec3, lo: DVec3, hi: DVec3) -> (f64, f64) {
+    let near = (lo - p).max(p - hi).max(DVec3::ZERO).max_element();
+    let far = (p - lo).max(hi - p).max_element();
+    (near, far)
+}
+
+/// The constraints of `list` that can share some point of the box `lo..hi` (into `out`).
+///
+/// At a point `x` of the box, `e_min(x) ≤ e_j(x) ≤ e_j(far_j)` for every `j`, so `e_min ≤ U`,
+/// the least of those bounds; constraint k shares only where `e_k(x) < SHARE_RATIO e_min(x)`,
+/// and `e_k(x) ≥ e_k(near_k)`. So k is passed over when `e_k(near_k) ≥ SHARE_RATIO U`: the
+/// values over the box are the same without it.
+fn filter(sites: &[Site], list: &[u32], lo: DVec3, hi: DVec3, out: &mut Vec<u32>) {
+    let mut bound = f64::INFINITY;
+    for &k in list {
+        let s = &sites[k as usize];
+        let (_, far) = box_range(s.p, lo, hi);
+        bound = bound.min(effective(far, s.radius));
+    }
+    let cut = SHARE_RATIO * bound * (1.0 + MARGIN);
+    out.clear();
+    out.extend(list.iter().copied().filter(|&k| {
+        let s = &sites[k as usize];
+        let (near, _) = box_range(s.p, lo, hi);
+        near < s.radius && effective(near, s.radius) < cut
+    }));
+}
+
+/// Index of the fine cell holding lattice point `c` (coarse-major, octant order within).
+#[inline]
+fn fine_index(c: [u32; 3]) -> usize {
+    let f = c.map(|v| v >> (MAX_DEPTH - INDEX_DEPTH));
+    let levels = INDEX_DEPTH - COARSE_DEPTH;
+    let coarse = f.map(|v| v >> levels);
+    let n = 1usize << COARSE_DEPTH;
+    let mut index = coarse[0] as usize + n * (coarse[1] as usize + n * coarse[2] as usize);
+    for level in (0..levels).rev() {
+        let octant =
+            ((f[0] >> level) & 1) | (((f[1] >> level) & 1) << 1) | (((f[2] >> level) & 1) << 2);
+        index = index * 8 + octant as usize;
+    }
+    index
+}
+
+impl DirectField {
+    /// Sites, families and index for `families` (in `f64`, to find each family's valid radius)
+    /// of `space`, with the fit's support radii and leaf depths.
+    pub(super) fn new(
+        space: &RgbSpace,
+        families: &[Family],
+        radii: &[f64],
+        depths: &[u8],
+    ) -> DirectField {
+        let members = families
+            .iter()
+            .map(|f| CompactFamily::new(space, &f.s, f.p))
+            .collect();
+        let sites: Vec<Site> = families
+            .iter()
+            .zip(radii)
+            .map(|(f, &r)| Site {
+                p: f.p,
+                radius: r.min(valid_radius(f)).max(f64::MIN_POSITIVE),
+            })
+            .collect();
+        let leaves = families
+            .iter()
+            .zip(depths)
+            .map(|(f, &depth)| cell_box(f.p, depth as u32))
+            .collect();
+        // Coarse cells each support box overlaps.
+        let n = 1usize << COARSE_DEPTH;
+        let mut coarse: Vec<Vec<u32>> = vec![Vec::new(); n * n * n];
+        for (k, s) in sites.iter().enumerate() {
+            let lo = (s.p - DVec3::splat(s.radius)) * n as f64;
+            let hi = (s.p + DVec3::splat(s.radius)) * n as f64;
+            let range = |a: usize| {
+                let l = (lo[a].floor().max(0.0) as usize).min(n - 1);
+                let h = (hi[a].floor().max(0.0) as usize).min(n - 1);
+                l..=h
+            };
+            for z in range(2) {
+                for y in range(1) {
+                    for x in range(0) {
+                        coarse[x + n * (y + n * z)].push(k as u32);
+                    }
+                }
+            }
+        }
+        // Each coarse cell refined through the octants to the fine cells' lists.
+        let lists: Vec<(Vec<u32>, Vec<u32>)> = coarse
+            .par_iter()
+            .enumerate()
+            .map(|(c, list)| {
+                let (x, y, z) = (c % n, (c / n) % n, c / n / n);
+                let lo = DVec3::new(x as f64, y as f64, z as f64) / n as f64;
+                let mut counts = Vec::with_capacity(FINE_PER_COARSE);
+                let mut entries = Vec::new();
+                refine(
+                    &sites,
+                    list,
+                    lo,
+                    1.0 / n as f64,
+                    COARSE_DEPTH,
+                    &mut counts,
+                    &mut entries,
+                );
+                (counts, entries)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(lists.len() * FINE_PER_COARSE + 1);
+        let mut entries = Vec::with_capacity(lists.iter().map(|l| l.1.len()).sum());
+        offsets.push(0u32);
+        for (counts, list) in lists {
+            for c in counts {
+                offsets.push(offsets[offsets.len() - 1] + c);
+            }
+            entries.extend_from_slice(&list);
+        }
+        // Read at random by every query: in huge pages where the system has them.
+        let entries = if sites.len() <= 1 << 16 {
+            let narrow: Vec<u16> = entries.iter().map(|&k| k as u16).collect();
+            Entries::Narrow(huge_copy(&narrow))
+        } else {
+            Entries::Wide(huge_copy(&entries))
+        };
+        let offsets = huge_copy(&offsets);
+        DirectField {
+            sites,
+            leaves,
+            members,
+            weights: WeightRows::new(space),
+            offsets,
+            entries,
+        }
+    }
+
+    /// Bytes the field holds (sites, families and index).
+    pub(super) fn bytes(&self) -> usize {
+        self.sites.len() * std::mem::size_of::<Site>()
+            + self.leaves.len() * std::mem::size_of::<LatticeBox>()
+            + self.members.len() * std::mem::size_of::<CompactFamily>()
+            + self.offsets.len() * 4
+            + match &self.entries {
+                Entries::Narrow(e) => e.len() * 2,
+                Entries::Wide(e) => e.len() * 4,
+            }
+    }
+
+    /// Constraint `k`'s family member at `x`.
+    pub(super) fn member_at(&self, k: u32, x: DVec3) -> crate::spectrum::Samples {
+        self.members[k as usize].at(&self.weights, x)
+    }
+
+    /// The range in `entries` of the candidates of the fine cell holding `x` (in the cube).
+    #[inline]
+    fn candidates(&self, x: [f64; 3]) -> std::ops::Range<usize> {
+        let i = fine_index(cell_of(x));
+        self.offsets[i] as usize..self.offsets[i + 1] as usize
+    }
+
+    /// Whether no constraint reaches `x` (the value is the base).
+    #[inline]
+    pub(super) fn is_base_at(&self, x: [f64; 3]) -> bool {
+        self.candidates(x).is_empty()
+    }
+
+    /// The field at `x` (clamped into the cube) into `value`; `base` writes the base spectrum
+    /// at `x` into its argument, and is called only where the base takes a share. Returns the
+    /// constraint whose leaf holds `x`, if any.
+    ///
+    /// Two passes over the candidates: the least `e` (compared as `d² / K` by cross-multiplying,
+    /// without a division), then the shares of those within [`SHARE_RATIO`] of it.
+    #[inline]
+    pub(super) fn eval(
+        &self,
+        x: [f64; 3],
+        base: impl FnOnce(&mut [f32; N_SAMPLES]),
+        value: &mut [f32; N_SAMPLES],
+    ) -> Option<u32> {
+        let x = DVec3::from_array(x).clamp(DVec3::ZERO, DVec3::ONE);
+        let range = self.candidates(x.to_array());
+        match &self.entries {
+            Entries::Narrow(e) => self.eval_over(&e[range], x, base, value),
+            Entries::Wide(e) => self.eval_over(&e[range], x, base, value),
+        }
+    }
+
+    /// [`DirectField::eval`] over the candidates `list` of the cell holding `x`.
+    #[inline(always)]
+    fn eval_over<T: Copy + Into<u32>>(
+        &self,
+        list: &[T],
+        x: DVec3,
+        base: impl FnOnce(&mut [f32; N_SAMPLES]),
+        value: &mut [f32; N_SAMPLES],
+    ) -> Option<u32> {
+        // The least e² = d² / K as the pair (d², K), and the constraint whose leaf holds x.
+        let (mut best_d2, mut best_k) = (f64::INFINITY, 0.0);
+        let mut nearest = u32::MAX;
+        for &k in list {
+            let k: u32 = k.into();
+            let s = &self.sites[k as usize];
+            let d = (x - s.p).abs().max_element();
+            if d >= s.radius {
+                continue;
+            }
+            self.members[k as usize].prefetch();
+            let kk = support(d, s.radius);
+            let d2 = d * d;
+            if d2 * best_k < best_d2 * kk || (best_k == 0.0 && kk > 0.0) {
+                (best_d2, best_k, nearest) = (d2, kk, k);
+            }
+        }
+        let hit = (nearest != u32::MAX)
+            .then(|| {
+                let (o, size) = self.leaves[nearest as usize];
+                let c = cell_of(x.to_array());
+                (0..3)
+                    .all(|a| c[a] >= o[a] && c[a] - o[a] < size)
+                    .then_some(nearest)
+            })
+            .flatten();
+        if best_k == 0.0 {
+            base(value);
+            return hit;
+        }
+        if best_d2 == 0.0 {
+            // At the constraint's RGB: its family alone, the measured spectrum.
+            *value = [0.0; N_SAMPLES];
+            self.members[nearest as usize].add_member(&self.weights, x, 1.0, value);
+            return hit;
+        }
+        // Shares: ψ_k from t = e_k / e_min; the sum Σ ψ_k K_k F_k, with Σ ψ_k and Σ ψ_k K_k.
+        let e_min = (best_d2 / best_k).sqrt();
+        let limit = SHARE_RATIO * SHARE_RATIO * best_d2;
+        let mut acc = [0f32; N_SAMPLES];
+        let (mut psi_sum, mut cover) = (0.0, 0.0);
+        for &k in list {
+            let k: u32 = k.into();
+            let s = &self.sites[k as usize];
+            let d = (x - s.p).abs().max_element();
+            if d >= s.radius {
+                continue;
+            }
+            let kk = support(d, s.radius);
+            // e_k < SHARE_RATIO e_min, as d_k² K_min < SHARE_RATIO² d_min² K_k.
+            if d * d * best_k >= limit * kk {
+                continue;
+            }
+            let t = d / kk.sqrt() / e_min;
+            let psi = 1.0 - smoothstep((t - 1.0) / (SHARE_RATIO - 1.0));
+            if psi <= 0.0 {
+                continue;
+            }
+            psi_sum += psi;
+            cover += psi * kk;
+            self.members[k as usize].add_member(&self.weights, x, (psi * kk) as f32, &mut acc);
+        }
+        let inv = (1.0 / psi_sum) as f32;
+        let keep = (1.0 - cover / psi_sum) as f32;
+        if keep > 0.0 {
+            base(value);
+        } else {
+            *value = [0.0; N_SAMPLES];
+        }
+        for i in 0..N_SAMPLES {
+            value[i] = (keep * value[i] + inv * acc[i]).clamp(0.0, 1.0);
+        }
+        hit
+    }
+}
+
+/// Refines `list` over the box at `lo` with edge `size` (depth `depth`) to the fine cells,
+/// appending each fine cell's count and entries in octant order.
+fn refine(
+    sites: &[Site],
+    list: &[u32],
+    lo: DVec3,
+    size: f64,
+    depth: u32,
+    counts: &mut Vec<u32>,
+    entries: &mut Vec<u32>,
+) {
+    let mut here = Vec::new();
+    filter(sites, list, lo, lo + DVec3::splat(size), &mut here);
+    if depth == INDEX_DEPTH {
+        counts.push(here.len() as u32);
+        entries.extend_from_slice(&here);
+        return;
+    }
+    let half = size / 2.0;
+    for octant in 0..8u32 {
+        let o = DVec3::new(
+            (octant & 1) as f64,
+            ((octant >> 1) & 1) as f64,
+            ((octant >> 2) & 1) as f64,
+        );
+        if here.is_empty() {
+            // No constraint reaches: every fine cell below is empty.
+            let cells = 1usize << (3 * (INDEX_DEPTH - depth - 1));
+            counts.extend(std::iter::repeat_n(0, cells));
+            continue;
+        }
+        refine(
+            sites,
+            &here,
+            lo + o * half,
+            half,
+            depth + 1,
+            counts,
+            entries,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::SCALE;
+
+    #[test]
+    fn fine_index_is_coarse_major_in_octant_order() {
+        let step = SCALE >> INDEX_DEPTH;
+        let mut seen = vec![false; 1 << (3 * INDEX_DEPTH)];
+        for z in 0..1u32 << INDEX_DEPTH {
+            for y in 0..1u32 << INDEX_DEPTH {
+                for x in 0..1u32 << INDEX_DEPTH {
+                    let i = fine_index([x * step, y * step + step / 2, z * step]);
+                    assert!(!seen[i]);
+                    seen[i] = true;
+                }
+            }
+        }
+        // The first coarse cell's first octant holds its first 64 fine cells.
+        let first: Vec<usize> = (0..2u32)
+            .flat_map(|z| (0..2u32).flat_map(move |y| (0..2u32).map(move |x| [x, y, z])))
+            .map(|c| fine_index(c.map(|v| v * step)))
+            .collect();
+        assert_eq!(first, (0..8).collect::<Vec<_>>());
+    }
+}
