@@ -6,7 +6,7 @@ use anyhow::{anyhow, Context};
 use clap::Args;
 use octree::colour::Gamut;
 use octree::fit::FitOptions;
-use octree::model::{FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
+use octree::model::{FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
 use serde::Deserialize;
 use std::path::Path;
 use std::path::PathBuf;
@@ -42,6 +42,12 @@ pub struct FitArgs {
     /// half of it, then fades into the base; overlapping supports are shared.
     #[arg(long, default_value_t = 1.0 / 16.0)]
     influence: f64,
+    /// How the constraint field is held: `cached` on a tree graded around each constraint (the
+    /// fastest queries, about 57 kB a constraint when loaded), `direct` evaluated at each query
+    /// (a few kB a constraint: for libraries of many thousands of swatches), or `auto` (direct
+    /// above 4,000 constraints in a full model).
+    #[arg(long, default_value = "auto")]
+    field: String,
     /// Sufficient-coefficient threshold: worst ΔE76 over all shipped illuminants.
     #[arg(long, default_value_t = 0.05)]
     coefficient_threshold: f64,
@@ -85,6 +91,16 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             )))
         }
     };
+    let field = match a.field.as_str() {
+        "auto" => FieldKind::Auto,
+        "cached" => FieldKind::Cached,
+        "direct" => FieldKind::Direct,
+        other => {
+            return Err(Failure::input(anyhow!(
+                "--field {other:?}: use auto, cached or direct"
+            )))
+        }
+    };
     let (mut atlases, mut files, mut textures) =
         (a.atlas.clone(), a.constraints.clone(), a.texture.clone());
     if let Some(path) = &a.scene {
@@ -110,6 +126,7 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         coefficient_cap: a.coefficient_cap,
         influence: a.influence,
         prefer: a.prefer,
+        field,
         ..Default::default()
     };
     let bars = StageBars::new();
@@ -197,8 +214,8 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         }
     }
     eprintln!(
-        "tree: {} nodes, {} leaves, {} vertices; file {} bytes ({}), {} MB of cached spectra when loaded",
-        s.nodes, s.leaves, s.vertices, bytes, a.out.display(), s.bytes.cached_spectra / 1_000_000
+        "{} field; tree: {} nodes, {} leaves, {} vertices; file {} bytes ({}), {} MB built for queries when loaded",
+        model.field_kind().name(), s.nodes, s.leaves, s.vertices, bytes, a.out.display(), s.bytes.cached_spectra / 1_000_000
     );
     if let Some(sc) = &r.scene {
         eprintln!(

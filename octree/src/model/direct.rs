@@ -58,6 +58,10 @@ struct Site {
 
 /// The constraints' sites and the candidate index (see the module documentation).
 pub(super) struct DirectField {
+    /// The constraint held at each index of the tables below (they are in the index's cell order).
+    order: Vec<u32>,
+    /// Where each constraint is held (the inverse of `order`).
+    rank: Vec<u32>,
     sites: Vec<Site>,
     /// Each constraint's leaf (a query inside it hits the constraint).
     leaves: Vec<LatticeBox>,
@@ -165,22 +169,32 @@ impl DirectField {
         radii: &[f64],
         depths: &[u8],
     ) -> DirectField {
-        let members = families
-            .iter()
-            .map(|f| CompactFamily::new(space, &f.s, f.p))
-            .collect();
-        let sites: Vec<Site> = families
-            .iter()
-            .zip(radii)
-            .map(|(f, &r)| Site {
-                p: f.p,
-                radius: r.min(valid_radius(f)).max(f64::MIN_POSITIVE),
+        // Held in the index's cell order, so that a cell's candidates (neighbours in RGB) lie
+        // near each other in memory: `order[i]` is the constraint held at `i`.
+        let mut order: Vec<u32> = (0..families.len() as u32).collect();
+        order.sort_by_key(|&k| fine_index(cell_of(families[k as usize].p.to_array())));
+        let mut rank = vec![0u32; order.len()];
+        for (i, &k) in order.iter().enumerate() {
+            rank[k as usize] = i as u32;
+        }
+        let held = |i: usize| order[i] as usize;
+        let members = (0..order.len())
+            .map(|i| {
+                let f = &families[held(i)];
+                CompactFamily::new(space, &f.s, f.p)
             })
             .collect();
-        let leaves = families
-            .iter()
-            .zip(depths)
-            .map(|(f, &depth)| cell_box(f.p, depth as u32))
+        let sites: Vec<Site> = (0..order.len())
+            .map(|i| {
+                let f = &families[held(i)];
+                Site {
+                    p: f.p,
+                    radius: radii[held(i)].min(valid_radius(f)).max(f64::MIN_POSITIVE),
+                }
+            })
+            .collect();
+        let leaves = (0..order.len())
+            .map(|i| cell_box(families[held(i)].p, depths[held(i)] as u32))
             .collect();
         // Coarse cells each support box overlaps.
         let n = 1usize << COARSE_DEPTH;
@@ -240,6 +254,8 @@ impl DirectField {
         };
         let offsets = huge_copy(&offsets);
         DirectField {
+            order,
+            rank,
             sites,
             leaves,
             members,
@@ -251,7 +267,8 @@ impl DirectField {
 
     /// Bytes the field holds (sites, families and index).
     pub(super) fn bytes(&self) -> usize {
-        self.sites.len() * std::mem::size_of::<Site>()
+        (self.order.len() + self.rank.len()) * 4
+            + self.sites.len() * std::mem::size_of::<Site>()
             + self.leaves.len() * std::mem::size_of::<LatticeBox>()
             + self.members.len() * std::mem::size_of::<CompactFamily>()
             + self.offsets.len() * 4
@@ -263,7 +280,7 @@ impl DirectField {
 
     /// Constraint `k`'s family member at `x`.
     pub(super) fn member_at(&self, k: u32, x: DVec3) -> crate::spectrum::Samples {
-        self.members[k as usize].at(&self.weights, x)
+        self.members[self.rank[k as usize] as usize].at(&self.weights, x)
     }
 
     /// The range in `entries` of the candidates of the fine cell holding `x` (in the cube).
@@ -332,7 +349,7 @@ impl DirectField {
                 let c = cell_of(x.to_array());
                 (0..3)
                     .all(|a| c[a] >= o[a] && c[a] - o[a] < size)
-                    .then_some(nearest)
+                    .then_some(self.order[nearest as usize])
             })
             .flatten();
         if best_k == 0.0 {
@@ -431,7 +448,122 @@ fn refine(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::colour::Gamut;
+    use crate::evaluate::{random_rgb, synthetic_library};
     use crate::lattice::SCALE;
+
+    /// A direct field over `n` library swatches of `space` (in-gamut ones), radius 1/16 each.
+    fn field(space: &RgbSpace, n: usize) -> (DirectField, Vec<Family>) {
+        let families: Vec<Family> = synthetic_library(n, 7)
+            .iter()
+            .map(|c| Family::new(space, &c.reflectance))
+            .filter(|f| f.p.min_element() > 0.0 && f.p.max_element() < 1.0)
+            .collect();
+        let radii = vec![1.0 / 16.0; families.len()];
+        let depths = vec![14u8; families.len()];
+        (
+            DirectField::new(space, &families, &radii, &depths),
+            families,
+        )
+    }
+
+    /// The index's lists give the bits the whole constraint set gives, at random points, at
+    /// points just either side of fine-cell faces, and next to the swatches: the index changes
+    /// nothing, so the field is the continuous one the formula defines.
+    #[test]
+    fn index_lists_give_the_field_of_every_constraint() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        let (field, families) = field(&space, 1500);
+        let all: Vec<u32> = (0..families.len() as u32).collect();
+        let base = [0.25f32; N_SAMPLES];
+        let cell = 1.0 / (1u32 << INDEX_DEPTH) as f64;
+        let mut points = random_rgb(3000, 3);
+        for (i, f) in families.iter().enumerate().take(400) {
+            let step = [1e-6, 1e-4, 3e-3][i % 3];
+            points.push((f.p + DVec3::new(step, -step, 0.5 * step)).to_array());
+            // Either side of the face below the swatch's cell, on the x axis.
+            let face = (f.p.x / cell).floor() * cell;
+            points.push([face - 1e-9, f.p.y, f.p.z]);
+            points.push([face + 1e-9, f.p.y, f.p.z]);
+        }
+        let mut shared = 0;
+        for x in points {
+            let x = DVec3::from_array(x).clamp(DVec3::ZERO, DVec3::ONE);
+            let (mut want, mut got) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+            let hit_all = field.eval_over(&all, x, |b| *b = base, &mut want);
+            let hit = field.eval(x.to_array(), |b| *b = base, &mut got);
+            assert_eq!(hit, hit_all, "{x}");
+            assert!(
+                want.iter()
+                    .zip(&got)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{x}"
+            );
+            shared += (got != base) as usize;
+        }
+        assert!(shared > 1000, "{shared} points reached by constraints");
+    }
+
+    /// At a swatch's RGB the value is its measured spectrum; everywhere the value lies in
+    /// [0, 1] and mixes only the base and members of the query's RGB, so a base of the query's
+    /// RGB (as the model's is) gives the query's RGB.
+    #[test]
+    fn exact_at_the_swatches_rgb_exact_and_bounded_everywhere() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        let (field, families) = field(&space, 600);
+        for (k, f) in families.iter().enumerate() {
+            let mut v = [0f32; N_SAMPLES];
+            let hit = field.eval(f.p.to_array(), |_| panic!("no base at a swatch"), &mut v);
+            assert_eq!(hit, Some(k as u32));
+            let worst = v
+                .iter()
+                .zip(&f.s)
+                .map(|(a, b)| (*a as f64 - b).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-6, "{worst:e}");
+        }
+        for x in random_rgb(4000, 8) {
+            // A base of the query's RGB: a grey, or the nearest swatch's member.
+            let p = DVec3::from_array(x);
+            let mut v = [0f32; N_SAMPLES];
+            let grey = Family::new(&space, &[0.5; N_SAMPLES]);
+            let base = crate::family::bounded_mix(&[0.5; N_SAMPLES], &grey.at(p)).0;
+            let base_rgb = space.rgb(&base);
+            field.eval(x, |b| *b = base.map(|v| v as f32), &mut v);
+            assert!(v.iter().all(|s| (0.0..=1.0).contains(s)));
+            let rgb = space.rgb(&v.map(f64::from));
+            // The members have the query's RGB, so the value's lies between the base's and
+            // the query's (on the query where the members take the whole share).
+            let along = p - base_rgb;
+            let t =
+                ((rgb - base_rgb).dot(along) / along.length_squared().max(1e-300)).clamp(0.0, 1.0);
+            let off = (rgb - (base_rgb + t * along)).abs().max_element();
+            assert!(
+                off < 2e-5,
+                "{x:?}: {rgb} off the segment {base_rgb} → {p} by {off:e}"
+            );
+        }
+    }
+
+    /// Every family stays inside [0, 1] within its valid radius, and leaves it just beyond.
+    #[test]
+    fn the_valid_radius_is_where_a_family_stays_a_reflectance() {
+        let space = RgbSpace::new(Gamut::Srgb);
+        for c in synthetic_library(300, 9) {
+            let f = Family::new(&space, &c.reflectance);
+            let r = valid_radius(&f);
+            assert!(r > 0.0 && r.is_finite());
+            for corner in 0..8u32 {
+                let dir = DVec3::new(
+                    if corner & 1 == 0 { -1.0 } else { 1.0 },
+                    if corner & 2 == 0 { -1.0 } else { 1.0 },
+                    if corner & 4 == 0 { -1.0 } else { 1.0 },
+                );
+                let m = f.at(f.p + dir * r * (1.0 - 1e-9));
+                assert!(m.iter().all(|v| (-1e-12..=1.0 + 1e-12).contains(v)));
+            }
+        }
+    }
 
     #[test]
     fn fine_index_is_coarse_major_in_octant_order() {
