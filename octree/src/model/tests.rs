@@ -365,3 +365,65 @@ fn every_gamut_survives_the_file() {
         );
     }
 }
+
+/// `Auto` caches the field of a small set and of any scene model; `Direct` is refused for a
+/// scene model; a direct model keeps its kind through its file, and a cached model's file has
+/// no field code (the bytes earlier releases wrote and read).
+#[test]
+fn the_field_kind_is_resolved_at_the_fit_and_stored() {
+    let chips: Vec<Constraint> = (0..6)
+        .map(|k| {
+            chip(&format!("c{k}"), move |l| {
+                0.2 + 0.1 * k as f64 + 0.05 * ((l - 380.0) / 40.0).sin()
+            })
+        })
+        .collect();
+    let cached = small(&chips);
+    assert_eq!(cached.field_kind(), FieldKind::Cached);
+    assert_eq!(
+        FieldKind::Auto.resolve(FieldKind::DIRECT_ABOVE + 1, false),
+        FieldKind::Direct
+    );
+    assert_eq!(
+        FieldKind::Auto.resolve(FieldKind::DIRECT_ABOVE + 1, true),
+        FieldKind::Cached
+    );
+    let config = FitConfig {
+        base_depth: 3,
+        field: FieldKind::Direct,
+        ..Default::default()
+    };
+    let direct = Model::fit(&config, &chips, &|_, _, _| {}).unwrap();
+    assert_eq!(direct.field_kind(), FieldKind::Direct);
+    assert_eq!(
+        direct.tree().leaves().len(),
+        8 * 8 * 8,
+        "the base grid alone"
+    );
+    let bytes = direct.to_bytes().unwrap();
+    let back = Model::from_bytes(&bytes).unwrap();
+    assert_eq!(back.field_kind(), FieldKind::Direct);
+    // Each chip comes back at its RGB, hit, from either field.
+    for m in [&cached, &direct, &back] {
+        for k in 0..chips.len() as u32 {
+            let p = m.constraint_rgb(k).unwrap();
+            let mut s = [0f32; N_SAMPLES];
+            assert_eq!(m.uplift(p.to_array(), &mut s).constraint, Some(k));
+        }
+    }
+    // The cached model's configuration section ends where it always did.
+    let plain = cached.to_bytes().unwrap();
+    let with_code = direct.to_bytes().unwrap();
+    let conf_len = |b: &[u8]| u64::from_le_bytes(b[28..36].try_into().unwrap());
+    assert_eq!(conf_len(&with_code), conf_len(&plain) + 1);
+    let scene = Scene {
+        colours: &[[0.2, 0.3, 0.4]],
+        texels8: &[],
+        keep_all_constraints: false,
+        outside: OutsidePolicy::Sigmoid,
+    };
+    assert!(matches!(
+        Model::fit_scene(&config, &chips, &scene, &|_, _, _| {}),
+        Err(ModelError::Config(_))
+    ));
+}
