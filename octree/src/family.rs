@@ -162,11 +162,12 @@ impl CompactFamily {
     #[inline(always)]
     fn add_member_any(&self, g: &WeightRows, x: DVec3, phi: f32, acc: &mut [f32; N_SAMPLES]) {
         let c = self.coefficients(x);
-        for i in 0..N_SAMPLES {
+        let [r, gr, b] = &g.0;
+        for (i, a) in acc.iter_mut().enumerate() {
             let s = self.s[i];
             let w = (s * (1.0 - s)).max(1e-9);
-            let m = s + w * (c[0] * g.0[0][i] + c[1] * g.0[1][i] + c[2] * g.0[2][i]);
-            acc[i] += phi * m.clamp(0.0, 1.0);
+            let m = s + w * (c[0] * r[i] + c[1] * gr[i] + c[2] * b[i]);
+            *a += phi * m.clamp(0.0, 1.0);
         }
     }
 }

@@ -68,16 +68,74 @@ pub(super) struct DirectField {
     /// The constraints' families.
     members: Vec<CompactFamily>,
     weights: WeightRows,
-    /// Start of each fine cell's list in `entries` (cells coarse-major, octant order within).
-    offsets: Vec<u32>,
-    entries: Entries,
+    /// The candidate index: one record per fine cell (coarse-major, octant order within).
+    index: Index,
 }
 
-/// The index's lists of constraint indices: `u16` while there are at most 65,536 constraints
-/// (half the bytes, so more of the index stays in cache), else `u32`.
-enum Entries {
-    Narrow(Vec<u16>),
-    Wide(Vec<u32>),
+/// The candidate index's cells, each a 64-bit record: the count of its candidates in the low
+/// 16 bits (`Narrow`) or 32 bits (`Wide`), and either the candidates themselves (up to three
+/// `u16` in bits 16–63, `Narrow` only) or where they start in the overflow list (bits 32–63).
+/// A query then reads one record, and only a cell of more candidates a second line.
+/// `Narrow` serves up to 65,535 constraints (their lists in `u16`: half the bytes, so more of
+/// the index stays in cache), `Wide` any number.
+enum Index {
+    Narrow { cells: Vec<u64>, overflow: Vec<u16> },
+    Wide { cells: Vec<u64>, overflow: Vec<u32> },
+}
+
+/// Candidates a `Narrow` record holds in itself.
+const INLINE: usize = 3;
+
+impl Index {
+    /// The index of the fine cells' lists, given per coarse cell
+    /// as each fine cell's count and their lists one after the other.
+    /// `narrow` only for fewer than 65,536 constraints.
+    fn new(narrow: bool, parts: &[(Vec<u32>, Vec<u32>)]) -> Index {
+        let mut cells = Vec::with_capacity(parts.len() * FINE_PER_COARSE);
+        let mut overflow = Vec::new();
+        let lists = parts.iter().flat_map(|(counts, entries)| {
+            counts.iter().scan(0, |at, &c| {
+                let list = &entries[*at..*at + c as usize];
+                *at += c as usize;
+                Some(list)
+            })
+        });
+        for list in lists {
+            let n = list.len() as u64;
+            if narrow && list.len() <= INLINE {
+                let inline = list
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |r, (i, &k)| r | (k as u64) << (16 * (i + 1)));
+                cells.push(n | inline);
+            } else {
+                cells.push(n | (overflow.len() as u64) << 32);
+                overflow.extend_from_slice(list);
+            }
+        }
+        // Read at random by every query: in huge pages where the system has them.
+        let cells = huge_copy(&cells);
+        if narrow {
+            let overflow: Vec<u16> = overflow.iter().map(|&k| k as u16).collect();
+            Index::Narrow {
+                cells,
+                overflow: huge_copy(&overflow),
+            }
+        } else {
+            Index::Wide {
+                cells,
+                overflow: huge_copy(&overflow),
+            }
+        }
+    }
+
+    /// Bytes of the index.
+    fn bytes(&self) -> usize {
+        match self {
+            Index::Narrow { cells, overflow } => cells.len() * 8 + overflow.len() * 2,
+            Index::Wide { cells, overflow } => cells.len() * 8 + overflow.len() * 4,
+        }
+    }
 }
 
 fn smoothstep(t: f64) -> f64 {
@@ -169,6 +227,17 @@ impl DirectField {
         radii: &[f64],
         depths: &[u8],
     ) -> DirectField {
+        Self::build(space, families, radii, depths, true)
+    }
+
+    /// [`DirectField::new`], with a `Wide` index even for few constraints unless `narrow`.
+    fn build(
+        space: &RgbSpace,
+        families: &[Family],
+        radii: &[f64],
+        depths: &[u8],
+        narrow: bool,
+    ) -> DirectField {
         // Held in the index's cell order, so that a cell's candidates (neighbours in RGB) lie
         // near each other in memory: `order[i]` is the constraint held at `i`.
         let mut order: Vec<u32> = (0..families.len() as u32).collect();
@@ -236,23 +305,7 @@ impl DirectField {
                 (counts, entries)
             })
             .collect();
-        let mut offsets = Vec::with_capacity(lists.len() * FINE_PER_COARSE + 1);
-        let mut entries = Vec::with_capacity(lists.iter().map(|l| l.1.len()).sum());
-        offsets.push(0u32);
-        for (counts, list) in lists {
-            for c in counts {
-                offsets.push(offsets[offsets.len() - 1] + c);
-            }
-            entries.extend_from_slice(&list);
-        }
-        // Read at random by every query: in huge pages where the system has them.
-        let entries = if sites.len() <= 1 << 16 {
-            let narrow: Vec<u16> = entries.iter().map(|&k| k as u16).collect();
-            Entries::Narrow(huge_copy(&narrow))
-        } else {
-            Entries::Wide(huge_copy(&entries))
-        };
-        let offsets = huge_copy(&offsets);
+        let index = Index::new(narrow && sites.len() < 1 << 16, &lists);
         DirectField {
             order,
             rank,
@@ -260,8 +313,7 @@ impl DirectField {
             leaves,
             members,
             weights: WeightRows::new(space),
-            offsets,
-            entries,
+            index,
         }
     }
 
@@ -271,11 +323,7 @@ impl DirectField {
             + self.sites.len() * std::mem::size_of::<Site>()
             + self.leaves.len() * std::mem::size_of::<LatticeBox>()
             + self.members.len() * std::mem::size_of::<CompactFamily>()
-            + self.offsets.len() * 4
-            + match &self.entries {
-                Entries::Narrow(e) => e.len() * 2,
-                Entries::Wide(e) => e.len() * 4,
-            }
+            + self.index.bytes()
     }
 
     /// Constraint `k`'s family member at `x`.
@@ -283,17 +331,14 @@ impl DirectField {
         self.members[self.rank[k as usize] as usize].at(&self.weights, x)
     }
 
-    /// The range in `entries` of the candidates of the fine cell holding `x` (in the cube).
-    #[inline]
-    fn candidates(&self, x: [f64; 3]) -> std::ops::Range<usize> {
-        let i = fine_index(cell_of(x));
-        self.offsets[i] as usize..self.offsets[i + 1] as usize
-    }
-
     /// Whether no constraint reaches `x` (the value is the base).
     #[inline]
     pub(super) fn is_base_at(&self, x: [f64; 3]) -> bool {
-        self.candidates(x).is_empty()
+        let i = fine_index(cell_of(x));
+        match &self.index {
+            Index::Narrow { cells, .. } => cells[i] & 0xffff == 0,
+            Index::Wide { cells, .. } => cells[i] & 0xffff_ffff == 0,
+        }
     }
 
     /// The field at `x` (clamped into the cube) into `value`; `base` writes the base spectrum
@@ -310,10 +355,25 @@ impl DirectField {
         value: &mut [f32; N_SAMPLES],
     ) -> Option<u32> {
         let x = DVec3::from_array(x).clamp(DVec3::ZERO, DVec3::ONE);
-        let range = self.candidates(x.to_array());
-        match &self.entries {
-            Entries::Narrow(e) => self.eval_over(&e[range], x, base, value),
-            Entries::Wide(e) => self.eval_over(&e[range], x, base, value),
+        let i = fine_index(cell_of(x.to_array()));
+        match &self.index {
+            Index::Narrow { cells, overflow } => {
+                let r = cells[i];
+                let n = (r & 0xffff) as usize;
+                let inline: [u16; INLINE] = std::array::from_fn(|j| (r >> (16 * (j + 1))) as u16);
+                let list = if n <= INLINE {
+                    &inline[..n]
+                } else {
+                    let at = (r >> 32) as usize;
+                    &overflow[at..at + n]
+                };
+                self.eval_over(list, x, base, value)
+            }
+            Index::Wide { cells, overflow } => {
+                let r = cells[i];
+                let (n, at) = ((r & 0xffff_ffff) as usize, (r >> 32) as usize);
+                self.eval_over(&overflow[at..at + n], x, base, value)
+            }
         }
     }
 
@@ -469,7 +529,8 @@ mod tests {
 
     /// The index's lists give the bits the whole constraint set gives, at random points, at
     /// points just either side of fine-cell faces, and next to the swatches: the index changes
-    /// nothing, so the field is the continuous one the formula defines.
+    /// nothing, so the field is the continuous one the formula defines. Both layouts of the
+    /// index (narrow with inline lists, wide) give the same.
     #[test]
     fn index_lists_give_the_field_of_every_constraint() {
         let space = RgbSpace::new(Gamut::Srgb);
@@ -486,6 +547,13 @@ mod tests {
             points.push([face - 1e-9, f.p.y, f.p.z]);
             points.push([face + 1e-9, f.p.y, f.p.z]);
         }
+        let wide = {
+            let radii = vec![1.0 / 16.0; families.len()];
+            let depths = vec![14u8; families.len()];
+            DirectField::build(&space, &families, &radii, &depths, false)
+        };
+        assert!(matches!(field.index, Index::Narrow { .. }));
+        assert!(matches!(wide.index, Index::Wide { .. }));
         let mut shared = 0;
         for x in points {
             let x = DVec3::from_array(x).clamp(DVec3::ZERO, DVec3::ONE);
@@ -493,6 +561,9 @@ mod tests {
             let hit_all = field.eval_over(&all, x, |b| *b = base, &mut want);
             let hit = field.eval(x.to_array(), |b| *b = base, &mut got);
             assert_eq!(hit, hit_all, "{x}");
+            let mut from_wide = [0f32; N_SAMPLES];
+            assert_eq!(wide.eval(x.to_array(), |b| *b = base, &mut from_wide), hit);
+            assert_eq!(from_wide.map(f32::to_bits), got.map(f32::to_bits));
             assert!(
                 want.iter()
                     .zip(&got)
