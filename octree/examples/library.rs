@@ -4,7 +4,8 @@
 //! moved by 1e-5 (round-off between colorimetries), and the 8-bit robustness figures (FL11 ΔE76).
 //!
 //! `/usr/bin/time -v cargo run --release -p octree --example library [-- COUNT [FIELD]]`, with
-//! FIELD `auto` (the default: direct for a library this size), `cached` or `direct`.
+//! FIELD `auto` (the default: direct for a library this size), `cached` or `direct`; `-- 20000
+//! auto lib20k.csv` also writes the library as a CSV file for `uplift fit --constraints`.
 
 use octree::colour::{Colorimeter, Illuminant};
 use octree::evaluate::{
@@ -27,6 +28,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(f) => return Err(format!("field {f}: auto, cached or direct").into()),
     };
     let library = synthetic_library(count, 2026);
+    if let Some(path) = std::env::args().nth(3) {
+        let mut csv = String::from("name");
+        for i in 0..octree::spectrum::N_SAMPLES {
+            csv += &format!(",{}", octree::spectrum::wavelength(i));
+        }
+        for c in &library {
+            csv += &format!("\n{}", c.name);
+            for v in c.reflectance {
+                csv += &format!(",{v}");
+            }
+        }
+        csv.push('\n');
+        std::fs::write(&path, csv)?;
+        println!("wrote {path}");
+    }
     let t = Instant::now();
     let config = FitConfig {
         field,

@@ -56,6 +56,25 @@ struct Site {
     radius: f64,
 }
 
+/// A constraint as the direct field takes it: its family, support radius and leaf.
+pub(super) struct Swatch {
+    member: CompactFamily,
+    radius: f64,
+    leaf: LatticeBox,
+}
+
+impl Swatch {
+    /// Constraint `family` of `space` with the fit's support radius (capped here at the
+    /// family's valid radius) and leaf depth.
+    pub(super) fn new(space: &RgbSpace, family: &Family, radius: f64, depth: u8) -> Swatch {
+        Swatch {
+            member: CompactFamily::new(space, &family.s, family.p),
+            radius: radius.min(valid_radius(family)).max(f64::MIN_POSITIVE),
+            leaf: cell_box(family.p, depth as u32),
+        }
+    }
+}
+
 /// The constraints' sites and the candidate index (see the module documentation).
 pub(super) struct DirectField {
     /// The constraint held at each index of the tables below (they are in the index's cell order).
@@ -219,52 +238,35 @@ fn fine_index(c: [u32; 3]) -> usize {
 }
 
 impl DirectField {
-    /// Sites, families and index for `families` (in `f64`, to find each family's valid radius)
-    /// of `space`, with the fit's support radii and leaf depths.
-    pub(super) fn new(
-        space: &RgbSpace,
-        families: &[Family],
-        radii: &[f64],
-        depths: &[u8],
-    ) -> DirectField {
-        Self::build(space, families, radii, depths, true)
+    /// The field of `swatches` (in constraint order) in `space`.
+    pub(super) fn new(space: &RgbSpace, swatches: Vec<Swatch>) -> DirectField {
+        Self::build(space, swatches, true)
     }
 
     /// [`DirectField::new`], with a `Wide` index even for few constraints unless `narrow`.
-    fn build(
-        space: &RgbSpace,
-        families: &[Family],
-        radii: &[f64],
-        depths: &[u8],
-        narrow: bool,
-    ) -> DirectField {
+    fn build(space: &RgbSpace, swatches: Vec<Swatch>, narrow: bool) -> DirectField {
         // Held in the index's cell order, so that a cell's candidates (neighbours in RGB) lie
         // near each other in memory: `order[i]` is the constraint held at `i`.
-        let mut order: Vec<u32> = (0..families.len() as u32).collect();
-        order.sort_by_key(|&k| fine_index(cell_of(families[k as usize].p.to_array())));
+        let mut order: Vec<u32> = (0..swatches.len() as u32).collect();
+        order.sort_by_key(|&k| fine_index(cell_of(swatches[k as usize].member.p.to_array())));
         let mut rank = vec![0u32; order.len()];
         for (i, &k) in order.iter().enumerate() {
             rank[k as usize] = i as u32;
         }
-        let held = |i: usize| order[i] as usize;
-        let members = (0..order.len())
-            .map(|i| {
-                let f = &families[held(i)];
-                CompactFamily::new(space, &f.s, f.p)
+        let mut held: Vec<Option<Swatch>> = swatches.into_iter().map(Some).collect();
+        let held: Vec<Swatch> = order
+            .iter()
+            .filter_map(|&k| held[k as usize].take())
+            .collect();
+        let sites: Vec<Site> = held
+            .iter()
+            .map(|w| Site {
+                p: w.member.p,
+                radius: w.radius,
             })
             .collect();
-        let sites: Vec<Site> = (0..order.len())
-            .map(|i| {
-                let f = &families[held(i)];
-                Site {
-                    p: f.p,
-                    radius: radii[held(i)].min(valid_radius(f)).max(f64::MIN_POSITIVE),
-                }
-            })
-            .collect();
-        let leaves = (0..order.len())
-            .map(|i| cell_box(families[held(i)].p, depths[held(i)] as u32))
-            .collect();
+        let leaves = held.iter().map(|w| w.leaf).collect();
+        let members = held.into_iter().map(|w| w.member).collect();
         // Coarse cells each support box overlaps.
         let n = 1usize << COARSE_DEPTH;
         let mut coarse: Vec<Vec<u32>> = vec![Vec::new(); n * n * n];
@@ -512,6 +514,13 @@ mod tests {
     use crate::evaluate::{random_rgb, synthetic_library};
     use crate::lattice::SCALE;
 
+    fn swatches(space: &RgbSpace, families: &[Family]) -> Vec<Swatch> {
+        families
+            .iter()
+            .map(|f| Swatch::new(space, f, 1.0 / 16.0, 14))
+            .collect()
+    }
+
     /// A direct field over `n` library swatches of `space` (in-gamut ones), radius 1/16 each.
     fn field(space: &RgbSpace, n: usize) -> (DirectField, Vec<Family>) {
         let families: Vec<Family> = synthetic_library(n, 7)
@@ -519,10 +528,8 @@ mod tests {
             .map(|c| Family::new(space, &c.reflectance))
             .filter(|f| f.p.min_element() > 0.0 && f.p.max_element() < 1.0)
             .collect();
-        let radii = vec![1.0 / 16.0; families.len()];
-        let depths = vec![14u8; families.len()];
         (
-            DirectField::new(space, &families, &radii, &depths),
+            DirectField::new(space, swatches(space, &families)),
             families,
         )
     }
@@ -547,11 +554,7 @@ mod tests {
             points.push([face - 1e-9, f.p.y, f.p.z]);
             points.push([face + 1e-9, f.p.y, f.p.z]);
         }
-        let wide = {
-            let radii = vec![1.0 / 16.0; families.len()];
-            let depths = vec![14u8; families.len()];
-            DirectField::build(&space, &families, &radii, &depths, false)
-        };
+        let wide = DirectField::build(&space, swatches(&space, &families), false);
         assert!(matches!(field.index, Index::Narrow { .. }));
         assert!(matches!(wide.index, Index::Wide { .. }));
         let mut shared = 0;

@@ -260,7 +260,7 @@ impl Model {
 
         // Constraint families and leaves.
         let mut families = Vec::with_capacity(data.constraints.len());
-        let mut exact_families = Vec::new();
+        let mut swatches = Vec::new();
         let mut owned: Vec<(u32, u32)> = Vec::with_capacity(data.constraints.len());
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
@@ -284,7 +284,7 @@ impl Model {
             fam.p = p;
             if is_direct {
                 // No leaf of its own: the field is evaluated at the query.
-                exact_families.push(fam);
+                swatches.push(direct::Swatch::new(&space, &fam, c.radius, c.depth));
                 continue;
             }
             families.push(PackedFamily::from(&fam));
@@ -325,12 +325,7 @@ impl Model {
         };
         let spectra =
             build::vertex_spectra(&tree, depth, &base, cached, &families, &boxes, &needed);
-        let direct = is_direct.then(|| {
-            let radii: Vec<f64> = data.constraints.iter().map(|c| c.radius).collect();
-            let depths: Vec<u8> = data.constraints.iter().map(|c| c.depth).collect();
-            direct::DirectField::new(&space, &exact_families, &radii, &depths)
-        });
-        drop(exact_families);
+        let direct = is_direct.then(|| direct::DirectField::new(&space, swatches));
         let plain_cells = lookup::plain_cells(&tree, &owners);
         // Positions served the build; a loaded model's queries do not read them.
         tree.drop_positions();
