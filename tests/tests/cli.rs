@@ -41,6 +41,50 @@ fn fit_reports_and_inspect_describes_the_tcs_model() {
     assert!(v["bytes"]["cached_spectra"].as_u64().unwrap() > 0);
 }
 
+/// `--field direct` holds the field as the families evaluated at each query: the fit says so,
+/// inspect shows it, and each test colour's exact RGB comes back annotated with its name; an
+/// unknown field is refused with the choices.
+#[test]
+fn fit_field_direct_is_stored_and_queried() {
+    let dir = Scratch::new("fit-direct");
+    let path = dir.0.join("d.uplift");
+    let p = path.to_str().unwrap();
+    let out = uplift(&[
+        "fit", "--out", p, "--depth", "3", "--atlas", "tcs", "--field", "direct", "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("direct field"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = uplift(&["inspect", p]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["config"]["field"], "direct");
+    assert_eq!(v["leaves"], 512, "the base grid alone");
+    let out = uplift_with_input(
+        &["query", "--model", p, "--encoding", "linear", "--annotate"],
+        "0.2 0.4 0.6\n1 1 1\n",
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let lines: Vec<String> = text(&out.stdout).lines().map(String::from).collect();
+    assert_eq!(lines.len(), 2);
+    assert!(
+        lines.iter().all(|l| l.split(',').count() == 83),
+        "{lines:?}"
+    );
+
+    let out = uplift(&[
+        "fit", "--out", p, "--atlas", "tcs", "--field", "sparse", "--quiet",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("use auto, cached or direct"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
 #[test]
 fn query_answers_each_line_in_order() {
     let m = tcs_model().to_str().unwrap();
