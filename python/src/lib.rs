@@ -481,17 +481,29 @@ impl Model {
 }
 
 /// Fits a model to built-in atlases (`munsell`, `tcs`, `ces`) and constraint files (CSV, ART,
-/// CxF3) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`, `aces2065-1` or an OCIO name). Base depth as `uplift fit --depth`.
+/// CxF3) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`, `aces2065-1` or an OCIO name). Base depth
+/// and field (`auto`, `cached`, `direct`) as `uplift fit --depth` and `--field`.
 #[pyfunction]
-#[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5))]
+#[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5, field = "auto"))]
 fn fit(
     py: Python<'_>,
     atlas: Vec<String>,
     constraints: Vec<PathBuf>,
     gamut: &str,
     depth: u32,
+    field: &str,
 ) -> PyResult<Model> {
     let gamut = data::gamut_of(gamut)?;
+    let field = match field {
+        "auto" => octree::model::FieldKind::Auto,
+        "cached" => octree::model::FieldKind::Cached,
+        "direct" => octree::model::FieldKind::Direct,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "field {other:?}: use auto, cached or direct"
+            )))
+        }
+    };
     let mut sets = vec![];
     for a in &atlas {
         sets.push(formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);
@@ -506,6 +518,7 @@ fn fit(
     let config = FitConfig {
         gamut,
         base_depth: depth,
+        field,
         ..Default::default()
     };
     let m = py

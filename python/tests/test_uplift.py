@@ -210,6 +210,21 @@ def test_fit_from_a_constraint_file(tmp_path):
     assert "2 constraints" in repr(m)
 
 
+def test_a_direct_field_answers_as_its_file_does(tmp_path):
+    m = uplift.fit(atlas="tcs", depth=3, field="direct")
+    assert m.info()["config"]["field"] == "direct"
+    path = tmp_path / "d.uplift"
+    m.save(path)
+    back = uplift.Model.load(path)
+    rgb = np.random.default_rng(9).random((50, 3))
+    np.testing.assert_array_equal(m.uplift(rgb, encoding="linear"), back.uplift(rgb, encoding="linear"))
+    at = m.constraint_rgb
+    spectra = m.uplift(at, encoding="linear")
+    assert np.all((spectra >= 0) & (spectra <= 1))
+    with pytest.raises(ValueError, match="auto, cached or direct"):
+        uplift.fit(atlas="tcs", field="sparse")
+
+
 def test_out_is_filled_in_place(model):
     rgb = np.random.default_rng(5).random((3, 4, 3))
     out = np.full((3, 4, 81), -1.0, np.float32)

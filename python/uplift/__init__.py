@@ -49,13 +49,16 @@ def fit(
     constraints: Iterable[Union[str, "os.PathLike[str]"]] = (),
     gamut: str = "srgb",
     depth: int = 5,
+    field: str = "auto",
 ) -> Model:
     """Fits a model to built-in atlases ("munsell", "tcs", "ces") and constraint files (CSV,
-    ART text, CxF3), as `uplift fit --atlas ... --constraints ...` does."""
+    ART text, CxF3), as `uplift fit --atlas ... --constraints ...` does. `field` as `uplift fit
+    --field`: "cached" (graded tree, fastest queries), "direct" (evaluated at each query, for
+    libraries of many thousands of swatches) or "auto" (direct above 4,000 constraints)."""
     if atlas is None:
         atlases = []
     elif isinstance(atlas, str):
         atlases = [atlas]
     else:
         atlases = list(atlas)
-    return _uplift.fit(atlases, [os.fspath(c) for c in constraints], gamut, depth)
+    return _uplift.fit(atlases, [os.fspath(c) for c in constraints], gamut, depth, field)

@@ -48,6 +48,7 @@ def fit(
     constraints: Iterable[Union[str, "os.PathLike[str]"]] = (),
     gamut: str = "srgb",
     depth: int = 5,
+    field: str = "auto",
 ) -> Model:
     """Fits a model to built-in atlases and constraint files."""
 
