@@ -21,11 +21,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(a) => a.parse()?,
         None => 20_000,
     };
-    let field = match std::env::args().nth(2).as_deref() {
-        None | Some("auto") => FieldKind::Auto,
-        Some("cached") => FieldKind::Cached,
-        Some("direct") => FieldKind::Direct,
-        Some(f) => return Err(format!("field {f}: auto, cached or direct").into()),
+    let field = match std::env::args().nth(2) {
+        None => FieldKind::Auto,
+        Some(f) => {
+            FieldKind::parse(&f).ok_or_else(|| format!("field {f:?}: use {}", FieldKind::NAMES))?
+        }
     };
     let library = synthetic_library(count, 2026);
     if let Some(path) = std::env::args().nth(3) {

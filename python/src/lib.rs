@@ -494,16 +494,10 @@ fn fit(
     field: &str,
 ) -> PyResult<Model> {
     let gamut = data::gamut_of(gamut)?;
-    let field = match field {
-        "auto" => octree::model::FieldKind::Auto,
-        "cached" => octree::model::FieldKind::Cached,
-        "direct" => octree::model::FieldKind::Direct,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "field {other:?}: use auto, cached or direct"
-            )))
-        }
-    };
+    use octree::model::FieldKind;
+    let field = FieldKind::parse(field).ok_or_else(|| {
+        PyValueError::new_err(format!("field {field:?}: use {}", FieldKind::NAMES))
+    })?;
     let mut sets = vec![];
     for a in &atlas {
         sets.push(formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);

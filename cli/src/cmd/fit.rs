@@ -91,16 +91,9 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             )))
         }
     };
-    let field = match a.field.as_str() {
-        "auto" => FieldKind::Auto,
-        "cached" => FieldKind::Cached,
-        "direct" => FieldKind::Direct,
-        other => {
-            return Err(Failure::input(anyhow!(
-                "--field {other:?}: use auto, cached or direct"
-            )))
-        }
-    };
+    let field = FieldKind::parse(&a.field).ok_or_else(|| {
+        Failure::input(anyhow!("--field {:?}: use {}", a.field, FieldKind::NAMES))
+    })?;
     let (mut atlases, mut files, mut textures) =
         (a.atlas.clone(), a.constraints.clone(), a.texture.clone());
     if let Some(path) = &a.scene {

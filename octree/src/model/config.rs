@@ -64,6 +64,16 @@ impl FieldKind {
         }
     }
 
+    /// The names [`FieldKind::parse`] takes, for messages.
+    pub const NAMES: &'static str = "auto, cached or direct";
+
+    /// The kind named `name` (as on the command line), if any.
+    pub fn parse(name: &str) -> Option<FieldKind> {
+        [FieldKind::Auto, FieldKind::Cached, FieldKind::Direct]
+            .into_iter()
+            .find(|k| k.name() == name)
+    }
+
     /// The name used on the command line and in summaries.
     pub fn name(self) -> &'static str {
         match self {

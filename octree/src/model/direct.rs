@@ -345,7 +345,8 @@ impl DirectField {
 
     /// The field at `x` (clamped into the cube) into `value`; `base` writes the base spectrum
     /// at `x` into its argument, and is called only where the base takes a share. Returns the
-    /// constraint whose leaf holds `x`, if any.
+    /// nearest constraint (least `e`) when `x` lies in its leaf (the cell of its placed depth,
+    /// which holds no other constraint), as a cached field's hit.
     ///
     /// Two passes over the candidates: the least `e` (compared as `d² / K` by cross-multiplying,
     /// without a division), then the shares of those within [`SHARE_RATIO`] of it.
@@ -398,6 +399,7 @@ impl DirectField {
             if d >= s.radius {
                 continue;
             }
+            // Its family is likely to be read below: start loading it now.
             self.members[k as usize].prefetch();
             let kk = support(d, s.radius);
             let d2 = d * d;
