@@ -108,14 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             e.delta_e76_8bit.above_1
         );
         // Round-off between colorimetries: the RGB moved by 1e-5.
-        let moved: Vec<Target> = targets
-            .iter()
-            .map(|t| Target {
-                name: t.name,
-                measured: t.measured,
-                rgb: t.rgb.map(|v| (v + 1e-5).min(1.0)),
-            })
-            .collect();
+        let moved: Vec<Target> = targets.iter().map(|t| t.moved(1e-5)).collect();
         let m = &reproduction(&model, &moved, std::slice::from_ref(judge))[0];
         println!(
             "{}: RGB moved by 1e-5, ΔE76 max {:.4} ({} > 1)",

@@ -201,6 +201,7 @@ pub fn continuity(
 }
 
 /// A measured spectrum and the RGB it must come back at.
+#[derive(Clone, Copy, Debug)]
 pub struct Target<'a> {
     /// Name.
     pub name: &'a str,
@@ -208,6 +209,17 @@ pub struct Target<'a> {
     pub measured: &'a Samples,
     /// Its linear RGB.
     pub rgb: [f64; 3],
+}
+
+impl Target<'_> {
+    /// The same target with every channel moved by `by` (kept inside `[0, 1]`): the round-off
+    /// between two colorimetries, at `by = 1e-5`.
+    pub fn moved(&self, by: f64) -> Self {
+        Target {
+            rgb: self.rgb.map(|v| (v + by).clamp(0.0, 1.0)),
+            ..*self
+        }
+    }
 }
 
 /// The constraints whose RGB lies inside `space`'s cube, as targets at their RGB.

@@ -62,14 +62,7 @@ fn exact_and_nearly_exact_rgb_give_the_measured_spectrum() {
     let f = fixture();
     let t = targets(f);
     // RGB moved by 1e-5: the round-off between two colorimetries.
-    let moved: Vec<Target> = t
-        .iter()
-        .map(|t| Target {
-            name: t.name,
-            measured: t.measured,
-            rgb: t.rgb.map(|v| (v + 1e-5).min(1.0)),
-        })
-        .collect();
+    let moved: Vec<Target> = t.iter().map(|t| t.moved(1e-5)).collect();
     let judges: Vec<Colorimeter> = ["FL11", "F3.7", "LED-RGB1", "D65"]
         .iter()
         .map(|n| Colorimeter::new(&Illuminant::by_name(n).unwrap()))

@@ -380,6 +380,14 @@ impl DirectField {
         }
     }
 
+    /// `(d_k, K_k)` of held constraint `k` at `x`, if its support reaches `x`.
+    #[inline(always)]
+    fn reach(&self, k: u32, x: DVec3) -> Option<(f64, f64)> {
+        let s = &self.sites[k as usize];
+        let d = (x - s.p).abs().max_element();
+        (d < s.radius).then(|| (d, support(d, s.radius)))
+    }
+
     /// [`DirectField::eval`] over the candidates `list` of the cell holding `x`.
     #[inline(always)]
     fn eval_over<T: Copy + Into<u32>>(
@@ -394,14 +402,11 @@ impl DirectField {
         let mut nearest = u32::MAX;
         for &k in list {
             let k: u32 = k.into();
-            let s = &self.sites[k as usize];
-            let d = (x - s.p).abs().max_element();
-            if d >= s.radius {
+            let Some((d, kk)) = self.reach(k, x) else {
                 continue;
-            }
+            };
             // Its family is likely to be read below: start loading it now.
             self.members[k as usize].prefetch();
-            let kk = support(d, s.radius);
             let d2 = d * d;
             if d2 * best_k < best_d2 * kk || (best_k == 0.0 && kk > 0.0) {
                 (best_d2, best_k, nearest) = (d2, kk, k);
@@ -433,12 +438,9 @@ impl DirectField {
         let (mut psi_sum, mut cover) = (0.0, 0.0);
         for &k in list {
             let k: u32 = k.into();
-            let s = &self.sites[k as usize];
-            let d = (x - s.p).abs().max_element();
-            if d >= s.radius {
+            let Some((d, kk)) = self.reach(k, x) else {
                 continue;
-            }
-            let kk = support(d, s.radius);
+            };
             // e_k < SHARE_RATIO e_min, as d_k² K_min < SHARE_RATIO² d_min² K_k.
             if d * d * best_k >= limit * kk {
                 continue;
