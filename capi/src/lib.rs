@@ -215,7 +215,7 @@ fn store(model: *const UpliftModel, l: &Lookup<'_>, out: &mut UpliftLookup) {
         Source::Spectrum(s) => {
             out.corners = [0; 8];
             out.weights = [0.0; 8];
-            out.spectrum = **s;
+            out.spectrum = *s;
             out.owned = 1;
         }
     }

@@ -30,7 +30,7 @@ impl Entry {
                 index: c.index(),
                 weight: c.weight(),
             },
-            Source::Spectrum(s) => Entry::Spectrum(s.clone()),
+            Source::Spectrum(s) => Entry::Spectrum(Box::new(*s)),
         }
     }
 }

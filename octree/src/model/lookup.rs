@@ -161,12 +161,16 @@ pub(super) fn plain_cells(tree: &Octree, owners: &LeafOwners) -> Vec<u64> {
 
 /// Where a [`Lookup`] reads its values from.
 #[derive(Clone, Debug)]
+// The spectrum is held in place on purpose: a lookup lives on its caller's stack, and a fetch
+// (once per shading point in a renderer) should not allocate.
+#[allow(clippy::large_enum_variant)]
 pub enum Source<'m> {
     /// A modelled colour: its leaf's corner spectra in the model's cache.
     Corners(Corners<'m>),
-    /// A spectrum computed for this colour: a texel snapped into a constraint's family, or the
-    /// [`OutsidePolicy`] answer of a scene model (a fitted sigmoid, or zeros).
-    Spectrum(Box<[f32; N_SAMPLES]>),
+    /// A spectrum computed for this colour: a direct field's value, a texel snapped into a
+    /// constraint's family, or the [`OutsidePolicy`] answer of a scene model (a fitted sigmoid,
+    /// or zeros). Held in place (324 bytes), so a fetch allocates nothing.
+    Spectrum([f32; N_SAMPLES]),
 }
 
 /// A fetched colour: where its spectrum comes from and which constraint it hit.
@@ -207,7 +211,7 @@ impl Lookup<'_> {
     pub fn eval_grid(&self, out: &mut [f32; N_SAMPLES]) {
         match &self.source {
             Source::Corners(c) => c.eval_grid(out),
-            Source::Spectrum(s) => *out = **s,
+            Source::Spectrum(s) => *out = *s,
         }
     }
 }
@@ -276,7 +280,7 @@ impl Model {
                 hit: modelled,
             };
         }
-        let mut value = Box::new([0f32; N_SAMPLES]);
+        let mut value = [0f32; N_SAMPLES];
         let constraint = field.eval(rgb, |b| base.eval_grid(b), &mut value);
         Lookup {
             source: Source::Spectrum(value),
@@ -287,7 +291,7 @@ impl Model {
         }
     }
 
-    /// [`Model::uplift`] of a direct field, without the owned spectrum of [`Model::fetch`].
+    /// [`Model::uplift`] of a direct field: the value straight into `out`, not through a [`Lookup`].
     #[inline]
     pub(super) fn uplift_direct(
         &self,
@@ -331,7 +335,7 @@ impl Model {
         };
         let (mixed, _) = bounded_mix(&here, &member);
         Lookup {
-            source: Source::Spectrum(Box::new(mixed.map(|v| v as f32))),
+            source: Source::Spectrum(mixed.map(|v| v as f32)),
             hit: Hit {
                 constraint: Some(k),
                 modelled: true,
@@ -380,7 +384,7 @@ impl Model {
             }
         }
         Lookup {
-            source: Source::Spectrum(Box::new(out)),
+            source: Source::Spectrum(out),
             hit: Hit {
                 constraint: None,
                 modelled: false,
