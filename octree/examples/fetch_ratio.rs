@@ -92,7 +92,8 @@ fn main() {
     let table = SigmoidTable::fit(&space, 64);
     let points = random_rgb(4096, 7);
     // As the benchmark: a random first wavelength, the others 100 nm apart, wrapping.
-    let hero = hero_wavelengths(points.len(), 11);
+    // (One set per query: the library has more swatches than random points.)
+    let hero = hero_wavelengths(points.len().max(chips.len()), 11);
     let at_chips: Vec<[f64; 3]> = (0..munsell.constraints().len() as u32)
         .filter_map(|k| munsell.constraint_rgb(k))
         .map(|p| p.to_array())

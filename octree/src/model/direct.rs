@@ -24,10 +24,11 @@
 //! constraints that can share some point of it (the test in [`filter`]), built per coarse cell
 //! by refining the coarse cell's list through the octants.
 
+use super::build::{smoothstep, support};
 use super::memory::huge_copy;
 use crate::colour::RgbSpace;
 use crate::family::{CompactFamily, Family, WeightRows};
-use crate::lattice::{cell_box, cell_of, LatticeBox, MAX_DEPTH};
+use crate::lattice::{cell_box, cell_of, influence_cells, LatticeBox, MAX_DEPTH, SCALE};
 use crate::spectrum::N_SAMPLES;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -157,17 +158,6 @@ impl Index {
     }
 }
 
-fn smoothstep(t: f64) -> f64 {
-    let t = t.clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
-}
-
-/// Falloff of a support of radius `r` at distance `d`: 1 to `r / 2`, smoothly 0 by `r`.
-#[inline]
-fn support(d: f64, r: f64) -> f64 {
-    smoothstep(2.0 * (1.0 - d / r))
-}
-
 /// The effective distance `e = d / √K` (infinite where the support does not reach).
 #[inline]
 fn effective(d: f64, r: f64) -> f64 {
@@ -247,17 +237,13 @@ impl DirectField {
     fn build(space: &RgbSpace, swatches: Vec<Swatch>, narrow: bool) -> DirectField {
         // Held in the index's cell order, so that a cell's candidates (neighbours in RGB) lie
         // near each other in memory: `order[i]` is the constraint held at `i`.
-        let mut order: Vec<u32> = (0..swatches.len() as u32).collect();
-        order.sort_by_key(|&k| fine_index(cell_of(swatches[k as usize].member.p.to_array())));
+        let mut held: Vec<(u32, Swatch)> = (0..).zip(swatches).collect();
+        held.sort_by_key(|(_, w)| fine_index(cell_of(w.member.p.to_array())));
+        let (order, held): (Vec<u32>, Vec<Swatch>) = held.into_iter().unzip();
         let mut rank = vec![0u32; order.len()];
         for (i, &k) in order.iter().enumerate() {
             rank[k as usize] = i as u32;
         }
-        let mut held: Vec<Option<Swatch>> = swatches.into_iter().map(Some).collect();
-        let held: Vec<Swatch> = order
-            .iter()
-            .filter_map(|&k| held[k as usize].take())
-            .collect();
         let sites: Vec<Site> = held
             .iter()
             .map(|w| Site {
@@ -271,19 +257,10 @@ impl DirectField {
         let n = 1usize << COARSE_DEPTH;
         let mut coarse: Vec<Vec<u32>> = vec![Vec::new(); n * n * n];
         for (k, s) in sites.iter().enumerate() {
-            let lo = (s.p - DVec3::splat(s.radius)) * n as f64;
-            let hi = (s.p + DVec3::splat(s.radius)) * n as f64;
-            let range = |a: usize| {
-                let l = (lo[a].floor().max(0.0) as usize).min(n - 1);
-                let h = (hi[a].floor().max(0.0) as usize).min(n - 1);
-                l..=h
-            };
-            for z in range(2) {
-                for y in range(1) {
-                    for x in range(0) {
-                        coarse[x + n * (y + n * z)].push(k as u32);
-                    }
-                }
+            // The support box, `p ± r`, rounded outwards to the lattice.
+            let reach = (s.radius * SCALE as f64).ceil() as u32 + 1;
+            for c in influence_cells(COARSE_DEPTH, (cell_of(s.p.to_array()), 1), reach, 0) {
+                coarse[c as usize].push(k as u32);
             }
         }
         // Each coarse cell refined through the octants to the fine cells' lists.
@@ -408,7 +385,8 @@ impl DirectField {
             // Its family is likely to be read below: start loading it now.
             self.members[k as usize].prefetch();
             let d2 = d * d;
-            if d2 * best_k < best_d2 * kk || (best_k == 0.0 && kk > 0.0) {
+            // Less than the best so far (all of them, while `best_k` is 0).
+            if d2 * best_k < best_d2 * kk {
                 (best_d2, best_k, nearest) = (d2, kk, k);
             }
         }

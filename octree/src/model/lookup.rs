@@ -299,20 +299,12 @@ impl Model {
         rgb: [f64; 3],
         out: &mut [f32; N_SAMPLES],
     ) -> Hit {
-        let cell = cell_of(rgb);
-        let base = self.grid_corners(rgb, cell);
+        let base = self.grid_corners(rgb, cell_of(rgb));
+        // Its rows are read last, if at all: start loading them while the index is read.
         base.prefetch();
-        let modelled = Hit {
-            constraint: None,
-            modelled: true,
-        };
-        if field.is_base_at(rgb) {
-            base.eval_grid(out);
-            return modelled;
-        }
         Hit {
             constraint: field.eval(rgb, |b| base.eval_grid(b), out),
-            ..modelled
+            modelled: true,
         }
     }
 
