@@ -9,7 +9,8 @@
 
 use octree::colour::{Colorimeter, Illuminant};
 use octree::evaluate::{
-    continuity, in_gamut_targets, reproduction, robustness, synthetic_library, Target,
+    continuity, in_gamut_targets, nearest_distances, reproduction, robustness, synthetic_library,
+    Target,
 };
 use octree::model::{FieldKind, FitConfig, Model};
 use std::time::Instant;
@@ -93,9 +94,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         space,
         library.iter().filter(|c| kept.contains(c.name.as_str())),
     );
+    let nearest = nearest_distances(&targets);
     let fl11 = Colorimeter::new(&Illuminant::by_name("FL11")?);
+    let f37 = Colorimeter::new(&Illuminant::by_name("F3.7")?);
     let led = Colorimeter::new(&Illuminant::by_name("LED-RGB1")?);
-    for judge in [&fl11, &led] {
+    for judge in [&fl11, &f37, &led] {
         let e = &reproduction(&model, &targets, std::slice::from_ref(judge))[0];
         println!(
             "{}: exact RGB ΔE76 avg {:.4} p99 {:.4} max {:.4} ({} > 1); 8-bit through srgb8 max {:.3} ({} > 1)",
@@ -110,9 +113,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // Round-off between colorimetries: the RGB moved by 1e-5.
         let moved: Vec<Target> = targets.iter().map(|t| t.moved(1e-5)).collect();
         let m = &reproduction(&model, &moved, std::slice::from_ref(judge))[0];
+        // Those whose nearest other swatch is farther than twice the move (else the moved RGB
+        // can lie nearer that swatch).
+        let apart: Vec<Target> = moved
+            .iter()
+            .zip(&nearest)
+            .filter(|(_, &d)| d > 2.0 * 1e-5 * 3f64.sqrt())
+            .map(|(t, _)| *t)
+            .collect();
+        let a = &reproduction(&model, &apart, std::slice::from_ref(judge))[0];
         println!(
-            "{}: RGB moved by 1e-5, ΔE76 max {:.4} ({} > 1)",
-            m.illuminant, m.delta_e76.max, m.delta_e76.above_1
+            "{}: RGB moved by 1e-5, ΔE76 max {:.4} ({} > 1, worst {}); the {} of {} farther than twice the move from any other, max {:.4}",
+            m.illuminant, m.delta_e76.max, m.delta_e76.above_1, m.worst, apart.len(), moved.len(), a.delta_e76.max
         );
         let rb = robustness(&model, space, &targets, judge, 3);
         for n in [&rb.texel_decoded, &rb.texel_srgb8] {

@@ -347,7 +347,7 @@ pub struct Robustness {
 
 /// Euclidean distance from each target's RGB to the nearest other's (∞ when alone), by a sweep
 /// along red.
-fn nearest_distances(targets: &[Target]) -> Vec<f64> {
+pub fn nearest_distances(targets: &[Target]) -> Vec<f64> {
     let mut order: Vec<usize> = (0..targets.len()).collect();
     order.sort_by(|&a, &b| targets[a].rgb[0].total_cmp(&targets[b].rgb[0]));
     let p: Vec<glam::DVec3> = targets

@@ -5,7 +5,8 @@
 
 use octree::colour::{Colorimeter, Illuminant};
 use octree::evaluate::{
-    in_gamut_targets, random_rgb, reproduction, robustness, round_trip, synthetic_library, Target,
+    in_gamut_targets, nearest_distances, random_rgb, reproduction, robustness, round_trip,
+    synthetic_library, Target,
 };
 use octree::model::{FieldKind, FitConfig, Model};
 use octree::spectrum::N_SAMPLES;
@@ -61,8 +62,24 @@ fn a_library_takes_the_direct_field_and_fits_in_memory() {
 fn exact_and_nearly_exact_rgb_give_the_measured_spectrum() {
     let f = fixture();
     let t = targets(f);
-    // RGB moved by 1e-5: the round-off between two colorimetries.
-    let moved: Vec<Target> = t.iter().map(|t| t.moved(1e-5)).collect();
+    // RGB moved by 1e-5 per channel: the round-off between two colorimetries. The few swatches
+    // with another closer than twice that move are left out: their moved RGB can lie nearer
+    // the other swatch, whose spectrum a field exact at both then rightly gives.
+    let by = 1e-5;
+    let nearest = nearest_distances(&t);
+    let moved: Vec<Target> = t
+        .iter()
+        .zip(&nearest)
+        .filter(|(_, &d)| d > 2.0 * by * 3f64.sqrt())
+        .map(|(t, _)| t.moved(by))
+        .collect();
+    // All but 0.2 % (27 of 18,550 today).
+    assert!(
+        moved.len() * 500 > t.len() * 499,
+        "{} of {}",
+        moved.len(),
+        t.len()
+    );
     let judges: Vec<Colorimeter> = ["FL11", "F3.7", "LED-RGB1", "D65"]
         .iter()
         .map(|n| Colorimeter::new(&Illuminant::by_name(n).unwrap()))
@@ -83,15 +100,18 @@ fn exact_and_nearly_exact_rgb_give_the_measured_spectrum() {
 #[test]
 fn texels_stay_in_their_swatchs_family() {
     let f = fixture();
-    let fl11 = Colorimeter::new(&Illuminant::by_name("FL11").unwrap());
-    let rb = robustness(&f.model, f.model.space(), &targets(f), &fl11, 3);
-    let own = &rb.texel_decoded.vs_own_family;
-    assert!(own.p99 <= 1.0, "{own:?}");
-    // The texels nearer their own swatch than half the way to the next (the rest lie as near
-    // another swatch whose spectrum differs, which no field exact at both can follow).
-    let near = &rb.texel_decoded.vs_own_family_nearer;
-    assert!(near.count > 15_000 && near.max <= 2.5, "{near:?}");
-    assert!(rb.texel_srgb8.vs_own_family.p99 <= 1.0);
+    let t = targets(f);
+    for name in ["FL11", "F3.7", "LED-RGB1"] {
+        let judge = Colorimeter::new(&Illuminant::by_name(name).unwrap());
+        let rb = robustness(&f.model, f.model.space(), &t, &judge, 3);
+        let own = &rb.texel_decoded.vs_own_family;
+        assert!(own.p99 <= 1.0, "{name}: {own:?}");
+        // The texels nearer their own swatch than half the way to the next (the rest can lie
+        // as near another swatch whose spectrum differs, which no field exact at both follows).
+        let near = &rb.texel_decoded.vs_own_family_nearer;
+        assert!(near.count > 15_000 && near.max <= 2.0, "{name}: {near:?}");
+        assert!(rb.texel_srgb8.vs_own_family.p99 <= 1.0, "{name}");
+    }
 }
 
 #[test]

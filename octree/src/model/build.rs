@@ -219,12 +219,14 @@ fn hanging_vertices(tree: &Octree, base_depth: u32, needed: &[bool]) -> Vec<(u32
 }
 
 /// `3t² − 2t³` on `t` clamped into `[0, 1]`.
+#[inline]
 pub(super) fn smoothstep(t: f64) -> f64 {
     let t = t.clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
 /// Falloff of a constraint's support: 1 up to half its radius `r`, then smoothly to 0 at `r`.
+#[inline]
 pub(super) fn support(d: f64, r: f64) -> f64 {
     smoothstep(2.0 * (1.0 - d / r))
 }

@@ -4,7 +4,8 @@
 //! holds the base grid's vertex spectra, the families and a candidate index.
 //!
 //! With `b(x)` the base field (the regular grid's spectra, interpolated), `F_k` constraint k's
-//! metameric family ([`crate::family`]), `d_k = |x − p_k|∞` and `K_k = support(d_k, r_k)`:
+//! metameric family ([`crate::family`]), `d_k = |x − p_k|` (Euclidean) and
+//! `K_k = support(d_k, r_k)`:
 //!
 //! `value(x) = b(x) + Σ_k α_k (F_k(x) − b(x))`,   `α_k = K_k ψ_k / Σ_j ψ_j`,
 //! `ψ_k = 1 − smoothstep((e_k / e_min − 1) / (SHARE_RATIO − 1))`,   `e_k = d_k / √K_k`,
@@ -13,22 +14,27 @@
 //! `e`, which grows as a support fades) share a point, so around a swatch its own family holds
 //! exactly until another swatch is nearly as close, and between close swatches the field blends
 //! their families instead of dipping to the base. Every weight is continuous in `x` (a share
-//! reaches 0 before its constraint leaves the sharing set), so the field is too.
+//! reaches 0 before its constraint leaves the sharing set), so the field is too. The distance
+//! is Euclidean, as neighbourhoods are measured: a query nearer swatch A than half the way to
+//! A's nearest neighbour is then nearer A than any other swatch, in the field's terms too. (The
+//! fit's support radius, found as an L∞ distance, is taken as the ball's radius: the ball lies
+//! in the box the fit gave.)
 //!
 //! Each support radius is the fit's, capped at the radius within which the family stays inside
-//! `[0, 1]` (closed form, `F_k` being affine: `min_i min(S_i, 1 − S_i) / Σ_j |D_j,i|`), so every
-//! term has RGB `x` and is a valid reflectance, and so is the value. At `x = p_k` the value is
-//! `F_k(p_k)`, the measured spectrum.
+//! `[0, 1]` (closed form, `F_k` being affine: `min_i min(S_i, 1 − S_i) / |D_i|` with `D_i`
+//! sample i's gradient in RGB), so every term has RGB `x` and is a valid reflectance, and so is
+//! the value. At `x = p_k` the value is `F_k(p_k)`, the measured spectrum.
 //!
 //! The candidate index is a regular grid of `2^INDEX_DEPTH` cells per axis, each listing the
 //! constraints that can share some point of it (the test in [`filter`]), built per coarse cell
-//! by refining the coarse cell's list through the octants.
+//! by refining the coarse cell's list through the octants; a bitmap of its non-empty cells
+//! (256 KB) answers the queries no constraint reaches without reading the index.
 
 use super::build::{smoothstep, support};
 use super::memory::huge_copy;
 use crate::colour::RgbSpace;
 use crate::family::{CompactFamily, Family, WeightRows};
-use crate::lattice::{cell_box, cell_of, influence_cells, LatticeBox, MAX_DEPTH, SCALE};
+use crate::lattice::{cell_of, influence_cells, MAX_DEPTH, SCALE};
 use crate::spectrum::N_SAMPLES;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -53,15 +59,27 @@ const MARGIN: f64 = 1e-9;
 struct Site {
     /// Linear RGB of the constraint.
     p: DVec3,
-    /// Support radius `r_k` (L∞).
+    /// Support radius `r_k` (Euclidean).
     radius: f64,
+    /// `MAX_DEPTH` less the depth of the constraint's leaf: the lattice points sharing
+    /// `cell_of(p) >> leaf_shift` are its leaf's (read with the site: no table of its own).
+    leaf_shift: u32,
 }
 
-/// A constraint as the direct field takes it: its family, support radius and leaf.
+impl Site {
+    /// Whether `x` lies in the constraint's leaf.
+    #[inline]
+    fn leaf_holds(&self, x: DVec3) -> bool {
+        let (c, o) = (cell_of(x.to_array()), cell_of(self.p.to_array()));
+        (0..3).all(|a| c[a] >> self.leaf_shift == o[a] >> self.leaf_shift)
+    }
+}
+
+/// A constraint as the direct field takes it: its family, support radius and leaf depth.
 pub(super) struct Swatch {
     member: CompactFamily,
     radius: f64,
-    leaf: LatticeBox,
+    depth: u8,
 }
 
 impl Swatch {
@@ -71,7 +89,7 @@ impl Swatch {
         Swatch {
             member: CompactFamily::new(space, &family.s, family.p),
             radius: radius.min(valid_radius(family)).max(f64::MIN_POSITIVE),
-            leaf: cell_box(family.p, depth as u32),
+            depth,
         }
     }
 }
@@ -83,13 +101,14 @@ pub(super) struct DirectField {
     /// Where each constraint is held (the inverse of `order`).
     rank: Vec<u32>,
     sites: Vec<Site>,
-    /// Each constraint's leaf (a query inside it hits the constraint).
-    leaves: Vec<LatticeBox>,
     /// The constraints' families.
     members: Vec<CompactFamily>,
     weights: WeightRows,
     /// The candidate index: one record per fine cell (coarse-major, octant order within).
     index: Index,
+    /// One bit per fine cell, set where its list is not empty (256 KB, so mostly in cache): a
+    /// query no constraint reaches answers with the base without reading the index.
+    occupied: Vec<u64>,
 }
 
 /// The candidate index's cells, each a 64-bit record: the count of its candidates in the low
@@ -102,6 +121,9 @@ enum Index {
     Narrow { cells: Vec<u64>, overflow: Vec<u16> },
     Wide { cells: Vec<u64>, overflow: Vec<u32> },
 }
+
+/// Candidates in reach a query keeps from its first pass for its second (more: found again).
+const NEAR: usize = 16;
 
 /// Candidates a `Narrow` record holds in itself.
 const INLINE: usize = 3;
@@ -169,11 +191,11 @@ fn effective(d: f64, r: f64) -> f64 {
     }
 }
 
-/// The L∞ radius around `f.p` within which the family stays inside `[0, 1]`.
+/// The radius (Euclidean) around `f.p` within which the family stays inside `[0, 1]`.
 pub(super) fn valid_radius(f: &Family) -> f64 {
     let mut r = f64::INFINITY;
     for i in 0..N_SAMPLES {
-        let spread: f64 = (0..3).map(|j| f.d[j][i].abs()).sum();
+        let spread: f64 = (0..3).map(|j| f.d[j][i].powi(2)).sum::<f64>().sqrt();
         if spread > 0.0 {
             let room = f.s[i].min(1.0 - f.s[i]).max(0.0);
             r = r.min(room / spread);
@@ -182,10 +204,10 @@ pub(super) fn valid_radius(f: &Family) -> f64 {
     r
 }
 
-/// L∞ distances from `p` to the nearest and the farthest point of the box `lo..hi`.
+/// Euclidean distances from `p` to the nearest and the farthest point of the box `lo..hi`.
 fn box_range(p: DVec3, lo: DVec3, hi: DVec3) -> (f64, f64) {
-    let near = (lo - p).max(p - hi).max(DVec3::ZERO).max_element();
-    let far = (p - lo).max(hi - p).max_element();
+    let near = (lo - p).max(p - hi).max(DVec3::ZERO).length();
+    let far = (p - lo).max(hi - p).length();
     (near, far)
 }
 
@@ -249,9 +271,9 @@ impl DirectField {
             .map(|w| Site {
                 p: w.member.p,
                 radius: w.radius,
+                leaf_shift: MAX_DEPTH - (w.depth as u32).min(MAX_DEPTH),
             })
             .collect();
-        let leaves = held.iter().map(|w| w.leaf).collect();
         let members = held.into_iter().map(|w| w.member).collect();
         // Coarse cells each support box overlaps.
         let n = 1usize << COARSE_DEPTH;
@@ -284,15 +306,20 @@ impl DirectField {
                 (counts, entries)
             })
             .collect();
+        let mut occupied = vec![0u64; lists.len() * FINE_PER_COARSE / 64];
+        let counts = lists.iter().flat_map(|(counts, _)| counts);
+        for (i, &n) in counts.enumerate() {
+            occupied[i / 64] |= ((n > 0) as u64) << (i % 64);
+        }
         let index = Index::new(narrow && sites.len() < 1 << 16, &lists);
         DirectField {
             order,
             rank,
             sites,
-            leaves,
             members,
             weights: WeightRows::new(space),
             index,
+            occupied,
         }
     }
 
@@ -300,9 +327,9 @@ impl DirectField {
     pub(super) fn bytes(&self) -> usize {
         (self.order.len() + self.rank.len()) * 4
             + self.sites.len() * std::mem::size_of::<Site>()
-            + self.leaves.len() * std::mem::size_of::<LatticeBox>()
             + self.members.len() * std::mem::size_of::<CompactFamily>()
             + self.index.bytes()
+            + self.occupied.len() * 8
     }
 
     /// Constraint `k`'s family member at `x`.
@@ -313,11 +340,13 @@ impl DirectField {
     /// Whether no constraint reaches `x` (the value is the base).
     #[inline]
     pub(super) fn is_base_at(&self, x: [f64; 3]) -> bool {
-        let i = fine_index(cell_of(x));
-        match &self.index {
-            Index::Narrow { cells, .. } => cells[i] & 0xffff == 0,
-            Index::Wide { cells, .. } => cells[i] & 0xffff_ffff == 0,
-        }
+        self.is_empty_cell(fine_index(cell_of(x)))
+    }
+
+    /// Whether fine cell `i` lists no constraint.
+    #[inline(always)]
+    fn is_empty_cell(&self, i: usize) -> bool {
+        (self.occupied[i / 64] >> (i % 64)) & 1 == 0
     }
 
     /// The field at `x` (clamped into the cube) into `value`; `base` writes the base spectrum
@@ -336,6 +365,10 @@ impl DirectField {
     ) -> Option<u32> {
         let x = DVec3::from_array(x).clamp(DVec3::ZERO, DVec3::ONE);
         let i = fine_index(cell_of(x.to_array()));
+        if self.is_empty_cell(i) {
+            base(value);
+            return None;
+        }
         match &self.index {
             Index::Narrow { cells, overflow } => {
                 let r = cells[i];
@@ -361,8 +394,11 @@ impl DirectField {
     #[inline(always)]
     fn reach(&self, k: u32, x: DVec3) -> Option<(f64, f64)> {
         let s = &self.sites[k as usize];
-        let d = (x - s.p).abs().max_element();
-        (d < s.radius).then(|| (d, support(d, s.radius)))
+        let d2 = (x - s.p).length_squared();
+        (d2 < s.radius * s.radius).then(|| {
+            let d = d2.sqrt();
+            (d, support(d, s.radius))
+        })
     }
 
     /// [`DirectField::eval`] over the candidates `list` of the cell holding `x`.
@@ -374,9 +410,12 @@ impl DirectField {
         base: impl FnOnce(&mut [f32; N_SAMPLES]),
         value: &mut [f32; N_SAMPLES],
     ) -> Option<u32> {
-        // The least e² = d² / K as the pair (d², K), and the constraint whose leaf holds x.
+        // The least e² = d² / K as the pair (d², K), and the constraint whose leaf holds x;
+        // the candidates in reach kept for the shares (up to NEAR of them, else found again).
         let (mut best_d2, mut best_k) = (f64::INFINITY, 0.0);
         let mut nearest = u32::MAX;
+        let mut near = [(0u32, 0.0, 0.0); NEAR];
+        let mut in_reach = 0;
         for &k in list {
             let k: u32 = k.into();
             let Some((d, kk)) = self.reach(k, x) else {
@@ -384,21 +423,18 @@ impl DirectField {
             };
             // Its family is likely to be read below: start loading it now.
             self.members[k as usize].prefetch();
+            if in_reach < NEAR {
+                near[in_reach] = (k, d, kk);
+            }
+            in_reach += 1;
             let d2 = d * d;
             // Less than the best so far (all of them, while `best_k` is 0).
             if d2 * best_k < best_d2 * kk {
                 (best_d2, best_k, nearest) = (d2, kk, k);
             }
         }
-        let hit = (nearest != u32::MAX)
-            .then(|| {
-                let (o, size) = self.leaves[nearest as usize];
-                let c = cell_of(x.to_array());
-                (0..3)
-                    .all(|a| c[a] >= o[a] && c[a] - o[a] < size)
-                    .then_some(self.order[nearest as usize])
-            })
-            .flatten();
+        let hit = (nearest != u32::MAX && self.sites[nearest as usize].leaf_holds(x))
+            .then(|| self.order[nearest as usize]);
         if best_k == 0.0 {
             base(value);
             return hit;
@@ -409,18 +445,37 @@ impl DirectField {
             self.members[nearest as usize].add_member(&self.weights, x, 1.0, value);
             return hit;
         }
-        // Shares: ψ_k from t = e_k / e_min; the sum Σ ψ_k K_k F_k, with Σ ψ_k and Σ ψ_k K_k.
         let e_min = (best_d2 / best_k).sqrt();
-        let limit = SHARE_RATIO * SHARE_RATIO * best_d2;
+        if in_reach <= NEAR {
+            self.share(near[..in_reach].iter().copied(), x, e_min, base, value);
+        } else {
+            let again = list.iter().filter_map(|&k| {
+                let k: u32 = k.into();
+                self.reach(k, x).map(|(d, kk)| (k, d, kk))
+            });
+            self.share(again, x, e_min, base, value);
+        }
+        hit
+    }
+
+    /// The value at `x` from the candidates in reach, `(k, d_k, K_k)`, the least `e` being
+    /// `e_min`: the shares ψ_k from `t = e_k / e_min`, the sum `Σ ψ_k K_k F_k` with `Σ ψ_k` and
+    /// `Σ ψ_k K_k`, and the base's share `1 − Σ ψ_k K_k / Σ ψ_k`.
+    #[inline(always)]
+    fn share(
+        &self,
+        in_reach: impl Iterator<Item = (u32, f64, f64)>,
+        x: DVec3,
+        e_min: f64,
+        base: impl FnOnce(&mut [f32; N_SAMPLES]),
+        value: &mut [f32; N_SAMPLES],
+    ) {
+        let limit = SHARE_RATIO * SHARE_RATIO * e_min * e_min;
         let mut acc = [0f32; N_SAMPLES];
         let (mut psi_sum, mut cover) = (0.0, 0.0);
-        for &k in list {
-            let k: u32 = k.into();
-            let Some((d, kk)) = self.reach(k, x) else {
-                continue;
-            };
-            // e_k < SHARE_RATIO e_min, as d_k² K_min < SHARE_RATIO² d_min² K_k.
-            if d * d * best_k >= limit * kk {
+        for (k, d, kk) in in_reach {
+            // e_k < SHARE_RATIO e_min, as d_k² < SHARE_RATIO² e_min² K_k.
+            if d * d >= limit * kk {
                 continue;
             }
             let t = d / kk.sqrt() / e_min;
@@ -442,7 +497,6 @@ impl DirectField {
         for i in 0..N_SAMPLES {
             value[i] = (keep * value[i] + inv * acc[i]).clamp(0.0, 1.0);
         }
-        hit
     }
 }
 
@@ -601,10 +655,13 @@ mod tests {
         }
     }
 
-    /// Every family stays inside [0, 1] within its valid radius, and leaves it just beyond.
+    /// Every family stays inside [0, 1] within its valid radius (in any direction), and leaves
+    /// it just beyond, in the direction of its tightest sample.
     #[test]
     fn the_valid_radius_is_where_a_family_stays_a_reflectance() {
         let space = RgbSpace::new(Gamut::Srgb);
+        let inside =
+            |m: crate::spectrum::Samples| m.iter().all(|v| (-1e-12..=1.0 + 1e-12).contains(v));
         for c in synthetic_library(300, 9) {
             let f = Family::new(&space, &c.reflectance);
             let r = valid_radius(&f);
@@ -614,10 +671,21 @@ mod tests {
                     if corner & 1 == 0 { -1.0 } else { 1.0 },
                     if corner & 2 == 0 { -1.0 } else { 1.0 },
                     if corner & 4 == 0 { -1.0 } else { 1.0 },
-                );
-                let m = f.at(f.p + dir * r * (1.0 - 1e-9));
-                assert!(m.iter().all(|v| (-1e-12..=1.0 + 1e-12).contains(v)));
+                )
+                .normalize();
+                assert!(inside(f.at(f.p + dir * r * (1.0 - 1e-9))));
             }
+            // The tightest sample's direction: towards the bound it is nearer.
+            let gradient = |i: usize| DVec3::new(f.d[0][i], f.d[1][i], f.d[2][i]);
+            let room = |i: usize| f.s[i].min(1.0 - f.s[i]) / gradient(i).length();
+            let i = (0..N_SAMPLES)
+                .filter(|&i| gradient(i).length() > 0.0)
+                .min_by(|&a, &b| room(a).total_cmp(&room(b)))
+                .unwrap();
+            let towards = if f.s[i] < 0.5 { -1.0 } else { 1.0 };
+            let u = gradient(i).normalize() * towards;
+            assert!(inside(f.at(f.p + u * r * (1.0 - 1e-9))));
+            assert!(!inside(f.at(f.p + u * r * (1.0 + 1e-6))));
         }
     }
 
