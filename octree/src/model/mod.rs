@@ -326,7 +326,12 @@ impl Model {
         let spectra =
             build::vertex_spectra(&tree, depth, &base, cached, &families, &boxes, &needed);
         let direct = is_direct.then(|| direct::DirectField::new(&space, swatches));
-        let plain_cells = lookup::plain_cells(&tree, &owners);
+        // A direct field's fetch reads its own index, not these.
+        let plain_cells = if is_direct {
+            Vec::new()
+        } else {
+            lookup::plain_cells(&tree, &owners)
+        };
         // Positions served the build; a loaded model's queries do not read them.
         tree.drop_positions();
         let mut model = Model {
