@@ -51,27 +51,45 @@ const INDEX_DEPTH: u32 = 7;
 /// Fine cells per coarse cell.
 const FINE_PER_COARSE: usize = 1 << (3 * (INDEX_DEPTH - COARSE_DEPTH));
 
+/// The most a site's squared distance can differ from 0 at its own RGB: three axes each
+/// rounded to `f32` by at most half an ulp below 1 (2⁻²⁵).
+const SITE_ROUNDING_SQUARED: f64 = 3.0 / (1u64 << 50) as f64;
+
 /// Relative margin of the index's bounds, far above the rounding of a few operations.
 const MARGIN: f64 = 1e-9;
 
-/// Where a constraint is and how far it reaches.
+/// Where a constraint is and how far it reaches, in `f32` on purpose: 16 bytes, so a
+/// library's sites (300 KB for 18,550) stay near the core, where every query reads several.
+/// They decide the shares only: the family a share weighs is evaluated from its own `f64`
+/// position, so at a swatch's RGB the value is still its measurement.
 #[derive(Clone, Copy, Debug)]
 struct Site {
-    /// Linear RGB of the constraint.
-    p: DVec3,
-    /// Support radius `r_k` (Euclidean).
-    radius: f64,
-    /// `MAX_DEPTH` less the depth of the constraint's leaf: the lattice points sharing
-    /// `cell_of(p) >> leaf_shift` are its leaf's (read with the site: no table of its own).
-    leaf_shift: u32,
+    /// Linear RGB of the constraint, rounded to `f32`.
+    p: [f32; 3],
+    /// Support radius `r_k` (Euclidean), rounded towards 0.
+    radius: f32,
 }
 
 impl Site {
-    /// Whether `x` lies in the constraint's leaf.
-    #[inline]
-    fn leaf_holds(&self, x: DVec3) -> bool {
-        let (c, o) = (cell_of(x.to_array()), cell_of(self.p.to_array()));
-        (0..3).all(|a| c[a] >> self.leaf_shift == o[a] >> self.leaf_shift)
+    /// A site at `p` reaching `radius`.
+    fn new(p: DVec3, radius: f64) -> Site {
+        let r = radius as f32;
+        Site {
+            p: p.as_vec3().to_array(),
+            radius: if r as f64 > radius { r.next_down() } else { r },
+        }
+    }
+
+    /// The position, in `f64` for the distances.
+    #[inline(always)]
+    fn p(&self) -> DVec3 {
+        DVec3::new(self.p[0] as f64, self.p[1] as f64, self.p[2] as f64)
+    }
+
+    /// The support radius.
+    #[inline(always)]
+    fn radius(&self) -> f64 {
+        self.radius as f64
     }
 }
 
@@ -101,6 +119,9 @@ pub(super) struct DirectField {
     /// Where each constraint is held (the inverse of `order`).
     rank: Vec<u32>,
     sites: Vec<Site>,
+    /// Per constraint, `MAX_DEPTH` less the depth of its leaf: the lattice points sharing
+    /// `cell_of(p) >> shift` with its RGB `p` are its leaf's.
+    leaf_shifts: Vec<u8>,
     /// The constraints' families.
     members: Vec<CompactFamily>,
     weights: WeightRows,
@@ -221,15 +242,15 @@ fn filter(sites: &[Site], list: &[u32], lo: DVec3, hi: DVec3, out: &mut Vec<u32>
     let mut bound = f64::INFINITY;
     for &k in list {
         let s = &sites[k as usize];
-        let (_, far) = box_range(s.p, lo, hi);
-        bound = bound.min(effective(far, s.radius));
+        let (_, far) = box_range(s.p(), lo, hi);
+        bound = bound.min(effective(far, s.radius()));
     }
     let cut = SHARE_RATIO * bound * (1.0 + MARGIN);
     out.clear();
     out.extend(list.iter().copied().filter(|&k| {
         let s = &sites[k as usize];
-        let (near, _) = box_range(s.p, lo, hi);
-        near < s.radius && effective(near, s.radius) < cut
+        let (near, _) = box_range(s.p(), lo, hi);
+        near < s.radius() && effective(near, s.radius()) < cut
     }));
 }
 
@@ -268,11 +289,11 @@ impl DirectField {
         }
         let sites: Vec<Site> = held
             .iter()
-            .map(|w| Site {
-                p: w.member.p,
-                radius: w.radius,
-                leaf_shift: MAX_DEPTH - (w.depth as u32).min(MAX_DEPTH),
-            })
+            .map(|w| Site::new(w.member.p, w.radius))
+            .collect();
+        let leaf_shifts = held
+            .iter()
+            .map(|w| (MAX_DEPTH - (w.depth as u32).min(MAX_DEPTH)) as u8)
             .collect();
         let members = held.into_iter().map(|w| w.member).collect();
         // Coarse cells each support box overlaps.
@@ -280,8 +301,8 @@ impl DirectField {
         let mut coarse: Vec<Vec<u32>> = vec![Vec::new(); n * n * n];
         for (k, s) in sites.iter().enumerate() {
             // The support box, `p ± r`, rounded outwards to the lattice.
-            let reach = (s.radius * SCALE as f64).ceil() as u32 + 1;
-            for c in influence_cells(COARSE_DEPTH, (cell_of(s.p.to_array()), 1), reach, 0) {
+            let reach = (s.radius() * SCALE as f64).ceil() as u32 + 1;
+            for c in influence_cells(COARSE_DEPTH, (cell_of(s.p().to_array()), 1), reach, 0) {
                 coarse[c as usize].push(k as u32);
             }
         }
@@ -316,6 +337,7 @@ impl DirectField {
             order,
             rank,
             sites,
+            leaf_shifts,
             members,
             weights: WeightRows::new(space),
             index,
@@ -327,9 +349,22 @@ impl DirectField {
     pub(super) fn bytes(&self) -> usize {
         (self.order.len() + self.rank.len()) * 4
             + self.sites.len() * std::mem::size_of::<Site>()
+            + self.leaf_shifts.len()
             + self.members.len() * std::mem::size_of::<CompactFamily>()
             + self.index.bytes()
             + self.occupied.len() * 8
+    }
+
+    /// Whether `x` lies in the leaf of held constraint `k` (the cell of its placed depth, which
+    /// holds no other constraint).
+    #[inline]
+    fn leaf_holds(&self, k: u32, x: DVec3) -> bool {
+        let shift = self.leaf_shifts[k as usize] as u32;
+        let (c, o) = (
+            cell_of(x.to_array()),
+            cell_of(self.members[k as usize].p.to_array()),
+        );
+        (0..3).all(|a| c[a] >> shift == o[a] >> shift)
     }
 
     /// Constraint `k`'s family member at `x`.
@@ -394,10 +429,10 @@ impl DirectField {
     #[inline(always)]
     fn reach(&self, k: u32, x: DVec3) -> Option<(f64, f64)> {
         let s = &self.sites[k as usize];
-        let d2 = (x - s.p).length_squared();
-        (d2 < s.radius * s.radius).then(|| {
+        let (d2, r) = ((x - s.p()).length_squared(), s.radius());
+        (d2 < r * r).then(|| {
             let d = d2.sqrt();
-            (d, support(d, s.radius))
+            (d, support(d, r))
         })
     }
 
@@ -433,13 +468,15 @@ impl DirectField {
                 (best_d2, best_k, nearest) = (d2, kk, k);
             }
         }
-        let hit = (nearest != u32::MAX && self.sites[nearest as usize].leaf_holds(x))
+        let hit = (nearest != u32::MAX && self.leaf_holds(nearest, x))
             .then(|| self.order[nearest as usize]);
         if best_k == 0.0 {
             base(value);
             return hit;
         }
-        if best_d2 == 0.0 {
+        // The sites are rounded to f32 (by at most 2⁻²⁵ an axis), so at the constraint's own
+        // RGB `best_d2` is within that rounding of 0: there its `f64` position decides.
+        if best_d2 <= SITE_ROUNDING_SQUARED && x == self.members[nearest as usize].p {
             // At the constraint's RGB: its family alone, the measured spectrum.
             *value = [0.0; N_SAMPLES];
             self.members[nearest as usize].add_member(&self.weights, x, 1.0, value);
