@@ -65,17 +65,20 @@ const MARGIN: f64 = 1e-9;
 #[derive(Clone, Copy, Debug)]
 struct Site {
     /// Linear RGB of the constraint, rounded to `f32`.
-    p: [f32; 3],
+    p: glam::Vec3,
     /// Support radius `r_k` (Euclidean), rounded towards 0.
     radius: f32,
 }
+
+// The 16 bytes the sites' layout is chosen for.
+const _: () = assert!(std::mem::size_of::<Site>() == 16);
 
 impl Site {
     /// A site at `p` reaching `radius`.
     fn new(p: DVec3, radius: f64) -> Site {
         let r = radius as f32;
         Site {
-            p: p.as_vec3().to_array(),
+            p: p.as_vec3(),
             radius: if r as f64 > radius { r.next_down() } else { r },
         }
     }
@@ -83,7 +86,7 @@ impl Site {
     /// The position, in `f64` for the distances.
     #[inline(always)]
     fn p(&self) -> DVec3 {
-        DVec3::new(self.p[0] as f64, self.p[1] as f64, self.p[2] as f64)
+        self.p.as_dvec3()
     }
 
     /// The support radius.
