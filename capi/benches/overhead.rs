@@ -9,11 +9,11 @@
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use formats::{builtin, merge};
-use octree::evaluate::random_rgb;
-use octree::model::FitConfig;
-use octree::Model;
 use uplift::*;
+use uplift_formats::{builtin, merge};
+use uplift_model::model::FitConfig;
+use uplift_model::samples::random_rgb;
+use uplift_model::Model;
 
 /// The calling thread's CPU time, ns (`CLOCK_THREAD_CPUTIME_ID`).
 #[cfg(target_os = "linux")]
@@ -99,7 +99,7 @@ fn bench(c: &mut Criterion<ThreadTime>) {
     g.bench_function("rust, checked query + 4 λ", |b| {
         b.iter(|| {
             for p in &points {
-                let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
+                let rgb = uplift_model::model::RgbInput::Linear(p.map(f64::from));
                 if let Ok(l) = model.query(black_box(rgb)) {
                     l.eval_many(lambdas, black_box(&mut four[..]));
                 }
@@ -131,7 +131,7 @@ fn bench(c: &mut Criterion<ThreadTime>) {
     g.bench_function("rust, checked query + 81", |b| {
         b.iter(|| {
             for p in &points {
-                let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
+                let rgb = uplift_model::model::RgbInput::Linear(p.map(f64::from));
                 if let Ok(l) = model.query(black_box(rgb)) {
                     l.eval_grid(&mut grid);
                 }
@@ -158,7 +158,7 @@ fn bench(c: &mut Criterion<ThreadTime>) {
     g.bench_function("rust, checked query + 4 λ, one colour (cache-hot)", |b| {
         b.iter(|| {
             for p in &hot {
-                let rgb = octree::model::RgbInput::Linear(p.map(f64::from));
+                let rgb = uplift_model::model::RgbInput::Linear(p.map(f64::from));
                 if let Ok(l) = model.query(black_box(rgb)) {
                     l.eval_many(lambdas, black_box(&mut four[..]));
                 }

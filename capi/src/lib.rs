@@ -18,13 +18,15 @@
 
 #![allow(clippy::missing_safety_doc)]
 
-use octree::model::{eval_samples, Corners, Lookup, ModelError, QueryError, RgbInput, Source};
-use octree::spectrum::N_SAMPLES;
-use octree::Model;
 use std::cell::RefCell;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
+use uplift_model::model::{
+    eval_samples, Corners, Lookup, ModelError, QueryError, RgbInput, Source,
+};
+use uplift_model::Model;
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Samples of the standard grid: 380–780 nm at 5 nm.
 pub const UPLIFT_SAMPLES: usize = 81;

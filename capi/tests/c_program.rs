@@ -2,12 +2,12 @@
 //! `libuplift`, runs it on models written here, and compares every value it prints with the Rust
 //! API's. Also checks that the committed header is the one cbindgen generates.
 
-use octree::constraints::Constraint;
-use octree::model::{to_srgb8, FitConfig, Lookup, OutsidePolicy, RgbInput, Scene, Source};
-use octree::spectrum::{wavelength, N_SAMPLES};
-use octree::Model;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use uplift_model::constraints::Constraint;
+use uplift_model::model::{to_srgb8, FitConfig, Lookup, OutsidePolicy, RgbInput, Scene, Source};
+use uplift_model::Model;
+use uplift_spectral::spectrum::{wavelength, N_SAMPLES};
 
 const HEADER: &str = include_str!("../include/uplift.h");
 const GENERATED: &str = include_str!(concat!(env!("OUT_DIR"), "/uplift.h"));

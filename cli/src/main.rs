@@ -71,7 +71,7 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
 
 fn main() -> ExitCode {
     // A fit frees hundreds of MB in blocks of 1–32 MiB: give them back to the system.
-    octree::model::memory::return_large_frees();
+    uplift_model::model::memory::return_large_frees();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Fit(a) => cmd::fit::run(a),

@@ -1,7 +1,7 @@
 //! Why a call failed: transport errors, timeouts, and the server's problem documents.
 
-use api::ProblemBody;
 use std::time::Duration;
+use uplift_api::ProblemBody;
 
 /// Why a call failed.
 #[derive(Debug, thiserror::Error)]

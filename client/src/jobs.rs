@@ -3,7 +3,6 @@
 
 use crate::transport::encode;
 use crate::{Client, Error};
-use api::{JobList, JobStatus, Submitted};
 use bytes::Bytes;
 use http_body_util::{BodyExt, Full};
 use hyper::body::{Body, Frame};
@@ -14,6 +13,7 @@ use std::pin::Pin;
 use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Duration;
+use uplift_api::{JobList, JobStatus, Submitted};
 
 /// Upload progress: `(bytes sent, total)`.
 pub type UploadProgress = Arc<dyn Fn(u64, u64) + Send + Sync>;
@@ -192,9 +192,9 @@ impl Client {
         }
     }
 
-    /// Downloads an artifact to `dest` atomically and durably ([`durable::write_atomic_with`]);
+    /// Downloads an artifact to `dest` atomically and durably ([`uplift_durable::write_atomic_with`]);
     /// returns the bytes written. The body is read here and written on a blocking thread, the two
-    /// overlapping, in pieces that bypass the page cache ([`durable::DirectWriter`]: a 2 GB
+    /// overlapping, in pieces that bypass the page cache ([`uplift_durable::DirectWriter`]: a 2 GB
     /// spectral EXR through the page cache costs seconds of system time). On any error, or when
     /// this future is dropped, `dest` is untouched and no temporary file is left.
     pub async fn download_artifact(&self, id: &str, name: &str, dest: &Path) -> Result<u64, Error> {
@@ -246,11 +246,11 @@ fn write_chunks(
 ) -> std::io::Result<u64> {
     use std::io::Write;
     let mut written = 0u64;
-    durable::write_atomic_with(
+    uplift_durable::write_atomic_with(
         dest,
         true,
         |file| {
-            let mut w = durable::DirectWriter::new(&file);
+            let mut w = uplift_durable::DirectWriter::new(&file);
             loop {
                 match rx.blocking_recv() {
                     Some(Some(d)) => {
@@ -294,7 +294,7 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(t.query(), "compression=zips&tiled=true");
-        let p: api::ProblemBody = serde_json::from_str(r#"{"type":"urn:uplift:problem:unknown-job","title":"t","status":404,"detail":"no job","instance":"/v1/jobs/x","request_id":"r"}"#).expect("parse");
+        let p: uplift_api::ProblemBody = serde_json::from_str(r#"{"type":"urn:uplift:problem:unknown-job","title":"t","status":404,"detail":"no job","instance":"/v1/jobs/x","request_id":"r"}"#).expect("parse");
         assert_eq!(p.slug(), "unknown-job");
     }
 

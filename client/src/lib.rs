@@ -24,11 +24,11 @@ mod models;
 mod transport;
 mod uplift;
 
-pub use api::{
-    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ModelInfo, ModelList, ProblemBody,
-    RgbEncoding, Submitted, UpliftResponse, Wavelengths,
-};
 pub use error::Error;
 pub use jobs::{JobOptions, UploadProgress};
 pub use transport::Client;
 pub use uplift::BinarySpectra;
+pub use uplift_api::{
+    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ModelInfo, ModelList, ProblemBody,
+    RgbEncoding, Submitted, UpliftResponse, Wavelengths,
+};

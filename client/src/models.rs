@@ -2,8 +2,8 @@
 
 use crate::transport::encode;
 use crate::{Client, Error};
-use api::ModelList;
 use hyper::Method;
+use uplift_api::ModelList;
 
 impl Client {
     /// `GET /v1/models`.

@@ -3,7 +3,6 @@
 //! problem documents turned into [`Error::Problem`].
 
 use crate::error::Error;
-use api::ProblemBody;
 use bytes::Bytes;
 use http_body_util::combinators::BoxBody;
 use http_body_util::{BodyExt, Full};
@@ -12,6 +11,7 @@ use hyper_util::client::legacy::connect::HttpConnector;
 use hyper_util::rt::TokioExecutor;
 use std::convert::Infallible;
 use std::time::Duration;
+use uplift_api::ProblemBody;
 
 /// A request body as the transport sends it.
 pub(crate) type ReqBody = BoxBody<Bytes, Infallible>;

@@ -2,11 +2,11 @@
 
 use crate::transport::encode;
 use crate::{Client, Error};
-use api::uplift::{X_MODEL, X_SPECTRUM_ROWS, X_SPECTRUM_SAMPLES, X_WAVELENGTHS};
-use api::{RgbEncoding, UpliftRequest, UpliftResponse, Wavelengths};
 use bytes::Bytes;
 use http_body_util::{BodyExt, Full};
 use hyper::Method;
+use uplift_api::uplift::{X_MODEL, X_SPECTRUM_ROWS, X_SPECTRUM_SAMPLES, X_WAVELENGTHS};
+use uplift_api::{RgbEncoding, UpliftRequest, UpliftResponse, Wavelengths};
 
 /// The binary answer of an uplift query: `rows × samples` little-endian f32.
 #[derive(Clone, Debug)]

@@ -2,7 +2,7 @@
 
 use crate::entry::{conclude, Item, RawEntry};
 use crate::report::{ConstraintError, ReadReport, ReadResult};
-use octree::spectrum::{wavelengths, N_SAMPLES};
+use uplift_spectral::spectrum::{wavelengths, N_SAMPLES};
 
 /// Names accepted by [`builtin`].
 pub const BUILTIN_SETS: &[&str] = &["munsell", "tcs", "ces"];

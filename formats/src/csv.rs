@@ -5,7 +5,7 @@ use crate::entry::{
     RawEntry,
 };
 use crate::report::{ConstraintError, ReadReport, ReadResult};
-use octree::spectrum::{resample_to_standard, wavelengths};
+use uplift_spectral::spectrum::{resample_to_standard, wavelengths};
 
 /// The separator a header line uses: the most frequent of `,` `;` tab outside quotes (`,` on ties).
 fn sniff_delimiter(header: &str) -> char {

@@ -2,8 +2,8 @@
 //! first use into a cache directory and reused afterwards.
 
 use crate::{builtin, merge};
-use octree::model::{FitConfig, Model, ModelError, Progress, FORMAT_VERSION};
 use std::path::{Path, PathBuf};
+use uplift_model::model::{FitConfig, Model, ModelError, Progress, FORMAT_VERSION};
 
 /// Why the default model could not be had.
 #[derive(Debug, thiserror::Error)]

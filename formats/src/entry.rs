@@ -4,9 +4,9 @@
 //! (`detect_percent`). Also the small text helpers the readers share.
 
 use crate::report::{ConstraintError, ReadReport, ReadResult, Skipped};
-use octree::constraints::Constraint;
-use octree::spectrum::{resample_to_standard, LAMBDA_MAX, LAMBDA_MIN};
 use std::collections::HashMap;
+use uplift_model::constraints::Constraint;
+use uplift_spectral::spectrum::{resample_to_standard, LAMBDA_MAX, LAMBDA_MIN};
 
 /// A file (or an ART entry without a maximum sample value) whose values exceed this is in percent.
 pub const PERCENT_THRESHOLD: f64 = 1.5;

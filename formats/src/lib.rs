@@ -1,5 +1,5 @@
 //! Constraint formats: the measured reflectance sets studios bring, read into
-//! [`octree::constraints::Constraint`]s on the standard 380–780 nm / 5 nm grid, each with a
+//! [`uplift_model::constraints::Constraint`]s on the standard 380–780 nm / 5 nm grid, each with a
 //! [`ReadReport`] that says how many entries were read, which were skipped and why, and what was
 //! done to the data (percent scaling, resampling, clamping). Nothing is dropped or altered silently.
 //!
@@ -45,9 +45,9 @@ pub use csv::read_csv;
 pub use cxf::read_cxf;
 pub use entry::{CLAMP_HIGH, CLAMP_LOW, PERCENT_THRESHOLD};
 pub use merge::merge;
-pub use octree::constraints::{Constraint, IDENTICAL_TOLERANCE};
 pub use path::read_path;
 pub use report::{ConstraintError, ReadReport, ReadResult, Skipped};
+pub use uplift_model::constraints::{Constraint, IDENTICAL_TOLERANCE};
 
 #[cfg(test)]
 mod tests;

@@ -1,9 +1,9 @@
 //! Combining several constraint sets: duplicate names skipped, identical spectra merged.
 
 use crate::report::ReadReport;
-use octree::constraints::{same_spectrum, Constraint, IDENTICAL_TOLERANCE};
-use octree::spectrum::N_SAMPLES;
 use std::collections::{BTreeMap, HashMap};
+use uplift_model::constraints::{same_spectrum, Constraint, IDENTICAL_TOLERANCE};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// An `f64` ordered by [`f64::total_cmp`], to index spectra by their mean.
 #[derive(Clone, Copy, Debug)]

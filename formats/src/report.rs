@@ -2,8 +2,8 @@
 //! and the [`ConstraintError`]s that stop a whole source.
 
 use crate::builtin::BUILTIN_SETS;
-use octree::constraints::Constraint;
 use std::path::PathBuf;
+use uplift_model::constraints::Constraint;
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Skipped {

@@ -4,12 +4,14 @@
 //! CIEDE2000. All on the model's 5 nm grid (380–780 nm, 81 samples), all float64.
 
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use octree::colour::{delta_e2000 as de2000, Colorimeter, Gamut, Illuminant, Lab, RgbSpace};
-use octree::model::to_srgb8 as query_srgb8;
-use octree::spectrum::N_SAMPLES;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use uplift_model::model::to_srgb8 as query_srgb8;
+use uplift_spectral::colour::{
+    delta_e2000 as de2000, Colorimeter, Gamut, Illuminant, Lab, RgbSpace,
+};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// `(..., width)` float64 view of `a` (anything `numpy.asarray` takes): leading shape and rows.
 fn rows(a: &Bound<'_, PyAny>, width: usize, what: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
@@ -53,7 +55,8 @@ fn illuminant_of(name: &str) -> PyResult<Illuminant> {
 /// A built-in atlas (`munsell`, `tcs`, `ces`) as `{"names": [...], "spectra": (n, 81)}`.
 #[pyfunction]
 fn atlas<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
-    let (entries, _) = formats::builtin(name).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let (entries, _) =
+        uplift_formats::builtin(name).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let names: Vec<&str> = entries.iter().map(|c| c.name.as_str()).collect();
     let flat: Vec<f64> = entries.iter().flat_map(|c| c.reflectance).collect();
     let d = PyDict::new(py);

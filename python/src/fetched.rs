@@ -1,17 +1,17 @@
 //! `Model.fetch` → [`Fetched`]: colours looked up once (rgb2spec's fetch), evaluated later at any
 //! wavelengths, per row or through an index (a renderer's texel → palette entry). What a row
-//! keeps is what [`octree::model::Lookup`] holds: 8 corner references and weights into the
+//! keeps is what [`uplift_model::model::Lookup`] holds: 8 corner references and weights into the
 //! model's vertex cache, or an owned 81-sample spectrum (a texel snapped into a constraint's
 //! family, a scene model's answer outside its region).
 
 use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use octree::model::{eval_samples, Lookup, Source};
-use octree::spectrum::N_SAMPLES;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::Arc;
+use uplift_model::model::{eval_samples, Lookup, Source};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// One fetched colour, without the borrow of the model.
 #[derive(Clone)]
@@ -39,13 +39,13 @@ impl Entry {
 /// `f.eval(wavelengths, index=None)`. Holds the model alive.
 #[pyclass(frozen, module = "uplift._uplift")]
 pub struct Fetched {
-    model: Arc<octree::Model>,
+    model: Arc<uplift_model::Model>,
     entries: Vec<Entry>,
 }
 
 impl Fetched {
     /// Rows `entries` of `model` (every corner index was built by the model, so in range).
-    pub fn new(model: Arc<octree::Model>, entries: Vec<Entry>) -> Fetched {
+    pub fn new(model: Arc<uplift_model::Model>, entries: Vec<Entry>) -> Fetched {
         Fetched { model, entries }
     }
 

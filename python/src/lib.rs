@@ -5,15 +5,15 @@
 
 use numpy::ndarray::ArrayViewD;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use octree::colour::RgbError;
-use octree::model::{FitConfig, Lookup, ModelError, QueryError, RgbInput};
-use octree::spectrum::{wavelength, N_SAMPLES};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
+use uplift_model::model::{FitConfig, Lookup, ModelError, QueryError, RgbInput};
+use uplift_spectral::colour::RgbError;
+use uplift_spectral::spectrum::{wavelength, N_SAMPLES};
 
 mod data;
 mod fetched;
@@ -128,7 +128,7 @@ fn input(colours: &Colours, enc: Enc, i: usize) -> Result<RgbInput, String> {
 /// Runs `write(lookup, row)` for every colour in parallel into the `width`-value rows of `out`;
 /// the first failing row's message (`ValueError`) otherwise.
 fn batch(
-    model: &octree::Model,
+    model: &uplift_model::Model,
     colours: &Colours,
     enc: Enc,
     lead: &[usize],
@@ -173,7 +173,7 @@ fn batch(
 }
 
 fn row_error(
-    model: &octree::Model,
+    model: &uplift_model::Model,
     colours: &Colours,
     enc: Enc,
     lead: &[usize],
@@ -199,7 +199,7 @@ fn row_error(
 /// 81-sample rows of every colour into `out`: large 8-bit textures through [`deduplicated`],
 /// everything else (and any texture with a failing texel) through [`batch`].
 fn texture(
-    model: &octree::Model,
+    model: &uplift_model::Model,
     colours: &Colours,
     enc: Enc,
     lead: &[usize],
@@ -223,7 +223,7 @@ const DEDUPLICATE_FROM: usize = 1 << 22;
 /// extra memory is the index alone (1.2 % of the output) whatever the number of colours.
 /// Returns false when the texture is small or a texel fails (the caller's per-texel pass then
 /// writes every row and reports the right element).
-fn deduplicated(model: &octree::Model, texels: &[[u8; 3]], out: &mut [f32]) -> bool {
+fn deduplicated(model: &uplift_model::Model, texels: &[[u8; 3]], out: &mut [f32]) -> bool {
     let n = texels.len();
     if n < DEDUPLICATE_FROM || out.len() != n * N_SAMPLES || u32::try_from(n).is_err() {
         return false;
@@ -315,7 +315,7 @@ fn model_error(e: ModelError) -> PyErr {
 /// A fitted uplift model (immutable; safe to share between threads).
 #[pyclass(frozen, module = "uplift._uplift")]
 struct Model {
-    inner: Arc<octree::Model>,
+    inner: Arc<uplift_model::Model>,
 }
 
 #[pymethods]
@@ -324,7 +324,7 @@ impl Model {
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Model> {
         let m = py
-            .detach(|| octree::Model::load(&path))
+            .detach(|| uplift_model::Model::load(&path))
             .map_err(model_error)?;
         Ok(Model { inner: Arc::new(m) })
     }
@@ -494,21 +494,21 @@ fn fit(
     field: &str,
 ) -> PyResult<Model> {
     let gamut = data::gamut_of(gamut)?;
-    use octree::model::FieldKind;
+    use uplift_model::model::FieldKind;
     let field = FieldKind::parse(field).ok_or_else(|| {
         PyValueError::new_err(format!("field {field:?}: use {}", FieldKind::NAMES))
     })?;
     let mut sets = vec![];
     for a in &atlas {
-        sets.push(formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);
+        sets.push(uplift_formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);
     }
     for f in &constraints {
-        sets.push(formats::read_path(f).map_err(|e| match e {
-            formats::ConstraintError::Io { .. } => PyOSError::new_err(e.to_string()),
+        sets.push(uplift_formats::read_path(f).map_err(|e| match e {
+            uplift_formats::ConstraintError::Io { .. } => PyOSError::new_err(e.to_string()),
             other => PyValueError::new_err(other.to_string()),
         })?);
     }
-    let (all, _) = formats::merge(sets);
+    let (all, _) = uplift_formats::merge(sets);
     let config = FitConfig {
         gamut,
         base_depth: depth,
@@ -516,7 +516,7 @@ fn fit(
         ..Default::default()
     };
     let m = py
-        .detach(|| octree::Model::fit(&config, &all, &|_, _, _| {}))
+        .detach(|| uplift_model::Model::fit(&config, &all, &|_, _, _| {}))
         .map_err(model_error)?;
     Ok(Model { inner: Arc::new(m) })
 }

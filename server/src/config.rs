@@ -159,7 +159,7 @@ pub struct Config {
     )]
     pub upload_timeout_ms: u64,
     /// Largest texture a job accepts, pixels (larger → the job fails before decoding).
-    #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = texture::DEFAULT_MAX_PIXELS)]
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_JOB_PIXELS", default_value_t = uplift_texture::DEFAULT_MAX_PIXELS)]
     pub max_job_pixels: u64,
     /// Jobs processed at once; the others wait in the queue.
     #[arg(
@@ -308,7 +308,7 @@ impl Default for Config {
             max_upload_bytes: 512 << 20,
             max_concurrent_uploads: 4,
             upload_timeout_ms: 300_000,
-            max_job_pixels: texture::DEFAULT_MAX_PIXELS,
+            max_job_pixels: uplift_texture::DEFAULT_MAX_PIXELS,
             max_concurrent_jobs: 1,
             log_json: false,
             token: None,

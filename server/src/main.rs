@@ -1,6 +1,6 @@
 //! `uplift-server`: the uplift HTTP service (see the `server` library for the design).
 
-use server::config::Config;
+use uplift_server::config::Config;
 
 /// mimalloc returns freed memory to the system: after a peak of connections or uploads the
 /// server shrinks back, where glibc's arenas kept the peak (README, "Reliability").
@@ -9,7 +9,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
     let config = Config::from_env_and_args();
-    server::init_logging(config.log_json);
+    uplift_server::init_logging(config.log_json);
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("uplift-http")
@@ -22,17 +22,17 @@ fn main() -> std::process::ExitCode {
         }
     };
     let result: anyhow::Result<()> = runtime
-        .block_on(server::run(config))
+        .block_on(uplift_server::run(config))
         .map_err(anyhow::Error::from);
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             tracing::error!(error = %e, "uplift-server stopped");
             eprintln!("uplift-server: {e:#}");
-            let code = match e.downcast_ref::<server::ServeError>() {
-                Some(server::ServeError::Config(_))
-                | Some(server::ServeError::Models(
-                    server::domain::models::ModelSetupError::Config(_),
+            let code = match e.downcast_ref::<uplift_server::ServeError>() {
+                Some(uplift_server::ServeError::Config(_))
+                | Some(uplift_server::ServeError::Models(
+                    uplift_server::domain::models::ModelSetupError::Config(_),
                 )) => 2,
                 _ => 1,
             };

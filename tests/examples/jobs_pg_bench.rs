@@ -16,13 +16,13 @@
 //! Times are the servers' own (`created_ms`, the claim's `claimed_ms`, `finished_ms` in the
 //! database; one machine, one clock).
 
-use integration_tests::http::request;
-use integration_tests::pg::TestDb;
-use integration_tests::server::Server;
-use integration_tests::test_png as png;
-use integration_tests::{tiny_model, Scratch};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use uplift_tests::http::request;
+use uplift_tests::pg::TestDb;
+use uplift_tests::server::Server;
+use uplift_tests::test_png as png;
+use uplift_tests::{tiny_model, Scratch};
 
 fn replica(db: &TestDb, data: &Path, logs: &Path, name: &str, extra: &[&str]) -> Server {
     let model = tiny_model().path.to_str().expect("utf-8 path");

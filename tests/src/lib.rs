@@ -15,10 +15,11 @@ pub mod images;
 pub mod pg;
 pub mod server;
 
-use octree::spectrum::N_SAMPLES;
-use octree::{Encoding, FitConfig, Model};
 use std::path::PathBuf;
 use std::sync::OnceLock;
+use uplift_model::{FitConfig, Model};
+use uplift_spectral::colour::Encoding;
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Path of a binary built by `cargo test --workspace` (next to the test executable's `deps/`).
 pub fn binary(name: &str) -> PathBuf {
@@ -138,7 +139,7 @@ pub fn tiny_model() -> &'static TinyModel {
     static F: OnceLock<TinyModel> = OnceLock::new();
     F.get_or_init(|| {
         let dir = Scratch::new("tiny-model");
-        let (all, _) = formats::builtin("tcs").expect("built-in tcs");
+        let (all, _) = uplift_formats::builtin("tcs").expect("built-in tcs");
         let constraints: Vec<_> = all.into_iter().take(4).collect();
         let config = FitConfig {
             base_depth: 3,

@@ -1,9 +1,9 @@
 //! The `uplift` command line as users script it: fit, query (streaming, errors), inspect, eval,
 //! damaged model files and bad constraint files.
 
-use integration_tests::{binary, tcs_model, text, uplift, uplift_with_input, Scratch};
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
+use uplift_tests::{binary, tcs_model, text, uplift, uplift_with_input, Scratch};
 
 #[test]
 fn fit_reports_and_inspect_describes_the_tcs_model() {

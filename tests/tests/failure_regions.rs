@@ -2,11 +2,11 @@
 //! boundary, crowded constraints, true metamers, spectra needing many coefficients, and broken
 //! input. Each case ends in a correct model or a clear error, never a panic or a wrong model.
 
-use formats::{builtin, read_csv, read_path, Constraint};
 use glam::DVec3;
-use octree::colour::{delta_e76, Colorimeter, Illuminant, RgbSpace};
-use octree::model::{to_srgb8, FitConfig, Model};
-use octree::spectrum::{wavelength, Samples, N_SAMPLES};
+use uplift_formats::{builtin, read_csv, read_path, Constraint};
+use uplift_model::model::{to_srgb8, FitConfig, Model};
+use uplift_spectral::colour::{delta_e76, Colorimeter, Illuminant, RgbSpace};
+use uplift_spectral::spectrum::{wavelength, Samples, N_SAMPLES};
 
 fn judges() -> Vec<Colorimeter> {
     ["FL11", "FL2", "A", "D65", "LED-B1"]
@@ -112,7 +112,7 @@ fn munsell() -> Vec<Constraint> {
 }
 
 fn lum(c: &Constraint) -> f64 {
-    RgbSpace::shared(octree::Gamut::Srgb)
+    RgbSpace::shared(uplift_spectral::colour::Gamut::Srgb)
         .light
         .xyz(&c.reflectance)
         .y
@@ -161,7 +161,7 @@ fn near_white_is_honoured() {
 
 #[test]
 fn gamut_boundary_kept_inside_and_reported_outside() {
-    let space = RgbSpace::shared(octree::Gamut::Srgb);
+    let space = RgbSpace::shared(uplift_spectral::colour::Gamut::Srgb);
     let chips = munsell();
     // The in-gamut chip closest to a face of the cube, and one outside.
     let inside = chips
@@ -199,7 +199,7 @@ fn gamut_boundary_kept_inside_and_reported_outside() {
     let wide = Model::fit(
         &FitConfig {
             base_depth: 4,
-            gamut: octree::Gamut::Rec2020,
+            gamut: uplift_spectral::colour::Gamut::Rec2020,
             ..Default::default()
         },
         &given,
@@ -216,7 +216,7 @@ fn gamut_boundary_kept_inside_and_reported_outside() {
 
 #[test]
 fn constraints_1e4_apart_are_both_honoured() {
-    let space = RgbSpace::shared(octree::Gamut::Srgb);
+    let space = RgbSpace::shared(uplift_spectral::colour::Gamut::Srgb);
     let a: Samples =
         std::array::from_fn(|i| 0.3 + 0.3 * ((wavelength(i) - 380.0) / 90.0).sin().abs());
     // b: a different shape (a metameric black added) whose RGB lies 1e-4 from a's.
@@ -240,7 +240,7 @@ fn constraints_1e4_apart_are_both_honoured() {
 
 #[test]
 fn true_metamers_are_reported_and_one_kept_by_rule() {
-    let space = RgbSpace::shared(octree::Gamut::Srgb);
+    let space = RgbSpace::shared(uplift_spectral::colour::Gamut::Srgb);
     let a: Samples = std::array::from_fn(|i| 0.25 + 0.2 * (i as f64 / 80.0));
     let wiggle = metameric_black(&space, 0.08);
     let b: Samples = std::array::from_fn(|i| a[i] + wiggle[i]);
@@ -325,13 +325,15 @@ fn empty_and_malformed_files_are_errors() {
 #[test]
 fn full_munsell_atlas_keeps_every_in_gamut_chip() {
     let chips = munsell();
-    let (chips, _) = formats::merge(vec![(chips, Default::default())]);
+    let (chips, _) = uplift_formats::merge(vec![(chips, Default::default())]);
     let model = Model::fit(&FitConfig::default(), &chips, &|_, _, _| {}).unwrap();
     let r = &model.data().report;
     let space = model.space();
     let in_gamut = chips
         .iter()
-        .filter(|c| octree::colour::check_rgb(space.rgb(&c.reflectance).to_array()).is_ok())
+        .filter(|c| {
+            uplift_spectral::colour::check_rgb(space.rgb(&c.reflectance).to_array()).is_ok()
+        })
         .count();
     assert_eq!(
         r.constraints_kept + r.metamers.len(),

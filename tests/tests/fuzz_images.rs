@@ -1,24 +1,24 @@
-//! Property-based fuzzing of image decoding as a texture job does it: `texture::probe`,
-//! `texture::decode_limited` and `texture::process_bytes` with the options a job's stored
-//! parameters give ([`server::domain::jobs::JobParams::options`]), on damaged PNG (8/16-bit,
+//! Property-based fuzzing of image decoding as a texture job does it: `uplift_texture::probe`,
+//! `uplift_texture::decode_limited` and `uplift_texture::process_bytes` with the options a job's stored
+//! parameters give ([`uplift_server::domain::jobs::JobParams::options`]), on damaged PNG (8/16-bit,
 //! alpha, grey; chunk checksums mostly recomputed so that the damage reaches the inflater and
 //! the filters), JPEG, TIFF (8/16-bit) and OpenEXR (half, float) files, on random bytes behind
 //! each format's signature, under small pixel limits.
 //!
-//! The property: no panic escapes, and either a clean [`texture::TextureError`] of the input
+//! The property: no panic escapes, and either a clean [`uplift_texture::TextureError`] of the input
 //! kind (decode, unsupported, too large) or a valid answer (an image of the header's size within
 //! the limit; a report with the outputs written). A panic inside a third-party decoder is turned
 //! into a decode error by the texture crate's guard; those are counted and printed.
 //!
 //! CI runs a short budget (a few seconds per target); `PROPTEST_CASES=N` runs N cases per target.
 
-use integration_tests::images::{fix_png_crcs, mutate, mutations, samples};
-use integration_tests::{tiny_model, Scratch};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use server::domain::jobs::JobParams;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use texture::TextureError;
+use uplift_server::domain::jobs::JobParams;
+use uplift_tests::images::{fix_png_crcs, mutate, mutations, samples};
+use uplift_tests::{tiny_model, Scratch};
+use uplift_texture::TextureError;
 
 fn cases(default: u32) -> u32 {
     std::env::var("PROPTEST_CASES")
@@ -56,7 +56,7 @@ impl Tally {
     }
 }
 
-/// [`integration_tests::fuzz::run`] with this file's regressions and `tally`'s figures.
+/// [`uplift_tests::fuzz::run`] with this file's regressions and `tally`'s figures.
 fn run<S: Strategy>(
     name: &str,
     cases: u32,
@@ -64,7 +64,7 @@ fn run<S: Strategy>(
     tally: &Tally,
     test: impl Fn(S::Value) -> Result<(), TestCaseError>,
 ) {
-    integration_tests::fuzz::run(file!(), name, cases, strategy, || tally.show(), test)
+    uplift_tests::fuzz::run(file!(), name, cases, strategy, || tally.show(), test)
 }
 
 /// An error must be a clean one about the input, with a message.
@@ -116,14 +116,22 @@ fn damaged() -> impl Strategy<Value = (Vec<u8>, String)> {
 }
 
 fn max_pixels() -> impl Strategy<Value = u64> {
-    prop::sample::select(vec![1u64, 12, 35, 64, 4096, texture::DEFAULT_MAX_PIXELS])
+    prop::sample::select(vec![
+        1u64,
+        12,
+        35,
+        64,
+        4096,
+        uplift_texture::DEFAULT_MAX_PIXELS,
+    ])
 }
 
 #[test]
 fn probe_and_decode_refuse_damage_cleanly() {
     // The samples themselves decode.
     for s in samples() {
-        let img = texture::decode(&s.bytes, s.name).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        let img =
+            uplift_texture::decode(&s.bytes, s.name).unwrap_or_else(|e| panic!("{}: {e}", s.name));
         assert!(img.pixels() > 0, "{}", s.name);
     }
     let tally = Tally::default();
@@ -134,11 +142,11 @@ fn probe_and_decode_refuse_damage_cleanly() {
         &tally,
         |((bytes, name), max)| {
             let what = format!("{name} ({} bytes), max_pixels {max}", bytes.len());
-            let probed = texture::probe(&bytes, &name);
+            let probed = uplift_texture::probe(&bytes, &name);
             if let Err(e) = &probed {
                 check_error(e, &what)?;
             }
-            let decoded = texture::decode_limited(&bytes, &name, max);
+            let decoded = uplift_texture::decode_limited(&bytes, &name, max);
             tally.record(&decoded);
             match decoded {
                 Ok(img) => {
@@ -222,7 +230,9 @@ fn the_job_pipeline_refuses_damaged_textures_cleanly() {
             let _ = std::fs::remove_dir_all(&out);
             let progress = |_: &str, f: f64| assert!((0.0..=1.0).contains(&f), "progress {f}");
             let cancel = AtomicBool::new(false);
-            let r = texture::process_bytes(model, &bytes, &name, &out, &opts, &progress, &cancel);
+            let r = uplift_texture::process_bytes(
+                model, &bytes, &name, &out, &opts, &progress, &cancel,
+            );
             tally.record(&r);
             match r {
                 Ok(report) => {

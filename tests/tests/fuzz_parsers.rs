@@ -8,10 +8,10 @@
 //! `PROPTEST_CASES=1000000 cargo test -p integration-tests --test fuzz_parsers --test fuzz_service
 //! --test fuzz_images -- --nocapture`.
 
-use octree::model::{FitConfig, Model};
-use octree::spectrum::WavelengthGrid;
 use proptest::prelude::*;
 use std::sync::OnceLock;
+use uplift_model::model::{FitConfig, Model};
+use uplift_spectral::spectrum::WavelengthGrid;
 
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
@@ -24,7 +24,7 @@ fn cases() -> u32 {
 fn model_bytes() -> &'static [u8] {
     static B: OnceLock<Vec<u8>> = OnceLock::new();
     B.get_or_init(|| {
-        let (chips, _) = formats::builtin("tcs").expect("tcs");
+        let (chips, _) = uplift_formats::builtin("tcs").expect("tcs");
         let config = FitConfig {
             base_depth: 2,
             ..Default::default()
@@ -66,7 +66,7 @@ proptest! {
 
     #[test]
     fn constraint_readers_never_panic(text in reader_text()) {
-        for read in [formats::read_csv, formats::read_art, formats::read_cxf] {
+        for read in [uplift_formats::read_csv, uplift_formats::read_art, uplift_formats::read_cxf] {
             match read(&text, "fuzz") {
                 Ok((constraints, report)) => {
                     prop_assert!(!report.summary().is_empty());
@@ -114,7 +114,7 @@ proptest! {
     fn wavelength_grids_are_valid_or_refused(text in "[0-9.eE+\\-:]{0,30}|\\PC{0,30}") {
         match WavelengthGrid::parse(&text) {
             Ok(g) => {
-                prop_assert!((1..=octree::spectrum::MAX_GRID_SAMPLES).contains(&g.len()));
+                prop_assert!((1..=uplift_spectral::spectrum::MAX_GRID_SAMPLES).contains(&g.len()));
                 let w = g.wavelengths();
                 prop_assert!(w.iter().all(|l| (380.0..=780.0 + 1e-6).contains(l)));
             }

@@ -2,13 +2,13 @@
 //! concurrent uploads keep the server's memory flat), bounded in number
 //! (`--max-concurrent-uploads`) and in time (`--upload-timeout-ms`), and leaving no partial file.
 
-use integration_tests::http::{connect, head, read_response, request, start_partial};
-use integration_tests::server::Server;
-use integration_tests::{tiny_model, Scratch};
 use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use uplift_tests::http::{connect, head, read_response, request, start_partial};
+use uplift_tests::server::Server;
+use uplift_tests::{tiny_model, Scratch};
 
 /// The server on the tiny model with `--jobs --data-dir data` and `extra` flags, ready.
 fn start_jobs(data: &Path, extra: &[&str]) -> Server {

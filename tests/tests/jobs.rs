@@ -4,13 +4,13 @@
 //! The harness's tiny model (depth 3, four CIE test colours) is served with `--jobs --model`
 //! (jobs are opt-in); textures are PNGs generated here with the `image` crate.
 
-use integration_tests::http::{request, Resp};
-use integration_tests::server::Server;
-use integration_tests::{tiny_model, Scratch};
-use octree::spectrum::N_SAMPLES;
 use serde_json::Value;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use uplift_spectral::spectrum::N_SAMPLES;
+use uplift_tests::http::{request, Resp};
+use uplift_tests::server::Server;
+use uplift_tests::{tiny_model, Scratch};
 
 /// Starts the server on the tiny model with `--jobs --data-dir data` and `extra` flags, its
 /// standard error in `log_dir/stderr-N.log` (kept across restarts); waits until it is ready.
@@ -163,7 +163,7 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     );
     let exr = dir.0.join("back.exr");
     std::fs::write(&exr, &r.body).expect("write exr");
-    let (w, h, lambdas, spectra) = texture::read_spectral_exr(&exr).expect("read exr");
+    let (w, h, lambdas, spectra) = uplift_texture::read_spectral_exr(&exr).expect("read exr");
     assert_eq!((w, h, lambdas.len()), (48, 32, N_SAMPLES));
     let decoded = image::load_from_memory(&input).expect("png").to_rgb8();
     for (x, y) in [(0u32, 0u32), (47, 31), (20, 10)] {
@@ -294,17 +294,17 @@ fn a_job_writes_what_the_local_pipeline_writes_with_the_same_options() {
         .get(&format!("/v1/jobs/{id}/artifacts/tex.spectral.exr"))
         .body;
 
-    let model = octree::Model::load(&integration_tests::tiny_model().path).expect("model");
-    let opts = texture::TextureOptions {
+    let model = uplift_model::Model::load(&uplift_tests::tiny_model().path).expect("model");
+    let opts = uplift_texture::TextureOptions {
         tiled: true,
-        compression: texture::ExrCompression::Zips,
-        wavelengths: octree::spectrum::WavelengthGrid::parse("400:700:10").expect("grid"),
+        compression: uplift_texture::ExrCompression::Zips,
+        wavelengths: uplift_spectral::spectrum::WavelengthGrid::parse("400:700:10").expect("grid"),
         previews: vec![],
         ..Default::default()
     };
     let out = dir.0.join("local");
     let never = std::sync::atomic::AtomicBool::new(false);
-    texture::process_bytes(
+    uplift_texture::process_bytes(
         &model,
         &input,
         "tex.png",

@@ -5,13 +5,13 @@
 //! interrupted job ran again) and every artifact is byte-identical to the one an uninterrupted
 //! server made from the same upload.
 
-use integration_tests::http::{request, Resp};
-use integration_tests::server::Server;
-use integration_tests::{test_png, tiny_model, Scratch};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use uplift_tests::http::{request, Resp};
+use uplift_tests::server::Server;
+use uplift_tests::{test_png, tiny_model, Scratch};
 
 /// Rounds of `kill -9` while a job runs.
 const ROUNDS: usize = 6;

@@ -10,17 +10,17 @@
 //! PostgreSQL restart, which a test cannot do to the machine's server); concurrent starts
 //! migrate once; a replica whose data directory is not the shared one refuses to start.
 
-use integration_tests::http::{request, Resp};
-use integration_tests::pg::TestDb;
-use integration_tests::server::Server;
-use integration_tests::test_png as png;
-use integration_tests::{binary, tiny_model, Scratch};
-use octree::spectrum::N_SAMPLES;
 use serde_json::Value;
-use server::domain::jobs::store::postgres::schema::MIGRATIONS;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use uplift_server::domain::jobs::store::postgres::schema::MIGRATIONS;
+use uplift_spectral::spectrum::N_SAMPLES;
+use uplift_tests::http::{request, Resp};
+use uplift_tests::pg::TestDb;
+use uplift_tests::server::Server;
+use uplift_tests::test_png as png;
+use uplift_tests::{binary, tiny_model, Scratch};
 
 /// One replica on `db` and the shared `data` directory, named `name`, with `extra` flags;
 /// its standard error in `logs/<name>.log`; ready.
@@ -313,7 +313,8 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
         } else {
             let path = dir.0.join("back.exr");
             std::fs::write(&path, &r.body).expect("write");
-            let (w, h, lambdas, spectra) = texture::read_spectral_exr(&path).expect("a whole EXR");
+            let (w, h, lambdas, spectra) =
+                uplift_texture::read_spectral_exr(&path).expect("a whole EXR");
             assert_eq!((w, h, lambdas.len()), (384, 384, N_SAMPLES));
             let decoded = image::load_from_memory(&input).expect("png").to_rgb8();
             for (x, y) in [(0u32, 0u32), (383, 383), (100, 250)] {

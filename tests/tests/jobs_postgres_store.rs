@@ -1,16 +1,16 @@
-//! The PostgreSQL job store by itself (`server::domain::jobs::store::postgres`), on a fresh
+//! The PostgreSQL job store by itself (`uplift_server::domain::jobs::store::postgres`), on a fresh
 //! database of the server `DATABASE_URL` names (skipped, saying so, when it is unset): the
 //! fencing of a stale attempt, `SKIP LOCKED` claims from many workers at once, and cancel
 //! racing claim, each checked deterministically through the store's answers.
 
-use api::JobState;
-use integration_tests::pg::TestDb;
-use integration_tests::Scratch;
-use server::domain::jobs::store::postgres::PgStore;
-use server::domain::jobs::store::{Beat, Commit, Hold};
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
+use uplift_api::JobState;
+use uplift_server::domain::jobs::store::postgres::PgStore;
+use uplift_server::domain::jobs::store::{Beat, Commit, Hold};
+use uplift_tests::pg::TestDb;
+use uplift_tests::Scratch;
 
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()

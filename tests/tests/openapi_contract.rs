@@ -1,11 +1,11 @@
 //! The OpenAPI document agrees with the server: what it types as nullable comes back null, the
 //! bounds and enums it states are the ones the server enforces, and its examples are accepted.
 
-use integration_tests::http::request;
-use integration_tests::server::Server;
-use integration_tests::{tiny_model, Scratch};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
+use uplift_tests::http::request;
+use uplift_tests::server::Server;
+use uplift_tests::{tiny_model, Scratch};
 
 /// The server on the tiny model with the job API on.
 fn start(dir: &Scratch) -> Server {
@@ -16,7 +16,7 @@ fn start(dir: &Scratch) -> Server {
     s
 }
 
-fn upload(s: &Server, query: &str, body: &[u8]) -> integration_tests::http::Resp {
+fn upload(s: &Server, query: &str, body: &[u8]) -> uplift_tests::http::Resp {
     request(
         s.addr,
         "POST",

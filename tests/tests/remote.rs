@@ -1,12 +1,12 @@
 //! `uplift remote …` against the real `uplift-server`: models, query, texture submit, status,
 //! wait, download, and the error paths (unknown job, bad parameters, no server).
 
-use integration_tests::server::Server;
-use integration_tests::{binary, tiny_model, Scratch};
 use serde_json::Value;
 use std::path::Path;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
+use uplift_tests::server::Server;
+use uplift_tests::{binary, tiny_model, Scratch};
 
 /// The server on `model` with the job API on (`--jobs --data-dir data`), logging to `log`.
 fn start(model: &Path, data: &Path, log: &Path) -> Server {
@@ -124,7 +124,8 @@ fn the_cli_drives_the_service() {
             p.display()
         );
     }
-    let (w, h, _, _) = texture::read_spectral_exr(&out.join("wood.spectral.exr")).expect("exr");
+    let (w, h, _, _) =
+        uplift_texture::read_spectral_exr(&out.join("wood.spectral.exr")).expect("exr");
     assert_eq!((w, h), (24, 16));
     let one = dir.0.join("one");
     ok(&uplift(

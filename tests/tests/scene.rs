@@ -1,8 +1,8 @@
 //! Scene models through the command line: fitted from a texture, they answer its texels exactly
 //! as the full model does and follow their policy outside.
 
-use integration_tests::{text, uplift_with_input, Scratch};
 use std::process::Output;
+use uplift_tests::{text, uplift_with_input, Scratch};
 
 fn rows(out: &Output) -> Vec<Vec<f32>> {
     text(&out.stdout)

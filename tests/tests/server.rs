@@ -5,13 +5,13 @@
 //! The model is the harness's tiny one (depth 3, a few CIE test colours, fitted once per run
 //! through the library); the HTTP client is the harness's few lines over `TcpStream`.
 
-use integration_tests::http::{f32s, le_f32s, request};
-use integration_tests::server::Server;
-use integration_tests::{spread_colours, tiny_model, Scratch};
-use octree::spectrum::WavelengthGrid;
-use octree::Encoding;
 use serde_json::{json, Value};
 use std::time::Duration;
+use uplift_spectral::colour::Encoding;
+use uplift_spectral::spectrum::WavelengthGrid;
+use uplift_tests::http::{f32s, le_f32s, request};
+use uplift_tests::server::Server;
+use uplift_tests::{spread_colours, tiny_model, Scratch};
 
 const UPLIFT: &str = "/v1/models/tiny/uplift";
 

@@ -2,11 +2,11 @@
 //! the header-read and keep-alive timeouts while the service keeps answering, and connections
 //! past `--max-connections` wait until one closes.
 
-use integration_tests::http::{connect, request};
-use integration_tests::server::Server;
 use std::io::{ErrorKind, Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
+use uplift_tests::http::{connect, request};
+use uplift_tests::server::Server;
 
 /// True once the server has closed `s` (end of stream or reset); false while it stays open.
 fn closed(s: &mut TcpStream) -> bool {

@@ -1,15 +1,15 @@
 //! `uplift-server` around its requests: the bearer token, graceful shutdown with a request in
 //! flight, the default model loading in the background, and bad configuration failing fast.
 
-use integration_tests::http::{f32s, padded_body, read_response, request, start_partial};
-use integration_tests::server::Server;
-use integration_tests::{binary, tiny_model, Scratch};
-use octree::Encoding;
 use serde_json::{json, Value};
 use std::io::Write;
 use std::net::TcpStream;
 use std::process::Command;
 use std::time::{Duration, Instant};
+use uplift_spectral::colour::Encoding;
+use uplift_tests::http::{f32s, padded_body, read_response, request, start_partial};
+use uplift_tests::server::Server;
+use uplift_tests::{binary, tiny_model, Scratch};
 
 const UPLIFT: &str = "/v1/models/tiny/uplift";
 

@@ -1,12 +1,12 @@
 //! `uplift-server`'s limits: body size, colours and samples per request, requests in flight,
 //! request time, and health checks that stay fast under big batches.
 
-use integration_tests::http::{connect, padded_body, read_response, request, start_partial};
-use integration_tests::server::Server;
-use integration_tests::spread_colours;
 use serde_json::json;
 use std::io::Write;
 use std::time::{Duration, Instant};
+use uplift_tests::http::{connect, padded_body, read_response, request, start_partial};
+use uplift_tests::server::Server;
+use uplift_tests::spread_colours;
 
 const UPLIFT: &str = "/v1/models/tiny/uplift";
 

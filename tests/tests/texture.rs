@@ -3,12 +3,12 @@
 //! the spectrum at a texel equals the answer for that texel's RGB), previews, junk inputs,
 //! 16-bit PNG and OpenEXR inputs.
 
-use integration_tests::{binary, tcs_model, text, uplift, Scratch};
-use octree::model::{to_srgb8, Model};
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use texture::read_spectral_exr;
+use uplift_model::model::{to_srgb8, Model};
+use uplift_tests::{binary, tcs_model, text, uplift, Scratch};
+use uplift_texture::read_spectral_exr;
 
 /// `uplift query` answers for `lines` (one `r g b` per line) in `encoding`, plus `extra` options.
 fn query(encoding: &str, extra: &[&str], lines: &str) -> Vec<Vec<f32>> {

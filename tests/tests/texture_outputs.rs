@@ -2,8 +2,8 @@
 //! estimates sizes, `--wavelengths` writes only those bands, `--pixel-type float`, `--tiled` mip
 //! levels, and `--strip-rows` does not change the spectral EXR.
 
-use integration_tests::{tcs_model, text, uplift, Scratch};
 use std::path::Path;
+use uplift_tests::{tcs_model, text, uplift, Scratch};
 
 /// A 96 × 80 RGB texture of many colours.
 fn write_texture(path: &Path) {
@@ -85,8 +85,8 @@ fn output_choices_change_what_is_written() {
     assert_eq!(header(&few_exr).channels.list.len(), 31 + 3);
     let size = |p: &Path| std::fs::metadata(p).unwrap().len();
     assert!(size(&few_exr) * 2 < size(&full_exr));
-    let a = texture::read_spectral_exr(&full_exr).unwrap();
-    let b = texture::read_spectral_exr(&few_exr).unwrap();
+    let a = uplift_texture::read_spectral_exr(&full_exr).unwrap();
+    let b = uplift_texture::read_spectral_exr(&few_exr).unwrap();
     let k = |l: f64| a.2.iter().position(|&x| x == l).unwrap();
     for (sa, sb) in a.3.iter().zip(&b.3).step_by(97) {
         assert_eq!(sa[k(400.0)], sb[0]);
@@ -118,7 +118,7 @@ fn output_choices_change_what_is_written() {
         _ => panic!("not tiled"),
     }
     assert_eq!(
-        texture::read_spectral_exr(&tiled.join("t.spectral.exr")).unwrap(),
+        uplift_texture::read_spectral_exr(&tiled.join("t.spectral.exr")).unwrap(),
         a
     );
 

@@ -5,10 +5,10 @@
 //!
 //! `cargo run --release -p texture --example scene_bench [OUT.png]`
 
-use formats::{builtin, merge};
-use octree::model::{FitConfig, Model, OutsidePolicy, Scene};
-use octree::spectrum::N_SAMPLES;
 use std::time::Instant;
+use uplift_formats::{builtin, merge};
+use uplift_model::model::{FitConfig, Model, OutsidePolicy, Scene};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (w, h) = (2048u32, 2048u32);

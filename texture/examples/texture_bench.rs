@@ -15,13 +15,13 @@
 //! not count in the peak memory; `--input FILE` uses a file instead. The default model is loaded
 //! from (or fitted into) the cache directory first, outside the timing.
 
-use formats::defaults::{cache_dir, default_model};
-use octree::spectrum::WavelengthGrid;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use texture::{estimate, process_texture, ExrCompression, TextureOptions};
+use uplift_formats::defaults::{cache_dir, default_model};
+use uplift_spectral::spectrum::WavelengthGrid;
+use uplift_texture::{estimate, process_texture, ExrCompression, TextureOptions};
 
 fn main() {
     let mut size = 4096u32;
@@ -270,8 +270,8 @@ struct EtaLog(
     std::sync::OnceLock<Instant>,
 );
 
-impl texture::Progress for EtaLog {
-    fn update(&self, u: texture::Update) {
+impl uplift_texture::Progress for EtaLog {
+    fn update(&self, u: uplift_texture::Update) {
         let start = *self.1.get_or_init(Instant::now);
         if let (Ok(mut seen), Some(eta)) = (self.0.lock(), u.eta_s) {
             let tenth = (u.fraction * 10.0).floor();

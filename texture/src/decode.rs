@@ -7,10 +7,10 @@
 //! under `catch_unwind`, so a decoder bug on hostile bytes becomes a [`TextureError::Decode`].
 
 use crate::TextureError;
-use octree::colour::Encoding;
 use serde::Serialize;
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use uplift_spectral::colour::Encoding;
 
 /// Container format of an input texture.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -486,7 +486,7 @@ fn decode_exr(bytes: &[u8], name: &str, w: u32, h: u32) -> Result<DecodedImage, 
         format: InputFormat::Exr,
         rgb: Interleaved::F32(px.rgb),
         alpha: px.alpha.map(Interleaved::F32),
-        encoding: octree::colour::Encoding::Linear,
+        encoding: uplift_spectral::colour::Encoding::Linear,
     })
 }
 

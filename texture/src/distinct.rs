@@ -12,10 +12,10 @@
 
 use crate::decode::Interleaved;
 use crate::strips::Samples;
-use octree::colour::Encoding;
-use octree::hash::KeyMap;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use uplift_model::hash::KeyMap;
+use uplift_spectral::colour::Encoding;
 
 /// The distinct RGB triples of a texture, at their stored depth.
 #[derive(Clone, Debug, PartialEq)]

@@ -20,7 +20,6 @@ use crate::mip;
 use crate::pipeline::{io_error, write_output};
 use crate::strips::{Pixels, Samples, Strip};
 use crate::TextureError;
-use durable::DirectWriter;
 use exr::block::chunk::Chunk;
 use exr::block::writer::ChunksWriter;
 use exr::block::BlockIndex;
@@ -31,6 +30,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
+use uplift_durable::DirectWriter;
 
 /// Raw bytes of spectral EXR data aimed at per strip (it sets the strip height).
 const STRIP_BUDGET: usize = 96 << 20;

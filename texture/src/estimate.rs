@@ -10,11 +10,11 @@ use crate::decode::{DecodedImage, Interleaved};
 use crate::pipeline::process_decoded;
 use crate::strips::{self, Samples};
 use crate::{check_cancel, TextureError, TextureOptions};
-use octree::model::Model;
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
+use uplift_model::model::Model;
 
 /// Rows per sampled strip (whole blocks of every compression).
 const SAMPLE_ROWS: usize = 64;

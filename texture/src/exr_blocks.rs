@@ -18,7 +18,7 @@ use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use half::f16;
 use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
-use octree::spectrum::N_SAMPLES;
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Pixels per tile when transposing spectra into band-planar lines.
 const TILE: usize = 32;

@@ -27,9 +27,9 @@ use exr::meta::attribute::{
 use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use exr::prelude::{AttributeValue, LineOrder, Vec2};
-use octree::spectrum::{Resampler, N_SAMPLES};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use uplift_spectral::spectrum::{Resampler, N_SAMPLES};
 
 /// Prefix of a reflective, non-polarised band in the layout.
 pub const REFLECTIVE_PREFIX: &str = "T";

@@ -15,7 +15,7 @@
 //!    the sigmoid baseline. 8-bit sRGB texels go through [`Model::uplift_srgb8`], so texels at a
 //!    constraint's rounded RGB snap to its metameric family.
 //! 4. **encode**: a second pass over the strips writes every output at once, each atomically
-//!    ([`durable::write_atomic_with`]): the spectral EXR's blocks compressed on every core,
+//!    ([`uplift_durable::write_atomic_with`]): the spectral EXR's blocks compressed on every core,
 //!    each PNG on its own thread:
 //!    - `<stem>.spectral.exr`, the Fichet–Pacanowski–Wilkie layout ([`exr_out`]), scan lines or,
 //!      with [`TextureOptions::tiled`], tiles with mip levels;
@@ -77,12 +77,12 @@ pub use preview::{heat_colour, Relight, HEAT_SCALE, HEAT_SCALE_MAX};
 pub use progress::{Progress, Stage, Update};
 pub use report::{HeatmapReport, TextureError, TextureReport, Timings};
 
-use octree::model::Model;
 use options::plan;
 use progress::Monotone;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
+use uplift_model::model::Model;
 
 /// Processes the texture file `input` into `out_dir` (created if missing).
 ///

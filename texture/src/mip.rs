@@ -9,8 +9,8 @@
 
 use crate::exr_out::{ExrSpec, Source, SpectraData, StripRef};
 use exr::prelude::f16;
-use octree::spectrum::N_SAMPLES;
 use rayon::prelude::*;
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Tile side of the tiled EXR, pixels.
 pub(crate) const TILE: usize = 64;

@@ -5,8 +5,8 @@ use crate::decode::DEFAULT_MAX_PIXELS;
 use crate::exr_out::ExrCompression;
 use crate::preview::Relight;
 use crate::TextureError;
-use octree::colour::{Encoding, Illuminant};
-use octree::spectrum::{Resampler, WavelengthGrid};
+use uplift_spectral::colour::{Encoding, Illuminant};
+use uplift_spectral::spectrum::{Resampler, WavelengthGrid};
 
 /// Default preview illuminants.
 pub const DEFAULT_PREVIEWS: [&str; 3] = ["D65", "FL11", "A"];

@@ -12,17 +12,17 @@ use crate::preview::{heat_colour, srgb8_all, HEAT_SCALE, HEAT_SCALE_MAX};
 use crate::progress::{compression_cost, ExrWork, Monotone, Progress, Stage, Work};
 use crate::report::{HeatmapReport, TextureError, TextureReport, Timings};
 use crate::strips::Pixels;
-use durable::write_atomic_with;
 use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
-use octree::colour::{delta_e2000, Colorimeter, Encoding, Lab};
-use octree::model::{Hit, Model};
-use octree::sigmoid::SigmoidTable;
-use octree::spectrum::N_SAMPLES;
 use rayon::prelude::*;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
+use uplift_durable::write_atomic_with;
+use uplift_model::model::{Hit, Model};
+use uplift_sigmoid::SigmoidTable;
+use uplift_spectral::colour::{delta_e2000, Colorimeter, Encoding, Lab};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Largest spectral table kept in memory; beyond it spectra are computed per pixel while the
 /// EXR is written (slower, bounded memory: for textures with millions of colours, such as

@@ -9,8 +9,8 @@
 //! cause (metamerism), not by the light's own tint, so they compare side by side.
 
 use glam::{DMat3, DVec3};
-use octree::colour::{srgb_encode, Colorimeter, Gamut, Illuminant, RgbSpace};
-use octree::spectrum::N_SAMPLES;
+use uplift_spectral::colour::{srgb_encode, Colorimeter, Gamut, Illuminant, RgbSpace};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 /// The Bradford matrix: XYZ → sharpened cone responses (Lam 1985).
 pub const BRADFORD: DMat3 = DMat3::from_cols_array(&[
@@ -184,7 +184,7 @@ mod tests {
     fn srgb8_all_gives_each_relights_srgb8() {
         let relights: Vec<Relight> = ["D65", "F11", "A", "D50", "LED-B1"]
             .iter()
-            .map(|n| Relight::new(&octree::colour::Illuminant::by_name(n).unwrap()))
+            .map(|n| Relight::new(&uplift_spectral::colour::Illuminant::by_name(n).unwrap()))
             .collect();
         let mut s = [0f32; N_SAMPLES];
         for (k, v) in s.iter_mut().enumerate() {

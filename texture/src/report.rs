@@ -3,9 +3,9 @@
 
 use crate::decode::InputFormat;
 use crate::distinct;
-use octree::colour::Encoding;
 use serde::Serialize;
 use std::path::PathBuf;
+use uplift_spectral::colour::Encoding;
 
 /// Wall-clock seconds per stage.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]

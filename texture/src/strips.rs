@@ -10,11 +10,11 @@
 
 use crate::decode::{self, DecodedImage, InputFormat, Interleaved};
 use crate::TextureError;
-use octree::colour::Encoding;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Cursor, Seek};
 use std::path::Path;
 use std::time::Instant;
+use uplift_spectral::colour::Encoding;
 
 /// Samples of one or more channels, interleaved, borrowed at their stored depth.
 #[derive(Clone, Copy, Debug)]

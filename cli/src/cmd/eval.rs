@@ -1,16 +1,16 @@
-//! `uplift eval`: the measurements of [`octree::evaluate`] on a model, as a table or JSON.
+//! `uplift eval`: the measurements of [`uplift_model::evaluate`] on a model, as a table or JSON.
 
 use super::{load_constraints, load_model, say};
 use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
-use octree::colour::{Colorimeter, Illuminant};
-use octree::colour::{Gamut, RgbSpace};
-use octree::evaluate::{
+use std::path::PathBuf;
+use uplift_eval::{
     continuity, in_gamut_targets, reproduction, robustness, round_trip, Neighbourhood, Uplifter,
 };
-use octree::sigmoid::SigmoidTable;
-use std::path::PathBuf;
+use uplift_sigmoid::SigmoidTable;
+use uplift_spectral::colour::{Colorimeter, Illuminant};
+use uplift_spectral::colour::{Gamut, RgbSpace};
 
 /// Options of `uplift eval`.
 #[derive(Args)]

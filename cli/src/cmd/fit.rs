@@ -4,14 +4,14 @@ use super::{load_constraints, StageBars};
 use crate::Failure;
 use anyhow::{anyhow, Context};
 use clap::Args;
-use octree::colour::Gamut;
-use octree::fit::FitOptions;
-use octree::model::{FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
 use serde::Deserialize;
 use std::path::Path;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
-use texture::{decode, distinct::distinct, Colours};
+use uplift_model::base_grid::FitOptions;
+use uplift_model::model::{FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
+use uplift_spectral::colour::Gamut;
+use uplift_texture::{decode, distinct::distinct, Colours};
 
 /// Options of `uplift fit`.
 #[derive(Args)]
@@ -142,7 +142,7 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
     };
     bars.finish();
     let mut model = model.map_err(|e| match e {
-        octree::ModelError::Config(_) => Failure::input(e),
+        uplift_model::ModelError::Config(_) => Failure::input(e),
         other => Failure::from(other),
     })?;
     // Duplicates the readers merged belong in the model's own record.
@@ -285,7 +285,7 @@ fn gather_colours(textures: &[PathBuf], gamut: Gamut) -> Result<SceneColours, Fa
         let palette = distinct(&image.rgb, &|_| {}, &never).map_err(|_| anyhow!("cancelled"))?;
         let enc = image.encoding;
         match &palette.colours {
-            Colours::U8(v) if enc == octree::Encoding::Srgb => texels8.extend(v),
+            Colours::U8(v) if enc == uplift_spectral::colour::Encoding::Srgb => texels8.extend(v),
             colours => linear.extend((0..colours.len()).map(|i| colours.linear(i, enc).0)),
         }
     }

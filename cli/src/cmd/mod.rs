@@ -8,12 +8,12 @@ pub mod texture;
 
 use crate::Failure;
 use anyhow::Context;
-use formats::defaults::{cache_dir, default_model};
-use formats::{builtin, merge, read_path, Constraint, ReadReport};
 use indicatif::{ProgressBar, ProgressStyle};
-use octree::model::{Model, Stage};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use uplift_formats::defaults::{cache_dir, default_model};
+use uplift_formats::{builtin, merge, read_path, Constraint, ReadReport};
+use uplift_model::model::{Model, Stage};
 
 /// Loads `path`, or the embedded default model (fitted and cached on first use) when `None`.
 pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {

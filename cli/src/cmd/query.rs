@@ -9,12 +9,12 @@ use super::load_model;
 use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
-use octree::colour::{Encoding, Gamut};
-use octree::model::{Model, QueryError, RgbInput};
-use octree::spectrum::WavelengthGrid;
 use rayon::prelude::*;
 use std::io::{BufRead, BufWriter, Write};
 use std::path::PathBuf;
+use uplift_model::model::{Model, QueryError, RgbInput};
+use uplift_spectral::colour::{Encoding, Gamut};
+use uplift_spectral::spectrum::WavelengthGrid;
 
 /// Options of `uplift query`.
 #[derive(Args)]

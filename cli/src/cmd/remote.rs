@@ -1,14 +1,14 @@
-//! `uplift remote …`: the service through the typed client ([`client::Client`]).
+//! `uplift remote …`: the service through the typed client ([`uplift_client::Client`]).
 
 use crate::Failure;
 use anyhow::anyhow;
 use bytes::Bytes;
 use clap::{Args, Subcommand};
-use client::{Client, Error, JobOptions, JobState, JobStatus, RgbEncoding};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
+use uplift_client::{Client, Error, JobOptions, JobState, JobStatus, RgbEncoding};
 
 /// `uplift remote`: talk to an `uplift-server`.
 #[derive(Args)]
@@ -242,7 +242,7 @@ async fn texture(c: &Client, command: TextureCommand, quiet: bool) -> Result<(),
                 "upload [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec}",
             ));
             let b = bar.clone();
-            let progress: client::UploadProgress = Arc::new(move |sent, total| {
+            let progress: uplift_client::UploadProgress = Arc::new(move |sent, total| {
                 b.set_length(total);
                 b.set_position(sent);
             });
@@ -361,7 +361,7 @@ async fn download(c: &Client, s: &JobStatus, names: &[String], dir: &Path) -> Re
         let (c, id, name, dest) = (c.clone(), s.id.clone(), a.name.clone(), dir.join(file));
         downloads.spawn(async move {
             let n = c.download_artifact(&id, &name, &dest).await?;
-            Ok::<_, client::Error>((dest, n))
+            Ok::<_, uplift_client::Error>((dest, n))
         });
     }
     while let Some(done) = downloads.join_next().await {

@@ -12,12 +12,12 @@ use crate::Failure;
 use anyhow::anyhow;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use octree::colour::Encoding;
-use octree::model::Model;
-use octree::spectrum::WavelengthGrid;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
-use texture::{
+use uplift_model::model::Model;
+use uplift_spectral::colour::Encoding;
+use uplift_spectral::spectrum::WavelengthGrid;
+use uplift_texture::{
     estimate, process_texture, ExrCompression, TextureError, TextureOptions, TextureReport,
     DEFAULT_MAX_PIXELS,
 };
@@ -53,7 +53,7 @@ pub struct TextureArgs {
     #[arg(long)]
     heatmap: Option<String>,
     /// Resolution of the sigmoid table fitted for the heat map (2–64; 64 takes ~10 s).
-    #[arg(long, default_value_t = texture::DEFAULT_HEATMAP_RES)]
+    #[arg(long, default_value_t = uplift_texture::DEFAULT_HEATMAP_RES)]
     heatmap_res: usize,
     /// Compression of the spectral EXR: zip, piz, zips, rle or none (all lossless; PIZ files
     /// are about 3% smaller, ZIP is faster to write).

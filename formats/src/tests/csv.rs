@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::*;
-use octree::spectrum::N_SAMPLES;
+use uplift_spectral::spectrum::N_SAMPLES;
 
 #[test]
 fn csv_reads_a_standard_grid() {

@@ -1,7 +1,7 @@
 //! Tests of the readers, the built-in sets and merging, with the fixtures they share.
 
 use crate::ReadReport;
-use octree::spectrum::{wavelengths, N_SAMPLES};
+use uplift_spectral::spectrum::{wavelengths, N_SAMPLES};
 
 mod art;
 mod csv;

@@ -4,16 +4,16 @@
 //! request ever names a path.
 
 use crate::config::Config;
-use api::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 use bytes::Bytes;
-use formats::defaults::default_model;
-use octree::model::Stage;
-use octree::Model;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
+use uplift_api::{ModelBytes, ModelDetail, ModelInfo, ModelList};
+use uplift_formats::defaults::default_model;
+use uplift_model::model::Stage;
+use uplift_model::Model;
 
 /// Extension of model files.
 pub const MODEL_EXTENSION: &str = "uplift";
@@ -68,7 +68,7 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
         let cache_dir = config
             .cache_dir
             .clone()
-            .unwrap_or_else(formats::defaults::cache_dir);
+            .unwrap_or_else(uplift_formats::defaults::cache_dir);
         return Ok(ModelPlan::Default { cache_dir });
     }
     let mut seen = HashSet::new();

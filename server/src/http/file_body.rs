@@ -1,5 +1,5 @@
 //! A response body that streams a large file: a blocking thread reads it around the page cache
-//! ([`durable::DirectReader`]) and hands the chunks over a small channel.
+//! ([`uplift_durable::DirectReader`]) and hands the chunks over a small channel.
 //!
 //! Read plainly, a 2 GB spectral EXR just written (with `O_DIRECT`, so not cached) costs seconds
 //! of system time filling the page cache on a virtual machine; read directly it costs a tenth.
@@ -30,7 +30,7 @@ impl FileBody {
     pub fn new(file: File, len: u64) -> FileBody {
         let (tx, rx) = mpsc::channel(IN_FLIGHT);
         tokio::task::spawn_blocking(move || {
-            let mut reader = durable::DirectReader::new(file);
+            let mut reader = uplift_durable::DirectReader::new(file);
             loop {
                 // One copy, from the reader's aligned piece into the chunk sent.
                 let item = match reader.fill_buf() {

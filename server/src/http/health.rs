@@ -3,11 +3,11 @@
 use crate::http::json_bytes;
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
-use api::{Health, ProblemBody, Ready};
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
+use uplift_api::{Health, ProblemBody, Ready};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 

@@ -7,16 +7,16 @@ use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::file_body::FileBody;
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
-use api::{
-    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, ProblemBody, SubmitQuery,
-    Submitted,
-};
 use axum::body::Body;
 use axum::extract::{DefaultBodyLimit, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use std::sync::Arc;
+use uplift_api::{
+    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, ProblemBody, SubmitQuery,
+    Submitted,
+};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -110,7 +110,7 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
     }
     let wavelengths = match &q.wavelengths {
         None => [380.0, 780.0, 5.0],
-        Some(w) => octree::spectrum::WavelengthGrid::parse_numbers(w).map_err(|_| {
+        Some(w) => uplift_spectral::spectrum::WavelengthGrid::parse_numbers(w).map_err(|_| {
             Problem::invalid(format!(
                 "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
                 w.chars().take(40).collect::<String>()
@@ -123,7 +123,7 @@ pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Probl
         half: q.half.unwrap_or(true),
         exr,
         previews: if previews {
-            list_of(&q.previews, &texture::DEFAULT_PREVIEWS)
+            list_of(&q.previews, &uplift_texture::DEFAULT_PREVIEWS)
         } else {
             vec![]
         },

@@ -4,9 +4,9 @@ use crate::http::extract::ModelId;
 use crate::http::json_bytes;
 use crate::http::problem::Problem;
 use crate::http::state::AppState;
-use api::{ModelDetail, ModelList, ProblemBody};
 use axum::extract::State;
 use axum::response::Response;
+use uplift_api::{ModelDetail, ModelList, ProblemBody};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 

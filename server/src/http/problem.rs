@@ -9,14 +9,14 @@ use crate::domain::compute::ComputeError;
 use crate::domain::models::ModelError;
 use crate::domain::uplift::UpliftError;
 use crate::http::request_id::RequestId;
-use api::problem::PROBLEM_JSON;
-use api::ProblemBody;
 use axum::body::Body;
 use axum::extract::{Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use std::sync::Arc;
+use uplift_api::problem::PROBLEM_JSON;
+use uplift_api::ProblemBody;
 
 /// The kinds of problem the service reports; each has a stable `type` URI and title.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -163,7 +163,11 @@ impl Kind {
 
     /// The `type` URI (a URN: stable, not meant to be dereferenced).
     pub fn type_uri(self) -> String {
-        format!("{}{}", api::problem::PROBLEM_TYPE_PREFIX, self.slug())
+        format!(
+            "{}{}",
+            uplift_api::problem::PROBLEM_TYPE_PREFIX,
+            self.slug()
+        )
     }
 }
 

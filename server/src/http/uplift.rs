@@ -6,12 +6,12 @@ use crate::domain::uplift::{answer, grid_header, parse_query, Format, Input, Out
 use crate::http::extract::{ApiQuery, ModelId, QueryBody};
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
-use api::uplift;
-use api::{ProblemBody, UpliftQuery, UpliftRequest, UpliftResponse};
 use axum::body::{Body, Bytes};
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderName, HeaderValue};
 use axum::response::Response;
+use uplift_api::uplift;
+use uplift_api::{ProblemBody, UpliftQuery, UpliftRequest, UpliftResponse};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 

@@ -6,32 +6,32 @@
 //! The property for every request: never a 5xx (a panic in a handler is a 500 through the
 //! panic catcher, in the compute pool an internal error), every 4xx an RFC 9457
 //! `application/problem+json` body whose `status` is the response's, and every 200 or 202 the
-//! documented shape (an [`api::UpliftResponse`] with one spectrum per colour at the listed
+//! documented shape (an [`uplift_api::UpliftResponse`] with one spectrum per colour at the listed
 //! wavelengths, in [0, 1]; a binary answer of `X-Spectrum-Rows` × `X-Spectrum-Samples` f32; a
-//! [`api::Submitted`] whose job then reads back as queued).
+//! [`uplift_api::Submitted`] whose job then reads back as queued).
 //!
 //! The served model is the harness's tiny one (base depth 3, four constraints). CI runs a
 //! short budget (a few seconds per target); `PROPTEST_CASES=N` runs N cases per target (see
 //! the README's reliability table for the long run).
 
-use api::{JobList, JobState, JobStatus, ProblemBody, Submitted, UpliftResponse};
 use axum::body::{Body, Bytes};
 use axum::http::{HeaderMap, Method, Request, StatusCode};
 use http_body_util::BodyExt;
-use integration_tests::images::{mutate, mutations};
-use integration_tests::{tiny_model, Scratch};
-use octree::spectrum::WavelengthGrid;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use server::domain::compute::Compute;
-use server::domain::jobs::{Backend, Claiming, JobLimits, TextureJobs};
-use server::domain::models::{self, ModelPlan, ModelSource};
-use server::domain::uplift::UpliftLimits;
-use server::http::state::{AppState, Limits};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 use tower::ServiceExt;
+use uplift_api::{JobList, JobState, JobStatus, ProblemBody, Submitted, UpliftResponse};
+use uplift_server::domain::compute::Compute;
+use uplift_server::domain::jobs::{Backend, Claiming, JobLimits, TextureJobs};
+use uplift_server::domain::models::{self, ModelPlan, ModelSource};
+use uplift_server::domain::uplift::UpliftLimits;
+use uplift_server::http::state::{AppState, Limits};
+use uplift_spectral::spectrum::WavelengthGrid;
+use uplift_tests::images::{mutate, mutations};
+use uplift_tests::{tiny_model, Scratch};
 
 mod requests;
 use requests::{
@@ -100,7 +100,7 @@ fn app() -> &'static App {
             let jobs = TextureJobs::open(&jobs_dir, job_limits, &Backend::Sqlite, claiming)
                 .await
                 .expect("job store");
-            server::router(AppState::new(limits, None, source, compute, Some(jobs)))
+            uplift_server::router(AppState::new(limits, None, source, compute, Some(jobs)))
         });
         App {
             rt,
@@ -179,7 +179,8 @@ fn check_common(a: &Answer, what: &str) -> Result<(), TestCaseError> {
             .map_err(|e| TestCaseError::fail(format!("{what}: problem body {e}: {body}")))?;
         prop_assert_eq!(p.status, a.status.as_u16(), "{}: {}", what, body);
         prop_assert!(
-            p.r#type.starts_with(api::problem::PROBLEM_TYPE_PREFIX),
+            p.r#type
+                .starts_with(uplift_api::problem::PROBLEM_TYPE_PREFIX),
             "{what}: {body}"
         );
         prop_assert!(
@@ -293,7 +294,7 @@ const STATUSES: [&str; 10] = [
     "200", "202", "400", "404", "405", "406", "409", "413", "415", "422",
 ];
 
-/// [`integration_tests::fuzz::run`] with this file's regressions and `tally`'s figures.
+/// [`uplift_tests::fuzz::run`] with this file's regressions and `tally`'s figures.
 fn run<S: Strategy>(
     name: &str,
     cases: u32,
@@ -301,7 +302,7 @@ fn run<S: Strategy>(
     tally: &Tally,
     test: impl Fn(S::Value) -> Result<(), TestCaseError>,
 ) {
-    integration_tests::fuzz::run(file!(), name, cases, strategy, || tally.show(), test)
+    uplift_tests::fuzz::run(file!(), name, cases, strategy, || tally.show(), test)
 }
 
 #[test]

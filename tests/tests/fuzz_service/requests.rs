@@ -2,9 +2,9 @@
 //! spliced into them, job submissions and uploads (proptest strategies, and the encoding they
 //! share).
 
-use integration_tests::images::{fix_png_crcs, mutate, mutations, samples, Mutation};
 use proptest::prelude::*;
 use serde_json::{json, Map, Value};
+use uplift_tests::images::{fix_png_crcs, mutate, mutations, samples, Mutation};
 
 /// Percent-encodes everything but the unreserved characters (and, when `loose`, `,` and `:`,
 /// which clients leave as they are).

@@ -60,7 +60,7 @@ fn sixteen_bit_and_exr_inputs() {
     let (_, _, _, spectra) = read_spectral_exr(&dir.0.join("d.spectral.exr")).unwrap();
     let mut s = [0f32; N_SAMPLES];
     model().uplift(
-        [30000.0f64, 20000.0, 10000.0].map(|x| octree::colour::srgb_decode(x / 65535.0)),
+        [30000.0f64, 20000.0, 10000.0].map(|x| uplift_spectral::colour::srgb_decode(x / 65535.0)),
         &mut s,
     );
     assert!(s.iter().zip(&spectra[0]).all(|(a, b)| (a - b).abs() < 1e-3));

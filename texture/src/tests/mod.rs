@@ -3,13 +3,13 @@
 
 use super::*;
 use crate::pipeline::{write_output, TEST_BUDGET};
-use octree::colour::Encoding;
-use octree::model::FitConfig;
-use octree::spectrum::{WavelengthGrid, N_SAMPLES};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicUsize;
 use std::sync::OnceLock;
+use uplift_model::model::FitConfig;
+use uplift_spectral::colour::Encoding;
+use uplift_spectral::spectrum::{WavelengthGrid, N_SAMPLES};
 
 mod control;
 mod inputs;

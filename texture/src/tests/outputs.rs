@@ -95,7 +95,7 @@ fn float_bands_and_other_grids() {
     let mut s = [0f32; N_SAMPLES];
     model().uplift_srgb8([d[0], d[1], d[2]], &mut s);
     for (k, &l) in wl.iter().enumerate() {
-        assert!((octree::spectrum::sample_at(&s, l) - spectra[0][k]).abs() < 1e-6);
+        assert!((uplift_spectral::spectrum::sample_at(&s, l) - spectra[0][k]).abs() < 1e-6);
     }
 }
 

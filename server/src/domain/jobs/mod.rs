@@ -1,5 +1,5 @@
 //! Batch texture jobs (the domain side; the routes are in `http::jobs`): uploads become durable
-//! jobs that run the local texture pipeline ([`texture::process_file`], streaming a PNG upload
+//! jobs that run the local texture pipeline ([`uplift_texture::process_file`], streaming a PNG upload
 //! from disk) on blocking threads,
 //! at most `--max-concurrent-jobs` at once per replica, and leave their artifacts in the data
 //! directory.
@@ -31,9 +31,6 @@ pub mod store;
 
 pub use runner::start;
 
-use api::JobState;
-use octree::spectrum::WavelengthGrid;
-use octree::Encoding;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -43,8 +40,11 @@ use std::time::Duration;
 use store::postgres::PgStore;
 use store::sqlite::SqliteStore;
 use store::{now_ms, JobRecord, Store};
-use texture::TextureOptions;
 use tokio::sync::Notify;
+use uplift_api::JobState;
+use uplift_spectral::colour::Encoding;
+use uplift_spectral::spectrum::WavelengthGrid;
+use uplift_texture::TextureOptions;
 
 /// Job limits, from the configuration.
 #[derive(Clone, Debug)]
@@ -142,7 +142,7 @@ impl JobParams {
         let defaults = TextureOptions::default();
         let compression = match &self.compression {
             None => defaults.compression,
-            Some(c) => texture::ExrCompression::parse(c)
+            Some(c) => uplift_texture::ExrCompression::parse(c)
                 .ok_or_else(|| format!("compression {c:?} is not piz, zip, zips, rle or none"))?,
         };
         let opts = TextureOptions {
@@ -169,7 +169,7 @@ pub(crate) struct Live {
     pub(crate) attempt: i64,
     pub(crate) cancel: Arc<AtomicBool>,
     /// The pipeline's last progress report (`None` before its first).
-    pub(crate) progress: Arc<Mutex<Option<texture::Update>>>,
+    pub(crate) progress: Arc<Mutex<Option<uplift_texture::Update>>>,
 }
 
 /// Where the job records live.
@@ -285,9 +285,9 @@ impl TextureJobs {
         self.dir.join("artifacts").join(rec.artifact_dir_name())
     }
 
-    /// Writes an upload atomically and durably ([`durable::write_atomic`]).
+    /// Writes an upload atomically and durably ([`uplift_durable::write_atomic`]).
     pub fn write_upload(&self, id: &str, bytes: &[u8]) -> std::io::Result<()> {
-        durable::write_atomic(&self.upload_path(id), bytes)
+        uplift_durable::write_atomic(&self.upload_path(id), bytes)
     }
 
     /// Starts streaming upload `id` to disk: chunks go to a blocking thread that writes a
@@ -299,7 +299,7 @@ impl TextureJobs {
         let path = self.upload_path(id);
         let c = commit.clone();
         let done = tokio::task::spawn_blocking(move || {
-            durable::write_atomic_with(
+            uplift_durable::write_atomic_with(
                 &path,
                 true,
                 |mut f| {
@@ -460,7 +460,7 @@ pub fn default_replica_id() -> String {
     format!("{host}-{}", std::process::id())
 }
 
-pub(crate) use durable::sync_dir;
+pub(crate) use uplift_durable::sync_dir;
 
 /// Creates `dir` (and its parents) and makes it private to the server's user (0700 on Unix):
 /// uploads and artifacts are the studio's textures.

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use texture::TextureError;
+use uplift_texture::TextureError;
 
 /// Longest pause between heartbeats, which renew the lease (every third of it) and store the
 /// progress other replicas show.
@@ -181,10 +181,10 @@ impl Drop for Forget<'_> {
 
 /// The progress sink of a running job: keeps the pipeline's last report for status reads and
 /// the heartbeat.
-struct Report(Arc<Mutex<Option<texture::Update>>>);
+struct Report(Arc<Mutex<Option<uplift_texture::Update>>>);
 
-impl texture::Progress for Report {
-    fn update(&self, u: texture::Update) {
+impl uplift_texture::Progress for Report {
+    fn update(&self, u: uplift_texture::Update) {
         *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(u);
     }
 }
@@ -283,7 +283,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
             source: e,
         })?;
         let on_progress = Report(progress);
-        let report = texture::process_file(
+        let report = uplift_texture::process_file(
             &served.model,
             &upload,
             &name,
@@ -353,7 +353,7 @@ async fn finish(
     jobs: &TextureJobs,
     id: &str,
     attempt: i64,
-    report: &texture::TextureReport,
+    report: &uplift_texture::TextureReport,
     work: &Path,
 ) {
     let dir = jobs.attempt_dir(id, attempt);
@@ -405,7 +405,7 @@ async fn finish(
 fn publish(
     jobs: &TextureJobs,
     dir: &str,
-    report: &texture::TextureReport,
+    report: &uplift_texture::TextureReport,
     work: &Path,
 ) -> std::io::Result<Vec<Artifact>> {
     let mut artifacts = Vec::new();

@@ -3,8 +3,8 @@
 //! [0, 1]`).
 
 use super::{UpliftBatch, UpliftError, UpliftLimits};
-use api::{RgbEncoding, UpliftQuery, UpliftRequest};
-use octree::spectrum::WavelengthGrid;
+use uplift_api::{RgbEncoding, UpliftQuery, UpliftRequest};
+use uplift_spectral::spectrum::WavelengthGrid;
 
 /// Parses a JSON body into a checked job.
 pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<UpliftBatch, UpliftError> {

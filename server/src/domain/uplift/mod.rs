@@ -11,10 +11,10 @@ pub mod output;
 
 use crate::domain::compute::{Compute, ComputeError};
 use crate::domain::models::ServedModel;
-use api::RgbEncoding;
 use bytes::Bytes;
-use octree::spectrum::{WavelengthGrid, N_SAMPLES};
 use std::sync::Arc;
+use uplift_api::RgbEncoding;
+use uplift_spectral::spectrum::{WavelengthGrid, N_SAMPLES};
 
 pub use input::{parse_body, parse_query};
 pub use output::{grid_header, Output};
@@ -144,8 +144,8 @@ mod tests {
     use super::*;
     use crate::domain::compute::Cancel;
     use crate::domain::models::{make_served, ServedModel};
-    use api::{UpliftQuery, UpliftResponse};
-    use octree::{FitConfig, Model};
+    use uplift_api::{UpliftQuery, UpliftResponse};
+    use uplift_model::{FitConfig, Model};
 
     fn limits(max_colours: usize) -> UpliftLimits {
         UpliftLimits { max_colours }
@@ -193,7 +193,7 @@ mod tests {
 
     #[test]
     fn scene_models_say_what_they_model() {
-        use octree::model::{OutsidePolicy, Scene};
+        use uplift_model::model::{OutsidePolicy, Scene};
         let colours = [[0.2, 0.2, 0.2], [0.21, 0.19, 0.2]];
         let l = limits(10);
         let body = br#"{"rgb": [[0.2,0.2,0.2],[0.9,0.1,0.8]], "encoding": "linear"}"#;

@@ -4,12 +4,12 @@
 use super::{Format, UpliftBatch, UpliftError};
 use crate::domain::compute::Cancel;
 use crate::domain::models::ServedModel;
-use api::RgbEncoding;
 use bytes::Bytes;
-use octree::spectrum::{Resampler, WavelengthGrid, N_SAMPLES};
-use octree::Encoding;
 use rayon::prelude::*;
 use std::sync::LazyLock;
+use uplift_api::RgbEncoding;
+use uplift_spectral::colour::Encoding;
+use uplift_spectral::spectrum::{Resampler, WavelengthGrid, N_SAMPLES};
 
 /// Colours per parallel chunk.
 const CHUNK: usize = 512;
@@ -61,7 +61,7 @@ fn uplift_one(
     encoding: RgbEncoding,
     c: [f64; 3],
     out: &mut [f32; N_SAMPLES],
-) -> octree::Hit {
+) -> uplift_model::Hit {
     let m = &served.model;
     match encoding {
         RgbEncoding::Linear => m.uplift(Encoding::Linear.rgb_to_linear(c), out),
@@ -103,7 +103,7 @@ impl Spectrum {
         served: &ServedModel,
         batch: &UpliftBatch,
         i: usize,
-    ) -> (octree::Hit, &[f32]) {
+    ) -> (uplift_model::Hit, &[f32]) {
         let hit = uplift_one(served, batch.encoding, batch.rgb[i], &mut self.buf);
         if self.resampler.is_standard() {
             return (hit, &self.buf);
@@ -123,7 +123,7 @@ struct Rows {
 }
 
 impl Rows {
-    fn note(&mut self, i: usize, hit: &octree::Hit) {
+    fn note(&mut self, i: usize, hit: &uplift_model::Hit) {
         self.hits += hit.constraint.is_some() as usize;
         if !hit.modelled {
             self.unmodelled += 1;
@@ -268,7 +268,7 @@ pub fn compute(
     let hits = parts.iter().map(|p| p.3.hits).sum();
     let unmodelled = parts.iter().map(|p| p.3.unmodelled).sum();
     if let Some(i) = parts.iter().find_map(|p| p.3.first_unmodelled) {
-        if served.model.outside_policy() == octree::model::OutsidePolicy::Error {
+        if served.model.outside_policy() == uplift_model::model::OutsidePolicy::Error {
             return Err(UpliftError::Outside(format!("rgb[{i}] lies outside the region this scene model covers (it answers such colours with an error)")));
         }
     }

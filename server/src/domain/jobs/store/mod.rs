@@ -11,9 +11,9 @@
 pub mod postgres;
 pub mod sqlite;
 
-use api::JobState;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use uplift_api::JobState;
 
 /// One artifact of a finished job.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -83,7 +83,7 @@ pub struct Beat {
 
 impl Beat {
     /// The pipeline's progress report as stored.
-    pub fn of(u: &texture::Update) -> Beat {
+    pub fn of(u: &uplift_texture::Update) -> Beat {
         Beat {
             fraction: u.fraction.clamp(0.0, 1.0),
             stage: Some(u.stage.name().to_string()),
@@ -167,7 +167,7 @@ macro_rules! record_from_row {
         Ok($crate::domain::jobs::store::JobRecord {
             id: row.$get(0)?,
             seq: row.$get(1)?,
-            state: ::api::JobState::from_name(&state),
+            state: uplift_api::JobState::from_name(&state),
             progress: row.$get(3)?,
             model: row.$get(4)?,
             name: row.$get(5)?,

@@ -5,11 +5,11 @@
 use super::{
     now_ms, record_from_row, Artifact, Beat, Claim, Commit, Hold, JobRecord, CLEAR_STAGE, COLUMNS,
 };
-use api::JobState;
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use uplift_api::JobState;
 
 /// The job table (cheap to clone: one shared connection).
 #[derive(Clone)]

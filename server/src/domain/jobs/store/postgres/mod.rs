@@ -25,12 +25,12 @@ use super::{
     now_ms, record_from_row, Artifact, Beat, Claim, Commit, Event, Hold, JobRecord, StoreError,
     CLEAR_STAGE, COLUMNS,
 };
-use api::JobState;
 use deadpool_postgres::{Manager, ManagerConfig, Pool, RecyclingMethod, Runtime};
 use std::path::Path;
 use std::time::Duration;
 use tokio::sync::mpsc;
 use tokio_postgres::{NoTls, Row};
+use uplift_api::JobState;
 
 /// The notification channel.
 const CHANNEL: &str = "uplift_jobs";

@@ -126,9 +126,9 @@ pub(super) async fn migrate(pool: &Pool, data_dir: &Path) -> Result<(), StoreErr
                 Some(v) if !v.is_empty() => v,
                 _ => {
                     let v = fresh_token();
-                    durable::write_atomic(&file, format!("{v}\n").as_bytes()).map_err(|e| {
-                        StoreError::Other(format!("cannot write {}: {e}", file.display()))
-                    })?;
+                    uplift_durable::write_atomic(&file, format!("{v}\n").as_bytes()).map_err(
+                        |e| StoreError::Other(format!("cannot write {}: {e}", file.display())),
+                    )?;
                     v
                 }
             };
