@@ -1,14 +1,19 @@
 //! `uplift`: fit, query, evaluate and inspect constrained spectral uplift models, locally or
 //! through the service.
 //!
-//! - `cmd`: the subcommands and what they share (loading models and constraints, progress):
-//!   `cmd::fit`, `cmd::query`, `cmd::eval`, `cmd::texture` (local), `cmd::remote` (the service,
-//!   through the typed `client`).
-//! - this file: the command line and [`Failure`], which maps errors to exit codes.
+//! - `cmd`: the subcommands, `cmd::fit`, `cmd::query`, `cmd::eval`, `cmd::texture`,
+//!   `cmd::inspect` (local) and `cmd::remote` (the service, through the typed `client`);
+//! - `inputs`: loading models (or the embedded default) and constraint sets;
+//! - `terminal`: lines on standard output, progress bars on standard error;
+//! - `failure`: [`Failure`](failure::Failure), an error with its exit code;
+//! - this file: the command line.
 //!
 //! Exit codes: 0 success, 1 failure (I/O, model), 2 bad input (usage, malformed data).
 
 mod cmd;
+mod failure;
+mod inputs;
+mod terminal;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -44,31 +49,6 @@ enum Command {
     },
 }
 
-/// An error with the exit code it deserves.
-pub struct Failure {
-    code: u8,
-    error: anyhow::Error,
-}
-
-impl Failure {
-    /// Bad input: exit code 2.
-    pub fn input(error: impl Into<anyhow::Error>) -> Failure {
-        Failure {
-            code: 2,
-            error: error.into(),
-        }
-    }
-}
-
-impl<E: Into<anyhow::Error>> From<E> for Failure {
-    fn from(e: E) -> Failure {
-        Failure {
-            code: 1,
-            error: e.into(),
-        }
-    }
-}
-
 fn main() -> ExitCode {
     // A fit frees hundreds of MB in blocks of 1–32 MiB: give them back to the system.
     uplift_model::model::memory::return_large_frees();
@@ -79,7 +59,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Texture(a) => cmd::texture::run(a),
         Command::Remote(a) => cmd::remote::run(a),
-        Command::Inspect { model } => cmd::inspect(&model),
+        Command::Inspect { model } => cmd::inspect::run(&model),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,8 +1,9 @@
 //! The job routes (`/v1/jobs`): submit with upload progress, status, pages, cancel, wait,
 //! artifact downloads (atomically, through a temporary file).
 
+use crate::error::Error;
 use crate::transport::encode;
-use crate::{Client, Error};
+use crate::transport::Client;
 use bytes::Bytes;
 use http_body_util::{BodyExt, Full};
 use hyper::body::{Body, Frame};

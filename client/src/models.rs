@@ -1,7 +1,8 @@
 //! The model routes: `GET /v1/models`, `GET /v1/models/{id}`.
 
+use crate::error::Error;
 use crate::transport::encode;
-use crate::{Client, Error};
+use crate::transport::Client;
 use hyper::Method;
 use uplift_api::ModelList;
 

@@ -1,7 +1,8 @@
 //! The uplift routes: `POST /v1/models/{id}/uplift` with JSON or binary answers.
 
+use crate::error::Error;
 use crate::transport::encode;
-use crate::{Client, Error};
+use crate::transport::Client;
 use bytes::Bytes;
 use http_body_util::{BodyExt, Full};
 use hyper::Method;

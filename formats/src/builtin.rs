@@ -50,7 +50,12 @@ pub fn builtin(name: &str) -> ReadResult {
                 .collect(),
             "CIE 224 colour evaluation samples CES01-CES99 (as shipped by the colorimetry crate)",
         ),
-        _ => return Err(ConstraintError::UnknownBuiltin { name: name.to_string() }),
+        _ => {
+            return Err(ConstraintError::UnknownBuiltin {
+                name: name.to_string(),
+                known: BUILTIN_SETS.join(", "),
+            })
+        }
     };
     let source = format!("builtin:{key}");
     let mut report = ReadReport::new(&source);

@@ -1,7 +1,6 @@
 //! What a reader says about a source: the [`ReadReport`] of what was read, skipped and done,
 //! and the [`ConstraintError`]s that stop a whole source.
 
-use crate::builtin::BUILTIN_SETS;
 use std::path::PathBuf;
 use uplift_model::constraints::Constraint;
 
@@ -125,10 +124,12 @@ pub enum ConstraintError {
         detail: String,
     },
     /// [`builtin`](crate::builtin()) was asked for a set it does not know.
-    #[error("unknown built-in constraint set {name:?}; known: {}", BUILTIN_SETS.join(", "))]
+    #[error("unknown built-in constraint set {name:?}; known: {known}")]
     UnknownBuiltin {
         /// The name asked for.
         name: String,
+        /// The names it knows, comma-separated.
+        known: String,
     },
 }
 

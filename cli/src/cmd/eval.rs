@@ -1,7 +1,8 @@
 //! `uplift eval`: the measurements of [`uplift_model::evaluate`] on a model, as a table or JSON.
 
-use super::{load_constraints, load_model, say};
-use crate::Failure;
+use crate::failure::Failure;
+use crate::inputs::{load_constraints, load_model};
+use crate::terminal::say;
 use anyhow::anyhow;
 use clap::Args;
 use std::path::PathBuf;

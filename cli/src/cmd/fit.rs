@@ -1,7 +1,8 @@
 //! `uplift fit`: fit a model and save it.
 
-use super::{load_constraints, StageBars};
-use crate::Failure;
+use crate::failure::Failure;
+use crate::inputs::load_constraints;
+use crate::terminal::StageBars;
 use anyhow::{anyhow, Context};
 use clap::Args;
 use serde::Deserialize;

@@ -5,8 +5,8 @@
 //! that is not three numbers in `[0, 1]` (or `0..=255` for `srgb8`) stops the run with an error
 //! naming the line, after the lines before it have been written.
 
-use super::load_model;
-use crate::Failure;
+use crate::failure::Failure;
+use crate::inputs::load_model;
 use anyhow::anyhow;
 use clap::Args;
 use rayon::prelude::*;

@@ -1,6 +1,7 @@
 //! `uplift remote …`: the service through the typed client ([`uplift_client::Client`]).
 
-use crate::Failure;
+use crate::failure::Failure;
+use crate::terminal::say;
 use anyhow::anyhow;
 use bytes::Bytes;
 use clap::{Args, Subcommand};
@@ -163,7 +164,7 @@ async fn run_async(args: RemoteArgs) -> Result<(), Failure> {
     match args.command {
         RemoteCommand::Models => {
             let m = c.models().await.map_err(failure)?;
-            super::say(&serde_json::to_string_pretty(&m)?)
+            say(&serde_json::to_string_pretty(&m)?)
         }
         RemoteCommand::Query {
             model,
@@ -207,7 +208,7 @@ async fn run_async(args: RemoteArgs) -> Result<(), Failure> {
                     out.push_str(&format!(",{v}"));
                 }
             }
-            super::say(&out)
+            say(&out)
         }
         RemoteCommand::Texture { command } => texture(&c, command, quiet).await,
     }
@@ -252,14 +253,14 @@ async fn texture(c: &Client, command: TextureCommand, quiet: bool) -> Result<(),
                 .map_err(failure)?;
             bar.finish_and_clear();
             if !a.wait {
-                return super::say(&s.id);
+                return say(&s.id);
             }
             eprintln!("uplift: job {} queued", s.id);
             wait(c, &s.id, a.out.as_deref(), quiet).await
         }
         TextureCommand::Status { id } => {
             let s = c.job(&id).await.map_err(failure)?;
-            super::say(&serde_json::to_string_pretty(&s)?)
+            say(&serde_json::to_string_pretty(&s)?)
         }
         TextureCommand::Wait { id, out } => wait(c, &id, out.as_deref(), quiet).await,
         TextureCommand::Download { id, names, out } => {
@@ -268,11 +269,11 @@ async fn texture(c: &Client, command: TextureCommand, quiet: bool) -> Result<(),
         }
         TextureCommand::Cancel { id } => {
             let s = c.cancel_job(&id).await.map_err(failure)?;
-            super::say(&serde_json::to_string_pretty(&s)?)
+            say(&serde_json::to_string_pretty(&s)?)
         }
         TextureCommand::List { page, per_page } => {
             let l = c.jobs(page, per_page).await.map_err(failure)?;
-            super::say(&serde_json::to_string_pretty(&l)?)
+            say(&serde_json::to_string_pretty(&l)?)
         }
     }
 }
@@ -320,7 +321,7 @@ async fn wait(c: &Client, id: &str, out: Option<&Path>, quiet: bool) -> Result<(
                 );
                 download(c, &s, &[], dir).await?;
             }
-            super::say(&serde_json::to_string_pretty(&s)?)
+            say(&serde_json::to_string_pretty(&s)?)
         }
         JobState::Failed => Err(Failure::from(anyhow!(
             "job {id} failed: {}",

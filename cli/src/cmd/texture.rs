@@ -7,8 +7,9 @@
 //! does not stop the others; the exit code is then 2 when the failure was the input's (junk,
 //! unsupported, too large) and 1 otherwise.
 
-use super::{load_model, say};
-use crate::Failure;
+use crate::failure::Failure;
+use crate::inputs::load_model;
+use crate::terminal::say;
 use anyhow::anyhow;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};

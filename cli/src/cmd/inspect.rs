@@ -1,0 +1,18 @@
+//! `uplift inspect`: a model's parameters, counts and sizes as JSON.
+
+use crate::failure::Failure;
+use crate::terminal::say;
+use anyhow::Context;
+use std::path::Path;
+use uplift_model::model::Model;
+
+/// `uplift inspect MODEL`: the summary as JSON.
+pub fn run(path: &Path) -> Result<(), Failure> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let model = Model::from_bytes(&bytes)
+        .with_context(|| format!("cannot load model {}", path.display()))
+        .map_err(Failure::input)?;
+    let mut v = serde_json::to_value(model.summary())?;
+    v["file"] = serde_json::json!({ "path": path.display().to_string(), "bytes": bytes.len() });
+    say(&serde_json::to_string_pretty(&v)?)
+}

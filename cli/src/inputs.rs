@@ -1,0 +1,60 @@
+//! What the commands load: a model file or the embedded default, and constraint sets.
+
+use crate::failure::Failure;
+use crate::terminal::StageBars;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use uplift_formats::defaults::{cache_dir, default_model};
+use uplift_formats::{builtin, merge, read_path, Constraint, ReadReport};
+use uplift_model::model::Model;
+
+/// Loads `path`, or the embedded default model (fitted and cached on first use) when `None`.
+pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
+    match path {
+        Some(p) => Model::load(p)
+            .with_context(|| format!("cannot load model {}", p.display()))
+            .map_err(Failure::input),
+        None => {
+            let dir = cache_dir();
+            let bar = StageBars::new();
+            let (model, path, fitted) = default_model(&dir, &|s, d, t| bar.update(s, d, t))?;
+            bar.finish();
+            if fitted {
+                eprintln!("uplift: fitted the default model into {}", path.display());
+            }
+            Ok(model)
+        }
+    }
+}
+
+/// Reads built-in atlases and constraint files, merges them, and prints each reader's report
+/// (read, skipped and why) on standard error: never silently.
+pub fn load_constraints(
+    atlases: &[String],
+    files: &[PathBuf],
+    quiet: bool,
+) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
+    let mut sets = vec![];
+    for a in atlases {
+        sets.push(builtin(a).map_err(Failure::input)?);
+    }
+    for f in files {
+        sets.push(read_path(f).map_err(Failure::input)?);
+    }
+    let (all, reports) = merge(sets);
+    // One summary line per source always (it counts what was skipped); the lines naming each
+    // skipped entry only without --quiet.
+    for r in &reports {
+        eprintln!("{}", r.summary());
+        if quiet {
+            continue;
+        }
+        for s in &r.skipped {
+            eprintln!("  skipped {}: {}", s.entry, s.reason);
+        }
+        for n in &r.notes {
+            eprintln!("  note: {n}");
+        }
+    }
+    Ok((all, reports))
+}
