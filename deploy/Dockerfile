@@ -29,11 +29,11 @@ COPY . .
 # The binaries are copied out of the cache mount in the same step.
 RUN --mount=type=cache,target=/usr/local/cargo/registry,sharing=locked \
     --mount=type=cache,target=/src/target,sharing=locked \
-    cargo build --release --locked -p server -p cli \
+    cargo build --release --locked -p uplift-server -p uplift-cli \
  && install -D -m 0755 target/release/uplift-server /out/bin/uplift-server \
  && install -D -m 0755 target/release/uplift /out/bin/uplift
 
-# Bake the default model (~6 s on 2 cores) so that no replica fits it at start-up: pods are
+# Bake the default model (~2 s on 2 cores) so that no replica fits it at start-up: pods are
 # ready in about half a second (the model load) and need no writable cache. The file name
 # carries no format version (unlike the server's cache file): the binaries and the model are
 # built together, and the id stays `munsell`, the same as the farm overlay's fitted model.

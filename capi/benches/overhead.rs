@@ -1,7 +1,7 @@
 //! The C API's cost over the Rust API: the same fetch + 4 λ and fetch + 81 through
 //! `uplift_fetch`/`uplift_eval_many`/`uplift_eval_grid` and through `Model::fetch`.
 //!
-//! `cargo bench -p capi --bench overhead -- --measurement-time 2 --warm-up-time 1`. Setup fits
+//! `cargo bench -p uplift-capi --bench overhead -- --measurement-time 2 --warm-up-time 1`. Setup fits
 //! the Munsell model (about 6 s) and writes it to a temporary file for `uplift_model_load`.
 //!
 //! Times are the benchmark thread's CPU time (Linux; wall time elsewhere): on a shared machine

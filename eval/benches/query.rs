@@ -1,7 +1,7 @@
 //! In-process query speed: RGB → 81-sample spectrum, octree models against the sigmoid table,
 //! and rgb2spec's fetch + eval at 4 hero wavelengths or the whole grid (group `fetch+eval`).
 //!
-//! `cargo bench -p octree --bench query`. Setup fits the models (about 20 s in all).
+//! `cargo bench -p uplift-eval --bench query`. Setup fits the models (about 20 s in all).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use uplift_eval::{hero_wavelengths, random_rgb};

@@ -10,7 +10,7 @@
 //! and for the chip as an 8-bit texel decoded to float. Cost: single-thread query time per 81-sample spectrum, fit seconds, bytes. The
 //! scene model (the four R hue pages) is measured on its scene: those chips, queries at them.
 //!
-//! `cargo run --release -p octree --example chart [-- --out docs]` (about two minutes).
+//! `cargo run --release -p uplift-eval --example chart [-- --out docs]` (about two minutes).
 
 use plotters::prelude::*;
 use std::io::Write;

@@ -1,5 +1,5 @@
 //! Where fetch time goes (a probe, not a benchmark): fetch alone vs fetch + eval, random and at
-//! the chips. `cargo run --release -p octree --example fetch_probe`.
+//! the chips. `cargo run --release -p uplift-eval --example fetch_probe`.
 use std::hint::black_box;
 use std::time::Instant;
 use uplift_eval::random_rgb;

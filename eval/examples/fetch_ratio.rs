@@ -5,7 +5,7 @@
 //! paired rounds compare the same moment. The queries are those of `benches/query.rs` (group
 //! `fetch+eval`): 4,096 random RGB with hero wavelengths, and the 1,231 chips.
 //!
-//! `cargo run --release -p octree --example fetch_ratio [-- ROUNDS [library]]` (default 300
+//! `cargo run --release -p uplift-eval --example fetch_ratio [-- ROUNDS [library]]` (default 300
 //! rounds). With `library`, the model is the 20,000-swatch synthetic library of issue 10
 //! (a direct field), the chips its swatches, and the 81-sample passes also time `uplift`.
 

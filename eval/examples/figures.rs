@@ -5,7 +5,7 @@
 //! 2. why the tree's coordinates are linear RGB: the D65 round trip of trilinear interpolation of
 //!    fitted vertex spectra in linear against sRGB-encoded coordinates.
 //!
-//! `cargo run --release -p octree --example figures`
+//! `cargo run --release -p uplift-eval --example figures`
 
 use glam::DVec3;
 use rayon::prelude::*;

@@ -3,7 +3,7 @@
 //! the Munsell atlas: fit time, file and cache sizes, reproduction at the exact RGB and at RGB
 //! moved by 1e-5 (round-off between colorimetries), and the 8-bit robustness figures (FL11 ΔE76).
 //!
-//! `/usr/bin/time -v cargo run --release -p octree --example library [-- COUNT [FIELD]]`, with
+//! `/usr/bin/time -v cargo run --release -p uplift-eval --example library [-- COUNT [FIELD]]`, with
 //! FIELD `auto` (the default: direct for a library this size), `cached` or `direct`; `-- 20000
 //! auto lib20k.csv` also writes the library as a CSV file for `uplift fit --constraints`.
 

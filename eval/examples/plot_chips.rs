@@ -1,7 +1,7 @@
 //! Draws measured Munsell chips beside their uplifts (this model and the sigmoid table) into
 //! `docs/chips.svg`, with the FL11 colour difference of each uplift in the legend.
 //!
-//! `cargo run --release -p octree --example plot_chips`
+//! `cargo run --release -p uplift-eval --example plot_chips`
 
 use plotters::prelude::*;
 use uplift_formats::{builtin, merge};

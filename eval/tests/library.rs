@@ -1,6 +1,6 @@
 //! A studio-sized swatch library (issue 10): 20,000 synthetic smooth reflectances
 //! ([`synthetic_library`], fixed seed) fitted with the default settings, which take the direct
-//! field at this size. The figures are those `cargo run --release -p octree --example library`
+//! field at this size. The figures are those `cargo run --release -p uplift-eval --example library`
 //! prints; the thresholds are the product's targets for a library.
 
 use std::sync::OnceLock;

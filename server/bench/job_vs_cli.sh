@@ -35,8 +35,8 @@ TARGET=${CARGO_TARGET_DIR:-$ROOT/target}
 export UPLIFT_CACHE_DIR=${UPLIFT_CACHE_DIR:-$TARGET/bench-cache}
 if [ "$BUILD" = 1 ]; then
   # Two builds: with `--example`, cargo builds only that example of the packages named.
-  (cd "$ROOT" && CARGO_TARGET_DIR="$TARGET" cargo build --release --quiet -p cli -p server &&
-    CARGO_TARGET_DIR="$TARGET" cargo build --release --quiet -p texture --example texture_bench)
+  (cd "$ROOT" && CARGO_TARGET_DIR="$TARGET" cargo build --release --quiet -p uplift-cli -p uplift-server &&
+    CARGO_TARGET_DIR="$TARGET" cargo build --release --quiet -p uplift-texture --example texture_bench)
 fi
 CLI="$TARGET/release/uplift"
 SERVER="$TARGET/release/uplift-server"

@@ -42,9 +42,9 @@ BIN="$TARGET/release/uplift-server"
 CACHE=${UPLIFT_CACHE_DIR:-$TARGET/bench-cache}
 
 if [ "$BUILD" = 1 ]; then
-  (cd "$ROOT" && CARGO_TARGET_DIR="$TARGET" cargo build --release -p server --quiet)
+  (cd "$ROOT" && CARGO_TARGET_DIR="$TARGET" cargo build --release -p uplift-server --quiet)
 fi
-[ -x "$BIN" ] || { echo "no $BIN; build with cargo build --release -p server" >&2; exit 1; }
+[ -x "$BIN" ] || { echo "no $BIN; build with cargo build --release -p uplift-server" >&2; exit 1; }
 if ! command -v wrk >/dev/null; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     apt-get install -y wrk >/dev/null 2>&1 || { apt-get update >/dev/null && apt-get install -y wrk >/dev/null; }

@@ -251,7 +251,7 @@ fn fetch_eval_matches_eval_into() {
     }
 }
 
-/// `cargo test --release -p octree --lib sigmoid -- --ignored --nocapture`
+/// `cargo test --release -p uplift-sigmoid --lib -- --ignored --nocapture`
 #[test]
 #[ignore = "report: fits the res-64 table (seconds in release)"]
 fn report_res64() {
