@@ -34,6 +34,48 @@ impl Lab {
     }
 }
 
+impl Lab {
+    /// XYZ of this colour relative to `white`: the inverse of [`Lab::from_xyz`],
+    /// `t = f⁻¹(u)` with `f⁻¹(u) = u³` above `6/29` and `3 (6/29)² (u − 4/29)` below.
+    pub fn to_xyz(self, white: DVec3) -> DVec3 {
+        let fy = (self.l + 16.0) / 116.0;
+        let (fx, fz) = (fy + self.a / 500.0, fy - self.b / 200.0);
+        DVec3::new(f_inv(fx), f_inv(fy), f_inv(fz)) * white
+    }
+
+    /// The derivative of CIELAB with respect to XYZ at `xyz` (relative to `white`), one row per
+    /// L*, a*, b*: `∂L/∂Y = 116 f′(Y/Yn)/Yn`, `∂a/∂X = 500 f′(X/Xn)/Xn`, … with
+    /// `f′(t) = t^(−2/3)/3` above `(6/29)³` and `1/(3 (6/29)²)` below.
+    pub fn jacobian(xyz: DVec3, white: DVec3) -> [DVec3; 3] {
+        let d = |t: f64, n: f64| {
+            let t = t / n;
+            if t > LAB_DELTA.powi(3) {
+                t.cbrt().powi(-2) / 3.0 / n
+            } else {
+                1.0 / (3.0 * LAB_DELTA * LAB_DELTA) / n
+            }
+        };
+        let (dx, dy, dz) = (d(xyz.x, white.x), d(xyz.y, white.y), d(xyz.z, white.z));
+        [
+            DVec3::new(0.0, 116.0 * dy, 0.0),
+            DVec3::new(500.0 * dx, -500.0 * dy, 0.0),
+            DVec3::new(0.0, 200.0 * dy, -200.0 * dz),
+        ]
+    }
+}
+
+/// The break point `6/29` of CIELAB's cube-root curve.
+const LAB_DELTA: f64 = 6.0 / 29.0;
+
+/// The inverse of CIELAB's curve `f`.
+fn f_inv(u: f64) -> f64 {
+    if u > LAB_DELTA {
+        u * u * u
+    } else {
+        3.0 * LAB_DELTA * LAB_DELTA * (u - 4.0 / 29.0)
+    }
+}
+
 /// CIE 1976 colour difference ΔE*ab: the Euclidean distance in CIELAB.
 pub fn delta_e76(p: Lab, q: Lab) -> f64 {
     ((p.l - q.l).powi(2) + (p.a - q.a).powi(2) + (p.b - q.b).powi(2)).sqrt()

@@ -53,3 +53,44 @@ fn srgb_matrix_close_to_the_standard_one() {
     assert!((m.x_axis.x - 3.2406).abs() < 5e-3, "{m}");
     assert!((m.y_axis.x - -1.5372).abs() < 5e-3);
 }
+
+#[test]
+fn lab_to_xyz_inverts_from_xyz_on_both_branches() {
+    let white = Colorimeter::new(&Illuminant::by_name("F11").unwrap()).white();
+    // A bright colour (cube-root branch) and a very dark one (linear branch, Y/Yn < 0.0089).
+    for xyz in [DVec3::new(0.3, 0.4, 0.2), DVec3::new(0.002, 0.001, 0.004)] {
+        let back = Lab::from_xyz(xyz, white).to_xyz(white);
+        assert!((back - xyz).abs().max_element() < 1e-12, "{xyz} -> {back}");
+    }
+}
+
+#[test]
+fn lab_jacobian_matches_finite_differences() {
+    let white = Colorimeter::new(&Illuminant::d65()).white();
+    for xyz in [DVec3::new(0.3, 0.4, 0.2), DVec3::new(0.002, 0.001, 0.004)] {
+        let j = Lab::jacobian(xyz, white);
+        let h = 1e-7;
+        for axis in 0..3 {
+            let mut step = DVec3::ZERO;
+            step[axis] = h;
+            let (p, m) = (
+                Lab::from_xyz(xyz + step, white),
+                Lab::from_xyz(xyz - step, white),
+            );
+            let fd = [
+                (p.l - m.l) / (2.0 * h),
+                (p.a - m.a) / (2.0 * h),
+                (p.b - m.b) / (2.0 * h),
+            ];
+            for row in 0..3 {
+                let rel = (fd[row] - j[row][axis]).abs() / (1.0 + fd[row].abs());
+                assert!(
+                    rel < 1e-5,
+                    "row {row} axis {axis}: {} vs {}",
+                    j[row][axis],
+                    fd[row]
+                );
+            }
+        }
+    }
+}
