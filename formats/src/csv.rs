@@ -8,7 +8,7 @@ use crate::report::{ConstraintError, ReadReport, ReadResult};
 use uplift_spectral::spectrum::{resample_to_standard, wavelengths};
 
 /// The separator a header line uses: the most frequent of `,` `;` tab outside quotes (`,` on ties).
-fn sniff_delimiter(header: &str) -> char {
+pub(crate) fn sniff_delimiter(header: &str) -> char {
     let (mut comma, mut semi, mut tab, mut quoted) = (0, 0, 0, false);
     for c in header.chars() {
         match c {
@@ -29,7 +29,7 @@ fn sniff_delimiter(header: &str) -> char {
 }
 
 /// Splits one CSV line; `"…"` fields may hold the delimiter and `""` for a quote.
-fn split_csv(line: &str, delim: char) -> Result<Vec<String>, String> {
+pub(crate) fn split_csv(line: &str, delim: char) -> Result<Vec<String>, String> {
     let mut cells = Vec::new();
     let mut cur = String::new();
     let mut quoted = false;

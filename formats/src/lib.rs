@@ -12,6 +12,9 @@
 //! - [`art`]: [`read_art`], ART-style text entries, the thesis's figure 3.1 (`Entry ID : <name>`,
 //!   …, samples between `{` and `}`), divided by their `Maximum sample value`.
 //! - [`cxf`]: [`read_cxf`], X-Rite CxF3 XML, `Object`s carrying a `ReflectanceSpectrum`.
+//! - [`appearance`]: art-directed appearance constraints (an RGB and its colours under other
+//!   lights), CSV `name,r,g,b,illuminant,L,a,b` or JSON, into [`AppearanceSpec`]s; strict: a bad
+//!   row is an error naming file, line and field.
 //! - [`path`]: [`read_path`], a file by extension or content, UTF-8 or UTF-16.
 //! - [`builtin`](mod@builtin): [`builtin()`], the sets the `colorimetry` crate ships (Munsell matt atlas, CIE
 //!   test colour samples, the 99 CES of CIE 224).
@@ -29,6 +32,7 @@
 //! Whole-file problems (unreadable, empty, no header, broken structure, a grid not covering
 //! 380–780 nm, no usable entry at all) are [`ConstraintError`]s. No input makes these readers panic.
 
+pub mod appearance;
 pub mod art;
 pub mod builtin;
 pub mod csv;
@@ -39,6 +43,9 @@ pub mod merge;
 pub mod path;
 pub mod report;
 
+pub use appearance::{
+    read_appearance_csv, read_appearance_json, read_appearance_path, AppearanceSpec,
+};
 pub use art::read_art;
 pub use builtin::{builtin, BUILTIN_SETS};
 pub use csv::read_csv;

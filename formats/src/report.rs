@@ -95,6 +95,16 @@ pub enum ConstraintError {
         /// What is wrong.
         detail: String,
     },
+    /// An entry of a JSON list is wrong (JSON has no line numbers once parsed).
+    #[error("{file}, entry {entry}: {detail}")]
+    Entry {
+        /// Source name.
+        file: String,
+        /// 1-based entry of the list.
+        entry: usize,
+        /// What is wrong.
+        detail: String,
+    },
     /// A CSV header whose wavelengths do not cover 380–780 nm.
     #[error("{file}: the wavelength grid {first}-{last} nm does not cover 380-780 nm")]
     GridRange {

@@ -3,6 +3,7 @@
 use crate::ReadReport;
 use uplift_spectral::spectrum::{wavelengths, N_SAMPLES};
 
+mod appearance;
 mod art;
 mod csv;
 mod cxf;

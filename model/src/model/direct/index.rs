@@ -207,7 +207,7 @@ pub(super) fn build_index(sites: &[Site], narrow: bool) -> (Index, Vec<u64>) {
             let mut counts = Vec::with_capacity(FINE_PER_COARSE);
             let mut entries = Vec::new();
             refine(
-                &sites,
+                sites,
                 list,
                 lo,
                 1.0 / n as f64,
