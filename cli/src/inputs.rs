@@ -4,9 +4,11 @@ use crate::failure::Failure;
 use crate::terminal::StageBars;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
+use uplift_appearance::Fallback;
 use uplift_formats::defaults::{cache_dir, default_model};
-use uplift_formats::{builtin, merge, read_path, Constraint, ReadReport};
-use uplift_model::model::Model;
+use uplift_formats::{builtin, merge, read_appearance_set, read_path, Constraint, ReadReport};
+use uplift_model::model::{AppearanceRecord, Model};
+use uplift_spectral::colour::{Gamut, RgbSpace};
 
 /// Loads `path`, or the embedded default model (fitted and cached on first use) when `None`.
 pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
@@ -27,19 +29,30 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
     }
 }
 
-/// Reads built-in atlases and constraint files, merges them, and prints each reader's report
+/// Reads built-in atlases, constraint files and appearance files (solving each appearance
+/// constraint), merges them, and prints each reader's report
 /// (read, skipped and why) on standard error: never silently.
 pub fn load_constraints(
     atlases: &[String],
     files: &[PathBuf],
+    appearance: Option<&Appearance>,
     quiet: bool,
-) -> Result<(Vec<Constraint>, Vec<ReadReport>), Failure> {
+) -> Result<Loaded, Failure> {
     let mut sets = vec![];
     for a in atlases {
         sets.push(builtin(a).map_err(Failure::input)?);
     }
     for f in files {
         sets.push(read_path(f).map_err(Failure::input)?);
+    }
+    let mut records = vec![];
+    if let Some(app) = appearance {
+        let space = RgbSpace::shared(app.gamut);
+        for f in &app.files {
+            let (set, r) = read_appearance_set(f, &space, app.fallback).map_err(Failure::input)?;
+            sets.push(set);
+            records.extend(r);
+        }
     }
     let (all, reports) = merge(sets);
     // One summary line per source always (it counts what was skipped); the lines naming each
@@ -56,5 +69,29 @@ pub fn load_constraints(
             eprintln!("  note: {n}");
         }
     }
-    Ok((all, reports))
+    Ok(Loaded {
+        constraints: all,
+        reports,
+        appearance: records,
+    })
+}
+
+/// Appearance files to read, and how to solve them.
+pub struct Appearance {
+    /// The files (CSV or JSON).
+    pub files: Vec<PathBuf>,
+    /// The model's gamut (their RGB is linear in it).
+    pub gamut: Gamut,
+    /// What to do with targets out of reach.
+    pub fallback: Fallback,
+}
+
+/// The constraints read, merged, with each source's report and the appearance records.
+pub struct Loaded {
+    /// Every constraint, merged.
+    pub constraints: Vec<Constraint>,
+    /// One report per source.
+    pub reports: Vec<ReadReport>,
+    /// What each appearance constraint asked and got.
+    pub appearance: Vec<AppearanceRecord>,
 }

@@ -20,12 +20,15 @@
 
 use crate::csv::{sniff_delimiter, split_csv};
 use crate::entry::source_text;
-use crate::report::ConstraintError;
+use crate::report::{ConstraintError, ReadReport};
 use glam::DVec3;
+use rayon::prelude::*;
 use serde::Deserialize;
 use std::path::Path;
-use uplift_appearance::{AppearanceConstraint, Target};
-use uplift_spectral::colour::{Encoding, Gamut, Lab};
+use uplift_appearance::{smoothest, AppearanceConstraint, Fallback, Target};
+use uplift_model::constraints::Constraint;
+use uplift_model::model::AppearanceRecord;
+use uplift_spectral::colour::{Encoding, Gamut, Lab, RgbSpace};
 
 /// One appearance constraint as read, before its RGB meets a model's gamut.
 #[derive(Clone, Debug)]
@@ -67,6 +70,81 @@ impl AppearanceSpec {
             targets: self.targets.clone(),
         })
     }
+
+    /// Solves the constraint for a model in `space`: its spectrum as an ordinary constraint
+    /// (source `appearance:<file>`), and the record of what each target asked and got.
+    pub fn solve(
+        &self,
+        space: &RgbSpace,
+        fallback: Fallback,
+    ) -> Result<(Constraint, AppearanceRecord), ConstraintError> {
+        let c = self.resolve(space.gamut)?;
+        let solved =
+            smoothest(space, &c, fallback).map_err(|source| ConstraintError::Appearance {
+                file: self.source.clone(),
+                line: self.line,
+                source,
+            })?;
+        let constraint = Constraint {
+            name: self.name.clone(),
+            source: format!("appearance:{}", self.source),
+            reflectance: solved.reflectance,
+        };
+        let record = AppearanceRecord {
+            name: self.name.clone(),
+            source: format!("{}:{}", self.source, self.line),
+            rgb: c.rgb.to_array(),
+            targets: solved.targets,
+        };
+        Ok((constraint, record))
+    }
+}
+
+/// Solves every spec (in parallel) for a model in `space`, in order; the first failure (in input
+/// order) stops it.
+pub fn solve_appearance(
+    specs: &[AppearanceSpec],
+    space: &RgbSpace,
+    fallback: Fallback,
+) -> Result<(Vec<Constraint>, Vec<AppearanceRecord>), ConstraintError> {
+    let solved: Vec<_> = specs.par_iter().map(|s| s.solve(space, fallback)).collect();
+    let mut constraints = Vec::with_capacity(specs.len());
+    let mut records = Vec::with_capacity(specs.len());
+    for s in solved {
+        let (c, r) = s?;
+        constraints.push(c);
+        records.push(r);
+    }
+    Ok((constraints, records))
+}
+
+/// Reads an appearance file and solves it for a model in `space`: the constraints with the
+/// report [`merge`](crate::merge()) takes (a note counts targets and fallbacks), and the records.
+pub fn read_appearance_set(
+    path: &Path,
+    space: &RgbSpace,
+    fallback: Fallback,
+) -> Result<((Vec<Constraint>, ReadReport), Vec<AppearanceRecord>), ConstraintError> {
+    let specs = read_appearance_path(path)?;
+    let (constraints, records) = solve_appearance(&specs, space, fallback)?;
+    let mut report = ReadReport::new(&path.display().to_string());
+    report.read = constraints.len();
+    let targets: usize = records.iter().map(|r| r.targets.len()).sum();
+    let moved: usize = records
+        .iter()
+        .flat_map(|r| &r.targets)
+        .filter(|t| t.fell_back)
+        .count();
+    report.note(format!(
+        "{} appearance constraints with {targets} targets, each the smoothest reflectance meeting them",
+        constraints.len()
+    ));
+    if moved > 0 {
+        report.note(format!(
+            "{moved} targets outside their mismatch regions were replaced by the nearest reachable colour (--appearance-fallback nearest)"
+        ));
+    }
+    Ok(((constraints, report), records))
 }
 
 /// Reads an appearance file by extension (`.json` or anything else as CSV).

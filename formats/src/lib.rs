@@ -44,7 +44,8 @@ pub mod path;
 pub mod report;
 
 pub use appearance::{
-    read_appearance_csv, read_appearance_json, read_appearance_path, AppearanceSpec,
+    read_appearance_csv, read_appearance_json, read_appearance_path, read_appearance_set,
+    solve_appearance, AppearanceSpec,
 };
 pub use art::read_art;
 pub use builtin::{builtin, BUILTIN_SETS};

@@ -95,6 +95,17 @@ pub enum ConstraintError {
         /// What is wrong.
         detail: String,
     },
+    /// An appearance constraint could not be solved (a target out of reach, an RGB no
+    /// reflectance has).
+    #[error("{file}, line {line}: {source}")]
+    Appearance {
+        /// Source name.
+        file: String,
+        /// First line (CSV) or entry (JSON) of the constraint.
+        line: usize,
+        /// Why.
+        source: uplift_appearance::AppearanceError,
+    },
     /// An entry of a JSON list is wrong (JSON has no line numbers once parsed).
     #[error("{file}, entry {entry}: {detail}")]
     Entry {

@@ -98,7 +98,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let rt = round_trip(uplifter, space, a.samples, a.seed);
     let cont = continuity(uplifter, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
 
-    let (constraints, _) = load_constraints(&a.atlas, &a.constraints, false)?;
+    let constraints = load_constraints(&a.atlas, &a.constraints, None, false)?.constraints;
     let targets = in_gamut_targets(space, &constraints);
     let outside = constraints.len() - targets.len();
     let (repro, robust) = if targets.is_empty() {

@@ -1,7 +1,7 @@
 //! `uplift fit`: fit a model and save it.
 
 use crate::failure::Failure;
-use crate::inputs::load_constraints;
+use crate::inputs::{load_constraints, Appearance};
 use crate::terminal::StageBars;
 use anyhow::{anyhow, Context};
 use clap::Args;
@@ -9,6 +9,7 @@ use serde::Deserialize;
 use std::path::Path;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
+use uplift_appearance::Fallback;
 use uplift_model::base_grid::FitOptions;
 use uplift_model::model::{FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
 use uplift_spectral::colour::Gamut;
@@ -36,6 +37,14 @@ pub struct FitArgs {
     /// Constraint files (CSV, ART text, CxF3); repeatable.
     #[arg(long, num_args = 1..)]
     constraints: Vec<PathBuf>,
+    /// Appearance files (CSV `name,r,g,b,illuminant,L,a,b` or JSON): an RGB and its colours
+    /// under other lights, each made the smoothest reflectance meeting them; repeatable.
+    #[arg(long, num_args = 1..)]
+    appearance: Vec<PathBuf>,
+    /// Appearance targets outside their mismatch region: `fail` (name them and stop) or
+    /// `nearest` (take the nearest reachable colour, recorded in the report).
+    #[arg(long, default_value = "fail")]
+    appearance_fallback: String,
     /// Of true metamers, keep these names (else the first in input order).
     #[arg(long)]
     prefer: Vec<String>,
@@ -103,7 +112,19 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         files.extend(scene.constraints);
         textures.extend(scene.textures);
     }
-    let (constraints, reports) = load_constraints(&atlases, &files, a.quiet)?;
+    let fallback = Fallback::parse(&a.appearance_fallback).ok_or_else(|| {
+        Failure::input(anyhow!(
+            "--appearance-fallback {:?}: use fail or nearest",
+            a.appearance_fallback
+        ))
+    })?;
+    let appearance = Appearance {
+        files: a.appearance.clone(),
+        gamut,
+        fallback,
+    };
+    let loaded = load_constraints(&atlases, &files, Some(&appearance), a.quiet)?;
+    let (constraints, reports) = (loaded.constraints, loaded.reports);
     let scene_colours = if textures.is_empty() {
         None
     } else {
@@ -146,6 +167,17 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         uplift_model::ModelError::Config(_) => Failure::input(e),
         other => Failure::from(other),
     })?;
+    // Appearance constraints the model kept, with what they asked and got.
+    let kept: std::collections::HashSet<&str> = model
+        .constraints()
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect();
+    model.report_mut().appearance = loaded
+        .appearance
+        .into_iter()
+        .filter(|r| kept.contains(r.name.as_str()))
+        .collect();
     // Duplicates the readers merged belong in the model's own record.
     for r in &reports {
         for s in &r.skipped {

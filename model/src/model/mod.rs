@@ -66,8 +66,8 @@ pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use place::placed_spectrum;
 pub use query::to_srgb8;
 pub use report::{
-    ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection, RoundingCollision,
-    SceneReport,
+    AppearanceRecord, ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection,
+    RoundingCollision, SceneReport,
 };
 pub use row::Stored;
 pub use types::{

@@ -6,6 +6,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use uplift_spectral::colour::Gamut;
 
+pub use uplift_appearance::Reached;
+
 /// A constraint left out of the model, and why.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Rejection {
@@ -72,10 +74,28 @@ pub struct FitReport {
     pub coefficient_histogram: BTreeMap<usize, usize>,
     /// Largest representation error (ΔE76, worst illuminant) and its constraint.
     pub worst_representation: Option<(String, f64, String)>,
+    /// Constraints made from appearance targets (an RGB and its colours under other lights):
+    /// what each asked for and what its solved spectrum gives.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub appearance: Vec<AppearanceRecord>,
     /// Seconds for the base fit.
     pub base_seconds: f64,
     /// Seconds for everything.
     pub seconds: f64,
+}
+
+/// A constraint made from appearance targets: its name and source, and per target the colour
+/// asked for and the colour its spectrum takes.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct AppearanceRecord {
+    /// Constraint name.
+    pub name: String,
+    /// The file (and line) it came from.
+    pub source: String,
+    /// Linear RGB asked for under the model's white.
+    pub rgb: [f64; 3],
+    /// The targets.
+    pub targets: Vec<Reached>,
 }
 
 /// Coverage of a scene model.
