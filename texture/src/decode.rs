@@ -6,7 +6,7 @@
 //! PNG is expanded by the decoder. Nothing here panics on malformed input: decoders are also run
 //! under `catch_unwind`, so a decoder bug on hostile bytes becomes a [`TextureError::Decode`].
 
-use crate::TextureError;
+use crate::error::TextureError;
 use serde::Serialize;
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};

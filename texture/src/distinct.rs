@@ -11,6 +11,7 @@
 //! held; [`distinct`] does both at once for an image in memory.
 
 use crate::decode::Interleaved;
+use crate::error::TextureError;
 use crate::strips::Samples;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -85,6 +86,12 @@ pub struct Palette {
 /// The run was cancelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Cancelled;
+
+impl From<Cancelled> for TextureError {
+    fn from(_: Cancelled) -> Self {
+        TextureError::Cancelled
+    }
+}
 
 /// Pixels per parallel work item (and between cancellation checks).
 const CHUNK: usize = 1 << 16;

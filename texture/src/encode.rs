@@ -14,23 +14,16 @@
 
 use crate::decode::Interleaved;
 use crate::distinct::Table;
-use crate::exr_blocks;
-use crate::exr_out::{self, ExrSpec, StripRef};
-use crate::mip;
-use crate::pipeline::{io_error, write_output};
+use crate::error::TextureError;
+use crate::output::{io_error, write_output};
 use crate::strips::{Pixels, Samples, Strip};
-use crate::TextureError;
-use exr::block::chunk::Chunk;
-use exr::block::writer::ChunksWriter;
-use exr::block::BlockIndex;
-use rayon::prelude::*;
-use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
 use uplift_durable::DirectWriter;
+use uplift_exr::{write_spectral_exr, ExrSpec, StripSource};
 
 /// Raw bytes of spectral EXR data aimed at per strip (it sets the strip height).
 const STRIP_BUDGET: usize = 96 << 20;
@@ -45,12 +38,30 @@ pub(crate) struct StripData {
     pub alpha: Option<Interleaved>,
 }
 
-impl StripData {
-    fn strip_ref(&self) -> StripRef<'_> {
-        StripRef {
-            y0: self.y0,
-            index: &self.index,
-            alpha: self.alpha.as_ref().map(|a| a.slice(0, a.len())),
+/// A strip as the EXR writer reads it: the shared strip and its alpha as fractions of the full
+/// scale ([`Interleaved::unit`]).
+struct ExrStrip {
+    data: Arc<StripData>,
+    alpha: Option<Vec<f32>>,
+}
+
+impl ExrStrip {
+    fn new(data: Arc<StripData>) -> ExrStrip {
+        let alpha = data
+            .alpha
+            .as_ref()
+            .map(|a| (0..a.len()).map(|i| a.unit(i)).collect());
+        ExrStrip { data, alpha }
+    }
+}
+
+impl StripSource for ExrStrip {
+    fn strip(&self) -> uplift_exr::Strip<'_> {
+        uplift_exr::Strip {
+            y0: self.data.y0,
+            rows: self.data.rows,
+            index: &self.data.index,
+            alpha: self.alpha.as_deref(),
         }
     }
 }
@@ -132,7 +143,7 @@ pub(crate) fn encode(
         if let Some(((path, spec), r)) = exr {
             let failed = &failed;
             handles.push(s.spawn(move || {
-                let r = write_exr(path, spec, h, outputs.durable, r, progress, &stop);
+                let r = write_exr(path, spec, outputs.durable, r, progress, &stop);
                 if r.is_err() {
                     failed.store(true, Ordering::Relaxed);
                 }
@@ -228,175 +239,18 @@ fn owned(s: Samples) -> Interleaved {
 fn write_exr(
     path: &Path,
     spec: &ExrSpec,
-    height: usize,
     durable: bool,
     rx: Receiver<Arc<StripData>>,
     progress: &(dyn Fn(f64) + Sync),
     stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<(), TextureError> {
-    let (header, layout) = spec.header(path)?;
     write_output(path, durable, |file| {
         let mut bw = DirectWriter::new(&file);
-        let mut headers = exr::prelude::SmallVec::new();
-        headers.push(header);
-        let mut ended_early = false;
-        exr::block::write(&mut bw, headers, true, |meta, writer| {
-            let all: Vec<(usize, BlockIndex)> =
-                exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
-            // Full-resolution blocks in order; the tiles of lower levels by (level, row).
-            let blocks: Vec<(usize, BlockIndex)> =
-                all.iter().filter(|b| b.1.level.x() == 0).copied().collect();
-            let mut tile_rows: HashMap<(usize, usize), Vec<(usize, BlockIndex)>> = HashMap::new();
-            for &(i, b) in all.iter().filter(|b| b.1.level.x() > 0) {
-                tile_rows
-                    .entry((b.level.x(), b.pixel_position.y()))
-                    .or_default()
-                    .push((i, b));
-            }
-            let mut chain = spec
-                .tiled
-                .then(|| mip::Chain::new(spec.width, spec.height, layout.len()));
-            let mut next = 0usize;
-            let mut pending: Vec<(usize, Chunk)> = vec![];
-            for strip in rx.iter() {
-                if stop() {
-                    return Err(exr::error::Error::Aborted);
-                }
-                let end_y = strip.y0 + strip.rows;
-                let count = blocks[next..]
-                    .iter()
-                    .take_while(|(_, b)| b.pixel_position.y() < end_y)
-                    .count();
-                let group = &blocks[next..next + count];
-                let strip_ref = strip.strip_ref();
-                // Write the previous strip's blocks while this one's are compressed.
-                let (written, compressed) = rayon::join(
-                    || write_chunks(writer, std::mem::take(&mut pending)),
-                    || {
-                        group
-                            .par_iter()
-                            .map(|&(i, index)| {
-                                exr_blocks::compress_block(
-                                    spec,
-                                    &layout,
-                                    strip_ref,
-                                    index,
-                                    &meta.headers,
-                                )
-                                .map(|c| (i, c))
-                            })
-                            .collect::<exr::error::Result<Vec<_>>>()
-                    },
-                );
-                written?;
-                let full_res = compressed?;
-                next += count;
-                pending = match chain.as_mut() {
-                    None => full_res,
-                    Some(chain) => {
-                        let mip = MipTiles {
-                            spec,
-                            layout: &layout,
-                            tile_rows: &tile_rows,
-                            headers: &meta.headers,
-                        };
-                        mip.interleave(chain, &strip, group, full_res)?
-                    }
-                };
-                progress(end_y as f64 / height.max(1) as f64);
-            }
-            write_chunks(writer, pending)?;
-            if next < blocks.len() {
-                ended_early = true;
-                return Err(exr::error::Error::Aborted);
-            }
-            Ok(())
-        })
-        .map_err(|e| {
-            if ended_early || stop() {
-                TextureError::Cancelled
-            } else {
-                exr_out::exr_error(path, e)
-            }
-        })?;
+        let strips = rx.iter().map(ExrStrip::new);
+        write_spectral_exr(&mut bw, path, spec, strips, progress, stop)?;
         bw.finish().map_err(|e| io_error(path, e))?;
         Ok(file)
     })
-}
-
-/// What the mip levels of a tiled EXR are made from.
-struct MipTiles<'a> {
-    spec: &'a ExrSpec<'a>,
-    layout: &'a [exr_out::Source],
-    /// The tiles of each lower level's tile row, by (level, first row).
-    tile_rows: &'a HashMap<(usize, usize), Vec<(usize, BlockIndex)>>,
-    headers: &'a [exr::meta::header::Header],
-}
-
-impl MipTiles<'_> {
-    /// Feeds a strip to the chain of levels a tile row at a time (bounded memory) and returns
-    /// the chunks to write: each full-resolution tile row followed by the lower-level tiles it
-    /// completed. That order does not depend on the strip height, so neither does the file.
-    fn interleave(
-        &self,
-        chain: &mut mip::Chain,
-        strip: &StripData,
-        group: &[(usize, BlockIndex)],
-        full_res: Vec<(usize, Chunk)>,
-    ) -> exr::error::Result<Vec<(usize, Chunk)>> {
-        let w = self.spec.width;
-        let (nch, bps) = (self.layout.len(), self.spec.bytes_per_sample());
-        let strip_ref = strip.strip_ref();
-        let mut out = Vec::with_capacity(full_res.len());
-        let mut full = group.iter().zip(full_res).peekable();
-        for r0 in (0..strip.rows).step_by(mip::TILE) {
-            let r1 = (r0 + mip::TILE).min(strip.rows);
-            while let Some(((_, b), _)) = full.peek() {
-                if b.pixel_position.y() >= strip.y0 + r1 {
-                    break;
-                }
-                if let Some((_, c)) = full.next() {
-                    out.push(c);
-                }
-            }
-            let part = StripRef {
-                y0: strip.y0 + r0,
-                index: &strip.index[r0 * w..r1 * w],
-                alpha: strip_ref.alpha.map(|a| a.sub(r0 * w, r1 * w)),
-            };
-            let values = mip::strip_values(self.spec, self.layout, part, r1 - r0);
-            chain.push::<exr::error::Error>(values, &mut |row: mip::TileRow| {
-                let tiles = self
-                    .tile_rows
-                    .get(&(row.level, row.y0))
-                    .map(Vec::as_slice)
-                    .unwrap_or_default();
-                let chunks = tiles
-                    .par_iter()
-                    .map(|&(i, index)| {
-                        let x0 = index.pixel_position.x();
-                        let data = mip::tile_bytes(&row, x0, index.pixel_size.x(), nch, bps);
-                        exr_blocks::to_chunk(self.spec.compression, index, data, self.headers)
-                            .map(|c| (i, c))
-                    })
-                    .collect::<exr::error::Result<Vec<_>>>()?;
-                out.extend(chunks);
-                Ok(())
-            })?;
-        }
-        out.extend(full.map(|(_, c)| c));
-        Ok(out)
-    }
-}
-
-fn write_chunks(
-    writer: &mut impl ChunksWriter,
-    chunks: Vec<(usize, Chunk)>,
-) -> exr::error::UnitResult {
-    for (i, c) in chunks {
-        writer.write_chunk(i, c)?;
-    }
-    Ok(())
 }
 
 /// Writes one PNG layer (8-bit RGB, RGBA with alpha) from the strips `rx` delivers, atomically.

@@ -7,9 +7,10 @@
 //! colours, and a sample has proportionally more of them than the whole.
 
 use crate::decode::{DecodedImage, Interleaved};
+use crate::error::{check_cancel, TextureError};
+use crate::options::TextureOptions;
 use crate::pipeline::process_decoded;
 use crate::strips::{self, Samples};
-use crate::{check_cancel, TextureError, TextureOptions};
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -2,9 +2,9 @@
 //! (`Plan`): the grid, the preview and heat-map illuminants, the output file names.
 
 use crate::decode::DEFAULT_MAX_PIXELS;
-use crate::exr_out::ExrCompression;
+use crate::error::TextureError;
 use crate::preview::Relight;
-use crate::TextureError;
+use uplift_exr::ExrCompression;
 use uplift_spectral::colour::{Encoding, Illuminant};
 use uplift_spectral::spectrum::{Resampler, WavelengthGrid};
 

@@ -2,23 +2,22 @@
 //! colours, uplift each distinct colour (`uplift_colours`), count texels (`tally`), and write
 //! the spectral EXR (`write_spectral`) and the PNG layers (`write_layer`), each atomically.
 
-use crate::check_cancel;
 use crate::decode::{self, DecodedImage};
 use crate::distinct::{Colours, TableBuilder};
 use crate::encode::{self, Layer, Looks, Outputs};
-use crate::exr_out::{ExrSpec, SpectraData, SpectraTable};
+use crate::error::{check_cancel, TextureError};
 use crate::options::{output_names, plan, Plan, TextureOptions};
+pub use crate::output::write_output;
 use crate::preview::{heat_colour, srgb8_all, HEAT_SCALE, HEAT_SCALE_MAX};
 use crate::progress::{compression_cost, ExrWork, Monotone, Progress, Stage, Work};
-use crate::report::{HeatmapReport, TextureError, TextureReport, Timings};
+use crate::report::{HeatmapReport, TextureReport, Timings};
 use crate::strips::Pixels;
 use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
 use rayon::prelude::*;
-use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
-use uplift_durable::write_atomic_with;
+use uplift_exr::{ExrSpec, SpectraData, SpectraTable};
 use uplift_model::model::{Hit, Model};
 use uplift_sigmoid::SigmoidTable;
 use uplift_spectral::colour::{delta_e2000, Colorimeter, Encoding, Lab};
@@ -498,21 +497,4 @@ fn tally(index: &[u32], derived: &[Derived]) -> Tally {
             heat_sum: a.heat_sum + b.heat_sum,
             heat_max: a.heat_max.max(b.heat_max),
         })
-}
-
-pub(crate) fn io_error(path: &Path, source: std::io::Error) -> TextureError {
-    TextureError::Io {
-        path: PathBuf::from(path),
-        source,
-    }
-}
-
-/// Writes an output with [`write_atomic_with`] (with `durable`, synced before and after the
-/// rename), with I/O errors as [`TextureError::Io`].
-pub fn write_output(
-    dest: &Path,
-    durable: bool,
-    write: impl FnOnce(File) -> Result<File, TextureError>,
-) -> Result<(), TextureError> {
-    write_atomic_with(dest, durable, write, io_error)
 }

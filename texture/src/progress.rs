@@ -129,8 +129,8 @@ const SPECTRUM_S_PER_BAND: f64 = 4.0e-9;
 const COPY_S_PER_BAND: f64 = 4.0e-10;
 
 /// Nominal seconds per uncompressed byte of the spectral EXR for a compression.
-pub(crate) fn compression_cost(c: crate::ExrCompression) -> f64 {
-    use crate::ExrCompression as C;
+pub(crate) fn compression_cost(c: uplift_exr::ExrCompression) -> f64 {
+    use uplift_exr::ExrCompression as C;
     match c {
         C::None => 1.0e-9,
         C::Rle => 3.0e-9,
@@ -311,7 +311,7 @@ mod tests {
             exr: Some(ExrWork {
                 texel_bytes: 168,
                 bands: 81,
-                s_per_byte: compression_cost(crate::ExrCompression::Zip),
+                s_per_byte: compression_cost(uplift_exr::ExrCompression::Zip),
                 per_texel_spectra: true,
             }),
         }

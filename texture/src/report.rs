@@ -1,8 +1,6 @@
-//! What processing a texture did ([`TextureReport`], [`Timings`], [`HeatmapReport`]) and why it
-//! could not ([`TextureError`]).
+//! What processing a texture did ([`TextureReport`], [`Timings`], [`HeatmapReport`]).
 
 use crate::decode::InputFormat;
-use crate::distinct;
 use serde::Serialize;
 use std::path::PathBuf;
 use uplift_spectral::colour::Encoding;
@@ -69,75 +67,4 @@ pub struct TextureReport {
     pub heatmap: Option<HeatmapReport>,
     /// Time per stage.
     pub timings: Timings,
-}
-
-/// Why a texture could not be processed.
-#[derive(Debug, thiserror::Error)]
-pub enum TextureError {
-    /// The bytes are not a readable image (truncated, corrupt, empty).
-    #[error("{name}: cannot decode: {message}")]
-    Decode {
-        /// Input name.
-        name: String,
-        /// What went wrong.
-        message: String,
-    },
-    /// A format, or a feature of a format, this pipeline does not read.
-    #[error("{name}: unsupported: {message}")]
-    Unsupported {
-        /// Input name.
-        name: String,
-        /// What is not supported.
-        message: String,
-    },
-    /// Larger than the pixel limit.
-    #[error("{name}: too large: {message}")]
-    TooLarge {
-        /// Input name.
-        name: String,
-        /// Size and limit.
-        message: String,
-    },
-    /// Reading the input or writing an output failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        source: std::io::Error,
-    },
-    /// An encoder refused the data (not an I/O failure).
-    #[error("{}: cannot encode: {message}", path.display())]
-    Encode {
-        /// The output file.
-        path: PathBuf,
-        /// What went wrong.
-        message: String,
-    },
-    /// An option is invalid (unknown illuminant, bad grid, nothing to write…).
-    #[error("invalid option: {0}")]
-    BadOption(String),
-    /// The cancel flag was raised.
-    #[error("cancelled")]
-    Cancelled,
-}
-
-impl TextureError {
-    /// True for errors caused by the input or the options (a client error), false for I/O and
-    /// encoder failures and cancellation.
-    pub fn is_input_error(&self) -> bool {
-        matches!(
-            self,
-            TextureError::Decode { .. }
-                | TextureError::Unsupported { .. }
-                | TextureError::TooLarge { .. }
-                | TextureError::BadOption(_)
-        )
-    }
-}
-
-impl From<distinct::Cancelled> for TextureError {
-    fn from(_: distinct::Cancelled) -> Self {
-        TextureError::Cancelled
-    }
 }

@@ -9,7 +9,7 @@
 //! alpha split off the same way.
 
 use crate::decode::{self, DecodedImage, InputFormat, Interleaved};
-use crate::TextureError;
+use crate::error::TextureError;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Cursor, Seek};
 use std::path::Path;
@@ -24,26 +24,7 @@ pub(crate) enum Samples<'a> {
     F32(&'a [f32]),
 }
 
-impl<'a> Samples<'a> {
-    /// Samples `from..to`.
-    pub(crate) fn sub(self, from: usize, to: usize) -> Samples<'a> {
-        match self {
-            Samples::U8(v) => Samples::U8(&v[from..to]),
-            Samples::U16(v) => Samples::U16(&v[from..to]),
-            Samples::F32(v) => Samples::F32(&v[from..to]),
-        }
-    }
-
-    /// Sample `i` as a fraction of the full scale (as [`Interleaved::unit`]).
-    #[inline]
-    pub(crate) fn unit(self, i: usize) -> f32 {
-        match self {
-            Samples::U8(v) => v[i] as f32 / 255.0,
-            Samples::U16(v) => v[i] as f32 / 65535.0,
-            Samples::F32(v) => v[i],
-        }
-    }
-
+impl Samples<'_> {
     /// Sample `i` rounded to 8 bits (as [`Interleaved::to_u8`]).
     #[inline]
     pub(crate) fn to_u8(self, i: usize) -> u8 {

@@ -5,9 +5,9 @@ use super::*;
 use crate::pipeline::{write_output, TEST_BUDGET};
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::OnceLock;
-use uplift_model::model::FitConfig;
+use uplift_model::model::{FitConfig, Model};
 use uplift_spectral::colour::Encoding;
 use uplift_spectral::spectrum::{WavelengthGrid, N_SAMPLES};
 

@@ -1,13 +1,14 @@
-//! The spectral EXR's blocks: each scan-line block of a strip generated from the per-colour
-//! tables and the strip's colour index, then compressed into a chunk (ZIP and ZIPS by
-//! [`zip_block`], the other compressions by the `exr` crate).
+//! The spectral EXR's blocks: each scan-line block (or full-resolution tile) of a strip
+//! generated from the per-colour tables and the strip's colour index, then compressed into a
+//! chunk (ZIP and ZIPS by [`zip_block`], the other compressions by the `exr` crate).
 //!
 //! A block is, per scan line, per channel in header order, the line's samples. The bands are
 //! filled a tile of [`TILE`] pixels at a time: the tile's spectra are gathered (table rows, or
 //! computed when the table was over budget), converted to half floats in one slice conversion,
 //! and each band's run of the tile is written contiguously.
 
-use crate::exr_out::{ExrCompression, ExrSpec, Source, SpectraData, StripRef};
+use crate::compression::ExrCompression;
+use crate::spec::{ExrSpec, Source, SpectraData, Strip};
 use crate::zip_block;
 use exr::block::chunk::{
     Chunk, CompressedBlock, CompressedScanLineBlock, CompressedTileBlock, TileCoordinates,
@@ -27,7 +28,7 @@ const TILE: usize = 32;
 pub(crate) fn compress_block(
     spec: &ExrSpec,
     layout: &[Source],
-    strip: StripRef,
+    strip: Strip,
     index: BlockIndex,
     headers: &[Header],
 ) -> exr::error::Result<Chunk> {
@@ -43,9 +44,7 @@ pub(crate) fn to_chunk(
     headers: &[Header],
 ) -> exr::error::Result<Chunk> {
     // The fast ZIP needs the file's little-endian bytes: native on little-endian machines.
-    let own_zip = cfg!(target_endian = "little")
-        && matches!(compression, ExrCompression::Zip | ExrCompression::Zips);
-    if !own_zip {
+    if !compression.own_zip() {
         return UncompressedBlock { index, data }.compress_to_chunk(headers);
     }
     let header = headers
@@ -96,7 +95,7 @@ struct Scratch {
 pub(crate) fn block_bytes(
     input: &ExrSpec,
     layout: &[Source],
-    strip: StripRef,
+    strip: Strip,
     index: BlockIndex,
 ) -> Vec<u8> {
     let bps = input.bytes_per_sample();
@@ -136,7 +135,7 @@ pub(crate) fn block_bytes(
                 Source::Alpha => match strip.alpha {
                     Some(a) => {
                         for (x, v) in s.line32.iter_mut().enumerate() {
-                            *v = a.unit(row + x);
+                            *v = a[row + x];
                         }
                     }
                     None => continue,

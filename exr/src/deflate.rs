@@ -325,7 +325,7 @@ mod tests {
 
     #[test]
     fn streams_inflate_to_their_data() {
-        let skewed: Vec<u8> = crate::tests::noise_bytes(7, 300_000)
+        let skewed: Vec<u8> = crate::test_data::noise_bytes(7, 300_000)
             .iter()
             .map(|&r| 128u8.wrapping_add((r % 7).wrapping_sub(3)))
             .collect();
@@ -341,7 +341,7 @@ mod tests {
             vec![42],
             vec![7; 100_000],
             (0..=255).collect(),
-            crate::tests::noise_bytes(3, 200_001),
+            crate::test_data::noise_bytes(3, 200_001),
             skewed.clone(),
             fib,
         ];
@@ -388,7 +388,7 @@ mod tests {
         };
         assert_eq!(adler(&[b"Wikipedia"]), 0x11E6_0398);
         assert_eq!(adler(&[]), 1);
-        let noise = crate::tests::noise_bytes(5, 200_003);
+        let noise = crate::test_data::noise_bytes(5, 200_003);
         let ones = vec![255u8; 100_000];
         for len in [
             0, 1, 15, 16, 17, 63, 5551, 5552, 5553, 11_104, 65_537, 200_003,

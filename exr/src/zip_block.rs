@@ -131,7 +131,7 @@ mod tests {
 
     #[test]
     fn incompressible_blocks_are_stored_raw() {
-        let raw = crate::tests::noise_bytes(0x2545_f491_4f6c_dd1d, 4096);
+        let raw = crate::test_data::noise_bytes(0x2545_f491_4f6c_dd1d, 4096);
         assert_eq!(compress(&raw), raw);
         let smooth: Vec<u8> = (0..4096).map(|i| (i / 64) as u8).collect();
         assert!(compress(&smooth).len() < smooth.len() / 4);
@@ -141,7 +141,7 @@ mod tests {
     /// floats of smooth spectra whose parameters vary from pixel to pixel.
     pub(crate) fn spectral_block(lines: usize, bands: usize) -> Vec<u8> {
         let w = 4096;
-        let noise = crate::tests::noise_bytes(11, lines * w * 3);
+        let noise = crate::test_data::noise_bytes(11, lines * w * 3);
         let mut out = Vec::with_capacity(lines * bands * w * 2);
         for y in 0..lines {
             let n = &noise[y * w * 3..(y + 1) * w * 3];
@@ -171,7 +171,7 @@ mod tests {
         assert_eq!(unpredict(&mut p), raw);
     }
 
-    /// Throughput of [`compress`] on a realistic block (`cargo test --release -p texture
+    /// Throughput of [`compress`] on a realistic block (`cargo test --release -p uplift-exr
     /// zip_throughput -- --ignored --nocapture`; `ZIP_BLOCK=file` to use a dumped block).
     #[test]
     #[ignore]

@@ -7,23 +7,15 @@
 //! level's spectrum is the mean of the texels it covers; they are rounded to the output sample
 //! type once, when written. Only a strip's rows and less than one tile row per level are held.
 
-use crate::exr_out::{ExrSpec, Source, SpectraData, StripRef};
+use crate::spec::{ExrSpec, Source, SpectraData, Strip, TILE};
 use exr::prelude::f16;
 use rayon::prelude::*;
 use uplift_spectral::spectrum::N_SAMPLES;
 
-/// Tile side of the tiled EXR, pixels.
-pub(crate) const TILE: usize = 64;
-
 /// The channel values (in header order, `f32`) of every pixel of a full-resolution strip,
 /// pixel-major.
-pub(crate) fn strip_values(
-    spec: &ExrSpec,
-    layout: &[Source],
-    strip: StripRef,
-    rows: usize,
-) -> Vec<f32> {
-    let (w, nch) = (spec.width, layout.len());
+pub(crate) fn strip_values(spec: &ExrSpec, layout: &[Source], strip: Strip) -> Vec<f32> {
+    let (w, nch, rows) = (spec.width, layout.len(), strip.rows);
     let bands = spec.wavelengths.len();
     let mut out = vec![0f32; rows * w * nch];
     out.par_chunks_mut(w * nch)
@@ -46,7 +38,7 @@ pub(crate) fn strip_values(
                 for (v, src) in px.iter_mut().zip(layout) {
                     *v = match *src {
                         Source::Rgb(k) => spec.rgb[ci][k],
-                        Source::Alpha => strip.alpha.map(|a| a.unit(p)).unwrap_or(1.0),
+                        Source::Alpha => strip.alpha.map(|a| a[p]).unwrap_or(1.0),
                         Source::Band(k) => band(k, &resampled),
                     };
                 }
