@@ -1,4 +1,4 @@
-//! Mip levels of the tiled spectral EXR (`--tiled`): levels 1, 2, … built strip by strip as the
+//! Mip levels of the tiled spectral EXR ([`ExrSpec::tiled`]): levels 1, 2, … built strip by strip as the
 //! full-resolution rows arrive, each level a 2 × 2 box average of the one above (OpenEXR's
 //! round-down sizes: level `l` is `max(1, ⌊w / 2^l⌋) × max(1, ⌊h / 2^l⌋)`, an odd last row or
 //! column is dropped; once a side is 1 it is averaged along the other only).

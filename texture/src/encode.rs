@@ -4,8 +4,9 @@
 //! - This thread reads a strip ([`Pixels::for_each_strip`]), indexes its pixels in the shared
 //!   colour table and hands the strip to every writer (a bounded channel each, so a slow writer
 //!   holds the reader back rather than strips piling up).
-//! - The spectral EXR's writer generates and compresses the strip's blocks on every core (rayon)
-//!   while it writes the previous strip's compressed blocks, in order.
+//! - The spectral EXR's writer ([`uplift_exr::write_spectral_exr`]) generates and compresses the
+//!   strip's blocks on every core (rayon) while it writes the previous strip's compressed blocks,
+//!   in order.
 //! - Each PNG layer (preview, heat map) has its own thread and encoder, fed row by row.
 //!
 //! Memory is a few strips, whatever the image size. Each output is still written atomically:

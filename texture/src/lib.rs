@@ -48,6 +48,8 @@
 //! Alpha passes through to every output (EXR `A`, RGBA previews and heat map).
 //! [`process_texture`], [`process_file`] and [`process_bytes`] check the cancel flag between
 //! stages and strips and return [`TextureError::Cancelled`], leaving no partial output behind.
+//!
+//! [`Model::uplift_srgb8`]: uplift_model::model::Model::uplift_srgb8
 
 pub mod decode;
 pub mod distinct;

@@ -15,7 +15,7 @@ use uplift_model::model::Model;
 /// Processes the texture file `input` into `out_dir` (created if missing).
 ///
 /// `progress` gets the stage (`decode`, `distinct`, `uplift`, `encode`), the fractions done and
-/// an estimate of the time left ([`Update`]; a `Fn(&str, f64)` closure gets the stage's name and
+/// an estimate of the time left ([`Update`](crate::progress::Update); a `Fn(&str, f64)` closure gets the stage's name and
 /// the overall fraction, 0..1, non-decreasing); `cancel` is polled between stages and strips.
 pub fn process_texture(
     model: &Model,
