@@ -33,7 +33,9 @@ impl StripSource for Strip<'_> {
 }
 
 /// Writes the spectral EXR of `spec` to `out` from `strips`, top to bottom, whose row counts are
-/// multiples of [`ExrSpec::block_lines`] (but the last).
+/// multiples of [`ExrSpec::block_lines`] (but the last); a strip that does not follow on, or
+/// whose index (or alpha) is not one per pixel, is an [`ExrError::Encode`]. Colour indices must
+/// be below the tables' colour count.
 ///
 /// `path` names the file in errors; `progress` gets the fraction of rows written after each
 /// strip; `stop` is polled before each strip and, when it says so, the write ends with
@@ -71,6 +73,7 @@ where
             .tiled
             .then(|| mip::Chain::new(spec.width, spec.height, layout.len()));
         let mut next = 0usize;
+        let mut done_y = 0usize;
         let mut pending: Vec<(usize, Chunk)> = vec![];
         for source in strips {
             if stop() {
@@ -78,6 +81,8 @@ where
             }
             let strip = source.strip();
             let end_y = strip.y0 + strip.rows;
+            check_strip(spec, strip, done_y)?;
+            done_y = end_y;
             let count = blocks[next..]
                 .iter()
                 .take_while(|(_, b)| b.pixel_position.y() < end_y)
@@ -191,6 +196,29 @@ impl MipTiles<'_> {
         }
         out.extend(full.map(|(_, c)| c));
         Ok(out)
+    }
+}
+
+/// Checks that `strip` follows on from row `y0`, is whole blocks (but the image's last) and holds
+/// a colour index, and alpha if any, per pixel.
+fn check_strip(spec: &ExrSpec, strip: Strip, y0: usize) -> exr::error::UnitResult {
+    let end_y = strip.y0 + strip.rows;
+    let lines = spec.block_lines();
+    let pixels = strip.rows * spec.width;
+    let fits = strip.y0 == y0
+        && end_y <= spec.height
+        && (strip.rows.is_multiple_of(lines) || end_y == spec.height)
+        && strip.index.len() == pixels
+        && strip.alpha.is_none_or(|a| a.len() == pixels);
+    if fits {
+        Ok(())
+    } else {
+        let message = format!(
+            "strip of rows {}..{end_y} (expected from row {y0}, whole blocks of {lines} rows, \
+             {pixels} pixels)",
+            strip.y0
+        );
+        Err(exr::error::Error::Invalid(message.into()))
     }
 }
 

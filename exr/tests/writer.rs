@@ -250,7 +250,7 @@ fn strip_height_does_not_change_the_bytes() {
 }
 
 #[test]
-fn a_stop_or_missing_rows_cancel_the_write() {
+fn a_stop_or_missing_rows_cancel_the_write_and_bad_strips_are_refused() {
     let grid = WavelengthGrid::default();
     let spectra = table(&grid, "f16");
     let (index, _) = image(8, 40);
@@ -281,6 +281,20 @@ fn a_stop_or_missing_rows_cancel_the_write() {
     let mut out = Cursor::new(vec![]);
     let short = write_spectral_exr(&mut out, path, &spec, [first], &|_| {}, &|| false);
     assert!(matches!(short, Err(ExrError::Cancelled)), "{short:?}");
+    // A strip of part blocks, or whose index is not one per pixel, is refused, not a panic.
+    for (rows, pixels) in [(15, 15 * 8), (16, 16 * 8 - 1)] {
+        let bad = Strip {
+            rows,
+            index: &index[..pixels],
+            ..first
+        };
+        let mut out = Cursor::new(vec![]);
+        let refused = write_spectral_exr(&mut out, path, &spec, [bad], &|_| {}, &|| false);
+        assert!(
+            matches!(refused, Err(ExrError::Encode { .. })),
+            "{refused:?}"
+        );
+    }
 }
 
 /// The bytes written, pinned: a change to any of these hashes changes the files the service
