@@ -118,13 +118,16 @@ pub fn solve_appearance(
     Ok((constraints, records))
 }
 
+/// A set of constraints as readers return it, with its report.
+pub type ReadSet = (Vec<Constraint>, ReadReport);
+
 /// Reads an appearance file and solves it for a model in `space`: the constraints with the
 /// report [`merge`](crate::merge()) takes (a note counts targets and fallbacks), and the records.
 pub fn read_appearance_set(
     path: &Path,
     space: &RgbSpace,
     fallback: Fallback,
-) -> Result<((Vec<Constraint>, ReadReport), Vec<AppearanceRecord>), ConstraintError> {
+) -> Result<(ReadSet, Vec<AppearanceRecord>), ConstraintError> {
     let specs = read_appearance_path(path)?;
     let (constraints, records) = solve_appearance(&specs, space, fallback)?;
     let mut report = ReadReport::new(&path.display().to_string());
