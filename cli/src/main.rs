@@ -2,8 +2,9 @@
 //! through the service.
 //!
 //! - `cmd`: the subcommands, `cmd::fit`, `cmd::query`, `cmd::eval`, `cmd::texture`,
-//!   `cmd::inspect` (local) and `cmd::remote` (the service, through the typed `client`);
+//!   `cmd::inspect`, `cmd::mismatch` (local) and `cmd::remote` (the service, through the typed `client`);
 //! - `inputs`: loading models (or the embedded default) and constraint sets;
+//! - `plot`: the pictures commands draw (the mismatch region);
 //! - `terminal`: lines on standard output, progress bars on standard error;
 //! - `failure`: [`Failure`](failure::Failure), an error with its exit code;
 //! - this file: the command line.
@@ -13,6 +14,7 @@
 mod cmd;
 mod failure;
 mod inputs;
+mod plot;
 mod terminal;
 
 use clap::{Parser, Subcommand};
@@ -42,6 +44,8 @@ enum Command {
     Texture(cmd::texture::TextureArgs),
     /// Talk to an `uplift-server`: models, queries, batch texture jobs (UPLIFT_URL, UPLIFT_TOKEN).
     Remote(cmd::remote::RemoteArgs),
+    /// The metamer mismatch region of a colour under another light, and where the answers lie.
+    Mismatch(cmd::mismatch::MismatchArgs),
     /// Print a model's parameters, counts and sizes as JSON.
     Inspect {
         /// Model file.
@@ -59,6 +63,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Texture(a) => cmd::texture::run(a),
         Command::Remote(a) => cmd::remote::run(a),
+        Command::Mismatch(a) => cmd::mismatch::run(a),
         Command::Inspect { model } => cmd::inspect::run(&model),
     };
     match result {

@@ -3,6 +3,7 @@
 pub mod eval;
 pub mod fit;
 pub mod inspect;
+pub mod mismatch;
 pub mod query;
 pub mod remote;
 pub mod texture;

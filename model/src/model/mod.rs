@@ -51,6 +51,7 @@ mod load;
 mod loaded;
 pub mod lookup;
 pub mod memory;
+pub mod mismatch;
 mod owners;
 pub mod place;
 pub mod query;
@@ -63,6 +64,7 @@ pub mod types;
 pub use config::{FieldKind, FitConfig, OutsidePolicy, Progress, Scene, Stage};
 pub use loaded::{Model, ModelData};
 pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
+pub use mismatch::{MismatchError, MismatchReport, Placed};
 pub use place::placed_spectrum;
 pub use query::to_srgb8;
 pub use report::{
