@@ -4,7 +4,7 @@
 use crate::config::Config;
 use crate::domain::compute::Compute;
 use crate::domain::jobs::{self, Backend, Claiming, JobLimits, TextureJobs};
-use crate::domain::models::{self, ModelPlan, ModelSetupError, ModelSource};
+use crate::domain::models::{self, ModelOptions, ModelPlan, ModelSetupError, ModelSource};
 use crate::domain::uplift::UpliftLimits;
 use crate::http;
 use crate::http::auth::require_token;
@@ -69,7 +69,7 @@ async fn limit_error(err: BoxError) -> Problem {
 /// The feature routers merged, with the OpenAPI document they describe: `/v1` models and
 /// uplift behind the limits (timeout, concurrency with load shedding, body size), the jobs with
 /// their own body limit and no timeout, the operations routes unlimited.
-pub fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::OpenApi) {
+pub(crate) fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::OpenApi) {
     let limits = ServiceBuilder::new()
         .layer(HandleErrorLayer::new(limit_error))
         .layer(TimeoutLayer::new(state.limits.timeout))
@@ -96,7 +96,7 @@ pub fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::OpenApi)
 
 /// The service: the routers with every layer (request id → problem bodies → metrics → panic
 /// catcher → token), its OpenAPI document installed in `state`.
-pub fn router(state: AppState) -> Router {
+pub(crate) fn router(state: AppState) -> Router {
     let (routes, doc) = routers(&state);
     let _ = state.openapi.set(Bytes::from(
         doc.to_pretty_json().unwrap_or_else(|_| "{}".into()),
@@ -205,10 +205,19 @@ async fn open_jobs(config: &Config) -> Result<Option<Arc<TextureJobs>>, ServeErr
     let opened = TextureJobs::open(&dir, limits, &backend, claiming)
         .await
         .map_err(|e| ServeError::Config(format!("--data-dir {}: {e}", dir.display())))?;
-    tracing::info!(data_dir = %dir.display(), store = opened.store.engine(), %replica,
+    tracing::info!(data_dir = %dir.display(), store = opened.store.engine().name(), %replica,
         lease_ms = config.job_lease_ms, max_concurrent_jobs = config.max_concurrent_jobs,
         "jobs enabled");
     Ok(Some(opened))
+}
+
+/// The model options the flags give (`--model`, `--models-dir`, `--cache-dir`).
+fn model_options(config: &Config) -> ModelOptions {
+    ModelOptions {
+        files: config.models.clone(),
+        dir: config.models_dir.clone(),
+        cache_dir: config.cache_dir.clone(),
+    }
 }
 
 /// The shared state for `config`, with no models loaded yet.
@@ -231,6 +240,21 @@ fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState
         Arc::new(compute),
         jobs,
     ))
+}
+
+/// The service for `config` in process, for tests that send it requests without a socket
+/// (`tower::ServiceExt::oneshot`): the models loaded, the job store open when `--jobs` is on,
+/// but no job workers started, so submitted jobs stay queued.
+pub async fn in_process(config: &Config) -> Result<Router, ServeError> {
+    config.validate().map_err(ServeError::Config)?;
+    let plan = models::plan(&model_options(config))?;
+    let jobs = open_jobs(config).await?;
+    let state = state_for(config, jobs)?;
+    let registry = tokio::task::spawn_blocking(move || models::load(&plan))
+        .await
+        .map_err(|e| ModelSetupError::Load(format!("model loader crashed: {e}")))??;
+    state.models.install(registry);
+    Ok(router(state))
 }
 
 /// Connections the kernel queues before the server accepts them (capped by the system's
@@ -268,7 +292,7 @@ async fn bind(listen: &str) -> std::io::Result<tokio::net::TcpListener> {
 /// until SIGTERM/SIGINT, then finishes in-flight requests (within the grace period).
 pub async fn run(config: Config) -> Result<(), ServeError> {
     config.validate().map_err(ServeError::Config)?;
-    let plan: ModelPlan = models::plan(&config)?;
+    let plan: ModelPlan = models::plan(&model_options(&config))?;
     let jobs = open_jobs(&config).await?;
     let state = state_for(&config, jobs.clone())?;
     if let Some(j) = jobs {

@@ -266,7 +266,7 @@ impl Config {
     }
 
     /// The connection limits.
-    pub fn conn_limits(&self) -> crate::serve::ConnLimits {
+    pub(crate) fn conn_limits(&self) -> crate::serve::ConnLimits {
         crate::serve::ConnLimits {
             max_connections: self.max_connections,
             header_read_timeout: Duration::from_millis(self.header_read_timeout_ms),

@@ -15,10 +15,13 @@
 
 #![warn(missing_docs)]
 
-pub mod app;
-pub mod config;
-pub mod domain;
-pub mod http;
-pub mod serve;
+mod app;
+mod config;
+mod domain;
+mod http;
+mod serve;
 
-pub use app::{init_logging, router, run, ServeError};
+pub use app::{in_process, init_logging, run, ServeError};
+pub use config::{Config, TOKEN_ENV};
+pub use domain::jobs::JobParams;
+pub use domain::models::ModelSetupError;

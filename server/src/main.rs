@@ -1,6 +1,6 @@
 //! `uplift-server`: the uplift HTTP service (see the `server` library for the design).
 
-use uplift_server::config::Config;
+use uplift_server::Config;
 
 /// mimalloc returns freed memory to the system: after a peak of connections or uploads the
 /// server shrinks back, where glibc's arenas kept the peak (README, "Reliability").
@@ -32,7 +32,7 @@ fn main() -> std::process::ExitCode {
             let code = match e.downcast_ref::<uplift_server::ServeError>() {
                 Some(uplift_server::ServeError::Config(_))
                 | Some(uplift_server::ServeError::Models(
-                    uplift_server::domain::models::ModelSetupError::Config(_),
+                    uplift_server::ModelSetupError::Config(_),
                 )) => 2,
                 _ => 1,
             };

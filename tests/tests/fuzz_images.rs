@@ -1,6 +1,6 @@
 //! Property-based fuzzing of image decoding as a texture job does it: `uplift_texture::probe`,
 //! `uplift_texture::decode_limited` and `uplift_texture::process_bytes` with the options a job's stored
-//! parameters give ([`uplift_server::domain::jobs::JobParams::options`]), on damaged PNG (8/16-bit,
+//! parameters give ([`uplift_server::JobParams::options`]), on damaged PNG (8/16-bit,
 //! alpha, grey; chunk checksums mostly recomputed so that the damage reaches the inflater and
 //! the filters), JPEG, TIFF (8/16-bit) and OpenEXR (half, float) files, on random bytes behind
 //! each format's signature, under small pixel limits.
@@ -15,7 +15,7 @@
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use uplift_server::domain::jobs::JobParams;
+use uplift_server::JobParams;
 use uplift_tests::images::{fix_png_crcs, mutate, mutations, samples};
 use uplift_tests::{tiny_model, Scratch};
 use uplift_texture::TextureError;

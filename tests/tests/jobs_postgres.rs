@@ -14,7 +14,7 @@ use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::{Duration, Instant};
-use uplift_server::domain::jobs::store::postgres::schema::MIGRATIONS;
+use uplift_jobs::postgres::MIGRATIONS;
 use uplift_spectral::spectrum::N_SAMPLES;
 use uplift_tests::http::{request, Resp};
 use uplift_tests::pg::TestDb;

@@ -3,7 +3,6 @@
 //! [`ModelSource`] handle through which handlers and jobs find a model. Ids are file stems; no
 //! request ever names a path.
 
-use crate::config::Config;
 use bytes::Bytes;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -44,11 +43,22 @@ pub enum ModelPlan {
     },
 }
 
+/// Which models to serve, as the flags give them (`--model`, `--models-dir`, `--cache-dir`).
+#[derive(Clone, Debug, Default)]
+pub struct ModelOptions {
+    /// Model files, in order (the first is the default).
+    pub files: Vec<PathBuf>,
+    /// A directory whose every `*.uplift` file is served.
+    pub dir: Option<PathBuf>,
+    /// Where the default model is fitted and cached when no model is given.
+    pub cache_dir: Option<PathBuf>,
+}
+
 /// Resolves `--model` and `--models-dir` into ids and paths, checking they exist and ids are unique.
-pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
+pub fn plan(options: &ModelOptions) -> Result<ModelPlan, ModelSetupError> {
     let bad = ModelSetupError::Config;
-    let mut files: Vec<PathBuf> = config.models.clone();
-    if let Some(dir) = &config.models_dir {
+    let mut files: Vec<PathBuf> = options.files.clone();
+    if let Some(dir) = &options.dir {
         let entries = std::fs::read_dir(dir)
             .map_err(|e| bad(format!("--models-dir {}: {e}", dir.display())))?;
         let mut found: Vec<PathBuf> = entries
@@ -65,7 +75,7 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
         files.extend(found);
     }
     if files.is_empty() {
-        let cache_dir = config
+        let cache_dir = options
             .cache_dir
             .clone()
             .unwrap_or_else(uplift_formats::defaults::cache_dir);
@@ -272,11 +282,6 @@ impl Registry {
         } else {
             None
         })
-    }
-
-    /// The default model.
-    pub fn default_model(&self) -> &Arc<ServedModel> {
-        &self.default
     }
 
     /// The error for an unknown id, listing the known ones.

@@ -93,8 +93,6 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
 enum BodyKind {
     /// The JSON body of an uplift query (`--max-body-bytes`).
     Query,
-    /// A texture upload (`--max-upload-bytes`).
-    Upload,
 }
 
 impl BodyKind {
@@ -104,10 +102,6 @@ impl BodyKind {
                 "request body exceeds {} bytes (--max-body-bytes)",
                 state.limits.max_body_bytes
             ),
-            BodyKind::Upload => format!(
-                "upload exceeds {} bytes (--max-upload-bytes)",
-                state.limits.max_upload_bytes
-            ),
         }
     }
 
@@ -116,10 +110,6 @@ impl BodyKind {
             BodyKind::Query => Problem::new(
                 Kind::MalformedJson,
                 format!("cannot read the request body: {why}"),
-            ),
-            BodyKind::Upload => Problem::new(
-                Kind::MalformedQuery,
-                format!("cannot read the upload: {why}"),
             ),
         }
     }
@@ -158,9 +148,4 @@ body_extractor!(
     /// The JSON body of an uplift query (its size bounded by `--max-body-bytes`).
     QueryBody,
     BodyKind::Query
-);
-body_extractor!(
-    /// A texture upload (its size bounded by `--max-upload-bytes`).
-    Upload,
-    BodyKind::Upload
 );

@@ -1,7 +1,6 @@
 //! The job routes (`/v1/jobs`): submit, list, status, artifacts, cancel; the job system
 //! itself is [`crate::domain::jobs`].
 
-use crate::domain::jobs::store::{Artifact, JobRecord, StoreError};
 use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs, UploadSink};
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::file_body::FileBody;
@@ -17,6 +16,7 @@ use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, ProblemBody, SubmitQuery,
     Submitted,
 };
+use uplift_jobs::{Artifact, JobRecord, StoreError};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 

@@ -20,15 +20,10 @@ use http_body_util::BodyExt;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, OnceLock};
-use std::time::Duration;
+use std::sync::OnceLock;
 use tower::ServiceExt;
 use uplift_api::{JobList, JobState, JobStatus, ProblemBody, Submitted, UpliftResponse};
-use uplift_server::domain::compute::Compute;
-use uplift_server::domain::jobs::{Backend, Claiming, JobLimits, TextureJobs};
-use uplift_server::domain::models::{self, ModelPlan, ModelSource};
-use uplift_server::domain::uplift::UpliftLimits;
-use uplift_server::http::state::{AppState, Limits};
+use uplift_server::Config;
 use uplift_spectral::spectrum::WavelengthGrid;
 use uplift_tests::images::{mutate, mutations};
 use uplift_tests::{tiny_model, Scratch};
@@ -69,39 +64,27 @@ fn app() -> &'static App {
             .build()
             .expect("runtime");
         let dir = Scratch::new("fuzz-service");
-        let plan = ModelPlan::Files(vec![("tiny".into(), tiny_model().path.clone())]);
-        let registry = models::load(&plan).expect("load the tiny model");
-        let source = Arc::new(ModelSource::default());
-        source.install(registry);
-        let compute = Arc::new(Compute::new(2).expect("compute pool"));
-        let limits = Limits {
+        let config = Config {
+            models: vec![tiny_model().path.clone()],
+            compute_threads: Some(2),
             max_body_bytes: MAX_BODY_BYTES,
-            uplift: UpliftLimits {
-                max_colours: MAX_COLOURS,
-            },
-            timeout: Duration::from_secs(120),
+            max_colours: MAX_COLOURS,
+            timeout_ms: 120_000,
             max_concurrent: 64,
+            jobs: true,
+            data_dir: Some(dir.0.join("jobs")),
+            replica_id: Some("fuzz".into()),
+            job_lease_ms: 60_000,
             max_upload_bytes: MAX_UPLOAD_BYTES,
-        };
-        let job_limits = JobLimits {
-            max_upload_bytes: MAX_UPLOAD_BYTES,
+            max_concurrent_uploads: 8,
+            upload_timeout_ms: 60_000,
             max_job_pixels: 4096,
             max_concurrent_jobs: 1,
-            max_concurrent_uploads: 8,
-            upload_timeout: Duration::from_secs(60),
+            ..Config::default()
         };
-        let claiming = Claiming {
-            replica: "fuzz".into(),
-            lease: Duration::from_secs(60),
-            poll: Duration::from_secs(1),
-        };
-        let jobs_dir = dir.0.join("jobs");
-        let router = rt.block_on(async {
-            let jobs = TextureJobs::open(&jobs_dir, job_limits, &Backend::Sqlite, claiming)
-                .await
-                .expect("job store");
-            uplift_server::router(AppState::new(limits, None, source, compute, Some(jobs)))
-        });
+        let router = rt
+            .block_on(uplift_server::in_process(&config))
+            .expect("the service in process");
         App {
             rt,
             router,

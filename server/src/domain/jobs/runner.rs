@@ -6,13 +6,15 @@
 //! replica) or the poll interval, whichever comes first; the poll also picks up jobs whose
 //! lease expired. Store errors (a database restart) are logged and retried with backoff.
 
-use super::store::{Artifact, Beat, Claim, Commit, Event, Hold};
-use super::{content_type, sync_dir, JobParams, Live, TextureJobs};
+use super::files::{content_type, private_dir, sync_dir};
+use super::params::JobParams;
+use super::texture_jobs::{beat_of, Live, TextureJobs};
 use crate::domain::models::ModelSource;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use uplift_jobs::{Artifact, Claim, Commit, Event, Hold, StoreError};
 use uplift_texture::TextureError;
 
 /// Longest pause between heartbeats, which renew the lease (every third of it) and store the
@@ -29,7 +31,7 @@ const LOST: u8 = 2;
 
 /// Starts the workers, and the task that turns other replicas' events into wake-ups and
 /// cancel flags.
-pub fn start(jobs: Arc<TextureJobs>, models: Arc<ModelSource>) {
+pub(crate) fn start(jobs: Arc<TextureJobs>, models: Arc<ModelSource>) {
     if let Some(mut events) = jobs.store.events() {
         let j = jobs.clone();
         tokio::spawn(async move {
@@ -114,7 +116,7 @@ fn remove_attempts(jobs: &TextureJobs, id: &str, keep: Option<i64>, before: i64)
 async fn persist<T, F, Fut>(what: &str, id: &str, tries: u32, op: F) -> Option<T>
 where
     F: Fn() -> Fut,
-    Fut: std::future::Future<Output = Result<T, super::store::StoreError>>,
+    Fut: std::future::Future<Output = Result<T, StoreError>>,
 {
     let mut pause = Duration::from_millis(100);
     for n in 1..=tries {
@@ -246,7 +248,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
                 let beat = progress
                     .lock()
                     .ok()
-                    .and_then(|u| u.map(|u| Beat::of(&u)))
+                    .and_then(|u| u.map(|u| beat_of(&u)))
                     .unwrap_or_default();
                 match jobs.store.heartbeat(&id, attempt, &beat, lease).await {
                     Ok(Hold::Held) => {}
@@ -278,7 +280,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
     let flag = cancel.clone();
     let result = tokio::task::spawn_blocking(move || {
         let _ = std::fs::remove_dir_all(&work);
-        super::private_dir(&work).map_err(|e| TextureError::Io {
+        private_dir(&work).map_err(|e| TextureError::Io {
             path: work.clone(),
             source: e,
         })?;

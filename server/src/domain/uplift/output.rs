@@ -30,28 +30,6 @@ pub struct Output {
     pub unmodelled: usize,
 }
 
-impl Output {
-    /// Body length in bytes.
-    pub fn len(&self) -> usize {
-        self.chunks.iter().map(|c| c.len()).sum()
-    }
-
-    /// True for an empty body (never: JSON always has braces; binary of zero rows is empty).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The body joined (for tests and small answers).
-    pub fn to_vec(&self) -> Vec<u8> {
-        self.chunks.concat()
-    }
-}
-
-/// Output samples of a job.
-pub fn job_samples(batch: &UpliftBatch) -> usize {
-    batch.rgb.len().saturating_mul(batch.grid.len())
-}
-
 /// Uplifts colour `c` into `out`; says which constraint and whether modelled. `c` was checked
 /// by [`super::input`] (in range, integers for `srgb8`), and the model clamps to its cube, so
 /// nothing is clamped here.

@@ -1,24 +1,17 @@
-//! The PostgreSQL job store by itself (`uplift_server::domain::jobs::store::postgres`), on a fresh
-//! database of the server `DATABASE_URL` names (skipped, saying so, when it is unset): the
-//! fencing of a stale attempt, `SKIP LOCKED` claims from many workers at once, and cancel
-//! racing claim, each checked deterministically through the store's answers.
+//! What only the PostgreSQL store does (the contract both engines keep is in `contract.rs`),
+//! on a fresh database of the server `DATABASE_URL` names (skipped, saying so, when it is
+//! unset): the fencing of an attempt whose lease expired, `SKIP LOCKED` claims from many
+//! workers at once, and cancel racing claim across replicas, each checked deterministically
+//! through the store's answers.
+
+mod support;
 
 use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
+use support::{runtime, Scratch, TestDb};
 use uplift_api::JobState;
-use uplift_server::domain::jobs::store::postgres::PgStore;
-use uplift_server::domain::jobs::store::{Beat, Commit, Hold};
-use uplift_tests::pg::TestDb;
-use uplift_tests::Scratch;
-
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(4)
-        .enable_all()
-        .build()
-        .expect("runtime")
-}
+use uplift_jobs::{Beat, Commit, Hold, JobStore, PgStore};
 
 async fn open(db: &TestDb, dir: &Scratch, replica: &str) -> PgStore {
     PgStore::open(&db.url, replica, &dir.0)

@@ -2,7 +2,8 @@
 //! transaction under an advisory lock (so replicas that start together apply each once), and
 //! the check that a replica's data directory is the one the database belongs to.
 
-use crate::domain::jobs::store::{now_ms, StoreError};
+use crate::clock::now_ms;
+use crate::error::StoreError;
 use deadpool_postgres::Pool;
 use std::path::Path;
 

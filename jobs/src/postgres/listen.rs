@@ -1,12 +1,42 @@
 //! `LISTEN` on a connection of its own: other replicas' notifications become [`Event`]s.
 
-use super::CHANNEL;
-use crate::domain::jobs::store::Event;
+use crate::error::describe;
+use crate::record::Event;
+use std::time::Duration;
 use tokio::sync::mpsc;
 use tokio_postgres::{AsyncMessage, NoTls};
 
+/// The notification channel.
+pub(super) const CHANNEL: &str = "uplift_jobs";
+
+/// Starts listening on connections made from `config`; reconnects with backoff (after each
+/// reconnection it reports [`Event::Queued`], since notifications sent meanwhile are lost).
+/// Stops when the receiver is dropped.
+pub(super) fn spawn(config: tokio_postgres::Config) -> mpsc::UnboundedReceiver<Event> {
+    let (tx, rx) = mpsc::unbounded_channel();
+    tokio::spawn(async move {
+        let mut pause = Duration::from_millis(100);
+        let mut first = true;
+        while !tx.is_closed() {
+            match listen_once(&config, &tx, &mut first).await {
+                Ok(()) => {
+                    tracing::warn!("job database: notification connection closed; reconnecting");
+                    pause = Duration::from_millis(100);
+                }
+                Err(e) => {
+                    tracing::warn!(error = %describe(&e), retry_in_ms = pause.as_millis() as u64,
+                        "job database: cannot listen for notifications");
+                    pause = (pause * 2).min(Duration::from_secs(5));
+                }
+            }
+            tokio::time::sleep(pause).await;
+        }
+    });
+    rx
+}
+
 /// One notification connection, until it closes.
-pub(super) async fn listen_once(
+async fn listen_once(
     config: &tokio_postgres::Config,
     tx: &mpsc::UnboundedSender<Event>,
     first: &mut bool,

@@ -1,19 +1,18 @@
-//! Job records in SQLite (one table, WAL journal, synchronous writes), for one process: the
-//! data directory's lock keeps other servers out, so a lease here only renews, never expires
-//! into another replica's hands; on startup running jobs go back to the queue.
+//! The SQL of the SQLite engine: each call one statement (or one transaction) on the
+//! table's one connection, synchronous; `super::store` runs them off the async threads.
 
-use super::{
-    now_ms, record_from_row, Artifact, Beat, Claim, Commit, Hold, JobRecord, CLEAR_STAGE, COLUMNS,
-};
+use crate::clock::now_ms;
+use crate::record::{Artifact, Beat, Claim, Commit, Hold, JobRecord};
+use crate::row::{record_from_row, CLEAR_STAGE, COLUMNS};
 use rusqlite::{params, Connection, OptionalExtension, Row};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use uplift_api::JobState;
 
-/// The job table (cheap to clone: one shared connection).
+/// The job table (cheap to clone: one shared connection), with synchronous calls.
 #[derive(Clone)]
-pub struct SqliteStore {
+pub(super) struct Table {
     conn: Arc<Mutex<Connection>>,
 }
 
@@ -31,9 +30,9 @@ fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
     record_from_row!(row, get)
 }
 
-impl SqliteStore {
+impl Table {
     /// Opens (creating, or adding the newer columns to) the database at `path`.
-    pub fn open(path: &Path) -> rusqlite::Result<SqliteStore> {
+    pub(super) fn open(path: &Path) -> rusqlite::Result<Table> {
         let conn = Connection::open(path)?;
         conn.busy_timeout(Duration::from_secs(5))?;
         conn.pragma_update(None, "journal_mode", "WAL")?;
@@ -70,7 +69,7 @@ impl SqliteStore {
                 conn.execute_batch(&format!("ALTER TABLE jobs ADD COLUMN {name} {ty}"))?;
             }
         }
-        Ok(SqliteStore {
+        Ok(Table {
             conn: Arc::new(Mutex::new(conn)),
         })
     }
@@ -81,7 +80,7 @@ impl SqliteStore {
     }
 
     /// Inserts a queued job; returns its sequence number.
-    pub fn insert(
+    pub(super) fn insert(
         &self,
         id: &str,
         model: &str,
@@ -103,7 +102,7 @@ impl SqliteStore {
     }
 
     /// One job.
-    pub fn get(&self, id: &str) -> rusqlite::Result<Option<JobRecord>> {
+    pub(super) fn get(&self, id: &str) -> rusqlite::Result<Option<JobRecord>> {
         self.with(|c| {
             c.query_row(
                 &format!("SELECT {COLUMNS} FROM jobs WHERE id = ?1"),
@@ -115,7 +114,7 @@ impl SqliteStore {
     }
 
     /// A page of jobs, newest first, and the total count.
-    pub fn list(&self, offset: u64, limit: u64) -> rusqlite::Result<(Vec<JobRecord>, u64)> {
+    pub(super) fn list(&self, offset: u64, limit: u64) -> rusqlite::Result<(Vec<JobRecord>, u64)> {
         self.with(|c| {
             let total: i64 = c.query_row("SELECT COUNT(*) FROM jobs", [], |r| r.get(0))?;
             let mut st = c.prepare(&format!(
@@ -135,7 +134,7 @@ impl SqliteStore {
     }
 
     /// Number of queued jobs.
-    pub fn queued_count(&self) -> rusqlite::Result<usize> {
+    pub(super) fn queued_count(&self) -> rusqlite::Result<usize> {
         self.with(|c| {
             c.query_row(
                 "SELECT COUNT(*) FROM jobs WHERE state = 'queued'",
@@ -147,7 +146,7 @@ impl SqliteStore {
     }
 
     /// After a crash: running jobs go back to the queue; returns how many.
-    pub fn requeue_running(&self) -> rusqlite::Result<usize> {
+    pub(super) fn requeue_running(&self) -> rusqlite::Result<usize> {
         self.with(|c| {
             c.execute(
                 &format!(
@@ -161,7 +160,7 @@ impl SqliteStore {
     }
 
     /// The oldest queued job → running, attempt + 1, for `replica`.
-    pub fn claim(&self, replica: &str, lease: Duration) -> rusqlite::Result<Option<Claim>> {
+    pub(super) fn claim(&self, replica: &str, lease: Duration) -> rusqlite::Result<Option<Claim>> {
         let now = now_ms();
         self.with(|c| {
             c.query_row(
@@ -197,7 +196,7 @@ impl SqliteStore {
     }
 
     /// Renews the lease and stores where the attempt is.
-    pub fn heartbeat(
+    pub(super) fn heartbeat(
         &self,
         id: &str,
         attempt: i64,
@@ -228,7 +227,7 @@ impl SqliteStore {
     }
 
     /// running → done with its artifacts and report, fenced by the attempt.
-    pub fn finish_done(
+    pub(super) fn finish_done(
         &self,
         id: &str,
         attempt: i64,
@@ -258,7 +257,12 @@ impl SqliteStore {
     }
 
     /// running → failed with an error, fenced by the attempt.
-    pub fn finish_failed(&self, id: &str, attempt: i64, error: &str) -> rusqlite::Result<Commit> {
+    pub(super) fn finish_failed(
+        &self,
+        id: &str,
+        attempt: i64,
+        error: &str,
+    ) -> rusqlite::Result<Commit> {
         self.with(|c| {
             let n = c.execute(
                 "UPDATE jobs SET state = 'failed', finished_ms = ?3, error = ?4,
@@ -277,7 +281,7 @@ impl SqliteStore {
     }
 
     /// running → queued (shutdown), fenced by the attempt.
-    pub fn release(&self, id: &str, attempt: i64) -> rusqlite::Result<bool> {
+    pub(super) fn release(&self, id: &str, attempt: i64) -> rusqlite::Result<bool> {
         self.with(|c| {
             c.execute(
                 &format!(
@@ -293,7 +297,7 @@ impl SqliteStore {
     }
 
     /// queued or running → cancelled; returns the state before, or `None` for an unknown id.
-    pub fn cancel(&self, id: &str) -> rusqlite::Result<Option<JobState>> {
+    pub(super) fn cancel(&self, id: &str) -> rusqlite::Result<Option<JobState>> {
         self.with(|c| {
             let tx = c.unchecked_transaction()?;
             let state: Option<String> = tx
@@ -312,81 +316,5 @@ impl SqliteStore {
             tx.commit()?;
             Ok(Some(state))
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn store() -> (std::path::PathBuf, SqliteStore) {
-        let dir = std::env::temp_dir().join(format!(
-            "uplift-sqlite-store-{}-{}",
-            std::process::id(),
-            crate::domain::jobs::new_id()
-        ));
-        std::fs::create_dir_all(&dir).expect("dir");
-        let s = SqliteStore::open(&dir.join("jobs.sqlite")).expect("open");
-        (dir, s)
-    }
-
-    #[test]
-    fn claims_in_order_and_fences_by_attempt() {
-        let (dir, s) = store();
-        let lease = Duration::from_secs(30);
-        s.insert("a", "m", "a.png", "{}", 1).expect("insert");
-        s.insert("b", "m", "b.png", "{}", 1).expect("insert");
-        let ca = s.claim("r1", lease).expect("claim").expect("a");
-        assert_eq!((ca.record.id.as_str(), ca.attempt), ("a", 1));
-        assert_eq!(ca.record.replica.as_deref(), Some("r1"));
-        let cb = s.claim("r1", lease).expect("claim").expect("b");
-        assert_eq!(cb.record.id, "b");
-        assert!(s.claim("r1", lease).expect("claim").is_none());
-        // A stale attempt can neither renew nor finish.
-        let half = Beat {
-            fraction: 0.5,
-            stage: Some("encode".into()),
-            stage_fraction: Some(0.25),
-            eta_s: Some(12.0),
-        };
-        assert_eq!(s.heartbeat("a", 0, &half, lease).expect("hb"), Hold::Lost);
-        assert_eq!(
-            s.finish_done("a", 0, &[], "{}", "a.0").expect("done"),
-            Commit::Lost
-        );
-        assert_eq!(s.heartbeat("a", 1, &half, lease).expect("hb"), Hold::Held);
-        assert_eq!(s.get("a").expect("get").expect("a").beat, half);
-        assert_eq!(
-            s.finish_done("a", 1, &[], "{}", "a.1").expect("done"),
-            Commit::Committed
-        );
-        let a = s.get("a").expect("get").expect("a");
-        assert_eq!(a.state, JobState::Done);
-        assert_eq!(a.artifact_dir_name(), "a.1");
-        assert_eq!(a.beat.stage, None, "a finished job keeps no stage");
-        // Cancel wins over a later finish.
-        assert_eq!(s.cancel("b").expect("cancel"), Some(JobState::Running));
-        assert_eq!(
-            s.heartbeat("b", 1, &half, lease).expect("hb"),
-            Hold::Cancelled
-        );
-        assert_eq!(
-            s.finish_done("b", 1, &[], "{}", "b.1").expect("done"),
-            Commit::Cancelled
-        );
-        let _ = std::fs::remove_dir_all(dir);
-    }
-
-    #[test]
-    fn release_requeues_and_the_next_claim_is_a_new_attempt() {
-        let (dir, s) = store();
-        let lease = Duration::from_secs(30);
-        s.insert("a", "m", "a.png", "{}", 1).expect("insert");
-        let c = s.claim("r1", lease).expect("claim").expect("a");
-        assert!(s.release("a", c.attempt).expect("release"));
-        let c2 = s.claim("r2", lease).expect("claim").expect("a again");
-        assert_eq!(c2.attempt, 2);
-        assert_eq!(c2.record.replica.as_deref(), Some("r2"));
-        let _ = std::fs::remove_dir_all(dir);
     }
 }

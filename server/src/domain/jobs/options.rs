@@ -1,0 +1,39 @@
+//! What the job system is given: its limits, where the records live, and how this replica
+//! takes part in the queue (built from the flags by the app, not read from them here).
+
+use std::time::Duration;
+
+/// Job limits, from the configuration.
+#[derive(Clone, Debug)]
+pub struct JobLimits {
+    /// Largest upload, bytes.
+    pub max_upload_bytes: usize,
+    /// Largest texture, pixels (checked on the header before decoding).
+    pub max_job_pixels: u64,
+    /// Jobs processed at once; the rest wait in the queue.
+    pub max_concurrent_jobs: usize,
+    /// Uploads received at once; more are refused (503, retry later).
+    pub max_concurrent_uploads: usize,
+    /// Longest time an upload's body may take to arrive.
+    pub upload_timeout: Duration,
+}
+
+/// Where the job records live.
+#[derive(Clone, Debug)]
+pub enum Backend {
+    /// `jobs.sqlite` in the data directory (one process).
+    Sqlite,
+    /// A PostgreSQL database shared by every replica (`postgres://…`).
+    Postgres(String),
+}
+
+/// How this replica takes part in the queue.
+#[derive(Clone, Debug)]
+pub struct Claiming {
+    /// This replica's name, recorded on its claims.
+    pub replica: String,
+    /// How long a claim holds without a heartbeat (heartbeats every third of it).
+    pub lease: Duration,
+    /// Longest wait between claim attempts of an idle worker (notifications wake it sooner).
+    pub poll: Duration,
+}
