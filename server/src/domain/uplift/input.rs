@@ -2,7 +2,7 @@
 //! value checked once, here, and errors that name the element (`rgb[3][1] = 1.2 lies outside
 //! [0, 1]`).
 
-use super::{UpliftBatch, UpliftError, UpliftLimits};
+use super::query::{UpliftBatch, UpliftError, UpliftLimits};
 use uplift_api::{RgbEncoding, UpliftQuery, UpliftRequest};
 use uplift_spectral::spectrum::WavelengthGrid;
 

@@ -8,91 +8,22 @@
 
 pub mod input;
 pub mod output;
+mod query;
 
-use crate::domain::compute::{Compute, ComputeError};
+use crate::domain::compute::Compute;
 use crate::domain::models::ServedModel;
 use bytes::Bytes;
 use std::sync::Arc;
-use uplift_api::RgbEncoding;
-use uplift_spectral::spectrum::{WavelengthGrid, N_SAMPLES};
+use uplift_spectral::spectrum::N_SAMPLES;
 
 pub use input::{parse_body, parse_query};
 pub use output::{grid_header, Output};
+pub use query::{Format, UpliftBatch, UpliftError, UpliftLimits};
 
 /// Output samples up to which a query is answered inline on the async thread (tens of µs).
 pub const INLINE_SAMPLES: usize = 64 * N_SAMPLES;
 /// Body bytes up to which a JSON body is parsed inline.
 pub const INLINE_BODY_BYTES: usize = 8 * 1024;
-/// Output samples no request may exceed whatever the flags say (2^28: 1 GiB of binary rows).
-pub const HARD_MAX_SAMPLES: usize = 1 << 28;
-
-/// Limits of one query, from the configuration.
-#[derive(Clone, Copy, Debug)]
-pub struct UpliftLimits {
-    /// Most colours per query; output is capped at this × 81 samples.
-    pub max_colours: usize,
-}
-
-impl UpliftLimits {
-    /// Most output samples (colours × wavelengths) per query: `max_colours × 81`, at most
-    /// [`HARD_MAX_SAMPLES`].
-    pub fn max_samples(&self) -> usize {
-        self.max_colours
-            .saturating_mul(N_SAMPLES)
-            .min(HARD_MAX_SAMPLES)
-    }
-}
-
-/// A checked uplift query (colours, their encoding, the output grid), ready to compute.
-#[derive(Debug)]
-pub struct UpliftBatch {
-    /// Colours as given.
-    pub rgb: Vec<[f64; 3]>,
-    /// How to read them.
-    pub encoding: RgbEncoding,
-    /// Output grid.
-    pub grid: WavelengthGrid,
-}
-
-/// Response format, from `Accept`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Format {
-    /// `application/json`.
-    Json,
-    /// `application/octet-stream`: little-endian f32 rows.
-    Binary,
-}
-
-impl UpliftBatch {
-    /// Output samples of the answer (colours × wavelengths).
-    pub fn samples(&self) -> usize {
-        self.rgb.len().saturating_mul(self.grid.len())
-    }
-}
-
-/// Why a query has no answer.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum UpliftError {
-    /// The body is not JSON.
-    #[error("{0}")]
-    MalformedJson(String),
-    /// A value is wrong (the message names the element).
-    #[error("{0}")]
-    Invalid(String),
-    /// More colours or samples than the limits allow.
-    #[error("{0}")]
-    TooManyColours(String),
-    /// A colour outside a scene model's region, which answers such colours with an error.
-    #[error("{0}")]
-    Outside(String),
-    /// The caller went away (timeout, disconnect) before the batch finished.
-    #[error("the request was abandoned before its batch finished")]
-    Abandoned,
-    /// The compute pool gave no result.
-    #[error(transparent)]
-    Compute(#[from] ComputeError),
-}
-
 /// A query as it arrives: a JSON body still to parse, or already checked.
 pub enum Input {
     /// A `POST` body, parsed against these limits.
@@ -144,8 +75,10 @@ mod tests {
     use super::*;
     use crate::domain::compute::Cancel;
     use crate::domain::models::{make_served, ServedModel};
+    use uplift_api::RgbEncoding;
     use uplift_api::{UpliftQuery, UpliftResponse};
     use uplift_model::{FitConfig, Model};
+    use uplift_spectral::spectrum::WavelengthGrid;
 
     fn limits(max_colours: usize) -> UpliftLimits {
         UpliftLimits { max_colours }

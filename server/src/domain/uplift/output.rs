@@ -1,7 +1,7 @@
 //! Computing an answer: spectra straight into the response bytes (JSON text or little-endian
 //! `f32` rows), in parallel chunks for large batches, stopping early when cancelled.
 
-use super::{Format, UpliftBatch, UpliftError};
+use super::query::{Format, UpliftBatch, UpliftError};
 use crate::domain::compute::Cancel;
 use crate::domain::models::ServedModel;
 use bytes::Bytes;
@@ -28,6 +28,19 @@ pub struct Output {
     pub hits: usize,
     /// Rows outside a scene model's region (answered by its fallback).
     pub unmodelled: usize,
+}
+
+#[cfg(test)]
+impl Output {
+    /// Body length in bytes.
+    pub fn len(&self) -> usize {
+        self.chunks.iter().map(|c| c.len()).sum()
+    }
+
+    /// The body joined.
+    pub fn to_vec(&self) -> Vec<u8> {
+        self.chunks.concat()
+    }
 }
 
 /// Uplifts colour `c` into `out`; says which constraint and whether modelled. `c` was checked
