@@ -4,13 +4,20 @@
 //! at most `--max-concurrent-jobs` at once per replica, and leave their artifacts in the data
 //! directory.
 //!
-//! - [`store`]: the job records, in SQLite (one process) or PostgreSQL (many replicas);
+//! The job records are the `uplift-jobs` crate's (one [`uplift_jobs::JobStore`], in SQLite for
+//! one process or PostgreSQL for many replicas). Here:
+//!
+//! - [`options`]: what the app gives the job system (limits, store, claiming);
+//! - [`params`]: a job's stored options ([`JobParams`]) and the pipeline options they give;
+//! - [`texture_jobs`]: [`TextureJobs`], the job system of this replica (store, data directory,
+//!   running jobs);
+//! - [`upload`]: streaming an upload to disk; [`files`]: ids, media types, private directories;
 //! - [`runner`]: the workers (claim, heartbeat, run, commit).
 //!
 //! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts):
-//! - `jobs.sqlite`: the job records, with SQLite ([`store::sqlite`]);
+//! - `jobs.sqlite`: the job records, with SQLite ([`uplift_jobs::sqlite`]);
 //! - `store-id`: with PostgreSQL, the token the database also keeps, so a replica with some
-//!   other directory refuses to start ([`store::postgres`]);
+//!   other directory refuses to start ([`uplift_jobs::postgres`]);
 //! - `uploads/<id>`: the uploaded bytes (written to a hidden `.<id>.*.tmp`, synced, renamed);
 //! - `work/<id>.<attempt>/`: outputs of a running attempt (each file written atomically);
 //!   with SQLite, `work/<id>/`;
