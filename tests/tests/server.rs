@@ -31,7 +31,7 @@ fn routes_answer_like_the_library() {
             dir.0.to_str().expect("utf-8"),
             "--log-json",
         ],
-        &[("RUST_LOG", "info,server=debug")],
+        &[("RUST_LOG", "info,uplift_server=debug")],
     );
     s.wait_ready(Duration::from_secs(10));
 
