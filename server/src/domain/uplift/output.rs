@@ -1,7 +1,7 @@
 //! Computing an answer: spectra straight into the response bytes (JSON text or little-endian
 //! `f32` rows), in parallel chunks for large batches, stopping early when cancelled.
 
-use super::{Format, UpliftBatch, UpliftError};
+use super::query::{Format, UpliftBatch, UpliftError};
 use crate::domain::compute::Cancel;
 use crate::domain::models::ServedModel;
 use bytes::Bytes;
@@ -30,26 +30,17 @@ pub struct Output {
     pub unmodelled: usize,
 }
 
+#[cfg(test)]
 impl Output {
     /// Body length in bytes.
     pub fn len(&self) -> usize {
         self.chunks.iter().map(|c| c.len()).sum()
     }
 
-    /// True for an empty body (never: JSON always has braces; binary of zero rows is empty).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The body joined (for tests and small answers).
+    /// The body joined.
     pub fn to_vec(&self) -> Vec<u8> {
         self.chunks.concat()
     }
-}
-
-/// Output samples of a job.
-pub fn job_samples(batch: &UpliftBatch) -> usize {
-    batch.rgb.len().saturating_mul(batch.grid.len())
 }
 
 /// Uplifts colour `c` into `out`; says which constraint and whether modelled. `c` was checked
