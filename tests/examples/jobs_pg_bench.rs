@@ -2,9 +2,9 @@
 //! `DATABASE_URL` and the built binaries of the same profile:
 //!
 //! ```sh
-//! cargo build -p server -p cli
+//! cargo build -p uplift-server -p uplift-cli
 //! DATABASE_URL=postgres://postgres@127.0.0.1:5432/test \
-//!   cargo run -p integration-tests --example jobs_pg_bench [-- latency|throughput|lease|kill]
+//!   cargo run -p uplift-tests --example jobs_pg_bench [-- latency|throughput|lease|kill]
 //! ```
 //!
 //! - latency: queued → running on an idle 3-replica cluster, 200 jobs one at a time;

@@ -5,7 +5,7 @@
 //!
 //! CI runs a short budget (`PROPTEST_CASES`, default 256 per target here). The long run of every
 //! fuzz target (this file's, `fuzz_service/`'s and `fuzz_images.rs`'s; figures in the README):
-//! `PROPTEST_CASES=1000000 cargo test -p integration-tests --test fuzz_parsers --test fuzz_service
+//! `PROPTEST_CASES=1000000 cargo test -p uplift-tests --test fuzz_parsers --test fuzz_service
 //! --test fuzz_images -- --nocapture`.
 
 use proptest::prelude::*;

@@ -3,7 +3,7 @@
 //! the Munsell atlas. Prints fit time, file size and cache size of both, and checks that every
 //! texel uplifts to the same spectrum from both.
 //!
-//! `cargo run --release -p texture --example scene_bench [OUT.png]`
+//! `cargo run --release -p uplift-texture --example scene_bench [OUT.png]`
 
 use std::time::Instant;
 use uplift_formats::{builtin, merge};

@@ -2,7 +2,7 @@
 //! noise) → spectral EXR + three previews with the default model.
 //!
 //! ```text
-//! cargo run --release -p texture --example texture_bench -- [--size 4096] [--noise 0.5]
+//! cargo run --release -p uplift-texture --example texture_bench -- [--size 4096] [--noise 0.5]
 //!     [--compression piz|zip|zips|rle|none] [--float] [--wavelengths 400:700:10] [--strip-rows N]
 //!     [--whole] [--tiled] [--heatmap FL11] [--no-exr] [--no-durable] [--dry-run] [--input FILE] [--keep]
 //! /usr/bin/time -v target/release/examples/texture_bench …      # peak RSS
