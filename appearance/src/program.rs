@@ -37,64 +37,85 @@ pub(crate) enum Outcome {
 /// A dense symmetric `N × N` matrix, stored whole; only its upper triangle reaches the solver.
 pub(crate) type Dense = Vec<[f64; N_SAMPLES]>;
 
-/// Solves the program. `p` is `None` for a linear program.
+/// Solves the program once. `p` is `None` for a linear program.
 pub(crate) fn solve(p: Option<&Dense>, q: &[f64; N_SAMPLES], eq: &[Equality]) -> Outcome {
-    let n = N_SAMPLES;
-    let m = eq.len();
-    let p = match p {
-        Some(p) => upper_triangle(p),
-        None => CscMatrix::zeros((n, n)),
-    };
-    // Rows of A: the m equalities (zero cone), then −r ≤ 0 and r ≤ 1 (non-negative cone on the
-    // slacks s = b − A r).
-    let mut colptr = Vec::with_capacity(n + 1);
-    let mut rowval = Vec::with_capacity(n * (m + 2));
-    let mut nzval = Vec::with_capacity(n * (m + 2));
-    colptr.push(0);
-    for j in 0..n {
-        for (i, e) in eq.iter().enumerate() {
-            if e.weights[j] != 0.0 {
+    match Program::new(p, q, eq) {
+        Ok(mut program) => program.solve(None),
+        Err(failed) => failed,
+    }
+}
+
+/// A program set up once (scaling, the KKT system's structure) and solved for many linear terms
+/// `q`: the mismatch region's support in one direction after another.
+pub(crate) struct Program {
+    solver: DefaultSolver<f64>,
+}
+
+impl Program {
+    /// Sets the program up with linear term `q`.
+    pub(crate) fn new(
+        p: Option<&Dense>,
+        q: &[f64; N_SAMPLES],
+        eq: &[Equality],
+    ) -> Result<Program, Outcome> {
+        let n = N_SAMPLES;
+        let m = eq.len();
+        let p = match p {
+            Some(p) => upper_triangle(p),
+            None => CscMatrix::zeros((n, n)),
+        };
+        // Rows of A: the m equalities (zero cone), then −r ≤ 0 and r ≤ 1 (non-negative cone on
+        // the slacks s = b − A r). Zeros are kept as entries so that updates keep the pattern.
+        let mut colptr = Vec::with_capacity(n + 1);
+        let mut rowval = Vec::with_capacity(n * (m + 2));
+        let mut nzval = Vec::with_capacity(n * (m + 2));
+        colptr.push(0);
+        for j in 0..n {
+            for (i, e) in eq.iter().enumerate() {
                 rowval.push(i);
                 nzval.push(e.weights[j]);
             }
+            rowval.push(m + j);
+            nzval.push(-1.0);
+            rowval.push(m + n + j);
+            nzval.push(1.0);
+            colptr.push(rowval.len());
         }
-        rowval.push(m + j);
-        nzval.push(-1.0);
-        rowval.push(m + n + j);
-        nzval.push(1.0);
-        colptr.push(rowval.len());
+        let a = CscMatrix::new(m + 2 * n, n, colptr, rowval, nzval);
+        let mut b: Vec<f64> = eq.iter().map(|e| e.value).collect();
+        b.extend(std::iter::repeat_n(0.0, n));
+        b.extend(std::iter::repeat_n(1.0, n));
+        let cones = [ZeroConeT(m), NonnegativeConeT(2 * n)];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(200)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .build()
+            .map_err(|e| Outcome::Failed(format!("solver settings: {e}")))?;
+        let solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)
+            .map_err(|e| Outcome::Failed(format!("solver set-up: {e:?}")))?;
+        Ok(Program { solver })
     }
-    let a = CscMatrix::new(m + 2 * n, n, colptr, rowval, nzval);
-    let mut b: Vec<f64> = eq.iter().map(|e| e.value).collect();
-    b.extend(std::iter::repeat_n(0.0, n));
-    b.extend(std::iter::repeat_n(1.0, n));
-    let cones = [ZeroConeT(m), NonnegativeConeT(2 * n)];
-    let settings = match DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(200)
-        .build()
-    {
-        Ok(s) => s,
-        Err(e) => return Outcome::Failed(format!("solver settings: {e}")),
-    };
-    let mut solver = match DefaultSolver::new(&p, q, &a, &b, &cones, settings) {
-        Ok(s) => s,
-        Err(e) => return Outcome::Failed(format!("solver set-up: {e:?}")),
-    };
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Outcome::Solved(
-            solver
-                .solution
-                .x
-                .iter()
-                .map(|v| v.clamp(0.0, 1.0))
-                .collect(),
-        ),
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Outcome::Infeasible
+
+    /// Solves with the linear term `q` (or the one it was set up with).
+    pub(crate) fn solve(&mut self, q: Option<&[f64; N_SAMPLES]>) -> Outcome {
+        if let Some(q) = q {
+            if let Err(e) = self.solver.update_q(&q.to_vec()) {
+                return Outcome::Failed(format!("solver update: {e}"));
+            }
         }
-        other => Outcome::Failed(format!("solver stopped: {other:?}")),
+        self.solver.solve();
+        let solution = &self.solver.solution;
+        match solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                Outcome::Solved(solution.x.iter().map(|v| v.clamp(0.0, 1.0)).collect())
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                Outcome::Infeasible
+            }
+            other => Outcome::Failed(format!("solver stopped: {other:?}")),
+        }
     }
 }
 

@@ -9,7 +9,7 @@
 //! the Jacobian's transpose, so the boundary is sampled evenly as the eye sees it.
 
 use crate::directions::fibonacci_sphere;
-use crate::program::{self, Outcome};
+use crate::program::{self, Outcome, Program};
 use crate::rows::{colour_rows, roughness};
 use crate::target::AppearanceError;
 use glam::DVec3;
@@ -108,12 +108,16 @@ impl Region {
         let centre = light.xyz(&smooth);
         let j = Lab::jacobian(centre, light.white());
         let mut boundary = Vec::with_capacity(directions);
+        let mut support = Program::new(None, &[0.0; N_SAMPLES], &eq).map_err(|o| match o {
+            Outcome::Failed(detail) => solver(detail),
+            _ => unreachable(),
+        })?;
         for u in fibonacci_sphere(directions) {
             let c = (j[0] * u.x + j[1] * u.y + j[2] * u.z).normalize_or_zero();
             let w = light.weights();
             let q: [f64; N_SAMPLES] =
                 std::array::from_fn(|i| -(c.x * w[0][i] + c.y * w[1][i] + c.z * w[2][i]));
-            let r = match program::solve(None, &q, &eq) {
+            let r = match support.solve(Some(&q)) {
                 Outcome::Solved(r) => r,
                 Outcome::Infeasible => return Err(unreachable()),
                 Outcome::Failed(detail) => return Err(solver(detail)),
