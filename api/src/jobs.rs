@@ -1,6 +1,7 @@
 //! Batch texture jobs (`/v1/jobs`): submission parameters, states, status documents, pages.
 
 use serde::{Deserialize, Serialize};
+use uplift_spectral::colour::Encoding;
 use utoipa::{IntoParams, ToSchema};
 
 /// Where a job stands.
@@ -51,26 +52,6 @@ impl JobState {
     }
 }
 
-/// How a texture's values are to be read.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum TextureEncoding {
-    /// Through the sRGB transfer curve.
-    Srgb,
-    /// Linear.
-    Linear,
-}
-
-impl TextureEncoding {
-    /// Name as written in requests.
-    pub fn name(self) -> &'static str {
-        match self {
-            TextureEncoding::Srgb => "srgb",
-            TextureEncoding::Linear => "linear",
-        }
-    }
-}
-
 /// Compression of a job's spectral EXR (README: size against time for each).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
@@ -109,7 +90,7 @@ pub struct SubmitQuery {
     pub model: Option<String>,
     /// Input encoding, `srgb` or `linear` (default: PNG, TIFF, JPEG sRGB; OpenEXR linear).
     #[param(inline)]
-    pub encoding: Option<TextureEncoding>,
+    pub encoding: Option<Encoding>,
     /// Outputs wanted, comma-separated from `exr`, `previews`, `heatmap` (default `exr,previews`).
     #[param(example = "exr,previews,heatmap")]
     pub outputs: Option<String>,

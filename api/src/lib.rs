@@ -20,8 +20,9 @@ pub mod uplift;
 pub use health::{Health, Ready};
 pub use jobs::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
-    TextureEncoding,
 };
 pub use models::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 pub use problem::ProblemBody;
-pub use uplift::{RgbEncoding, UpliftQuery, UpliftRequest, UpliftResponse, Wavelengths};
+pub use uplift::{UpliftQuery, UpliftRequest, UpliftResponse, Wavelengths};
+/// The one encoding type of the project, and its 8-bit form, as the wire types use them.
+pub use uplift_spectral::colour::{Encoding, RgbForm, UnknownEncoding};

@@ -4,6 +4,7 @@
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use uplift_spectral::colour::RgbForm;
 use utoipa::{IntoParams, ToSchema};
 
 /// `X-Spectrum-Rows`: colours in a binary answer.
@@ -18,31 +19,6 @@ pub const X_MODEL: &str = "x-model";
 pub const X_CONSTRAINT_HITS: &str = "x-constraint-hits";
 /// Binary answers: rows outside a scene model's region (answered by its sigmoid fallback).
 pub const X_UNMODELLED_ROWS: &str = "x-unmodelled-rows";
-
-/// How the numbers of `rgb` are to be read.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum RgbEncoding {
-    /// Values in [0, 1] through the sRGB transfer curve (PNG, JPEG, TIFF texels as fractions).
-    #[default]
-    Srgb,
-    /// Linear values in [0, 1] (OpenEXR, renderers).
-    Linear,
-    /// Integer 8-bit sRGB values 0..=255; texels equal to a constraint's rounded value snap to
-    /// that constraint's metameric family.
-    Srgb8,
-}
-
-impl RgbEncoding {
-    /// Name as written in requests.
-    pub fn name(self) -> &'static str {
-        match self {
-            RgbEncoding::Srgb => "srgb",
-            RgbEncoding::Linear => "linear",
-            RgbEncoding::Srgb8 => "srgb8",
-        }
-    }
-}
 
 /// A wavelength grid `start:end:step` in nm, within 380–780 (default 380:780:5, 81 samples).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -69,7 +45,7 @@ pub struct UpliftRequest {
     pub rgb: Vec<[f64; 3]>,
     /// How to read `rgb` (default `srgb`).
     #[serde(default, deserialize_with = "deserialize_encoding")]
-    pub encoding: RgbEncoding,
+    pub encoding: RgbForm,
     /// Wavelengths of the returned spectra (default 380:780:5).
     #[serde(default)]
     pub wavelengths: Option<Wavelengths>,
@@ -148,8 +124,8 @@ impl ToSchema for UpliftRequest {
         ));
         // The encodings as one enum too (the `GET` query and clients name it).
         schemas.push((
-            <RgbEncoding as ToSchema>::name().into_owned(),
-            <RgbEncoding as utoipa::PartialSchema>::schema(),
+            <RgbForm as ToSchema>::name().into_owned(),
+            <RgbForm as utoipa::PartialSchema>::schema(),
         ));
     }
 }
@@ -191,7 +167,7 @@ pub struct UpliftQuery {
     pub rgb: String,
     /// How to read `rgb`: `srgb` (default), `linear` or `srgb8`.
     #[param(inline)]
-    pub encoding: Option<RgbEncoding>,
+    pub encoding: Option<RgbForm>,
     /// Wavelengths as `start:end:step` in nm (default `380:780:5`).
     #[param(example = "380:780:5")]
     pub wavelengths: Option<String>,
@@ -218,22 +194,17 @@ pub struct UpliftResponse {
 
 /// Deserializes `encoding` from its name only; anything else (null, a number) is a value error
 /// naming the choices, not a syntax error.
-fn deserialize_encoding<'de, D: Deserializer<'de>>(d: D) -> Result<RgbEncoding, D::Error> {
+fn deserialize_encoding<'de, D: Deserializer<'de>>(d: D) -> Result<RgbForm, D::Error> {
     struct Names;
     impl Visitor<'_> for Names {
-        type Value = RgbEncoding;
+        type Value = RgbForm;
         fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
             f.write_str("encoding \"srgb\", \"linear\" or \"srgb8\"")
         }
-        fn visit_str<E: de::Error>(self, v: &str) -> Result<RgbEncoding, E> {
-            match v {
-                "srgb" => Ok(RgbEncoding::Srgb),
-                "linear" => Ok(RgbEncoding::Linear),
-                "srgb8" => Ok(RgbEncoding::Srgb8),
-                _ => Err(E::unknown_variant(v, &["srgb", "linear", "srgb8"])),
-            }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<RgbForm, E> {
+            v.parse().map_err(|_| E::unknown_variant(v, RgbForm::NAMES))
         }
-        fn visit_unit<E: de::Error>(self) -> Result<RgbEncoding, E> {
+        fn visit_unit<E: de::Error>(self) -> Result<RgbForm, E> {
             Err(E::custom(
                 "encoding is null; give \"srgb\", \"linear\" or \"srgb8\", or leave it out for srgb",
             ))

@@ -26,6 +26,7 @@ use uplift_model::model::{
     eval_samples, Corners, Lookup, ModelError, QueryError, RgbInput, Source,
 };
 use uplift_model::Model;
+use uplift_spectral::colour::RgbForm;
 use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Samples of the standard grid: 380–780 nm at 5 nm.
@@ -180,13 +181,12 @@ pub unsafe extern "C" fn uplift_model_free(model: *mut UpliftModel) {
 /// The checked input of a C triple.
 fn input(rgb: [f32; 3], encoding: UpliftEncoding) -> Result<RgbInput, UpliftStatus> {
     let v = rgb.map(f64::from);
-    match encoding {
-        UPLIFT_LINEAR => Ok(RgbInput::Linear(v)),
-        UPLIFT_SRGB => Ok(RgbInput::Srgb(v)),
-        UPLIFT_SRGB8 => {
+    match form(encoding)? {
+        RgbForm::Fractions(e) => Ok(RgbInput::encoded(v, e)),
+        RgbForm::Srgb8 => {
             let mut q = [0u8; 3];
             for ((o, &c), name) in q.iter_mut().zip(&v).zip(["r", "g", "b"]) {
-                if !(0.0..=255.0).contains(&c) || c.fract() != 0.0 {
+                if !RgbForm::Srgb8.admits(c) {
                     return Err(fail(
                         UpliftStatus::UPLIFT_BAD_RGB,
                         &format!("channel {name} = {c} is not an integer in [0, 255]"),
@@ -196,6 +196,15 @@ fn input(rgb: [f32; 3], encoding: UpliftEncoding) -> Result<RgbInput, UpliftStat
             }
             Ok(RgbInput::Srgb8(q))
         }
+    }
+}
+
+/// The encoding an `UPLIFT_*` constant stands for.
+fn form(encoding: UpliftEncoding) -> Result<RgbForm, UpliftStatus> {
+    match encoding {
+        UPLIFT_LINEAR => Ok(RgbForm::LINEAR),
+        UPLIFT_SRGB => Ok(RgbForm::SRGB),
+        UPLIFT_SRGB8 => Ok(RgbForm::Srgb8),
         other => Err(fail(
             UpliftStatus::UPLIFT_BAD_ENCODING,
             &format!("encoding {other} is not UPLIFT_LINEAR, UPLIFT_SRGB or UPLIFT_SRGB8"),

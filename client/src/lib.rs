@@ -30,5 +30,5 @@ pub use transport::Client;
 pub use uplift::BinarySpectra;
 pub use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ModelInfo, ModelList, ProblemBody,
-    RgbEncoding, Submitted, UpliftResponse, Wavelengths,
+    RgbForm, Submitted, UpliftResponse, Wavelengths,
 };

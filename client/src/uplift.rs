@@ -6,7 +6,7 @@ use bytes::Bytes;
 use http_body_util::{BodyExt, Full};
 use hyper::Method;
 use uplift_api::uplift::{X_MODEL, X_SPECTRUM_ROWS, X_SPECTRUM_SAMPLES, X_WAVELENGTHS};
-use uplift_api::{RgbEncoding, UpliftRequest, UpliftResponse, Wavelengths};
+use uplift_api::{RgbForm, UpliftRequest, UpliftResponse, Wavelengths};
 
 /// The binary answer of an uplift query: `rows × samples` little-endian f32.
 #[derive(Clone, Debug)]
@@ -26,7 +26,7 @@ pub struct BinarySpectra {
 impl Client {
     fn uplift_body(
         rgb: &[[f64; 3]],
-        encoding: RgbEncoding,
+        encoding: RgbForm,
         wavelengths: Option<Wavelengths>,
     ) -> Result<Bytes, Error> {
         let req = UpliftRequest {
@@ -44,7 +44,7 @@ impl Client {
         &self,
         model: &str,
         rgb: &[[f64; 3]],
-        encoding: RgbEncoding,
+        encoding: RgbForm,
         wavelengths: Option<Wavelengths>,
     ) -> Result<UpliftResponse, Error> {
         let body = Self::uplift_body(rgb, encoding, wavelengths)?;
@@ -61,7 +61,7 @@ impl Client {
         &self,
         model: &str,
         rgb: &[[f64; 3]],
-        encoding: RgbEncoding,
+        encoding: RgbForm,
         wavelengths: Option<Wavelengths>,
     ) -> Result<BinarySpectra, Error> {
         let body = Self::uplift_body(rgb, encoding, wavelengths)?;

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 use uplift_model::model::{FitConfig, Lookup, ModelError, QueryError, RgbInput};
-use uplift_spectral::colour::RgbError;
+use uplift_spectral::colour::{Encoding, RgbError, RgbForm};
 use uplift_spectral::spectrum::{wavelength, N_SAMPLES};
 
 mod data;
@@ -21,23 +21,14 @@ mod fetched;
 /// Rows handed to one rayon task.
 const CHUNK: usize = 2048;
 
-/// How the numbers of an input array relate to light.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Enc {
-    Linear,
-    Srgb,
-    Srgb8,
-}
-
-fn parse_encoding(text: &str) -> PyResult<Enc> {
-    match text.trim().to_ascii_lowercase().as_str() {
-        "linear" => Ok(Enc::Linear),
-        "srgb" => Ok(Enc::Srgb),
-        "srgb8" => Ok(Enc::Srgb8),
-        other => Err(PyValueError::new_err(format!(
-            "encoding {other:?}: use \"srgb\", \"linear\" or \"srgb8\""
-        ))),
-    }
+/// The encoding named `text` (`srgb`, `linear` or `srgb8`, any case); `ValueError` otherwise.
+fn parse_encoding(text: &str) -> PyResult<RgbForm> {
+    let name = text.trim().to_ascii_lowercase();
+    name.parse().map_err(|_| {
+        PyValueError::new_err(format!(
+            "encoding {name:?}: use \"srgb\", \"linear\" or \"srgb8\""
+        ))
+    })
 }
 
 /// Colours read from a numpy array: floats or 8-bit texels, in row-major order.
@@ -100,13 +91,16 @@ fn element(lead: &[usize], mut i: usize) -> String {
 }
 
 /// The checked input of row `i`.
-fn input(colours: &Colours, enc: Enc, i: usize) -> Result<RgbInput, String> {
+fn input(colours: &Colours, enc: RgbForm, i: usize) -> Result<RgbInput, String> {
     match (colours, enc) {
-        (Colours::Byte(v), Enc::Linear) => Ok(RgbInput::Linear(v[i].map(|c| c as f64 / 255.0))),
-        (Colours::Byte(v), Enc::Srgb | Enc::Srgb8) => Ok(RgbInput::Srgb8(v[i])),
-        (Colours::Float(v), Enc::Linear) => Ok(RgbInput::Linear(v[i])),
-        (Colours::Float(v), Enc::Srgb) => Ok(RgbInput::Srgb(v[i])),
-        (Colours::Float(v), Enc::Srgb8) => {
+        (Colours::Byte(v), RgbForm::Fractions(Encoding::Linear)) => {
+            Ok(RgbInput::Linear(v[i].map(|c| c as f64 / 255.0)))
+        }
+        (Colours::Byte(v), RgbForm::Fractions(Encoding::Srgb) | RgbForm::Srgb8) => {
+            Ok(RgbInput::Srgb8(v[i]))
+        }
+        (Colours::Float(v), RgbForm::Fractions(e)) => Ok(RgbInput::encoded(v[i], e)),
+        (Colours::Float(v), RgbForm::Srgb8) => {
             let mut q = [0u8; 3];
             for ((o, &c), name) in q.iter_mut().zip(&v[i]).zip(["r", "g", "b"]) {
                 if c.is_nan() {
@@ -130,7 +124,7 @@ fn input(colours: &Colours, enc: Enc, i: usize) -> Result<RgbInput, String> {
 fn batch(
     model: &uplift_model::Model,
     colours: &Colours,
-    enc: Enc,
+    enc: RgbForm,
     lead: &[usize],
     width: usize,
     out: &mut [f32],
@@ -175,7 +169,7 @@ fn batch(
 fn row_error(
     model: &uplift_model::Model,
     colours: &Colours,
-    enc: Enc,
+    enc: RgbForm,
     lead: &[usize],
     i: usize,
 ) -> PyErr {
@@ -201,12 +195,14 @@ fn row_error(
 fn texture(
     model: &uplift_model::Model,
     colours: &Colours,
-    enc: Enc,
+    enc: RgbForm,
     lead: &[usize],
     out: &mut [f32],
     grid: impl Fn(&Lookup<'_>, &mut [f32]) + Sync,
 ) -> PyResult<()> {
-    if let (Colours::Byte(texels), Enc::Srgb | Enc::Srgb8) = (colours, enc) {
+    if let (Colours::Byte(texels), RgbForm::Fractions(Encoding::Srgb) | RgbForm::Srgb8) =
+        (colours, enc)
+    {
         if deduplicated(model, texels, out) {
             return Ok(());
         }

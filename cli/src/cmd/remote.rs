@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
-use uplift_client::{Client, Error, JobOptions, JobState, JobStatus, RgbEncoding};
+use uplift_client::{Client, Error, JobOptions, JobState, JobStatus, RgbForm};
 
 /// `uplift remote`: talk to an `uplift-server`.
 #[derive(Args)]
@@ -176,16 +176,11 @@ async fn run_async(args: RemoteArgs) -> Result<(), Failure> {
                     rgb.len()
                 )));
             }
-            let enc = match encoding.as_str() {
-                "srgb" => RgbEncoding::Srgb,
-                "linear" => RgbEncoding::Linear,
-                "srgb8" => RgbEncoding::Srgb8,
-                e => {
-                    return Err(Failure::input(anyhow!(
-                        "--encoding {e:?}: use srgb, linear or srgb8"
-                    )))
-                }
-            };
+            let enc: RgbForm = encoding.parse().map_err(|_| {
+                Failure::input(anyhow!(
+                    "--encoding {encoding:?}: use srgb, linear or srgb8"
+                ))
+            })?;
             let colours: Vec<[f64; 3]> = rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
             let r = c
                 .uplift(&model, &colours, enc, None)

@@ -20,7 +20,9 @@ mod space;
 mod tests;
 
 pub use colorimeter::Colorimeter;
-pub use encoding::{check_rgb, srgb_decode, srgb_encode, Encoding, RgbError};
+pub use encoding::{
+    check_rgb, srgb_decode, srgb_encode, Encoding, RgbError, RgbForm, UnknownEncoding,
+};
 pub use illuminant::{Illuminant, UnknownIlluminant};
 pub use lab::{delta_e2000, delta_e76, Lab};
 pub use observer::CIE1931;

@@ -3,7 +3,7 @@
 //! [0, 1]`).
 
 use super::{UpliftBatch, UpliftError, UpliftLimits};
-use uplift_api::{RgbEncoding, UpliftQuery, UpliftRequest};
+use uplift_api::{RgbForm, UpliftQuery, UpliftRequest};
 use uplift_spectral::spectrum::WavelengthGrid;
 
 /// Parses a JSON body into a checked job.
@@ -91,16 +91,12 @@ pub fn check(batch: &UpliftBatch, limits: &UpliftLimits, in_body: bool) -> Resul
     };
     for (i, c) in batch.rgb.iter().enumerate() {
         for (j, &v) in c.iter().enumerate() {
-            let ok = match batch.encoding {
-                RgbEncoding::Srgb | RgbEncoding::Linear => (0.0..=1.0).contains(&v),
-                RgbEncoding::Srgb8 => (0.0..=255.0).contains(&v) && v.fract() == 0.0,
-            };
-            if ok {
+            if batch.encoding.admits(v) {
                 continue;
             }
             let what = if !v.is_finite() {
                 "is not a finite number".to_string()
-            } else if batch.encoding == RgbEncoding::Srgb8 {
+            } else if batch.encoding == RgbForm::Srgb8 {
                 "is not an integer in 0..=255 (encoding srgb8)".to_string()
             } else {
                 "lies outside [0, 1]".to_string()

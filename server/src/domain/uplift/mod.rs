@@ -13,7 +13,7 @@ use crate::domain::compute::{Compute, ComputeError};
 use crate::domain::models::ServedModel;
 use bytes::Bytes;
 use std::sync::Arc;
-use uplift_api::RgbEncoding;
+use uplift_api::RgbForm;
 use uplift_spectral::spectrum::{WavelengthGrid, N_SAMPLES};
 
 pub use input::{parse_body, parse_query};
@@ -49,7 +49,7 @@ pub struct UpliftBatch {
     /// Colours as given.
     pub rgb: Vec<[f64; 3]>,
     /// How to read them.
-    pub encoding: RgbEncoding,
+    pub encoding: RgbForm,
     /// Output grid.
     pub grid: WavelengthGrid,
 }
@@ -263,7 +263,7 @@ mod tests {
             .expect("valid");
         assert_eq!(
             (job.rgb[0], job.encoding, job.grid.len()),
-            ([0.0, 128.0, 255.0], RgbEncoding::Srgb8, 31)
+            ([0.0, 128.0, 255.0], RgbForm::Srgb8, 31)
         );
     }
 
@@ -298,7 +298,7 @@ mod tests {
             .collect();
         let job = UpliftBatch {
             rgb,
-            encoding: RgbEncoding::Srgb,
+            encoding: RgbForm::SRGB,
             grid: WavelengthGrid::default(),
         };
         let pool = rayon::ThreadPoolBuilder::new()
@@ -361,7 +361,7 @@ mod tests {
         let s = served();
         let job = UpliftBatch {
             rgb: vec![[0.5; 3]; 10_000],
-            encoding: RgbEncoding::Linear,
+            encoding: RgbForm::LINEAR,
             grid: WavelengthGrid::default(),
         };
         let cancel = Cancel::default();

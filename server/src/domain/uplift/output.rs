@@ -7,8 +7,7 @@ use crate::domain::models::ServedModel;
 use bytes::Bytes;
 use rayon::prelude::*;
 use std::sync::LazyLock;
-use uplift_api::RgbEncoding;
-use uplift_spectral::colour::Encoding;
+use uplift_api::RgbForm;
 use uplift_spectral::spectrum::{Resampler, WavelengthGrid, N_SAMPLES};
 
 /// Colours per parallel chunk.
@@ -58,15 +57,14 @@ pub fn job_samples(batch: &UpliftBatch) -> usize {
 #[inline]
 fn uplift_one(
     served: &ServedModel,
-    encoding: RgbEncoding,
+    encoding: RgbForm,
     c: [f64; 3],
     out: &mut [f32; N_SAMPLES],
 ) -> uplift_model::Hit {
     let m = &served.model;
     match encoding {
-        RgbEncoding::Linear => m.uplift(Encoding::Linear.rgb_to_linear(c), out),
-        RgbEncoding::Srgb => m.uplift(Encoding::Srgb.rgb_to_linear(c), out),
-        RgbEncoding::Srgb8 => m.uplift_srgb8(c.map(|v| v as u8), out),
+        RgbForm::Fractions(e) => m.uplift(e.rgb_to_linear(c), out),
+        RgbForm::Srgb8 => m.uplift_srgb8(c.map(|v| v as u8), out),
     }
 }
 
