@@ -8,6 +8,7 @@
 //! - [`jobs`]: `/v1/jobs`: submission parameters, states, status documents, pages.
 //! - [`health`]: `/healthz` and `/readyz` answers.
 //! - [`problem`]: RFC 9457 problem documents.
+//! - [`retry`]: the retry policy both clients (Rust and Python) follow.
 
 #![warn(missing_docs)]
 
@@ -15,6 +16,7 @@ pub mod health;
 pub mod jobs;
 pub mod models;
 pub mod problem;
+pub mod retry;
 pub mod uplift;
 
 pub use health::{Health, Ready};
@@ -23,6 +25,7 @@ pub use jobs::{
 };
 pub use models::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 pub use problem::ProblemBody;
+pub use retry::{RetryPolicy, RETRY_STATUSES};
 pub use uplift::{UpliftQuery, UpliftRequest, UpliftResponse, Wavelengths};
 /// The one encoding type of the project, and its 8-bit form, as the wire types use them.
 pub use uplift_spectral::colour::{Encoding, RgbForm, UnknownEncoding};

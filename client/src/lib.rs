@@ -2,8 +2,8 @@
 //!
 //! [`Client`] covers every route: models, uplift (JSON and binary), and batch texture jobs
 //! (submit, status, list, cancel, wait, download). Requests time out ([`Client::timeout`]) and
-//! are retried with exponential backoff on connection errors and `503` (honouring
-//! `Retry-After`); errors carry the server's RFC 9457 problem document ([`Error::Problem`]).
+//! are retried on connection errors, `429` and `503` as [`RetryPolicy`] states (the policy the
+//! Python client follows too); errors carry the server's RFC 9457 problem document ([`Error::Problem`]).
 //! The wire types are the service's own, from the `api` crate (re-exported here).
 //!
 //! The transport is hyper over plain HTTP (`http://` URLs); put a TLS-terminating proxy in front
@@ -30,5 +30,5 @@ pub use transport::Client;
 pub use uplift::BinarySpectra;
 pub use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ModelInfo, ModelList, ProblemBody,
-    RgbForm, Submitted, UpliftResponse, Wavelengths,
+    RetryPolicy, RgbForm, Submitted, UpliftResponse, Wavelengths,
 };

@@ -1,17 +1,17 @@
 //! The connection: one hyper client per [`Client`], bearer token, per-attempt timeouts, retries
-//! with exponential backoff on connection errors and `503` (honouring `Retry-After`), and
-//! problem documents turned into [`Error::Problem`].
+//! on connection errors, `429` and `503` as [`RetryPolicy`] states them, and problem documents
+//! turned into [`Error::Problem`].
 
 use crate::error::Error;
 use bytes::Bytes;
 use http_body_util::combinators::BoxBody;
 use http_body_util::{BodyExt, Full};
-use hyper::{Method, Request, Response, StatusCode};
+use hyper::{Method, Request, Response};
 use hyper_util::client::legacy::connect::HttpConnector;
 use hyper_util::rt::TokioExecutor;
 use std::convert::Infallible;
 use std::time::Duration;
-use uplift_api::ProblemBody;
+use uplift_api::{ProblemBody, RetryPolicy};
 
 /// A request body as the transport sends it.
 pub(crate) type ReqBody = BoxBody<Bytes, Infallible>;
@@ -24,10 +24,8 @@ pub struct Client {
     http: hyper_util::client::legacy::Client<HttpConnector, ReqBody>,
     /// Time allowed for each attempt to get an answer's headers (and for each body chunk).
     pub timeout: Duration,
-    /// Retries after the first attempt on connection errors and 503.
-    pub retries: u32,
-    /// First backoff delay; doubled on every retry (at most 10 s).
-    pub backoff: Duration,
+    /// When and how often a call is tried again (default [`RetryPolicy::DEFAULT`]).
+    pub retry: RetryPolicy,
 }
 
 impl std::fmt::Debug for Client {
@@ -36,14 +34,14 @@ impl std::fmt::Debug for Client {
             .field("base", &self.base)
             .field("token", &self.token.as_ref().map(|_| "…"))
             .field("timeout", &self.timeout)
-            .field("retries", &self.retries)
+            .field("retry", &self.retry)
             .finish()
     }
 }
 
 impl Client {
     /// A client of the service at `base_url` (`http://host:port`), sending `token` as a bearer
-    /// token when given. Defaults: 30 s timeout, 4 retries, 200 ms first backoff.
+    /// token when given. Defaults: 30 s timeout, [`RetryPolicy::DEFAULT`].
     pub fn new(base_url: &str, token: Option<String>) -> Result<Client, Error> {
         let base = base_url.trim_end_matches('/').to_string();
         let rest = base.strip_prefix("http://").ok_or_else(|| {
@@ -65,8 +63,7 @@ impl Client {
             token: token.filter(|t| !t.is_empty()),
             http,
             timeout: Duration::from_secs(30),
-            retries: 4,
-            backoff: Duration::from_millis(200),
+            retry: RetryPolicy::DEFAULT,
         })
     }
 
@@ -96,7 +93,7 @@ impl Client {
         b.body(body).map_err(|e| Error::Url(format!("{path}: {e}")))
     }
 
-    /// Sends a request built by `make` (once per attempt), retrying on connection errors and 503.
+    /// Sends a request built by `make` (once per attempt), retrying on connection errors, 429 and 503 ([`RetryPolicy`]).
     pub(crate) async fn send(
         &self,
         make: &(dyn Fn() -> Result<Request<ReqBody>, Error> + Sync),
@@ -108,29 +105,24 @@ impl Client {
             let wait = match r {
                 Err(_) => return Err(Error::Timeout(self.timeout)),
                 Ok(Err(e)) if e.is_connect() => {
-                    if attempt >= self.retries {
+                    if attempt >= self.retry.retries {
                         return Err(Error::Connect(error_chain(&e)));
                     }
                     None
                 }
                 Ok(Err(e)) => return Err(Error::Connect(error_chain(&e))),
                 Ok(Ok(res))
-                    if res.status() == StatusCode::SERVICE_UNAVAILABLE
-                        && attempt < self.retries =>
+                    if RetryPolicy::retries_status(res.status().as_u16())
+                        && attempt < self.retry.retries =>
                 {
                     res.headers()
                         .get(hyper::header::RETRY_AFTER)
                         .and_then(|v| v.to_str().ok())
-                        .and_then(|v| v.trim().parse::<u64>().ok())
-                        .map(|s| Duration::from_secs(s.min(30)))
+                        .map(str::to_string)
                 }
                 Ok(Ok(res)) => return Ok(res),
             };
-            let backoff = self
-                .backoff
-                .saturating_mul(1u32 << attempt.min(16))
-                .min(Duration::from_secs(10));
-            tokio::time::sleep(wait.unwrap_or(backoff)).await;
+            tokio::time::sleep(self.retry.delay(attempt, wait.as_deref())).await;
             attempt += 1;
         }
     }

@@ -9,8 +9,11 @@ are not 2xx, `OSError` (`urllib.error.URLError`) when the service cannot be reac
 
 Every call the client makes is safe to repeat (reads, and uplifts, which are pure), so a call
 that meets a busy service (429 or 503, whose `Retry-After` it honours, up to 30 s) or a refused
-or dropped connection is tried again, `retries` times (default 2), waiting `backoff` seconds
-doubled each time when the service names no delay. Other errors are raised at once.
+or dropped connection is tried again, `retries` times (default 4), waiting `backoff` seconds
+(default 0.2) doubled each time, up to 10 s, when the service names no delay. Other errors are
+raised at once. This is the policy of the Rust client too, stated once in the `uplift-api` crate
+(`api/src/retry.rs`, `RetryPolicy`); the constants below repeat its numbers, and
+`tests/tests/retry_policy.rs` fails if they differ.
 """
 
 from __future__ import annotations
@@ -28,8 +31,14 @@ __all__ = ["Client", "ServiceError"]
 
 #: Answers that mean "busy, ask again": too many requests, service unavailable.
 RETRY_STATUSES = (429, 503)
-#: The longest wait between tries, whatever `Retry-After` says.
-MAX_RETRY_DELAY = 30.0
+#: Tries after the first (`RetryPolicy::retries`).
+RETRIES = 4
+#: Seconds before the second try when the service names no delay, doubled for every later one.
+BACKOFF = 0.2
+#: The longest wait computed from the backoff, seconds.
+MAX_BACKOFF = 10.0
+#: The longest wait honoured from `Retry-After`, seconds.
+MAX_RETRY_AFTER = 30.0
 
 
 def _seconds(retry_after: Optional[str]) -> Optional[float]:
@@ -74,8 +83,8 @@ class Client:
         url: str,
         token: Optional[str] = None,
         timeout: float = 30.0,
-        retries: int = 2,
-        backoff: float = 0.5,
+        retries: int = RETRIES,
+        backoff: float = BACKOFF,
     ):
         if not url.startswith(("http://", "https://")):
             raise ValueError(f"url {url!r} must start with http:// or https://")
@@ -101,8 +110,11 @@ class Client:
                 if not retry or attempt >= self.retries or not _retryable(e):
                     raise
                 named = e.retry_after if isinstance(e, ServiceError) else None
-                delay = self.backoff * 2**attempt if named is None else named
-            time.sleep(min(delay, MAX_RETRY_DELAY))
+                if named is None:
+                    delay = min(self.backoff * 2**attempt, MAX_BACKOFF)
+                else:
+                    delay = min(named, MAX_RETRY_AFTER)
+            time.sleep(delay)
             attempt += 1
 
     def _request_once(self, method: str, path: str, body: Optional[dict]) -> Any:
