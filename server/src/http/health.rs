@@ -2,12 +2,13 @@
 
 use crate::http::json_bytes;
 use crate::http::problem::{Kind, Problem};
+use crate::http::responses;
 use crate::http::state::AppState;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
-use uplift_api::{Health, ProblemBody, Ready};
+use uplift_api::{Health, Ready};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -31,8 +32,7 @@ pub async fn healthz() -> Response {
 #[utoipa::path(get, path = "/readyz", tag = "health",
     responses(
         (status = 200, description = "Models loaded; uplift requests will be served", body = Ready),
-        (status = 503, description = "Models still loading (`not-ready`) or shutting down (`shutting-down`)",
-            body = ProblemBody, content_type = "application/problem+json"),
+        responses::NotReady,
     ))]
 pub async fn readyz(State(st): State<AppState>) -> Result<Response, Problem> {
     if st.is_draining() {
@@ -55,7 +55,7 @@ pub async fn readyz(State(st): State<AppState>) -> Result<Response, Problem> {
         (status = 200, description = "Request counts and latency histograms per method, route and status; \
             requests in flight; colours and queries served per model; model info; readiness",
             body = String, content_type = "text/plain; version=0.0.4"),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::Unauthorized,
     ))]
 pub async fn metrics(State(st): State<AppState>) -> Response {
     (
@@ -72,7 +72,7 @@ pub async fn metrics(State(st): State<AppState>) -> Response {
 #[utoipa::path(get, path = "/openapi.json", tag = "operations", security((), ("bearer" = [])),
     responses(
         (status = 200, description = "The OpenAPI 3.1 document of this service", body = Object),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::Unauthorized,
     ))]
 pub async fn openapi_json(State(st): State<AppState>) -> Response {
     json_bytes(st.openapi.get().cloned().unwrap_or_default())

@@ -6,6 +6,7 @@ use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs, UploadSi
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::file_body::FileBody;
 use crate::http::problem::{Kind, Problem};
+use crate::http::responses;
 use crate::http::state::AppState;
 use axum::body::Body;
 use axum::extract::{DefaultBodyLimit, State};
@@ -14,8 +15,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use std::sync::Arc;
 use uplift_api::{
-    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, ProblemBody, SubmitQuery,
-    Submitted,
+    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -226,12 +226,12 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         description = "The texture file: PNG 8/16-bit, TIFF, JPEG or OpenEXR"),
     responses(
         (status = 202, description = "Queued; `Location` is the job's URL", body = Submitted),
-        (status = 400, description = "Unknown or malformed query parameter (`malformed-query`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 413, description = "Upload larger than --max-upload-bytes (`body-too-large`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 422, description = "A parameter value is wrong (`invalid-value`), or the body is empty", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "Too many uploads at once (`overloaded`, --max-concurrent-uploads) or the upload was too slow (`timeout`, --upload-timeout-ms)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::MalformedSubmitQuery,
+        responses::Unauthorized,
+        responses::UnknownModel,
+        responses::UploadTooLarge,
+        responses::InvalidSubmission,
+        responses::BusyUploads,
     ))]
 pub async fn submit(
     State(st): State<AppState>,
@@ -340,8 +340,8 @@ fn store_error(e: std::io::Error) -> Problem {
     params(ListQuery),
     responses(
         (status = 200, description = "A page of jobs", body = JobList),
-        (status = 400, description = "Malformed query (`malformed-query`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 422, description = "page or per_page out of range (`invalid-value`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::MalformedListQuery,
+        responses::InvalidPage,
     ))]
 pub async fn list(
     State(st): State<AppState>,
@@ -382,7 +382,7 @@ pub async fn list(
     params(("id" = String, Path, description = "Job id")),
     responses(
         (status = 200, description = "The job", body = JobStatus),
-        (status = 404, description = "No such job (`unknown-job`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::UnknownJob,
     ))]
 pub async fn status(
     State(st): State<AppState>,
@@ -400,8 +400,8 @@ pub async fn status(
     responses(
         (status = 200, description = "The file", content(
             (Vec<u8> = "image/x-exr"), (Vec<u8> = "image/png"))),
-        (status = 404, description = "No such job (`unknown-job`) or artifact (`unknown-artifact`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 409, description = "The job has not finished successfully (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::UnknownArtifact,
+        responses::JobNotDone,
     ))]
 pub async fn artifact(
     State(st): State<AppState>,
@@ -459,8 +459,8 @@ pub async fn artifact(
     params(("id" = String, Path, description = "Job id")),
     responses(
         (status = 200, description = "Cancelled; the job's state", body = JobStatus),
-        (status = 404, description = "No such job (`unknown-job`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 409, description = "The job has already finished (`job-state`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::UnknownJob,
+        responses::JobFinished,
     ))]
 pub async fn cancel(
     State(st): State<AppState>,

@@ -9,6 +9,7 @@
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
 //! - [`problem`]: RFC 9457 problems, and the domain errors' statuses.
 //! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds).
+//! - [`responses`]: the problem responses the annotations name, each stated once.
 //! - [`state`]: [`state::AppState`], what the handlers share.
 //! - [`auth`]: the bearer token; [`metrics`]: Prometheus; [`request_id`]: `X-Request-Id`;
 //!   [`refuse_content_encoding`]: 415 for compressed bodies.
@@ -23,6 +24,7 @@ pub mod models;
 pub mod openapi;
 pub mod problem;
 pub mod request_id;
+pub mod responses;
 pub mod state;
 pub mod uplift;
 

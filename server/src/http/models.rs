@@ -3,10 +3,11 @@
 use crate::http::extract::ModelId;
 use crate::http::json_bytes;
 use crate::http::problem::Problem;
+use crate::http::responses;
 use crate::http::state::AppState;
 use axum::extract::State;
 use axum::response::Response;
-use uplift_api::{ModelDetail, ModelList, ProblemBody};
+use uplift_api::{ModelDetail, ModelList};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -21,9 +22,8 @@ pub fn router() -> OpenApiRouter<AppState> {
 #[utoipa::path(get, path = "/v1/models", tag = "models", security((), ("bearer" = [])),
     responses(
         (status = 200, description = "The models, default first", body = ModelList),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)",
-            body = ProblemBody, content_type = "application/problem+json"),
+        responses::Unauthorized,
+        responses::Busy,
     ))]
 pub async fn list_models(State(st): State<AppState>) -> Result<Response, Problem> {
     Ok(json_bytes(st.models.registry()?.list_json.clone()))
@@ -34,10 +34,9 @@ pub async fn list_models(State(st): State<AppState>) -> Result<Response, Problem
     params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)")),
     responses(
         (status = 200, description = "The model", body = ModelDetail),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)",
-            body = ProblemBody, content_type = "application/problem+json"),
+        responses::Unauthorized,
+        responses::UnknownModel,
+        responses::Busy,
     ))]
 pub async fn get_model(
     State(st): State<AppState>,

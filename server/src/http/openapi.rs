@@ -47,6 +47,8 @@ impl Modify for Extras {
 #[openapi(
     info(title = "uplift-server", description = "Spectral uplifting service"),
     modifiers(&Extras),
+    // The schema of every problem response (`crate::http::responses`).
+    components(schemas(uplift_api::ProblemBody)),
     tags(
         (name = "health", description = "Liveness and readiness (never need a token)"),
         (name = "operations", description = "Metrics and this document"),

@@ -5,13 +5,14 @@ use crate::domain::models::ServedModel;
 use crate::domain::uplift::{answer, grid_header, parse_query, Format, Input, Output, UpliftBatch};
 use crate::http::extract::{ApiQuery, ModelId, QueryBody};
 use crate::http::problem::{Kind, Problem};
+use crate::http::responses;
 use crate::http::state::AppState;
 use axum::body::{Body, Bytes};
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderName, HeaderValue};
 use axum::response::Response;
 use uplift_api::uplift;
-use uplift_api::{ProblemBody, UpliftQuery, UpliftRequest, UpliftResponse};
+use uplift_api::{UpliftQuery, UpliftRequest, UpliftResponse};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -192,18 +193,14 @@ fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
                 ("X-Request-Id" = String, description = "The request id"),
             ),
             content((UpliftResponse = "application/json"), (Vec<u8> = "application/octet-stream"))),
-        (status = 400, description = "The body is not JSON (`malformed-json`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 406, description = "Accept allows neither JSON nor binary (`not-acceptable`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 413, description = "Body over --max-body-bytes (`body-too-large`) or more colours than --max-colours (`too-many-colours`)",
-            body = ProblemBody, content_type = "application/problem+json"),
-        (status = 415, description = "Content-Type is not JSON (`unsupported-media-type`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 422, description = "A value is wrong (`invalid-value`): a colour without 3 numbers, a non-number, a value outside \
-            [0, 1] (or 0..=255 for srgb8), an unknown field or encoding, a bad wavelength grid. `detail` names the element, \
-            e.g. `rgb[3][1] = 1.2 lies outside [0, 1]`", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`, with Retry-After) \
-            or slower than --timeout-ms (`timeout`)", body = ProblemBody, content_type = "application/problem+json"),
+        responses::MalformedJson,
+        responses::Unauthorized,
+        responses::UnknownModel,
+        responses::NotAcceptable,
+        responses::BodyTooLarge,
+        responses::UnsupportedMediaType,
+        responses::InvalidColours,
+        responses::BusyUplift,
     ))]
 pub async fn uplift_post(
     State(st): State<AppState>,
@@ -226,14 +223,13 @@ pub async fn uplift_post(
     responses(
         (status = 200, description = "The spectrum (same shapes as the POST form, with one row)",
             content((UpliftResponse = "application/json"), (Vec<u8> = "application/octet-stream"))),
-        (status = 400, description = "Unknown, repeated or missing query parameter (`malformed-query`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 401, description = "Token required (`unauthorized`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 404, description = "No such model (`unknown-model`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 406, description = "Accept allows neither JSON nor binary (`not-acceptable`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 413, description = "The grid asks for more samples than --max-colours × 81 (`too-many-colours`)", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 422, description = "A value is wrong (`invalid-value`), e.g. `rgb[1] = 1.2 lies outside [0, 1]`", body = ProblemBody, content_type = "application/problem+json"),
-        (status = 503, description = "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)",
-            body = ProblemBody, content_type = "application/problem+json"),
+        responses::MalformedUpliftQuery,
+        responses::Unauthorized,
+        responses::UnknownModel,
+        responses::NotAcceptable,
+        responses::TooManySamples,
+        responses::InvalidColour,
+        responses::Busy,
     ))]
 pub async fn uplift_get(
     State(st): State<AppState>,

@@ -1,0 +1,84 @@
+//! The problem responses of the OpenAPI document, stated once: each is a type the handlers'
+//! `#[utoipa::path(responses(...))]` name (`responses::Unauthorized`), answering with an RFC 9457
+//! `application/problem+json` body of schema `ProblemBody`.
+
+use std::collections::BTreeMap;
+use utoipa::openapi::{ContentBuilder, Ref, RefOr, Response, ResponseBuilder};
+
+/// One status answered with a problem document described by `description`.
+fn problem(status: u16, description: &str) -> BTreeMap<String, RefOr<Response>> {
+    let content = ContentBuilder::new()
+        .schema(Some(Ref::from_schema_name("ProblemBody")))
+        .build();
+    let response = ResponseBuilder::new()
+        .description(description)
+        .content("application/problem+json", content)
+        .build();
+    BTreeMap::from([(status.to_string(), RefOr::T(response))])
+}
+
+/// Declares each problem response: a unit type whose `IntoResponses` is [`problem`].
+macro_rules! problems {
+    ($($(#[$doc:meta])* $name:ident = $status:literal, $description:expr;)*) => {$(
+        $(#[$doc])*
+        pub struct $name;
+
+        impl utoipa::IntoResponses for $name {
+            fn responses() -> BTreeMap<String, RefOr<Response>> {
+                problem($status, $description)
+            }
+        }
+    )*};
+}
+
+problems! {
+    /// 401 on every route that needs the token.
+    Unauthorized = 401, "Token required (`unauthorized`)";
+    /// 404 on the routes naming a model.
+    UnknownModel = 404, "No such model (`unknown-model`)";
+    /// 404 on the routes naming a job.
+    UnknownJob = 404, "No such job (`unknown-job`)";
+    /// 404 on an artifact's route.
+    UnknownArtifact = 404, "No such job (`unknown-job`) or artifact (`unknown-artifact`)";
+    /// 406 on the uplift routes.
+    NotAcceptable = 406, "Accept allows neither JSON nor binary (`not-acceptable`)";
+    /// 503 on the /v1 routes other than the uplift POST.
+    Busy = 503, "Models still loading (`not-ready`), too many requests in flight (`overloaded`) or timed out (`timeout`)";
+    /// 503 of `/readyz`.
+    NotReady = 503, "Models still loading (`not-ready`) or shutting down (`shutting-down`)";
+    /// 400 of the uplift POST.
+    MalformedJson = 400, "The body is not JSON (`malformed-json`)";
+    /// 413 of the uplift POST.
+    BodyTooLarge = 413, "Body over --max-body-bytes (`body-too-large`) or more colours than --max-colours (`too-many-colours`)";
+    /// 415 of the uplift POST.
+    UnsupportedMediaType = 415, "Content-Type is not JSON (`unsupported-media-type`)";
+    /// 422 of the uplift POST.
+    InvalidColours = 422, "A value is wrong (`invalid-value`): a colour without 3 numbers, a non-number, a value outside \
+        [0, 1] (or 0..=255 for srgb8), an unknown field or encoding, a bad wavelength grid. `detail` names the element, \
+        e.g. `rgb[3][1] = 1.2 lies outside [0, 1]`";
+    /// 503 of the uplift POST.
+    BusyUplift = 503, "Models still loading (`not-ready`), too many requests in flight (`overloaded`, with Retry-After) \
+        or slower than --timeout-ms (`timeout`)";
+    /// 400 of the uplift GET.
+    MalformedUpliftQuery = 400, "Unknown, repeated or missing query parameter (`malformed-query`)";
+    /// 413 of the uplift GET.
+    TooManySamples = 413, "The grid asks for more samples than --max-colours × 81 (`too-many-colours`)";
+    /// 422 of the uplift GET.
+    InvalidColour = 422, "A value is wrong (`invalid-value`), e.g. `rgb[1] = 1.2 lies outside [0, 1]`";
+    /// 400 of a job submission.
+    MalformedSubmitQuery = 400, "Unknown or malformed query parameter (`malformed-query`)";
+    /// 413 of a job submission.
+    UploadTooLarge = 413, "Upload larger than --max-upload-bytes (`body-too-large`)";
+    /// 422 of a job submission.
+    InvalidSubmission = 422, "A parameter value is wrong (`invalid-value`), or the body is empty";
+    /// 503 of a job submission.
+    BusyUploads = 503, "Too many uploads at once (`overloaded`, --max-concurrent-uploads) or the upload was too slow (`timeout`, --upload-timeout-ms)";
+    /// 400 of the job list.
+    MalformedListQuery = 400, "Malformed query (`malformed-query`)";
+    /// 422 of the job list.
+    InvalidPage = 422, "page or per_page out of range (`invalid-value`)";
+    /// 409 of an artifact's download.
+    JobNotDone = 409, "The job has not finished successfully (`job-state`)";
+    /// 409 of a cancellation.
+    JobFinished = 409, "The job has already finished (`job-state`)";
+}
