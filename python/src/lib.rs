@@ -9,11 +9,13 @@ use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
 use uplift_model::model::{FitConfig, Lookup, ModelError, QueryError, RgbInput};
 use uplift_spectral::colour::{Encoding, RgbError, RgbForm};
 use uplift_spectral::spectrum::{wavelength, N_SAMPLES};
+use uplift_texture::distinct::distinct;
+use uplift_texture::Interleaved;
 
 mod data;
 mod fetched;
@@ -190,7 +192,8 @@ fn row_error(
     PyValueError::new_err(format!("{}: {why}", element(lead, i)))
 }
 
-/// 81-sample rows of every colour into `out`: large 8-bit textures through [`deduplicated`],
+/// 81-sample rows of every colour into `out`: 8-bit textures of [`DEDUPLICATE_FROM`] texels or
+/// more through [`deduplicated`],
 /// everything else (and any texture with a failing texel) through [`batch`].
 fn texture(
     model: &uplift_model::Model,
@@ -203,42 +206,50 @@ fn texture(
     if let (Colours::Byte(texels), RgbForm::Fractions(Encoding::Srgb) | RgbForm::Srgb8) =
         (colours, enc)
     {
-        if deduplicated(model, texels, out) {
+        if texels.len() >= DEDUPLICATE_FROM && deduplicated(model, texels, out) {
             return Ok(());
         }
     }
     batch(model, colours, enc, lead, N_SAMPLES, out, grid)
 }
 
-/// Fewest texels for [`deduplicated`]: its colour table (64 MiB) and first-occurrence index
-/// (4 bytes a texel) then stay below a tenth of the output (324 bytes a texel).
+/// Fewest texels for [`deduplicated`]: its copy of the texels (3 bytes a texel), colour index
+/// (4) and first-occurrence index (4) then stay below a tenth of the output (324 bytes a texel).
 const DEDUPLICATE_FROM: usize = 1 << 22;
 
 /// Large 8-bit textures repeat colours: uplifts each distinct texel once, into the row of its
-/// first occurrence, and copies that row to the others. The output is its own table, so the
-/// extra memory is the index alone (1.2 % of the output) whatever the number of colours.
-/// Returns false when the texture is small or a texel fails (the caller's per-texel pass then
-/// writes every row and reports the right element).
+/// first occurrence, and copies that row to the others. The distinct colours are the texture
+/// crate's ([`uplift_texture::distinct::distinct`], the pass `uplift texture` runs). The output
+/// is its own table, so the extra memory is per texel (3 % of the output) whatever the number of
+/// colours. Returns false when a texel fails (the caller's per-texel pass then writes every row
+/// and reports the right element).
 fn deduplicated(model: &uplift_model::Model, texels: &[[u8; 3]], out: &mut [f32]) -> bool {
     let n = texels.len();
-    if n < DEDUPLICATE_FROM || out.len() != n * N_SAMPLES || u32::try_from(n).is_err() {
+    if out.len() != n * N_SAMPLES || u32::try_from(n).is_err() {
         return false;
     }
+    let rgb = Interleaved::U8(texels.as_flattened().to_vec());
+    let Ok(palette) = distinct(&rgb, &|_| {}, &AtomicBool::new(false)) else {
+        return false;
+    };
+    drop(rgb);
     // first[i]: the texel where texel i's colour first occurs (i itself for a first occurrence):
-    // the least index of each colour, found by every thread at once (an atomic minimum per colour,
-    // written only when it lowers), then read back per texel.
-    let key = |q: &[u8; 3]| (q[0] as usize) << 16 | (q[1] as usize) << 8 | q[2] as usize;
+    // the least texel of each colour, found by every thread at once (an atomic minimum per
+    // colour, written only when it lowers), then read back per texel.
     let first: Vec<u32> = {
-        let seen: Vec<AtomicU32> = (0..1 << 24).map(|_| AtomicU32::new(u32::MAX)).collect();
-        texels.par_iter().enumerate().for_each(|(i, q)| {
-            let least = &seen[key(q)];
+        let least: Vec<AtomicU32> = (0..palette.colours.len())
+            .map(|_| AtomicU32::new(u32::MAX))
+            .collect();
+        palette.index.par_iter().enumerate().for_each(|(i, &c)| {
+            let least = &least[c as usize];
             if least.load(Ordering::Relaxed) > i as u32 {
                 least.fetch_min(i as u32, Ordering::Relaxed);
             }
         });
-        texels
+        palette
+            .index
             .par_iter()
-            .map(|q| seen[key(q)].load(Ordering::Relaxed))
+            .map(|&c| least[c as usize].load(Ordering::Relaxed))
             .collect()
     };
     let ok = out
@@ -526,4 +537,48 @@ fn _uplift(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add("SAMPLES", N_SAMPLES)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use uplift_model::Model;
+
+    /// Uplifting each distinct texel once gives every row bit for bit what uplifting each texel
+    /// does.
+    #[test]
+    fn deduplicated_rows_are_the_per_texel_rows() {
+        let (all, _) = uplift_formats::builtin("tcs").expect("built-in tcs");
+        let constraints: Vec<_> = all.into_iter().take(4).collect();
+        let config = FitConfig {
+            base_depth: 3,
+            ..Default::default()
+        };
+        let model = Model::fit(&config, &constraints, &|_, _, _| {}).expect("fit");
+        // 7919 texels over 251 colours, repeating out of order.
+        let texels: Vec<[u8; 3]> = (0..7919u32)
+            .map(|i| {
+                let c = (i * 97) % 251;
+                [
+                    (c * 7 % 256) as u8,
+                    (c * 13 % 256) as u8,
+                    (c * 29 % 256) as u8,
+                ]
+            })
+            .collect();
+        let mut fast = vec![0f32; texels.len() * N_SAMPLES];
+        assert!(deduplicated(&model, &texels, &mut fast));
+        for (q, row) in texels.iter().zip(fast.chunks_exact(N_SAMPLES)) {
+            let mut one = [0f32; N_SAMPLES];
+            model
+                .query(RgbInput::Srgb8(*q))
+                .expect("query")
+                .eval_grid(&mut one);
+            let same = row
+                .iter()
+                .zip(&one)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "texel {q:?}");
+        }
+    }
 }
