@@ -17,7 +17,7 @@
 //!   test colour samples, the 99 CES of CIE 224).
 //! - [`merge`](mod@merge): [`merge()`], several sets in order, skipping repeated names and merging identical
 //!   spectra.
-//! - [`defaults`]: the built-in default model (sRGB, Munsell), fitted on first use and cached.
+//! - [`defaults`]: the built-in default model (sRGB, Munsell): its fit and file name.
 //!
 //! Per-entry rules shared by every reader:
 //! - a non-numeric, empty or non-finite sample skips the entry, naming the wavelength;

@@ -178,7 +178,7 @@ async fn open_jobs(config: &Config) -> Result<Option<Arc<TextureJobs>>, ServeErr
         config
             .cache_dir
             .clone()
-            .unwrap_or_else(uplift_formats::defaults::cache_dir)
+            .unwrap_or_else(uplift_durable::cache::cache_dir)
             .join("jobs")
     });
     let limits = JobLimits {

@@ -19,7 +19,8 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use uplift_formats::defaults::{cache_dir, default_model};
+use uplift_durable::cache::{cache_dir, load_or_make};
+use uplift_formats::defaults::{default_model_file_name, fit_default_model};
 use uplift_spectral::spectrum::WavelengthGrid;
 use uplift_texture::{estimate, process_texture, ExrCompression, TextureOptions};
 
@@ -76,7 +77,14 @@ fn main() {
     opts.max_pixels = u32::MAX as u64;
 
     let t = Instant::now();
-    let (model, path, fitted) = default_model(&cache_dir(), &|_, _, _| {}).expect("default model");
+    let (model, path, fitted) = load_or_make(
+        &cache_dir(),
+        &default_model_file_name(),
+        |p| uplift_model::Model::load(p).ok(),
+        || fit_default_model(&|_, _, _| {}),
+        |m, p| Ok(m.save(p).map(drop)?),
+    )
+    .expect("default model");
     eprintln!(
         "model {} ({}) in {:.1} s",
         path.display(),

@@ -11,7 +11,8 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use uplift_formats::defaults::{cache_dir, default_model};
+use uplift_durable::cache::{cache_dir, load_or_make};
+use uplift_formats::defaults::{default_model_file_name, fit_default_model};
 use uplift_formats::{builtin, merge, read_path, Constraint, ReadReport};
 use uplift_model::model::{Model, Stage};
 
@@ -22,9 +23,14 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
             .with_context(|| format!("cannot load model {}", p.display()))
             .map_err(Failure::input),
         None => {
-            let dir = cache_dir();
             let bar = StageBars::new();
-            let (model, path, fitted) = default_model(&dir, &|s, d, t| bar.update(s, d, t))?;
+            let (model, path, fitted) = load_or_make(
+                &cache_dir(),
+                &default_model_file_name(),
+                |p| Model::load(p).ok(),
+                || fit_default_model(&|s, d, t| bar.update(s, d, t)),
+                |m, p| Ok(m.save(p).map(drop)?),
+            )?;
             bar.finish();
             if fitted {
                 eprintln!("uplift: fitted the default model into {}", path.display());

@@ -11,7 +11,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 use uplift_api::{ModelBytes, ModelDetail, ModelInfo, ModelList};
-use uplift_formats::defaults::default_model;
+use uplift_durable::cache::load_or_make;
+use uplift_formats::defaults::{default_model_file_name, fit_default_model};
 use uplift_model::model::Stage;
 use uplift_model::Model;
 
@@ -68,7 +69,7 @@ pub fn plan(config: &Config) -> Result<ModelPlan, ModelSetupError> {
         let cache_dir = config
             .cache_dir
             .clone()
-            .unwrap_or_else(uplift_formats::defaults::cache_dir);
+            .unwrap_or_else(uplift_durable::cache::cache_dir);
         return Ok(ModelPlan::Default { cache_dir });
     }
     let mut seen = HashSet::new();
@@ -137,8 +138,14 @@ pub fn load(plan: &ModelPlan) -> Result<Registry, ModelSetupError> {
             let start = Instant::now();
             tracing::info!(cache_dir = %cache_dir.display(), "loading the default model (fitting it on first start)");
             let logger = progress_logger();
-            let (model, path, fitted) = default_model(cache_dir, &logger)
-                .map_err(|e| ModelSetupError::Load(format!("default model: {e}")))?;
+            let (model, path, fitted) = load_or_make(
+                cache_dir,
+                &default_model_file_name(),
+                |p| Model::load(p).ok(),
+                || fit_default_model(&logger),
+                |m, p| Ok(m.save(p).map(drop)?),
+            )
+            .map_err(|e| ModelSetupError::Load(format!("default model: {e}")))?;
             tracing::info!(
                 model = DEFAULT_ID,
                 path = %path.display(),
