@@ -75,7 +75,7 @@ mod tests {
     use super::*;
     use crate::domain::compute::Cancel;
     use crate::domain::models::{make_served, ServedModel};
-    use uplift_api::RgbEncoding;
+    use uplift_api::RgbForm;
     use uplift_api::{UpliftQuery, UpliftResponse};
     use uplift_model::{FitConfig, Model};
     use uplift_spectral::spectrum::WavelengthGrid;
@@ -196,7 +196,7 @@ mod tests {
             .expect("valid");
         assert_eq!(
             (job.rgb[0], job.encoding, job.grid.len()),
-            ([0.0, 128.0, 255.0], RgbEncoding::Srgb8, 31)
+            ([0.0, 128.0, 255.0], RgbForm::Srgb8, 31)
         );
     }
 
@@ -231,7 +231,7 @@ mod tests {
             .collect();
         let job = UpliftBatch {
             rgb,
-            encoding: RgbEncoding::Srgb,
+            encoding: RgbForm::SRGB,
             grid: WavelengthGrid::default(),
         };
         let pool = rayon::ThreadPoolBuilder::new()
@@ -294,7 +294,7 @@ mod tests {
         let s = served();
         let job = UpliftBatch {
             rgb: vec![[0.5; 3]; 10_000],
-            encoding: RgbEncoding::Linear,
+            encoding: RgbForm::LINEAR,
             grid: WavelengthGrid::default(),
         };
         let cancel = Cancel::default();

@@ -3,7 +3,7 @@
 //! the errors.
 
 use crate::domain::compute::ComputeError;
-use uplift_api::RgbEncoding;
+use uplift_api::RgbForm;
 use uplift_spectral::spectrum::{WavelengthGrid, N_SAMPLES};
 
 /// Output samples no request may exceed whatever the flags say (2^28: 1 GiB of binary rows).
@@ -32,7 +32,7 @@ pub struct UpliftBatch {
     /// Colours as given.
     pub rgb: Vec<[f64; 3]>,
     /// How to read them.
-    pub encoding: RgbEncoding,
+    pub encoding: RgbForm,
     /// Output grid.
     pub grid: WavelengthGrid,
 }
