@@ -18,8 +18,10 @@ def service(tmp_path_factory):
     exe = os.environ.get("UPLIFT_SERVER")
     if not exe:
         try:
-            subprocess.run(["cargo", "build", "-q", "-p", "server"], cwd=ROOT, check=True)
+            subprocess.run(["cargo", "build", "-q", "-p", "uplift-server"], cwd=ROOT, check=True)
         except (OSError, subprocess.CalledProcessError) as e:
+            if os.environ.get("UPLIFT_CI"):  # in CI a missing binary is a failure, not a skip
+                raise
             pytest.skip(f"cannot build the server: {e}")
         target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
         exe = str(target / "debug" / "uplift-server")

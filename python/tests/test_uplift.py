@@ -36,8 +36,10 @@ def cli():
     if exe:
         return exe
     try:
-        subprocess.run(["cargo", "build", "-q", "-p", "cli"], cwd=ROOT, check=True)
+        subprocess.run(["cargo", "build", "-q", "-p", "uplift-cli"], cwd=ROOT, check=True)
     except (OSError, subprocess.CalledProcessError) as e:
+        if os.environ.get("UPLIFT_CI"):  # in CI a missing binary is a failure, not a skip
+            raise
         pytest.skip(f"cannot build the CLI: {e}")
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     return str(target / "debug" / "uplift")
