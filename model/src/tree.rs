@@ -29,7 +29,7 @@ const GRID_MAX_DEPTH: u32 = 6;
 
 /// The octree.
 ///
-/// Every leaf is at least `grid_depth` deep (the largest such depth up to [`GRID_MAX_DEPTH`]), so
+/// Every leaf is at least `grid_depth` deep (the largest such depth up to `GRID_MAX_DEPTH`), so
 /// the tree is a full regular grid down to that level: `grid` holds each grid cell's node, and
 /// point location starts there instead of at the root. The vertices of that grid come first, in
 /// grid order `x + (n+1)(y + (n+1) z)`, so the corners of a grid-level leaf follow from its cell
@@ -70,7 +70,7 @@ impl Octree {
     }
 
     /// The [`Octree::shape`] of the tree [`Octree::build`] makes, without building it. The
-    /// subtrees below depth [`PARALLEL_WALK_DEPTH`] are walked in parallel (a pre-order
+    /// subtrees below depth `PARALLEL_WALK_DEPTH` are walked in parallel (a pre-order
     /// subtree's bytes are contiguous, so they are joined in order: the same bytes).
     pub fn shape_of(split: &(dyn Fn(Lattice, u32) -> bool + Sync)) -> Vec<u8> {
         type Split<'a> = &'a (dyn Fn(Lattice, u32) -> bool + Sync);

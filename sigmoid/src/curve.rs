@@ -67,7 +67,7 @@ impl Sigmoid {
     /// The sigmoid that is the constant `v` (clamped to `[0, 1]`, NaN → 0): `c = (0, 0, S⁻¹(v))`.
     ///
     /// Black and white get `c₂ = ∓f64::MAX`, which both [`Sigmoid::eval`] and
-    /// [`SigmoidTable::eval_into`] map to exactly 0 and 1 (rgb2spec uses ∓8192 for its `f32` eval).
+    /// [`SigmoidTable::eval_into`](crate::SigmoidTable::eval_into) map to exactly 0 and 1 (rgb2spec uses ∓8192 for its `f32` eval).
     pub fn constant(v: f64) -> Sigmoid {
         let v = unit(v);
         let c2 = if v <= 0.0 {

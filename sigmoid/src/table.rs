@@ -42,7 +42,7 @@ fn eval_f32_at(c: [f32; 3], t: f32) -> f32 {
 }
 
 /// A fetched sigmoid-table colour ([`SigmoidTable::fetch`]): its interpolated `f32` coefficients,
-/// evaluated at any wavelength like the octree's [`crate::model::Lookup`].
+/// evaluated at any wavelength like the octree's `Lookup` (uplift-model).
 #[derive(Clone, Copy, Debug)]
 pub struct SigmoidLookup<'t> {
     /// Coefficients `[c₀, c₁, c₂]` in the normalised wavelength.

@@ -16,7 +16,10 @@ fn bump(c: f64, h: f64, floor: f64) -> [f64; N_SAMPLES] {
 /// 20 constraints: each an sRGB smooth reflectance's linear sRGB, with targets under F11 (and A for
 /// every third) moved 1.5 a* and −1 b* from that reflectance's own colour there (inside its
 /// region, which is tens of units wide).
-fn appearance_csv() -> (String, Vec<([f64; 3], Vec<(&'static str, Lab)>)>) {
+/// What each appearance constraint asks: its RGB, and per light its target.
+type Wanted = Vec<([f64; 3], Vec<(&'static str, Lab)>)>;
+
+fn appearance_csv() -> (String, Wanted) {
     let space = uplift_spectral::colour::RgbSpace::new(uplift_spectral::colour::Gamut::Srgb);
     let mut csv = String::from("name,r,g,b,illuminant,L,a,b\n");
     let mut all = vec![];

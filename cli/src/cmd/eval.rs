@@ -1,4 +1,4 @@
-//! `uplift eval`: the measurements of [`uplift_model::evaluate`] on a model, as a table or JSON.
+//! `uplift eval`: the measurements of [`uplift_eval`] on a model, as a table or JSON.
 
 use crate::failure::Failure;
 use crate::inputs::{load_constraints, load_model};

@@ -1,4 +1,4 @@
-//! `uplift texture IN… --out DIR`: the local texture pipeline of [`texture`](::texture) (the one the
+//! `uplift texture IN… --out DIR`: the local texture pipeline of [`uplift_texture`] (the one the
 //! service's jobs run), one texture after another, with a progress bar each.
 //!
 //! Per texture it writes `<stem>.spectral.exr` (the Fichet–Pacanowski–Wilkie spectral layout),

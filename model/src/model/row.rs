@@ -12,9 +12,9 @@
 //! ```
 //!
 //! Positions `4j … 4j + 8` are then the four lower samples and the four upper ones of a hero set
-//! at `j < 19` ([`eval_hero`]): one load per corner instead of four pairs spread over the row
+//! at `j < 19` (`eval_hero`): one load per corner instead of four pairs spread over the row
 //! (fewer cache lines, which is what a random query waits for). Reading 81 samples blends the rows
-//! in this order and then puts the samples back in wavelength order ([`blend8`]); the values are
+//! in this order and then puts the samples back in wavelength order (`blend8`); the values are
 //! those of the plain layout, bit for bit.
 
 use uplift_spectral::spectrum::{Samples, LAMBDA_MIN, LAMBDA_STEP, N_SAMPLES};

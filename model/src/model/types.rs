@@ -54,14 +54,14 @@ pub enum ModelError {
 /// Which constraint's leaf a query fell into, if any.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Hit {
-    /// Index of the constraint (see [`Model::constraint_name`]).
+    /// Index of the constraint (see [`Model::constraint_name`](super::loaded::Model::constraint_name)).
     pub constraint: Option<u32>,
     /// False when the colour lies outside a scene model's modelled region (the answer then
-    /// follows the model's [`OutsidePolicy`]).
+    /// follows the model's [`OutsidePolicy`](super::config::OutsidePolicy)).
     pub modelled: bool,
 }
 
-/// A colour outside a scene model's modelled region, under [`OutsidePolicy::Error`].
+/// A colour outside a scene model's modelled region, under [`OutsidePolicy::Error`](super::config::OutsidePolicy::Error).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("rgb {0:?} lies outside the region this scene model covers")]
 pub struct Unmodelled(pub [f64; 3]);
