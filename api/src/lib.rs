@@ -5,6 +5,7 @@
 //! - [`uplift`]: `POST /v1/models/{id}/uplift` bodies, `GET` query strings, answers, binary
 //!   answer headers.
 //! - [`models`]: `GET /v1/models` and `GET /v1/models/{id}`.
+//! - [`mismatch`]: `GET /v1/models/{id}/mismatch`: the mismatch region of one colour.
 //! - [`jobs`]: `/v1/jobs`: submission parameters, states, status documents, pages.
 //! - [`health`]: `/healthz` and `/readyz` answers.
 //! - [`problem`]: RFC 9457 problem documents.
@@ -14,6 +15,7 @@
 
 pub mod health;
 pub mod jobs;
+pub mod mismatch;
 pub mod models;
 pub mod problem;
 pub mod retry;

@@ -20,7 +20,7 @@ use uplift_spectral::spectrum::N_SAMPLES;
 /// Direction counts accepted.
 pub const MIN_DIRECTIONS: usize = 4;
 /// Direction counts accepted.
-pub const MAX_DIRECTIONS: usize = 10_000;
+pub const MAX_DIRECTIONS: usize = 2_000;
 /// The default direction count.
 pub const DEFAULT_DIRECTIONS: usize = 200;
 

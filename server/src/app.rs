@@ -81,6 +81,7 @@ pub(crate) fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::O
     let v1 = OpenApiRouter::new()
         .merge(http::models::router())
         .merge(http::uplift::router())
+        .merge(http::mismatch::router())
         .route_layer(limits)
         .layer(DefaultBodyLimit::disable());
     let all = OpenApiRouter::with_openapi(ApiDoc::openapi())

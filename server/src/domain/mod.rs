@@ -4,11 +4,13 @@
 //! - [`models`]: which models to serve, loading them, the registry and its [`models::ModelSource`]
 //!   handle.
 //! - [`uplift`]: reading, checking and answering an uplift query ([`uplift::answer`]).
+//! - [`mismatch`]: the metamer mismatch region of one colour, in the wire form.
 //! - [`compute`]: the bounded rayon pool for large batches, with cancellation.
 //! - [`jobs`]: durable texture jobs (store, data directory, dispatcher), given a
 //!   [`models::ModelSource`], not the whole state.
 
 pub mod compute;
 pub mod jobs;
+pub mod mismatch;
 pub mod models;
 pub mod uplift;

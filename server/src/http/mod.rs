@@ -4,6 +4,7 @@
 //! - [`health`]: `/healthz`, `/readyz`, `/metrics`, `/openapi.json`.
 //! - [`models`]: `/v1/models`, `/v1/models/{id}`.
 //! - [`uplift`]: `/v1/models/{id}/uplift` (`GET`, `POST`).
+//! - [`mismatch`]: the mismatch region, `/v1/models/{id}/mismatch`.
 //! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`).
 //! - [`file_body`]: a response body streaming a large file around the page cache.
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
@@ -20,6 +21,7 @@ pub mod file_body;
 pub mod health;
 pub mod jobs;
 pub mod metrics;
+pub mod mismatch;
 pub mod models;
 pub mod openapi;
 pub mod problem;

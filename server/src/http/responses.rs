@@ -65,6 +65,9 @@ problems! {
     TooManySamples = 413, "The grid asks for more samples than --max-colours × 81 (`too-many-colours`)";
     /// 422 of the uplift GET.
     InvalidColour = 422, "A value is wrong (`invalid-value`), e.g. `rgb[1] = 1.2 lies outside [0, 1]`";
+    /// 422 of the mismatch query.
+    InvalidMismatch = 422, "A value is wrong (`invalid-value`): the colour (e.g. `rgb[1] = 1.2 lies outside [0, 1]`), an \
+        unknown illuminant, directions outside 4..=2000, or a colour no reflectance in [0, 1] has";
     /// 400 of a job submission.
     MalformedSubmitQuery = 400, "Unknown or malformed query parameter (`malformed-query`)";
     /// 413 of a job submission.
