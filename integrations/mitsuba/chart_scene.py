@@ -161,14 +161,23 @@ def scene(
     seed: int = 0,
     filter_type: str = "bilinear",
     lookup: str = "table",
+    floor: bool = True,
+    integrator: dict | None = None,
+    sampler: str = "independent",
 ) -> dict:
     """The scene dict: `material` is `bitmap` (Mitsuba's own uplift), `uplift` (`uplift_bitmap`
-    with the model at `model_path`) or `measured` (each chip's spectrum as an `irregular`)."""
+    with the model at `model_path`) or `measured` (each chip's spectrum as an `irregular`).
+    Without the `floor`, every point of the chart sees the same uniform sky, so the white strip's
+    light is exactly each patch's (for comparisons with colours computed from spectra).
+    `integrator` replaces the default path tracer (3 bounces); `sampler` names Mitsuba's
+    sampler."""
     tw, th = chart.texture_size
     # World units: the chart spans x in [-1, 1]; the white strip sits under it.
     half_w = 1.0
     half_h = th / tw
-    strip = WHITE_ROWS * (PATCH + BORDER) / tw
+    # In world units a texel is 2 * half_w / tw wide: the strip is WHITE_ROWS patch rows tall,
+    # as chart_pixels measures it.
+    strip = WHITE_ROWS * (PATCH + BORDER) * 2 * half_w / tw
     top, bottom = half_h, -half_h - strip
     height = int(round(width * (top - bottom) / (2 * half_w)))
     shapes: dict[str, dict] = {}
@@ -202,18 +211,19 @@ def scene(
         raise ValueError(f"material {material!r}: use bitmap, uplift or measured")
     shapes["white"] = _rectangle(0, -half_h - strip / 2, 0, half_w, strip / 2, _diffuse(1.0))
     shapes["wall"] = _rectangle(0, 0, -0.05, 6, 6, _diffuse(0.5))
-    shapes["floor"] = {
-        "type": "rectangle",
-        "to_world": mi.ScalarTransform4f()
-        .translate([0, bottom - 0.3, 3])
-        .rotate([1, 0, 0], -90)
-        .scale([6, 3, 1]),
-        "bsdf": _diffuse(0.3),
-    }
+    if floor:
+        shapes["floor"] = {
+            "type": "rectangle",
+            "to_world": mi.ScalarTransform4f()
+            .translate([0, bottom - 0.3, 3])
+            .rotate([1, 0, 0], -90)
+            .scale([6, 3, 1]),
+            "bsdf": _diffuse(0.3),
+        }
     centre_y = 0.5 * (top + bottom)
     return {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": 3},
+        "integrator": integrator or {"type": "path", "max_depth": 3},
         "sensor": {
             "type": "orthographic",
             "to_world": mi.ScalarTransform4f()
@@ -226,7 +236,7 @@ def scene(
                 "pixel_format": "xyz",
                 "rfilter": {"type": "box"},
             },
-            "sampler": {"type": "independent", "sample_count": spp, "seed": seed},
+            "sampler": {"type": sampler, "sample_count": spp, "seed": seed},
         },
         "light": {"type": "constant", "radiance": light_spectrum(light)},
         **shapes,

@@ -158,3 +158,48 @@ def test_vectorised_variant_lookups_are_the_models_values(model_path):
         pytest.skip(r.stdout.strip())
     assert r.returncode == 0, r.stdout + r.stderr[-2000:]
     assert r.stdout.count("max |texture - model|") == 4
+
+
+def test_the_committed_appearance_csv_is_the_one_the_spectra_give():
+    import csv
+
+    import render_appearance
+
+    with open(render_appearance.APPEARANCE_CSV, newline="") as f:
+        committed = list(csv.reader(f))
+    chart = render_appearance.colorchecker_chart()
+    assert committed == render_appearance.appearance_rows(chart)
+    assert len(committed) == 25
+
+
+def test_colorchecker_appearance_constraints_render_their_f11_targets(tmp_path):
+    # 24 appearance constraints (the ColorChecker's texels, each with its measured F11 colour as
+    # the target) fitted by the CLI; the chart rendered with uplift_bitmap under F11 shows the
+    # targets, where Mitsuba's bitmap (the sigmoid table) shows the sigmoid's metamers.
+    import subprocess
+
+    import render_appearance
+
+    try:
+        cli = render_appearance.find_cli()
+    except (OSError, subprocess.CalledProcessError) as e:
+        pytest.fail(f"cannot build the CLI: {e}")
+    model_path, report, _ = render_appearance.fit_model(cli, str(tmp_path))
+    met = report["report"]["appearance"]
+    assert len(met) == 24, [c["name"] for c in met]
+    for c in met:
+        (t,) = c["targets"]
+        assert t["illuminant"] == "F11" and not t["fell_back"], c
+        assert t["delta_e2000"] < 1e-6, c
+    # The Munsell atlas loses its chips outside sRGB; none of the chart's constraints may go.
+    rejected = {r["name"] for r in report["report"]["rejected"]}
+    assert not rejected & {c["name"] for c in met}, report["report"]["rejected"]
+    result = render_appearance.run(
+        model_path, width=96, spp=256, lights=("F11",), texture_dir=str(tmp_path)
+    )
+    f11 = result["table"]["F11"]
+    print({m: (round(v["avg"], 3), round(v["max"], 3)) for m, v in f11.items()})
+    # The frame: the measured chart's render against the targets is noise only.
+    assert f11["measured"]["avg"] <= 0.5, f11["measured"]
+    assert f11["uplift"]["avg"] <= 0.5, f11["uplift"]
+    assert f11["uplift"]["avg"] < f11["bitmap"]["avg"], (f11["uplift"], f11["bitmap"])
