@@ -8,7 +8,7 @@
 # Without GROUP it runs the default groups (--list shows every group, what it measures and what it
 # needs beyond the workspace). Outputs go to DIR (default <target>/results/<date>), one GROUP.txt
 # each, with every command line before its output; models and generated textures go to DIR/work.
-# The pictures in docs/ (chips.svg, speed-accuracy.*, mitsuba-chart.png) are rewritten only with
+# The pictures in docs/ (chips.svg, speed-accuracy.*, mitsuba-*.png) are rewritten only with
 # --pictures; otherwise the chart goes into DIR/chart. A group that fails is reported at the end
 # and the others still run. Traffic stays on 127.0.0.1.
 set -euo pipefail
@@ -42,7 +42,7 @@ load|no|wrk|server/bench/load.sh --duration 8 --soak 20
 connections|no|python3, curl, ulimit -n above 8192|server memory around peaks of 4,000 idle connections
 jobs-pg|no|DATABASE_URL (PostgreSQL)|jobs_pg_bench: claim latency, throughput, lease, kill rounds
 python|no|the package installed (pip install ./python)|python/bench/texture.py
-mitsuba|no|the package and mitsuba installed; LLVM ≥ 16|integrations/mitsuba/render_chart.py --width 1024 --spp 256
+mitsuba|no|the package and mitsuba installed; LLVM ≥ 16|integrations/mitsuba/render_chart.py --width 1024 --spp 256; render_appearance.py --width 384 --spp 1024
 fuzz|no|hours|the million-case fuzz run of docs/reliability.md"
 
 while [ $# -gt 0 ]; do
@@ -285,6 +285,8 @@ group_mitsuba() {
   [ "$PICTURES" = 1 ] && docs=docs
   python3 -c 'import mitsuba, uplift' 2> /dev/null || { echo "mitsuba or uplift is not installed" >> "$1"; return 1; }
   run "$1" python3 integrations/mitsuba/render_chart.py --width 1024 --spp 256 \
+    --out "$OUT/mitsuba" --docs "$docs"
+  run "$1" python3 integrations/mitsuba/render_appearance.py --width 384 --spp 1024 --cli "$UPLIFT" \
     --out "$OUT/mitsuba" --docs "$docs"
 }
 
