@@ -11,6 +11,8 @@ with these constraints renders "the real chart under F11" from nothing but an sR
     python render_appearance.py --write-csv     # data/colorchecker-fl11.csv from the spectra
     python render_appearance.py                 # fit, render, compare, write the figure
     python render_appearance.py --width 96 --spp 64 --variant scalar_spectral
+    python render_appearance.py --write-csv --toward-centre 0.25 --csv art.csv  # art-directed
+    python render_appearance.py --csv art.csv   # docs/mitsuba-appearance-art.png
 
 Fits the model with the CLI (`uplift fit --appearance data/colorchecker-fl11.csv --atlas munsell
 --report …`; the binary is $UPLIFT_CLI, or `--cli`, or built by cargo), renders the chart with
@@ -93,11 +95,36 @@ def appearance_rows(chart: chart_scene.Chart) -> list[list[str]]:
     return rows
 
 
-def write_csv(path: str = APPEARANCE_CSV) -> str:
-    chart = colorchecker_chart()
+def write_csv(path: str = APPEARANCE_CSV, rows: list[list[str]] | None = None) -> str:
+    if rows is None:
+        rows = appearance_rows(colorchecker_chart())
     with open(path, "w", newline="") as f:
-        csv.writer(f, lineterminator="\n").writerows(appearance_rows(chart))
+        csv.writer(f, lineterminator="\n").writerows(rows)
     return path
+
+
+def art_directed_rows(chart: chart_scene.Chart, cli: str, toward: float) -> list[list[str]]:
+    """The appearance CSV with each F11 target moved `toward` (0 to 1) of the way from the
+    measured patch's colour to the centre of its texel's F11 mismatch region (the mean XYZ of
+    the boundary points `uplift mismatch --json` samples). The region is convex in XYZ and holds
+    both ends, so the moved target lies inside it; the fit checks it again."""
+    rows = appearance_rows(chart)
+    for row, texel in zip(rows[1:], chart.texels):
+        cmd = [cli, "mismatch", "--rgb", *[str(int(v)) for v in texel], "--encoding", "srgb8"]
+        cmd += ["--under", TARGET_LIGHT, "--json"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{r.stderr}")
+        region = json.loads(r.stdout)
+        # The light's white (Y = 1), from a point given both as XYZ and as CIELAB.
+        answer = region["answer"]
+        lab = np.array([answer["lab"][k] for k in "lab"])
+        white = np.asarray(answer["xyz"]) / lab_to_xyz(lab, np.ones(3))
+        centre = np.mean([p["xyz"] for p in region["boundary"]], axis=0)
+        measured = lab_to_xyz(np.array([float(v) for v in row[6:9]]), white)
+        moved = uplift.xyz_to_lab(measured + toward * (centre - measured), white)
+        row[6:9] = [f"{v:.4f}" for v in moved]
+    return rows
 
 
 def read_targets(path: str = APPEARANCE_CSV) -> tuple[list[str], np.ndarray]:
@@ -121,8 +148,9 @@ def find_cli() -> str:
 def fit_model(cli: str, out_dir: str, csv_path: str = APPEARANCE_CSV, atlas: bool = True):
     """Fits the model of the appearance constraints (and the Munsell atlas) with the CLI →
     (model path, fit report dict, seconds)."""
-    model = os.path.join(out_dir, "colorchecker-fl11.uplift")
-    report = os.path.join(out_dir, "colorchecker-fl11.report.json")
+    stem = os.path.splitext(os.path.basename(csv_path))[0]
+    model = os.path.join(out_dir, f"{stem}.uplift")
+    report = os.path.join(out_dir, f"{stem}.report.json")
     cmd = [cli, "fit", "--appearance", csv_path, "--out", model, "--report", report, "--quiet"]
     if atlas:
         cmd += ["--atlas", "munsell"]
@@ -195,7 +223,8 @@ def picture(chart, images: dict, refs: dict, lights, path: str, gap: int = 6) ->
         row.append(swatches(chart, images[(light, "uplift")], refs[light]))
         tiles.append([to_display(t, chart) for t in row])
     h, w = tiles[0][0].shape[:2]
-    grid = np.full((len(lights) * (h + gap) - gap, len(COLUMNS) * (w + gap) - gap, 3), 255, np.uint8)
+    shape = (len(lights) * (h + gap) - gap, len(COLUMNS) * (w + gap) - gap, 3)
+    grid = np.full(shape, 255, np.uint8)
     for i, row in enumerate(tiles):
         for j, tile in enumerate(row):
             grid[i * (h + gap) : i * (h + gap) + h, j * (w + gap) : j * (w + gap) + w] = tile
@@ -211,14 +240,15 @@ def run(
     lights=LIGHTS,
     texture_dir: str | None = None,
     materials=MATERIALS,
+    csv_path: str = APPEARANCE_CSV,
 ) -> dict:
     """Renders every light × material of the ColorChecker and compares them with the targets."""
     from render_chart import render
 
     chart = colorchecker_chart()
-    names, targets = read_targets()
+    names, targets = read_targets(csv_path)
     if names != chart.names:
-        raise ValueError(f"{APPEARANCE_CSV} names its patches {names}, the chart {chart.names}")
+        raise ValueError(f"{csv_path} names its patches {names}, the chart {chart.names}")
     tdir = chart_scene.ensure_dir(texture_dir or HERE)
     texture = chart_scene.write_texture(chart, os.path.join(tdir, "colorchecker.png"))
     images, seconds = {}, {}
@@ -263,7 +293,14 @@ def print_table(table: dict, lights) -> None:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--write-csv", action="store_true", help=f"write {APPEARANCE_CSV} and stop")
+    p.add_argument("--write-csv", action="store_true", help="write --csv and stop")
+    p.add_argument("--csv", default=APPEARANCE_CSV, help="the appearance CSV")
+    p.add_argument(
+        "--toward-centre",
+        type=float,
+        default=0.0,
+        help="--write-csv: move each target this share of the way to its region's centre",
+    )
     p.add_argument("--model", help="a model file (default: fit one with the CLI into --out)")
     p.add_argument("--cli", help="the uplift binary (default: $UPLIFT_CLI or the debug build)")
     p.add_argument("--no-atlas", action="store_true", help="fit the 24 constraints alone")
@@ -274,7 +311,12 @@ def main() -> int:
     p.add_argument("--docs", default="docs", help="where the figure goes ('' for none)")
     a = p.parse_args()
     if a.write_csv:
-        print(f"wrote {write_csv()}")
+        chart = colorchecker_chart()
+        if a.toward_centre:
+            rows = art_directed_rows(chart, a.cli or find_cli(), a.toward_centre)
+        else:
+            rows = appearance_rows(chart)
+        print(f"wrote {write_csv(a.csv, rows)}")
         return 0
 
     from render_chart import set_variant
@@ -287,18 +329,22 @@ def main() -> int:
     out = chart_scene.ensure_dir(a.out)
     model_path = a.model
     if model_path is None:
-        model_path, report, secs = fit_model(a.cli or find_cli(), out, atlas=not a.no_atlas)
+        model_path, report, secs = fit_model(
+            a.cli or find_cli(), out, a.csv, atlas=not a.no_atlas
+        )
         met = report["report"]["appearance"]
         worst = max(t["delta_e2000"] for c in met for t in c["targets"])
         print(
             f"fitted {model_path} in {secs:.1f} s: {report['constraints']} constraints kept, "
             f"{len(met)} appearance constraints, worst target ΔE2000 {worst:.2e}"
         )
-    result = run(model_path, a.width, a.spp, LIGHTS, out)
+    result = run(model_path, a.width, a.spp, LIGHTS, out, csv_path=a.csv)
     print(f"{a.variant}, {a.width} px wide, {a.spp} spp, 24 patches, model {model_path}")
     print_table(result["table"], LIGHTS)
     if a.docs:
-        path = os.path.join(chart_scene.ensure_dir(a.docs), "mitsuba-appearance.png")
+        stem = os.path.splitext(os.path.basename(a.csv))[0]
+        suffix = "" if os.path.abspath(a.csv) == APPEARANCE_CSV else f"-{stem}"
+        path = os.path.join(chart_scene.ensure_dir(a.docs), f"mitsuba-appearance{suffix}.png")
         picture(result["chart"], result["images"], result["refs"], LIGHTS, path)
         print(f"\nfigure: {path} (rows {', '.join(LIGHTS)}; columns {', '.join(COLUMNS)})")
     with open(os.path.join(out, "appearance-results.json"), "w") as f:
