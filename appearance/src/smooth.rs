@@ -59,6 +59,11 @@ pub fn smoothest(
     if !c.rgb.is_finite() {
         return Err(AppearanceError::Rgb(c.rgb));
     }
+    let inside = AppearanceConstraint {
+        rgb: off_the_faces(c.rgb),
+        ..c.clone()
+    };
+    let c = &inside;
     let lights: Vec<(Colorimeter, DVec3)> = c.targets.iter().map(target_xyz).collect();
     let wanted: Vec<DVec3> = lights.iter().map(|(_, x)| *x).collect();
     match solve_with(space, c, &lights, &wanted)? {
@@ -94,6 +99,25 @@ pub fn smoothest(
         }
     }
 }
+
+/// Channels on (or within [`EDGE`] of) the unit cube's faces, moved [`EDGE`] inside: solved
+/// exactly at 0, a spectrum's RGB comes back a rounding error below it, and the model would reject
+/// the constraint as outside the gamut. Channels outside the cube are left alone (and refused).
+fn off_the_faces(rgb: DVec3) -> DVec3 {
+    let nudge = |v: f64| {
+        if (0.0..EDGE).contains(&v) {
+            EDGE
+        } else if v > 1.0 - EDGE && v <= 1.0 {
+            1.0 - EDGE
+        } else {
+            v
+        }
+    };
+    DVec3::new(nudge(rgb.x), nudge(rgb.y), nudge(rgb.z))
+}
+
+/// How far inside the cube's faces a solved RGB is kept (linear RGB).
+const EDGE: f64 = 1e-9;
 
 /// The smoothest reflectance reaching colours a hair inside the nearest ones (on the region's
 /// boundary the feasible set is a single face, which interior-point solvers handle badly).

@@ -205,3 +205,18 @@ fn bad_input_gets_clear_errors() {
         Err(AppearanceError::RgbUnreachable { .. })
     ));
 }
+
+#[test]
+fn a_channel_at_zero_stays_inside_the_cube() {
+    // An 8-bit texel with a 0 channel: its spectrum's RGB must not come back below 0.
+    let space = space();
+    let c = AppearanceConstraint {
+        name: "cyan".into(),
+        rgb: DVec3::new(0.0, 0.3, 0.45),
+        targets: vec![],
+    };
+    let s = smoothest(&space, &c, Fallback::Fail).unwrap();
+    let rgb = space.rgb(&s.reflectance);
+    assert!(rgb.min_element() >= 0.0, "{rgb}");
+    assert!((rgb - c.rgb).abs().max_element() < 1e-8, "{rgb}");
+}
