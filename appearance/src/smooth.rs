@@ -15,8 +15,9 @@ use serde::{Deserialize, Serialize};
 use uplift_spectral::colour::{delta_e2000, Colorimeter, Lab, RgbSpace};
 use uplift_spectral::spectrum::N_SAMPLES;
 
-/// A target the nearest fallback moved: how far, and where to.
-const INSIDE: f64 = 1e-3;
+/// The fraction of the way from the nearest colours toward the region's centre that the nearest
+/// fallback solves for, so the program keeps an interior.
+const INSIDE: f64 = 1e-4;
 
 /// Targets within this CIEDE2000 of the nearest reachable colour count as reached when some
 /// other target of the same constraint is not.

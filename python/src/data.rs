@@ -98,6 +98,24 @@ fn reflectance_rgb<'py>(
     shaped(py, out, &lead, Some(3))
 }
 
+/// `(..., 81)` reflectances → `(..., 3)` CIE XYZ under `illuminant` (CIE 1931 2°, the perfect
+/// white at Y = 1).
+#[pyfunction]
+#[pyo3(signature = (spectra, illuminant = "D65"))]
+fn reflectance_xyz<'py>(
+    py: Python<'py>,
+    spectra: &Bound<'py, PyAny>,
+    illuminant: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let meter = Colorimeter::new(&illuminant_of(illuminant)?);
+    let (lead, flat) = rows(spectra, N_SAMPLES, "spectra")?;
+    let out = flat
+        .chunks_exact(N_SAMPLES)
+        .flat_map(|s| meter.xyz(s).to_array())
+        .collect();
+    shaped(py, out, &lead, Some(3))
+}
+
 /// `(..., 81)` reflectances → `(..., 3)` CIELAB under `illuminant` (CIE 1931 2°, relative to
 /// the perfect white under the same light).
 #[pyfunction]
@@ -212,6 +230,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(illuminant_names, m)?)?;
     m.add_function(wrap_pyfunction!(reflectance_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(reflectance_lab, m)?)?;
+    m.add_function(wrap_pyfunction!(reflectance_xyz, m)?)?;
     m.add_function(wrap_pyfunction!(xyz_to_lab, m)?)?;
     m.add_function(wrap_pyfunction!(xyz_to_rgb, m)?)?;
     m.add_function(wrap_pyfunction!(delta_e2000, m)?)?;

@@ -17,6 +17,7 @@ use uplift_spectral::spectrum::{wavelength, N_SAMPLES};
 use uplift_texture::distinct::distinct;
 use uplift_texture::Interleaved;
 
+mod appearance;
 mod data;
 mod fetched;
 
@@ -477,6 +478,28 @@ impl Model {
         PyArray1::from_vec(py, v).reshape(vec![c.len(), 3])
     }
 
+    /// The metamer mismatch region of one colour under `illuminant`: a dict with `boundary`
+    /// (per direction `xyz`, `lab`, `reflectance`), `extent`, and `answer` and `sigmoid` placed in
+    /// it, as `uplift mismatch --json` prints.
+    #[pyo3(signature = (rgb, illuminant, encoding = "srgb", directions = 200))]
+    fn mismatch(
+        &self,
+        py: Python<'_>,
+        rgb: [f64; 3],
+        illuminant: &str,
+        encoding: &str,
+        directions: usize,
+    ) -> PyResult<Py<PyAny>> {
+        appearance::mismatch(
+            py,
+            &self.inner,
+            rgb,
+            parse_encoding(encoding)?,
+            illuminant,
+            directions,
+        )
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "<uplift.Model: {}, {} constraints, {} leaves>",
@@ -487,11 +510,12 @@ impl Model {
     }
 }
 
-/// Fits a model to built-in atlases (`munsell`, `tcs`, `ces`) and constraint files (CSV, ART,
-/// CxF3) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`, `aces2065-1` or an OCIO name). Base depth
-/// and field (`auto`, `cached`, `direct`) as `uplift fit --depth` and `--field`.
+/// Fits a model to built-in atlases (`munsell`, `tcs`, `ces`), constraint files (CSV, ART,
+/// CxF3) and appearance files (CSV or JSON) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`,
+/// `aces2065-1` or an OCIO name). Base depth, field and fallback as `uplift fit`'s flags.
 #[pyfunction]
-#[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5, field = "auto"))]
+#[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5, field = "auto", appearance = Vec::new(), appearance_fallback = "fail"))]
+#[allow(clippy::too_many_arguments)]
 fn fit(
     py: Python<'_>,
     atlas: Vec<String>,
@@ -499,6 +523,8 @@ fn fit(
     gamut: &str,
     depth: u32,
     field: &str,
+    appearance: Vec<PathBuf>,
+    appearance_fallback: &str,
 ) -> PyResult<Model> {
     let gamut = data::gamut_of(gamut)?;
     use uplift_model::model::FieldKind;
@@ -510,11 +536,11 @@ fn fit(
         sets.push(uplift_formats::builtin(a).map_err(|e| PyValueError::new_err(e.to_string()))?);
     }
     for f in &constraints {
-        sets.push(uplift_formats::read_path(f).map_err(|e| match e {
-            uplift_formats::ConstraintError::Io { .. } => PyOSError::new_err(e.to_string()),
-            other => PyValueError::new_err(other.to_string()),
-        })?);
+        sets.push(uplift_formats::read_path(f).map_err(appearance::constraint_error)?);
     }
+    let (app_sets, records) =
+        py.detach(|| appearance::read_sets(&appearance, gamut, appearance_fallback))?;
+    sets.extend(app_sets);
     let (all, _) = uplift_formats::merge(sets);
     let config = FitConfig {
         gamut,
@@ -522,9 +548,15 @@ fn fit(
         field,
         ..Default::default()
     };
-    let m = py
+    let mut m = py
         .detach(|| uplift_model::Model::fit(&config, &all, &|_, _, _| {}))
         .map_err(model_error)?;
+    let kept: std::collections::HashSet<String> =
+        m.constraints().iter().map(|c| c.name.clone()).collect();
+    m.report_mut().appearance = records
+        .into_iter()
+        .filter(|r| kept.contains(&r.name))
+        .collect();
     Ok(Model { inner: Arc::new(m) })
 }
 
@@ -535,6 +567,7 @@ fn _uplift(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<fetched::Fetched>()?;
     data::register(m)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(appearance::solve_appearance, m)?)?;
     m.add("SAMPLES", N_SAMPLES)?;
     Ok(())
 }

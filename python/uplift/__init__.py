@@ -20,6 +20,8 @@ from ._uplift import (
     illuminant_names,
     reflectance_lab,
     reflectance_rgb,
+    reflectance_xyz,
+    solve_appearance,
     to_srgb8,
     xyz_to_lab,
     xyz_to_rgb,
@@ -38,6 +40,8 @@ __all__ = [
     "illuminant_names",
     "reflectance_lab",
     "reflectance_rgb",
+    "reflectance_xyz",
+    "solve_appearance",
     "to_srgb8",
     "xyz_to_lab",
     "xyz_to_rgb",
@@ -50,15 +54,28 @@ def fit(
     gamut: str = "srgb",
     depth: int = 5,
     field: str = "auto",
+    appearance: Iterable[Union[str, "os.PathLike[str]"]] = (),
+    appearance_fallback: str = "fail",
 ) -> Model:
-    """Fits a model to built-in atlases ("munsell", "tcs", "ces") and constraint files (CSV,
-    ART text, CxF3), as `uplift fit --atlas ... --constraints ...` does. `field` as `uplift fit
-    --field`: "cached" (graded tree, fastest queries), "direct" (evaluated at each query, for
-    libraries of many thousands of swatches) or "auto" (direct above 4,000 constraints)."""
+    """Fits a model to built-in atlases ("munsell", "tcs", "ces"), constraint files (CSV,
+    ART text, CxF3) and appearance files (CSV `name,r,g,b,illuminant,L,a,b` or JSON: an RGB and
+    its colours under other lights), as `uplift fit --atlas ... --constraints ... --appearance
+    ...` does. `field` as `uplift fit --field`: "cached" (graded tree, fastest queries), "direct"
+    (evaluated at each query, for libraries of many thousands of swatches) or "auto" (direct above
+    4,000 constraints). An appearance target out of reach raises ValueError naming the nearest
+    reachable colour, unless `appearance_fallback="nearest"` takes it."""
     if atlas is None:
         atlases = []
     elif isinstance(atlas, str):
         atlases = [atlas]
     else:
         atlases = list(atlas)
-    return _uplift.fit(atlases, [os.fspath(c) for c in constraints], gamut, depth, field)
+    return _uplift.fit(
+        atlases,
+        [os.fspath(c) for c in constraints],
+        gamut,
+        depth,
+        field,
+        [os.fspath(a) for a in appearance],
+        appearance_fallback,
+    )

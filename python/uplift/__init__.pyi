@@ -16,6 +16,16 @@ class Model:
         """Loads a model file; OSError (FileNotFoundError) when it cannot be read or is not a model."""
     def save(self, path: Union[str, "os.PathLike[str]"]) -> int:
         """Writes the model file; returns its size in bytes."""
+    def mismatch(
+        self,
+        rgb: Sequence[float],
+        illuminant: str,
+        encoding: str = "srgb",
+        directions: int = 200,
+    ) -> Dict[str, Any]:
+        """The metamer mismatch region of one colour under `illuminant`: `boundary` (per
+        direction `direction`, `xyz`, `lab`, `reflectance`), `extent`, and `answer` and `sigmoid`
+        placed in it, as `uplift mismatch --json` prints."""
     def uplift(
         self,
         rgb: npt.ArrayLike,
@@ -49,8 +59,10 @@ def fit(
     gamut: str = "srgb",
     depth: int = 5,
     field: str = "auto",
+    appearance: Iterable[Union[str, "os.PathLike[str]"]] = (),
+    appearance_fallback: str = "fail",
 ) -> Model:
-    """Fits a model to built-in atlases and constraint files."""
+    """Fits a model to built-in atlases, constraint files and appearance files."""
 
 class Fetched:
     """Colours looked up once by Model.fetch, evaluated later at any wavelengths."""
@@ -84,3 +96,16 @@ def xyz_to_rgb(xyz: npt.ArrayLike, gamut: str = "srgb") -> npt.NDArray[np.float6
     """(..., 3) XYZ -> (..., 3) linear RGB of the gamut (D65 white of reflectance 1 -> (1, 1, 1))."""
 def delta_e2000(lab1: npt.ArrayLike, lab2: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """CIEDE2000 between two (..., 3) CIELAB arrays of one shape -> (...)."""
+
+def reflectance_xyz(spectra: npt.ArrayLike, illuminant: str = "D65") -> npt.NDArray[np.float64]:
+    """(..., 81) reflectances -> (..., 3) CIE XYZ under `illuminant`, the perfect white at Y = 1."""
+
+def solve_appearance(
+    rgb: Sequence[float],
+    targets: Sequence[tuple],
+    gamut: str = "srgb",
+    fallback: str = "fail",
+) -> Dict[str, Any]:
+    """One appearance constraint: the smoothest reflectance with linear `rgb` and each
+    `(illuminant, (L, a, b))` target; `{"reflectance", "targets": [...]}`. A target out of reach
+    raises ValueError naming the nearest reachable colour, unless fallback="nearest"."""
