@@ -5,8 +5,8 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use uplift_appearance::{smoothest, AppearanceConstraint, Fallback, Target};
-use uplift_formats::{read_appearance_set, ConstraintError, ReadReport};
-use uplift_model::constraints::Constraint;
+use uplift_formats::appearance::ReadSet;
+use uplift_formats::{read_appearance_set, ConstraintError};
 use uplift_model::model::{AppearanceRecord, MismatchError, RgbInput};
 use uplift_spectral::colour::{Gamut, Illuminant, Lab, RgbForm, RgbSpace};
 
@@ -24,7 +24,7 @@ pub fn read_sets(
     files: &[PathBuf],
     gamut: Gamut,
     fallback: &str,
-) -> PyResult<(Vec<(Vec<Constraint>, ReadReport)>, Vec<AppearanceRecord>)> {
+) -> PyResult<(Vec<ReadSet>, Vec<AppearanceRecord>)> {
     let fallback = Fallback::parse(fallback).ok_or_else(|| {
         PyValueError::new_err(format!(
             "appearance_fallback {fallback:?}: use \"fail\" or \"nearest\""
