@@ -39,7 +39,7 @@ pub(crate) type Dense = Vec<[f64; N_SAMPLES]>;
 
 /// Solves the program once. `p` is `None` for a linear program.
 pub(crate) fn solve(p: Option<&Dense>, q: &[f64; N_SAMPLES], eq: &[Equality]) -> Outcome {
-    match Program::new(p, q, eq) {
+    match Program::new(p, q, eq, true) {
         Ok(mut program) => program.solve(None),
         Err(failed) => failed,
     }
@@ -52,11 +52,14 @@ pub(crate) struct Program {
 }
 
 impl Program {
-    /// Sets the program up with linear term `q`.
+    /// Sets the program up with linear term `q`. `refine` turns on iterative refinement of each
+    /// step's linear solve: the quadratic programs keep it; the region's linear programs, solved
+    /// hundreds at a time and checked against HiGHS to 1e-3, run twice as fast without it.
     pub(crate) fn new(
         p: Option<&Dense>,
         q: &[f64; N_SAMPLES],
         eq: &[Equality],
+        refine: bool,
     ) -> Result<Program, Outcome> {
         let n = N_SAMPLES;
         let m = eq.len();
@@ -90,6 +93,7 @@ impl Program {
             .verbose(false)
             .max_iter(200)
             .presolve_enable(false)
+            .iterative_refinement_enable(refine)
             .input_sparse_dropzeros(false)
             .build()
             .map_err(|e| Outcome::Failed(format!("solver settings: {e}")))?;

@@ -108,7 +108,7 @@ impl Region {
         let centre = light.xyz(&smooth);
         let j = Lab::jacobian(centre, light.white());
         let mut boundary = Vec::with_capacity(directions);
-        let mut support = Program::new(None, &[0.0; N_SAMPLES], &eq).map_err(|o| match o {
+        let mut support = Program::new(None, &[0.0; N_SAMPLES], &eq, false).map_err(|o| match o {
             Outcome::Failed(detail) => solver(detail),
             _ => unreachable(),
         })?;

@@ -3,6 +3,7 @@ the support of the region in every direction, and SLSQP on CIELAB for the neares
 colour of targets beyond it. The colour weights come from the package (linear, so exact as
 matrices); the optimisation is scipy's, not the package's Clarabel."""
 
+import concurrent.futures
 import os
 
 import numpy as np
@@ -44,34 +45,43 @@ def model():
     return uplift.fit(atlas="tcs", depth=2)
 
 
-def support(b, rgb, d):
-    """max dᵀ B r subject to A r = rgb, 0 <= r <= 1, by HiGHS."""
-    res = opt.linprog(-(d @ b), A_eq=A, b_eq=rgb, bounds=(0, 1), method="highs")
-    assert res.status == 0, res.message
-    return -res.fun
+def supports(job):
+    """max dᵀ B r subject to A r = rgb, 0 <= r <= 1, by HiGHS, for each direction d of `job`."""
+    import scipy.optimize as opt
+
+    b, rgb, directions = job
+    out = []
+    for d in directions:
+        res = opt.linprog(-(d @ b), A_eq=A, b_eq=rgb, bounds=(0, 1), method="highs")
+        assert res.status == 0, res.message
+        out.append(-res.fun)
+    return out
 
 
 def test_support_agrees_with_highs_in_every_direction(model):
-    worst = 0.0
+    regions, jobs = [], []
     for k, r in enumerate(smooth_reflectances(100, seed=5)):
         rgb = A @ r
-        light = LIGHTS[k % 3] if k >= 3 else LIGHTS[k]
-        # Every RGB under every light would be 300 regions; each light gets a third, and the
-        # first three RGB all three (so each light sees at least 34 RGB).
-        for light in LIGHTS if k < 3 else [light]:
+        for light in LIGHTS:
             b = weights(light)
             region = model.mismatch(list(rgb), light, encoding="linear", directions=200)
             assert len(region["boundary"]) == 200
-            for p in region["boundary"]:
-                d = np.array(p["direction"])
-                ours = d @ np.array(p["xyz"])
-                theirs = support(b, rgb, d)
-                worst = max(worst, abs(ours - theirs))
-                assert abs(ours - theirs) < 1e-3, (k, light, ours, theirs)
-                refl = np.array(p["reflectance"])
-                assert refl.min() >= 0 and refl.max() <= 1
-                assert np.abs(A @ refl - rgb).max() < 1e-4
-    print(f"largest support difference against HiGHS: {worst:.2e}")
+            directions = [np.array(p["direction"]) for p in region["boundary"]]
+            regions.append((k, light, rgb, region))
+            jobs.append((b, rgb, directions))
+    # 60,000 linear programs: on every core.
+    with concurrent.futures.ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        theirs_all = list(pool.map(supports, jobs, chunksize=4))
+    worst = 0.0
+    for (k, light, rgb, region), theirs in zip(regions, theirs_all):
+        for p, h in zip(region["boundary"], theirs):
+            ours = np.array(p["direction"]) @ np.array(p["xyz"])
+            worst = max(worst, abs(ours - h))
+            assert abs(ours - h) < 1e-3, (k, light, ours, h)
+            refl = np.array(p["reflectance"])
+            assert refl.min() >= 0 and refl.max() <= 1
+            assert np.abs(A @ refl - rgb).max() < 1e-4
+    print(f"largest support difference against HiGHS over {len(regions)} regions: {worst:.2e}")
 
 
 def lab_of(xyz, white):
