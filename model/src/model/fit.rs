@@ -5,7 +5,7 @@ use super::build::build_shape;
 use super::config::{FieldKind, FitConfig, Progress, Scene, Stage};
 use super::loaded::{Model, ModelData};
 use super::place::place_constraints;
-use super::query::find_rounding_collisions;
+use super::uplift::find_rounding_collisions;
 use super::report::{FitReport, SceneReport};
 use super::types::ModelError;
 use crate::base_grid::{fit_grid_where, grid_index, with_prior_chains, GridFit};

@@ -7,7 +7,7 @@ use super::place::placed_spectrum;
 use super::report::{ByteCounts, FitReport, ModelSummary};
 use super::row::Stored;
 use super::types::{ModelError, StoredConstraint, FORMAT_VERSION};
-use super::{build, direct, lookup, owners, query};
+use super::{build, direct, lookup, owners, uplift};
 use crate::base_grid::grid_index;
 use crate::family::{Family, PackedFamily};
 use crate::hash::KeyMap;
@@ -180,7 +180,7 @@ impl Model {
             snap: KeyMap::default(),
             direct,
         };
-        model.snap = query::snap_table(&model);
+        model.snap = uplift::snap_table(&model);
         Ok(model)
     }
 

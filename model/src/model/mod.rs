@@ -37,7 +37,7 @@
 //! - [`fit`]: the fit pipeline (validate, place, fit the base, shape the tree).
 //! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
-//! - [`query`]: RGB and 8-bit texels → spectra.
+//! - [`uplift`]: RGB and 8-bit texels → spectra ([`Model::uplift`]), the 8-bit snap table.
 //! - [`mod@file`]: the versioned file layout (sections), reading version 2 too.
 //! - [`row`]: a vertex's cached spectrum, 16-bit samples in hero order.
 //! - [`memory`]: large tables advised for transparent huge pages.
@@ -54,7 +54,7 @@ pub mod memory;
 pub mod mismatch;
 mod owners;
 pub mod place;
-pub mod query;
+pub mod uplift;
 pub mod report;
 pub mod row;
 #[cfg(test)]
@@ -66,7 +66,7 @@ pub use loaded::{Model, ModelData};
 pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use mismatch::{MismatchError, MismatchReport, Placed};
 pub use place::placed_spectrum;
-pub use query::to_srgb8;
+pub use uplift::to_srgb8;
 pub use report::{
     AppearanceRecord, ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection,
     RoundingCollision, SceneReport,
