@@ -108,10 +108,11 @@ impl Region {
         let centre = light.xyz(&smooth);
         let j = Lab::jacobian(centre, light.white());
         let mut boundary = Vec::with_capacity(directions);
-        let mut support = Program::new(None, &[0.0; N_SAMPLES], &eq, false).map_err(|o| match o {
-            Outcome::Failed(detail) => solver(detail),
-            _ => unreachable(),
-        })?;
+        let mut support =
+            Program::new(None, &[0.0; N_SAMPLES], &eq, false).map_err(|o| match o {
+                Outcome::Failed(detail) => solver(detail),
+                _ => unreachable(),
+            })?;
         for u in fibonacci_sphere(directions) {
             let c = (j[0] * u.x + j[1] * u.y + j[2] * u.z).normalize_or_zero();
             let w = light.weights();

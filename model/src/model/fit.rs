@@ -5,9 +5,9 @@ use super::build::build_shape;
 use super::config::{FieldKind, FitConfig, Progress, Scene, Stage};
 use super::loaded::{Model, ModelData};
 use super::place::place_constraints;
-use super::uplift::find_rounding_collisions;
 use super::report::{FitReport, SceneReport};
 use super::types::ModelError;
+use super::uplift::find_rounding_collisions;
 use crate::base_grid::{fit_grid_where, grid_index, with_prior_chains, GridFit};
 use crate::constraints::Constraint;
 use crate::lattice::{

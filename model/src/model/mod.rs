@@ -54,19 +54,18 @@ pub mod memory;
 pub mod mismatch;
 mod owners;
 pub mod place;
-pub mod uplift;
 pub mod report;
 pub mod row;
 #[cfg(test)]
 mod tests;
 pub mod types;
+pub mod uplift;
 
 pub use config::{FieldKind, FitConfig, OutsidePolicy, Progress, Scene, Stage};
 pub use loaded::{Model, ModelData};
 pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use mismatch::{MismatchError, MismatchReport, Placed};
 pub use place::placed_spectrum;
-pub use uplift::to_srgb8;
 pub use report::{
     AppearanceRecord, ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection,
     RoundingCollision, SceneReport,
@@ -75,3 +74,4 @@ pub use row::Stored;
 pub use types::{
     Hit, ModelError, StoredConstraint, Unmodelled, FORMAT_VERSION, MAGIC, METAMER_DISTANCE,
 };
+pub use uplift::to_srgb8;
