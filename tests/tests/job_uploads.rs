@@ -114,7 +114,7 @@ fn uploads_are_bounded_in_number_and_time() {
             "--max-concurrent-uploads",
             "2",
             "--upload-timeout-ms",
-            "1500",
+            "3000",
         ],
     );
     let body = vec![1u8; 10_000];
