@@ -52,20 +52,7 @@ pub fn mismatch(
 ) -> PyResult<Py<PyAny>> {
     let light =
         Illuminant::by_name(illuminant).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let input = match form {
-        RgbForm::Fractions(e) => RgbInput::encoded(rgb, e),
-        RgbForm::Srgb8 => {
-            if rgb
-                .iter()
-                .any(|v| !(0.0..=255.0).contains(v) || v.fract() != 0.0)
-            {
-                return Err(PyValueError::new_err(format!(
-                    "srgb8 values are integers 0-255, not {rgb:?}"
-                )));
-            }
-            RgbInput::Srgb8(rgb.map(|v| v as u8))
-        }
-    };
+    let input = RgbInput::from_form(rgb, form).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let report = py
         .detach(|| model.mismatch(input, &light, directions))
         .map_err(|e: MismatchError| PyValueError::new_err(e.to_string()))?;

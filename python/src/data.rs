@@ -107,13 +107,7 @@ fn reflectance_xyz<'py>(
     spectra: &Bound<'py, PyAny>,
     illuminant: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let meter = Colorimeter::new(&illuminant_of(illuminant)?);
-    let (lead, flat) = rows(spectra, N_SAMPLES, "spectra")?;
-    let out = flat
-        .chunks_exact(N_SAMPLES)
-        .flat_map(|s| meter.xyz(s).to_array())
-        .collect();
-    shaped(py, out, &lead, Some(3))
+    per_spectrum(py, spectra, illuminant, |meter, s| meter.xyz(s).to_array())
 }
 
 /// `(..., 81)` reflectances → `(..., 3)` CIELAB under `illuminant` (CIE 1931 2°, relative to
@@ -125,14 +119,24 @@ fn reflectance_lab<'py>(
     spectra: &Bound<'py, PyAny>,
     illuminant: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    per_spectrum(py, spectra, illuminant, |meter, s| {
+        let lab = meter.lab(s);
+        [lab.l, lab.a, lab.b]
+    })
+}
+
+/// `(..., 81)` reflectances → `(..., 3)`: `f` of each under `illuminant`'s colorimeter.
+fn per_spectrum<'py>(
+    py: Python<'py>,
+    spectra: &Bound<'py, PyAny>,
+    illuminant: &str,
+    f: impl Fn(&Colorimeter, &[f64]) -> [f64; 3],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let meter = Colorimeter::new(&illuminant_of(illuminant)?);
     let (lead, flat) = rows(spectra, N_SAMPLES, "spectra")?;
     let out = flat
         .chunks_exact(N_SAMPLES)
-        .flat_map(|s| {
-            let lab = meter.lab(s);
-            [lab.l, lab.a, lab.b]
-        })
+        .flat_map(|s| f(&meter, s))
         .collect();
     shaped(py, out, &lead, Some(3))
 }

@@ -551,12 +551,7 @@ fn fit(
     let mut m = py
         .detach(|| uplift_model::Model::fit(&config, &all, &|_, _, _| {}))
         .map_err(model_error)?;
-    let kept: std::collections::HashSet<String> =
-        m.constraints().iter().map(|c| c.name.clone()).collect();
-    m.report_mut().appearance = records
-        .into_iter()
-        .filter(|r| kept.contains(&r.name))
-        .collect();
+    m.record_appearance(records);
     Ok(Model { inner: Arc::new(m) })
 }
 

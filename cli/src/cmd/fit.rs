@@ -167,17 +167,7 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         uplift_model::ModelError::Config(_) => Failure::input(e),
         other => Failure::from(other),
     })?;
-    // Appearance constraints the model kept, with what they asked and got.
-    let kept: std::collections::HashSet<&str> = model
-        .constraints()
-        .iter()
-        .map(|c| c.name.as_str())
-        .collect();
-    model.report_mut().appearance = loaded
-        .appearance
-        .into_iter()
-        .filter(|r| kept.contains(r.name.as_str()))
-        .collect();
+    model.record_appearance(loaded.appearance);
     // Duplicates the readers merged belong in the model's own record.
     for r in &reports {
         for s in &r.skipped {

@@ -11,7 +11,7 @@ use clap::Args;
 use std::path::PathBuf;
 use uplift_appearance::DEFAULT_DIRECTIONS;
 use uplift_model::model::{MismatchError, RgbInput};
-use uplift_spectral::colour::{Encoding, Illuminant};
+use uplift_spectral::colour::{Encoding, Illuminant, RgbForm};
 
 /// Options of `uplift mismatch`.
 #[derive(Args)]
@@ -55,21 +55,15 @@ pub fn run(a: MismatchArgs) -> Result<(), Failure> {
         )));
     }
     let model = load_model(a.model.as_deref())?;
-    let input = if srgb8 {
-        if rgb
-            .iter()
-            .any(|v| !(0.0..=255.0).contains(v) || v.fract() != 0.0)
-        {
-            return Err(Failure::input(anyhow!(
-                "srgb8 values are integers 0-255, not {rgb:?}"
-            )));
-        }
-        RgbInput::Srgb8(rgb.map(|v| v as u8))
+    let form = if srgb8 {
+        RgbForm::Srgb8
     } else {
-        let enc = Encoding::parse_for(&a.encoding, model.data().config.gamut)
-            .map_err(|e| Failure::input(anyhow!(e)))?;
-        RgbInput::encoded(rgb, enc)
+        RgbForm::Fractions(
+            Encoding::parse_for(&a.encoding, model.data().config.gamut)
+                .map_err(|e| Failure::input(anyhow!(e)))?,
+        )
     };
+    let input = RgbInput::from_form(rgb, form).map_err(Failure::input)?;
     let report = model
         .mismatch(input, &light, a.directions)
         .map_err(|e| match e {

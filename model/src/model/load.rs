@@ -4,7 +4,7 @@ use super::config::{FieldKind, OutsidePolicy};
 use super::loaded::{Model, ModelData};
 use super::owners::UNMODELLED;
 use super::place::placed_spectrum;
-use super::report::{ByteCounts, FitReport, ModelSummary};
+use super::report::{AppearanceRecord, ByteCounts, FitReport, ModelSummary};
 use super::row::Stored;
 use super::types::{ModelError, StoredConstraint, FORMAT_VERSION};
 use super::{build, direct, lookup, owners, uplift};
@@ -223,6 +223,22 @@ impl Model {
     /// The fit report, for callers that add what they learnt before fitting (merged inputs).
     pub fn report_mut(&mut self) -> &mut FitReport {
         &mut self.data.report
+    }
+
+    /// Records what the appearance constraints asked and got, keeping those of the constraints
+    /// the fit kept (the others are in the report's rejections).
+    pub fn record_appearance(&mut self, records: Vec<AppearanceRecord>) {
+        let kept: std::collections::HashSet<&str> = self
+            .data
+            .constraints
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        let records = records
+            .into_iter()
+            .filter(|r| kept.contains(r.name.as_str()))
+            .collect();
+        self.data.report.appearance = records;
     }
 
     /// Stored data (settings, report).

@@ -15,7 +15,7 @@ use crate::family::bounded_mix;
 use crate::lattice::{cell_of, Lattice};
 use crate::tree::{position, trilinear_weights, Octree};
 use glam::DVec3;
-use uplift_spectral::colour::{check_rgb, srgb_decode, Encoding, RgbError};
+use uplift_spectral::colour::{check_rgb, srgb_decode, Encoding, RgbError, RgbForm};
 use uplift_spectral::spectrum::{Samples, N_SAMPLES};
 
 /// A colour as a caller has it: linear, sRGB-encoded (both in `[0, 1]`), or an 8-bit sRGB texel.
@@ -31,6 +31,31 @@ pub enum RgbInput {
 }
 
 impl RgbInput {
+    /// A triple read as `form` says: fractions with their encoding, or 8-bit texels (which must
+    /// be integers 0..=255).
+    pub fn from_form(rgb: [f64; 3], form: RgbForm) -> Result<RgbInput, RgbError> {
+        match form {
+            RgbForm::Fractions(e) => Ok(RgbInput::encoded(rgb, e)),
+            RgbForm::Srgb8 => {
+                for (channel, &value) in ["r", "g", "b"].into_iter().zip(&rgb) {
+                    if !form.admits(value) {
+                        return Err(RgbError::NotByte { channel, value });
+                    }
+                }
+                Ok(RgbInput::Srgb8(rgb.map(|v| v as u8)))
+            }
+        }
+    }
+
+    /// The colour as linear RGB of the model's gamut, checked.
+    pub fn linear(self) -> Result<[f64; 3], RgbError> {
+        Ok(match self {
+            RgbInput::Linear(v) => check_rgb(v)?,
+            RgbInput::Srgb(v) => Encoding::Srgb.rgb_to_linear(check_rgb(v)?),
+            RgbInput::Srgb8(q) => Encoding::Srgb.rgb_to_linear(q.map(|v| v as f64 / 255.0)),
+        })
+    }
+
     /// A float triple written with `encoding`.
     pub fn encoded(rgb: [f64; 3], encoding: Encoding) -> RgbInput {
         match encoding {

@@ -6,7 +6,7 @@ use super::lookup::{QueryError, RgbInput};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use uplift_appearance::{AppearanceError, BoundaryPoint, Extent, Region};
-use uplift_spectral::colour::{check_rgb, Colorimeter, Encoding, Illuminant, Lab};
+use uplift_spectral::colour::{Colorimeter, Illuminant, Lab};
 use uplift_spectral::spectrum::N_SAMPLES;
 
 /// The mismatch region of one RGB under one light, and two answers placed in it.
@@ -64,13 +64,7 @@ impl Model {
         let lookup = self.query(input)?;
         let mut answer = [0f32; N_SAMPLES];
         lookup.eval_grid(&mut answer);
-        let rgb = match input {
-            RgbInput::Linear(v) => check_rgb(v).map_err(QueryError::from)?,
-            RgbInput::Srgb(v) => {
-                Encoding::Srgb.rgb_to_linear(check_rgb(v).map_err(QueryError::from)?)
-            }
-            RgbInput::Srgb8(q) => Encoding::Srgb.rgb_to_linear(q.map(|v| v as f64 / 255.0)),
-        };
+        let rgb = input.linear().map_err(QueryError::from)?;
         let space = self.space();
         let region = Region::compute(space, DVec3::from_array(rgb), illuminant, directions)?;
         let light = Colorimeter::new(illuminant);

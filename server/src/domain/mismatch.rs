@@ -8,7 +8,7 @@ use std::sync::Arc;
 use uplift_api::mismatch::{
     BoundaryPoint, Extent, LabColour, MismatchQuery, MismatchResponse, Placed,
 };
-use uplift_api::{RgbForm, UpliftQuery};
+use uplift_api::UpliftQuery;
 use uplift_appearance::DEFAULT_DIRECTIONS;
 use uplift_model::model::{self, RgbInput};
 use uplift_spectral::colour::{Illuminant, Lab};
@@ -30,11 +30,8 @@ pub async fn mismatch(
         },
         limits,
     )?;
-    let rgb = batch.rgb[0];
-    let input = match batch.encoding {
-        RgbForm::Fractions(e) => RgbInput::encoded(rgb, e),
-        RgbForm::Srgb8 => RgbInput::Srgb8(rgb.map(|v| v as u8)),
-    };
+    let input = RgbInput::from_form(batch.rgb[0], batch.encoding)
+        .map_err(|e| UpliftError::Invalid(e.to_string()))?;
     let directions = q.directions.unwrap_or(DEFAULT_DIRECTIONS);
     compute
         .run(move |_| {

@@ -205,6 +205,8 @@ pub enum RgbError {
     NotFinite { channel: &'static str, value: f64 },
     #[error("channel {channel} = {value} lies outside [0, 1]")]
     OutOfRange { channel: &'static str, value: f64 },
+    #[error("channel {channel} = {value} is not an 8-bit value (an integer 0..=255)")]
+    NotByte { channel: &'static str, value: f64 },
 }
 
 /// Checks that every channel is finite and inside `[0, 1]`.
