@@ -27,7 +27,10 @@ pub fn key(p: Lattice) -> u64 {
 /// Converts a point of the unit cube to the finest cell containing it (coordinates `< SCALE`).
 #[inline]
 pub fn cell_of(x: [f64; 3]) -> Lattice {
-    x.map(|v| ((v * SCALE as f64) as i64).clamp(0, SCALE as i64 - 1) as u32)
+    // Clamped as a float, then truncated: the cell of `floor(v · SCALE)` limited to the lattice,
+    // with NaN at 0 (a float→integer `as` maps NaN to 0). Fewer instructions than clamping the
+    // integer, on the path of every query.
+    x.map(|v| (v * SCALE as f64).clamp(0.0, (SCALE - 1) as f64) as i32 as u32)
 }
 
 /// Offset of cube corner `c` (bit 0 = +x, bit 1 = +y, bit 2 = +z) in units of the edge.
@@ -140,5 +143,45 @@ mod tests {
         assert_eq!(c[7], [3, 4, 5]);
         assert_eq!(c[5], [3, 2, 5]);
         assert_ne!(key([1, 0, 0]), key([0, 1, 0]));
+    }
+
+    #[test]
+    fn a_point_falls_in_the_cell_of_its_truncated_coordinates_clamped_to_the_lattice() {
+        // The definition: floor(v · SCALE) limited to 0..SCALE, NaN at 0.
+        let reference = |v: f64| -> u32 {
+            if v.is_nan() {
+                0
+            } else {
+                (v * SCALE as f64).floor().clamp(0.0, (SCALE - 1) as f64) as u32
+            }
+        };
+        let edges = [
+            f64::NAN,
+            f64::NEG_INFINITY,
+            -1.0,
+            -0.0,
+            0.0,
+            f64::MIN_POSITIVE,
+            0.5 / SCALE as f64,
+            1.0 / SCALE as f64,
+            0.3,
+            0.5,
+            1.0 - f64::EPSILON,
+            1.0,
+            1.0 + 1e-9,
+            7.0,
+            f64::INFINITY,
+        ];
+        for &v in &edges {
+            assert_eq!(
+                cell_of([v, 0.25, v]),
+                [reference(v), SCALE / 4, reference(v)]
+            );
+        }
+        let mut v = -0.01;
+        while v < 1.01 {
+            assert_eq!(cell_of([v; 3])[0], reference(v), "{v}");
+            v += 0.000_731;
+        }
     }
 }

@@ -413,7 +413,12 @@ impl Octree {
     /// Locates a point of the unit cube (clamped into it).
     #[inline]
     pub fn locate(&self, x: [f64; 3]) -> Location {
-        let cell = cell_of(x);
+        self.locate_in(x, cell_of(x))
+    }
+
+    /// [`Octree::locate`] of `x` whose finest cell `cell_of(x)` the caller has already.
+    #[inline(always)]
+    pub fn locate_in(&self, x: [f64; 3], cell: Lattice) -> Location {
         let (v, d) = self.descend(cell);
         let leaf = v & !LEAF_BIT;
         let corners = if d == self.grid_depth {
@@ -550,8 +555,9 @@ impl Octree {
 #[inline(always)]
 pub fn position(x: [f64; 3], cell: Lattice, d: u32) -> [f32; 3] {
     let s = MAX_DEPTH - d;
-    // The cell's size is a power of two: multiplying by its reciprocal is the exact division.
-    let inv = 1.0 / (SCALE >> d) as f64;
+    // The cell's size is 2^s: multiplying by its reciprocal 2^-s (built from its exponent bits,
+    // not divided) is the exact division.
+    let inv = f64::from_bits(u64::from(1023 - s) << 52);
     std::array::from_fn(|a| {
         let origin = (cell[a] >> s) << s;
         (((x[a].clamp(0.0, 1.0) * SCALE as f64) - origin as f64) * inv).clamp(0.0, 1.0) as f32

@@ -264,7 +264,7 @@ impl Model {
                 },
             };
         }
-        let loc = self.tree.locate(rgb);
+        let loc = self.tree.locate_in(rgb, cell);
         let k = self.owners.of(loc.leaf, cell);
         if k == UNMODELLED {
             return self.outside(rgb);

@@ -48,7 +48,8 @@ const fn position(s: usize) -> usize {
 pub(super) fn sample_position(lambda_nm: f32) -> (usize, f32) {
     let x = ((lambda_nm - LAMBDA_MIN as f32) * (1.0 / LAMBDA_STEP as f32))
         .clamp(0.0, (N_SAMPLES - 1) as f32);
-    let i = (x as usize).min(N_SAMPLES - 2);
+    // `x` is in [0, 80] or NaN (which truncates to 0): through `i32`, the cheaper conversion.
+    let i = (x as i32 as usize).min(N_SAMPLES - 2);
     (i, x - i as f32)
 }
 
@@ -188,15 +189,23 @@ pub(super) fn eval_hero(
         return None;
     }
     // Lanes 0–3: the lower samples j + 20 g; lanes 4–7: the upper ones, j + 1 + 20 g.
-    let mut blocks = [&[0u16; 8]; 8];
-    for (b, row) in blocks.iter_mut().zip(c) {
-        *b = row.get(4 * j..)?.first_chunk()?;
-    }
+    let blocks: [&[u16; 8]; 8] = std::array::from_fn(|k| hero_block(c[k], j));
     let acc = block_sums(&blocks, weight);
     Some(p.map(|(i, f)| {
         let g = i / HERO_STRIDE;
         ((1.0 - f) * acc[g] + f * acc[4 + g]) * (1.0 / UNIT)
     }))
+}
+
+/// Positions `4j … 4j + 8` of `row` (`j < 19`, checked by the caller: `4j + 8 ≤ 80`).
+#[inline(always)]
+fn hero_block(row: &Stored, j: usize) -> &[u16; 8] {
+    const LAST: usize = 4 * (HERO_STRIDE - 2);
+    let start = (4 * j).min(LAST);
+    let (block, _) = row[start..]
+        .split_first_chunk::<8>()
+        .expect("a row has 81 samples, a block ends by the 80th");
+    block
 }
 
 /// `Σ_k weight[k] · blocks[k][m]` for the 8 lanes `m`, summed in order of `k` (the order of

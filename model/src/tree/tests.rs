@@ -2,6 +2,7 @@
 //! and trilinear weights.
 
 use super::*;
+use rand::{Rng, SeedableRng};
 
 #[test]
 fn uniform_tree_is_a_grid() {
@@ -211,4 +212,21 @@ fn position_is_the_division_by_the_cell_size() {
 fn weights_sum_to_one() {
     let w = trilinear_weights([0.3, 0.7, 0.1]);
     assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn position_in_a_cell_is_the_offset_divided_by_the_cell_size_at_every_depth() {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    for d in 0..=MAX_DEPTH {
+        for _ in 0..200 {
+            let x: [f64; 3] = std::array::from_fn(|_| rng.random_range(-0.1..1.1));
+            let cell = cell_of(x);
+            let size = (SCALE >> d) as f64;
+            let expected: [f32; 3] = std::array::from_fn(|a| {
+                let origin = (cell[a] / (SCALE >> d) * (SCALE >> d)) as f64;
+                ((x[a].clamp(0.0, 1.0) * SCALE as f64 - origin) / size).clamp(0.0, 1.0) as f32
+            });
+            assert_eq!(position(x, cell, d), expected, "depth {d}, {x:?}");
+        }
+    }
 }
