@@ -10,6 +10,9 @@
    `tests` between `src/` and itself (examples/, benches/ and the crate's tests/ are outside
    src/ anyway). Its lines are all of its lines, an inline `#[cfg(test)] mod tests { }`
    included; exactly 600 passes.
+3. No tracked file is larger than 2 MiB (a build product, such as the Python extension that
+   `maturin develop` writes into python/uplift/, is ignored, never committed). The largest
+   tracked files today are figures of under 1 MiB.
 
     .ci/sizes.py
 
@@ -31,6 +34,22 @@ from imports import ROOT, workspace_crates  # noqa: E402
 
 CRATE_SHARE_LIMIT = 0.20
 FILE_LINE_LIMIT = 600
+TRACKED_BYTES_LIMIT = 2 * 1024 * 1024
+
+
+def large_tracked_files(root):
+    """(bytes, path) of every tracked file above the limit (none without git)."""
+    try:
+        out = subprocess.run(["git", "ls-files", "-z", "--cached"], cwd=root,
+                             capture_output=True, check=True).stdout.decode()
+    except (OSError, subprocess.CalledProcessError):
+        return []
+    big = []
+    for f in filter(None, out.split("\0")):
+        path = os.path.join(root, f)
+        if os.path.isfile(path) and os.path.getsize(path) > TRACKED_BYTES_LIMIT:
+            big.append((os.path.getsize(path), f))
+    return sorted(big, reverse=True)
 
 
 def rust_files(root):
@@ -100,13 +119,18 @@ def main():
               f"{lines[name]} of {total} lines = {100 * share:.1f} % > {100 * CRATE_SHARE_LIMIT:.0f} %")
     for n, path, owner in sorted(big_files, reverse=True):
         print(f"OFFENDER file {path} ({owner}): {n} lines > {FILE_LINE_LIMIT}")
-    if big_crates or big_files:
+    big_tracked = large_tracked_files(ROOT)
+    for n, path in big_tracked:
+        print(f"OFFENDER tracked file {path}: {n} bytes > {TRACKED_BYTES_LIMIT}")
+    if big_crates or big_files or big_tracked:
         print(f"sizes: {len(big_crates)} crate(s) above {100 * CRATE_SHARE_LIMIT:.0f} % of the "
               f"workspace's Rust lines, {len(big_files)} non-test source file(s) above "
-              f"{FILE_LINE_LIMIT} lines")
+              f"{FILE_LINE_LIMIT} lines, {len(big_tracked)} tracked file(s) above "
+              f"{TRACKED_BYTES_LIMIT} bytes")
         return 1
     print(f"sizes: every crate within {100 * CRATE_SHARE_LIMIT:.0f} %, every non-test source "
-          f"file within {FILE_LINE_LIMIT} lines")
+          f"file within {FILE_LINE_LIMIT} lines, every tracked file within "
+          f"{TRACKED_BYTES_LIMIT} bytes")
     return 0
 
 
