@@ -4,6 +4,16 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// Whether `t` is an RFC 6750 `b64token`: `1*( ALPHA / DIGIT / "-" / "." / "_" / "~" / "+" /
+/// "/" ) *"="`, the only form a bearer token can take in the header.
+pub fn is_b64token(t: &[u8]) -> bool {
+    let body = t.iter().rposition(|&b| b != b'=').map_or(0, |i| i + 1);
+    body > 0
+        && t[..body]
+            .iter()
+            .all(|&b| b.is_ascii_alphanumeric() || b"-._~+/".contains(&b))
+}
+
 /// Environment variable holding the optional bearer token (never a flag: flags show in `ps`).
 pub const TOKEN_ENV: &str = "UPLIFT_TOKEN";
 
@@ -187,6 +197,14 @@ impl Config {
 
     /// Checks values that clap cannot.
     pub fn validate(&self) -> Result<(), String> {
+        if let Some(t) = &self.token {
+            if !is_b64token(t.as_bytes()) {
+                return Err(format!(
+                    "{TOKEN_ENV} must be one RFC 6750 b64token (letters, digits and -._~+/, \
+                     then optional '='), which is all a client can send after `Bearer `"
+                ));
+            }
+        }
         if self.max_body_bytes == 0 {
             return Err("--max-body-bytes must be at least 1".into());
         }

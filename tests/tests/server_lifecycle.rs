@@ -84,6 +84,42 @@ fn bearer_token_guards_every_non_health_route() {
         None,
     );
     r.problem(401, "unauthorized");
+    // RFC 6750 §2.1: `Bearer 1*SP b64token`, the field's trailing whitespace not part of it.
+    for value in ["Bearer  s3cret-token", "Bearer s3cret-token "] {
+        let r = request(
+            s.addr,
+            "GET",
+            "/v1/models",
+            &[("Authorization", value)],
+            None,
+        );
+        assert_eq!(r.status, 200, "{value:?}");
+    }
+    for value in [
+        "Bearer s3cret-token extra",
+        "Bearer s3cret!token",
+        "Bearer",
+    ] {
+        let r = request(
+            s.addr,
+            "GET",
+            "/v1/models",
+            &[("Authorization", value)],
+            None,
+        );
+        r.problem(401, "unauthorized");
+    }
+    // Two Authorization headers, the right token first or second: refused, not guessed.
+    for pair in [
+        ["Bearer s3cret-token", "Bearer wrong-token"],
+        ["Bearer wrong-token", "Bearer s3cret-token"],
+    ] {
+        let headers = [("Authorization", pair[0]), ("Authorization", pair[1])];
+        let r = request(s.addr, "GET", "/v1/models", &headers, None);
+        assert!(r
+            .problem(401, "unauthorized")
+            .contains("one Authorization header"));
+    }
     let auth = [("Authorization", "Bearer s3cret-token")];
     let r = request(s.addr, "GET", "/v1/models", &auth, None);
     assert_eq!(r.status, 200);
@@ -266,6 +302,19 @@ fn bad_configuration_fails_fast() {
     ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--max-colours"), "{err}");
+    // A token no client could send after `Bearer ` (not an RFC 6750 b64token).
+    let out = Command::new(binary("uplift-server"))
+        .args(["--listen", "127.0.0.1:0", "--model"])
+        .arg(&tiny_model().path)
+        .env("UPLIFT_TOKEN", "two words")
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("UPLIFT_TOKEN") && err.contains("b64token"),
+        "{err}"
+    );
     // The job store's directory without the job API: jobs are opt-in.
     let (code, err) = run(&[
         "--data-dir",

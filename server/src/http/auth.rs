@@ -1,6 +1,7 @@
 //! Bearer-token authentication: with `UPLIFT_TOKEN` set, every route but the health checks needs
-//! `Authorization: Bearer <token>`.
+//! exactly one `Authorization: Bearer <token>` header, read as RFC 6750 §2.1 writes it.
 
+use crate::config::is_b64token;
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
 use axum::extract::{Request, State};
@@ -22,16 +23,38 @@ fn token_matches(given: &[u8], expected: &[u8]) -> bool {
         == 0
 }
 
-/// The credentials of an `Authorization` value whose scheme is `Bearer` in any letter case
-/// (RFC 9110 §11.1: auth schemes are case-insensitive), or `None` for another scheme.
-fn bearer_credentials(value: &[u8]) -> Option<&[u8]> {
-    let space = value.iter().position(|&b| b == b' ')?;
+/// How an `Authorization` value reads against RFC 6750 §2.1, `credentials = "Bearer" 1*SP
+/// b64token`: the scheme in any letter case (RFC 9110 §11.1), one or more spaces, the token,
+/// then only the optional whitespace that RFC 9110 §5.5 excludes from a field value.
+#[derive(Debug, PartialEq)]
+enum Credentials<'a> {
+    /// A bearer token.
+    Bearer(&'a [u8]),
+    /// Another scheme.
+    OtherScheme,
+    /// The Bearer scheme with something that is not one b64token after it.
+    Malformed,
+}
+
+fn credentials(value: &[u8]) -> Credentials<'_> {
+    let Some(space) = value.iter().position(|&b| b == b' ') else {
+        return Credentials::OtherScheme;
+    };
     let (scheme, rest) = value.split_at(space);
     if !scheme.eq_ignore_ascii_case(b"bearer") {
-        return None;
+        return Credentials::OtherScheme;
     }
     let start = rest.iter().position(|&b| b != b' ').unwrap_or(rest.len());
-    Some(&rest[start..])
+    let end = rest
+        .iter()
+        .rposition(|&b| b != b' ' && b != b'\t')
+        .map_or(start, |i| i + 1);
+    let token = &rest[start..end.max(start)];
+    if is_b64token(token) {
+        Credentials::Bearer(token)
+    } else {
+        Credentials::Malformed
+    }
 }
 
 /// Middleware: requires `Authorization: Bearer <token>` on every non-health route when a token is set.
@@ -42,18 +65,23 @@ pub async fn require_token(State(st): State<AppState>, req: Request, next: Next)
     if HEALTH_PATHS.contains(&req.uri().path()) {
         return next.run(req).await;
     }
-    let given = req
-        .headers()
-        .get(header::AUTHORIZATION)
-        .map(|v| v.as_bytes());
-    let detail = match given {
-        None => {
+    let mut values = req.headers().get_all(header::AUTHORIZATION).iter();
+    let detail = match (values.next(), values.next()) {
+        (None, _) => {
             "this route needs Authorization: Bearer <token> (the server runs with UPLIFT_TOKEN set)"
         }
-        Some(v) => match bearer_credentials(v) {
-            Some(t) if token_matches(t, token.as_bytes()) => return next.run(req).await,
-            Some(_) => "the bearer token is wrong",
-            None => "the Authorization header must use the Bearer scheme",
+        // Which one would count is not for the server to guess (RFC 6750 §3.1, invalid_request).
+        (Some(_), Some(_)) => "send one Authorization header, not several",
+        (Some(v), None) => match credentials(v.as_bytes()) {
+            Credentials::Bearer(t) if token_matches(t, token.as_bytes()) => {
+                return next.run(req).await
+            }
+            Credentials::Bearer(_) => "the bearer token is wrong",
+            Credentials::OtherScheme => "the Authorization header must use the Bearer scheme",
+            Credentials::Malformed => {
+                "the Authorization header must be `Bearer <token>`, one token of letters, digits \
+                 and -._~+/ (RFC 6750 §2.1)"
+            }
         },
     };
     Problem::new(Kind::Unauthorized, detail)
@@ -67,11 +95,35 @@ mod tests {
 
     #[test]
     fn the_scheme_is_case_insensitive_and_the_token_exact() {
-        for v in ["Bearer tok", "bearer tok", "BEARER tok", "BeArEr   tok"] {
-            assert_eq!(bearer_credentials(v.as_bytes()), Some(&b"tok"[..]), "{v}");
+        for v in [
+            "Bearer tok",
+            "bearer tok",
+            "BEARER tok",
+            "BeArEr   tok",
+            "Bearer tok \t",
+        ] {
+            assert_eq!(
+                credentials(v.as_bytes()),
+                Credentials::Bearer(b"tok"),
+                "{v}"
+            );
         }
-        assert_eq!(bearer_credentials(b"Basic dG9r"), None);
-        assert_eq!(bearer_credentials(b"Bearertok"), None);
+        assert_eq!(credentials(b"Basic dG9r"), Credentials::OtherScheme);
+        assert_eq!(credentials(b"Bearertok"), Credentials::OtherScheme);
+        for v in [
+            "Bearer ",
+            "Bearer a b",
+            "Bearer t\u{f6}k",
+            "Bearer ==",
+            "Bearer a=b",
+            "Bearer \ttok",
+        ] {
+            assert_eq!(credentials(v.as_bytes()), Credentials::Malformed, "{v:?}");
+        }
+        assert_eq!(
+            credentials(b"Bearer a/b+c~d_e.f-g=="),
+            Credentials::Bearer(b"a/b+c~d_e.f-g==")
+        );
         assert!(token_matches(b"s3cret", b"s3cret"));
         assert!(!token_matches(b"s3cre", b"s3cret"));
         assert!(!token_matches(b"s3cret-and-more", b"s3cret"));
