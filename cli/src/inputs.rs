@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use uplift_appearance::Fallback;
 use uplift_durable::cache::{cache_dir, load_or_make};
 use uplift_formats::defaults::{default_model_file_name, fit_default_model};
-use uplift_formats::{builtin, merge, read_appearance_set, read_path, Constraint, ReadReport};
+use uplift_formats::{
+    builtin, merge, read_appearance_set, read_path_with, Constraint, Extrapolate, ReadReport,
+};
 use uplift_model::model::{AppearanceRecord, Model};
 use uplift_spectral::colour::{Gamut, RgbSpace};
 
@@ -35,12 +37,13 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
     }
 }
 
-/// Reads built-in atlases, constraint files and appearance files (solving each appearance
-/// constraint), merges them, and prints each reader's report
-/// (read, skipped and why) on standard error: never silently.
+/// Reads built-in atlases, constraint files (extending short ranges as `extrapolate` says) and
+/// appearance files (solving each appearance constraint), merges them, and prints each reader's
+/// report (read, skipped and why) on standard error: never silently.
 pub fn load_constraints(
     atlases: &[String],
     files: &[PathBuf],
+    extrapolate: Extrapolate,
     appearance: Option<&Appearance>,
     quiet: bool,
 ) -> Result<Loaded, Failure> {
@@ -49,7 +52,7 @@ pub fn load_constraints(
         sets.push(builtin(a).map_err(Failure::input)?);
     }
     for f in files {
-        sets.push(read_path(f).map_err(Failure::input)?);
+        sets.push(read_path_with(f, extrapolate).map_err(Failure::input)?);
     }
     let mut records = vec![];
     if let Some(app) = appearance {

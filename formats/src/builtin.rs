@@ -1,6 +1,7 @@
 //! The constraint sets the `colorimetry` crate ships: Munsell, CIE TCS, CIE 224 CES.
 
 use crate::entry::{conclude, Item, RawEntry};
+use crate::extend::Extrapolate;
 use crate::report::{ConstraintError, ReadReport, ReadResult};
 use uplift_spectral::spectrum::{wavelengths, N_SAMPLES};
 
@@ -73,5 +74,5 @@ pub fn builtin(name: &str) -> ReadResult {
             })
         })
         .collect();
-    conclude(items, &source, report)
+    conclude(items, &source, Extrapolate::None, report)
 }

@@ -4,8 +4,9 @@ use crate::entry::{
     at, conclude, detect_percent, parse_number_with_unit, parse_values, skipped, source_text, Item,
     RawEntry,
 };
+use crate::extend::{check_grid, Extrapolate};
 use crate::report::{ConstraintError, ReadReport, ReadResult};
-use uplift_spectral::spectrum::{resample_to_standard, wavelengths};
+use uplift_spectral::spectrum::wavelengths;
 
 /// The separator a header line uses: the most frequent of `,` `;` tab outside quotes (`,` on ties).
 pub(crate) fn sniff_delimiter(header: &str) -> char {
@@ -67,8 +68,14 @@ pub(crate) fn split_csv(line: &str, delim: char) -> Result<Vec<String>, String> 
 
 /// Reads a CSV constraint set: header `name,380,385,…` (any increasing grid covering 380–780 nm,
 /// cells may carry an `nm` unit), then `name,value,value,…` rows. A file whose values exceed 1.5
-/// is in percent and divided by 100 (noted). Blank lines and `#` lines are ignored.
+/// is in percent and divided by 100 (noted). Blank lines and `#` lines are ignored. A grid short
+/// of 380–780 nm is extended ([`Extrapolate::Nearest`]).
 pub fn read_csv(text: &str, source: &str) -> ReadResult {
+    read_csv_with(text, source, Extrapolate::default())
+}
+
+/// [`read_csv`] with a choice of what to do with grids short of 380–780 nm.
+pub(crate) fn read_csv_with(text: &str, source: &str, extrapolate: Extrapolate) -> ReadResult {
     let text = source_text(text, source)?;
     // Comment lines alone are empty too.
     let empty = || ConstraintError::Empty {
@@ -137,13 +144,7 @@ pub fn read_csv(text: &str, source: &str) -> ReadResult {
         }
     }
     let (first, last) = (lambdas[0], lambdas[lambdas.len() - 1]);
-    if resample_to_standard(&lambdas, &vec![0.0; lambdas.len()]).is_none() {
-        return Err(ConstraintError::GridRange {
-            file: source.to_string(),
-            first,
-            last,
-        });
-    }
+    check_grid(first, last, extrapolate, source)?;
     if lambdas[..] != wavelengths()[..] {
         let steps: Vec<f64> = lambdas.windows(2).map(|w| w[1] - w[0]).collect();
         let regular = steps.iter().all(|s| (s - steps[0]).abs() < 1e-9);
@@ -200,5 +201,5 @@ pub fn read_csv(text: &str, source: &str) -> ReadResult {
         }
     }
     detect_percent(&mut items, &mut report);
-    conclude(items, source, report)
+    conclude(items, source, extrapolate, report)
 }

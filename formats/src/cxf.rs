@@ -4,6 +4,7 @@ use crate::entry::{
     at, conclude, detect_percent, entry_label, parse_number_with_unit, parse_values, regular_grid,
     skipped, source_text, Item, RawEntry,
 };
+use crate::extend::Extrapolate;
 use crate::report::{ConstraintError, ReadReport, ReadResult};
 use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
@@ -64,6 +65,11 @@ fn xml_attributes(
 /// whitespace separated, in fraction or percent (detected as for CSV). Objects without a
 /// reflectance spectrum are reported as skipped. Element names are matched without namespace prefix.
 pub fn read_cxf(text: &str, source: &str) -> ReadResult {
+    read_cxf_with(text, source, Extrapolate::default())
+}
+
+/// [`read_cxf`] with a choice of what to do with spectra short of 380–780 nm.
+pub(crate) fn read_cxf_with(text: &str, source: &str, extrapolate: Extrapolate) -> ReadResult {
     let text = source_text(text, source)?;
     let mut report = ReadReport::new(source);
     let doc = walk(text, source)?;
@@ -97,7 +103,7 @@ pub fn read_cxf(text: &str, source: &str) -> ReadResult {
         ));
     }
     detect_percent(&mut items, &mut report);
-    conclude(items, source, report)
+    conclude(items, source, extrapolate, report)
 }
 
 /// `(StartWL, Increment)` of a `ColorSpecification`'s `WavelengthRange`, as written.

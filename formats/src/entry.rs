@@ -3,10 +3,11 @@
 //! standard grid and de-duplicated by name (`conclude`); percent files are detected
 //! (`detect_percent`). Also the small text helpers the readers share.
 
-use crate::report::{ConstraintError, ReadReport, ReadResult, Skipped};
+use crate::extend::{to_standard, Extrapolate, EXTEND_FROM, EXTEND_TO};
+use crate::report::{ConstraintError, Extension, ReadReport, ReadResult, Skipped};
 use std::collections::HashMap;
 use uplift_model::constraints::Constraint;
-use uplift_spectral::spectrum::{resample_to_standard, LAMBDA_MAX, LAMBDA_MIN};
+use uplift_spectral::spectrum::{LAMBDA_MAX, LAMBDA_MIN};
 
 /// A file (or an ART entry without a maximum sample value) whose values exceed this is in percent.
 pub const PERCENT_THRESHOLD: f64 = 1.5;
@@ -123,8 +124,14 @@ pub(crate) fn detect_percent(items: &mut [Item], report: &mut ReadReport) {
 }
 
 /// Scales by `1/scale`, checks the range (clamping a hair outside `[0, 1]`), resamples to the
-/// standard grid. On failure the entry is recorded as skipped and `None` returned.
-pub(crate) fn finish(raw: RawEntry, source: &str, report: &mut ReadReport) -> Option<Constraint> {
+/// standard grid (extending short ranges as `extrapolate` says, counted in the report). On
+/// failure the entry is recorded as skipped and `None` returned.
+pub(crate) fn finish(
+    raw: RawEntry,
+    source: &str,
+    extrapolate: Extrapolate,
+    report: &mut ReadReport,
+) -> Option<Constraint> {
     let scale = raw.scale;
     let label = entry_label(&raw.name, raw.line);
     let (first, last) = match (raw.lambdas.first(), raw.lambdas.last()) {
@@ -163,17 +170,31 @@ pub(crate) fn finish(raw: RawEntry, source: &str, report: &mut ReadReport) -> Op
         }
         values.push(r.clamp(0.0, 1.0));
     }
-    let Some(samples) = resample_to_standard(&raw.lambdas, &values) else {
+    let Some((samples, extended)) = to_standard(&raw.lambdas, &values, extrapolate) else {
+        let needed = match extrapolate {
+            Extrapolate::None => format!("{LAMBDA_MIN}-{LAMBDA_MAX} nm needed"),
+            Extrapolate::Nearest => format!("at least {EXTEND_FROM}-{EXTEND_TO} nm needed"),
+        };
         report.skip(
             label,
             format!(
-                "wrong sample count: {} samples span {first}-{last} nm, {LAMBDA_MIN}-{LAMBDA_MAX} nm needed{}",
+                "wrong sample count: {} samples span {first}-{last} nm, {needed}{}",
                 values.len(),
                 at(raw.line)
             ),
         );
         return None;
     };
+    if extended {
+        let e = report.extended.get_or_insert(Extension {
+            entries: 0,
+            first_nm: first,
+            last_nm: last,
+        });
+        e.entries += 1;
+        e.first_nm = e.first_nm.min(first);
+        e.last_nm = e.last_nm.max(last);
+    }
     if let Some((lambda, r, _)) = furthest {
         report.note(format!(
             "entry {:?}: clamped {clamped} value{} slightly outside [0, 1] (furthest {r} at {lambda} nm)",
@@ -188,8 +209,14 @@ pub(crate) fn finish(raw: RawEntry, source: &str, report: &mut ReadReport) -> Op
     })
 }
 
-/// Scales, validates, resamples, drops repeated names, and fails when nothing is left.
-pub(crate) fn conclude(items: Vec<Item>, file: &str, mut report: ReadReport) -> ReadResult {
+/// Scales, validates, resamples (extending as `extrapolate` says), drops repeated names, and
+/// fails when nothing is left.
+pub(crate) fn conclude(
+    items: Vec<Item>,
+    file: &str,
+    extrapolate: Extrapolate,
+    mut report: ReadReport,
+) -> ReadResult {
     let mut out = Vec::with_capacity(items.len());
     let mut first_line: HashMap<String, usize> = HashMap::new();
     for item in items {
@@ -210,7 +237,7 @@ pub(crate) fn conclude(items: Vec<Item>, file: &str, mut report: ReadReport) -> 
             continue;
         }
         let (name, line) = (raw.name.clone(), raw.line);
-        if let Some(c) = finish(raw, file, &mut report) {
+        if let Some(c) = finish(raw, file, extrapolate, &mut report) {
             first_line.insert(name, line);
             out.push(c);
         }
@@ -232,6 +259,16 @@ pub(crate) fn conclude(items: Vec<Item>, file: &str, mut report: ReadReport) -> 
             skipped: report.skipped.len(),
             detail,
         });
+    }
+    if let Some(e) = report.extended {
+        report.note(format!(
+            "extended {} entr{} measured over {}-{} nm to 380-780 nm by repeating the nearest \
+             measured value (CIE 015)",
+            e.entries,
+            if e.entries == 1 { "y" } else { "ies" },
+            e.first_nm,
+            e.last_nm
+        ));
     }
     report.read = out.len();
     Ok((out, report))

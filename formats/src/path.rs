@@ -1,9 +1,11 @@
 //! Reading a file: bytes to text (UTF-8 or UTF-16), the reader chosen by extension or content.
 
-use crate::art::{art_key_value, read_art};
-use crate::csv::read_csv;
-use crate::cxf::read_cxf;
+use crate::art::{art_key_value, read_art_with};
+use crate::csv::read_csv_with;
+use crate::cxf::read_cxf_with;
 use crate::entry::strip_bom;
+use crate::extend::Extrapolate;
+use crate::instrument::read_cgats_with;
 use crate::report::{ConstraintError, ReadResult};
 use std::path::Path;
 
@@ -12,11 +14,24 @@ pub(crate) enum Format {
     Csv,
     Art,
     Cxf,
+    Cgats,
 }
 
-/// Guesses the format from the content: XML, ART entries or a delimited table.
+/// True for CGATS.17 text: a line opening with `BEGIN_DATA_FORMAT`.
+fn is_cgats(text: &str) -> bool {
+    text.lines().any(|l| {
+        l.split_whitespace()
+            .next()
+            .is_some_and(|w| w.eq_ignore_ascii_case("BEGIN_DATA_FORMAT"))
+    })
+}
+
+/// Guesses the format from the content: CGATS, XML, ART entries or a delimited table.
 pub(crate) fn sniff(text: &str) -> Option<Format> {
     let t = strip_bom(text).trim_start();
+    if is_cgats(t) {
+        return Some(Format::Cgats);
+    }
     if t.starts_with('<') {
         return Some(Format::Cxf);
     }
@@ -67,11 +82,20 @@ pub(crate) fn decode_text(bytes: &[u8]) -> (String, Option<String>) {
     }
 }
 
-/// Reads a constraint file, choosing the reader by extension: `.csv`/`.tsv` → [`read_csv`],
-/// `.art` → [`read_art`], `.cxf`/`.xml` → [`read_cxf`], `.txt` → [`read_art`] unless the content is
-/// plainly a table or XML; any other extension → by content (XML, `Entry ID :` blocks, delimited).
-/// The report's source is the path as given.
+/// Reads a constraint file, extending spectra short of 380–780 nm ([`Extrapolate::Nearest`]);
+/// see [`read_path_with`].
 pub fn read_path(path: &Path) -> ReadResult {
+    read_path_with(path, Extrapolate::default())
+}
+
+/// Reads a constraint file. CGATS.17 content (a `BEGIN_DATA_FORMAT` line: i1Profiler exports,
+/// ArgyllCMS `.ti3` and `.sp`) → [`read_cgats`](crate::read_cgats) whatever the extension; else
+/// by extension: `.csv`/`.tsv` → [`read_csv`](crate::read_csv), `.art` →
+/// [`read_art`](crate::read_art), `.cxf`/`.xml` → [`read_cxf`](crate::read_cxf), `.txt` → ART
+/// unless the content is plainly a table or XML; any other extension → by content (XML,
+/// `Entry ID :` blocks, delimited). `extrapolate` says what to do with spectra short of
+/// 380–780 nm. The report's source is the path as given.
+pub fn read_path_with(path: &Path, extrapolate: Extrapolate) -> ReadResult {
     let bytes = std::fs::read(path).map_err(|source| ConstraintError::Io {
         path: path.to_path_buf(),
         source,
@@ -86,24 +110,26 @@ pub fn read_path(path: &Path) -> ReadResult {
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     let format = match ext.as_deref() {
+        _ if is_cgats(&text) => Format::Cgats,
         Some("csv" | "tsv") => Format::Csv,
         Some("cxf" | "xml") => Format::Cxf,
         Some("art") => Format::Art,
         Some("txt") => match sniff(&text) {
-            Some(f @ (Format::Csv | Format::Cxf)) => f,
+            Some(f @ (Format::Csv | Format::Cxf | Format::Cgats)) => f,
             _ => Format::Art,
         },
         _ => sniff(&text).ok_or_else(|| ConstraintError::UnknownFormat {
             file: file.clone(),
-            detail: "unknown extension (expected .csv, .txt, .art, .cxf or .xml) and the content is neither \
-                     XML, ART `Entry ID :` blocks nor a delimited table"
+            detail: "unknown extension (expected .csv, .txt, .art, .cxf, .xml, .ti3 or .sp) and the content \
+                     is neither CGATS.17, XML, ART `Entry ID :` blocks nor a delimited table"
                 .to_string(),
         })?,
     };
     let (constraints, mut report) = match format {
-        Format::Csv => read_csv(&text, &file)?,
-        Format::Art => read_art(&text, &file)?,
-        Format::Cxf => read_cxf(&text, &file)?,
+        Format::Csv => read_csv_with(&text, &file, extrapolate)?,
+        Format::Art => read_art_with(&text, &file, extrapolate)?,
+        Format::Cxf => read_cxf_with(&text, &file, extrapolate)?,
+        Format::Cgats => read_cgats_with(&text, &file, extrapolate)?,
     };
     if let Some(n) = decode_note {
         report.notes.insert(0, n);

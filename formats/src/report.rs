@@ -23,6 +23,20 @@ pub struct ReadReport {
     pub skipped: Vec<Skipped>,
     /// What was done to the data: percent scaling, resampling, clamping, merging, …
     pub notes: Vec<String>,
+    /// Entries measured over less than 380–780 nm and extended to it (`None`: none were).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extended: Option<Extension>,
+}
+
+/// Entries of one source extended to 380–780 nm by repeating their nearest measured value.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Extension {
+    /// How many entries were extended.
+    pub entries: usize,
+    /// The shortest wavelength they were measured at, nm.
+    pub first_nm: f64,
+    /// The longest wavelength they were measured at, nm.
+    pub last_nm: f64,
 }
 
 impl ReadReport {
@@ -116,9 +130,25 @@ pub enum ConstraintError {
         /// What is wrong.
         detail: String,
     },
-    /// A CSV header whose wavelengths do not cover 380–780 nm.
+    /// A grid (CSV header, CGATS fields) whose wavelengths do not cover 380–780 nm, with
+    /// extension turned off.
     #[error("{file}: the wavelength grid {first}-{last} nm does not cover 380-780 nm")]
     GridRange {
+        /// Source name.
+        file: String,
+        /// First wavelength of the file, nm.
+        first: f64,
+        /// Last wavelength of the file, nm.
+        last: f64,
+    },
+    /// A grid too short to extend to 380–780 nm.
+    #[error(
+        "{file}: the wavelength grid {first}-{last} nm does not cover {}-{} nm, the least range \
+         extended to 380-780 nm",
+        crate::extend::EXTEND_FROM,
+        crate::extend::EXTEND_TO
+    )]
+    ShortGrid {
         /// Source name.
         file: String,
         /// First wavelength of the file, nm.

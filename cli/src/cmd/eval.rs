@@ -98,7 +98,14 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let rt = round_trip(uplifter, space, a.samples, a.seed);
     let cont = continuity(uplifter, &walk, a.lines, 1.0 / 1024.0, a.seed + 1);
 
-    let constraints = load_constraints(&a.atlas, &a.constraints, None, false)?.constraints;
+    let constraints = load_constraints(
+        &a.atlas,
+        &a.constraints,
+        uplift_formats::Extrapolate::default(),
+        None,
+        false,
+    )?
+    .constraints;
     let targets = in_gamut_targets(space, &constraints);
     let outside = constraints.len() - targets.len();
     let (repro, robust) = if targets.is_empty() {

@@ -10,8 +10,12 @@ use std::path::Path;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use uplift_appearance::Fallback;
+use uplift_formats::honour::source_fits;
+use uplift_formats::Extrapolate;
 use uplift_model::base_grid::FitOptions;
-use uplift_model::model::{FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene};
+use uplift_model::model::{
+    FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene, SourceFit,
+};
 use uplift_spectral::colour::Gamut;
 use uplift_texture::{decode, distinct::distinct, Colours};
 
@@ -34,9 +38,14 @@ pub struct FitArgs {
     /// Built-in constraint sets (munsell, tcs, ces); repeatable.
     #[arg(long)]
     atlas: Vec<String>,
-    /// Constraint files (CSV, ART text, CxF3); repeatable.
+    /// Constraint files (CSV, ART text, CxF3, CGATS.17 as i1Profiler exports it, ArgyllCMS .ti3
+    /// and .sp), told apart by content; repeatable.
     #[arg(long, num_args = 1..)]
     constraints: Vec<PathBuf>,
+    /// Spectra short of 380–780 nm (but covering 400–700 nm): `nearest` extends them by repeating
+    /// the nearest measured value (CIE 015), noted per file; `none` refuses them.
+    #[arg(long, default_value = "nearest")]
+    extrapolate: String,
     /// Appearance files (CSV `name,r,g,b,illuminant,L,a,b` or JSON): an RGB and its colours
     /// under other lights, each made the smoothest reflectance meeting them; repeatable.
     #[arg(long, num_args = 1..)]
@@ -123,7 +132,14 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         gamut,
         fallback,
     };
-    let loaded = load_constraints(&atlases, &files, Some(&appearance), a.quiet)?;
+    let extrapolate = Extrapolate::parse(&a.extrapolate).ok_or_else(|| {
+        Failure::input(anyhow!(
+            "--extrapolate {:?}: use {}",
+            a.extrapolate,
+            Extrapolate::NAMES
+        ))
+    })?;
+    let loaded = load_constraints(&atlases, &files, extrapolate, Some(&appearance), a.quiet)?;
     let (constraints, reports) = (loaded.constraints, loaded.reports);
     let scene_colours = if textures.is_empty() {
         None
@@ -183,6 +199,7 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             }
         }
     }
+    model.report_mut().sources = source_fits(&model, &constraints, &reports);
     if let (true, Some(scene)) = (a.compare_full, model.report_mut().scene.as_mut()) {
         let full = Model::fit(&config, &constraints, &|_, _, _| {})?;
         scene.full_model = Some(FullModelFigures {
@@ -224,10 +241,8 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             c.honoured
         );
     }
-    if !a.quiet {
-        for rej in &r.rejected {
-            eprintln!("  rejected {}: {}", rej.name, rej.reason);
-        }
+    for f in &r.sources {
+        print_source_fit(f, a.quiet);
     }
     eprintln!(
         "{} field; tree: {} nodes, {} leaves, {} vertices; file {} bytes ({}), {} MB built for queries when loaded",
@@ -254,6 +269,37 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// One line per constraint source: kept, merged, rejected, skipped, the worst ΔE76 under FL11
+/// of a kept entry, what was extended; then (unless `quiet`) each rejection and why.
+fn print_source_fit(f: &SourceFit, quiet: bool) {
+    let worst = f.worst_fl11.as_ref().map_or(String::new(), |(name, de)| {
+        format!("; worst ΔE76 under FL11 {de:.4} ({name})")
+    });
+    let extended = match f.measured_nm {
+        Some([first, last]) if f.extended > 0 => {
+            format!(
+                "; {} extended from {first}-{last} nm to 380-780 nm",
+                f.extended
+            )
+        }
+        _ => String::new(),
+    };
+    eprintln!(
+        "  {}: {} entries: {} kept, {} merged, {} rejected, {} skipped{worst}{extended}",
+        f.source,
+        f.entries,
+        f.kept,
+        f.merged,
+        f.rejected.len(),
+        f.skipped
+    );
+    if !quiet {
+        for rej in &f.rejected {
+            eprintln!("    rejected {}: {}", rej.name, rej.reason);
+        }
+    }
 }
 
 /// A scene file: the textures a shot uses and, optionally, its constraint sets.

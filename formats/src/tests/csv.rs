@@ -52,12 +52,30 @@ fn csv_resamples_an_irregular_grid() {
 }
 
 #[test]
-fn csv_rejects_a_grid_not_covering_380_780() {
+fn csv_extends_400_700_unless_told_not_to() {
     let text = "name,400,500,600,700\na,0.1,0.2,0.3,0.4\n";
-    match read_csv(text, "short.csv") {
-        Err(e @ ConstraintError::GridRange { .. }) => {
-            let m = e.to_string();
-            assert!(m.contains("400-700 nm"), "{m}");
+    match crate::csv::read_csv_with(text, "short.csv", crate::Extrapolate::None) {
+        Err(e @ ConstraintError::GridRange { .. }) => assert_eq!(
+            e.to_string(),
+            "short.csv: the wavelength grid 400-700 nm does not cover 380-780 nm"
+        ),
+        other => panic!("{other:?}"),
+    }
+    let (c, r) = read_csv(text, "short.csv").unwrap();
+    assert_eq!(c[0].reflectance[0], 0.1);
+    assert_eq!(c[0].reflectance[80], 0.4);
+    assert!(
+        r.notes.iter().any(|n| n.contains("extended 1 entry")),
+        "{r:?}"
+    );
+    let shorter = "name,420,500,600,700\na,0.1,0.2,0.3,0.4\n";
+    match read_csv(shorter, "shorter.csv") {
+        Err(e @ ConstraintError::ShortGrid { .. }) => {
+            assert!(
+                e.to_string()
+                    .contains("420-700 nm does not cover 400-700 nm"),
+                "{e}"
+            )
         }
         other => panic!("{other:?}"),
     }

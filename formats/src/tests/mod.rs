@@ -7,6 +7,7 @@ mod appearance;
 mod art;
 mod csv;
 mod cxf;
+mod instrument;
 mod sets;
 
 /// `name,380,385,…,780` with the standard grid.

@@ -68,7 +68,7 @@ pub use mismatch::{MismatchError, MismatchReport, Placed};
 pub use place::placed_spectrum;
 pub use report::{
     AppearanceRecord, ByteCounts, FitReport, FullModelFigures, Metamer, ModelSummary, Rejection,
-    RoundingCollision, SceneReport,
+    RoundingCollision, SceneReport, SourceFit,
 };
 pub use row::Stored;
 pub use types::{

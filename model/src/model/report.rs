@@ -78,10 +78,40 @@ pub struct FitReport {
     /// what each asked for and what its solved spectrum gives.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub appearance: Vec<AppearanceRecord>,
+    /// Per constraint source (file or built-in set): what its reader did and how well the
+    /// model honours its entries. Filled by the caller that read the files (`uplift fit`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub sources: Vec<SourceFit>,
     /// Seconds for the base fit.
     pub base_seconds: f64,
     /// Seconds for everything.
     pub seconds: f64,
+}
+
+/// How one constraint source fared: its entries read, extended, kept, merged and rejected, and
+/// the worst colour difference between the model's answer and a kept entry's measured spectrum.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SourceFit {
+    /// The file path or `builtin:<set>`.
+    pub source: String,
+    /// Entries its reader found (delivered or skipped).
+    pub entries: usize,
+    /// Entries its reader skipped (unreadable, out of range, repeated names), merges aside.
+    pub skipped: usize,
+    /// Entries measured over less than 380–780 nm and extended to it.
+    pub extended: usize,
+    /// The range those extended entries were measured over, nm.
+    pub measured_nm: Option<[f64; 2]>,
+    /// Entries the model holds.
+    pub kept: usize,
+    /// Entries merged into an identical earlier spectrum.
+    pub merged: usize,
+    /// Entries left out by the fit (outside the gamut, a shared voxel, a true metamer), and why.
+    pub rejected: Vec<Rejection>,
+    /// The kept entry whose model answer at its own RGB differs most from its measured spectrum
+    /// under FL11, and that ΔE76.
+    pub worst_fl11: Option<(String, f64)>,
 }
 
 /// A constraint made from appearance targets: its name and source, and per target the colour

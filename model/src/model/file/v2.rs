@@ -109,6 +109,7 @@ pub(super) fn decode(payload: &[u8]) -> Result<ModelData, ModelError> {
         base_worst_distance: r.base_worst_distance,
         // Not recorded by version 2 files.
         appearance: vec![],
+        sources: vec![],
         base_unreachable: 0,
         base_unreachable_worst: 0.0,
         base_rounds: r.base_rounds,
