@@ -511,7 +511,7 @@ impl Model {
 }
 
 /// Fits a model to built-in atlases (`munsell`, `tcs`, `ces`), constraint files (CSV, ART,
-/// CxF3) and appearance files (CSV or JSON) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`,
+/// CxF3, CGATS.17, ArgyllCMS `.ti3`/`.sp`; short ranges extended) and appearance files (CSV or JSON) in a gamut (`srgb`, `p3`, `rec2020`, `acescg`,
 /// `aces2065-1` or an OCIO name). Base depth, field and fallback as `uplift fit`'s flags.
 #[pyfunction]
 #[pyo3(signature = (atlas = Vec::new(), constraints = Vec::new(), gamut = "srgb", depth = 5, field = "auto", appearance = Vec::new(), appearance_fallback = "fail"))]
@@ -541,7 +541,7 @@ fn fit(
     let (app_sets, records) =
         py.detach(|| appearance::read_sets(&appearance, gamut, appearance_fallback))?;
     sets.extend(app_sets);
-    let (all, _) = uplift_formats::merge(sets);
+    let (all, reports) = uplift_formats::merge(sets);
     let config = FitConfig {
         gamut,
         base_depth: depth,
@@ -552,6 +552,7 @@ fn fit(
         .detach(|| uplift_model::Model::fit(&config, &all, &|_, _, _| {}))
         .map_err(model_error)?;
     m.record_appearance(records);
+    m.report_mut().sources = uplift_formats::honour::source_fits(&m, &all, &reports);
     Ok(Model { inner: Arc::new(m) })
 }
 

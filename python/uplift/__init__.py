@@ -58,7 +58,8 @@ def fit(
     appearance_fallback: str = "fail",
 ) -> Model:
     """Fits a model to built-in atlases ("munsell", "tcs", "ces"), constraint files (CSV,
-    ART text, CxF3) and appearance files (CSV `name,r,g,b,illuminant,L,a,b` or JSON: an RGB and
+    ART text, CxF3, CGATS.17 as i1Profiler exports it, ArgyllCMS .ti3 and .sp; spectra short of
+    380-780 nm extended by repeating the nearest measured value) and appearance files (CSV `name,r,g,b,illuminant,L,a,b` or JSON: an RGB and
     its colours under other lights), as `uplift fit --atlas ... --constraints ... --appearance
     ...` does. `field` as `uplift fit --field`: "cached" (graded tree, fastest queries), "direct"
     (evaluated at each query, for libraries of many thousands of swatches) or "auto" (direct above

@@ -1,5 +1,5 @@
-//! Property-based fuzzing of the parsers that take outside bytes: the CSV, ART and CxF
-//! constraint readers, the model file loader (bit flips and truncations, with the checksum
+//! Property-based fuzzing of the parsers that take outside bytes: the CSV, ART, CxF and CGATS
+//! (i1Profiler, ArgyllCMS `.ti3`/`.sp`) constraint readers, the model file loader (bit flips and truncations, with the checksum
 //! recomputed so the damage reaches the section decoder), and `start:end:step` grids. The
 //! property for each: no panic, and a clear error or a valid answer.
 //!
@@ -55,18 +55,61 @@ fn reader_text() -> impl Strategy<Value = String> {
         Just("<cc:Object Name=\"a\"><cc:ReflectanceSpectrum StartWL=\"380\">".to_string()),
         Just("0.1 0.2 0.3</cc:ReflectanceSpectrum></cc:Object>".to_string()),
         Just("# comment\n".to_string()),
+        Just("BEGIN_DATA_FORMAT\nSPEC_400 SPEC_700\nEND_DATA_FORMAT\nBEGIN_DATA\n".to_string()),
+        Just("END_DATA\n".to_string()),
         "[0-9.,;:eE+\\- \n\t\"<>/=a-z]{0,24}",
         any::<String>(),
     ];
     prop::collection::vec(piece, 0..24).prop_map(|v| v.concat())
 }
 
+/// CGATS.17 text made of its keywords, spectral field names and values in any order, so random
+/// inputs reach the table checks, the spectral fields and the range extension.
+fn cgats_text() -> impl Strategy<Value = String> {
+    let piece = prop_oneof![
+        Just("CGATS.17\n".to_string()),
+        Just("CTI3\n".to_string()),
+        Just("NUMBER_OF_FIELDS 3\n".to_string()),
+        Just("NUMBER_OF_SETS 1\n".to_string()),
+        Just("BEGIN_DATA_FORMAT\n".to_string()),
+        Just("SAMPLE_NAME SPECTRAL_NM_400 SPEC_700\n".to_string()),
+        Just("nm380 nm550 nm780 ".to_string()),
+        Just("END_DATA_FORMAT\n".to_string()),
+        Just("BEGIN_DATA\n".to_string()),
+        Just("\"a b\" 0.5 50\n".to_string()),
+        Just("END_DATA\n".to_string()),
+        Just("SPECTRAL_START_NM 380\nSPECTRAL_END_NM 780\nSPECTRAL_BANDS 2\n".to_string()),
+        Just("SPECTRAL_NORM \"100\"\n".to_string()),
+        "[0-9.eE+\\- \n\"#_A-Za-z]{0,24}",
+        any::<String>(),
+    ];
+    prop::collection::vec(piece, 0..32).prop_map(|v| v.concat())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
 
     #[test]
+    fn cgats_reader_never_panics(text in cgats_text()) {
+        match uplift_formats::read_cgats(&text, "fuzz.ti3") {
+            Ok((constraints, report)) => {
+                prop_assert!(!report.summary().is_empty());
+                for c in constraints {
+                    prop_assert!(c.reflectance.iter().all(|v| (0.0..=1.0).contains(v)));
+                }
+            }
+            Err(e) => prop_assert!(e.to_string().starts_with("fuzz.ti3")),
+        }
+    }
+
+    #[test]
     fn constraint_readers_never_panic(text in reader_text()) {
-        for read in [uplift_formats::read_csv, uplift_formats::read_art, uplift_formats::read_cxf] {
+        for read in [
+            uplift_formats::read_csv,
+            uplift_formats::read_art,
+            uplift_formats::read_cxf,
+            uplift_formats::read_cgats,
+        ] {
             match read(&text, "fuzz") {
                 Ok((constraints, report)) => {
                     prop_assert!(!report.summary().is_empty());

@@ -287,9 +287,10 @@ fn print_source_fit(f: &SourceFit, quiet: bool) {
         _ => String::new(),
     };
     eprintln!(
-        "  {}: {} entries: {} kept, {} merged, {} rejected, {} skipped{worst}{extended}",
+        "  {}: {} entr{}: {} kept, {} merged, {} rejected, {} skipped{worst}{extended}",
         f.source,
         f.entries,
+        if f.entries == 1 { "y" } else { "ies" },
         f.kept,
         f.merged,
         f.rejected.len(),
