@@ -82,6 +82,13 @@ impl Table {
     }
 }
 
+/// The counts a table declares, each with its line: `NUMBER_OF_FIELDS` and `NUMBER_OF_SETS`.
+#[derive(Clone, Copy, Default)]
+struct Declared {
+    fields: Option<(usize, usize)>,
+    sets: Option<(usize, usize)>,
+}
+
 /// Where a table's reading is.
 enum State {
     /// Before the table's first line.
@@ -106,7 +113,7 @@ pub(crate) fn tables(text: &str, file: &str) -> Result<Vec<Table>, ConstraintErr
     let mut out = Vec::new();
     let mut table = Table::default();
     let mut state = State::Start;
-    let mut counts: (Option<(usize, usize)>, Option<(usize, usize)>) = (None, None);
+    let mut counts = Declared::default();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let words = tokens(raw).map_err(|e| malformed(line, e))?;
@@ -139,9 +146,9 @@ pub(crate) fn tables(text: &str, file: &str) -> Result<Vec<Table>, ConstraintErr
                         .and_then(|w| w.text.parse::<usize>().ok())
                         .ok_or_else(|| malformed(line, format!("{head} needs a whole number")))?;
                     if head == "NUMBER_OF_FIELDS" {
-                        counts.0 = Some((n, line));
+                        counts.fields = Some((n, line));
                     } else {
-                        counts.1 = Some((n, line));
+                        counts.sets = Some((n, line));
                     }
                 }
                 _ if matches!(state, State::Start) && !first.quoted && words.len() == 1 => {
@@ -160,7 +167,7 @@ pub(crate) fn tables(text: &str, file: &str) -> Result<Vec<Table>, ConstraintErr
             State::Data(_) if head == "END_DATA" => {
                 close(&mut table, counts, line, &malformed)?;
                 out.push(std::mem::take(&mut table));
-                counts = (None, None);
+                counts = Declared::default();
                 state = State::Start;
             }
             State::Data(_) => {
@@ -213,7 +220,7 @@ fn format_words(words: &[Token], table: &mut Table, state: &mut State) {
 /// Checks a finished table against its declared counts.
 fn close(
     table: &mut Table,
-    (fields, sets): (Option<(usize, usize)>, Option<(usize, usize)>),
+    Declared { fields, sets }: Declared,
     end_line: usize,
     malformed: &dyn Fn(usize, String) -> ConstraintError,
 ) -> Result<(), ConstraintError> {

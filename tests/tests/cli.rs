@@ -407,3 +407,54 @@ fn eval_measures_round_trip_continuity_and_reproduction() {
     let out = uplift(&["eval", "--model", m, "--illuminants", "F13"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// An i1Profiler-shaped ColorChecker (380–730 nm, `.txt`) fits by default: the fit names per
+/// file what was kept, rejected and extended and the worst FL11 ΔE76, and records it; with
+/// `--extrapolate none` the short range is refused as before.
+#[test]
+fn fit_reads_instrument_files_and_says_how_they_hold() {
+    let dir = Scratch::new("fit-instrument");
+    let scans = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../formats/tests/data/instruments/colorchecker-i1profiler.txt"
+    );
+    let (path, report) = (dir.0.join("cc.uplift"), dir.0.join("cc.json"));
+    let args = |extra: &[&'static str]| -> Vec<String> {
+        let mut a: Vec<String> = ["fit", "--depth", "2", "--constraints", scans, "--out"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.push(path.display().to_string());
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |a: Vec<String>| uplift(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut ok = args(&["--report"]);
+    ok.push(report.display().to_string());
+    let out = run(ok);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("colorchecker-i1profiler.txt: 24 entries: 23 kept, 0 merged, 1 rejected"),
+        "{err}"
+    );
+    assert!(err.contains("24 extended from 380-730 nm"), "{err}");
+    assert!(
+        err.contains("rejected cyan: outside the srgb gamut"),
+        "{err}"
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let source = &rep["report"]["sources"][0];
+    assert_eq!(source["kept"], 23);
+    assert_eq!(source["measured_nm"], serde_json::json!([380.0, 730.0]));
+    let worst = source["worst_fl11"][1].as_f64().unwrap();
+    assert!(worst > 0.0 && worst < 0.1, "{worst}");
+    let out = run(args(&["--extrapolate", "none"]));
+    assert!(!out.status.success());
+    assert!(
+        text(&out.stderr).contains("the wavelength grid 380-730 nm does not cover 380-780 nm"),
+        "{}",
+        text(&out.stderr)
+    );
+}
