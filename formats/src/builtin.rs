@@ -74,5 +74,6 @@ pub fn builtin(name: &str) -> ReadResult {
             })
         })
         .collect();
+    // The built-in sets are all measured over 380–780 nm: nothing to extend.
     conclude(items, &source, Extrapolate::None, report)
 }
