@@ -6,6 +6,8 @@
 //!   answer headers.
 //! - [`models`]: `GET /v1/models` and `GET /v1/models/{id}`.
 //! - [`mismatch`]: `GET /v1/models/{id}/mismatch`: the mismatch region of one colour.
+//! - [`compare`]: `GET /v1/models/{id}/compare`: one colour by model, sigmoid and constraint,
+//!   under several lights.
 //! - [`jobs`]: `/v1/jobs`: submission parameters, states, status documents, pages.
 //! - [`health`]: `/healthz` and `/readyz` answers.
 //! - [`problem`]: RFC 9457 problem documents.
@@ -13,6 +15,7 @@
 
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod health;
 pub mod jobs;
 pub mod mismatch;

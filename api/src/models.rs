@@ -66,4 +66,8 @@ pub struct ModelDetail {
     pub info: ModelInfo,
     /// Names of the constraints, as `constraints` in uplift responses gives them.
     pub constraint_names: Vec<String>,
+    /// Each constraint's RGB, linear in the model's gamut (where its spectrum comes back
+    /// exactly), in the order of `constraint_names`.
+    #[serde(default)]
+    pub constraint_rgb: Vec<[f64; 3]>,
 }

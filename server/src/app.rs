@@ -82,6 +82,7 @@ pub(crate) fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::O
         .merge(http::models::router())
         .merge(http::uplift::router())
         .merge(http::mismatch::router())
+        .merge(http::compare::router())
         .route_layer(limits)
         .layer(DefaultBodyLimit::disable());
     let all = OpenApiRouter::with_openapi(ApiDoc::openapi())
@@ -106,6 +107,7 @@ pub(crate) fn router(state: AppState) -> Router {
         max_body_bytes: state.limits.max_body_bytes,
     });
     routes
+        .merge(http::page::router())
         .fallback(http::not_found)
         .layer(middleware::from_fn(http::refuse_content_encoding))
         .layer(middleware::from_fn_with_state(state.clone(), require_token))

@@ -369,15 +369,16 @@ fn openapi_document(s: &Server) {
         ("/v1/models/{id}/uplift", "get"),
         ("/v1/models/{id}/uplift", "post"),
         ("/v1/models/{id}/mismatch", "get"),
+        ("/v1/models/{id}/compare", "get"),
     ] {
         assert!(
             paths.get(path).and_then(|p| p.get(method)).is_some(),
             "{method} {path} missing from the document"
         );
     }
-    // The 8 paths above; the job paths are served and documented only with --jobs
+    // The 9 paths above; the job paths are served and documented only with --jobs
     // (tests/openapi_contract.rs reads them from such a server).
-    assert_eq!(paths.len(), 8, "{:?}", paths.keys().collect::<Vec<_>>());
+    assert_eq!(paths.len(), 9, "{:?}", paths.keys().collect::<Vec<_>>());
     let post = &paths["/v1/models/{id}/uplift"]["post"];
     for code in [
         "200", "400", "401", "404", "406", "413", "415", "422", "503",

@@ -5,10 +5,13 @@
 //!   handle.
 //! - [`uplift`]: reading, checking and answering an uplift query ([`uplift::answer`]).
 //! - [`mismatch`]: the metamer mismatch region of one colour, in the wire form.
+//! - [`compare`]: one colour by the model, the sigmoid baseline and a nearby constraint, under
+//!   several lights.
 //! - [`compute`]: the bounded rayon pool for large batches, with cancellation.
 //! - [`jobs`]: durable texture jobs (store, data directory, dispatcher), given a
 //!   [`models::ModelSource`], not the whole state.
 
+pub mod compare;
 pub mod compute;
 pub mod jobs;
 pub mod mismatch;

@@ -190,6 +190,7 @@ pub fn make_served(
     let detail = ModelDetail {
         info: info.clone(),
         constraint_names: names.clone(),
+        constraint_rgb: model.constraints().iter().map(|c| c.rgb).collect(),
     };
     let detail_json = Bytes::from(serde_json::to_vec(&detail).unwrap_or_default());
     let json_str = |s: &str| serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into());

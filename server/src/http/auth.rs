@@ -1,5 +1,5 @@
-//! Bearer-token authentication: with `UPLIFT_TOKEN` set, every route but the health checks needs
-//! `Authorization: Bearer <token>`.
+//! Bearer-token authentication: with `UPLIFT_TOKEN` set, every route but the health checks and the
+//! page (which asks for the token and sends it on its API calls) needs `Authorization: Bearer <token>`.
 
 use crate::http::problem::{Kind, Problem};
 use crate::http::state::AppState;
@@ -39,7 +39,8 @@ pub async fn require_token(State(st): State<AppState>, req: Request, next: Next)
     let Some(token) = st.token.as_deref() else {
         return next.run(req).await;
     };
-    if HEALTH_PATHS.contains(&req.uri().path()) {
+    let path = req.uri().path();
+    if HEALTH_PATHS.contains(&path) || crate::http::page::is_page_path(path) {
         return next.run(req).await;
     }
     let given = req

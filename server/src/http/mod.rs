@@ -5,6 +5,8 @@
 //! - [`models`]: `/v1/models`, `/v1/models/{id}`.
 //! - [`uplift`]: `/v1/models/{id}/uplift` (`GET`, `POST`).
 //! - [`mismatch`]: the mismatch region, `/v1/models/{id}/mismatch`.
+//! - [`compare`]: one colour by model, sigmoid and constraint, `/v1/models/{id}/compare`.
+//! - [`page`]: the browser page, `/` and `/assets/…` (embedded; not in the OpenAPI document).
 //! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`).
 //! - [`file_body`]: a response body streaming a large file around the page cache.
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
@@ -16,6 +18,7 @@
 //!   [`refuse_content_encoding`]: 415 for compressed bodies.
 
 pub mod auth;
+pub mod compare;
 pub mod extract;
 pub mod file_body;
 pub mod health;
@@ -24,6 +27,7 @@ pub mod metrics;
 pub mod mismatch;
 pub mod models;
 pub mod openapi;
+pub mod page;
 pub mod problem;
 pub mod request_id;
 pub mod responses;

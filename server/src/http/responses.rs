@@ -68,6 +68,9 @@ problems! {
     /// 422 of the mismatch query.
     InvalidMismatch = 422, "A value is wrong (`invalid-value`): the colour (e.g. `rgb[1] = 1.2 lies outside [0, 1]`), an \
         unknown illuminant, directions outside 4..=2000, or a colour no reflectance in [0, 1] has";
+    /// 422 of the compare query.
+    InvalidComparison = 422, "A value is wrong (`invalid-value`): the colour (e.g. `rgb[1] = 1.2 lies outside [0, 1]`), an \
+        unknown or empty illuminant name, more than 8 lights, or a colour outside a scene model's region";
     /// 400 of a job submission.
     MalformedSubmitQuery = 400, "Unknown or malformed query parameter (`malformed-query`)";
     /// 413 of a job submission.
