@@ -61,17 +61,28 @@ export class Jobs {
     this.timer = setTimeout(() => this.tick(), busy ? 250 : 2000);
   }
 
+  /** Whether this server runs the job API: its OpenAPI document lists /v1/jobs only then. */
+  async jobsOn() {
+    if (this.checked === undefined) {
+      const doc = await getJson("/openapi.json");
+      this.checked = Boolean(doc.paths?.["/v1/jobs"]);
+    }
+    return this.checked;
+  }
+
+  off() {
+    this.available = false;
+    $("jobs-off").hidden = false;
+    $("jobs-on").hidden = true;
+  }
+
   async refresh() {
     let list;
     try {
+      if (!(await this.jobsOn())) return this.off();
       list = await getJson(`/v1/jobs?${query({ page: this.page, per_page: PER_PAGE })}`);
     } catch (e) {
-      if (e instanceof ApiError && e.status === 404) {
-        this.available = false;
-        $("jobs-off").hidden = false;
-        $("jobs-on").hidden = true;
-        return;
-      }
+      if (e instanceof ApiError && e.status === 404) return this.off();
       this.status(`Jobs: ${e.message}`, true);
       return;
     }

@@ -22,7 +22,7 @@ function card(m, detail) {
   const kept = r.constraints_kept ?? m.constraints;
   const given = r.constraints_given ?? m.constraints;
   const section = el("article", { class: "model panel", "aria-labelledby": `model-${m.id}` },
-    el("h3", { id: `model-${m.id}`, text: m.id }, m.default ? el("span", { class: "badge", text: "default" }) : ""));
+    el("h3", { id: `model-${m.id}`, text: m.id }, ...(m.default ? [" ", el("span", { class: "badge", text: "default" })] : [])));
   const grid = el("div", { class: "cards" });
   grid.append(figures("Model", [
     ["File", m.file ?? "–"],

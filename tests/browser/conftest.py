@@ -76,9 +76,19 @@ def model(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def server(model, tmp_path_factory):
+def wide_model(tmp_path_factory):
+    """A second model, on the Display P3 primaries with no constraints."""
+    path = tmp_path_factory.mktemp("model") / "p3.uplift"
+    subprocess.run([str(BIN / "uplift"), "fit", "--depth", "3", "--gamut", "p3", "--out", str(path), "--quiet"],
+                   check=True)
+    return path
+
+
+@pytest.fixture(scope="session")
+def server(model, wide_model, tmp_path_factory):
+    """The two models (`tcs` the default), with the job API."""
     tmp = tmp_path_factory.mktemp("server")
-    s = Server(model, tmp, ["--jobs", "--data-dir", str(tmp / "jobs")])
+    s = Server(model, tmp, ["--model", str(wide_model), "--jobs", "--data-dir", str(tmp / "jobs")])
     yield s
     s.stop()
 

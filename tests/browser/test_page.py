@@ -12,6 +12,7 @@ import urllib.request
 import zlib
 
 import pytest
+from selenium.common.exceptions import NoSuchElementException, StaleElementReferenceException
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
 from selenium.webdriver.common.keys import Keys
@@ -30,7 +31,10 @@ def png(path, width, height, pixel):
 
 
 def wait(driver, condition, timeout=30, message=""):
-    return WebDriverWait(driver, timeout, poll_frequency=0.05).until(lambda d: condition(d), message)
+    """Waits for `condition`; elements the page replaced meanwhile (polled rows) count as not yet."""
+    return WebDriverWait(driver, timeout, poll_frequency=0.05,
+                         ignored_exceptions=(NoSuchElementException, StaleElementReferenceException)
+                         ).until(lambda d: condition(d), message)
 
 
 def console_errors(driver, allow=()):
@@ -79,9 +83,15 @@ def test_each_view_loads_with_no_error(driver, server, screenshots, view):
     assert console_errors(driver) == []
     assert failed_requests(driver) == []
     if view == "models":
-        text = driver.find_element(By.ID, "models-list").text
-        for figure in ["srgb", "13 of 14", "cached", "Cached spectra", "KiB", "Influence radius"]:
-            assert figure in text, figure
+        cards = driver.find_elements(By.CSS_SELECTOR, "#models-list article.model")
+        assert [c.find_element(By.TAG_NAME, "h3").text.split()[0] for c in cards] == ["tcs", "p3"]
+        listing = server.get_json("/v1/models")["models"]
+        for card, m in zip(cards, listing):
+            text = card.text
+            kept = m["report"]["constraints_kept"]
+            for figure in [m["gamut"], f"{kept} of {m['report']['constraints_given']}", m["config"]["field"],
+                           f"{m['base_cells']}³ cells", f"{m['nodes']} nodes", "Cached spectra", "KiB"]:
+                assert figure in text, (m["id"], figure)
     if screenshots and view in ("models",):
         shoot(driver, screenshots / f"page-{view}.png")
 
@@ -185,16 +195,21 @@ def test_a_texture_submitted_through_the_page_runs_to_done(driver, server, scree
         shoot(driver, screenshots / "page-jobs.png")
 
 
+def submit(server, path, query="outputs=previews"):
+    """Submits a texture through the API (not the page); answers its job id."""
+    req = urllib.request.Request(f"{server.url}/v1/jobs?name={path.name}&{query}", data=path.read_bytes(),
+                                 method="POST", headers={"Content-Type": "application/octet-stream"})
+    with urllib.request.urlopen(req, timeout=30) as r:
+        return json.load(r)["id"]
+
+
 def test_the_job_list_pages_and_a_queued_job_cancels(driver, server, tmp_path):
     open_view(driver, server.url, "jobs")
     wait(driver, VIEW_READY["jobs"])
     listed = server.get_json("/v1/jobs?per_page=1")["total"]
     texture = png(tmp_path / "tiny.png", 8, 8, lambda x, y: (x * 30, y * 30, 100))
     for _ in range(max(0, 11 - listed)):
-        data = texture.read_bytes()
-        req = urllib.request.Request(server.url + "/v1/jobs?name=tiny.png&outputs=previews", data=data, method="POST",
-                                     headers={"Content-Type": "application/octet-stream"})
-        urllib.request.urlopen(req, timeout=30).read()
+        submit(server, texture)
     driver.refresh()
     wait(driver, lambda d: "of 2" in d.find_element(By.ID, "job-page").text, message="no second page")
     driver.find_element(By.ID, "job-next").click()
@@ -202,10 +217,20 @@ def test_the_job_list_pages_and_a_queued_job_cancels(driver, server, tmp_path):
     assert driver.find_element(By.ID, "job-next").get_attribute("disabled") is not None
     driver.find_element(By.ID, "job-prev").click()
     wait(driver, lambda d: d.find_element(By.ID, "job-page").text.startswith("Page 1"))
+    # One job at a time (the default): while a large job runs the next waits; the page cancels
+    # the waiting one, then the running one.
+    size = 1024
+    big = png(tmp_path / "big.png", size, size, lambda x, y: (x % 256, y % 256, (x // 256) * 64 + (y // 256) * 16))
+    slow = "outputs=exr,previews,heatmap&compression=piz"  # about 15 s of work on this machine
+    running = submit(server, big, slow)
+    queued = submit(server, big, slow)
+    for job in [queued, running]:
+        # (Clicked as soon as found: the rows are rebuilt on every poll.)
+        wait(driver, lambda d: d.find_element(By.CSS_SELECTOR, f'[data-focus-key="cancel-{job}"]').click() or True,
+             message="the job has no cancel button")
+        wait(driver, lambda d: server.get_json(f"/v1/jobs/{job}")["state"] == "cancelled", message="not cancelled")
+        wait(driver, lambda d: "cancelled" in d.find_element(By.CSS_SELECTOR, f'tr[data-job="{job}"]').text)
     assert console_errors(driver) == [] and failed_requests(driver) == []
-
-
-
 
 
 # A control's stable name (rows the page rebuilds keep theirs), and the visible, enabled,
@@ -285,9 +310,9 @@ def test_the_page_works_behind_the_bearer_token(fresh_driver, token_server):
     assert dialog.get_attribute("open") is None, "asked again after a reload"
     urls = d.execute_script("return [location.href, ...performance.getEntriesByType('resource').map(e => e.name)]")
     assert not [u for u in urls if TOKEN in urllib.parse.unquote(u)]
-    # The job view on a server without --jobs says so (its 404 is expected, and the refused
-    # attempts before the token was given were 401s).
+    # The job view on a server without --jobs says so (asking nothing of the absent routes).
     d.find_element(By.ID, "tab-jobs").click()
     wait(d, lambda _: d.find_element(By.ID, "jobs-off").is_displayed())
-    errors = console_errors(d, allow=["401", "/v1/jobs"])
-    assert errors == []
+    # The only errors: the refused attempts before the token was given (401).
+    assert console_errors(d, allow=["status of 401"]) == []
+    assert failed_requests(d) == []  # (since the reload: the token was stored)
