@@ -142,7 +142,7 @@ def test_the_explorer_plots_the_apis_numbers(driver, server, screenshots):
         shoot(driver, screenshots / "page-explorer.png")
 
 
-def test_a_click_on_an_image_pixel_picks_its_colour(driver, server, tmp_path):
+def test_an_image_pixel_clicked_or_picked_by_keyboard_gives_its_colour(driver, server, tmp_path):
     open_view(driver, server.url, "explorer")
     image = png(tmp_path / "quad.png", 4, 4, lambda x, y: (200, 30, 40) if x < 2 else (20, 160, 90))
     driver.find_element(By.ID, "ex-image").send_keys(str(image))
@@ -157,6 +157,27 @@ def test_a_click_on_an_image_pixel_picks_its_colour(driver, server, tmp_path):
     assert driver.find_element(By.ID, "ex-hex").get_attribute("value") == "#14a05a"
     api = server.get_json("/v1/models/tcs/uplift?rgb=20,160,90&encoding=srgb8")
     close(page["spectra"]["model"], api["spectra"][0], 1e-6)
+
+    # An image dropped on the page (from any view) opens in the explorer; Enter on the focused
+    # image picks the pixel under its keyboard cursor (the centre at first).
+    open_view(driver, server.url, "models")
+    driver.execute_script("""
+        const c = document.createElement('canvas'); c.width = 3; c.height = 3;
+        const g = c.getContext('2d'); g.fillStyle = 'rgb(90, 40, 200)'; g.fillRect(0, 0, 3, 3);
+        c.toBlob(blob => {
+            const t = new DataTransfer();
+            t.items.add(new File([blob], 'dropped.png', {type: 'image/png'}));
+            document.body.dispatchEvent(new DragEvent('drop', {dataTransfer: t, bubbles: true, cancelable: true}));
+        });
+    """)
+    canvas = wait(driver, lambda d: d.find_element(By.ID, "ex-canvas").is_displayed()
+                  and d.find_element(By.ID, "ex-canvas").get_attribute("width") == "3"
+                  and d.find_element(By.ID, "ex-canvas"))
+    canvas.send_keys(Keys.ENTER)
+    page, _ = plotted(driver, "rgb=90%2C40%2C200")
+    api = server.get_json("/v1/models/tcs/uplift?rgb=90,40,200&encoding=srgb8")
+    close(page["spectra"]["model"], api["spectra"][0], 1e-6)
+    assert console_errors(driver) == [] and failed_requests(driver) == []
 
 
 def test_a_texture_submitted_through_the_page_runs_to_done(driver, server, screenshots, tmp_path):

@@ -184,6 +184,31 @@ fn compare_gives_the_uplift_answer_the_sigmoid_and_the_constraint() {
         );
         assert!(pairs[1]["delta_e2000"].as_f64().unwrap() < 0.1, "{light}");
     }
+
+    // Beside it, outside its leaf but within its support radius: still its neighbourhood, named
+    // with the distance (the largest per-channel difference).
+    let radius = v["constraint"]["radius"].as_f64().unwrap();
+    let step = radius / 2.0;
+    let near: Vec<f64> = (0..3)
+        .map(|c| {
+            let x = rgb[c].as_f64().unwrap();
+            if x + step <= 1.0 {
+                x + step
+            } else {
+                x - step
+            }
+        })
+        .collect();
+    let q = format!("rgb={},{},{}&encoding=linear", near[0], near[1], near[2]);
+    let v = s.get(&format!("/v1/models/tiny/compare?{q}")).json();
+    assert_eq!(
+        v["constraint"]["name"], detail["constraint_names"][0],
+        "{v}"
+    );
+    assert_eq!(v["constraint"]["in_leaf"], false);
+    let distance = v["constraint"]["distance"].as_f64().unwrap();
+    assert!((distance - step).abs() < 1e-9, "{distance} vs {step}");
+    assert_eq!(v["spectra"][2]["method"], "constraint");
 }
 
 #[test]
