@@ -73,9 +73,6 @@ export class Explorer {
     }
     $("ex-mismatch-light").replaceChildren(...LIGHTS.filter((l) => l !== "D65")
       .map((l) => el("option", { value: l, text: l, selected: l === MISMATCH_LIGHT })));
-    const constraintSelect = el("select", { id: "ex-constraint-pick" });
-    const field = el("div", { class: "field" }, el("label", { for: "ex-constraint-pick", text: "A constraint of the model" }), constraintSelect);
-    $("colour-form").querySelector("fieldset").append(field);
     this.wire();
     await this.loadConstraints();
     this.fill();
@@ -210,15 +207,24 @@ export class Explorer {
     const mq = query({ ...colour, illuminant: $("ex-mismatch-light").value, directions: DIRECTIONS });
     const ticket = ++this.pending;
     const base = `/v1/models/${encodeURIComponent(id)}`;
-    try {
-      const [cmp, region] = await Promise.all([getJson(`${base}/compare?${cq}`), getJson(`${base}/mismatch?${mq}`)]);
-      if (ticket !== this.pending) return;
-      this.drawSpectra(cmp, cq);
-      this.drawSwatches(cmp);
-      this.drawRegion(region, mq);
+    // The two answers are drawn independently: a colour no reflectance has gets its spectra
+    // and the reason it has no region.
+    const [cmp, region] = await Promise.allSettled([getJson(`${base}/compare?${cq}`), getJson(`${base}/mismatch?${mq}`)]);
+    if (ticket !== this.pending) return;
+    if (cmp.status === "fulfilled") {
+      this.drawSpectra(cmp.value, cq);
+      this.drawSwatches(cmp.value);
       this.status(`${id}: ${rgb} (${this.colour.encoding})`);
-    } catch (e) {
-      if (ticket === this.pending) this.status(`Explorer: ${e.message}`, true);
+    } else {
+      this.status(`Explorer: ${cmp.reason.message}`, true);
+    }
+    if (region.status === "fulfilled") {
+      this.drawRegion(region.value, mq);
+    } else {
+      this.regionPlot?.destroy();
+      this.regionPlot = null;
+      $("ex-lrange").replaceChildren();
+      $("ex-mismatch-note").textContent = `No mismatch region: ${region.reason.message}`;
     }
   }
 

@@ -65,6 +65,8 @@ def close(a, b, tol):
 
 
 def open_view(driver, url, view):
+    """Loads the page afresh on `view` (from a blank page: the same URL again would only scroll)."""
+    driver.get("about:blank")
     driver.get(f"{url}/#{view}")
     wait(driver, lambda d: d.find_element(By.ID, f"view-{view}").is_displayed())
 
@@ -140,6 +142,28 @@ def test_the_explorer_plots_the_apis_numbers(driver, server, screenshots):
     assert console_errors(driver) == [] and failed_requests(driver) == []
     if screenshots:
         shoot(driver, screenshots / "page-explorer.png")
+
+
+def test_a_colour_with_no_mismatch_region_still_gets_its_spectra(driver, server):
+    """P3's pure green: no reflectance in [0, 1] has it, so the region is refused (422) while the
+    spectra are drawn, and the page says why."""
+    open_view(driver, server.url, "explorer")
+    wait(driver, VIEW_READY["explorer"])
+    driver.get_log("browser")  # (this view's earlier entries are not this test's)
+    driver.find_element(By.ID, "ex-model").send_keys("p3")
+    hexbox = driver.find_element(By.ID, "ex-hex")
+    hexbox.clear()
+    hexbox.send_keys("#00ff00", Keys.TAB)
+    page, query = plotted(driver, "rgb=0%2C255%2C0")
+    assert page["model"] == "p3"
+    api = server.get_json("/v1/models/p3/uplift?rgb=0,255,0&encoding=srgb8")
+    close(page["spectra"]["model"], api["spectra"][0], 1e-6)
+    note = driver.find_element(By.ID, "ex-mismatch-note")
+    wait(driver, lambda d: "No mismatch region" in note.text, message=note.text)
+    assert "object-colour solid" in note.text
+    assert [u for u, s in failed_requests(driver)] and all(
+        "/mismatch?" in u and s == 422 for u, s in failed_requests(driver))
+    assert console_errors(driver, allow=["status of 422"]) == []
 
 
 def test_an_image_pixel_clicked_or_picked_by_keyboard_gives_its_colour(driver, server, tmp_path):
