@@ -30,6 +30,11 @@ def png(path, width, height, pixel):
     return path
 
 
+def distinct(x, y):
+    """A pixel of a 1024² texture whose every pixel differs: 16 tiles of 256² gradients."""
+    return (x % 256, y % 256, (x // 256) * 64 + (y // 256) * 16)
+
+
 def wait(driver, condition, timeout=30, message=""):
     """Waits for `condition`; elements the page replaced meanwhile (polled rows) count as not yet."""
     return WebDriverWait(driver, timeout, poll_frequency=0.05,
@@ -207,10 +212,9 @@ def test_an_image_pixel_clicked_or_picked_by_keyboard_gives_its_colour(driver, s
 def test_a_texture_submitted_through_the_page_runs_to_done(driver, server, screenshots, tmp_path):
     open_view(driver, server.url, "jobs")
     wait(driver, VIEW_READY["jobs"])
-    # Many distinct colours, so the debug server's job takes a few seconds.
-    size = 320
-    texture = png(tmp_path / "ramp.png", size, size,
-                  lambda x, y: ((x * 255) // (size - 1), (y * 255) // (size - 1), ((x * 7 + y * 13) % 256)))
+    # A million distinct colours and every output, so the job takes seconds (several polls).
+    size = 1024
+    texture = png(tmp_path / "ramp.png", size, size, distinct)
     driver.find_element(By.ID, "job-file").send_keys(str(texture))
     driver.find_element(By.ID, "job-submit").click()
     bar = driver.find_element(By.ID, "job-progress")
@@ -264,8 +268,7 @@ def test_the_job_list_pages_and_a_queued_job_cancels(driver, server, tmp_path):
     wait(driver, lambda d: d.find_element(By.ID, "job-page").text.startswith("Page 1"))
     # One job at a time (the default): while a large job runs the next waits; the page cancels
     # the waiting one, then the running one.
-    size = 1024
-    big = png(tmp_path / "big.png", size, size, lambda x, y: (x % 256, y % 256, (x // 256) * 64 + (y // 256) * 16))
+    big = png(tmp_path / "big.png", 1024, 1024, distinct)
     slow = "outputs=exr,previews,heatmap&compression=piz"  # about 15 s of work on this machine
     running = submit(server, big, slow)
     queued = submit(server, big, slow)
