@@ -1,5 +1,6 @@
-//! Bearer-token authentication: with `UPLIFT_TOKEN` set, every route but the health checks needs
-//! exactly one `Authorization: Bearer <token>` header, read as RFC 6750 §2.1 writes it.
+//! Bearer-token authentication: with `UPLIFT_TOKEN` set, every route but the health checks and the
+//! page (which asks for the token and sends it on its API calls) needs exactly one
+//! `Authorization: Bearer <token>` header, read as RFC 6750 §2.1 writes it.
 
 use crate::config::is_b64token;
 use crate::http::problem::{Kind, Problem};
@@ -62,7 +63,8 @@ pub async fn require_token(State(st): State<AppState>, req: Request, next: Next)
     let Some(token) = st.token.as_deref() else {
         return next.run(req).await;
     };
-    if HEALTH_PATHS.contains(&req.uri().path()) {
+    let path = req.uri().path();
+    if HEALTH_PATHS.contains(&path) || crate::http::page::is_page_path(path) {
         return next.run(req).await;
     }
     let mut values = req.headers().get_all(header::AUTHORIZATION).iter();
