@@ -1,9 +1,11 @@
 //! Speed of the mismatch region (200 directions) and of appearance constraints, on one thread:
-//! `cargo run --release -p uplift-appearance --example speed [-- ROUNDS]`.
+//! `cargo run --release -p uplift-appearance --example speed [-- ROUNDS]`. Each RGB's region is
+//! timed twice, paired: by the simplex (as served) and by Clarabel alone (the reference), in
+//! alternating order so that neither always runs first.
 
 use glam::DVec3;
 use std::time::Instant;
-use uplift_appearance::{smoothest, AppearanceConstraint, Fallback, Region, Target};
+use uplift_appearance::{smoothest, AppearanceConstraint, Fallback, Region, SupportSolver, Target};
 use uplift_spectral::colour::{Colorimeter, Gamut, Illuminant, RgbSpace};
 use uplift_spectral::spectrum::N_SAMPLES;
 
@@ -21,20 +23,44 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let h = 0.2 + 0.5 * ((k * 13 % 10) as f64 / 10.0);
         std::array::from_fn(|i| 0.1 + h * (-((i as f64 - centre) / 12.0).powi(2)).exp())
     };
-    let mut times = vec![];
+    let mut simplex = vec![];
+    let mut clarabel = vec![];
+    let (mut fallbacks, mut worst) = (0, 0.0f64);
     for k in 0..rounds {
         let rgb: DVec3 = space.rgb(&refl(k));
-        let t = Instant::now();
-        let r = Region::compute(&space, rgb, &f11, 200)?;
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(r);
+        let time = |solver| -> Result<(Region, f64), Box<dyn std::error::Error>> {
+            let t = Instant::now();
+            let r = Region::compute_with(&space, rgb, &f11, 200, solver)?;
+            Ok((std::hint::black_box(r), t.elapsed().as_secs_f64() * 1e3))
+        };
+        let ((ours, a), (theirs, b)) = if k % 2 == 0 {
+            let first = time(SupportSolver::Simplex)?;
+            (first, time(SupportSolver::Clarabel)?)
+        } else {
+            let first = time(SupportSolver::Clarabel)?;
+            (time(SupportSolver::Simplex)?, first)
+        };
+        simplex.push(a);
+        clarabel.push(b);
+        fallbacks += ours.fallbacks;
+        for (p, q) in ours.boundary.iter().zip(&theirs.boundary) {
+            let c = DVec3::from_array(p.direction);
+            let h = |xyz| c.dot(DVec3::from_array(xyz));
+            worst = worst.max((h(p.xyz) - h(q.xyz)).abs());
+        }
     }
-    times.sort_by(f64::total_cmp);
+    for (name, times) in [("simplex", &mut simplex), ("Clarabel", &mut clarabel)] {
+        times.sort_by(f64::total_cmp);
+        println!(
+            "mismatch region, 200 directions, {name}: median {:.2} ms, min {:.2} ms, max {:.2} ms ({rounds} RGB)",
+            times[times.len() / 2],
+            times[0],
+            times[times.len() - 1]
+        );
+    }
     println!(
-        "mismatch region, 200 directions: median {:.1} ms, min {:.1} ms, max {:.1} ms ({rounds} RGB)",
-        times[times.len() / 2],
-        times[0],
-        times[times.len() - 1]
+        "simplex vs Clarabel: largest support difference {worst:.1e}, {fallbacks} fallbacks in {} directions",
+        200 * rounds
     );
     let n = 1000;
     let t = Instant::now();

@@ -14,9 +14,50 @@ pub(crate) fn fibonacci_sphere(n: usize) -> impl Iterator<Item = DVec3> {
     })
 }
 
+/// An order of `points` in which each follows a near neighbour: the greedy chain from the first
+/// point, always on to the nearest one not yet visited (`O(n²)` dot products).
+pub(crate) fn neighbour_chain(points: &[DVec3]) -> Vec<usize> {
+    let mut left: Vec<usize> = (0..points.len()).collect();
+    let mut chain = Vec::with_capacity(points.len());
+    let mut at = 0;
+    while !left.is_empty() {
+        let here = points[left[at]];
+        chain.push(left.swap_remove(at));
+        at = (0..left.len())
+            .min_by(|&a, &b| {
+                here.distance_squared(points[left[a]])
+                    .total_cmp(&here.distance_squared(points[left[b]]))
+            })
+            .unwrap_or(0);
+    }
+    chain
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_chain_visits_every_point_once_in_short_steps() {
+        let all: Vec<DVec3> = fibonacci_sphere(200).collect();
+        let chain = neighbour_chain(&all);
+        let mut seen = chain.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..200).collect::<Vec<_>>());
+        let length = |order: &[usize]| -> f64 {
+            order
+                .windows(2)
+                .map(|w| all[w[0]].distance(all[w[1]]))
+                .sum()
+        };
+        // The spiral's own order jumps by the golden angle; the chain walks.
+        let spiral: Vec<usize> = (0..200).collect();
+        assert!(
+            length(&chain) < 0.25 * length(&spiral),
+            "{}",
+            length(&chain)
+        );
+    }
 
     #[test]
     fn directions_are_unit_and_balanced() {

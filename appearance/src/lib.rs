@@ -8,23 +8,26 @@
 //!
 //! How far a colour can move under another light is its metamer mismatch region: [`Region`]
 //! samples its boundary with one linear program per direction, each point with the reflectance
-//! that reaches it.
+//! that reaches it, solved exactly by a simplex made for their shape.
 //!
 //! - `target`: the constraint, its targets, the fallback and the errors;
 //! - `smooth`: the smoothest reflectance; `nearest`: the nearest reachable colours;
 //! - `region`: the mismatch region; `directions`: directions on the sphere;
-//! - `program`: the one convex program (Clarabel) the rest is built on; `rows`: its pieces.
+//! - `program`: the one convex program (Clarabel) the rest is built on; `rows`: its pieces;
+//! - `simplex`: the region's linear programs, solved exactly (Clarabel as the fallback).
 
 mod directions;
 mod nearest;
 mod program;
 mod region;
 mod rows;
+mod simplex;
 mod smooth;
 mod target;
 
 pub use region::{
-    BoundaryPoint, Extent, Placement, Region, DEFAULT_DIRECTIONS, MAX_DIRECTIONS, MIN_DIRECTIONS,
+    BoundaryPoint, Extent, Placement, Region, SupportSolver, DEFAULT_DIRECTIONS, MAX_DIRECTIONS,
+    MIN_DIRECTIONS,
 };
 pub use smooth::{smoothest, Reached, Solved};
 pub use target::{check_lab, AppearanceConstraint, AppearanceError, Fallback, Target, Unreachable};
