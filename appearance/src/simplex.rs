@@ -32,8 +32,8 @@
 //!
 //! **Phase 1.** The first basis comes from three artificial columns `s_k e_k` (`s_k = ±1` the
 //! sign of `b_k`, so they start at `|b_k| ≥ 0` with every sample at 0), the objective being to
-//! drive their sum to 0. One left over means `b` is not reachable (outside the object-colour
-//! solid). Afterwards they are fixed at 0, and each later objective starts from the previous
+//! drive their sum to 0. Any left above 0 (beyond [`RESIDUAL`] in RGB) means `b` is not
+//! reachable, outside the object-colour solid. Afterwards they are fixed at 0, and each later objective starts from the previous
 //! optimal basis, still feasible since `b` is unchanged: neighbouring directions take a few
 //! pivots each.
 //!
@@ -60,8 +60,9 @@ const PROFITABLE: f64 = 1e-11;
 /// The smallest pivot a basic column may leave on, measured with both columns scaled to unit
 /// 1-norm (`|α_i| ‖M_{B_i}‖₁ / ‖M_j‖₁`, as the condition number in [`Simplex::inverse`]): a
 /// pivot `p` can take that condition number up by `1/p`. A row with a smaller one is left out of
-/// the ratio test; its sample then overshoots its bound by at most `1e-7` of the entering
-/// column's weight over its own, far below [`RESIDUAL`] in RGB, and is clamped.
+/// the ratio test: its sample barely moves, by at most `1e-7 ‖M_j‖₁` in RGB terms per step
+/// (below 1e-8), and is clamped at the end, the residual check refusing the vertex should that
+/// show beyond [`RESIDUAL`].
 const PIVOT: f64 = 1e-7;
 
 /// Steps shorter than this are degenerate (samples move in [0, 1]), and ratio-test candidates
@@ -315,7 +316,8 @@ impl Simplex {
         values + *inverse * (rhs - reached)
     }
 
-    /// The current vertex as a reflectance, checked against the bounds and the equalities.
+    /// The current vertex as a reflectance, clamped into [0, 1] and checked against the
+    /// equalities.
     fn vertex(&self) -> Result<[f64; N_SAMPLES], Failure> {
         let values = self.basic_values(&self.inverse()?);
         let mut r: [f64; N_SAMPLES] =
