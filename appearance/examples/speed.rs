@@ -1,11 +1,14 @@
 //! Speed of the mismatch region (200 directions) and of appearance constraints, on one thread:
 //! `cargo run --release -p uplift-appearance --example speed [-- ROUNDS]`. Each RGB's region is
 //! timed twice, paired: by the simplex (as served) and by Clarabel alone (the reference), in
-//! alternating order so that neither always runs first.
+//! alternating order so that neither always runs first; then by the simplex in the most
+//! directions allowed (2,000), which shows the cost of one more direction.
 
 use glam::DVec3;
 use std::time::Instant;
-use uplift_appearance::{smoothest, AppearanceConstraint, Fallback, Region, SupportSolver, Target};
+use uplift_appearance::{
+    smoothest, AppearanceConstraint, Fallback, Region, SupportSolver, Target, MAX_DIRECTIONS,
+};
 use uplift_spectral::colour::{Colorimeter, Gamut, Illuminant, RgbSpace};
 use uplift_spectral::spectrum::N_SAMPLES;
 
@@ -25,6 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut simplex = vec![];
     let mut clarabel = vec![];
+    let mut simplex_max = vec![];
     let (mut fallbacks, mut worst) = (0, 0.0f64);
     for k in 0..rounds {
         let rgb: DVec3 = space.rgb(&refl(k));
@@ -42,6 +46,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         simplex.push(a);
         clarabel.push(b);
+        let t = Instant::now();
+        std::hint::black_box(Region::compute(&space, rgb, &f11, MAX_DIRECTIONS)?);
+        simplex_max.push(t.elapsed().as_secs_f64() * 1e3);
         fallbacks += ours.fallbacks;
         for (p, q) in ours.boundary.iter().zip(&theirs.boundary) {
             let c = DVec3::from_array(p.direction);
@@ -49,10 +56,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             worst = worst.max((h(p.xyz) - h(q.xyz)).abs());
         }
     }
-    for (name, times) in [("simplex", &mut simplex), ("Clarabel", &mut clarabel)] {
+    for (name, times) in [
+        ("200 directions, simplex", &mut simplex),
+        ("200 directions, Clarabel", &mut clarabel),
+        ("2000 directions, simplex", &mut simplex_max),
+    ] {
         times.sort_by(f64::total_cmp);
         println!(
-            "mismatch region, 200 directions, {name}: median {:.2} ms, min {:.2} ms, max {:.2} ms ({rounds} RGB)",
+            "mismatch region, {name}: median {:.2} ms, min {:.2} ms, max {:.2} ms ({rounds} RGB)",
             times[times.len() / 2],
             times[0],
             times[times.len() - 1]

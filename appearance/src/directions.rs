@@ -23,12 +23,13 @@ pub(crate) fn neighbour_chain(points: &[DVec3]) -> Vec<usize> {
     while !left.is_empty() {
         let here = points[left[at]];
         chain.push(left.swap_remove(at));
-        at = (0..left.len())
-            .min_by(|&a, &b| {
-                here.distance_squared(points[left[a]])
-                    .total_cmp(&here.distance_squared(points[left[b]]))
-            })
-            .unwrap_or(0);
+        let mut nearest = f64::INFINITY;
+        for (i, &p) in left.iter().enumerate() {
+            let d = here.distance_squared(points[p]);
+            if d < nearest {
+                (at, nearest) = (i, d);
+            }
+        }
     }
     chain
 }
