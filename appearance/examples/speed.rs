@@ -1,13 +1,15 @@
 //! Speed of the mismatch region (200 directions) and of appearance constraints, on one thread:
 //! `cargo run --release -p uplift-appearance --example speed [-- ROUNDS]`. Each RGB's region is
 //! timed twice, paired: by the simplex (as served) and by Clarabel alone (the reference), in
-//! alternating order so that neither always runs first; then by the simplex in the most
-//! directions allowed (2,000), which shows the cost of one more direction.
+//! alternating order so that neither always runs first; then by the simplex in the fewest and
+//! the most directions allowed (4 and 2,000): the region's fixed cost (its centre, the smoothest
+//! metamer) and the cost of one more direction.
 
 use glam::DVec3;
 use std::time::Instant;
 use uplift_appearance::{
     smoothest, AppearanceConstraint, Fallback, Region, SupportSolver, Target, MAX_DIRECTIONS,
+    MIN_DIRECTIONS,
 };
 use uplift_spectral::colour::{Colorimeter, Gamut, Illuminant, RgbSpace};
 use uplift_spectral::spectrum::N_SAMPLES;
@@ -28,6 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut simplex = vec![];
     let mut clarabel = vec![];
+    let mut simplex_min = vec![];
     let mut simplex_max = vec![];
     let (mut fallbacks, mut worst) = (0, 0.0f64);
     for k in 0..rounds {
@@ -46,9 +49,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         simplex.push(a);
         clarabel.push(b);
-        let t = Instant::now();
-        std::hint::black_box(Region::compute(&space, rgb, &f11, MAX_DIRECTIONS)?);
-        simplex_max.push(t.elapsed().as_secs_f64() * 1e3);
+        for (directions, times) in [
+            (MIN_DIRECTIONS, &mut simplex_min),
+            (MAX_DIRECTIONS, &mut simplex_max),
+        ] {
+            let t = Instant::now();
+            std::hint::black_box(Region::compute(&space, rgb, &f11, directions)?);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
         fallbacks += ours.fallbacks;
         for (p, q) in ours.boundary.iter().zip(&theirs.boundary) {
             let c = DVec3::from_array(p.direction);
@@ -59,6 +67,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, times) in [
         ("200 directions, simplex", &mut simplex),
         ("200 directions, Clarabel", &mut clarabel),
+        ("4 directions, simplex", &mut simplex_min),
         ("2000 directions, simplex", &mut simplex_max),
     ] {
         times.sort_by(f64::total_cmp);
