@@ -103,6 +103,7 @@ pub struct SubmitQuery {
     #[param(example = "D65,FL11,A")]
     pub previews: Option<String>,
     /// Heat-map illuminant (default `FL11` when `outputs` has `heatmap`).
+    #[param(min_length = 1, example = "FL11")]
     pub heatmap: Option<String>,
     /// Compression of the spectral EXR (default `zip`, as `uplift texture`).
     #[param(inline)]

@@ -20,7 +20,7 @@ pub struct MismatchQuery {
     #[param(example = "F11")]
     pub illuminant: String,
     /// Directions the boundary is sampled in (default 200, 4 to 2,000).
-    #[param(example = 200)]
+    #[param(example = 200, minimum = 4, maximum = 2000)]
     pub directions: Option<usize>,
 }
 

@@ -24,11 +24,14 @@ pub const X_UNMODELLED_ROWS: &str = "x-unmodelled-rows";
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Wavelengths {
-    /// First wavelength, nm (≥ 380).
+    /// First wavelength, nm (380–780, at most `end`).
+    #[schema(minimum = 380, maximum = 780)]
     pub start: f64,
-    /// Last wavelength, nm (≤ 780; included when the step lands on it).
+    /// Last wavelength, nm (380–780, at least `start`; included when the step lands on it).
+    #[schema(minimum = 380, maximum = 780)]
     pub end: f64,
-    /// Spacing, nm (> 0).
+    /// Spacing, nm (at least 0.1).
+    #[schema(minimum = 0.1)]
     pub step: f64,
 }
 

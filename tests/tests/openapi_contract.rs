@@ -3,6 +3,7 @@
 
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
+use uplift_spectral::spectrum::{LAMBDA_MAX, LAMBDA_MIN, MIN_GRID_STEP};
 use uplift_tests::http::request;
 use uplift_tests::server::Server;
 use uplift_tests::{tiny_model, Scratch};
@@ -119,6 +120,43 @@ fn nullable_members_bounds_and_enums_match_the_server() {
     }
     let d = upload(&s, "model=tiny&encoding=gamma", b"x").problem(422, "invalid-value");
     assert!(d.contains("gamma"), "{d}");
+
+    // An empty heat-map light is refused, and the schema says a name has a letter at least.
+    let heatmap = param(&doc, "/v1/jobs", "post", "heatmap");
+    assert_eq!(heatmap["minLength"], 1, "{heatmap}");
+    upload(&s, "model=tiny&outputs=heatmap&heatmap=", b"x").problem(422, "invalid-value");
+
+    // The mismatch region's direction count: the schema's bounds are the server's.
+    let dirs = param(&doc, "/v1/models/{id}/mismatch", "get", "directions");
+    assert_eq!(
+        (dirs["minimum"].as_u64(), dirs["maximum"].as_u64()),
+        (
+            Some(uplift_appearance::MIN_DIRECTIONS as u64),
+            Some(uplift_appearance::MAX_DIRECTIONS as u64)
+        ),
+        "{dirs}"
+    );
+    for (n, status) in [(3, 422), (4, 200), (2000, 200), (2001, 422)] {
+        let q = format!("/v1/models/tiny/mismatch?rgb=0.2,0.3,0.4&illuminant=F11&directions={n}");
+        assert_eq!(s.get(&q).status, status, "{n} directions");
+    }
+
+    // A wavelength grid: start and end within 380–780 nm, the step at least the server's least.
+    let w = &schemas["Wavelengths"]["properties"];
+    for end in ["start", "end"] {
+        assert_eq!(w[end]["minimum"].as_f64(), Some(LAMBDA_MIN), "{w}");
+        assert_eq!(w[end]["maximum"].as_f64(), Some(LAMBDA_MAX), "{w}");
+    }
+    assert_eq!(w["step"]["minimum"].as_f64(), Some(MIN_GRID_STEP), "{w}");
+    for (grid, status) in [
+        ("380:780:0.1", 200),
+        ("380:780:0.09", 422),
+        ("379.9:780:5", 422),
+        ("380:780.1:5", 422),
+    ] {
+        let q = format!("/v1/models/tiny/uplift?rgb=0.2,0.3,0.4&wavelengths={grid}");
+        assert_eq!(s.get(&q).status, status, "{grid}");
+    }
 }
 
 #[test]

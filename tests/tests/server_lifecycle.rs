@@ -95,11 +95,7 @@ fn bearer_token_guards_every_non_health_route() {
         );
         assert_eq!(r.status, 200, "{value:?}");
     }
-    for value in [
-        "Bearer s3cret-token extra",
-        "Bearer s3cret!token",
-        "Bearer",
-    ] {
+    for value in ["Bearer s3cret-token extra", "Bearer s3cret!token", "Bearer"] {
         let r = request(
             s.addr,
             "GET",
