@@ -3,12 +3,13 @@
 //! chunk (ZIP and ZIPS by [`zip_block`], the other compressions by the `exr` crate).
 //!
 //! A block is, per scan line, per channel in header order, the line's samples. The bands are
-//! filled a tile of [`TILE`] pixels at a time: the tile's spectra are gathered (table rows, or
-//! computed when the table was over budget), converted to half floats in one slice conversion,
-//! and each band's run of the tile is written contiguously.
+//! filled a tile of [`TILE`] pixels at a time: the tile's spectra are gathered (rows of the
+//! image's table or of the strip's, [`Bands`]), converted to half floats in one slice
+//! conversion, and each band's run of the tile is written contiguously.
 
+use crate::bands::{Bands, Rows};
 use crate::compression::ExrCompression;
-use crate::spec::{ExrSpec, Source, SpectraData, Strip};
+use crate::spec::{ExrSpec, Source, Strip};
 use crate::zip_block;
 use exr::block::chunk::{
     Chunk, CompressedBlock, CompressedScanLineBlock, CompressedTileBlock, TileCoordinates,
@@ -19,21 +20,33 @@ use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use half::f16;
 use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
-use uplift_spectral::spectrum::N_SAMPLES;
 
 /// Pixels per tile when transposing spectra into band-planar lines.
 const TILE: usize = 32;
 
-/// Generates and compresses one block of a strip.
+thread_local! {
+    /// Each thread's buffer of a block's uncompressed bytes for the fast ZIP, reused block after
+    /// block: a fresh buffer per block would fault in fresh pages for the whole file's size.
+    static RAW: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Generates and compresses one block of a strip whose bands come from `bands`.
 pub(crate) fn compress_block(
     spec: &ExrSpec,
     layout: &[Source],
-    strip: Strip,
+    strip: (Strip, Bands),
     index: BlockIndex,
     headers: &[Header],
 ) -> exr::error::Result<Chunk> {
-    let data = block_bytes(spec, layout, strip, index);
-    to_chunk(spec.compression, index, data, headers)
+    if !spec.compression.own_zip() {
+        let mut data = Vec::new();
+        block_bytes(spec, layout, strip, index, &mut data);
+        return to_chunk(spec.compression, index, data, headers);
+    }
+    RAW.with_borrow_mut(|data| {
+        block_bytes(spec, layout, strip, index, data);
+        zip_chunk(index, data, headers)
+    })
 }
 
 /// Compresses a block's uncompressed (native-endian) bytes into the chunk to write.
@@ -43,10 +56,16 @@ pub(crate) fn to_chunk(
     data: Vec<u8>,
     headers: &[Header],
 ) -> exr::error::Result<Chunk> {
-    // The fast ZIP needs the file's little-endian bytes: native on little-endian machines.
-    if !compression.own_zip() {
-        return UncompressedBlock { index, data }.compress_to_chunk(headers);
+    if compression.own_zip() {
+        zip_chunk(index, &data, headers)
+    } else {
+        UncompressedBlock { index, data }.compress_to_chunk(headers)
     }
+}
+
+/// A block's chunk by the fast ZIP ([`zip_block`]), which needs the file's little-endian bytes:
+/// native on little-endian machines.
+fn zip_chunk(index: BlockIndex, data: &[u8], headers: &[Header]) -> exr::error::Result<Chunk> {
     let header = headers
         .get(index.layer)
         .ok_or_else(|| Error::Invalid("block layer index".into()))?;
@@ -55,7 +74,7 @@ pub(crate) fn to_chunk(
         let message = format!("block of {} bytes, expected {expected}", data.len());
         return Err(Error::Invalid(message.into()));
     }
-    let compressed_pixels_le = zip_block::compress(&data);
+    let compressed_pixels_le = zip_block::compress(data);
     let compressed_block = match header.blocks {
         BlockDescription::ScanLines => {
             let y = i32::try_from(index.pixel_position.y())
@@ -87,17 +106,17 @@ struct Scratch {
     /// A tile's spectra, pixel-major.
     tile32: Vec<f32>,
     tile16: Vec<u16>,
-    spectrum: [f32; N_SAMPLES],
 }
 
-/// The uncompressed bytes of one scan-line block: per line, per channel (in header order), the
-/// line's samples, native-endian.
-pub(crate) fn block_bytes(
+/// The uncompressed bytes of one scan-line block into `data`: per line, per channel (in header
+/// order), the line's samples, native-endian; the bands from `bands_of`.
+fn block_bytes(
     input: &ExrSpec,
     layout: &[Source],
-    strip: Strip,
+    (strip, bands_of): (Strip, Bands),
     index: BlockIndex,
-) -> Vec<u8> {
+    data: &mut Vec<u8>,
+) {
     let bps = input.bytes_per_sample();
     let w = index.pixel_size.x();
     let lines = index.pixel_size.y();
@@ -105,7 +124,8 @@ pub(crate) fn block_bytes(
     let x0 = index.pixel_position.x();
     let nch = layout.len();
     let line_bytes = w * nch * bps;
-    let mut data = vec![0u8; line_bytes * lines];
+    // Every byte is written below (a reused buffer needs no clearing).
+    data.resize(line_bytes * lines, 0);
     let bands = input.wavelengths.len();
     let first_band = layout
         .iter()
@@ -116,12 +136,12 @@ pub(crate) fn block_bytes(
         line16: vec![0u16; w],
         tile32: vec![0f32; TILE * bands],
         tile16: vec![0u16; TILE * bands],
-        spectrum: [0f32; N_SAMPLES],
     };
     for ly in 0..lines {
         let line = &mut data[ly * line_bytes..(ly + 1) * line_bytes];
         let row = (y0 + ly - strip.y0) * input.width + x0;
         let index = &strip.index[row..row + w];
+        let rows = &bands_of.index[row..row + w];
         // Non-band channels.
         for (c, src) in layout.iter().enumerate() {
             let dst = &mut line[c * w * bps..(c + 1) * w * bps];
@@ -138,7 +158,7 @@ pub(crate) fn block_bytes(
                             *v = a[row + x];
                         }
                     }
-                    None => continue,
+                    None => s.line32.fill(0.0),
                 },
             }
             put_line(dst, &s.line32, &mut s.line16, bps);
@@ -148,7 +168,7 @@ pub(crate) fn block_bytes(
         let mut tx = 0;
         while tx < w {
             let nt = TILE.min(w - tx);
-            gather_tile(input, &index[tx..tx + nt], bands, bps, &mut s);
+            gather_tile(bands_of.rows, &rows[tx..tx + nt], bands, bps, &mut s);
             for k in 0..bands {
                 let at = (k * w + tx) * bps;
                 let dst = &mut band_lines[at..at + nt * bps];
@@ -167,51 +187,35 @@ pub(crate) fn block_bytes(
             tx += nt;
         }
     }
-    data
 }
 
-/// The spectra of the tile of pixels with colours `index` into `s.tile16` (half) or `s.tile32`
-/// (float), pixel-major.
-fn gather_tile(input: &ExrSpec, index: &[u32], bands: usize, bps: usize, s: &mut Scratch) {
-    let n = index.len() * bands;
-    let resampler = &input.spectra.resampler;
-    let standard = resampler.is_standard() && bands == N_SAMPLES;
-    match &input.spectra.data {
-        SpectraData::F16(t) => {
-            for (dst, &ci) in s.tile16.chunks_exact_mut(bands).zip(index) {
-                let ci = ci as usize;
-                dst.copy_from_slice(&t[ci * bands..(ci + 1) * bands]);
+/// The spectra of the tile of pixels whose rows of `table` are `rows` into `s.tile16` (half) or
+/// `s.tile32` (float), pixel-major.
+fn gather_tile(table: Rows, rows: &[u32], bands: usize, bps: usize, s: &mut Scratch) {
+    let n = rows.len() * bands;
+    match table {
+        Rows::F16(t) => {
+            for (dst, &r) in s.tile16.chunks_exact_mut(bands).zip(rows) {
+                let r = r as usize;
+                dst.copy_from_slice(&t[r * bands..(r + 1) * bands]);
             }
             if bps != 2 {
                 s.tile16[..n]
                     .reinterpret_cast::<f16>()
                     .convert_to_f32_slice(&mut s.tile32[..n]);
             }
-            return;
         }
-        SpectraData::F32(t) => {
-            for (dst, &ci) in s.tile32.chunks_exact_mut(bands).zip(index) {
-                let ci = ci as usize;
-                dst.copy_from_slice(&t[ci * bands..(ci + 1) * bands]);
+        Rows::F32(t) => {
+            for (dst, &r) in s.tile32.chunks_exact_mut(bands).zip(rows) {
+                let r = r as usize;
+                dst.copy_from_slice(&t[r * bands..(r + 1) * bands]);
+            }
+            if bps == 2 {
+                s.tile16[..n]
+                    .reinterpret_cast_mut::<f16>()
+                    .convert_from_f32_slice(&s.tile32[..n]);
             }
         }
-        SpectraData::OnTheFly => {
-            for (dst, &ci) in s.tile32.chunks_exact_mut(bands).zip(index) {
-                if standard {
-                    if let Ok(out) = <&mut [f32; N_SAMPLES]>::try_from(&mut *dst) {
-                        (input.uplift)(ci, out);
-                        continue;
-                    }
-                }
-                (input.uplift)(ci, &mut s.spectrum);
-                resampler.resample(&s.spectrum, dst);
-            }
-        }
-    }
-    if bps == 2 {
-        s.tile16[..n]
-            .reinterpret_cast_mut::<f16>()
-            .convert_from_f32_slice(&s.tile32[..n]);
     }
 }
 

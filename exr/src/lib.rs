@@ -14,14 +14,17 @@
 //! bytes of spectral blocks, and decoded by any inflater.
 //!
 //! Pixels are colour indices into per-colour tables ([`ExrSpec`]: linear RGB and spectra per
-//! colour, or a function that computes a colour's spectrum when the table would be too large),
+//! colour, or a function that computes a colour's spectrum when the table would be too large:
+//! then each strip's distinct colours are computed once, into a table of the strip's own),
 //! delivered a strip of rows at a time ([`Strip`]); the file is never whole in memory.
 //! [`read_spectral_exr`] reads the bands of such a file back.
 //!
-//! Modules: `spec` (the input and the header), `blocks` (a strip's blocks), `mip` (the lower
-//! levels), `zip_block` and `deflate` (the ZIP compression), `write` (the streaming writer),
-//! `read`, `layout` (channel names), `compression`, `error`.
+//! Modules: `spec` (the input and the header), `bands` (where a strip's spectra come from),
+//! `blocks` (a strip's blocks), `mip` (the lower levels), `zip_block` and `deflate` (the ZIP
+//! compression), `write` (the streaming writer), `read`, `layout` (channel names),
+//! `compression`, `error`.
 
+mod bands;
 mod blocks;
 mod compression;
 mod deflate;

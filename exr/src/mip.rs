@@ -7,39 +7,33 @@
 //! level's spectrum is the mean of the texels it covers; they are rounded to the output sample
 //! type once, when written. Only a strip's rows and less than one tile row per level are held.
 
-use crate::spec::{ExrSpec, Source, SpectraData, Strip, TILE};
+use crate::bands::Bands;
+use crate::spec::{ExrSpec, Source, Strip, TILE};
 use exr::prelude::f16;
 use rayon::prelude::*;
-use uplift_spectral::spectrum::N_SAMPLES;
 
 /// The channel values (in header order, `f32`) of every pixel of a full-resolution strip,
-/// pixel-major.
-pub(crate) fn strip_values(spec: &ExrSpec, layout: &[Source], strip: Strip) -> Vec<f32> {
+/// pixel-major; the bands from `bands`.
+pub(crate) fn strip_values(
+    spec: &ExrSpec,
+    layout: &[Source],
+    strip: Strip,
+    bands: Bands,
+) -> Vec<f32> {
     let (w, nch, rows) = (spec.width, layout.len(), strip.rows);
-    let bands = spec.wavelengths.len();
+    let n_bands = spec.wavelengths.len();
     let mut out = vec![0f32; rows * w * nch];
     out.par_chunks_mut(w * nch)
         .enumerate()
         .for_each(|(y, row)| {
-            let mut spectrum = [0f32; N_SAMPLES];
-            let mut resampled = vec![0f32; bands];
             for (x, px) in row.chunks_exact_mut(nch).enumerate() {
                 let p = y * w + x;
                 let ci = strip.index[p] as usize;
-                let band = |k: usize, resampled: &[f32]| match &spec.spectra.data {
-                    SpectraData::F16(t) => f16::from_bits(t[ci * bands + k]).to_f32(),
-                    SpectraData::F32(t) => t[ci * bands + k],
-                    SpectraData::OnTheFly => resampled[k],
-                };
-                if matches!(spec.spectra.data, SpectraData::OnTheFly) {
-                    (spec.uplift)(ci as u32, &mut spectrum);
-                    spec.spectra.resampler.resample(&spectrum, &mut resampled);
-                }
                 for (v, src) in px.iter_mut().zip(layout) {
                     *v = match *src {
                         Source::Rgb(k) => spec.rgb[ci][k],
                         Source::Alpha => strip.alpha.map(|a| a[p]).unwrap_or(1.0),
-                        Source::Band(k) => band(k, &resampled),
+                        Source::Band(k) => bands.value(p, k, n_bands),
                     };
                 }
             }

@@ -60,7 +60,8 @@ pub struct ExrSpec<'a> {
     pub tiled: bool,
     /// Chromaticities (red, green, blue, white xy) of the RGB channels.
     pub chromaticities: [[f64; 2]; 4],
-    /// Computes a standard-grid spectrum for a colour when the table holds none.
+    /// Computes a standard-grid spectrum for a colour when the table holds none (once per strip
+    /// for each colour in it).
     pub uplift: &'a (dyn Fn(u32, &mut [f32; N_SAMPLES]) + Sync),
 }
 
@@ -78,7 +79,8 @@ pub enum SpectraData {
     F16(Vec<u16>),
     /// Floats.
     F32(Vec<f32>),
-    /// Not stored (the table would exceed the memory budget): computed per pixel when writing.
+    /// Not stored (the table would exceed the memory budget): computed when writing, each
+    /// strip's distinct colours once into a table of the strip's own.
     OnTheFly,
 }
 

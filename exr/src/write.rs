@@ -6,6 +6,7 @@
 //! row with the lower-level tiles it completes; that order does not depend on the strip height,
 //! so neither do the bytes.
 
+use crate::bands::{Bands, StripTables};
 use crate::blocks;
 use crate::error::{from_exr, ExrError};
 use crate::mip;
@@ -75,6 +76,7 @@ where
         let mut next = 0usize;
         let mut done_y = 0usize;
         let mut pending: Vec<(usize, Chunk)> = vec![];
+        let mut tables = StripTables::default();
         for source in strips {
             if stop() {
                 return Err(exr::error::Error::Aborted);
@@ -88,17 +90,21 @@ where
                 .take_while(|(_, b)| b.pixel_position.y() < end_y)
                 .count();
             let group = &blocks[next..next + count];
-            // Write the previous strip's blocks while this one's are compressed.
-            let (written, compressed) = rayon::join(
+            // Write the previous strip's blocks while this one's spectra are found and its
+            // blocks compressed.
+            let (written, (strip_bands, compressed)) = rayon::join(
                 || write_chunks(writer, std::mem::take(&mut pending)),
                 || {
-                    group
+                    let strip_bands = tables.strip(spec, strip.index);
+                    let bands = strip_bands.bands();
+                    let compressed = group
                         .par_iter()
                         .map(|&(i, index)| {
-                            blocks::compress_block(spec, &layout, strip, index, &meta.headers)
-                                .map(|c| (i, c))
+                            let (data, h) = ((strip, bands), &meta.headers);
+                            blocks::compress_block(spec, &layout, data, index, h).map(|c| (i, c))
                         })
-                        .collect::<exr::error::Result<Vec<_>>>()
+                        .collect::<exr::error::Result<Vec<_>>>();
+                    (strip_bands, compressed)
                 },
             );
             written?;
@@ -113,9 +119,10 @@ where
                         tile_rows: &tile_rows,
                         headers: &meta.headers,
                     };
-                    mip.interleave(chain, strip, group, full_res)?
+                    mip.interleave(chain, (strip, strip_bands.bands()), group, full_res)?
                 }
             };
+            tables.recycle(strip_bands);
             progress(end_y as f64 / spec.height.max(1) as f64);
         }
         write_chunks(writer, pending)?;
@@ -150,7 +157,7 @@ impl MipTiles<'_> {
     fn interleave(
         &self,
         chain: &mut mip::Chain,
-        strip: Strip,
+        (strip, bands): (Strip, Bands),
         group: &[(usize, BlockIndex)],
         full_res: Vec<(usize, Chunk)>,
     ) -> exr::error::Result<Vec<(usize, Chunk)>> {
@@ -174,7 +181,8 @@ impl MipTiles<'_> {
                 index: &strip.index[r0 * w..r1 * w],
                 alpha: strip.alpha.map(|a| &a[r0 * w..r1 * w]),
             };
-            let values = mip::strip_values(self.spec, self.layout, part);
+            let part_bands = bands.part(r0 * w, r1 * w);
+            let values = mip::strip_values(self.spec, self.layout, part, part_bands);
             chain.push::<exr::error::Error>(values, &mut |row: mip::TileRow| {
                 let tiles = self
                     .tile_rows

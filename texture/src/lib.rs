@@ -10,10 +10,11 @@
 //! 2. **distinct**: one pass over the strips builds the table of distinct colours, shared by
 //!    every strip afterwards, so that all the colour work is in proportion to distinct colours.
 //! 3. **uplift**: each distinct colour in parallel (rayon) into a compact table: its spectrum on
-//!    the output grid (within [`SPECTRA_BUDGET_BYTES`]; beyond it spectra are computed per texel
-//!    while encoding), its linear RGB, its preview colours and, on request, its ΔE2000 against
-//!    the sigmoid baseline. 8-bit sRGB texels go through [`Model::uplift_srgb8`], so texels at a
-//!    constraint's rounded RGB snap to its metameric family.
+//!    the output grid (within [`SPECTRA_BUDGET_BYTES`]; beyond it each strip's distinct colours
+//!    are computed once while encoding), its linear RGB, its preview colours (a 3 × 81
+//!    projection per illuminant) and, on request, its ΔE2000 against the sigmoid baseline.
+//!    8-bit sRGB texels go through [`Model::uplift_srgb8`], so texels at a constraint's rounded
+//!    RGB snap to its metameric family.
 //! 4. **encode**: a second pass over the strips writes every output at once, each atomically
 //!    ([`uplift_durable::write_atomic_with`]): the spectral EXR's blocks compressed on every core,
 //!    each PNG on its own thread:

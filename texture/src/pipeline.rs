@@ -23,9 +23,9 @@ use uplift_sigmoid::SigmoidTable;
 use uplift_spectral::colour::{delta_e2000, Colorimeter, Encoding, Lab};
 use uplift_spectral::spectrum::N_SAMPLES;
 
-/// Largest spectral table kept in memory; beyond it spectra are computed per pixel while the
-/// EXR is written (slower, bounded memory: for textures with millions of colours, such as
-/// photographic noise at 4096² and everything at 16384²).
+/// Largest spectral table kept in memory; beyond it each strip's distinct colours are computed
+/// once while the EXR is written, into a table of the strip's own (bounded memory: for
+/// textures with millions of colours, such as photographic noise at 4096² and 8192²).
 pub const SPECTRA_BUDGET_BYTES: usize = 640 << 20;
 
 /// Pixels per strip of the distinct-colour pass.
@@ -33,7 +33,7 @@ const DISTINCT_STRIP_PIXELS: usize = 1 << 20;
 
 #[cfg(test)]
 thread_local! {
-    /// Tests lower the budget to exercise the per-pixel path.
+    /// Tests lower the budget to exercise the per-strip tables.
     pub(crate) static TEST_BUDGET: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
 }
 
@@ -108,7 +108,7 @@ struct Uplifted {
     rgb: Vec<[f32; 3]>,
     /// `layers` sRGB colours per distinct colour: the previews, then the heat map.
     looks: Vec<[u8; 3]>,
-    /// The resampled spectra (or none, to be computed while the EXR is written).
+    /// The resampled spectra (or none, to be computed strip by strip while the EXR is written).
     data: SpectraData,
 }
 
@@ -207,7 +207,7 @@ pub(crate) fn process_pixels(
                 texel_bytes: (3 + info.alpha as usize + bands) * bps,
                 bands,
                 s_per_byte: compression_cost(opts.compression),
-                per_texel_spectra: !fits_budget(colours, bands, opts.half),
+                strip_spectra: !fits_budget(colours, bands, opts.half),
             }
         })
     };

@@ -105,8 +105,8 @@ pub(crate) struct ExrWork {
     pub bands: usize,
     /// Seconds per uncompressed byte of the compression (see [`compression_cost`]).
     pub s_per_byte: f64,
-    /// Spectra are computed per texel (the table was over budget) rather than copied.
-    pub per_texel_spectra: bool,
+    /// Spectra are computed per strip (the table was over budget) rather than only copied.
+    pub strip_spectra: bool,
 }
 
 /// Estimated cost of each stage, in nominal seconds on two cores of the machine the README's
@@ -124,8 +124,9 @@ const UPLIFT_S_PER_COLOUR: f64 = 1.5e-7;
 const UPLIFT_S_PER_LAYER: f64 = 0.5e-7;
 /// Per texel and PNG layer written (indexing, filtering, deflate).
 const PNG_S_PER_PX: f64 = 4.0e-8;
-/// Per texel and band: spectra computed per texel, or copied from the table.
-const SPECTRUM_S_PER_BAND: f64 = 4.0e-9;
+/// Per texel and band: spectra computed per strip (each strip's distinct colours, on noisy
+/// textures three quarters of its texels) and copied, or copied from the image's table.
+const STRIP_SPECTRUM_S_PER_BAND: f64 = 3.0e-9;
 const COPY_S_PER_BAND: f64 = 4.0e-10;
 
 /// Nominal seconds per uncompressed byte of the spectral EXR for a compression.
@@ -157,8 +158,8 @@ impl Costs {
         let distinct = DISTINCT_S_PER_PX * px + pass;
         let uplift = colours * (UPLIFT_S_PER_COLOUR + UPLIFT_S_PER_LAYER * work.layers as f64);
         let exr = work.exr.map_or(0.0, |e| {
-            let per_band = if e.per_texel_spectra {
-                SPECTRUM_S_PER_BAND
+            let per_band = if e.strip_spectra {
+                STRIP_SPECTRUM_S_PER_BAND
             } else {
                 COPY_S_PER_BAND
             };
@@ -312,7 +313,7 @@ mod tests {
                 texel_bytes: 168,
                 bands: 81,
                 s_per_byte: compression_cost(uplift_exr::ExrCompression::Zip),
-                per_texel_spectra: true,
+                strip_spectra: true,
             }),
         }
     }

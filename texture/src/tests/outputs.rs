@@ -200,7 +200,7 @@ fn alpha_passes_through_to_every_output() {
 }
 
 #[test]
-fn spectra_beyond_the_memory_budget_are_computed_per_pixel_alike() {
+fn spectra_beyond_the_memory_budget_are_computed_per_strip_alike() {
     let dir = Dir::new("budget");
     let (w, h, d) = test_rgb8();
     let bytes = png(w, h, &d, image::ExtendedColorType::Rgb8);
@@ -218,7 +218,7 @@ fn spectra_beyond_the_memory_budget_are_computed_per_pixel_alike() {
         outs.push(read_spectral_exr(&r.outputs[0]).unwrap().3);
     }
     TEST_BUDGET.with(|b| b.set(None));
-    assert_eq!(outs[0], outs[1], "table and per-pixel paths agree exactly");
+    assert_eq!(outs[0], outs[1], "table and per-strip paths agree exactly");
     for (a, b) in outs[0].iter().flatten().zip(outs[2].iter().flatten()) {
         assert!((a - b).abs() < 1e-3);
     }

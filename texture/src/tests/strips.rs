@@ -90,6 +90,67 @@ fn strip_streamed_runs_equal_the_whole_image_run() {
     }
 }
 
+/// Runs `opts` on `bytes` with the spectra budget `budget` (`None`: the real one) into a new
+/// directory; the directory and its files' bytes by name.
+fn outputs(bytes: &[u8], opts: &TextureOptions, budget: Option<usize>) -> Vec<(String, Vec<u8>)> {
+    let dir = Dir::new("budget");
+    let never = AtomicBool::new(false);
+    TEST_BUDGET.with(|b| b.set(budget));
+    let r = process_bytes(model(), bytes, "n.png", &dir.0, opts, &no_progress, &never);
+    TEST_BUDGET.with(|b| b.set(None));
+    r.unwrap();
+    dir.files()
+        .into_iter()
+        .map(|name| {
+            let bytes = std::fs::read(dir.0.join(&name)).unwrap();
+            (name, bytes)
+        })
+        .collect()
+}
+
+#[test]
+fn past_the_budget_the_strip_pipeline_writes_the_whole_image_tables_bytes() {
+    // Colours repeat within strips and across them (every fourth texel is one colour).
+    let (w, h) = (37u32, 70u32);
+    let bytes = png(w, h, &noisy_rgba(w, h), image::ExtendedColorType::Rgba8);
+    // Not tiled half files: their mip levels average the table's f16 values when the image's
+    // table is kept, unrounded spectra when it is not (as before strip tables), so they differ.
+    for (half, tiled, compression) in [
+        (true, false, ExrCompression::Zip),
+        (false, false, ExrCompression::Piz),
+        (true, false, ExrCompression::None),
+        (false, true, ExrCompression::Zip),
+    ] {
+        for strip_rows in [5, 33] {
+            let whole = TextureOptions {
+                half,
+                tiled,
+                compression,
+                stream: false,
+                strip_rows: Some(strip_rows),
+                ..quick()
+            };
+            // The image whole, its spectra in the image's table.
+            let reference = outputs(&bytes, &whole, None);
+            let streamed = TextureOptions {
+                stream: true,
+                ..whole.clone()
+            };
+            // Streamed strips, each strip's spectra in a table of the strip's own.
+            let strip_tables = outputs(&bytes, &streamed, Some(0));
+            assert_eq!(reference.len(), 4, "the EXR and three previews");
+            let names = |o: &[(String, Vec<u8>)]| o.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+            assert_eq!(names(&reference), names(&strip_tables));
+            for ((name, a), (_, b)) in reference.iter().zip(&strip_tables) {
+                assert!(
+                    a == b,
+                    "{name} differs: half {half}, tiled {tiled}, {compression:?}, {strip_rows} rows"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn streamed_and_whole_decodes_agree_on_png_kinds() {
     // Grey, grey + alpha, 16-bit RGB, palette: the row reader gives the samples `decode` gives.
