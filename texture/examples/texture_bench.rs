@@ -8,8 +8,9 @@
 //! /usr/bin/time -v target/release/examples/texture_bench …      # peak RSS
 //! ```
 //!
-//! `--noise 2.5` gives photographic noise (at 4096², about 6.8 M distinct colours of 16.8 M
-//! texels); the default 0.5 a gradient with light noise (1.35 M). `--whole` decodes the PNG
+//! `--noise 2.5` gives photographic noise (at 4096², 5.0 M distinct colours of 16.8 M texels);
+//! the default 0.5 a gradient with light noise (1.35 M). For other fields and colour counts
+//! (6.8 M at 4096²), generate an input with the `texture_gen` example and pass it by `--input`. `--whole` decodes the PNG
 //! whole instead of streaming it (the pipeline before strips). The input is generated row by row
 //! into a temporary directory (removed afterwards unless `--keep`), so that generating it does
 //! not count in the peak memory; `--input FILE` uses a file instead. The default model is loaded
