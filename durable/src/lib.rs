@@ -6,10 +6,12 @@
 //! - [`direct`]: a buffered writer and reader whose whole pieces go to and from the file with
 //!   `O_DIRECT` (Linux), for files of gigabytes that should not pass through the page cache.
 //! - [`cache`]: the cache directory (`UPLIFT_CACHE_DIR`, XDG) and "load, else make and store".
+//! - [`private`]: files and directories private to the user from their creation (the umask).
 
 pub mod atomic;
 pub mod cache;
 pub mod direct;
+pub mod private;
 
 pub use atomic::{sync_dir, write_atomic, write_atomic_with};
 pub use direct::{DirectReader, DirectWriter};

@@ -569,3 +569,93 @@ fn the_job_api_is_off_without_jobs() {
     assert!(doc["paths"].get("/v1/jobs").is_none(), "{}", doc["paths"]);
     assert!(!s.log().contains("jobs enabled"), "{}", s.log());
 }
+
+/// Every entry under `dir` (recursively) with its permission bits.
+#[cfg(unix)]
+fn modes(dir: &Path) -> Vec<(String, u32)> {
+    use std::os::unix::fs::PermissionsExt;
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("read dir").flatten() {
+            let m = e.metadata().expect("stat");
+            if m.is_dir() {
+                stack.push(e.path());
+            }
+            let name = e
+                .path()
+                .strip_prefix(dir)
+                .expect("under")
+                .display()
+                .to_string();
+            out.push((name, m.permissions().mode() & 0o777));
+        }
+    }
+    out.sort();
+    out
+}
+
+#[cfg(unix)]
+#[test]
+fn the_data_directory_is_private_from_creation_and_a_foreign_one_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let scratch = Scratch::new("jobs-private");
+    // A new directory: made private, and everything in it created private (the store's
+    // journal, uploads, artifacts), not chmodded after.
+    let data = scratch.0.join("data");
+    let s = start_jobs(&data, &scratch.0, &[]);
+    let id = s.submit("model=tiny&name=t.png", &png(16, 16, true));
+    let v = s.wait(&id, Duration::from_secs(60));
+    assert_eq!(v["state"], "done", "{v}");
+    let mode = |p: &Path| std::fs::metadata(p).expect("stat").permissions().mode() & 0o777;
+    assert_eq!(mode(&data), 0o700);
+    let all = modes(&data);
+    assert!(all.iter().any(|(n, _)| n.ends_with(".exr")), "{all:?}");
+    assert!(all.iter().any(|(n, _)| n == "jobs.sqlite-wal"), "{all:?}");
+    for (name, m) in &all {
+        let dir = data.join(name).is_dir();
+        assert_eq!(*m, if dir { 0o700 } else { 0o600 }, "{name}: {m:o}");
+    }
+    drop(s);
+    // Restarted on its own directory: taken again.
+    let s = start_jobs(&data, &scratch.0, &[]);
+    drop(s);
+
+    // A directory holding someone else's files: refused, named, and left as it was.
+    let theirs = scratch.0.join("theirs");
+    std::fs::create_dir(&theirs).expect("mkdir");
+    std::fs::write(theirs.join("notes.txt"), b"mine").expect("write");
+    std::fs::set_permissions(&theirs, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+    let model = tiny_model().path.to_str().expect("utf-8").to_string();
+    let out = std::process::Command::new(uplift_tests::binary("uplift-server"))
+        .args([
+            "--listen",
+            "127.0.0.1:0",
+            "--jobs",
+            "--model",
+            &model,
+            "--data-dir",
+        ])
+        .arg(&theirs)
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("notes.txt") && err.contains("not this server's"),
+        "{err}"
+    );
+    assert_eq!(mode(&theirs), 0o755, "the refused directory keeps its mode");
+    assert_eq!(
+        std::fs::read_dir(&theirs).expect("read").count(),
+        1,
+        "nothing written into it"
+    );
+
+    // An empty existing directory (a freshly formatted volume, with its lost+found) is taken.
+    let empty = scratch.0.join("empty");
+    std::fs::create_dir_all(empty.join("lost+found")).expect("mkdir");
+    let s = start_jobs(&empty, &scratch.0, &[]);
+    assert!(empty.join(".uplift-data-dir").is_file());
+    drop(s);
+}

@@ -14,7 +14,10 @@
 //! - [`upload`]: streaming an upload to disk; [`files`]: ids, media types, private directories;
 //! - [`runner`]: the workers (claim, heartbeat, run, commit).
 //!
-//! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts):
+//! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts), private to
+//! the server's user from creation (the process's umask is 077 once jobs are on):
+//! - `.uplift-data-dir`: marks the directory as the server's own; a directory holding anything
+//!   else is refused, never chmodded ([`files::claim_data_dir`]);
 //! - `jobs.sqlite`: the job records, with SQLite ([`uplift_jobs::sqlite`]);
 //! - `store-id`: with PostgreSQL, the token the database also keeps, so a replica with some
 //!   other directory refuses to start ([`uplift_jobs::postgres`]);

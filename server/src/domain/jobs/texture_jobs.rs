@@ -1,7 +1,7 @@
 //! [`TextureJobs`]: the job system of one replica: its store, data directory, limits and the
 //! jobs running here.
 
-use super::files::private_dir;
+use super::files::{claim_data_dir, private_dir};
 use super::options::{Backend, Claiming, JobLimits};
 use super::upload::UploadSink;
 use std::collections::HashMap;
@@ -53,12 +53,11 @@ impl TextureJobs {
         backend: &Backend,
         claiming: Claiming,
     ) -> Result<Arc<TextureJobs>, String> {
-        for d in [
-            dir.to_path_buf(),
-            dir.join("uploads"),
-            dir.join("work"),
-            dir.join("artifacts"),
-        ] {
+        // Everything created from here on (the store, its journal, uploads, artifacts) is
+        // private from its creation, not chmodded after.
+        uplift_durable::private::make_private();
+        claim_data_dir(dir)?;
+        for d in [dir.join("uploads"), dir.join("work"), dir.join("artifacts")] {
             private_dir(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
         }
         let (store, lock): (Box<dyn JobStore>, _) = match backend {
@@ -201,11 +200,16 @@ fn open_sqlite(dir: &Path) -> Result<(SqliteStore, std::fs::File), String> {
     remove_stale_uploads(dir, None);
     let db = dir.join("jobs.sqlite");
     let store = SqliteStore::open(&db).map_err(|e| format!("cannot open {}: {e}", db.display()))?;
+    // Created 0600 under the process's mask; a store an earlier version created is made so
+    // (its journal files then follow its mode).
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&db, std::fs::Permissions::from_mode(0o600))
-            .map_err(|e| format!("cannot make {} private: {e}", db.display()))?;
+        let mode = std::fs::metadata(&db).map(|m| m.permissions().mode() & 0o777);
+        if mode.is_ok_and(|m| m != 0o600) {
+            std::fs::set_permissions(&db, std::fs::Permissions::from_mode(0o600))
+                .map_err(|e| format!("cannot make {} private: {e}", db.display()))?;
+        }
     }
     let requeued = store
         .requeue_running()
