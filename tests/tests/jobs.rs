@@ -368,6 +368,34 @@ fn junk_and_oversized_uploads_fail_cleanly() {
         "{v}"
     );
 
+    // A header declaring more pixels than its data can hold (an interlaced 16-bit RGBA PNG with
+    // 4 bytes of data): refused before the decoder allocates the image, saying why.
+    let bomb = {
+        let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut ihdr = 64u32.to_be_bytes().to_vec();
+        ihdr.extend_from_slice(&64u32.to_be_bytes());
+        ihdr.extend_from_slice(&[16, 6, 0, 0, 1]);
+        for (kind, data) in [
+            (b"IHDR", ihdr),
+            (b"IDAT", vec![0x78, 0x9c, 0x03, 0x00]),
+            (b"IEND", vec![]),
+        ] {
+            out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+            let mut crc = crc32fast::Hasher::new();
+            crc.update(kind);
+            crc.update(&data);
+            out.extend_from_slice(kind);
+            out.extend_from_slice(&data);
+            out.extend_from_slice(&crc.finalize().to_be_bytes());
+        }
+        out
+    };
+    let id = s.submit("model=tiny&name=bomb.png", &bomb);
+    let v = s.wait(&id, Duration::from_secs(30));
+    assert_eq!(v["state"], "failed", "{v}");
+    let err = v["error"].as_str().unwrap_or("");
+    assert!(err.contains("bomb.png") && err.contains("DEFLATE"), "{v}");
+
     // Larger than --max-upload-bytes: 413 at once.
     let big = vec![7u8; 200_000];
     let r = upload(&s, "/v1/jobs?model=tiny", &big);

@@ -293,6 +293,10 @@ pub fn decode_limited(
 ) -> Result<DecodedImage, TextureError> {
     let (format, w, h) = probe(bytes, name_hint)?;
     check_size(name_hint, w, h, max_pixels)?;
+    if format == InputFormat::Png {
+        // Before the decoder allocates the whole image: is there data enough to fill it?
+        crate::png_data::check(bytes).map_err(|m| decode_error(name_hint, m))?;
+    }
     guarded(name_hint, || match format {
         InputFormat::Exr => decode_exr(bytes, name_hint, w, h),
         _ => decode_image(bytes, name_hint, format, w, h),

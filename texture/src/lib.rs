@@ -60,6 +60,7 @@ pub mod estimate;
 pub mod options;
 mod output;
 pub mod pipeline;
+mod png_data;
 pub mod preview;
 mod process;
 pub mod progress;
