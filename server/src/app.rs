@@ -3,7 +3,7 @@
 
 use crate::config::Config;
 use crate::domain::compute::Compute;
-use crate::domain::jobs::{self, Backend, Claiming, JobLimits, TextureJobs};
+use crate::domain::jobs::{self, Backend, Claiming, JobLimits, TextureJobs, UploadPace};
 use crate::domain::models::{self, ModelOptions, ModelPlan, ModelSetupError, ModelSource};
 use crate::domain::uplift::UpliftLimits;
 use crate::http;
@@ -190,6 +190,10 @@ async fn open_jobs(config: &Config) -> Result<Option<Arc<TextureJobs>>, ServeErr
         max_concurrent_jobs: config.max_concurrent_jobs,
         max_concurrent_uploads: config.max_concurrent_uploads,
         upload_timeout: Duration::from_millis(config.upload_timeout_ms),
+        upload_pace: UploadPace {
+            min_rate: config.min_upload_rate,
+            window: Duration::from_millis(config.upload_rate_window_ms),
+        },
     };
     let backend = match &config.jobs_db {
         Some(url) => Backend::Postgres(url.clone()),

@@ -160,7 +160,25 @@ pub struct Config {
         default_value_t = 4
     )]
     pub max_concurrent_uploads: usize,
-    /// Longest time an upload's body may take to arrive, milliseconds (longer → 503 timeout).
+    /// Least pace of an upload, bytes per second, held over each window of
+    /// --upload-rate-window-ms after the first (slower → 408, and its slot is free); 0 = off.
+    #[arg(
+        long,
+        value_name = "BYTES",
+        env = "UPLIFT_MIN_UPLOAD_RATE",
+        default_value_t = 16_384
+    )]
+    pub min_upload_rate: u64,
+    /// The window over which --min-upload-rate is held, milliseconds; the first window is a
+    /// grace period, so a stalled upload is cut after one to two windows.
+    #[arg(
+        long,
+        value_name = "N",
+        env = "UPLIFT_UPLOAD_RATE_WINDOW_MS",
+        default_value_t = 5_000
+    )]
+    pub upload_rate_window_ms: u64,
+    /// Longest time an upload's body may take to arrive, milliseconds (longer → 408).
     #[arg(
         long,
         value_name = "N",
@@ -228,6 +246,9 @@ impl Config {
         }
         if self.upload_timeout_ms == 0 {
             return Err("--upload-timeout-ms must be at least 1".into());
+        }
+        if self.upload_rate_window_ms == 0 {
+            return Err("--upload-rate-window-ms must be at least 1".into());
         }
         if self.max_upload_bytes == 0 {
             return Err("--max-upload-bytes must be at least 1".into());
@@ -326,6 +347,8 @@ impl Default for Config {
             max_upload_bytes: 512 << 20,
             max_concurrent_uploads: 4,
             upload_timeout_ms: 300_000,
+            min_upload_rate: 16_384,
+            upload_rate_window_ms: 5_000,
             max_job_pixels: uplift_texture::DEFAULT_MAX_PIXELS,
             max_concurrent_jobs: 1,
             log_json: false,

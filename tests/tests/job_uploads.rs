@@ -115,6 +115,8 @@ fn uploads_are_bounded_in_number_and_time() {
             "2",
             "--upload-timeout-ms",
             "3000",
+            "--min-upload-rate",
+            "0",
         ],
     );
     let body = vec![1u8; 10_000];
@@ -132,10 +134,11 @@ fn uploads_are_bounded_in_number_and_time() {
     let d = r.problem(503, "overloaded");
     assert!(d.contains("--max-concurrent-uploads"), "{d}");
     assert_eq!(r.header("retry-after"), Some("1"));
-    // The stalled ones time out, and leave no partial file behind.
+    // The stalled ones time out (408: the client's body, not the server, is slow), and leave
+    // no partial file behind.
     for stalled in [a, b] {
         let r = read_response(stalled);
-        let d = r.problem(503, "timeout");
+        let d = r.problem(408, "upload-too-slow");
         assert!(d.contains("--upload-timeout-ms"), "{d}");
     }
     let start = Instant::now();
@@ -155,5 +158,61 @@ fn uploads_are_bounded_in_number_and_time() {
         &[("Content-Type", "application/octet-stream")],
         Some(&body),
     );
+    assert_eq!(r.status, 202, "{}", r.text());
+}
+
+#[test]
+fn a_trickling_upload_is_cut_by_the_least_pace_and_a_steady_one_kept() {
+    let dir = Scratch::new("jobs-pace");
+    let data = dir.0.join("data");
+    // 1,000 bytes/s over windows of 400 ms; the overall limit far away.
+    let s = start_jobs(
+        &data,
+        &[
+            "--max-concurrent-uploads",
+            "1",
+            "--upload-timeout-ms",
+            "60000",
+            "--min-upload-rate",
+            "1000",
+            "--upload-rate-window-ms",
+            "400",
+        ],
+    );
+    let path = "/v1/jobs?model=tiny&name=slow.png";
+    let body = vec![1u8; 10_000];
+    // 100 bytes, then nothing: cut after the grace window and one more, not after 60 s.
+    let started = Instant::now();
+    let stalled = start_partial(s.addr, path, &body, 100);
+    let r = read_response(stalled);
+    let d = r.problem(408, "upload-too-slow");
+    assert!(
+        d.contains("--min-upload-rate") && d.contains("0 bytes in 400 ms"),
+        "{d}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "{:?}",
+        started.elapsed()
+    );
+    // Its one slot is free again, and its partial file gone.
+    let start = Instant::now();
+    while !upload_files(&data).is_empty() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            upload_files(&data)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // A steady upload, 500 bytes every 100 ms (5× the pace) for about 2 s: kept.
+    let mut c = connect(s.addr);
+    c.write_all(head("POST", path, &[], Some(body.len())).as_bytes())
+        .expect("head");
+    for piece in body.chunks(500) {
+        c.write_all(piece).expect("piece");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let r = read_response(c);
     assert_eq!(r.status, 202, "{}", r.text());
 }

@@ -1,7 +1,9 @@
 //! The job routes (`/v1/jobs`): submit, list, status, artifacts, cancel; the job system
 //! itself is [`crate::domain::jobs`].
 
-use crate::domain::jobs::{content_type, new_id, JobParams, TextureJobs, UploadSink};
+use crate::domain::jobs::{
+    content_type, new_id, JobParams, Pace, TextureJobs, TooSlow, UploadSink,
+};
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::file_body::FileBody;
 use crate::http::problem::{Kind, Problem};
@@ -13,6 +15,7 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use std::sync::Arc;
+use std::time::Instant;
 use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
 };
@@ -232,6 +235,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         responses::UploadTooLarge,
         responses::InvalidSubmission,
         responses::BusyUploads,
+        responses::SlowUpload,
     ))]
 pub async fn submit(
     State(st): State<AppState>,
@@ -263,14 +267,14 @@ pub async fn submit(
         .map_err(|e| Problem::new(Kind::Internal, format!("cannot encode the parameters: {e}")))?;
     let id = new_id();
     let sink = jobs.upload_sink(&id);
-    let len = tokio::time::timeout(jobs.limits.upload_timeout, receive(body, sink, max))
+    let pace = Pace::start(jobs.limits.upload_pace, Instant::now());
+    let len = tokio::time::timeout(jobs.limits.upload_timeout, receive(body, sink, max, pace))
         .await
         .map_err(|_| {
             Problem::new(
-                Kind::Timeout,
+                Kind::SlowUpload,
                 "the upload took longer than the server's --upload-timeout-ms",
             )
-            .with_header(header::RETRY_AFTER, "1")
         })??;
     let stored = jobs
         .store
@@ -297,6 +301,19 @@ pub async fn submit(
     Ok(res)
 }
 
+fn too_slow(s: TooSlow) -> Problem {
+    Problem::new(
+        Kind::SlowUpload,
+        format!(
+            "the upload stalled: {} bytes in {} ms, where --min-upload-rate needs {} \
+             (over each --upload-rate-window-ms after the first)",
+            s.got,
+            s.window.as_millis(),
+            s.needed
+        ),
+    )
+}
+
 fn too_large(max: u64) -> Problem {
     Problem::new(
         Kind::BodyTooLarge,
@@ -304,12 +321,37 @@ fn too_large(max: u64) -> Problem {
     )
 }
 
-/// Streams the body into `sink`, at most `max` bytes; returns its length once it is on disk.
-/// Any error drops the sink, which removes the partial file.
-async fn receive(mut body: Body, mut sink: UploadSink, max: u64) -> Result<u64, Problem> {
+/// Streams the body into `sink`, at most `max` bytes, at least at `pace`; returns its length
+/// once it is on disk. Any error drops the sink, which removes the partial file.
+async fn receive(
+    mut body: Body,
+    mut sink: UploadSink,
+    max: u64,
+    mut pace: Option<Pace>,
+) -> Result<u64, Problem> {
     use http_body_util::BodyExt;
     let mut len: u64 = 0;
-    while let Some(frame) = body.frame().await {
+    loop {
+        // Wait for the next frame no later than the end of the pace's window.
+        let next = match &pace {
+            Some(p) => tokio::time::timeout_at(p.deadline().into(), body.frame()).await,
+            None => Ok(body.frame().await),
+        };
+        let frame = match next {
+            Ok(Some(frame)) => Some(frame),
+            Ok(None) => break,
+            Err(_window_ended) => None,
+        };
+        let bytes = match &frame {
+            Some(Ok(f)) => f.data_ref().map_or(0, |d| d.len() as u64),
+            _ => 0,
+        };
+        if let Some(p) = &mut pace {
+            p.step(Instant::now(), bytes).map_err(too_slow)?;
+        }
+        let Some(frame) = frame else {
+            continue;
+        };
         let frame = frame.map_err(|e| {
             Problem::new(Kind::MalformedQuery, format!("cannot read the upload: {e}"))
         })?;

@@ -56,6 +56,9 @@ pub enum Kind {
     Overloaded,
     /// 503: the request took longer than `--timeout-ms`.
     Timeout,
+    /// 408: an upload's body came slower than `--min-upload-rate`, or took longer than
+    /// `--upload-timeout-ms`.
+    SlowUpload,
     /// 503: the server is shutting down.
     ShuttingDown,
     /// 500: a bug (a caught panic); never caused by the request's content.
@@ -66,7 +69,7 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, for documentation.
-    pub const ALL: [Kind; 19] = [
+    pub const ALL: [Kind; 20] = [
         Kind::MalformedJson,
         Kind::MalformedQuery,
         Kind::Unauthorized,
@@ -84,6 +87,7 @@ impl Kind {
         Kind::NotReady,
         Kind::Overloaded,
         Kind::Timeout,
+        Kind::SlowUpload,
         Kind::ShuttingDown,
         Kind::Internal,
     ];
@@ -108,6 +112,7 @@ impl Kind {
             Kind::NotReady => "not-ready",
             Kind::Overloaded => "overloaded",
             Kind::Timeout => "timeout",
+            Kind::SlowUpload => "upload-too-slow",
             Kind::ShuttingDown => "shutting-down",
             Kind::Internal => "internal",
             Kind::Other => "http-error",
@@ -123,6 +128,7 @@ impl Kind {
                 StatusCode::NOT_FOUND
             }
             Kind::JobState => StatusCode::CONFLICT,
+            Kind::SlowUpload => StatusCode::REQUEST_TIMEOUT,
             Kind::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             Kind::NotAcceptable => StatusCode::NOT_ACCEPTABLE,
             Kind::BodyTooLarge | Kind::TooManyColours => StatusCode::PAYLOAD_TOO_LARGE,
@@ -155,6 +161,7 @@ impl Kind {
             Kind::NotReady => "Models are still loading",
             Kind::Overloaded => "Too many requests in flight",
             Kind::Timeout => "Request timed out",
+            Kind::SlowUpload => "The upload arrived too slowly",
             Kind::ShuttingDown => "Server is shutting down",
             Kind::Internal => "Internal server error",
             Kind::Other => "HTTP error",

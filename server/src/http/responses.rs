@@ -78,7 +78,9 @@ problems! {
     /// 422 of a job submission.
     InvalidSubmission = 422, "A parameter value is wrong (`invalid-value`), or the body is empty";
     /// 503 of a job submission.
-    BusyUploads = 503, "Too many uploads at once (`overloaded`, --max-concurrent-uploads) or the upload was too slow (`timeout`, --upload-timeout-ms)";
+    BusyUploads = 503, "Too many uploads at once (`overloaded`, --max-concurrent-uploads)";
+    /// 408 of a job submission.
+    SlowUpload = 408, "The upload came slower than --min-upload-rate or took longer than --upload-timeout-ms (`upload-too-slow`)";
     /// 400 of the job list.
     MalformedListQuery = 400, "Malformed query (`malformed-query`)";
     /// 422 of the job list.

@@ -44,8 +44,8 @@ mod texture_jobs;
 mod upload;
 
 pub(crate) use files::{content_type, default_replica_id, new_id};
-pub(crate) use options::{Backend, Claiming, JobLimits};
+pub(crate) use options::{Backend, Claiming, JobLimits, UploadPace};
 pub use params::JobParams;
 pub(crate) use runner::start;
 pub(crate) use texture_jobs::TextureJobs;
-pub(crate) use upload::UploadSink;
+pub(crate) use upload::{Pace, TooSlow, UploadSink};

@@ -16,6 +16,17 @@ pub struct JobLimits {
     pub max_concurrent_uploads: usize,
     /// Longest time an upload's body may take to arrive.
     pub upload_timeout: Duration,
+    /// The least pace an upload keeps ([`super::upload::Pace`]).
+    pub upload_pace: UploadPace,
+}
+
+/// The least pace of an upload: `min_rate` bytes per second over each `window` after the first.
+#[derive(Clone, Copy, Debug)]
+pub struct UploadPace {
+    /// Bytes per second; 0 turns the rule off.
+    pub min_rate: u64,
+    /// The window the rate is held over (the first is a grace period).
+    pub window: Duration,
 }
 
 /// Where the job records live.
