@@ -31,8 +31,8 @@ def png(path, width, height, pixel):
 
 
 def distinct(x, y):
-    """A pixel of a 1024² texture whose every pixel differs: 16 tiles of 256² gradients."""
-    return (x % 256, y % 256, (x // 256) * 64 + (y // 256) * 16)
+    """A pixel of a 2048² texture whose every pixel differs: 64 tiles of 256² gradients."""
+    return (x % 256, y % 256, (x // 256) * 32 + (y // 256) * 4)
 
 
 def wait(driver, condition, timeout=30, message=""):
@@ -212,8 +212,9 @@ def test_an_image_pixel_clicked_or_picked_by_keyboard_gives_its_colour(driver, s
 def test_a_texture_submitted_through_the_page_runs_to_done(driver, server, screenshots, tmp_path):
     open_view(driver, server.url, "jobs")
     wait(driver, VIEW_READY["jobs"])
-    # A million distinct colours and every output, so the job takes seconds (several polls).
-    size = 1024
+    # Four million distinct colours and every output, so the job takes seconds (many polls at
+    # 250 ms): 1024² took less than one poll once the encode got faster.
+    size = 2048
     texture = png(tmp_path / "ramp.png", size, size, distinct)
     driver.find_element(By.ID, "job-file").send_keys(str(texture))
     driver.find_element(By.ID, "job-submit").click()
@@ -268,8 +269,8 @@ def test_the_job_list_pages_and_a_queued_job_cancels(driver, server, tmp_path):
     wait(driver, lambda d: d.find_element(By.ID, "job-page").text.startswith("Page 1"))
     # One job at a time (the default): while a large job runs the next waits; the page cancels
     # the waiting one, then the running one.
-    big = png(tmp_path / "big.png", 1024, 1024, distinct)
-    slow = "outputs=exr,previews,heatmap&compression=piz"  # about 15 s of work on this machine
+    big = png(tmp_path / "big.png", 2048, 2048, distinct)
+    slow = "outputs=exr,previews,heatmap&compression=piz"  # seconds of work, even in a release build
     running = submit(server, big, slow)
     queued = submit(server, big, slow)
     for job in [queued, running]:
