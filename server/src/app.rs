@@ -189,6 +189,9 @@ async fn open_jobs(config: &Config) -> Result<Option<Arc<TextureJobs>>, ServeErr
         max_job_pixels: config.max_job_pixels,
         max_concurrent_jobs: config.max_concurrent_jobs,
         max_concurrent_uploads: config.max_concurrent_uploads,
+        max_uploads_per_client: config
+            .max_uploads_per_client
+            .unwrap_or(config.max_concurrent_uploads),
         upload_timeout: Duration::from_millis(config.upload_timeout_ms),
         upload_pace: UploadPace {
             min_rate: config.min_upload_rate,

@@ -160,6 +160,10 @@ pub struct Config {
         default_value_t = 4
     )]
     pub max_concurrent_uploads: usize,
+    /// Of those, the most one client (by IP address) may hold at once (more → 503 overloaded);
+    /// by default all of them.
+    #[arg(long, value_name = "N", env = "UPLIFT_MAX_UPLOADS_PER_CLIENT")]
+    pub max_uploads_per_client: Option<usize>,
     /// Least pace of an upload, bytes per second, held over each window of
     /// --upload-rate-window-ms after the first (slower → 408, and its slot is free); 0 = off.
     #[arg(
@@ -243,6 +247,9 @@ impl Config {
         }
         if self.max_concurrent_uploads == 0 {
             return Err("--max-concurrent-uploads must be at least 1".into());
+        }
+        if self.max_uploads_per_client == Some(0) {
+            return Err("--max-uploads-per-client must be at least 1".into());
         }
         if self.upload_timeout_ms == 0 {
             return Err("--upload-timeout-ms must be at least 1".into());
@@ -346,6 +353,7 @@ impl Default for Config {
             replica_id: None,
             max_upload_bytes: 512 << 20,
             max_concurrent_uploads: 4,
+            max_uploads_per_client: None,
             upload_timeout_ms: 300_000,
             min_upload_rate: 16_384,
             upload_rate_window_ms: 5_000,

@@ -159,7 +159,13 @@ async fn watchdog(activity: Shared, limits: ConnLimits) {
 }
 
 /// Serves one connection until it ends, times out, or (after `shutdown`) finishes its request.
+/// The address of the client a request came from (its connection's peer), in the request's
+/// extensions for the handlers that share something out per client.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ClientAddr(pub std::net::IpAddr);
+
 async fn connection(
+    peer: std::net::SocketAddr,
     stream: TcpStream,
     app: Router,
     limits: ConnLimits,
@@ -177,7 +183,8 @@ async fn connection(
         activity: activity.clone(),
     });
     let a = activity.clone();
-    let service = hyper::service::service_fn(move |req: Request<Incoming>| {
+    let service = hyper::service::service_fn(move |mut req: Request<Incoming>| {
+        req.extensions_mut().insert(ClientAddr(peer.ip()));
         let guard = InFlight::begin(&a);
         let app = app.clone();
         async move {
@@ -245,7 +252,7 @@ pub async fn serve(
                 Err(_) => break,
             },
         };
-        let (stream, _peer) = tokio::select! {
+        let (stream, peer) = tokio::select! {
             _ = &mut stop => break,
             r = listener.accept() => match r {
                 Ok(s) => s,
@@ -260,7 +267,7 @@ pub async fn serve(
         let app = app.clone();
         let rx = shutdown_rx.clone();
         tokio::spawn(async move {
-            connection(stream, app, limits, rx).await;
+            connection(peer, stream, app, limits, rx).await;
             drop(permit);
         });
     }

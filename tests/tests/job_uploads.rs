@@ -216,3 +216,65 @@ fn a_trickling_upload_is_cut_by_the_least_pace_and_a_steady_one_kept() {
     let r = read_response(c);
     assert_eq!(r.status, 202, "{}", r.text());
 }
+
+/// A connection to `addr` from the loopback address `from` (Linux answers all of 127/8).
+fn connect_from(from: &str, addr: std::net::SocketAddr) -> std::net::TcpStream {
+    use socket2::{Domain, Socket, Type};
+    let s = Socket::new(Domain::IPV4, Type::STREAM, None).expect("socket");
+    let local: std::net::SocketAddr = format!("{from}:0").parse().expect("address");
+    s.bind(&local.into()).expect("bind");
+    s.connect(&addr.into()).expect("connect");
+    let s: std::net::TcpStream = s.into();
+    s.set_read_timeout(Some(Duration::from_secs(60)))
+        .expect("timeout");
+    s
+}
+
+#[test]
+fn one_client_holds_at_most_its_share_of_the_upload_slots() {
+    let dir = Scratch::new("jobs-share");
+    let data = dir.0.join("data");
+    let s = start_jobs(
+        &data,
+        &[
+            "--max-concurrent-uploads",
+            "3",
+            "--max-uploads-per-client",
+            "1",
+            "--upload-timeout-ms",
+            "3000",
+            "--min-upload-rate",
+            "0",
+        ],
+    );
+    let path = "/v1/jobs?model=tiny&name=share.png";
+    let body = vec![1u8; 10_000];
+    // One client's upload stalls and holds its one slot...
+    let mut stalled = connect_from("127.0.0.1", s.addr);
+    stalled
+        .write_all(head("POST", path, &[], Some(body.len())).as_bytes())
+        .expect("head");
+    stalled.write_all(&body[..100]).expect("part");
+    std::thread::sleep(Duration::from_millis(300));
+    // ...so its second is refused, naming the share,
+    let mut again = connect_from("127.0.0.1", s.addr);
+    again
+        .write_all(head("POST", path, &[], Some(body.len())).as_bytes())
+        .expect("head");
+    let _ = again.write_all(&body);
+    let r = read_response(again);
+    let d = r.problem(503, "overloaded");
+    assert!(d.contains("--max-uploads-per-client"), "{d}");
+    // while another client still gets a slot.
+    let mut other = connect_from("127.0.0.2", s.addr);
+    other
+        .write_all(head("POST", path, &[], Some(body.len())).as_bytes())
+        .expect("head");
+    other.write_all(&body).expect("body");
+    let r = read_response(other);
+    assert_eq!(r.status, 202, "{}", r.text());
+    // The stalled one ends by its timeout, and gives its slot back.
+    read_response(stalled).problem(408, "upload-too-slow");
+    let r = request(s.addr, "POST", path, &[], Some(&body));
+    assert_eq!(r.status, 202, "{}", r.text());
+}

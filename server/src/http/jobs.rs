@@ -1,18 +1,19 @@
 //! The job routes (`/v1/jobs`): submit, list, status, artifacts, cancel; the job system
 //! itself is [`crate::domain::jobs`].
 
-use crate::domain::jobs::{
-    content_type, new_id, JobParams, Pace, TextureJobs, TooSlow, UploadSink,
-};
+use crate::domain::jobs::{content_type, new_id, JobParams, Pace, TextureJobs};
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::file_body::FileBody;
 use crate::http::problem::{Kind, Problem};
 use crate::http::responses;
 use crate::http::state::AppState;
+use crate::http::upload_body::{receive, too_large};
+use crate::serve::ClientAddr;
 use axum::body::Body;
 use axum::extract::{DefaultBodyLimit, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
+use axum::Extension;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -239,6 +240,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
     ))]
 pub async fn submit(
     State(st): State<AppState>,
+    client: Option<Extension<ClientAddr>>,
     query: Result<ApiQuery<SubmitQuery>, Problem>,
     body: Body,
 ) -> Result<Response, Problem> {
@@ -262,6 +264,24 @@ pub async fn submit(
         )
         .with_header(header::RETRY_AFTER, "1")
     })?;
+    // Then the client's share of them (a request served in-process, with no connection, has
+    // none).
+    let _client_slot = match client {
+        Some(Extension(ClientAddr(ip))) => {
+            Some(jobs.client_slots.try_take(ip).ok_or_else(|| {
+                Problem::new(
+                    Kind::Overloaded,
+                    format!(
+                        "this client already has {} uploads in flight (--max-uploads-per-client); \
+                     retry when one ends",
+                        jobs.client_slots.max()
+                    ),
+                )
+                .with_header(header::RETRY_AFTER, "1")
+            })?)
+        }
+        None => None,
+    };
     let name = sanitise_name(q.name.as_deref());
     let params_json = serde_json::to_string(&params)
         .map_err(|e| Problem::new(Kind::Internal, format!("cannot encode the parameters: {e}")))?;
@@ -299,82 +319,6 @@ pub async fn submit(
         res.headers_mut().insert(header::LOCATION, v);
     }
     Ok(res)
-}
-
-fn too_slow(s: TooSlow) -> Problem {
-    Problem::new(
-        Kind::SlowUpload,
-        format!(
-            "the upload stalled: {} bytes in {} ms, where --min-upload-rate needs {} \
-             (over each --upload-rate-window-ms after the first)",
-            s.got,
-            s.window.as_millis(),
-            s.needed
-        ),
-    )
-}
-
-fn too_large(max: u64) -> Problem {
-    Problem::new(
-        Kind::BodyTooLarge,
-        format!("upload exceeds {max} bytes (--max-upload-bytes)"),
-    )
-}
-
-/// Streams the body into `sink`, at most `max` bytes, at least at `pace`; returns its length
-/// once it is on disk. Any error drops the sink, which removes the partial file.
-async fn receive(
-    mut body: Body,
-    mut sink: UploadSink,
-    max: u64,
-    mut pace: Option<Pace>,
-) -> Result<u64, Problem> {
-    use http_body_util::BodyExt;
-    let mut len: u64 = 0;
-    loop {
-        // Wait for the next frame no later than the end of the pace's window.
-        let next = match &pace {
-            Some(p) => tokio::time::timeout_at(p.deadline().into(), body.frame()).await,
-            None => Ok(body.frame().await),
-        };
-        let frame = match next {
-            Ok(Some(frame)) => Some(frame),
-            Ok(None) => break,
-            Err(_window_ended) => None,
-        };
-        let bytes = match &frame {
-            Some(Ok(f)) => f.data_ref().map_or(0, |d| d.len() as u64),
-            _ => 0,
-        };
-        if let Some(p) = &mut pace {
-            p.step(Instant::now(), bytes).map_err(too_slow)?;
-        }
-        let Some(frame) = frame else {
-            continue;
-        };
-        let frame = frame.map_err(|e| {
-            Problem::new(Kind::MalformedQuery, format!("cannot read the upload: {e}"))
-        })?;
-        let Ok(chunk) = frame.into_data() else {
-            continue;
-        };
-        len = len.saturating_add(chunk.len() as u64);
-        if len > max {
-            return Err(too_large(max));
-        }
-        sink.write(chunk).await.map_err(store_error)?;
-    }
-    if len == 0 {
-        return Err(Problem::invalid(
-            "the upload is empty; send the texture file as the request body",
-        ));
-    }
-    sink.finish().await.map_err(store_error)?;
-    Ok(len)
-}
-
-fn store_error(e: std::io::Error) -> Problem {
-    Problem::new(Kind::Internal, format!("cannot store the upload: {e}"))
 }
 
 /// Lists jobs, newest first, a page at a time.

@@ -8,7 +8,8 @@
 //! - [`compare`]: one colour by model, sigmoid and constraint, `/v1/models/{id}/compare`.
 //! - [`page`]: the browser page, `/` and `/assets/…` (embedded; not in the OpenAPI document).
 //! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`).
-//! - [`file_body`]: a response body streaming a large file around the page cache.
+//! - [`file_body`]: a response body streaming a large file around the page cache;
+//!   [`upload_body`]: an upload's body streamed to disk at its least pace.
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
 //! - [`problem`]: RFC 9457 problems, and the domain errors' statuses.
 //! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds).
@@ -33,6 +34,7 @@ pub mod request_id;
 pub mod responses;
 pub mod state;
 pub mod uplift;
+pub mod upload_body;
 
 use crate::http::problem::{Kind, Problem};
 use axum::body::Bytes;

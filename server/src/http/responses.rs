@@ -78,7 +78,7 @@ problems! {
     /// 422 of a job submission.
     InvalidSubmission = 422, "A parameter value is wrong (`invalid-value`), or the body is empty";
     /// 503 of a job submission.
-    BusyUploads = 503, "Too many uploads at once (`overloaded`, --max-concurrent-uploads)";
+    BusyUploads = 503, "Too many uploads at once, or from this client (`overloaded`, --max-concurrent-uploads, --max-uploads-per-client)";
     /// 408 of a job submission.
     SlowUpload = 408, "The upload came slower than --min-upload-rate or took longer than --upload-timeout-ms (`upload-too-slow`)";
     /// 400 of the job list.

@@ -11,7 +11,8 @@
 //! - [`params`]: a job's stored options ([`JobParams`]) and the pipeline options they give;
 //! - [`texture_jobs`]: [`TextureJobs`], the job system of this replica (store, data directory,
 //!   running jobs);
-//! - [`upload`]: streaming an upload to disk; [`files`]: ids, media types, private directories;
+//! - [`upload`]: streaming an upload to disk, its least pace; [`slots`]: upload slots per
+//!   client; [`files`]: ids, media types, private directories;
 //! - [`runner`]: the workers (claim, heartbeat, run, commit).
 //!
 //! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts), private to
@@ -40,6 +41,7 @@ mod files;
 mod options;
 mod params;
 mod runner;
+mod slots;
 mod texture_jobs;
 mod upload;
 

@@ -14,6 +14,8 @@ pub struct JobLimits {
     pub max_concurrent_jobs: usize,
     /// Uploads received at once; more are refused (503, retry later).
     pub max_concurrent_uploads: usize,
+    /// Of those, the most one client (IP address) holds at once.
+    pub max_uploads_per_client: usize,
     /// Longest time an upload's body may take to arrive.
     pub upload_timeout: Duration,
     /// The least pace an upload keeps ([`super::upload::Pace`]).

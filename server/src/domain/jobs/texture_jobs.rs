@@ -3,6 +3,7 @@
 
 use super::files::{claim_data_dir, private_dir};
 use super::options::{Backend, Claiming, JobLimits};
+use super::slots::ClientSlots;
 use super::upload::UploadSink;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -37,6 +38,8 @@ pub struct TextureJobs {
     pub(crate) live: Mutex<HashMap<String, Live>>,
     /// One permit per upload being received (`max_concurrent_uploads`).
     pub upload_slots: Arc<tokio::sync::Semaphore>,
+    /// Uploads in flight per client (`--max-uploads-per-client`).
+    pub client_slots: Arc<ClientSlots>,
     /// Wakes idle workers (a job was queued here, or another replica said so).
     pub(crate) wake: Notify,
     stopping: AtomicBool,
@@ -81,6 +84,7 @@ impl TextureJobs {
         let upload_slots = Arc::new(tokio::sync::Semaphore::new(limits.max_concurrent_uploads));
         Ok(Arc::new(TextureJobs {
             upload_slots,
+            client_slots: ClientSlots::new(limits.max_uploads_per_client),
             store,
             dir: dir.to_path_buf(),
             limits,
