@@ -2,7 +2,7 @@
 //! light, and where the model's and the sigmoid baseline's answers lie in it.
 
 use serde::{Deserialize, Serialize};
-use uplift_spectral::colour::RgbForm;
+use uplift_spectral::colour::{Lab, RgbForm};
 use utoipa::{IntoParams, ToSchema};
 
 /// Query of `GET /v1/models/{id}/mismatch`.
@@ -33,6 +33,16 @@ pub struct LabColour {
     pub a: f64,
     /// b*.
     pub b: f64,
+}
+
+impl From<Lab> for LabColour {
+    fn from(c: Lab) -> LabColour {
+        LabColour {
+            l: c.l,
+            a: c.a,
+            b: c.b,
+        }
+    }
 }
 
 /// One boundary point of the region.

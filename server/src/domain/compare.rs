@@ -4,15 +4,13 @@
 
 use crate::domain::compute::Compute;
 use crate::domain::models::ServedModel;
-use crate::domain::uplift::{parse_query, UpliftError, UpliftLimits};
+use crate::domain::uplift::{parse_colour, UpliftError, UpliftLimits};
 use glam::DVec3;
 use std::sync::Arc;
 use uplift_api::compare::{
     CompareQuery, CompareResponse, Method, MethodDifference, MethodSpectrum, NearConstraint,
     Swatch, UnderLight, DEFAULT_COMPARE_ILLUMINANTS,
 };
-use uplift_api::mismatch::LabColour;
-use uplift_api::UpliftQuery;
 use uplift_model::model::{Model, QueryError, RgbInput};
 use uplift_spectral::colour::{delta_e2000, srgb_encode, Colorimeter, Illuminant, Lab};
 use uplift_spectral::spectrum::{wavelengths, Samples, N_SAMPLES};
@@ -36,16 +34,7 @@ pub async fn compare(
             .as_deref()
             .unwrap_or(DEFAULT_COMPARE_ILLUMINANTS),
     )?;
-    let batch = parse_query(
-        UpliftQuery {
-            rgb: q.rgb,
-            encoding: q.encoding,
-            wavelengths: None,
-        },
-        limits,
-    )?;
-    let input = RgbInput::from_form(batch.rgb[0], batch.encoding)
-        .map_err(|e| UpliftError::Invalid(e.to_string()))?;
+    let input = parse_colour(q.rgb, q.encoding, limits)?;
     compute
         .run(move |_| compare_on(&served, input, &lights))
         .await
@@ -164,7 +153,7 @@ fn under_light(light: &Illuminant, spectra: &[(Method, Samples)]) -> UnderLight 
             let linear = display.linear(&s.map(|v| v as f32));
             Swatch {
                 method: *method,
-                lab: wire_lab(*lab),
+                lab: (*lab).into(),
                 srgb: linear.map(|v| srgb_encode(v.clamp(0.0, 1.0))),
                 clipped: linear
                     .iter()
@@ -186,14 +175,6 @@ fn under_light(light: &Illuminant, spectra: &[(Method, Samples)]) -> UnderLight 
         illuminant: light.name.to_string(),
         swatches,
         differences,
-    }
-}
-
-fn wire_lab(l: Lab) -> LabColour {
-    LabColour {
-        l: l.l,
-        a: l.a,
-        b: l.b,
     }
 }
 

@@ -3,15 +3,12 @@
 
 use crate::domain::compute::Compute;
 use crate::domain::models::ServedModel;
-use crate::domain::uplift::{parse_query, UpliftError, UpliftLimits};
+use crate::domain::uplift::{parse_colour, UpliftError, UpliftLimits};
 use std::sync::Arc;
-use uplift_api::mismatch::{
-    BoundaryPoint, Extent, LabColour, MismatchQuery, MismatchResponse, Placed,
-};
-use uplift_api::UpliftQuery;
+use uplift_api::mismatch::{BoundaryPoint, Extent, MismatchQuery, MismatchResponse, Placed};
 use uplift_appearance::DEFAULT_DIRECTIONS;
-use uplift_model::model::{self, RgbInput};
-use uplift_spectral::colour::{Illuminant, Lab};
+use uplift_model::model;
+use uplift_spectral::colour::Illuminant;
 
 /// Checks the query, then computes the region of `served`'s model on the pool.
 pub async fn mismatch(
@@ -22,16 +19,7 @@ pub async fn mismatch(
 ) -> Result<MismatchResponse, UpliftError> {
     let light = Illuminant::by_name(&q.illuminant)
         .map_err(|e| UpliftError::Invalid(format!("illuminant: {e}")))?;
-    let batch = parse_query(
-        UpliftQuery {
-            rgb: q.rgb,
-            encoding: q.encoding,
-            wavelengths: None,
-        },
-        limits,
-    )?;
-    let input = RgbInput::from_form(batch.rgb[0], batch.encoding)
-        .map_err(|e| UpliftError::Invalid(e.to_string()))?;
+    let input = parse_colour(q.rgb, q.encoding, limits)?;
     let directions = q.directions.unwrap_or(DEFAULT_DIRECTIONS);
     compute
         .run(move |_| {
@@ -44,18 +32,10 @@ pub async fn mismatch(
         .await
 }
 
-fn lab(l: Lab) -> LabColour {
-    LabColour {
-        l: l.l,
-        a: l.a,
-        b: l.b,
-    }
-}
-
 fn placed(p: model::Placed) -> Placed {
     Placed {
         xyz: p.xyz,
-        lab: lab(p.lab),
+        lab: p.lab.into(),
         inside: p.inside,
         margin: p.margin,
     }
@@ -74,7 +54,7 @@ fn wire(id: &str, r: model::MismatchReport) -> MismatchResponse {
             .map(|p| BoundaryPoint {
                 direction: p.direction,
                 xyz: p.xyz,
-                lab: lab(p.lab),
+                lab: p.lab.into(),
                 reflectance: p.reflectance,
             })
             .collect(),

@@ -4,6 +4,7 @@
 
 use super::query::{UpliftBatch, UpliftError, UpliftLimits};
 use uplift_api::{RgbForm, UpliftQuery, UpliftRequest};
+use uplift_model::model::RgbInput;
 use uplift_spectral::spectrum::WavelengthGrid;
 
 /// Parses a JSON body into a checked job.
@@ -55,6 +56,25 @@ pub fn parse_query(q: UpliftQuery, limits: &UpliftLimits) -> Result<UpliftBatch,
     };
     check(&batch, limits, false)?;
     Ok(batch)
+}
+
+/// One colour of a query string (`rgb` and its `encoding`), checked, as a model input: what the
+/// single-colour routes beside `uplift` (mismatch, compare) take.
+pub fn parse_colour(
+    rgb: String,
+    encoding: Option<RgbForm>,
+    limits: &UpliftLimits,
+) -> Result<RgbInput, UpliftError> {
+    let batch = parse_query(
+        UpliftQuery {
+            rgb,
+            encoding,
+            wavelengths: None,
+        },
+        limits,
+    )?;
+    RgbInput::from_form(batch.rgb[0], batch.encoding)
+        .map_err(|e| UpliftError::Invalid(e.to_string()))
 }
 
 fn shorten(s: &str) -> String {

@@ -16,7 +16,7 @@ use bytes::Bytes;
 use std::sync::Arc;
 use uplift_spectral::spectrum::N_SAMPLES;
 
-pub use input::{parse_body, parse_query};
+pub use input::{parse_body, parse_colour, parse_query};
 pub use output::{grid_header, Output};
 pub use query::{Format, UpliftBatch, UpliftError, UpliftLimits};
 
