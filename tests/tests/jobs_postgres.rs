@@ -270,24 +270,33 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
     let dir = Scratch::new("pg-kill");
     let data = dir.0.join("data");
     let lease = ["--job-lease-ms", "2000"];
-    let mut a = replica(&db, &data, &dir.0, "a", &lease);
-    let input = png(384, 384, 7);
-    let id = submit(&a, "noise.png", "exr,previews", &input);
+    // Both replicas up before the submission, so the kill follows the claim within
+    // milliseconds (starting a replica after the claim took longer than a small job).
+    let mut rs = vec![
+        replica(&db, &data, &dir.0, "a", &lease),
+        replica(&db, &data, &dir.0, "b", &lease),
+    ];
+    let input = png(512, 512, 7);
+    let id = submit(&rs[0], "noise.png", "exr,previews", &input);
     let start = Instant::now();
-    while status(&a, &id)["state"] == "queued" {
-        assert!(start.elapsed() < Duration::from_secs(30), "never ran");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    // Only now a second replica: the job is a's.
-    let b = replica(&db, &data, &dir.0, "b", &lease);
-    let at_kill = status(&a, &id)["state"].clone();
-    a.kill9();
+    let owner = loop {
+        if let Some(entries) = claims(&db).get(&id) {
+            break entries[0].1.clone();
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "never claimed");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let (killed, survivor) = if owner == "a" { (0, 1) } else { (1, 0) };
+    let at_kill = status(&rs[killed], &id)["state"].clone();
+    rs[killed].kill9();
     assert_eq!(
         at_kill, "running",
         "the job finished before the kill; use a bigger texture"
     );
+    let b = &rs[survivor];
+    let other = if owner == "a" { "b" } else { "a" };
 
-    let v = wait(&b, &id, Duration::from_secs(240));
+    let v = wait(b, &id, Duration::from_secs(240));
     assert_eq!(v["state"], "done", "{v}\n{}", b.log());
     assert_eq!(v["attempts"], 2, "{v}");
     let log = claims(&db);
@@ -295,8 +304,8 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
     assert_eq!(
         entries,
         &vec![
-            (1, "a".to_string(), Some("expired".to_string())),
-            (2, "b".to_string(), Some("done".to_string()))
+            (1, owner.clone(), Some("expired".to_string())),
+            (2, other.to_string(), Some("done".to_string()))
         ]
     );
     assert_done_once(&db, &data, std::slice::from_ref(&id));
@@ -309,15 +318,15 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
         let name = art["name"].as_str().expect("name");
         if name.ends_with(".png") {
             let img = image::load_from_memory(&r.body).expect("a whole PNG");
-            assert_eq!((img.width(), img.height()), (384, 384));
+            assert_eq!((img.width(), img.height()), (512, 512));
         } else {
             let path = dir.0.join("back.exr");
             std::fs::write(&path, &r.body).expect("write");
             let (w, h, lambdas, spectra) =
                 uplift_texture::read_spectral_exr(&path).expect("a whole EXR");
-            assert_eq!((w, h, lambdas.len()), (384, 384, N_SAMPLES));
+            assert_eq!((w, h, lambdas.len()), (512, 512, N_SAMPLES));
             let decoded = image::load_from_memory(&input).expect("png").to_rgb8();
-            for (x, y) in [(0u32, 0u32), (383, 383), (100, 250)] {
+            for (x, y) in [(0u32, 0u32), (511, 511), (100, 250)] {
                 let mut want = [0f32; N_SAMPLES];
                 tiny_model()
                     .model
