@@ -6,7 +6,7 @@ use anyhow::Context;
 use std::path::{Path, PathBuf};
 use uplift_appearance::Fallback;
 use uplift_durable::cache::{cache_dir, load_or_make};
-use uplift_formats::defaults::{default_model_file_name, fit_default_model};
+use uplift_formats::defaults::{default_model_file_name, fit_default_model, save_default_model};
 use uplift_formats::{
     builtin, merge, read_appearance_set, read_path_with, Constraint, Extrapolate, ReadReport,
 };
@@ -26,7 +26,7 @@ pub fn load_model(path: Option<&Path>) -> Result<Model, Failure> {
                 &default_model_file_name(),
                 |p| Model::load(p).ok(),
                 || fit_default_model(&|s, d, t| bar.update(s, d, t)),
-                |m, p| Ok(m.save(p).map(drop)?),
+                save_default_model,
             )?;
             bar.finish();
             if fitted {

@@ -3,7 +3,8 @@
 //! cached and when it is refitted is the CLI's and the service's (`uplift_durable::cache`).
 
 use crate::{builtin, merge};
-use uplift_model::model::{FitConfig, Model, ModelError, Progress, FORMAT_VERSION};
+use std::path::Path;
+use uplift_model::model::{FileForm, FitConfig, Model, ModelError, Progress, FORMAT_VERSION};
 
 /// Why the default model could not be had.
 #[derive(Debug, thiserror::Error)]
@@ -16,10 +17,18 @@ pub enum DefaultModelError {
     Model(#[from] ModelError),
 }
 
-/// File name of the default model, as caches keep it: names the data and its file format
-/// version, so a new format is a new file.
+/// File name of the default model, as caches keep it: names the data, its file format
+/// version and its form (with the vertex cache: [`save_default_model`]), so a new format is a
+/// new file.
 pub fn default_model_file_name() -> String {
-    format!("default-munsell-srgb-v{FORMAT_VERSION}.uplift")
+    format!("default-munsell-srgb-v{FORMAT_VERSION}-cache.uplift")
+}
+
+/// Stores the default model in the cache at `path` with its vertex cache, so each later start
+/// copies the cache instead of building it ([`FileForm::WithCache`]).
+pub fn save_default_model(model: &Model, path: &Path) -> Result<(), DefaultModelError> {
+    model.save_as(path, FileForm::WithCache)?;
+    Ok(())
 }
 
 /// Fits the default model from the built-in Munsell atlas.

@@ -107,6 +107,16 @@ impl CompactFamily {
         }
     }
 
+    /// Its numbers as stored: `p`, the spectrum and the columns of `A⁻¹`.
+    pub fn to_raw(&self) -> (DVec3, &[f32; N_SAMPLES], &[[f32; 3]; 3]) {
+        (self.p, &self.s, &self.a_inv)
+    }
+
+    /// A family from [`CompactFamily::to_raw`]'s numbers.
+    pub fn from_raw(p: DVec3, s: [f32; N_SAMPLES], a_inv: [[f32; 3]; 3]) -> CompactFamily {
+        CompactFamily { p, s, a_inv }
+    }
+
     /// Asks the CPU to start loading this family (a hint: no effect on results), so that a
     /// later evaluation finds it in cache.
     #[inline]

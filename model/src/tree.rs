@@ -11,21 +11,9 @@ pub use crate::lattice::{cell_of, Lattice, MAX_DEPTH, SCALE};
 use crate::lattice::{corner, key};
 use rayon::prelude::*;
 
-/// A leaf: its 8 corner vertices (bit 0 = +x, bit 1 = +y, bit 2 = +z). Its depth is kept apart
-/// ([`Octree::leaf_depth`]), so a leaf is 32 bytes, two to a cache line: a library's tree has
-/// millions, and a query reads one.
-#[derive(Clone, Copy, Debug)]
-pub struct Leaf {
-    /// Vertex indices of the corners.
-    pub corners: [u32; 8],
-}
-
-/// Node encoding: leaves have the top bit set and hold a leaf index; internal nodes hold the index
-/// of the first of their 8 consecutive children.
-const LEAF_BIT: u32 = 1 << 31;
-
-/// Deepest level of the grid table [`Octree::locate`] starts from (`8^6` entries, 1 MiB).
-const GRID_MAX_DEPTH: u32 = 6;
+mod tables;
+pub use tables::{Leaf, TreeTables};
+use tables::{GRID_MAX_DEPTH, LEAF_BIT};
 
 /// The octree.
 ///
@@ -62,6 +50,33 @@ pub struct Location {
 const PARALLEL_WALK_DEPTH: u32 = 3;
 
 impl Octree {
+    /// A copy of the query tables (the vertices' positions are not among them).
+    pub fn tables(&self) -> TreeTables {
+        TreeTables {
+            nodes: self.nodes.clone(),
+            leaves: self.leaves.clone(),
+            depths: self.depths.clone(),
+            grid: self.grid.clone(),
+            grid_depth: self.grid_depth,
+            vertices: self.vertex_count(),
+        }
+    }
+
+    /// The tree of `tables` when they describe the tree of `shape` ([`Octree::shape`]), as
+    /// [`TreeTables::check`] says; `None` otherwise. The vertices' positions are not restored
+    /// (as after [`Octree::drop_positions`]).
+    pub fn from_tables(t: TreeTables, shape: &[u8]) -> Option<Octree> {
+        t.check(shape).then(|| Octree {
+            nodes: t.nodes,
+            leaves: t.leaves,
+            depths: t.depths,
+            vertices: Vec::new(),
+            dropped_vertices: t.vertices,
+            grid_depth: t.grid_depth,
+            grid: t.grid,
+        })
+    }
+
     /// Builds a tree top-down: `split(origin, depth)` says whether the cell at `origin`
     /// (lattice units) and `depth` must be divided. Cells at [`MAX_DEPTH`] are never split.
     pub fn build(split: &(dyn Fn(Lattice, u32) -> bool + Sync)) -> Octree {
@@ -375,7 +390,7 @@ impl Octree {
     /// vertices, 78 MB of positions. Afterwards [`Octree::vertices`] is empty and
     /// [`Octree::leaf_origin`] must not be called; everything else answers as before.
     pub fn drop_positions(&mut self) {
-        self.dropped_vertices = self.vertices.len();
+        self.dropped_vertices = self.vertex_count();
         self.vertices = Vec::new();
     }
 

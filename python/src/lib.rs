@@ -337,9 +337,17 @@ impl Model {
         Ok(Model { inner: Arc::new(m) })
     }
 
-    /// Writes the model file; returns its size in bytes.
-    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<usize> {
-        py.detach(|| self.inner.save(&path)).map_err(model_error)
+    /// Writes the model file; returns its size in bytes. `with_cache=True` stores what loading
+    /// builds too (a bigger file that loads in milliseconds: `uplift fit --with-cache`).
+    #[pyo3(signature = (path, with_cache = false))]
+    fn save(&self, py: Python<'_>, path: PathBuf, with_cache: bool) -> PyResult<usize> {
+        let form = if with_cache {
+            uplift_model::model::FileForm::WithCache
+        } else {
+            uplift_model::model::FileForm::Compact
+        };
+        py.detach(|| self.inner.save_as(&path, form))
+            .map_err(model_error)
     }
 
     /// `(..., 3)` RGB → `(..., 81)` float32 spectra on 380–780 nm at 5 nm; into `out` (a

@@ -216,10 +216,14 @@ def test_a_direct_field_answers_as_its_file_does(tmp_path):
     m = uplift.fit(atlas="tcs", depth=3, field="direct")
     assert m.info()["config"]["field"] == "direct"
     path = tmp_path / "d.uplift"
-    m.save(path)
+    size = m.save(path)
     back = uplift.Model.load(path)
     rgb = np.random.default_rng(9).random((50, 3))
     np.testing.assert_array_equal(m.uplift(rgb, encoding="linear"), back.uplift(rgb, encoding="linear"))
+    # With what loading builds: a bigger file, read back to the same answers.
+    assert m.save(tmp_path / "c.uplift", with_cache=True) > size
+    cached = uplift.Model.load(tmp_path / "c.uplift")
+    np.testing.assert_array_equal(m.uplift(rgb, encoding="linear"), cached.uplift(rgb, encoding="linear"))
     at = m.constraint_rgb
     spectra = m.uplift(at, encoding="linear")
     assert np.all((spectra >= 0) & (spectra <= 1))

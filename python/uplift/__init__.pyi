@@ -14,8 +14,9 @@ class Model:
     @staticmethod
     def load(path: Union[str, "os.PathLike[str]"]) -> "Model":
         """Loads a model file; OSError (FileNotFoundError) when it cannot be read or is not a model."""
-    def save(self, path: Union[str, "os.PathLike[str]"]) -> int:
-        """Writes the model file; returns its size in bytes."""
+    def save(self, path: Union[str, "os.PathLike[str]"], with_cache: bool = False) -> int:
+        """Writes the model file; returns its size in bytes. with_cache also stores what loading
+        builds (a bigger file that loads in milliseconds)."""
     def mismatch(
         self,
         rgb: Sequence[float],

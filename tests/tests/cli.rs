@@ -41,6 +41,43 @@ fn fit_reports_and_inspect_describes_the_tcs_model() {
     assert!(v["bytes"]["cached_spectra"].as_u64().unwrap() > 0);
 }
 
+/// `--with-cache` stores what loading builds: a bigger file, which inspect reports read from
+/// the file (mapped), and whose queries answer byte for byte as the compact file's.
+#[test]
+fn fit_with_cache_stores_the_tables_and_answers_alike() {
+    let dir = Scratch::new("fit-with-cache");
+    let mut answers = Vec::new();
+    for (name, extra) in [("compact", None), ("cached", Some("--with-cache"))] {
+        let path = dir.0.join(format!("{name}.uplift"));
+        let p = path.to_str().unwrap();
+        let mut args = vec![
+            "fit", "--out", p, "--depth", "2", "--atlas", "tcs", "--quiet",
+        ];
+        args.extend(extra);
+        let out = uplift(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        let out = uplift(&["inspect", p]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let from_file = extra.is_some();
+        assert_eq!(v["file"]["tables_from_file"], from_file, "{name}");
+        assert_eq!(v["file"]["cache_mapped"], from_file, "{name}");
+        let bytes = v["file"]["bytes"].as_u64().unwrap();
+        let out = uplift_with_input(
+            &["query", "--model", p, "--encoding", "linear"],
+            "0.2 0.4 0.6\n1 1 1\n0.01 0.5 0.02\n",
+        );
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        answers.push((bytes, out.stdout));
+    }
+    assert!(
+        answers[1].0 > answers[0].0 + 100_000,
+        "{} / {}",
+        answers[0].0,
+        answers[1].0
+    );
+    assert_eq!(answers[0].1, answers[1].1);
+}
+
 /// `--field direct` holds the field as the families evaluated at each query: the fit says so,
 /// inspect shows it, and each test colour's exact RGB comes back annotated with its name; an
 /// unknown field is refused with the choices.

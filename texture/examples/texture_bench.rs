@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 use uplift_durable::cache::{cache_dir, load_or_make};
-use uplift_formats::defaults::{default_model_file_name, fit_default_model};
+use uplift_formats::defaults::{default_model_file_name, fit_default_model, save_default_model};
 use uplift_spectral::spectrum::WavelengthGrid;
 use uplift_texture::{estimate, process_texture, ExrCompression, TextureOptions};
 
@@ -83,7 +83,7 @@ fn main() {
         &default_model_file_name(),
         |p| uplift_model::Model::load(p).ok(),
         || fit_default_model(&|_, _, _| {}),
-        |m, p| Ok(m.save(p).map(drop)?),
+        save_default_model,
     )
     .expect("default model");
     eprintln!(

@@ -14,7 +14,7 @@ use uplift_formats::honour::source_fits;
 use uplift_formats::Extrapolate;
 use uplift_model::base_grid::FitOptions;
 use uplift_model::model::{
-    FieldKind, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene, SourceFit,
+    FieldKind, FileForm, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene, SourceFit,
 };
 use uplift_spectral::colour::Gamut;
 use uplift_texture::{decode, distinct::distinct, Colours};
@@ -91,6 +91,10 @@ pub struct FitArgs {
     /// Write the fit report as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Store the vertex cache in the file too (162 bytes a vertex: 75 MB for Munsell), so each
+    /// load copies it instead of building it (about a second): for models loaded often.
+    #[arg(long)]
+    with_cache: bool,
     /// No progress bars, and no line per skipped or rejected entry (the counts are still printed).
     #[arg(long, short)]
     quiet: bool,
@@ -209,8 +213,13 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             cached_bytes: full.cache_bytes(),
         });
     }
+    let form = if a.with_cache {
+        FileForm::WithCache
+    } else {
+        FileForm::Compact
+    };
     let bytes = model
-        .save(&a.out)
+        .save_as(&a.out, form)
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     let s = model.summary();
     let r = &s.report;
@@ -244,9 +253,20 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
     for f in &r.sources {
         print_source_fit(f, a.quiet);
     }
+    let tables = if a.with_cache {
+        "in the file: loads read them"
+    } else {
+        "built for queries when loaded"
+    };
     eprintln!(
-        "{} field; tree: {} nodes, {} leaves, {} vertices; file {} bytes ({}), {} MB built for queries when loaded",
-        model.field_kind().name(), s.nodes, s.leaves, s.vertices, bytes, a.out.display(), s.bytes.cached_spectra / 1_000_000
+        "{} field; tree: {} nodes, {} leaves, {} vertices; file {} bytes ({}), {} MB {tables}",
+        model.field_kind().name(),
+        s.nodes,
+        s.leaves,
+        s.vertices,
+        bytes,
+        a.out.display(),
+        s.bytes.cached_spectra / 1_000_000
     );
     if let Some(sc) = &r.scene {
         eprintln!(

@@ -16,6 +16,9 @@
 //! - `CELL` (optional): the modelled base cells of a scene model.
 //! - `REPT` (optional): the fit report as JSON. Diagnostics may gain or rename fields: a report
 //!   that does not parse is replaced by an empty one, and the model still loads.
+//! - `TABL` (optional, last; [`FileForm::WithCache`]): what loading builds for queries (the
+//!   tree's tables, the vertex cache), aligned for mapping, so a load copies it instead of
+//!   building it (`file/tables.rs`).
 //!
 //! Unknown sections are skipped, so a later version can add optional ones. Strings are a `u32`
 //! byte count and UTF-8. Version 2 files (bincode of the fit's structs) are still read (`file/v2.rs`).
@@ -26,19 +29,49 @@ use super::report::FitReport;
 use super::types::{ModelError, StoredConstraint, FORMAT_VERSION, MAGIC};
 use crate::base_grid::FitOptions;
 use crate::represent::Representation;
+use memmap2::Mmap;
 use std::path::Path;
+use std::sync::Arc;
 use uplift_spectral::colour::Gamut;
 
+mod bytes;
+mod tables;
+
+pub(in crate::model) use bytes::{put_f64, put_str, put_u32, put_u64, Reader};
 mod v2;
+
+pub(super) use tables::Prebuilt;
+
+/// What a model file holds besides the model itself.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FileForm {
+    /// The model alone: the smallest file (1.9 MB for Munsell); loading builds the cache.
+    #[default]
+    Compact,
+    /// The model and what loading builds for queries (a `TABL` section: the tree's tables and
+    /// 162 bytes per vertex, 89 MB for Munsell), which a load copies instead of building: for
+    /// models loaded often.
+    WithCache,
+}
 
 /// Bytes before the payload: magic, version, payload length (`u64`) and its CRC-32.
 const HEADER: usize = 24;
+/// Tag of a direct field's stored form (`DFLD`: its build number, then
+/// [`super::direct`]'s layout).
+const DIRECT_TAG: &[u8; 4] = b"DFLD";
 /// Largest payload read (1 GiB): a guard against a corrupt length.
 const MAX_PAYLOAD: u64 = 1 << 30;
 
 impl Model {
-    /// Serialises to the file layout of [`FORMAT_VERSION`] (see the module documentation).
+    /// Serialises to the file layout of [`FORMAT_VERSION`] (see the module documentation),
+    /// [`FileForm::Compact`].
     pub fn to_bytes(&self) -> Result<Vec<u8>, ModelError> {
+        self.to_bytes_as(FileForm::Compact)
+    }
+
+    /// Serialises to the file layout of [`FORMAT_VERSION`] in the form `form`. A direct field's
+    /// cache, or one past the largest payload read, is not stored (it is built at load).
+    pub fn to_bytes_as(&self, form: FileForm) -> Result<Vec<u8>, ModelError> {
         let d = &self.data;
         // The header, with the payload's length and checksum filled in once the sections are
         // written after it (one buffer: a library's file is tens of megabytes).
@@ -65,6 +98,15 @@ impl Model {
         let report = serde_json::to_vec(&d.report)
             .map_err(|e| ModelError::Inconsistent(format!("cannot encode the report: {e}")))?;
         section(&mut out, b"REPT", &report);
+        let cache_bytes = std::mem::size_of_val(&self.spectra[..]) as u64;
+        if form == FileForm::WithCache && (out.len() as u64 + cache_bytes) < MAX_PAYLOAD {
+            if let Some(field) = &self.direct {
+                let mut body = tables::BUILD.to_le_bytes().to_vec();
+                field.write(&mut body);
+                section(&mut out, DIRECT_TAG, &body);
+            }
+            tables::write(&mut out, &self.tree, &self.spectra);
+        }
         let payload_len = (out.len() - HEADER) as u64;
         let crc = crc32fast::hash(&out[HEADER..]);
         out[len_at..len_at + 8].copy_from_slice(&payload_len.to_le_bytes());
@@ -74,6 +116,12 @@ impl Model {
 
     /// Parses a model file (version 3, or version 2), checking everything.
     pub fn from_bytes(bytes: &[u8]) -> Result<Model, ModelError> {
+        Model::parse(bytes, None)
+    }
+
+    /// [`Model::from_bytes`] of `bytes`, which are `map` when given (the vertex cache is then
+    /// read in place).
+    fn parse(bytes: &[u8], map: Option<&Arc<Mmap>>) -> Result<Model, ModelError> {
         if bytes.len() < 8 || bytes[..8] != MAGIC {
             return Err(ModelError::NotAModel);
         }
@@ -104,17 +152,23 @@ impl Model {
         if crc32fast::hash(payload) != crc {
             return Err(ModelError::Checksum);
         }
-        let data = if version == 2 {
-            v2::decode(payload)?
+        let (data, mut prebuilt) = if version == 2 {
+            (v2::decode(payload)?, Prebuilt::default())
         } else {
             decode_sections(payload)?
         };
-        Model::from_data(data)
+        prebuilt.map = map;
+        Model::from_data_with(data, prebuilt)
     }
 
     /// Writes the model to `path` atomically (temporary file, fsync, rename); returns bytes written.
     pub fn save(&self, path: &Path) -> Result<usize, ModelError> {
-        let bytes = self.to_bytes()?;
+        self.save_as(path, FileForm::Compact)
+    }
+
+    /// Writes the model to `path` in the form `form`, atomically as [`Model::save`].
+    pub fn save_as(&self, path: &Path, form: FileForm) -> Result<usize, ModelError> {
+        let bytes = self.to_bytes_as(form)?;
         uplift_durable::write_atomic(path, &bytes).map_err(|e| ModelError::Io {
             path: path.display().to_string(),
             source: e,
@@ -122,21 +176,32 @@ impl Model {
         Ok(bytes.len())
     }
 
-    /// Reads a model from `path`.
+    /// Reads a model from `path`. The file is mapped, not read: a file with its tables
+    /// ([`FileForm::WithCache`]) keeps its vertex cache there, read in place and shared by every
+    /// process that loads it (so it must not be rewritten in place while loaded; this project
+    /// replaces files whole, [`uplift_durable::write_atomic`]). Other files are unmapped once
+    /// read.
     pub fn load(path: &Path) -> Result<Model, ModelError> {
-        let bytes = std::fs::read(path).map_err(|e| ModelError::Io {
+        let io = |e| ModelError::Io {
             path: path.display().to_string(),
             source: e,
-        })?;
-        Model::from_bytes(&bytes)
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        // SAFETY: the map is read-only, and its bytes are read as bytes (checked like any
+        // file's) and as the vertex cache's `u16` rows; see the method's note on files changed
+        // while mapped.
+        let map = Arc::new(unsafe { Mmap::map(&file) }.map_err(io)?);
+        Model::parse(&map, Some(&map))
     }
 }
 
-/// Reads the sections of a version-3 payload into the stored data.
-fn decode_sections(payload: &[u8]) -> Result<ModelData, ModelError> {
+/// Reads the sections of a version-3 payload into the stored data, and its vertex cache if
+/// it holds one.
+fn decode_sections(payload: &[u8]) -> Result<(ModelData, Prebuilt<'_>), ModelError> {
     let mut r = Reader::new(payload);
     let (mut conf, mut base, mut tree, mut cons, mut cell, mut rept) =
         (None, None, None, None, None, None);
+    let mut prebuilt = Prebuilt::default();
     while !r.done() {
         let tag: [u8; 4] = r.take(4)?.try_into().unwrap_or([0; 4]);
         let len = usize::try_from(r.u64()?)
@@ -149,6 +214,11 @@ fn decode_sections(payload: &[u8]) -> Result<ModelData, ModelError> {
             b"CONS" => cons = Some(body),
             b"CELL" => cell = Some(body),
             b"REPT" => rept = Some(body),
+            tables::TAG => prebuilt.tables = Some(tables::read(body, HEADER + r.position() - len)?),
+            // Of another build: built again.
+            DIRECT_TAG if body.get(..4) == Some(&tables::BUILD.to_le_bytes()[..]) => {
+                prebuilt.direct = Some(&body[4..]);
+            }
             _ => {} // a later version's optional section
         }
     }
@@ -171,7 +241,7 @@ fn decode_sections(payload: &[u8]) -> Result<ModelData, ModelError> {
     let report = rept
         .and_then(|b| serde_json::from_slice::<FitReport>(b).ok())
         .unwrap_or_default();
-    Ok(ModelData {
+    let data = ModelData {
         config,
         base_coeffs,
         base_distance,
@@ -180,7 +250,8 @@ fn decode_sections(payload: &[u8]) -> Result<ModelData, ModelError> {
         modelled_cells,
         outside,
         report,
-    })
+    };
+    Ok((data, prebuilt))
 }
 
 fn section(out: &mut Vec<u8>, tag: &[u8; 4], body: &[u8]) {
@@ -365,88 +436,6 @@ fn decode_constraints(b: &[u8]) -> Result<Vec<StoredConstraint>, ModelError> {
     }
     r.finish("CONS")?;
     Ok(out)
-}
-
-fn put_u32(w: &mut Vec<u8>, v: u32) {
-    w.extend_from_slice(&v.to_le_bytes());
-}
-fn put_u64(w: &mut Vec<u8>, v: u64) {
-    w.extend_from_slice(&v.to_le_bytes());
-}
-fn put_f64(w: &mut Vec<u8>, v: f64) {
-    w.extend_from_slice(&v.to_le_bytes());
-}
-fn put_str(w: &mut Vec<u8>, s: &str) {
-    put_u32(w, s.len() as u32);
-    w.extend_from_slice(s.as_bytes());
-}
-
-/// Little-endian reads from a section, each failing with [`ModelError::Truncated`] at the end.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Reader<'a> {
-    fn new(bytes: &'a [u8]) -> Self {
-        Reader { bytes, at: 0 }
-    }
-    fn done(&self) -> bool {
-        self.at >= self.bytes.len()
-    }
-    fn take(&mut self, n: usize) -> Result<&'a [u8], ModelError> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
-        let end = end.ok_or_else(|| {
-            ModelError::Truncated(format!("{n} bytes wanted at offset {}", self.at))
-        })?;
-        let s = &self.bytes[self.at..end];
-        self.at = end;
-        Ok(s)
-    }
-    fn array<const N: usize>(&mut self) -> Result<[u8; N], ModelError> {
-        let mut a = [0u8; N];
-        a.copy_from_slice(self.take(N)?);
-        Ok(a)
-    }
-    fn u8(&mut self) -> Result<u8, ModelError> {
-        Ok(self.array::<1>()?[0])
-    }
-    fn u32(&mut self) -> Result<u32, ModelError> {
-        Ok(u32::from_le_bytes(self.array()?))
-    }
-    fn u64(&mut self) -> Result<u64, ModelError> {
-        Ok(u64::from_le_bytes(self.array()?))
-    }
-    fn f32(&mut self) -> Result<f32, ModelError> {
-        Ok(f32::from_le_bytes(self.array()?))
-    }
-    fn f64(&mut self) -> Result<f64, ModelError> {
-        Ok(f64::from_le_bytes(self.array()?))
-    }
-    /// A `u32` count of items of at least `min_bytes` each, checked against what is left.
-    fn count(&mut self, min_bytes: usize) -> Result<usize, ModelError> {
-        let n = self.u32()? as usize;
-        if n.saturating_mul(min_bytes) > self.bytes.len() - self.at {
-            return Err(ModelError::Truncated(format!("{n} items announced")));
-        }
-        Ok(n)
-    }
-    fn str(&mut self) -> Result<String, ModelError> {
-        let n = self.count(1)?;
-        String::from_utf8(self.take(n)?.to_vec())
-            .map_err(|_| ModelError::Inconsistent("a string is not UTF-8".into()))
-    }
-    /// Checks the section was read to its end.
-    fn finish(&self, name: &str) -> Result<(), ModelError> {
-        if self.done() {
-            Ok(())
-        } else {
-            Err(ModelError::Inconsistent(format!(
-                "{} bytes left over in the {name} section",
-                self.bytes.len() - self.at
-            )))
-        }
-    }
 }
 
 #[cfg(test)]

@@ -1,12 +1,14 @@
 //! Rebuilding a model from its stored data (what loading does), and what it tells of itself.
 
 use super::config::{FieldKind, OutsidePolicy};
+use super::file::Prebuilt;
 use super::loaded::{Model, ModelData};
 use super::owners::UNMODELLED;
 use super::place::placed_spectrum;
 use super::report::{AppearanceRecord, ByteCounts, FitReport, ModelSummary};
 use super::row::Stored;
 use super::types::{ModelError, StoredConstraint, FORMAT_VERSION};
+use super::vertex_cache::VertexCache;
 use super::{build, direct, lookup, owners, uplift};
 use crate::base_grid::grid_index;
 use crate::family::{Family, PackedFamily};
@@ -22,6 +24,15 @@ use uplift_spectral::spectrum::{Samples, N_SAMPLES};
 impl Model {
     /// Rebuilds the runtime model (tree, cached spectra, families) from stored data, checking it.
     pub fn from_data(data: ModelData) -> Result<Model, ModelError> {
+        Model::from_data_with(data, Prebuilt::default())
+    }
+
+    /// As [`Model::from_data`], taking what `prebuilt` holds (a file's `TABL` and `DFLD`
+    /// sections) when it is of this build and this tree, else building it.
+    pub(super) fn from_data_with(
+        data: ModelData,
+        prebuilt: Prebuilt<'_>,
+    ) -> Result<Model, ModelError> {
         let bad = |m: String| ModelError::Inconsistent(m);
         let depth = data.config.base_depth;
         if !(1..=8).contains(&depth) {
@@ -36,8 +47,18 @@ impl Model {
                 data.base_coeffs.len()
             )));
         }
-        let mut tree = Octree::from_shape(&data.shape)
-            .ok_or_else(|| bad("tree shape does not decode".into()))?;
+        // The tree already clustered, with its cache, from the file; else from its shape.
+        let (mut tree, stored) = match prebuilt
+            .tables
+            .and_then(|t| t.take(&data.shape, prebuilt.map))
+        {
+            Some((tree, spectra)) => (tree, Some(spectra)),
+            None => (
+                Octree::from_shape(&data.shape)
+                    .ok_or_else(|| bad("tree shape does not decode".into()))?,
+                None,
+            ),
+        };
         if tree.leaf_depths().iter().any(|&d| (d as u32) < depth) {
             return Err(bad("tree is coarser than its base grid".into()));
         }
@@ -61,21 +82,12 @@ impl Model {
         if data.modelled_cells.is_none() && unfitted.iter().any(|u| *u) {
             return Err(bad("a full model has unfitted base vertices".into()));
         }
-        let base: Vec<Samples> = data
-            .base_coeffs
-            .par_iter()
-            .map(|c| {
-                if c[0].is_nan() || c[0] <= 0.0 {
-                    Ok([0.0; N_SAMPLES])
-                } else if c[0] >= 1.0 {
-                    Ok([1.0; N_SAMPLES])
-                } else {
-                    Mese::new(c).map(|m| m.eval_grid()).map_err(|_| ())
-                }
-            })
-            .collect::<Result<_, ()>>()
-            .map_err(|_| bad("a base vertex has unbounded coefficients".into()))?;
-
+        // Checked here; evaluated only when the cache is built.
+        let bounded =
+            |c: &[f64; 3]| c[0].is_nan() || c[0] <= 0.0 || c[0] >= 1.0 || Mese::new(c).is_ok();
+        if !data.base_coeffs.par_iter().all(bounded) {
+            return Err(bad("a base vertex has unbounded coefficients".into()));
+        }
         // Which leaves are modelled: those in modelled base cells, whose base corners are fitted.
         let cells = 1u32 << depth;
         if let Some(modelled) = &data.modelled_cells {
@@ -94,26 +106,21 @@ impl Model {
         let modelled = owners::ModelledCells::new(depth, data.modelled_cells.as_deref());
 
         // Constraint families and leaves.
+        let stored_field = prebuilt.direct.filter(|_| is_direct);
         let mut families = Vec::with_capacity(data.constraints.len());
         let mut swatches = Vec::new();
         let mut owned: Vec<(u32, u32)> = Vec::with_capacity(data.constraints.len());
         let mut boxes = Vec::with_capacity(data.constraints.len());
         for (k, c) in data.constraints.iter().enumerate() {
+            if stored_field.is_some() {
+                check_constraint(c)?;
+                continue; // its family is stored
+            }
+            check_constraint(c)?;
             let stored = c
                 .representation
                 .spectrum()
                 .map_err(|e| bad(format!("constraint {}: {e}", c.name)))?;
-            if check_rgb(c.rgb).is_err()
-                || c.radius.is_nan()
-                || c.radius <= 0.0
-                || c.radius > 0.5
-                || c.depth as u32 > MAX_DEPTH
-            {
-                return Err(bad(format!(
-                    "constraint {} lies outside the cube or its support radius is not in (0, 0.5]",
-                    c.name
-                )));
-            }
             let p = DVec3::from_array(c.rgb);
             let mut fam = Family::new(&space, &placed_spectrum(&space, &stored, p));
             fam.p = p;
@@ -141,26 +148,40 @@ impl Model {
         // The constraints' leaves hold the corners texel-heavy queries read: keep each together,
         // first in the tree, which lets the owners be a table over those leaves alone.
         let owned_leaves: Vec<u32> = owned.iter().map(|&(l, _)| l).collect();
-        drop(tree.cluster(&owned_leaves));
-        let owners = owners::LeafOwners::new(owned.iter().map(|&(_, k)| k).collect(), modelled);
-
-        let mut needed = vec![false; tree.vertices().len()];
-        for (l, leaf) in tree.leaves().iter().enumerate() {
-            if owners.of(l as u32, tree.leaf_origin(l as u32)) != UNMODELLED {
-                for &c in &leaf.corners {
-                    needed[c as usize] = true;
-                }
-            }
+        if stored.is_none() {
+            drop(tree.cluster(&owned_leaves));
+        } else if owned_leaves.iter().enumerate().any(|(i, &l)| l != i as u32) {
+            return Err(bad(
+                "its stored tables do not put the constraints' leaves first".into(),
+            ));
         }
-        // A direct field's tree is the base grid, its vertices the base's spectra.
-        let cached = if is_direct {
-            &[][..]
-        } else {
-            &data.constraints[..]
+        let owners = owners::LeafOwners::new(owned.iter().map(|&(_, k)| k).collect(), modelled);
+        let cache_from_file = stored.is_some();
+        let spectra = match stored {
+            Some(spectra) => spectra,
+            None => {
+                // A direct field's tree is the base grid, its vertices the base's spectra.
+                let cached = if is_direct {
+                    &[][..]
+                } else {
+                    &data.constraints[..]
+                };
+                let base: Vec<Samples> = data.base_coeffs.par_iter().map(base_spectrum).collect();
+                let needed = needed_vertices(&tree, &owners);
+                VertexCache::built(build::vertex_spectra(
+                    &tree, depth, &base, cached, &families, &boxes, &needed,
+                ))
+            }
         };
-        let spectra =
-            build::vertex_spectra(&tree, depth, &base, cached, &families, &boxes, &needed);
-        let direct = is_direct.then(|| direct::DirectField::new(&space, swatches));
+        let direct = match (is_direct, stored_field) {
+            (false, _) => None,
+            (true, None) => Some(direct::DirectField::new(&space, swatches)),
+            (true, Some(body)) => Some(direct::DirectField::read(
+                body,
+                &space,
+                data.constraints.len(),
+            )?),
+        };
         // A direct field's fetch reads its own index, not these.
         let plain_cells = if is_direct {
             Vec::new()
@@ -179,6 +200,7 @@ impl Model {
             families,
             snap: KeyMap::default(),
             direct,
+            cache_from_file,
         };
         model.snap = uplift::snap_table(&model);
         Ok(model)
@@ -258,6 +280,18 @@ impl Model {
         self.spectra.len() * std::mem::size_of::<Stored>() + direct
     }
 
+    /// Whether loading took the vertex cache from the file ([`super::FileForm::WithCache`])
+    /// instead of building it.
+    pub fn cache_from_file(&self) -> bool {
+        self.cache_from_file
+    }
+
+    /// Whether the vertex cache is read in place from the mapped model file ([`Model::load`]
+    /// of a file with its tables).
+    pub fn cache_mapped(&self) -> bool {
+        self.spectra.is_mapped()
+    }
+
     /// How the constraint field is held (never [`FieldKind::Auto`] in a fitted model).
     pub fn field_kind(&self) -> FieldKind {
         self.data.config.field
@@ -289,5 +323,47 @@ impl Model {
             config: d.config.clone(),
             report: d.report.clone(),
         }
+    }
+}
+
+/// A stored constraint's RGB lies in the cube, its support radius in (0, 0.5] and its leaf
+/// within the lattice.
+fn check_constraint(c: &StoredConstraint) -> Result<(), ModelError> {
+    if check_rgb(c.rgb).is_err()
+        || c.radius.is_nan()
+        || c.radius <= 0.0
+        || c.radius > 0.5
+        || c.depth as u32 > MAX_DEPTH
+    {
+        return Err(ModelError::Inconsistent(format!(
+            "constraint {} lies outside the cube or its support radius is not in (0, 0.5]",
+            c.name
+        )));
+    }
+    Ok(())
+}
+
+/// Whether each vertex of `tree` is a corner of a modelled leaf (the others are not built).
+fn needed_vertices(tree: &Octree, owners: &owners::LeafOwners) -> Vec<bool> {
+    let mut needed = vec![false; tree.vertices().len()];
+    for (l, leaf) in tree.leaves().iter().enumerate() {
+        if owners.of(l as u32, tree.leaf_origin(l as u32)) != UNMODELLED {
+            for &c in &leaf.corners {
+                needed[c as usize] = true;
+            }
+        }
+    }
+    needed
+}
+
+/// The spectrum of a base vertex: black at `c_0 ≤ 0`, white at `c_0 ≥ 1`, zeros for an unfitted
+/// vertex (NaN), else its bounded MESE (checked bounded before).
+fn base_spectrum(c: &[f64; 3]) -> Samples {
+    if c[0].is_nan() || c[0] <= 0.0 {
+        [0.0; N_SAMPLES]
+    } else if c[0] >= 1.0 {
+        [1.0; N_SAMPLES]
+    } else {
+        Mese::new(c).map_or([0.0; N_SAMPLES], |m| m.eval_grid())
     }
 }

@@ -4,8 +4,8 @@ use super::config::{FitConfig, OutsidePolicy};
 use super::direct::DirectField;
 use super::owners::LeafOwners;
 use super::report::FitReport;
-use super::row::Stored;
 use super::types::StoredConstraint;
+use super::vertex_cache::VertexCache;
 use crate::family::PackedFamily;
 use crate::hash::KeyMap;
 use crate::tree::Octree;
@@ -38,7 +38,7 @@ pub struct Model {
     pub(super) data: ModelData,
     pub(super) space: Arc<RgbSpace>,
     pub(super) tree: Octree,
-    pub(super) spectra: Vec<Stored>,
+    pub(super) spectra: VertexCache,
     /// Per leaf: its constraint, [`NONE`], or [`UNMODELLED`].
     pub(super) owners: LeafOwners,
     /// Grid cells [`Model::fetch`] answers from the cell alone ([`lookup::plain_cells`]).
@@ -49,4 +49,6 @@ pub struct Model {
     /// The constraint field evaluated at the query ([`FieldKind::Direct`]); the tree and its
     /// cache are then the base grid's alone.
     pub(super) direct: Option<DirectField>,
+    /// Whether the vertex cache came from the file rather than being built.
+    pub(super) cache_from_file: bool,
 }

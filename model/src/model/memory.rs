@@ -36,12 +36,20 @@ pub fn zeroed_rows<const N: usize>(len: usize) -> Vec<[u16; N]> {
 /// (as [`zeroed_rows`]): for tables read at random, where 4 kB pages would cost a TLB miss per
 /// read. For integer types, whose zeroed table comes from the allocator untouched.
 pub fn huge_copy<T: Copy + Default>(values: &[T]) -> Vec<T> {
-    let mut table = vec![T::default(); values.len()];
+    huge_table(values.len(), |i| values[i])
+}
+
+/// A table of `len` values `value(i)` advised for transparent huge pages before it is written
+/// (as [`huge_copy`], without a table to copy).
+pub fn huge_table<T: Copy + Default>(len: usize, mut value: impl FnMut(usize) -> T) -> Vec<T> {
+    let mut table = vec![T::default(); len];
     advise_huge_pages(
         table.as_ptr() as usize,
         std::mem::size_of_val(table.as_slice()),
     );
-    table.copy_from_slice(values);
+    for (i, slot) in table.iter_mut().enumerate() {
+        *slot = value(i);
+    }
     table
 }
 

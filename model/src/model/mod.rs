@@ -60,8 +60,10 @@ pub mod row;
 mod tests;
 pub mod types;
 pub mod uplift;
+mod vertex_cache;
 
 pub use config::{FieldKind, FitConfig, OutsidePolicy, Progress, Scene, Stage};
+pub use file::FileForm;
 pub use loaded::{Model, ModelData};
 pub use lookup::{eval_samples, Corners, Lookup, QueryError, RgbInput, Source};
 pub use mismatch::{MismatchError, MismatchReport, Placed};
@@ -75,3 +77,4 @@ pub use types::{
     Hit, ModelError, StoredConstraint, Unmodelled, FORMAT_VERSION, MAGIC, METAMER_DISTANCE,
 };
 pub use uplift::to_srgb8;
+pub use vertex_cache::VertexCache;

@@ -405,8 +405,31 @@ fn the_field_kind_is_resolved_at_the_fit_and_stored() {
     let bytes = direct.to_bytes().unwrap();
     let back = Model::from_bytes(&bytes).unwrap();
     assert_eq!(back.field_kind(), FieldKind::Direct);
+    // With its tables, mapped from a file: the field and cache are read, not built.
+    let dir = std::env::temp_dir().join(format!("uplift-direct-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut mapped = Vec::new();
+    for (name, m) in [("cached", &cached), ("direct", &direct)] {
+        let path = dir.join(format!("{name}.uplift"));
+        m.save_as(&path, super::FileForm::WithCache).unwrap();
+        let loaded = Model::load(&path).unwrap();
+        assert!(loaded.cache_from_file() && loaded.cache_mapped(), "{name}");
+        assert_eq!(loaded.field_kind(), m.field_kind());
+        let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+        for i in 0..729 {
+            let x = [i % 9, (i / 9) % 9, i / 81].map(|v| v as f64 / 8.0);
+            assert_eq!(
+                m.uplift(x, &mut a),
+                loaded.uplift(x, &mut b),
+                "{name} {x:?}"
+            );
+            assert_eq!(a, b, "{name} {x:?}");
+        }
+        mapped.push(loaded);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
     // Each chip comes back at its RGB, hit, from either field.
-    for m in [&cached, &direct, &back] {
+    for m in [&cached, &direct, &back, &mapped[0], &mapped[1]] {
         for k in 0..chips.len() as u32 {
             let p = m.constraint_rgb(k).unwrap();
             let mut s = [0f32; N_SAMPLES];

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 use uplift_api::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 use uplift_durable::cache::load_or_make;
-use uplift_formats::defaults::{default_model_file_name, fit_default_model};
+use uplift_formats::defaults::{default_model_file_name, fit_default_model, save_default_model};
 use uplift_model::model::Stage;
 use uplift_model::Model;
 
@@ -140,7 +140,7 @@ pub fn load(plan: &ModelPlan) -> Result<Registry, ModelSetupError> {
                 let model = Model::load(path)
                     .map_err(|e| ModelSetupError::Load(format!("model {id:?}: {e}")))?;
                 let file = path.file_name().map(|f| f.to_string_lossy().into_owned());
-                tracing::info!(model = %id, file = ?file, ms = start.elapsed().as_millis() as u64, "model loaded");
+                tracing::info!(model = %id, file = ?file, ms = start.elapsed().as_millis() as u64, tables_from_file = model.cache_from_file(), "model loaded");
                 served.push(make_served(id.clone(), model, i == 0, file));
             }
         }
@@ -153,7 +153,7 @@ pub fn load(plan: &ModelPlan) -> Result<Registry, ModelSetupError> {
                 &default_model_file_name(),
                 |p| Model::load(p).ok(),
                 || fit_default_model(&logger),
-                |m, p| Ok(m.save(p).map(drop)?),
+                save_default_model,
             )
             .map_err(|e| ModelSetupError::Load(format!("default model: {e}")))?;
             tracing::info!(

@@ -29,6 +29,8 @@
 //! The candidates a query weighs come from the index ([`super::index`]).
 
 use super::index::{build_index, fine_index, Index, Site, INLINE, SHARE_RATIO};
+
+mod stored;
 use crate::family::{CompactFamily, Family, WeightRows};
 use crate::lattice::{cell_of, MAX_DEPTH};
 use crate::model::build::{smoothstep, support};

@@ -19,7 +19,7 @@ const COARSE_DEPTH: u32 = 4;
 pub(super) const INDEX_DEPTH: u32 = 7;
 
 /// Fine cells per coarse cell.
-const FINE_PER_COARSE: usize = 1 << (3 * (INDEX_DEPTH - COARSE_DEPTH));
+pub(super) const FINE_PER_COARSE: usize = 1 << (3 * (INDEX_DEPTH - COARSE_DEPTH));
 
 /// Relative margin of the index's bounds, far above the rounding of a few operations.
 const MARGIN: f64 = 1e-9;
@@ -47,6 +47,19 @@ impl Site {
             p: p.as_vec3(),
             radius: if r as f64 > radius { r.next_down() } else { r },
         }
+    }
+
+    /// A site of these `f32` numbers, as [`Site::raw`] gives them.
+    pub(super) fn from_raw(p: [f32; 3], radius: f32) -> Site {
+        Site {
+            p: glam::Vec3::from_array(p),
+            radius,
+        }
+    }
+
+    /// Its numbers as held.
+    pub(super) fn raw(&self) -> ([f32; 3], f32) {
+        (self.p.to_array(), self.radius)
     }
 
     /// The position, in `f64` for the distances.
