@@ -190,7 +190,10 @@ impl Model {
         // SAFETY: the map is read-only, and its bytes are read as bytes (checked like any
         // file's) and as the vertex cache's `u16` rows; see the method's note on files changed
         // while mapped.
-        let map = Arc::new(unsafe { Mmap::map(&file) }.map_err(io)?);
+        // Populated: the checksum reads every page, and one call maps them all faster than a
+        // fault per page would.
+        let map =
+            Arc::new(unsafe { memmap2::MmapOptions::new().populate().map(&file) }.map_err(io)?);
         Model::parse(&map, Some(&map))
     }
 }
