@@ -28,6 +28,6 @@ pub mod store;
 pub use clock::now_ms;
 pub use error::StoreError;
 pub use postgres::PgStore;
-pub use record::{Artifact, Beat, Claim, Commit, Event, Hold, JobRecord};
+pub use record::{Artifact, Beat, Claim, Commit, Event, Finished, Hold, JobRecord, Removal, Usage};
 pub use sqlite::SqliteStore;
 pub use store::{Engine, JobStore};

@@ -15,6 +15,14 @@ pub struct Artifact {
     pub content_type: String,
 }
 
+/// The bytes of `artifacts` together, as the stores keep it (an `i64` column).
+pub(crate) fn total_bytes(artifacts: &[Artifact]) -> i64 {
+    artifacts
+        .iter()
+        .fold(0u64, |n, a| n.saturating_add(a.bytes))
+        .min(i64::MAX as u64) as i64
+}
+
 /// A job record as stored.
 #[derive(Clone, Debug)]
 pub struct JobRecord {
@@ -116,4 +124,37 @@ pub enum Event {
     Queued,
     /// Job `id` was cancelled: stop it if it runs here.
     Cancelled(String),
+}
+
+/// What the store's jobs hold on disk, and what the unfinished ones are expected to add.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Usage {
+    /// Bytes of the artifacts of done jobs.
+    pub held_bytes: u64,
+    /// Estimated output bytes of queued and running jobs (0 for those given no estimate).
+    pub pending_bytes: u64,
+    /// Finished jobs (done, failed, cancelled) in the store.
+    pub finished: u64,
+}
+
+/// A finished job as retention sees it: when it finished and what its artifacts hold.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Finished {
+    /// Job id.
+    pub id: String,
+    /// Unix milliseconds of the end.
+    pub finished_ms: i64,
+    /// Bytes of its artifacts (0 unless done).
+    pub bytes: u64,
+}
+
+/// What removing a job found.
+#[derive(Clone, Debug)]
+pub enum Removal {
+    /// No such job (or another caller removed it first).
+    Unknown,
+    /// The job is queued or running: it stays.
+    Unfinished(JobState),
+    /// This call removed the record (given as it was); its files are the caller's to remove.
+    Removed(JobRecord),
 }

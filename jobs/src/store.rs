@@ -1,7 +1,9 @@
 //! The one interface to the job records, [`JobStore`], that every engine implements.
 
 use crate::error::StoreError;
-use crate::record::{Artifact, Beat, Claim, Commit, Event, Hold, JobRecord};
+use crate::record::{
+    Artifact, Beat, Claim, Commit, Event, Finished, Hold, JobRecord, Removal, Usage,
+};
 use std::time::Duration;
 use tokio::sync::mpsc::UnboundedReceiver;
 use uplift_api::JobState;
@@ -50,6 +52,21 @@ pub trait JobStore: Send + Sync {
         name: &str,
         params: &str,
         input_bytes: u64,
+    ) -> Result<i64, StoreError> {
+        self.insert_estimated(id, model, name, params, input_bytes, 0)
+            .await
+    }
+
+    /// [`JobStore::insert`], with the job's estimated output bytes (counted in
+    /// [`Usage::pending_bytes`] until it finishes).
+    async fn insert_estimated(
+        &self,
+        id: &str,
+        model: &str,
+        name: &str,
+        params: &str,
+        input_bytes: u64,
+        estimate_bytes: u64,
     ) -> Result<i64, StoreError>;
 
     /// One job.
@@ -96,6 +113,23 @@ pub trait JobStore: Send + Sync {
     /// queued or running → cancelled, telling the replica that runs it; returns the state
     /// before, or `None` for an unknown id.
     async fn cancel(&self, id: &str) -> Result<Option<JobState>, StoreError>;
+
+    /// Bytes held by done jobs' artifacts and expected from the unfinished ones.
+    async fn usage(&self) -> Result<Usage, StoreError>;
+
+    /// Finished jobs, oldest finished first, at most `limit`: those that finished before
+    /// `before_ms`, and with `with_bytes` also any whose artifacts hold bytes.
+    async fn finished_oldest(
+        &self,
+        before_ms: i64,
+        with_bytes: bool,
+        limit: u64,
+    ) -> Result<Vec<Finished>, StoreError>;
+
+    /// Removes the record of job `id` if it is finished, as one atomic claim: of callers
+    /// racing on one job (replicas sweeping at once), exactly one gets [`Removal::Removed`]
+    /// and then removes its files.
+    async fn remove(&self, id: &str) -> Result<Removal, StoreError>;
 
     /// The events of other replicas, for the runner; `None` for an engine with no other
     /// writers.

@@ -7,7 +7,7 @@ mod support;
 use std::time::Duration;
 use support::{runtime, Scratch, TestDb};
 use uplift_api::JobState;
-use uplift_jobs::{Beat, Commit, Hold, JobStore, PgStore, SqliteStore};
+use uplift_jobs::{Artifact, Beat, Commit, Hold, JobStore, PgStore, Removal, SqliteStore, Usage};
 
 /// Runs each named contract test (an `async fn(&dyn JobStore)`) as one test per engine.
 macro_rules! contract {
@@ -51,6 +51,9 @@ contract!(
     lists_newest_first_with_the_total,
     a_failure_is_recorded_once,
     cancel_reports_the_state_before,
+    only_finished_jobs_are_removed_and_once,
+    usage_counts_held_and_pending_bytes,
+    finished_jobs_come_oldest_first,
 );
 
 const LEASE: Duration = Duration::from_secs(30);
@@ -163,4 +166,110 @@ async fn cancel_reports_the_state_before(s: &dyn JobStore) {
     );
     let q = s.get("q").await.expect("get").expect("q");
     assert_eq!(q.state, JobState::Cancelled);
+}
+
+fn exr(bytes: u64) -> Vec<Artifact> {
+    vec![Artifact {
+        name: "t.exr".into(),
+        bytes,
+        content_type: "image/x-exr".into(),
+    }]
+}
+
+/// Inserts job `id` (estimated at `estimate` bytes), claims it and finishes it done with
+/// `bytes` of artifacts.
+async fn done(s: &dyn JobStore, id: &str, estimate: u64, bytes: u64) {
+    s.insert_estimated(id, "m", "t.png", "{}", 1, estimate)
+        .await
+        .expect("insert");
+    let c = s.claim("r1", LEASE).await.expect("claim").expect("claimed");
+    assert_eq!(c.record.id, id);
+    let r = s.finish_done(id, c.attempt, &exr(bytes), "{}", id).await;
+    assert_eq!(r.expect("finish"), Commit::Committed);
+}
+
+async fn only_finished_jobs_are_removed_and_once(s: &dyn JobStore) {
+    assert!(matches!(
+        s.remove("nope").await.expect("remove"),
+        Removal::Unknown
+    ));
+    done(s, "d", 0, 10).await;
+    s.insert("q", "m", "q.png", "{}", 1).await.expect("insert");
+    s.insert("r", "m", "r.png", "{}", 1).await.expect("insert");
+    let running = s.claim("r1", LEASE).await.expect("claim").expect("q");
+    assert!(matches!(
+        s.remove("q").await.expect("remove"),
+        Removal::Unfinished(JobState::Running)
+    ));
+    assert!(matches!(
+        s.remove("r").await.expect("remove"),
+        Removal::Unfinished(JobState::Queued)
+    ));
+    match s.remove("d").await.expect("remove") {
+        Removal::Removed(rec) => {
+            assert_eq!((rec.id.as_str(), rec.state), ("d", JobState::Done));
+            assert_eq!(rec.artifacts, exr(10));
+            assert_eq!(rec.artifact_dir_name(), "d");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(s.get("d").await.expect("get").is_none());
+    assert!(
+        matches!(s.remove("d").await.expect("remove"), Removal::Unknown),
+        "removed twice"
+    );
+    // Failed and cancelled jobs are finished too; the running one stays until it ends.
+    let f = s.finish_failed("q", running.attempt, "bad").await;
+    assert_eq!(f.expect("fail"), Commit::Committed);
+    assert!(matches!(
+        s.remove("q").await.expect("remove"),
+        Removal::Removed(_)
+    ));
+    s.cancel("r").await.expect("cancel");
+    assert!(matches!(
+        s.remove("r").await.expect("remove"),
+        Removal::Removed(_)
+    ));
+    assert_eq!(s.list(0, 10).await.expect("list").1, 0);
+}
+
+async fn usage_counts_held_and_pending_bytes(s: &dyn JobStore) {
+    assert_eq!(s.usage().await.expect("usage"), Usage::default());
+    done(s, "a", 500, 300).await;
+    done(s, "b", 500, 200).await;
+    s.insert_estimated("q", "m", "q.png", "{}", 1, 70)
+        .await
+        .expect("insert");
+    s.insert("p", "m", "p.png", "{}", 1).await.expect("insert");
+    let u = s.usage().await.expect("usage");
+    assert_eq!((u.held_bytes, u.pending_bytes, u.finished), (500, 70, 2));
+    s.remove("a").await.expect("remove");
+    s.cancel("q").await.expect("cancel");
+    let u = s.usage().await.expect("usage");
+    assert_eq!((u.held_bytes, u.pending_bytes, u.finished), (200, 0, 2));
+}
+
+async fn finished_jobs_come_oldest_first(s: &dyn JobStore) {
+    done(s, "a", 0, 5).await;
+    tokio::time::sleep(Duration::from_millis(5)).await;
+    s.insert("f", "m", "f.png", "{}", 1).await.expect("insert");
+    s.cancel("f").await.expect("cancel");
+    tokio::time::sleep(Duration::from_millis(5)).await;
+    done(s, "b", 0, 7).await;
+    s.insert("q", "m", "q.png", "{}", 1).await.expect("insert");
+    let ids = |v: Vec<uplift_jobs::Finished>| v.into_iter().map(|f| f.id).collect::<Vec<_>>();
+    let far = i64::MAX;
+    let all = s.finished_oldest(far, false, 10).await.expect("finished");
+    assert_eq!(
+        ids(all),
+        ["a", "f", "b"],
+        "every finished job, never the queued one"
+    );
+    let some = s.finished_oldest(far, false, 2).await.expect("finished");
+    assert_eq!(ids(some), ["a", "f"]);
+    // Nothing finished before the epoch; with bytes, those holding artifacts.
+    let held = s.finished_oldest(0, true, 10).await.expect("finished");
+    assert_eq!(held[1].bytes, 7);
+    assert_eq!(ids(held), ["a", "b"]);
+    assert!(s.finished_oldest(0, false, 10).await.expect("f").is_empty());
 }

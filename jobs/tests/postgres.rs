@@ -1,7 +1,8 @@
 //! What only the PostgreSQL store does (the contract both engines keep is in `contract.rs`),
 //! on a fresh database of the server `DATABASE_URL` names (skipped, saying so, when it is
 //! unset): the fencing of an attempt whose lease expired, `SKIP LOCKED` claims from many
-//! workers at once, and cancel racing claim across replicas, each checked deterministically
+//! workers at once, cancel racing claim across replicas, and two replicas removing the same
+//! finished jobs at once, each checked deterministically
 //! through the store's answers.
 
 mod support;
@@ -11,7 +12,7 @@ use std::sync::Arc;
 use std::time::Duration;
 use support::{runtime, Scratch, TestDb};
 use uplift_api::JobState;
-use uplift_jobs::{Beat, Commit, Hold, JobStore, PgStore};
+use uplift_jobs::{Beat, Commit, Hold, JobStore, PgStore, Removal};
 
 async fn open(db: &TestDb, dir: &Scratch, replica: &str) -> PgStore {
     PgStore::open(&db.url, replica, &dir.0)
@@ -214,5 +215,45 @@ fn cancel_racing_claim_gives_one_outcome() {
         }
         eprintln!("cancel first: {cancelled_queued}, claim first: {cancelled_running}");
         assert_eq!(cancelled_queued + cancelled_running, 100);
+    });
+}
+
+#[test]
+fn replicas_removing_at_once_remove_each_job_once() {
+    let Some(db) = TestDb::create("replicas_removing_at_once_remove_each_job_once") else {
+        return;
+    };
+    let dir = Scratch::new("pg-store-remove");
+    runtime().block_on(async {
+        let a = Arc::new(open(&db, &dir, "a").await);
+        let b = Arc::new(open(&db, &dir, "b").await);
+        for i in 0..100 {
+            let id = format!("d{i:03}");
+            a.insert(&id, "m", "t.png", "{}", 1).await.expect("insert");
+            a.cancel(&id).await.expect("cancel");
+        }
+        // Both sweep the same oldest-first list at once, as two replicas' sweeps would.
+        let sweep = |s: Arc<PgStore>| {
+            tokio::spawn(async move {
+                let list = s
+                    .finished_oldest(i64::MAX, false, 1000)
+                    .await
+                    .expect("list");
+                let mut mine = 0;
+                for f in list {
+                    match s.remove(&f.id).await.expect("remove never errors") {
+                        Removal::Removed(_) => mine += 1,
+                        Removal::Unknown => {}
+                        Removal::Unfinished(st) => panic!("{}: {st:?}", f.id),
+                    }
+                }
+                mine
+            })
+        };
+        let (ta, tb) = (sweep(a.clone()), sweep(b.clone()));
+        let (na, nb) = (ta.await.expect("task"), tb.await.expect("task"));
+        eprintln!("replica a removed {na}, b removed {nb}");
+        assert_eq!(na + nb, 100, "a job removed twice or missed");
+        assert_eq!(a.list(0, 10).await.expect("list").1, 0);
     });
 }

@@ -13,10 +13,13 @@
 //! - **Wake-ups:** submissions, releases and cancellations `NOTIFY uplift_jobs`; each replica
 //!   `LISTEN`s on a connection of its own (`listen`, behind [`crate::JobStore::events`]),
 //!   reconnecting with backoff.
+//! - **Retention:** a finished job is removed by one `DELETE … RETURNING` (`retention`), a
+//!   claim: of replicas removing it at once exactly one gets the row and removes its files.
 //! - **Connections:** a deadpool pool; connections found closed (a restarted or terminated
 //!   server) are replaced, and operations that met a broken connection are retried.
 
 mod listen;
+mod retention;
 mod retry;
 pub mod schema;
 mod store;

@@ -11,7 +11,7 @@ use std::path::Path;
 const MIGRATION_LOCK: i64 = 0x7570_6c69_6674_6a62; // "upliftjb"
 
 /// The schema, in order; each runs once, in the start-up transaction.
-pub const MIGRATIONS: [(i32, &str); 2] = [
+pub const MIGRATIONS: [(i32, &str); 3] = [
     (
         1,
         "CREATE TABLE uplift_jobs (
@@ -51,6 +51,18 @@ pub const MIGRATIONS: [(i32, &str); 2] = [
         2,
         "ALTER TABLE uplift_jobs ADD COLUMN stage TEXT,
             ADD COLUMN stage_fraction DOUBLE PRECISION, ADD COLUMN eta_s DOUBLE PRECISION;",
+    ),
+    // What each job holds on disk and is expected to write, for retention and the quota.
+    (
+        3,
+        "ALTER TABLE uplift_jobs ADD COLUMN artifact_bytes BIGINT,
+            ADD COLUMN estimate_bytes BIGINT;
+        UPDATE uplift_jobs SET artifact_bytes = (
+            SELECT COALESCE(SUM((e->>'bytes')::bigint), 0)
+            FROM jsonb_array_elements(artifacts::jsonb) e)
+        WHERE artifacts IS NOT NULL AND state = 'done';
+        CREATE INDEX uplift_jobs_finished ON uplift_jobs (finished_ms)
+            WHERE state IN ('done', 'failed', 'cancelled');",
     ),
 ];
 

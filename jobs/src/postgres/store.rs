@@ -6,7 +6,9 @@ use super::schema;
 use super::url::redact;
 use crate::clock::now_ms;
 use crate::error::StoreError;
-use crate::record::{Artifact, Beat, Claim, Commit, Event, Hold, JobRecord};
+use crate::record::{
+    Artifact, Beat, Claim, Commit, Event, Finished, Hold, JobRecord, Removal, Usage,
+};
 use crate::row::{record_from_row, CLEAR_STAGE, COLUMNS};
 use crate::store::{Engine, JobStore};
 use deadpool_postgres::{Manager, ManagerConfig, Pool, RecyclingMethod, Runtime};
@@ -16,13 +18,13 @@ use tokio::sync::mpsc::UnboundedReceiver;
 use tokio_postgres::{NoTls, Row};
 use uplift_api::JobState;
 
-fn record(row: &Row) -> Result<JobRecord, StoreError> {
+pub(super) fn record(row: &Row) -> Result<JobRecord, StoreError> {
     record_from_row!(row, try_get)
 }
 
 /// The shared job tables.
 pub struct PgStore {
-    pool: Pool,
+    pub(super) pool: Pool,
     config: tokio_postgres::Config,
 }
 
@@ -65,14 +67,16 @@ impl PgStore {
         model: &str,
         name: &str,
         params: &str,
-        input_bytes: u64,
+        bytes: (u64, u64),
     ) -> Result<i64, StoreError> {
+        let (input_bytes, estimate_bytes) = bytes;
         let mut client = self.pool.get().await?;
         let tx = client.transaction().await?;
         let row = tx
             .query_one(
-                "INSERT INTO uplift_jobs (id, state, model, name, params, input_bytes, created_ms)
-                 VALUES ($1, 'queued', $2, $3, $4, $5, $6) RETURNING seq",
+                "INSERT INTO uplift_jobs (id, state, model, name, params, input_bytes, created_ms,
+                    estimate_bytes)
+                 VALUES ($1, 'queued', $2, $3, $4, $5, $6, $7) RETURNING seq",
                 &[
                     &id,
                     &model,
@@ -80,6 +84,7 @@ impl PgStore {
                     &params,
                     &(input_bytes.min(i64::MAX as u64) as i64),
                     &now_ms(),
+                    &(estimate_bytes.min(i64::MAX as u64) as i64),
                 ],
             )
             .await?;
@@ -189,22 +194,23 @@ impl PgStore {
         id: &str,
         attempt: i64,
         outcome: &str,
-        done: Option<(&str, &str, &str)>,
+        done: Option<(&str, &str, &str, i64)>,
         error: Option<&str>,
     ) -> Result<Commit, StoreError> {
         let mut client = self.pool.get().await?;
         let tx = client.transaction().await?;
         let now = now_ms();
         let n = match done {
-            Some((artifacts, report, dir)) => {
+            Some((artifacts, report, dir, bytes)) => {
                 tx.execute(
                     &format!(
                         "UPDATE uplift_jobs SET state = 'done', progress = 1,
                     {CLEAR_STAGE}, finished_ms = $3,
-                        artifacts = $4, report = $5, artifact_dir = $6, lease_expires_at = NULL
+                        artifacts = $4, report = $5, artifact_dir = $6, lease_expires_at = NULL,
+                        artifact_bytes = $7
                      WHERE id = $1 AND attempts = $2 AND state = 'running'"
                     ),
-                    &[&id, &attempt, &now, &artifacts, &report, &dir],
+                    &[&id, &attempt, &now, &artifacts, &report, &dir, &bytes],
                 )
                 .await?
             }
@@ -313,18 +319,17 @@ impl JobStore for PgStore {
     }
 
     /// Inserts a queued job and notifies the replicas; returns its sequence number.
-    async fn insert(
+    async fn insert_estimated(
         &self,
         id: &str,
         model: &str,
         name: &str,
         params: &str,
         input_bytes: u64,
+        estimate_bytes: u64,
     ) -> Result<i64, StoreError> {
-        let r = retry!(
-            "insert",
-            self.insert_once(id, model, name, params, input_bytes)
-        );
+        let bytes = (input_bytes, estimate_bytes);
+        let r = retry!("insert", self.insert_once(id, model, name, params, bytes));
         match r {
             // A retry after a lost acknowledgement finds its own row.
             Err(StoreError::Postgres(e))
@@ -422,9 +427,10 @@ impl JobStore for PgStore {
         dir: &str,
     ) -> Result<Commit, StoreError> {
         let a = serde_json::to_string(artifacts).unwrap_or_else(|_| "[]".into());
+        let bytes = crate::record::total_bytes(artifacts);
         retry!(
             "finish",
-            self.finish_once(id, attempt, "done", Some((&a, report, dir)), None)
+            self.finish_once(id, attempt, "done", Some((&a, report, dir, bytes)), None)
         )
     }
 
@@ -450,6 +456,30 @@ impl JobStore for PgStore {
     /// first and sees the cancel, or skips it); notifies the replica that runs it.
     async fn cancel(&self, id: &str) -> Result<Option<JobState>, StoreError> {
         retry!("cancel", self.cancel_once(id))
+    }
+
+    /// Bytes held by done jobs and expected from queued and running ones.
+    async fn usage(&self) -> Result<Usage, StoreError> {
+        retry!("usage", self.usage_once())
+    }
+
+    /// Finished jobs, oldest finished first.
+    async fn finished_oldest(
+        &self,
+        before_ms: i64,
+        with_bytes: bool,
+        limit: u64,
+    ) -> Result<Vec<Finished>, StoreError> {
+        retry!(
+            "finished",
+            self.finished_oldest_once(before_ms, with_bytes, limit)
+        )
+    }
+
+    /// Removes a finished job: one `DELETE … RETURNING`, which of replicas racing on the
+    /// row only one sees return it (the other waits on its lock, then finds it gone).
+    async fn remove(&self, id: &str) -> Result<Removal, StoreError> {
+        retry!("remove", self.remove_once(id))
     }
 
     /// Listens for other replicas' events on a connection of its own, reconnecting with

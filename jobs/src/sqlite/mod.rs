@@ -3,9 +3,11 @@
 //! into another replica's hands; on startup running jobs go back to the queue.
 //!
 //! - `queries`: the SQL, synchronous, on one shared connection;
+//! - `retention`: what the jobs hold, the oldest finished, removing one;
 //! - `store`: [`SqliteStore`], the [`crate::JobStore`] that runs them on tokio's blocking pool.
 
 mod queries;
+mod retention;
 mod store;
 
 pub use store::SqliteStore;

@@ -17,16 +17,18 @@ pub(super) struct Table {
 }
 
 /// Columns added since the first version of the table, with their types.
-const ADDED: [(&str, &str); 6] = [
+const ADDED: [(&str, &str); 8] = [
     ("replica", "TEXT"),
     ("artifact_dir", "TEXT"),
     ("lease_expires_ms", "INTEGER"),
     ("stage", "TEXT"),
     ("stage_fraction", "REAL"),
     ("eta_s", "REAL"),
+    ("artifact_bytes", "INTEGER"),
+    ("estimate_bytes", "INTEGER"),
 ];
 
-fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
+pub(super) fn record(row: &Row<'_>) -> rusqlite::Result<JobRecord> {
     record_from_row!(row, get)
 }
 
@@ -69,17 +71,27 @@ impl Table {
                 conn.execute_batch(&format!("ALTER TABLE jobs ADD COLUMN {name} {ty}"))?;
             }
         }
+        // Jobs finished before artifact_bytes existed: their bytes from the artifact list.
+        conn.execute_batch(
+            "UPDATE jobs SET artifact_bytes = (SELECT COALESCE(SUM(json_extract(value, '$.bytes')), 0)
+                FROM json_each(jobs.artifacts))
+             WHERE artifact_bytes IS NULL AND artifacts IS NOT NULL AND json_valid(artifacts);
+             CREATE INDEX IF NOT EXISTS jobs_finished ON jobs(finished_ms);",
+        )?;
         Ok(Table {
             conn: Arc::new(Mutex::new(conn)),
         })
     }
 
-    fn with<T>(&self, f: impl FnOnce(&Connection) -> rusqlite::Result<T>) -> rusqlite::Result<T> {
+    pub(super) fn with<T>(
+        &self,
+        f: impl FnOnce(&Connection) -> rusqlite::Result<T>,
+    ) -> rusqlite::Result<T> {
         let conn = self.conn.lock().unwrap_or_else(|p| p.into_inner());
         f(&conn)
     }
 
-    /// Inserts a queued job; returns its sequence number.
+    /// Inserts a queued job with its estimated output bytes; returns its sequence number.
     pub(super) fn insert(
         &self,
         id: &str,
@@ -87,15 +99,26 @@ impl Table {
         name: &str,
         params: &str,
         input_bytes: u64,
+        estimate_bytes: u64,
     ) -> rusqlite::Result<i64> {
         self.with(|c| {
             let seq: i64 = c.query_row("SELECT COALESCE(MAX(seq), 0) + 1 FROM jobs", [], |r| {
                 r.get(0)
             })?;
             c.execute(
-                "INSERT INTO jobs (id, seq, state, model, name, params, input_bytes, created_ms)
-                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7)",
-                params![id, seq, model, name, params, input_bytes as i64, now_ms()],
+                "INSERT INTO jobs (id, seq, state, model, name, params, input_bytes, created_ms,
+                    estimate_bytes)
+                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8)",
+                params![
+                    id,
+                    seq,
+                    model,
+                    name,
+                    params,
+                    input_bytes.min(i64::MAX as u64) as i64,
+                    now_ms(),
+                    estimate_bytes.min(i64::MAX as u64) as i64
+                ],
             )?;
             Ok(seq)
         })
@@ -236,15 +259,16 @@ impl Table {
         dir: &str,
     ) -> rusqlite::Result<Commit> {
         let a = serde_json::to_string(artifacts).unwrap_or_else(|_| "[]".into());
+        let bytes = crate::record::total_bytes(artifacts);
         self.with(|c| {
             let n = c.execute(
                 &format!(
                     "UPDATE jobs SET state = 'done', progress = 1,
                     {CLEAR_STAGE}, finished_ms = ?3, artifacts = ?4,
-                    report = ?5, artifact_dir = ?6, lease_expires_ms = NULL
+                    report = ?5, artifact_dir = ?6, lease_expires_ms = NULL, artifact_bytes = ?7
                  WHERE id = ?1 AND attempts = ?2 AND state = 'running'"
                 ),
-                params![id, attempt, now_ms(), a, report, dir],
+                params![id, attempt, now_ms(), a, report, dir, bytes],
             )?;
             if n == 1 {
                 return Ok(Commit::Committed);

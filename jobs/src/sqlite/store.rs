@@ -2,7 +2,9 @@
 
 use super::queries::Table;
 use crate::error::StoreError;
-use crate::record::{Artifact, Beat, Claim, Commit, Event, Hold, JobRecord};
+use crate::record::{
+    Artifact, Beat, Claim, Commit, Event, Finished, Hold, JobRecord, Removal, Usage,
+};
 use crate::store::{Engine, JobStore};
 use std::path::Path;
 use std::time::Duration;
@@ -54,13 +56,14 @@ impl JobStore for SqliteStore {
         Engine::Sqlite
     }
 
-    async fn insert(
+    async fn insert_estimated(
         &self,
         id: &str,
         model: &str,
         name: &str,
         params: &str,
         input_bytes: u64,
+        estimate_bytes: u64,
     ) -> Result<i64, StoreError> {
         let (id, model, name, params) = (
             id.to_string(),
@@ -68,7 +71,7 @@ impl JobStore for SqliteStore {
             name.to_string(),
             params.to_string(),
         );
-        self.blocking(move |t| t.insert(&id, &model, &name, &params, input_bytes))
+        self.blocking(move |t| t.insert(&id, &model, &name, &params, input_bytes, estimate_bytes))
             .await
     }
 
@@ -131,6 +134,25 @@ impl JobStore for SqliteStore {
     async fn cancel(&self, id: &str) -> Result<Option<JobState>, StoreError> {
         let id = id.to_string();
         self.blocking(move |t| t.cancel(&id)).await
+    }
+
+    async fn usage(&self) -> Result<Usage, StoreError> {
+        self.blocking(|t| t.usage()).await
+    }
+
+    async fn finished_oldest(
+        &self,
+        before_ms: i64,
+        with_bytes: bool,
+        limit: u64,
+    ) -> Result<Vec<Finished>, StoreError> {
+        self.blocking(move |t| t.finished_oldest(before_ms, with_bytes, limit))
+            .await
+    }
+
+    async fn remove(&self, id: &str) -> Result<Removal, StoreError> {
+        let id = id.to_string();
+        self.blocking(move |t| t.remove(&id)).await
     }
 
     /// SQLite has no other writers: no events.
