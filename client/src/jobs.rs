@@ -1,4 +1,4 @@
-//! The job routes (`/v1/jobs`): submit with upload progress, status, pages, cancel, wait,
+//! The job routes (`/v1/jobs`): submit with upload progress, status, pages, cancel, delete, wait,
 //! artifact downloads (atomically, through a temporary file).
 
 use crate::error::Error;
@@ -15,6 +15,15 @@ use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Duration;
 use uplift_api::{JobList, JobStatus, Submitted};
+
+/// What `DELETE /v1/jobs/{id}` did.
+#[derive(Clone, Debug)]
+pub enum Deleted {
+    /// The job was queued or running and is cancelled; its state now.
+    Cancelled(JobStatus),
+    /// The job had finished: its record and artifacts are removed.
+    Removed,
+}
 
 /// Upload progress: `(bytes sent, total)`.
 pub type UploadProgress = Arc<dyn Fn(u64, u64) + Send + Sync>;
@@ -170,10 +179,46 @@ impl Client {
         .await
     }
 
-    /// `DELETE /v1/jobs/{id}`: cancels a queued or running job.
+    /// `DELETE /v1/jobs/{id}`: cancels a queued or running job ([`Deleted::Cancelled`], with
+    /// its state), or removes a finished one with its artifacts ([`Deleted::Removed`]).
+    pub async fn delete_job(&self, id: &str) -> Result<Deleted, Error> {
+        let path = format!("/v1/jobs/{}", encode(id));
+        let make = || {
+            let body = Full::new(Bytes::new()).boxed();
+            self.request(&Method::DELETE, &path, "application/json", body, None)
+        };
+        let res = self.send(&make).await?;
+        let res = self.check(res).await?;
+        if res.status().as_u16() == 204 {
+            return Ok(Deleted::Removed);
+        }
+        let (_, bytes) = self.body(res).await?;
+        serde_json::from_slice(&bytes)
+            .map(Deleted::Cancelled)
+            .map_err(|e| Error::Decode(format!("{path}: {e}")))
+    }
+
+    /// Cancels a queued or running job; a finished one is left as it is (an error says so;
+    /// [`Client::delete_job`] removes it). The check and the cancel are two requests: a job that
+    /// finishes between them is removed.
     pub async fn cancel_job(&self, id: &str) -> Result<JobStatus, Error> {
-        self.json(Method::DELETE, &format!("/v1/jobs/{}", encode(id)), None)
-            .await
+        let s = self.job(id).await?;
+        if s.state.is_finished() {
+            return Err(Error::Status {
+                status: 409,
+                body: format!(
+                    "job {id} is already {}; nothing to cancel (deleting it removes it)",
+                    s.state.as_str()
+                ),
+            });
+        }
+        match self.delete_job(id).await? {
+            Deleted::Cancelled(s) => Ok(s),
+            Deleted::Removed => Err(Error::Status {
+                status: 204,
+                body: format!("job {id} finished before the cancel and was removed"),
+            }),
+        }
     }
 
     /// Polls a job every `interval` until it finishes, calling `on_progress` with each status.

@@ -25,7 +25,7 @@ mod transport;
 mod uplift;
 
 pub use error::Error;
-pub use jobs::{JobOptions, UploadProgress};
+pub use jobs::{Deleted, JobOptions, UploadProgress};
 pub use transport::Client;
 pub use uplift::BinarySpectra;
 pub use uplift_api::{

@@ -7,11 +7,13 @@
 //!   `O_DIRECT` (Linux), for files of gigabytes that should not pass through the page cache.
 //! - [`cache`]: the cache directory (`UPLIFT_CACHE_DIR`, XDG) and "load, else make and store".
 //! - [`private`]: files and directories private to the user from their creation (the umask).
+//! - [`space`]: the free space of a file system.
 
 pub mod atomic;
 pub mod cache;
 pub mod direct;
 pub mod private;
+pub mod space;
 
 pub use atomic::{sync_dir, write_atomic, write_atomic_with};
 pub use direct::{DirectReader, DirectWriter};

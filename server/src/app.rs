@@ -3,7 +3,7 @@
 
 use crate::config::Config;
 use crate::domain::compute::Compute;
-use crate::domain::jobs::{self, Backend, Claiming, JobLimits, TextureJobs, UploadPace};
+use crate::domain::jobs::{self, Backend, Claiming, JobLimits, Retention, TextureJobs, UploadPace};
 use crate::domain::models::{self, ModelOptions, ModelPlan, ModelSetupError, ModelSource};
 use crate::domain::uplift::UpliftLimits;
 use crate::http;
@@ -197,6 +197,12 @@ async fn open_jobs(config: &Config) -> Result<Option<Arc<TextureJobs>>, ServeErr
             min_rate: config.min_upload_rate,
             window: Duration::from_millis(config.upload_rate_window_ms),
         },
+        retention: Retention {
+            max_age: config.job_retention,
+            max_bytes: config.max_artifact_bytes,
+            min_free_bytes: config.min_free_bytes,
+            sweep_every: config.retention_sweep(),
+        },
     };
     let backend = match &config.jobs_db {
         Some(url) => Backend::Postgres(url.clone()),
@@ -306,6 +312,7 @@ pub async fn run(config: Config) -> Result<(), ServeError> {
     let jobs = open_jobs(&config).await?;
     let state = state_for(&config, jobs.clone())?;
     if let Some(j) = jobs {
+        jobs::start_retention(j.clone());
         jobs::start(j, state.models.clone());
     }
     let listener = bind(&config.listen).await.map_err(|e| {

@@ -201,6 +201,24 @@ pub struct Config {
         default_value_t = 1
     )]
     pub max_concurrent_jobs: usize,
+    /// Remove finished jobs (done, failed, cancelled) and their artifacts this long after they
+    /// finished: a number and a unit, `90s`, `30m`, `12h`, `7d` (default: kept until deleted).
+    #[arg(long, value_name = "DURATION", env = "UPLIFT_JOB_RETENTION", value_parser = parse_duration)]
+    pub job_retention: Option<Duration>,
+    /// Most bytes the finished jobs' artifacts may hold: the oldest finished are removed past
+    /// it, and a submission whose estimated output cannot fit is refused (507). Default: no
+    /// limit.
+    #[arg(long, value_name = "BYTES", env = "UPLIFT_MAX_ARTIFACT_BYTES")]
+    pub max_artifact_bytes: Option<u64>,
+    /// Free space to keep on the data directory's file system: a submission whose estimated
+    /// output (with the unfinished jobs') would leave less is refused (507). Default: the
+    /// check runs with no margin when --max-artifact-bytes is given, and not at all otherwise.
+    #[arg(long, value_name = "BYTES", env = "UPLIFT_MIN_FREE_BYTES")]
+    pub min_free_bytes: Option<u64>,
+    /// How often retention sweeps, milliseconds (default: a tenth of --job-retention, within
+    /// 1 s..=60 s).
+    #[arg(long, value_name = "N", env = "UPLIFT_RETENTION_SWEEP_MS")]
+    pub retention_sweep_ms: Option<u64>,
     /// Log JSON lines instead of text (logs go to stderr; filter with RUST_LOG).
     #[arg(long, env = "UPLIFT_LOG_JSON")]
     pub log_json: bool,
@@ -300,6 +318,26 @@ impl Config {
                 return Err("--replica-id must be 1 to 200 characters".into());
             }
         }
+        let retention = [
+            ("--job-retention", self.job_retention.is_some()),
+            ("--max-artifact-bytes", self.max_artifact_bytes.is_some()),
+            ("--min-free-bytes", self.min_free_bytes.is_some()),
+            ("--retention-sweep-ms", self.retention_sweep_ms.is_some()),
+        ];
+        if let Some((flag, _)) = retention.iter().find(|(_, on)| *on && !self.jobs) {
+            return Err(format!(
+                "{flag} governs the job store; turn the job API on with --jobs (UPLIFT_JOBS=true)"
+            ));
+        }
+        if self.job_retention == Some(Duration::ZERO) {
+            return Err("--job-retention must be longer than 0".into());
+        }
+        if self.max_artifact_bytes == Some(0) {
+            return Err("--max-artifact-bytes must be at least 1".into());
+        }
+        if self.retention_sweep_ms == Some(0) {
+            return Err("--retention-sweep-ms must be at least 1".into());
+        }
         if self.compute_threads == Some(0) {
             return Err("--compute-threads must be at least 1".into());
         }
@@ -320,6 +358,16 @@ impl Config {
         }
     }
 
+    /// How often retention sweeps: `--retention-sweep-ms`, or a tenth of `--job-retention`
+    /// within 1 s..=60 s, or 60 s.
+    pub fn retention_sweep(&self) -> Duration {
+        match (self.retention_sweep_ms, self.job_retention) {
+            (Some(ms), _) => Duration::from_millis(ms),
+            (None, Some(age)) => (age / 10).clamp(Duration::from_secs(1), Duration::from_secs(60)),
+            (None, None) => Duration::from_secs(60),
+        }
+    }
+
     /// Compute threads to use.
     pub fn threads(&self) -> usize {
         self.compute_threads.unwrap_or_else(|| {
@@ -328,6 +376,32 @@ impl Config {
                 .unwrap_or(2)
         })
     }
+}
+
+/// A duration flag: a whole number and a unit, `s`, `m`, `h` or `d` (`90s`, `12h`, `7d`).
+pub fn parse_duration(s: &str) -> Result<Duration, String> {
+    let t = s.trim();
+    let split = t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len());
+    let (n, unit) = t.split_at(split);
+    let secs_per: u64 = match unit {
+        "s" => 1,
+        "m" => 60,
+        "h" => 3600,
+        "d" => 86_400,
+        _ => {
+            return Err(format!(
+                "{s:?} is not a duration: give a whole number and a unit, s, m, h or d \
+                 (e.g. 90s, 30m, 12h, 7d)"
+            ))
+        }
+    };
+    let n: u64 = n.parse().map_err(|_| {
+        format!("{s:?} is not a duration: it needs a whole number before the unit (e.g. 7d)")
+    })?;
+    n.checked_mul(secs_per)
+        .filter(|&secs| secs <= 100 * 365 * 86_400)
+        .map(Duration::from_secs)
+        .ok_or_else(|| format!("{s:?} is longer than 100 years"))
 }
 
 impl Default for Config {
@@ -359,6 +433,10 @@ impl Default for Config {
             upload_rate_window_ms: 5_000,
             max_job_pixels: uplift_texture::DEFAULT_MAX_PIXELS,
             max_concurrent_jobs: 1,
+            job_retention: None,
+            max_artifact_bytes: None,
+            min_free_bytes: None,
+            retention_sweep_ms: None,
             log_json: false,
             token: None,
         }
@@ -373,6 +451,28 @@ mod tests {
         let mut c = Config::default();
         f(&mut c);
         c.validate()
+    }
+
+    #[test]
+    fn durations_take_a_number_and_a_unit() {
+        assert_eq!(parse_duration("90s"), Ok(Duration::from_secs(90)));
+        assert_eq!(parse_duration("30m"), Ok(Duration::from_secs(1800)));
+        assert_eq!(parse_duration("12h"), Ok(Duration::from_secs(43_200)));
+        assert_eq!(parse_duration("7d"), Ok(Duration::from_secs(604_800)));
+        for bad in ["", "7", "d", "7w", "-1d", "1.5h", "7 d", "99999999999999999999d"] {
+            let e = parse_duration(bad).unwrap_err();
+            assert!(e.contains("duration") || e.contains("years"), "{bad}: {e}");
+        }
+        let e = with(|c| c.job_retention = Some(Duration::from_secs(60))).unwrap_err();
+        assert!(e.contains("--job-retention") && e.contains("--jobs"), "{e}");
+        let sweep = |r: u64| {
+            let c = Config {
+                job_retention: Some(Duration::from_secs(r)),
+                ..Config::default()
+            };
+            c.retention_sweep().as_secs()
+        };
+        assert_eq!((sweep(5), sweep(300), sweep(7 * 86_400)), (1, 30, 60));
     }
 
     #[test]

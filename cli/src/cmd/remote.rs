@@ -85,6 +85,12 @@ enum TextureCommand {
         /// Job id.
         id: String,
     },
+    /// Delete a job: cancels a queued or running one; removes a finished one and its
+    /// artifacts from the server.
+    Delete {
+        /// Job id.
+        id: String,
+    },
     /// List jobs (JSON), newest first.
     List {
         /// Page, from 1.
@@ -266,6 +272,10 @@ async fn texture(c: &Client, command: TextureCommand, quiet: bool) -> Result<(),
             let s = c.cancel_job(&id).await.map_err(failure)?;
             say(&serde_json::to_string_pretty(&s)?)
         }
+        TextureCommand::Delete { id } => match c.delete_job(&id).await.map_err(failure)? {
+            uplift_client::Deleted::Cancelled(s) => say(&serde_json::to_string_pretty(&s)?),
+            uplift_client::Deleted::Removed => say(&format!("removed {id}")),
+        },
         TextureCommand::List { page, per_page } => {
             let l = c.jobs(page, per_page).await.map_err(failure)?;
             say(&serde_json::to_string_pretty(&l)?)

@@ -1,6 +1,7 @@
 //! Operations: liveness, readiness, Prometheus metrics and the OpenAPI document.
 
 use crate::http::json_bytes;
+use crate::http::metrics::{render_jobs, JobLines};
 use crate::http::problem::{Kind, Problem};
 use crate::http::responses;
 use crate::http::state::AppState;
@@ -53,17 +54,33 @@ pub async fn readyz(State(st): State<AppState>) -> Result<Response, Problem> {
 #[utoipa::path(get, path = "/metrics", tag = "operations", security((), ("bearer" = [])),
     responses(
         (status = 200, description = "Request counts and latency histograms per method, route and status; \
-            requests in flight; colours and queries served per model; model info; readiness",
+            requests in flight; colours and queries served per model; model info; readiness; with --jobs, the bytes \
+            finished jobs hold and queued ones expect, and the jobs retention removed",
             body = String, content_type = "text/plain; version=0.0.4"),
         responses::Unauthorized,
     ))]
 pub async fn metrics(State(st): State<AppState>) -> Response {
+    let mut text = st.render_metrics();
+    if let Some(jobs) = &st.jobs {
+        let usage = tokio::time::timeout(std::time::Duration::from_secs(2), jobs.store.usage())
+            .await
+            .ok()
+            .and_then(Result::ok);
+        let lines = JobLines {
+            usage,
+            quota: jobs.limits.retention.max_bytes,
+            expired: jobs.tally.expired(),
+            deleted: jobs.tally.deleted(),
+            refused: jobs.tally.refused(),
+        };
+        render_jobs(&mut text, &lines);
+    }
     (
         [(
             header::CONTENT_TYPE,
             HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
         )],
-        st.render_metrics(),
+        text,
     )
         .into_response()
 }

@@ -1,12 +1,13 @@
 //! The job routes (`/v1/jobs`): submit, list, status, artifacts, cancel; the job system
 //! itself is [`crate::domain::jobs`].
 
-use crate::domain::jobs::{content_type, new_id, JobParams, Pace, TextureJobs};
+use crate::domain::jobs::{content_type, estimate_output, new_id, Pace, Refusal, TextureJobs};
 use crate::http::extract::{ApiQuery, ArtifactPath, JobId};
 use crate::http::file_body::FileBody;
 use crate::http::problem::{Kind, Problem};
 use crate::http::responses;
 use crate::http::state::AppState;
+use crate::http::submit_query::{parse_submit, sanitise_name};
 use crate::http::upload_body::{receive, too_large};
 use crate::serve::ClientAddr;
 use axum::body::Body;
@@ -20,7 +21,7 @@ use std::time::Instant;
 use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
 };
-use uplift_jobs::{Artifact, JobRecord, StoreError};
+use uplift_jobs::{Artifact, JobRecord, Removal, StoreError};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -57,95 +58,6 @@ async fn record(jobs: &TextureJobs, id: &str) -> Result<JobRecord, Problem> {
 fn unknown_job(id: &str) -> Problem {
     let shown: String = id.chars().take(80).collect();
     Problem::new(Kind::UnknownJob, format!("no job {shown:?}"))
-}
-
-fn list_of(s: &Option<String>, default: &[&str]) -> Vec<String> {
-    match s {
-        None => default.iter().map(|x| x.to_string()).collect(),
-        Some(s) => s
-            .split(',')
-            .map(|x| x.trim())
-            .filter(|x| !x.is_empty())
-            .map(String::from)
-            .collect(),
-    }
-}
-
-/// Keeps the last path component of a client-given file name, with safe characters only.
-fn sanitise_name(name: Option<&str>) -> String {
-    let raw = name.unwrap_or("texture");
-    let last = raw.rsplit(['/', '\\']).next().unwrap_or("");
-    let clean: String = last
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_') {
-                c
-            } else {
-                '_'
-            }
-        })
-        .take(120)
-        .collect();
-    let clean = clean.trim_start_matches('.').to_string();
-    if clean.is_empty() {
-        "texture".into()
-    } else {
-        clean
-    }
-}
-
-/// Checks the submit query and turns it into stored parameters.
-pub fn parse_submit(q: &SubmitQuery, max_pixels: u64) -> Result<JobParams, Problem> {
-    let outputs = list_of(&q.outputs, &["exr", "previews"]);
-    let mut exr = false;
-    let mut previews = false;
-    let mut heat = false;
-    for o in &outputs {
-        match o.to_ascii_lowercase().as_str() {
-            "exr" => exr = true,
-            "previews" => previews = true,
-            "heatmap" => heat = true,
-            other => {
-                return Err(Problem::invalid(format!(
-                    "outputs: unknown output {other:?}; use exr, previews, heatmap"
-                )))
-            }
-        }
-    }
-    let wavelengths = match &q.wavelengths {
-        None => [380.0, 780.0, 5.0],
-        Some(w) => uplift_spectral::spectrum::WavelengthGrid::parse_numbers(w).map_err(|_| {
-            Problem::invalid(format!(
-                "wavelengths must be start:end:step in nm, e.g. 380:780:5; got {:?}",
-                w.chars().take(40).collect::<String>()
-            ))
-        })?,
-    };
-    let params = JobParams {
-        encoding: q.encoding.map(|e| e.name().to_string()),
-        wavelengths,
-        half: q.half.unwrap_or(true),
-        exr,
-        previews: if previews {
-            list_of(&q.previews, &uplift_texture::DEFAULT_PREVIEWS)
-        } else {
-            vec![]
-        },
-        heatmap: if heat {
-            Some(q.heatmap.clone().unwrap_or_else(|| "FL11".into()))
-        } else {
-            None
-        },
-        compression: q.compression.map(|c| c.name().to_string()),
-        tiled: q.tiled.unwrap_or(false),
-    };
-    if q.heatmap.is_some() && !heat {
-        return Err(Problem::invalid(
-            "heatmap names an illuminant but outputs does not include heatmap",
-        ));
-    }
-    params.options(max_pixels).map_err(Problem::invalid)?;
-    Ok(params)
 }
 
 fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
@@ -210,6 +122,17 @@ fn status_of(jobs: &TextureJobs, r: JobRecord) -> JobStatus {
     }
 }
 
+/// The problem of a submission refused for storage: 507, with Retry-After when finishing jobs
+/// or retention may make room.
+fn storage_problem(r: Refusal) -> Problem {
+    match r {
+        Refusal::Unknown(e) => Problem::new(Kind::Internal, e),
+        r if r.is_transient() => Problem::new(Kind::InsufficientStorage, r.to_string())
+            .with_header(header::RETRY_AFTER, "30"),
+        r => Problem::new(Kind::InsufficientStorage, r.to_string()),
+    }
+}
+
 fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
     let body = serde_json::to_vec(v).unwrap_or_default();
     (
@@ -237,6 +160,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         responses::InvalidSubmission,
         responses::BusyUploads,
         responses::SlowUpload,
+        responses::InsufficientStorage,
     ))]
 pub async fn submit(
     State(st): State<AppState>,
@@ -296,10 +220,31 @@ pub async fn submit(
                 "the upload took longer than the server's --upload-timeout-ms",
             )
         })??;
+    // With a quota or a free-space margin: the output estimated and checked, held until the
+    // insert so this replica's next check counts it.
+    let (estimate, admitted) = if jobs.limits.retention.checks_submissions() {
+        let estimate = estimate_output(&jobs, &st.models, &model, &params, &id, &name)
+            .await
+            .unwrap_or_else(|why| {
+                tracing::info!(job = %id, %why, "no output estimate; checked as 0 bytes");
+                0
+            });
+        match jobs.admit(estimate).await {
+            Ok(a) => (estimate, Some(a)),
+            Err(refusal) => {
+                let _ = std::fs::remove_file(jobs.upload_path(&id));
+                tracing::info!(job = %id, estimate, reason = %refusal, "submission refused");
+                return Err(storage_problem(refusal));
+            }
+        }
+    } else {
+        (0, None)
+    };
     let stored = jobs
         .store
-        .insert(&id, &model, &name, &params_json, len)
+        .insert_estimated(&id, &model, &name, &params_json, len, estimate)
         .await;
+    drop(admitted);
     if let Err(e) = stored {
         let _ = std::fs::remove_file(jobs.upload_path(&id));
         return Err(db_error(e));
@@ -440,13 +385,17 @@ pub async fn artifact(
     Ok(res)
 }
 
-/// Cancels a queued or running job.
+/// Cancels a queued or running job; removes a finished one (done, failed or cancelled) with
+/// its artifacts.
 #[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", security((), ("bearer" = [])),
     params(("id" = String, Path, description = "Job id")),
     responses(
-        (status = 200, description = "Cancelled; the job's state", body = JobStatus),
+        (status = 200, description = "Cancelled: the job was queued or running, and is now \
+            `cancelled` (a running one stops at its next check); its state. A second `DELETE` \
+            removes it", body = JobStatus),
+        (status = 204, description = "Removed: the job had finished (done, failed or cancelled); \
+            its record and artifacts are gone and its id is unknown from now on"),
         responses::UnknownJob,
-        responses::JobFinished,
     ))]
 pub async fn cancel(
     State(st): State<AppState>,
@@ -461,70 +410,22 @@ pub async fn cancel(
         .map_err(db_error)?
         .ok_or_else(|| unknown_job(&id))?;
     if was.is_finished() {
-        return Err(Problem::new(
-            Kind::JobState,
-            format!(
-                "job {id} is already {}; only queued or running jobs can be cancelled",
-                was.as_str()
-            ),
-        ));
+        return match jobs.delete_finished(&id).await.map_err(db_error)? {
+            Removal::Removed(rec) => {
+                tracing::info!(job = %id, was = rec.state.as_str(), "job removed");
+                Ok(StatusCode::NO_CONTENT.into_response())
+            }
+            // Removed at once by another request or a retention sweep.
+            Removal::Unknown => Err(unknown_job(&id)),
+            // Finished jobs stay finished; this is never met.
+            Removal::Unfinished(state) => Err(Problem::new(
+                Kind::JobState,
+                format!("job {id} is {} again; retry", state.as_str()),
+            )),
+        };
     }
     jobs.cancel(&id, was);
     tracing::info!(job = %id, was = was.as_str(), "job cancelled");
     let rec = record(&jobs, &id).await?;
     Ok(json_response(StatusCode::OK, &status_of(&jobs, rec)))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_are_sanitised() {
-        assert_eq!(sanitise_name(Some("../../etc/passwd")), "passwd");
-        assert_eq!(
-            sanitise_name(Some("C:\\tex\\wood grain.png")),
-            "wood_grain.png"
-        );
-        assert_eq!(sanitise_name(Some("..")), "texture");
-        assert_eq!(sanitise_name(None), "texture");
-    }
-
-    #[test]
-    fn submit_parameters() {
-        let q = SubmitQuery {
-            outputs: Some("exr,previews,heatmap".into()),
-            wavelengths: Some("400:700:10".into()),
-            half: Some(false),
-            previews: Some("D65,A".into()),
-            ..Default::default()
-        };
-        let p = parse_submit(&q, 1 << 20).expect("valid");
-        assert_eq!(p.wavelengths, [400.0, 700.0, 10.0]);
-        assert_eq!(p.previews, vec!["D65", "A"]);
-        assert_eq!(p.heatmap.as_deref(), Some("FL11"));
-        assert!(p.exr && !p.half);
-        let bad = |q: SubmitQuery| parse_submit(&q, 1 << 20).map_err(|p| p.kind).err();
-        assert_eq!(
-            bad(SubmitQuery {
-                outputs: Some("jpeg".into()),
-                ..Default::default()
-            }),
-            Some(Kind::InvalidValue)
-        );
-        assert_eq!(
-            bad(SubmitQuery {
-                wavelengths: Some("1:2".into()),
-                ..Default::default()
-            }),
-            Some(Kind::InvalidValue)
-        );
-        assert_eq!(
-            bad(SubmitQuery {
-                previews: Some("NOPE".into()),
-                ..Default::default()
-            }),
-            Some(Kind::InvalidValue)
-        );
-    }
 }

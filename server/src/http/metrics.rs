@@ -231,7 +231,76 @@ impl Metrics {
     }
 }
 
-/// Escapes a label value (backslash, quote, newline).
+/// The job store's lines: what its jobs hold and what retention did on this replica.
+pub struct JobLines {
+    /// Bytes the done jobs' artifacts hold and queued/running jobs' estimated output, and the
+    /// finished jobs kept (`None` when the store did not answer).
+    pub usage: Option<uplift_jobs::Usage>,
+    /// `--max-artifact-bytes`, if given.
+    pub quota: Option<u64>,
+    /// Finished jobs removed by retention here since start.
+    pub expired: u64,
+    /// Finished jobs removed by `DELETE` here since start.
+    pub deleted: u64,
+    /// Submissions refused for storage here since start.
+    pub refused: u64,
+}
+
+/// Appends the job store's lines to an exposition.
+pub fn render_jobs(out: &mut String, j: &JobLines) {
+    let mut line = |name: &str, kind: &str, help: &str, value: u64| {
+        let _ = writeln!(out, "# HELP {name} {help}");
+        let _ = writeln!(out, "# TYPE {name} {kind}");
+        let _ = writeln!(out, "{name} {value}");
+    };
+    if let Some(u) = j.usage {
+        line(
+            "uplift_job_artifact_bytes",
+            "gauge",
+            "Bytes the done jobs' artifacts hold (all replicas).",
+            u.held_bytes,
+        );
+        line(
+            "uplift_job_pending_bytes",
+            "gauge",
+            "Estimated output bytes of queued and running jobs (all replicas; 0 unless submissions are checked).",
+            u.pending_bytes,
+        );
+        line(
+            "uplift_jobs_finished",
+            "gauge",
+            "Finished jobs kept (done, failed, cancelled; all replicas).",
+            u.finished,
+        );
+    }
+    if let Some(q) = j.quota {
+        line(
+            "uplift_job_artifact_bytes_limit",
+            "gauge",
+            "--max-artifact-bytes.",
+            q,
+        );
+    }
+    line(
+        "uplift_jobs_expired_total",
+        "counter",
+        "Finished jobs removed by retention (age or bytes) on this replica.",
+        j.expired,
+    );
+    line(
+        "uplift_jobs_deleted_total",
+        "counter",
+        "Finished jobs removed by DELETE on this replica.",
+        j.deleted,
+    );
+    line(
+        "uplift_job_submissions_refused_storage_total",
+        "counter",
+        "Submissions refused (507) because their estimated output did not fit, on this replica.",
+        j.refused,
+    );
+}
+
 /// One metric with a `model` label: its HELP and TYPE lines, then a sample per model.
 fn per_model(
     out: &mut String,
@@ -248,6 +317,7 @@ fn per_model(
     }
 }
 
+/// Escapes a label value (backslash, quote, newline).
 fn escape(s: &str) -> String {
     s.replace('\\', "\\\\")
         .replace('"', "\\\"")

@@ -7,7 +7,8 @@
 //! - [`mismatch`]: the mismatch region, `/v1/models/{id}/mismatch`.
 //! - [`compare`]: one colour by model, sigmoid and constraint, `/v1/models/{id}/compare`.
 //! - [`page`]: the browser page, `/` and `/assets/…` (embedded; not in the OpenAPI document).
-//! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`).
+//! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`); [`submit_query`]:
+//!   a submission's query checked.
 //! - [`file_body`]: a response body streaming a large file around the page cache;
 //!   [`upload_body`]: an upload's body streamed to disk at its least pace.
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
@@ -33,6 +34,7 @@ pub mod problem;
 pub mod request_id;
 pub mod responses;
 pub mod state;
+pub mod submit_query;
 pub mod uplift;
 pub mod upload_body;
 

@@ -35,8 +35,7 @@ pub enum Kind {
     UnknownJob,
     /// 404: the job has no artifact of that name.
     UnknownArtifact,
-    /// 409: the job is not in a state that allows this (cancelling a finished job, downloading
-    /// from an unfinished one).
+    /// 409: the job is not in a state that allows this (downloading from an unfinished one).
     JobState,
     /// 405: the route exists but not with this method.
     MethodNotAllowed,
@@ -61,6 +60,9 @@ pub enum Kind {
     SlowUpload,
     /// 503: the server is shutting down.
     ShuttingDown,
+    /// 507: a job's estimated output does not fit in `--max-artifact-bytes` or the free space
+    /// of the data directory.
+    InsufficientStorage,
     /// 500: a bug (a caught panic); never caused by the request's content.
     Internal,
     /// Any other status produced outside the handlers.
@@ -69,7 +71,7 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, for documentation.
-    pub const ALL: [Kind; 20] = [
+    pub const ALL: [Kind; 21] = [
         Kind::MalformedJson,
         Kind::MalformedQuery,
         Kind::Unauthorized,
@@ -89,6 +91,7 @@ impl Kind {
         Kind::Timeout,
         Kind::SlowUpload,
         Kind::ShuttingDown,
+        Kind::InsufficientStorage,
         Kind::Internal,
     ];
 
@@ -114,6 +117,7 @@ impl Kind {
             Kind::Timeout => "timeout",
             Kind::SlowUpload => "upload-too-slow",
             Kind::ShuttingDown => "shutting-down",
+            Kind::InsufficientStorage => "insufficient-storage",
             Kind::Internal => "internal",
             Kind::Other => "http-error",
         }
@@ -137,6 +141,7 @@ impl Kind {
             Kind::NotReady | Kind::Overloaded | Kind::Timeout | Kind::ShuttingDown => {
                 StatusCode::SERVICE_UNAVAILABLE
             }
+            Kind::InsufficientStorage => StatusCode::INSUFFICIENT_STORAGE,
             Kind::Internal | Kind::Other => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -163,6 +168,7 @@ impl Kind {
             Kind::Timeout => "Request timed out",
             Kind::SlowUpload => "The upload arrived too slowly",
             Kind::ShuttingDown => "Server is shutting down",
+            Kind::InsufficientStorage => "Not enough storage for this job's output",
             Kind::Internal => "Internal server error",
             Kind::Other => "HTTP error",
         }

@@ -87,6 +87,9 @@ problems! {
     InvalidPage = 422, "page or per_page out of range (`invalid-value`)";
     /// 409 of an artifact's download.
     JobNotDone = 409, "The job has not finished successfully (`job-state`)";
-    /// 409 of a cancellation.
-    JobFinished = 409, "The job has already finished (`job-state`)";
+    /// 507 of a job submission.
+    InsufficientStorage = 507, "The job's estimated output (the dry run's estimate) does not fit: larger than \
+        --max-artifact-bytes, more than the quota queued and running jobs leave (with Retry-After), or more than the \
+        data directory's free space less --min-free-bytes (with Retry-After) (`insufficient-storage`). Checked only \
+        when one of those flags is given";
 }

@@ -13,7 +13,9 @@
 //!   running jobs);
 //! - [`upload`]: streaming an upload to disk, its least pace; [`slots`]: upload slots per
 //!   client; [`files`]: ids, media types, private directories;
-//! - [`runner`]: the workers (claim, heartbeat, run, commit).
+//! - [`runner`]: the workers (claim, heartbeat, run, commit);
+//! - [`retention`]: removing finished jobs (`DELETE`, age, bytes) and the storage check of a
+//!   submission ([`estimate`]: its output, by the dry run's estimate); [`tally`]: its counts.
 //!
 //! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts), private to
 //! the server's user from creation (the process's umask is 077 once jobs are on):
@@ -39,14 +41,19 @@
 
 mod files;
 mod options;
+mod estimate;
 mod params;
+mod retention;
 mod runner;
 mod slots;
+mod tally;
 mod texture_jobs;
 mod upload;
 
 pub(crate) use files::{content_type, default_replica_id, new_id};
-pub(crate) use options::{Backend, Claiming, JobLimits, UploadPace};
+pub(crate) use estimate::estimate_output;
+pub(crate) use options::{Backend, Claiming, JobLimits, Retention, UploadPace};
+pub(crate) use retention::{start_retention, Refusal};
 pub use params::JobParams;
 pub(crate) use runner::start;
 pub(crate) use texture_jobs::TextureJobs;

@@ -20,6 +20,34 @@ pub struct JobLimits {
     pub upload_timeout: Duration,
     /// The least pace an upload keeps ([`super::upload::Pace`]).
     pub upload_pace: UploadPace,
+    /// How long finished jobs are kept, and how many bytes they may hold.
+    pub retention: Retention,
+}
+
+/// Retention and the storage check of submissions ([`super::retention`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Retention {
+    /// Finished jobs older than this are removed.
+    pub max_age: Option<Duration>,
+    /// Most bytes finished jobs' artifacts hold; also the quota submissions are checked
+    /// against.
+    pub max_bytes: Option<u64>,
+    /// Free space a submission must leave on the data directory's file system.
+    pub min_free_bytes: Option<u64>,
+    /// How often the sweep runs.
+    pub sweep_every: Duration,
+}
+
+impl Retention {
+    /// True when submissions are estimated and checked against the quota and free space.
+    pub fn checks_submissions(&self) -> bool {
+        self.max_bytes.is_some() || self.min_free_bytes.is_some()
+    }
+
+    /// True when a periodic sweep has something to remove.
+    pub fn sweeps(&self) -> bool {
+        self.max_age.is_some() || self.max_bytes.is_some()
+    }
 }
 
 /// The least pace of an upload: `min_rate` bytes per second over each `window` after the first.

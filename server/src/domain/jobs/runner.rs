@@ -87,10 +87,11 @@ async fn work(jobs: Arc<TextureJobs>, models: Arc<ModelSource>, worker: usize) {
 /// Removes the work and artifact directories of job `id`'s other attempts: with `keep`,
 /// every one but that (its commit succeeded); without, those before `before` (they can no
 /// longer commit).
-fn remove_attempts(jobs: &TextureJobs, id: &str, keep: Option<i64>, before: i64) {
+/// (in the data directory `data_dir`).
+pub(super) fn remove_attempts(data_dir: &Path, id: &str, keep: Option<i64>, before: i64) {
     let prefix = format!("{id}.");
     for sub in ["work", "artifacts"] {
-        let Ok(entries) = std::fs::read_dir(jobs.dir.join(sub)) else {
+        let Ok(entries) = std::fs::read_dir(data_dir.join(sub)) else {
             continue;
         };
         for e in entries.flatten() {
@@ -200,7 +201,7 @@ async fn run_one(jobs: &Arc<TextureJobs>, models: &ModelSource, claim: Claim) {
     let id = rec.id.as_str();
     tracing::info!(job = id, model = %rec.model, name = %rec.name, attempt,
         replica = %jobs.claiming.replica, "job running");
-    remove_attempts(jobs, id, None, attempt);
+    remove_attempts(&jobs.dir, id, None, attempt);
     let served = match models.get(&rec.model) {
         Ok(s) => s,
         Err(e) => return fail(jobs, id, attempt, e.to_string()).await,
@@ -383,7 +384,7 @@ async fn finish(
         Some(Commit::Committed) => {
             tracing::info!(job = id, attempt, artifacts = artifacts.len(), "job done");
             let _ = std::fs::remove_file(jobs.upload_path(id));
-            remove_attempts(jobs, id, Some(attempt), 0);
+            remove_attempts(&jobs.dir, id, Some(attempt), 0);
         }
         Some(Commit::Cancelled) => {
             tracing::info!(job = id, attempt, "job cancelled while finishing");

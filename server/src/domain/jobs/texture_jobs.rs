@@ -4,6 +4,7 @@
 use super::files::{claim_data_dir, private_dir};
 use super::options::{Backend, Claiming, JobLimits};
 use super::slots::ClientSlots;
+use super::tally::Tally;
 use super::upload::UploadSink;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -42,6 +43,8 @@ pub struct TextureJobs {
     pub client_slots: Arc<ClientSlots>,
     /// Wakes idle workers (a job was queued here, or another replica said so).
     pub(crate) wake: Notify,
+    /// What retention and the storage check did here.
+    pub tally: Tally,
     stopping: AtomicBool,
     _lock: Option<std::fs::File>,
 }
@@ -91,6 +94,7 @@ impl TextureJobs {
             claiming,
             live: Mutex::new(HashMap::new()),
             wake: Notify::new(),
+            tally: Tally::default(),
             stopping: AtomicBool::new(false),
             _lock: lock,
         }))
