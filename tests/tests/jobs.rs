@@ -195,10 +195,6 @@ fn a_job_runs_to_done_and_serves_its_artifacts() {
     assert_eq!(r.json()["title"], "No such artifact");
     s.get("/v1/jobs/jdeadbeef").problem(404, "unknown-job");
     s.delete("/v1/jobs/jdeadbeef").problem(404, "unknown-job");
-    let d = s
-        .delete(&format!("/v1/jobs/{id}"))
-        .problem(409, "job-state");
-    assert!(d.contains("done"), "{d}");
     let post = |q: &str, b: &[u8]| upload(&s, &format!("/v1/jobs?{q}"), b);
     post("outputs=jpeg", &input).problem(422, "invalid-value");
     post("previews=NOPE", &input).problem(422, "invalid-value");
@@ -429,8 +425,6 @@ fn queued_jobs_cancel_and_pages_list_them() {
     let r = s.delete(&format!("/v1/jobs/{small}"));
     assert_eq!(r.status, 200, "{}", r.text());
     assert_eq!(r.json()["state"], "cancelled");
-    s.delete(&format!("/v1/jobs/{small}"))
-        .problem(409, "job-state");
 
     // Paging, newest first.
     let p1 = s.get("/v1/jobs?page=1&per_page=2").json();
@@ -462,6 +456,14 @@ fn queued_jobs_cancel_and_pages_list_them() {
     let vt = s.wait(&third, Duration::from_secs(60));
     assert_eq!(vt["state"], "done", "{vt}");
     assert_eq!(s.status(&small)["state"], "cancelled");
+    // A second DELETE removes the cancelled job; a third finds nothing.
+    let r = s.delete(&format!("/v1/jobs/{small}"));
+    assert_eq!(r.status, 204, "{}", r.text());
+    assert!(r.body.is_empty());
+    s.get(&format!("/v1/jobs/{small}"))
+        .problem(404, "unknown-job");
+    s.delete(&format!("/v1/jobs/{small}"))
+        .problem(404, "unknown-job");
 
     // Cancelling a running job.
     let running = s.submit(
@@ -479,8 +481,8 @@ fn queued_jobs_cancel_and_pages_list_them() {
         assert_eq!(v["state"], "cancelled", "{v}");
         assert!(artifact_names(&v).is_empty());
     } else {
-        // It finished first.
-        r.problem(409, "job-state");
+        // It finished first, and was removed.
+        assert_eq!(r.status, 204, "{}", r.text());
     }
 }
 

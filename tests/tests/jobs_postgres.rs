@@ -395,6 +395,16 @@ fn cancel_racing_claim_has_one_outcome() {
         // From another replica, after 0 to ~70 ms: before, during or after the claim.
         std::thread::sleep(Duration::from_millis((i % 8) * 10));
         let r = rs[1 + (i as usize % 2)].delete(&format!("/v1/jobs/{id}"));
+        if r.status == 204 {
+            // It finished first, and the DELETE removed it: record, claims and files.
+            rs[0]
+                .get(&format!("/v1/jobs/{id}"))
+                .problem(404, "unknown-job");
+            assert!(!claims(&db).contains_key(&id));
+            assert!(dirs_of(&data, "artifacts", &id).is_empty());
+            *outcomes.entry("removed".to_string()).or_insert(0) += 1;
+            continue;
+        }
         let v = wait(&rs[2 - (i as usize % 2)], &id, Duration::from_secs(60));
         let log = claims(&db).get(&id).cloned().unwrap_or_default();
         let done_claims = log
@@ -417,11 +427,6 @@ fn cancel_racing_claim_has_one_outcome() {
                     assert!(start.elapsed() < Duration::from_secs(20), "{id} left files");
                     std::thread::sleep(Duration::from_millis(20));
                 }
-            }
-            409 => {
-                r.problem(409, "job-state");
-                assert_eq!(v["state"], "done", "{v}");
-                assert_eq!(done_claims, 1, "{log:?}");
             }
             other => panic!("DELETE answered {other}: {}", r.text()),
         }
@@ -463,7 +468,8 @@ fn cancel_racing_claim_has_one_outcome() {
         }
         assert!(dirs_of(&data, "artifacts", &id).is_empty());
     } else {
-        r.problem(409, "job-state");
+        // It finished first, and the DELETE removed it.
+        assert_eq!(r.status, 204, "{}", r.text());
     }
 }
 

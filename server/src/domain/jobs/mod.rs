@@ -39,9 +39,9 @@
 //! process) running jobs go back to the queue on startup instead; queued jobs run in
 //! submission order; finished artifacts are left alone.
 
+mod estimate;
 mod files;
 mod options;
-mod estimate;
 mod params;
 mod retention;
 mod runner;
@@ -50,11 +50,11 @@ mod tally;
 mod texture_jobs;
 mod upload;
 
-pub(crate) use files::{content_type, default_replica_id, new_id};
 pub(crate) use estimate::estimate_output;
+pub(crate) use files::{content_type, default_replica_id, new_id};
 pub(crate) use options::{Backend, Claiming, JobLimits, Retention, UploadPace};
-pub(crate) use retention::{start_retention, Refusal};
 pub use params::JobParams;
+pub(crate) use retention::{start_retention, Refusal};
 pub(crate) use runner::start;
 pub(crate) use texture_jobs::TextureJobs;
 pub(crate) use upload::{Pace, TooSlow, UploadSink};

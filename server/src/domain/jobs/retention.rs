@@ -122,10 +122,7 @@ impl TextureJobs {
         let over = |held: u64| target.is_some_and(|t| held > t);
         let mut removed = 0;
         loop {
-            let page = self
-                .store
-                .finished_oldest(cutoff, over(held), PAGE)
-                .await?;
+            let page = self.store.finished_oldest(cutoff, over(held), PAGE).await?;
             if page.is_empty() {
                 return Ok(removed);
             }
@@ -189,10 +186,11 @@ impl TextureJobs {
         }
         let margin = policy.min_free_bytes.unwrap_or(0);
         let dir = self.dir.clone();
-        let free = tokio::task::spawn_blocking(move || uplift_durable::space::available_bytes(&dir))
-            .await
-            .map_err(|e| Refusal::Unknown(format!("free space: {e}")))?
-            .map_err(|e| Refusal::Unknown(format!("free space of the data directory: {e}")))?;
+        let free =
+            tokio::task::spawn_blocking(move || uplift_durable::space::available_bytes(&dir))
+                .await
+                .map_err(|e| Refusal::Unknown(format!("free space: {e}")))?
+                .map_err(|e| Refusal::Unknown(format!("free space of the data directory: {e}")))?;
         let need = estimate
             .saturating_add(usage.pending_bytes)
             .saturating_add(margin);
