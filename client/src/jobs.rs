@@ -20,7 +20,7 @@ use uplift_api::{JobList, JobStatus, Submitted};
 #[derive(Clone, Debug)]
 pub enum Deleted {
     /// The job was queued or running and is cancelled; its state now.
-    Cancelled(JobStatus),
+    Cancelled(Box<JobStatus>),
     /// The job had finished: its record and artifacts are removed.
     Removed,
 }
@@ -194,7 +194,7 @@ impl Client {
         }
         let (_, bytes) = self.body(res).await?;
         serde_json::from_slice(&bytes)
-            .map(Deleted::Cancelled)
+            .map(|s| Deleted::Cancelled(Box::new(s)))
             .map_err(|e| Error::Decode(format!("{path}: {e}")))
     }
 
@@ -213,7 +213,7 @@ impl Client {
             });
         }
         match self.delete_job(id).await? {
-            Deleted::Cancelled(s) => Ok(s),
+            Deleted::Cancelled(s) => Ok(*s),
             Deleted::Removed => Err(Error::Status {
                 status: 204,
                 body: format!("job {id} finished before the cancel and was removed"),

@@ -156,5 +156,5 @@ pub enum Removal {
     /// The job is queued or running: it stays.
     Unfinished(JobState),
     /// This call removed the record (given as it was); its files are the caller's to remove.
-    Removed(JobRecord),
+    Removed(Box<JobRecord>),
 }

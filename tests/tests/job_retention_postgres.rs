@@ -83,14 +83,21 @@ fn a_delete_through_any_replica_removes_a_finished_job() {
     };
     let dir = Scratch::new("pg-retention-delete");
     let data = dir.0.join("data");
-    let rs = [replica(&db, &data, "r0", &[]), replica(&db, &data, "r1", &[])];
+    let rs = [
+        replica(&db, &data, "r0", &[]),
+        replica(&db, &data, "r1", &[]),
+    ];
     let id = submit(&rs[0], "a.png");
     let v = wait_done(&rs[0], &id);
     assert!(!entries(&data, "artifacts").is_empty(), "{v}");
     let r = rs[1].delete(&format!("/v1/jobs/{id}"));
     assert_eq!(r.status, 204, "{}", r.text());
-    rs[0].get(&format!("/v1/jobs/{id}")).problem(404, "unknown-job");
-    rs[0].delete(&format!("/v1/jobs/{id}")).problem(404, "unknown-job");
+    rs[0]
+        .get(&format!("/v1/jobs/{id}"))
+        .problem(404, "unknown-job");
+    rs[0]
+        .delete(&format!("/v1/jobs/{id}"))
+        .problem(404, "unknown-job");
     assert!(entries(&data, "artifacts").is_empty());
     let mut c = db.connect();
     let claims: i64 = c
@@ -121,7 +128,10 @@ fn replicas_sweeping_at_once_expire_each_job_once() {
         .iter()
         .any(|id| rs[0].get(&format!("/v1/jobs/{id}")).status != 404)
     {
-        assert!(start.elapsed() < Duration::from_secs(120), "not all expired");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "not all expired"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     let (a, b) = (

@@ -272,7 +272,7 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
     let lease = ["--job-lease-ms", "2000"];
     // Both replicas up before the submission, so the kill follows the claim within
     // milliseconds (starting a replica after the claim took longer than a small job).
-    let mut rs = vec![
+    let mut rs = [
         replica(&db, &data, &dir.0, "a", &lease),
         replica(&db, &data, &dir.0, "b", &lease),
     ];

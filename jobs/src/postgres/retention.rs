@@ -81,7 +81,7 @@ impl PgStore {
             )
             .await?;
         if let Some(row) = removed {
-            return Ok(Removal::Removed(record(&row)?));
+            return Ok(Removal::Removed(Box::new(record(&row)?)));
         }
         let state = client
             .query_opt("SELECT state FROM uplift_jobs WHERE id = $1", &[&id])

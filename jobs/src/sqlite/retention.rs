@@ -82,7 +82,7 @@ impl Table {
                 )
                 .optional()?;
             if let Some(rec) = removed {
-                return Ok(Removal::Removed(rec));
+                return Ok(Removal::Removed(Box::new(rec)));
             }
             let state: Option<String> = c
                 .query_row("SELECT state FROM jobs WHERE id = ?1", [id], |r| r.get(0))
