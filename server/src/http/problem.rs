@@ -408,6 +408,7 @@ mod tests {
                     | Kind::Overloaded
                     | Kind::Timeout
                     | Kind::ShuttingDown
+                    | Kind::InsufficientStorage
                     | Kind::Internal
             )));
     }
