@@ -157,8 +157,9 @@ export class Jobs {
 
   async cancel(id) {
     try {
-      await request(`/v1/jobs/${encodeURIComponent(id)}`, { method: "DELETE" });
-      this.status(`Cancelled job ${id}`);
+      const res = await request(`/v1/jobs/${encodeURIComponent(id)}`, { method: "DELETE" });
+      // 204: the job had finished first, and the DELETE removed it.
+      this.status(res.status === 204 ? `Job ${id} had finished; removed it` : `Cancelled job ${id}`);
     } catch (e) {
       this.status(`Cancel: ${e.message}`, true);
     }
