@@ -69,7 +69,9 @@ impl From<StoreError> for Refusal {
 
 /// The storage check passed: held until the job is inserted, so this replica's next check
 /// counts it.
-pub struct Admitted<'a>(#[allow(dead_code)] MutexGuard<'a, ()>);
+pub struct Admitted<'a> {
+    _held: MutexGuard<'a, ()>,
+}
 
 impl TextureJobs {
     /// Removes finished job `id` and its files (`Removal::Removed` only for the caller that
@@ -161,7 +163,7 @@ impl TextureJobs {
         if r.is_err() {
             self.tally.refused.fetch_add(1, Ordering::Relaxed);
         }
-        r.map(|()| Admitted(guard))
+        r.map(|()| Admitted { _held: guard })
     }
 
     async fn check(&self, estimate: u64) -> Result<(), Refusal> {
