@@ -13,7 +13,9 @@
 //!   running jobs);
 //! - [`upload`]: streaming an upload to disk, its least pace; [`slots`]: upload slots per
 //!   client; [`files`]: ids, media types, private directories;
-//! - [`runner`]: the workers (claim, heartbeat, run, commit).
+//! - [`runner`]: the workers (claim, heartbeat, run, commit);
+//! - [`retention`]: removing finished jobs (`DELETE`, age, bytes) and the storage check of a
+//!   submission ([`estimate`]: its output, by the dry run's estimate); [`tally`]: its counts.
 //!
 //! Layout of `--data-dir` (with PostgreSQL, one shared volume every replica mounts), private to
 //! the server's user from creation (the process's umask is 077 once jobs are on):
@@ -37,17 +39,22 @@
 //! process) running jobs go back to the queue on startup instead; queued jobs run in
 //! submission order; finished artifacts are left alone.
 
+mod estimate;
 mod files;
 mod options;
 mod params;
+mod retention;
 mod runner;
 mod slots;
+mod tally;
 mod texture_jobs;
 mod upload;
 
+pub(crate) use estimate::estimate_output;
 pub(crate) use files::{content_type, default_replica_id, new_id};
-pub(crate) use options::{Backend, Claiming, JobLimits, UploadPace};
+pub(crate) use options::{Backend, Claiming, JobLimits, Retention, UploadPace};
 pub use params::JobParams;
+pub(crate) use retention::{start_retention, Refusal};
 pub(crate) use runner::start;
 pub(crate) use texture_jobs::TextureJobs;
 pub(crate) use upload::{Pace, TooSlow, UploadSink};
