@@ -29,5 +29,5 @@ pub use region::{
     BoundaryPoint, Extent, Placement, Region, SupportSolver, DEFAULT_DIRECTIONS, MAX_DIRECTIONS,
     MIN_DIRECTIONS,
 };
-pub use smooth::{smoothest, Reached, Solved};
+pub use smooth::{smoothest, smoothest_nonnegative, Reached, Solved};
 pub use target::{check_lab, AppearanceConstraint, AppearanceError, Fallback, Target, Unreachable};

@@ -187,6 +187,33 @@ fn solve_with(
     }
 }
 
+/// The smoothest non-negative spectrum `s` (least roughness, as above) with
+/// `weights[c] · s = value[c]` for the three rows and every sample at most `upper`: the smooth
+/// spectra of the emission models, which are unbounded but for `upper`. `None` when no such
+/// spectrum exists; `Err` with the solver's words when it fails.
+pub fn smoothest_nonnegative(
+    weights: &[[f64; N_SAMPLES]; 3],
+    value: DVec3,
+    upper: f64,
+) -> Result<Option<[f64; N_SAMPLES]>, String> {
+    if !(upper.is_finite() && upper > 0.0 && value.is_finite()) {
+        return Err(format!("bad target {value} or bound {upper}"));
+    }
+    // The program's box is [0, 1]: solve for s / upper, whose weights are `upper` times larger.
+    let scaled: [[f64; N_SAMPLES]; 3] = weights.map(|row| row.map(|w| w * upper));
+    match program::solve(
+        Some(&roughness()),
+        &[0.0; N_SAMPLES],
+        &colour_rows(&scaled, value),
+    ) {
+        Outcome::Solved(r) => Ok(Some(std::array::from_fn(|i| {
+            r.get(i).copied().unwrap_or(0.0) * upper
+        }))),
+        Outcome::Infeasible => Ok(None),
+        Outcome::Failed(detail) => Err(detail),
+    }
+}
+
 fn to_array(r: &[f64]) -> [f64; N_SAMPLES] {
     std::array::from_fn(|i| r.get(i).copied().unwrap_or(0.0))
 }
