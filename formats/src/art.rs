@@ -1,10 +1,10 @@
 //! ART-style text entries (the thesis's figure 3.1): `Entry ID :` blocks with samples in `{…}`.
 
+use crate::entry::Reading;
 use crate::entry::{
     at, conclude, parse_number_with_unit, parse_values, regular_grid, skipped, source_text, squash,
     Item, RawEntry, PERCENT_THRESHOLD,
 };
-use crate::extend::Extrapolate;
 use crate::report::{ConstraintError, ReadReport, ReadResult, Skipped};
 
 /// One `Entry ID :` block as written.
@@ -164,11 +164,11 @@ fn art_entry(b: &ArtBlock, report: &mut ReadReport) -> Result<RawEntry, String> 
 /// Samples are divided by the maximum sample value (without one, by 100 if they exceed 1.5).
 /// Optional `End :` and `Number of samples :` fields are checked against the data.
 pub fn read_art(text: &str, source: &str) -> ReadResult {
-    read_art_with(text, source, Extrapolate::default())
+    read_art_with(text, source, Reading::default())
 }
 
 /// [`read_art`] with a choice of what to do with spectra short of 380–780 nm.
-pub(crate) fn read_art_with(text: &str, source: &str, extrapolate: Extrapolate) -> ReadResult {
+pub(crate) fn read_art_with(text: &str, source: &str, how: Reading) -> ReadResult {
     let text = source_text(text, source)?;
     let malformed = |line: usize, detail: String| ConstraintError::Malformed {
         file: source.to_string(),
@@ -281,5 +281,5 @@ pub(crate) fn read_art_with(text: &str, source: &str, extrapolate: Extrapolate) 
             reason: format!("{reason}{}", at(b.line)),
         }));
     }
-    conclude(items, source, extrapolate, report)
+    conclude(items, source, how, report)
 }

@@ -1,6 +1,6 @@
 //! The constraint sets the `colorimetry` crate ships: Munsell, CIE TCS, CIE 224 CES.
 
-use crate::entry::{conclude, Item, RawEntry};
+use crate::entry::{conclude, Item, RawEntry, Reading};
 use crate::extend::Extrapolate;
 use crate::report::{ConstraintError, ReadReport, ReadResult};
 use uplift_spectral::spectrum::{wavelengths, N_SAMPLES};
@@ -75,5 +75,13 @@ pub fn builtin(name: &str) -> ReadResult {
         })
         .collect();
     // The built-in sets are all measured over 380–780 nm: nothing to extend.
-    conclude(items, &source, Extrapolate::None, report)
+    conclude(
+        items,
+        &source,
+        Reading {
+            extrapolate: Extrapolate::None,
+            ..Reading::default()
+        },
+        report,
+    )
 }

@@ -1,10 +1,11 @@
 //! CSV reader: a header row `name,380,385,…`, then one spectrum per row.
 
+use crate::entry::Reading;
 use crate::entry::{
     at, conclude, detect_percent, parse_number_with_unit, parse_values, skipped, source_text, Item,
     RawEntry,
 };
-use crate::extend::{check_grid, Extrapolate};
+use crate::extend::check_grid;
 use crate::report::{ConstraintError, ReadReport, ReadResult};
 use uplift_spectral::spectrum::wavelengths;
 
@@ -69,13 +70,13 @@ pub(crate) fn split_csv(line: &str, delim: char) -> Result<Vec<String>, String> 
 /// Reads a CSV constraint set: header `name,380,385,…` (any increasing grid covering 380–780 nm,
 /// cells may carry an `nm` unit), then `name,value,value,…` rows. A file whose values exceed 1.5
 /// is in percent and divided by 100 (noted). Blank lines and `#` lines are ignored. A grid short
-/// of 380–780 nm is extended ([`Extrapolate::Nearest`]).
+/// of 380–780 nm is extended ([`Extrapolate::Nearest`](crate::Extrapolate::Nearest)).
 pub fn read_csv(text: &str, source: &str) -> ReadResult {
-    read_csv_with(text, source, Extrapolate::default())
+    read_csv_with(text, source, Reading::default())
 }
 
 /// [`read_csv`] with a choice of what to do with grids short of 380–780 nm.
-pub(crate) fn read_csv_with(text: &str, source: &str, extrapolate: Extrapolate) -> ReadResult {
+pub(crate) fn read_csv_with(text: &str, source: &str, how: Reading) -> ReadResult {
     let text = source_text(text, source)?;
     // Comment lines alone are empty too.
     let empty = || ConstraintError::Empty {
@@ -144,7 +145,7 @@ pub(crate) fn read_csv_with(text: &str, source: &str, extrapolate: Extrapolate) 
         }
     }
     let (first, last) = (lambdas[0], lambdas[lambdas.len() - 1]);
-    check_grid(first, last, extrapolate, source)?;
+    check_grid(first, last, how.extrapolate, source)?;
     if lambdas[..] != wavelengths()[..] {
         let steps: Vec<f64> = lambdas.windows(2).map(|w| w[1] - w[0]).collect();
         let regular = steps.iter().all(|s| (s - steps[0]).abs() < 1e-9);
@@ -201,5 +202,5 @@ pub(crate) fn read_csv_with(text: &str, source: &str, extrapolate: Extrapolate) 
         }
     }
     detect_percent(&mut items, &mut report);
-    conclude(items, source, extrapolate, report)
+    conclude(items, source, how, report)
 }

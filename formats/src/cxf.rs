@@ -1,10 +1,10 @@
 //! X-Rite CxF3 reader (`quick-xml`): `Object`s carrying a `ReflectanceSpectrum`.
 
+use crate::entry::Reading;
 use crate::entry::{
     at, conclude, detect_percent, entry_label, parse_number_with_unit, parse_values, regular_grid,
     skipped, source_text, Item, RawEntry,
 };
-use crate::extend::Extrapolate;
 use crate::report::{ConstraintError, ReadReport, ReadResult};
 use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
@@ -65,11 +65,11 @@ fn xml_attributes(
 /// whitespace separated, in fraction or percent (detected as for CSV). Objects without a
 /// reflectance spectrum are reported as skipped. Element names are matched without namespace prefix.
 pub fn read_cxf(text: &str, source: &str) -> ReadResult {
-    read_cxf_with(text, source, Extrapolate::default())
+    read_cxf_with(text, source, Reading::default())
 }
 
 /// [`read_cxf`] with a choice of what to do with spectra short of 380–780 nm.
-pub(crate) fn read_cxf_with(text: &str, source: &str, extrapolate: Extrapolate) -> ReadResult {
+pub(crate) fn read_cxf_with(text: &str, source: &str, how: Reading) -> ReadResult {
     let text = source_text(text, source)?;
     let mut report = ReadReport::new(source);
     let doc = walk(text, source)?;
@@ -103,7 +103,7 @@ pub(crate) fn read_cxf_with(text: &str, source: &str, extrapolate: Extrapolate) 
         ));
     }
     detect_percent(&mut items, &mut report);
-    conclude(items, source, extrapolate, report)
+    conclude(items, source, how, report)
 }
 
 /// `(StartWL, Increment)` of a `ColorSpecification`'s `WavelengthRange`, as written.

@@ -16,6 +16,26 @@ pub const CLAMP_LOW: f64 = -0.02;
 /// Reflectances in `(1, CLAMP_HIGH]` are clamped to 1 with a note; higher ones skip the entry.
 pub const CLAMP_HIGH: f64 = 1.02;
 
+/// What a file's numbers are: reflectances in [0, 1] (or percent), or emission at any scale.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Quantity {
+    /// Reflectance or transmittance: range-checked to [0, 1], percent files detected.
+    #[default]
+    Reflectance,
+    /// Relative spectral power: each entry divided by its own peak, then read as above (values
+    /// below 0 by more than 2 % of the peak skip the entry).
+    Emission,
+}
+
+/// How a file is read: what to do with short ranges, and what its numbers are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Reading {
+    /// Spectra short of 380–780 nm.
+    pub extrapolate: Extrapolate,
+    /// Reflectance or emission.
+    pub quantity: Quantity,
+}
+
 /// One entry's numbers at its own wavelengths, before scaling and validation.
 pub(crate) struct RawEntry {
     pub(crate) name: String,
@@ -214,9 +234,22 @@ pub(crate) fn finish(
 pub(crate) fn conclude(
     items: Vec<Item>,
     file: &str,
-    extrapolate: Extrapolate,
+    how: Reading,
     mut report: ReadReport,
 ) -> ReadResult {
+    let mut items = items;
+    if how.quantity == Quantity::Emission {
+        report.note("emission spectra: each entry taken relative to its own peak");
+        for raw in items.iter_mut().flatten() {
+            let peak = raw.max_value();
+            raw.scale = if peak.is_finite() && peak > 0.0 {
+                peak
+            } else {
+                1.0
+            };
+        }
+    }
+    let extrapolate = how.extrapolate;
     let mut out = Vec::with_capacity(items.len());
     let mut first_line: HashMap<String, usize> = HashMap::new();
     for item in items {

@@ -3,8 +3,9 @@
 //! (`CTI3`, `SPEC_400` fields) and `.sp` spectrum files (`SPECT`, one set).
 
 use crate::cgats::{tables, Table};
+use crate::entry::Reading;
 use crate::entry::{conclude, detect_percent, parse_number_with_unit, source_text, Item, RawEntry};
-use crate::extend::{check_grid, Extrapolate};
+use crate::extend::check_grid;
 use crate::report::{ConstraintError, ReadReport, ReadResult};
 
 /// Field-name prefixes of spectral fields, longest first: `SPECTRAL_NM_400`, `SPECTRAL_NM400`,
@@ -38,13 +39,13 @@ type Spectral = Vec<(usize, f64)>;
 /// given (the field names must agree), else from the field names. Values are divided by
 /// `SPECTRAL_NORM` when given, else read in fraction or percent as CSV is. Strict: a missing
 /// spectral field or a non-numeric value is an error naming file, line and field. A range short
-/// of 380–780 nm is extended ([`Extrapolate::Nearest`]).
+/// of 380–780 nm is extended ([`Extrapolate::Nearest`](crate::Extrapolate::Nearest)).
 pub fn read_cgats(text: &str, source: &str) -> ReadResult {
-    read_cgats_with(text, source, Extrapolate::default())
+    read_cgats_with(text, source, Reading::default())
 }
 
 /// [`read_cgats`] with a choice of what to do with grids short of 380–780 nm.
-pub(crate) fn read_cgats_with(text: &str, source: &str, extrapolate: Extrapolate) -> ReadResult {
+pub(crate) fn read_cgats_with(text: &str, source: &str, how: Reading) -> ReadResult {
     let text = source_text(text, source)?;
     let malformed = |line: usize, detail: String| ConstraintError::Malformed {
         file: source.to_string(),
@@ -76,7 +77,7 @@ pub(crate) fn read_cgats_with(text: &str, source: &str, extrapolate: Extrapolate
     let spectral = spectral_fields(table, &malformed)?;
     let lambdas = wavelengths(table, &spectral, &malformed)?;
     let (first, last) = (lambdas[0], lambdas[lambdas.len() - 1]);
-    check_grid(first, last, extrapolate, source)?;
+    check_grid(first, last, how.extrapolate, source)?;
     let others = table.fields.len() - spectral.len();
     report.note(format!(
         "`{}` table of {} fields: {} spectral, {first}-{last} nm; {others} other{} not read",
@@ -139,7 +140,7 @@ pub(crate) fn read_cgats_with(text: &str, source: &str, extrapolate: Extrapolate
         }
         None => detect_percent(&mut items, &mut report),
     }
-    conclude(items, source, extrapolate, report)
+    conclude(items, source, how, report)
 }
 
 /// The spectral fields of a table in wavelength order; two fields of one wavelength are an error.

@@ -65,11 +65,12 @@ pub use art::read_art;
 pub use builtin::{builtin, BUILTIN_SETS};
 pub use csv::read_csv;
 pub use cxf::read_cxf;
+pub use entry::{Quantity, Reading};
 pub use entry::{CLAMP_HIGH, CLAMP_LOW, PERCENT_THRESHOLD};
 pub use extend::Extrapolate;
 pub use instrument::read_cgats;
 pub use merge::merge;
-pub use path::{read_path, read_path_with};
+pub use path::{read_path, read_path_as, read_path_with};
 pub use report::{ConstraintError, Extension, ReadReport, ReadResult, Skipped};
 pub use uplift_model::constraints::{Constraint, IDENTICAL_TOLERANCE};
 

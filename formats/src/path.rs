@@ -3,7 +3,8 @@
 use crate::art::{art_key_value, read_art_with};
 use crate::csv::read_csv_with;
 use crate::cxf::read_cxf_with;
-use crate::entry::strip_bom;
+use crate::entry::Reading;
+use crate::entry::{strip_bom, Quantity};
 use crate::extend::Extrapolate;
 use crate::instrument::read_cgats_with;
 use crate::report::{ConstraintError, ReadResult};
@@ -96,6 +97,18 @@ pub fn read_path(path: &Path) -> ReadResult {
 /// `Entry ID :` blocks, delimited). `extrapolate` says what to do with spectra short of
 /// 380–780 nm. The report's source is the path as given.
 pub fn read_path_with(path: &Path, extrapolate: Extrapolate) -> ReadResult {
+    read_path_as(
+        path,
+        Reading {
+            extrapolate,
+            quantity: Quantity::Reflectance,
+        },
+    )
+}
+
+/// [`read_path_with`] for either quantity: emission spectra ([`Quantity::Emission`]) are
+/// unbounded, and each is read relative to its own peak (no percent detection, no [0, 1] range).
+pub fn read_path_as(path: &Path, how: Reading) -> ReadResult {
     let bytes = std::fs::read(path).map_err(|source| ConstraintError::Io {
         path: path.to_path_buf(),
         source,
@@ -126,10 +139,10 @@ pub fn read_path_with(path: &Path, extrapolate: Extrapolate) -> ReadResult {
         })?,
     };
     let (constraints, mut report) = match format {
-        Format::Csv => read_csv_with(&text, &file, extrapolate)?,
-        Format::Art => read_art_with(&text, &file, extrapolate)?,
-        Format::Cxf => read_cxf_with(&text, &file, extrapolate)?,
-        Format::Cgats => read_cgats_with(&text, &file, extrapolate)?,
+        Format::Csv => read_csv_with(&text, &file, how)?,
+        Format::Art => read_art_with(&text, &file, how)?,
+        Format::Cxf => read_cxf_with(&text, &file, how)?,
+        Format::Cgats => read_cgats_with(&text, &file, how)?,
     };
     if let Some(n) = decode_note {
         report.notes.insert(0, n);

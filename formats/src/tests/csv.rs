@@ -54,7 +54,14 @@ fn csv_resamples_an_irregular_grid() {
 #[test]
 fn csv_extends_400_700_unless_told_not_to() {
     let text = "name,400,500,600,700\na,0.1,0.2,0.3,0.4\n";
-    match crate::csv::read_csv_with(text, "short.csv", crate::Extrapolate::None) {
+    match crate::csv::read_csv_with(
+        text,
+        "short.csv",
+        crate::Reading {
+            extrapolate: crate::Extrapolate::None,
+            ..Default::default()
+        },
+    ) {
         Err(e @ ConstraintError::GridRange { .. }) => assert_eq!(
             e.to_string(),
             "short.csv: the wavelength grid 400-700 nm does not cover 380-780 nm"
@@ -189,4 +196,28 @@ fn csv_whole_file_errors() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn emission_files_are_read_relative_to_each_peak() {
+    let text = "name,380,580,780\nlamp,10,250,50\ndim,0.5,1,0.25\n";
+    let how = crate::Reading {
+        quantity: crate::Quantity::Emission,
+        ..Default::default()
+    };
+    let (c, r) = crate::csv::read_csv_with(text, "lamps.csv", how).unwrap();
+    assert_eq!(c.len(), 2);
+    assert!(
+        (c[0].reflectance[40] - 1.0).abs() < 1e-12 && (c[0].reflectance[0] - 0.04).abs() < 1e-12
+    );
+    assert!((c[1].reflectance[80] - 0.25).abs() < 1e-12);
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.contains("relative to its own peak")),
+        "{r:?}"
+    );
+    // As reflectances the same file is percent, and 250 % is out of range.
+    let (c, _) = read_csv(text, "lamps.csv").unwrap();
+    assert_eq!(c.len(), 1);
 }

@@ -207,7 +207,14 @@ fn extension_policy_reaches_every_reader() {
         Some((400.0, 700.0))
     );
     assert!(matches!(
-        read_cgats_with(&text, "s.txt", Extrapolate::None),
+        read_cgats_with(
+            &text,
+            "s.txt",
+            crate::Reading {
+                extrapolate: Extrapolate::None,
+                ..Default::default()
+            }
+        ),
         Err(ConstraintError::GridRange { .. })
     ));
     let shorter: Vec<u32> = (42..=70).map(|l| l * 10).collect();
