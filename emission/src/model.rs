@@ -134,8 +134,12 @@ impl EmissionModel {
     /// `rgb` (to rounding), it is ≥ 0, and it is the lamp's own spectrum (scaled) at a lamp's
     /// chromaticity.
     pub fn spectrum(&self, rgb: [f64; 3]) -> Result<[f64; N_SAMPLES], EmissionError> {
-        let b = self.blend(rgb)?;
-        Ok(self.mix(b.vertices, b.weights, b.scale))
+        Ok(self.spectrum_of(&self.blend(rgb)?))
+    }
+
+    /// The spectrum a [`Blend`] of this model stands for.
+    pub fn spectrum_of(&self, b: &Blend) -> [f64; N_SAMPLES] {
+        self.mix(b.vertices, b.weights, b.scale)
     }
 
     /// Which vertices make the spectrum of `rgb`, and by how much; refuses what is no radiance.

@@ -236,6 +236,7 @@ mod tests {
             half: false,
             compression: ExrCompression::Zip,
             tiled: false,
+            emissive: false,
             chromaticities: [[0.0; 2]; 4],
             uplift: &spectrum,
         };

@@ -6,7 +6,8 @@
 //! - linear `R`, `G`, `B`, with their primaries and white in `chromaticities`, and `A` when the
 //!   image has alpha;
 //!
-//! all half or all float, and the attribute `spectralLayoutVersion = "1.0"`. The layout is
+//! all half or all float (an emissive image, [`ExrSpec::emissive`], has `S0.<λ>nm` bands and
+//! `emissiveUnits` instead), and the attribute `spectralLayoutVersion = "1.0"`. The layout is
 //! scan lines in increasing order or, with [`ExrSpec::tiled`], [`TILE`]² tiles with mip levels
 //! (OpenEXR's round-down sizes, each level a 2 × 2 box average of the one above). Blocks are
 //! uncompressed, RLE, ZIPS, ZIP or PIZ ([`ExrCompression`]), all lossless; ZIP and ZIPS go
@@ -41,7 +42,10 @@ mod test_data;
 
 pub use compression::ExrCompression;
 pub use error::ExrError;
-pub use layout::{band_channel_name, parse_band_channel, LAYOUT_VERSION, REFLECTIVE_PREFIX};
+pub use layout::{
+    band_channel_name, emissive_channel_name, parse_band_channel, parse_emissive_channel,
+    EMISSIVE_PREFIX, EMISSIVE_UNITS, LAYOUT_VERSION, REFLECTIVE_PREFIX,
+};
 pub use read::{read_spectral_exr, SpectralTexels};
 pub use spec::{ExrSpec, SpectraData, SpectraTable, Strip, TILE};
 pub use write::{write_spectral_exr, StripSource};

@@ -1,7 +1,7 @@
 //! The reader of the spectral OpenEXR: the bands of a file in this layout, per texel.
 
 use crate::error::ExrError;
-use crate::layout::parse_band_channel;
+use crate::layout::{parse_band_channel, parse_emissive_channel};
 use std::path::Path;
 
 /// A spectral image as read back: width, height, band wavelengths (nm), one spectrum per texel
@@ -10,8 +10,9 @@ pub type SpectralTexels = (u32, u32, Vec<f64>, Vec<Vec<f32>>);
 
 /// Reads a spectral OpenEXR written in this layout: `(width, height, wavelengths in nm, one
 /// spectrum per texel in row-major order)`, of the full-resolution level. Bands are the
-/// `T.<λ>nm` channels (the earlier `M00.<λ>nm` spelling is accepted too), sorted by wavelength;
-/// other channels are ignored. Malformed data is an error, never a panic.
+/// `T.<λ>nm` channels (the earlier `M00.<λ>nm` spelling is accepted too) or, in an image
+/// without them, the emissive `S0.<λ>nm` channels, sorted by wavelength; other channels are
+/// ignored. Malformed data is an error, never a panic.
 pub fn read_spectral_exr(path: &Path) -> Result<SpectralTexels, ExrError> {
     use exr::prelude::*;
     let name = path.display().to_string();
@@ -43,16 +44,19 @@ pub fn read_spectral_exr(path: &Path) -> Result<SpectralTexels, ExrError> {
     };
     let layer = image.layer_data;
     let (w, h) = (layer.size.width(), layer.size.height());
-    let mut bands: Vec<(f64, &FlatSamples)> = layer
-        .channel_data
-        .list
-        .iter()
-        .filter_map(|c| parse_band_channel(&c.name.to_string()).map(|l| (l, &c.sample_data)))
-        .collect();
+    let bands_of = |parse: fn(&str) -> Option<f64>| -> Vec<(f64, &FlatSamples)> {
+        let list = layer.channel_data.list.iter();
+        list.filter_map(|c| parse(&c.name.to_string()).map(|l| (l, &c.sample_data)))
+            .collect()
+    };
+    let mut bands = bands_of(parse_band_channel);
+    if bands.is_empty() {
+        bands = bands_of(parse_emissive_channel);
+    }
     if bands.is_empty() {
         return Err(ExrError::Unsupported {
             name,
-            message: "no reflective spectral channels (T.<λ>nm) in this OpenEXR".into(),
+            message: "no spectral channels (T.<λ>nm or S0.<λ>nm) in this OpenEXR".into(),
         });
     }
     bands.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -6,8 +6,12 @@
 //! - plain `R`, `G`, `B` (linear, in the caller's RGB space, whose primaries and white are in
 //!   the standard `chromaticities` attribute) so that ordinary viewers show the texture, and
 //!   `A` when the image has alpha;
-//! - the header attribute `spectralLayoutVersion = "1.0"`. The layout's `emissiveUnits` and
-//!   `polarisationHandedness` apply to emissive and polarised images only and are not written.
+//! - the header attribute `spectralLayoutVersion = "1.0"`.
+//!
+//! An emissive image ([`ExrSpec::emissive`], the emission models' HDR environment maps) has an
+//! emissive band per wavelength instead, `S0.<λ>nm` ([`emissive_channel_name`]), and the
+//! attribute `emissiveUnits = "W.m^-2.sr^-1"`. `polarisationHandedness` applies to polarised
+//! images only and is not written.
 //!
 //! Channels are in the order OpenEXR requires (byte order of their names), all half or all
 //! float; scan lines in increasing order, or [`TILE`]² tiles with mip levels (round-down sizes)
@@ -15,7 +19,7 @@
 
 use crate::compression::ExrCompression;
 use crate::error::ExrError;
-use crate::layout::{band_channel_name, LAYOUT_VERSION};
+use crate::layout::{band_channel_name, emissive_channel_name, EMISSIVE_UNITS, LAYOUT_VERSION};
 use exr::math::RoundingMode;
 use exr::meta::attribute::{
     ChannelDescription, Chromaticities, LevelMode, SampleType, Text, TileDescription,
@@ -58,6 +62,8 @@ pub struct ExrSpec<'a> {
     pub compression: ExrCompression,
     /// Tiles of [`TILE`]² with mip levels instead of scan lines.
     pub tiled: bool,
+    /// Emissive bands (`S0.<λ>nm`, radiance) instead of reflective ones (`T.<λ>nm`).
+    pub emissive: bool,
     /// Chromaticities (red, green, blue, white xy) of the RGB channels.
     pub chromaticities: [[f64; 2]; 4],
     /// Computes a standard-grid spectrum for a colour when the table holds none (once per strip
@@ -137,7 +143,12 @@ impl ExrSpec<'_> {
             chans.push(("A".into(), Source::Alpha));
         }
         for (k, &l) in self.wavelengths.iter().enumerate() {
-            chans.push((band_channel_name(l), Source::Band(k)));
+            let name = if self.emissive {
+                emissive_channel_name(l)
+            } else {
+                band_channel_name(l)
+            };
+            chans.push((name, Source::Band(k)));
         }
         chans.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
         let mut list = exr::prelude::SmallVec::<[ChannelDescription; 5]>::new();
@@ -172,6 +183,12 @@ impl ExrSpec<'_> {
             Text::from("spectralLayoutVersion"),
             AttributeValue::Text(Text::from(LAYOUT_VERSION)),
         );
+        if self.emissive {
+            header.own_attributes.other.insert(
+                Text::from("emissiveUnits"),
+                AttributeValue::Text(Text::from(EMISSIVE_UNITS)),
+            );
+        }
         let c = self.chromaticities.map(|p| Vec2(p[0] as f32, p[1] as f32));
         header.shared_attributes.chromaticities = Some(Chromaticities {
             red: c[0],

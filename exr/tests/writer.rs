@@ -93,6 +93,7 @@ fn write(case: Case, grid: &WavelengthGrid, spectra: &SpectraTable) -> Vec<u8> {
         half: case.half,
         compression: case.compression,
         tiled: case.tiled,
+        emissive: false,
         chromaticities: [[0.64, 0.33], [0.3, 0.6], [0.15, 0.06], [0.3127, 0.329]],
         uplift: &spectrum,
     };
@@ -265,6 +266,7 @@ fn a_stop_or_missing_rows_cancel_the_write_and_bad_strips_are_refused() {
         half: true,
         compression: ExrCompression::Zip,
         tiled: false,
+        emissive: false,
         chromaticities: [[0.64, 0.33], [0.3, 0.6], [0.15, 0.06], [0.3127, 0.329]],
         uplift: &spectrum,
     };

@@ -172,6 +172,17 @@ pub fn sample_at(spectrum: &[f32; N_SAMPLES], lambda: f64) -> f32 {
     tap(lambda).apply(spectrum)
 }
 
+/// Linear interpolation of an `f64` standard-grid spectrum at `lambda` (clamped to 380–780 nm),
+/// the position found in `f64` too: for unbounded spectra (emission) printed at full precision.
+/// A NaN wavelength reads the first sample.
+pub fn sample_at_f64(spectrum: &[f64; N_SAMPLES], lambda: f64) -> f64 {
+    let x = ((lambda - LAMBDA_MIN) / LAMBDA_STEP).clamp(0.0, (N_SAMPLES - 1) as f64);
+    let x = if x.is_nan() { 0.0 } else { x };
+    let i = (x.floor() as usize).min(N_SAMPLES - 2);
+    let t = x - i as f64;
+    spectrum[i] * (1.0 - t) + spectrum[i + 1] * t
+}
+
 /// [`WavelengthGrid::resample_into`] with the grid's taps computed once, for resampling many
 /// spectra onto one grid (the same values, without the per-sample division and `floor`).
 #[derive(Clone, Debug)]
@@ -285,6 +296,15 @@ mod tests {
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "{start}:{end}:{step}");
         }
+    }
+
+    #[test]
+    fn f64_samples_interpolate_between_grid_points() {
+        let s: [f64; N_SAMPLES] = std::array::from_fn(|i| 1e6 * i as f64);
+        assert_eq!(sample_at_f64(&s, 385.0), 1e6);
+        assert_eq!(sample_at_f64(&s, 387.5), 1.5e6);
+        assert_eq!(sample_at_f64(&s, 900.0), 80e6);
+        assert_eq!(sample_at_f64(&s, f64::NAN), 0.0);
     }
 
     #[test]

@@ -39,6 +39,7 @@
 //! - `encode`: the encode pass, every output written from each strip.
 //! - `output`: outputs written atomically.
 //! - [`preview`]: re-lit sRGB previews and the heat-map colour scale.
+//! - [`emission`]: HDR environment maps through an emission model, to emissive `S0.` bands.
 //! - [`estimate`](mod@estimate): `--dry-run`, sizes and time measured on sampled strips.
 //!
 //! Input encoding: integer samples (PNG, TIFF, JPEG) are sRGB-encoded and float samples
@@ -54,6 +55,7 @@
 
 pub mod decode;
 pub mod distinct;
+pub mod emission;
 mod encode;
 mod error;
 pub mod estimate;
@@ -71,6 +73,7 @@ pub use decode::{
     decode, decode_limited, probe, DecodedImage, InputFormat, Interleaved, DEFAULT_MAX_PIXELS,
 };
 pub use distinct::{distinct, Colours, Palette};
+pub use emission::{emission_texture, EmissionTextureOptions, EmissionTextureReport};
 pub use error::TextureError;
 pub use estimate::{estimate, Estimate};
 pub use options::{TextureOptions, DEFAULT_HEATMAP_RES, DEFAULT_PREVIEWS};

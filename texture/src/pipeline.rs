@@ -287,6 +287,7 @@ pub(crate) fn process_pixels(
             half: opts.half,
             compression: opts.compression,
             tiled: opts.tiled,
+            emissive: false,
             chromaticities: [p[0], p[1], p[2], [white.x / sum, white.y / sum]],
             uplift: &uplift,
         };

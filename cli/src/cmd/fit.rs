@@ -88,6 +88,14 @@ pub struct FitArgs {
     /// Scene models: also fit the full model of the same constraints and record its figures.
     #[arg(long)]
     compare_full: bool,
+    /// Fit an emission model (lights, HDR radiance) instead: over chromaticity, exact at the
+    /// lamps of `--lamps` and the emission spectra of `--constraints` files (see docs/emission.md).
+    #[arg(long)]
+    emission: bool,
+    /// With `--emission`: the built-in lamps to constrain by, `all` (A, D50, D65, F1–F12,
+    /// F3.1–F3.15, the LED series), `none`, or names (`F11,LED-B3`).
+    #[arg(long, default_value = "all")]
+    lamps: String,
     /// Write the fit report as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -110,6 +118,9 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             )))
         }
     };
+    if a.emission {
+        return fit_emission(&a, gamut);
+    }
     let field = FieldKind::parse(&a.field).ok_or_else(|| {
         Failure::input(anyhow!("--field {:?}: use {}", a.field, FieldKind::NAMES))
     })?;
@@ -269,6 +280,29 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// `uplift fit --emission`: refuses the reflectance-only options, then fits the lamps.
+fn fit_emission(a: &FitArgs, gamut: Gamut) -> Result<(), Failure> {
+    let reflectance_only = [
+        (!a.atlas.is_empty(), "--atlas"),
+        (!a.appearance.is_empty(), "--appearance"),
+        (!a.texture.is_empty(), "--texture"),
+        (a.scene.is_some(), "--scene"),
+    ];
+    if let Some((_, flag)) = reflectance_only.iter().find(|(given, _)| *given) {
+        return Err(Failure::input(anyhow!(
+            "{flag} is for reflectance models; an emission model takes --lamps and --constraints (emission spectra)"
+        )));
+    }
+    let extrapolate = Extrapolate::parse(&a.extrapolate).ok_or_else(|| {
+        Failure::input(anyhow!(
+            "--extrapolate {:?}: use {}",
+            a.extrapolate,
+            Extrapolate::NAMES
+        ))
+    })?;
+    crate::cmd::emission::fit(&a.out, gamut, &a.lamps, &a.constraints, extrapolate)
 }
 
 /// One line per constraint source: kept, merged, rejected, skipped, the worst ΔE76 under FL11

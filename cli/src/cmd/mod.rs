@@ -1,5 +1,6 @@
 //! The subcommands, one module each.
 
+pub mod emission;
 pub mod eval;
 pub mod fit;
 pub mod inspect;

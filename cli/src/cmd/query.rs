@@ -22,10 +22,11 @@ pub struct QueryArgs {
     /// Model file; the embedded default (Munsell-constrained sRGB) when omitted.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// How input values are encoded: srgb, linear, or srgb8 (integers 0–255, 8-bit texels); OCIO
-    /// colour space names (srgb_texture, lin_rec709, ACEScg, …) when they name the model's gamut.
-    #[arg(long, default_value = "srgb")]
-    encoding: String,
+    /// How input values are encoded: srgb (the default), linear, or srgb8 (integers 0–255, 8-bit
+    /// texels); OCIO colour space names (srgb_texture, lin_rec709, ACEScg, …) when they name the
+    /// model's gamut. An emission model takes linear radiance only.
+    #[arg(long)]
+    encoding: Option<String>,
     /// Output wavelengths as start:end:step (nm, within 380–780).
     #[arg(long, default_value = "380:780:5")]
     wavelengths: String,
@@ -35,7 +36,8 @@ pub struct QueryArgs {
     /// Print the wavelengths as a first CSV line.
     #[arg(long)]
     header: bool,
-    /// Append two columns: `modelled` (1/0) and the constraint whose leaf answered (or empty).
+    /// Append two columns: `modelled` (1/0) and the constraint whose leaf answered (or empty);
+    /// for an emission model, the luminance Y and the blend (`vertex:weight;…`).
     #[arg(long)]
     annotate: bool,
 }
@@ -58,12 +60,17 @@ const CHUNK: usize = 16_384;
 /// Runs `uplift query`.
 pub fn run(a: QueryArgs) -> Result<(), Failure> {
     let grid = WavelengthGrid::parse(&a.wavelengths).map_err(Failure::input)?;
-    let srgb8 = a.encoding.eq_ignore_ascii_case("srgb8");
+    if let Some(model) = crate::cmd::emission::load_if_emission(a.model.as_deref())? {
+        let encoding = a.encoding.as_deref();
+        return crate::cmd::emission::query(&model, encoding, &grid, a.header, a.annotate);
+    }
+    let encoding = a.encoding.as_deref().unwrap_or("srgb");
+    let srgb8 = encoding.eq_ignore_ascii_case("srgb8");
     let bad_encoding = |e: String| Failure::input(anyhow!("{e} (or srgb8 for 8-bit texels)"));
-    if !srgb8 && Encoding::parse(&a.encoding).is_none() {
+    if !srgb8 && Encoding::parse(encoding).is_none() {
         // Before the model loads: a typo should not wait for a default model's fit.
         return Err(bad_encoding(
-            Encoding::parse_for(&a.encoding, Gamut::Srgb)
+            Encoding::parse_for(encoding, Gamut::Srgb)
                 .err()
                 .unwrap_or_default(),
         ));
@@ -73,7 +80,7 @@ pub fn run(a: QueryArgs) -> Result<(), Failure> {
         Input::Srgb8
     } else {
         Input::Float(
-            Encoding::parse_for(&a.encoding, model.data().config.gamut).map_err(bad_encoding)?,
+            Encoding::parse_for(encoding, model.data().config.gamut).map_err(bad_encoding)?,
         )
     };
     let stdin = std::io::stdin().lock();

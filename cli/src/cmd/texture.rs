@@ -207,6 +207,9 @@ fn dry_run(a: &TextureArgs, opts: &TextureOptions, model: &Model) -> Result<(), 
 
 /// Runs `uplift texture`.
 pub fn run(a: TextureArgs) -> Result<(), Failure> {
+    if let Some(model) = crate::cmd::emission::load_if_emission(a.model.as_deref())? {
+        return emission(&a, &model);
+    }
     let opts = options(&a)?;
     let model = load_model(a.model.as_deref())?;
     if let Some(e) = &a.encoding {
@@ -279,4 +282,34 @@ fn failure(e: &TextureError, message: anyhow::Error) -> Failure {
     } else {
         Failure::from(message)
     }
+}
+
+/// `uplift texture` with an emission model: HDR OpenEXR radiance → emissive spectral EXR only;
+/// the reflectance-only outputs are refused when asked for, and samples are always float
+/// (radiance exceeds what half floats hold).
+fn emission(a: &TextureArgs, model: &uplift_emission::EmissionModel) -> Result<(), Failure> {
+    let refused = [
+        (a.heatmap.is_some(), "--heatmap"),
+        (a.tiled, "--tiled"),
+        (a.no_exr, "--no-exr"),
+        (a.dry_run, "--dry-run"),
+        (
+            a.encoding
+                .as_deref()
+                .is_some_and(|e| Encoding::parse(e) != Some(Encoding::Linear)),
+            "--encoding other than linear",
+        ),
+    ];
+    if let Some((_, flag)) = refused.iter().find(|(given, _)| *given) {
+        return Err(Failure::input(anyhow!(
+            "{flag} does not apply to an emission model (it writes one float spectral EXR per HDR input)"
+        )));
+    }
+    let opts = crate::cmd::emission::texture_options(
+        &a.wavelengths,
+        &a.compression,
+        a.max_pixels,
+        a.no_sync,
+    )?;
+    crate::cmd::emission::texture(model, &a.inputs, &a.out, &opts, a.json)
 }
