@@ -31,6 +31,38 @@ pub fn builtin_lamps() -> Vec<Lamp> {
         .collect()
 }
 
+/// The built-in lamps `spec` names: `all`, `none`, or comma-separated names (`F11,LED-B3`;
+/// `FL11` is accepted for `F11`).
+pub fn lamps_named(spec: &str) -> Result<Vec<Lamp>, EmissionError> {
+    let all = builtin_lamps();
+    match spec.trim().to_ascii_lowercase().as_str() {
+        "all" => return Ok(all),
+        "none" => return Ok(vec![]),
+        _ => {}
+    }
+    let mut out = vec![];
+    for name in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let unknown = || EmissionError::Lamp {
+            name: name.to_string(),
+            why: format!(
+                "not a built-in lamp; use all, none or names of {}",
+                all.iter()
+                    .map(|l| l.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        };
+        let canonical = Illuminant::by_name(name).map_err(|_| unknown())?.name;
+        out.push(
+            all.iter()
+                .find(|l| l.name == canonical)
+                .ok_or_else(unknown)?
+                .clone(),
+        );
+    }
+    Ok(out)
+}
+
 impl Lamp {
     /// A lamp from `(name, source, samples)`, checked: finite, non-negative, not all zero.
     pub fn new(name: &str, source: &str, spd: [f64; N_SAMPLES]) -> Result<Lamp, EmissionError> {

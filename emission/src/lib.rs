@@ -34,7 +34,7 @@ mod space;
 mod vertex;
 
 pub use error::EmissionError;
-pub use lamp::{builtin_lamps, Lamp};
+pub use lamp::{builtin_lamps, lamps_named, Lamp};
 pub use model::{Blend, EmissionModel, MIN_SEPARATION, RING_POINTS, RING_RADIUS};
 pub use space::{chroma_of, Chroma, EmissionSpace};
 pub use vertex::{Kind, Vertex};

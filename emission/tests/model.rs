@@ -225,3 +225,24 @@ fn lamps_are_checked_and_conflicts_named() {
     assert_eq!(m.lamps().count(), 1);
     assert!(m.vertices().iter().filter(|v| v.kind == Kind::Ring).count() >= 6);
 }
+
+#[test]
+fn lamps_are_chosen_by_name() {
+    let two = uplift_emission::lamps_named("FL11, LED-B3").unwrap();
+    assert_eq!(
+        two.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(),
+        ["F11", "LED-B3"]
+    );
+    assert_eq!(
+        uplift_emission::lamps_named("all").unwrap().len(),
+        builtin_lamps().len()
+    );
+    assert!(uplift_emission::lamps_named("none").unwrap().is_empty());
+    for bad in ["E", "F99"] {
+        let e = uplift_emission::lamps_named(bad).unwrap_err().to_string();
+        assert!(
+            e.contains("not a built-in lamp") && e.contains("LED-B3"),
+            "{e}"
+        );
+    }
+}

@@ -19,6 +19,7 @@ use uplift_texture::Interleaved;
 
 mod appearance;
 mod data;
+mod emission;
 mod fetched;
 
 /// Rows handed to one rayon task.
@@ -561,6 +562,8 @@ fn fit(
 fn _uplift(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
     m.add_class::<fetched::Fetched>()?;
+    m.add_class::<emission::EmissionModel>()?;
+    m.add_function(wrap_pyfunction!(emission::fit_emission, m)?)?;
     data::register(m)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(appearance::solve_appearance, m)?)?;

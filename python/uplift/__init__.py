@@ -11,6 +11,7 @@ import os
 from . import _uplift
 from .client import Client, ServiceError
 from ._uplift import (
+    EmissionModel,
     Fetched,
     Model,
     SAMPLES,
@@ -29,6 +30,7 @@ from ._uplift import (
 
 __all__ = [
     "Client",
+    "EmissionModel",
     "Fetched",
     "Model",
     "SAMPLES",
@@ -36,6 +38,7 @@ __all__ = [
     "atlas",
     "delta_e2000",
     "fit",
+    "fit_emission",
     "illuminant",
     "illuminant_names",
     "reflectance_lab",
@@ -80,3 +83,18 @@ def fit(
         [os.fspath(a) for a in appearance],
         appearance_fallback,
     )
+
+
+def fit_emission(
+    lamps: Union[str, Iterable[str]] = "all",
+    constraints: Iterable[Union[str, "os.PathLike[str]"]] = (),
+    gamut: str = "srgb",
+) -> EmissionModel:
+    """Fits an emission model (lights, HDR radiance), as `uplift fit --emission` does: exact at
+    the built-in lamps `lamps` names ("all", "none", "F11,LED-B3" or a list of names) and at the
+    emission spectra of `constraints` files (any format `fit` reads, each entry relative to its
+    peak); blackbody and daylight spectra near their loci, smooth non-negative spectra
+    elsewhere. `EmissionModel.spectrum(rgb)` then gives float64 spectra whose RGB is `rgb`."""
+    if not isinstance(lamps, str):
+        lamps = ",".join(lamps) or "none"
+    return _uplift.fit_emission(lamps, [os.fspath(c) for c in constraints], gamut)

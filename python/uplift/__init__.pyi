@@ -1,5 +1,5 @@
 import os
-from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -109,3 +109,29 @@ def solve_appearance(
     """One appearance constraint: the smoothest reflectance with linear `rgb` and each
     `(illuminant, (L, a, b))` target; `{"reflectance", "targets": [...]}`. A target out of reach
     raises ValueError naming the nearest reachable colour, unless fallback="nearest"."""
+
+class EmissionModel:
+    """An emission model: linear RGB radiance (unbounded) -> emission spectra (float64)."""
+    @staticmethod
+    def load(path: Union[str, "os.PathLike[str]"]) -> "EmissionModel": ...
+    def save(self, path: Union[str, "os.PathLike[str]"]) -> int: ...
+    def spectrum(self, rgb: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(..., 3) radiance -> (..., 81) spectra on 380-780 nm at 5 nm; RGB preserved."""
+    def eval(self, rgb: npt.ArrayLike, wavelengths: Sequence[float]) -> npt.NDArray[np.float64]:
+        """(..., 3) radiance -> (..., len(wavelengths)) spectra, linear between samples."""
+    def blend(self, rgb: Sequence[float]) -> Dict[str, Any]: ...
+    def rgb(self, spectrum: Sequence[float]) -> Tuple[float, float, float]: ...
+    @property
+    def lamp_names(self) -> List[str]: ...
+    @property
+    def lamp_spectra(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def gamut(self) -> str: ...
+    @property
+    def wavelengths(self) -> npt.NDArray[np.float64]: ...
+
+def fit_emission(
+    lamps: Union[str, Iterable[str]] = "all",
+    constraints: Iterable[Union[str, "os.PathLike[str]"]] = (),
+    gamut: str = "srgb",
+) -> EmissionModel: ...

@@ -5,7 +5,7 @@ use crate::failure::Failure;
 use anyhow::{anyhow, Context};
 use std::io::{BufRead, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use uplift_emission::{builtin_lamps, EmissionModel, Kind, Lamp};
+use uplift_emission::{lamps_named, EmissionModel, Kind, Lamp};
 use uplift_formats::{read_path_as, Extrapolate, Quantity, Reading};
 use uplift_spectral::colour::{Encoding, Gamut};
 use uplift_spectral::spectrum::{sample_at_f64, WavelengthGrid};
@@ -34,24 +34,7 @@ pub fn fit(
     files: &[PathBuf],
     extrapolate: Extrapolate,
 ) -> Result<(), Failure> {
-    let builtin = builtin_lamps();
-    let mut chosen: Vec<Lamp> = match lamps.trim().to_ascii_lowercase().as_str() {
-        "all" => builtin,
-        "none" => vec![],
-        _ => {
-            let mut v = vec![];
-            for name in lamps.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-                let key = uplift_spectral::colour::Illuminant::by_name(name)
-                    .map_err(Failure::input)?
-                    .name;
-                let lamp = builtin.iter().find(|l| l.name == key).ok_or_else(|| {
-                    Failure::input(anyhow!("{name:?} is not a lamp emission models ship (E, equal energy, is left out)"))
-                })?;
-                v.push(lamp.clone());
-            }
-            v
-        }
-    };
+    let mut chosen: Vec<Lamp> = lamps_named(lamps).map_err(Failure::input)?;
     let how = Reading {
         extrapolate,
         quantity: Quantity::Emission,
