@@ -40,6 +40,9 @@ typedef enum UpliftStatus {
   UPLIFT_INTERNAL = 8,
 } UpliftStatus;
 
+// A loaded emission model (opaque). Immutable; safe to share between threads.
+typedef struct UpliftEmission UpliftEmission;
+
 // A loaded model (opaque). Immutable; safe to share between threads.
 typedef struct UpliftModel UpliftModel;
 
@@ -114,6 +117,23 @@ enum UpliftStatus uplift_eval_grid(const struct UpliftLookup *lookup, float *out
 
 // Number of constraints in the model (0 for NULL).
 size_t uplift_model_constraint_count(const struct UpliftModel *model);
+
+// Loads an emission model file (`uplift fit --emission`). Returns NULL on failure, with the
+// reason in `*status` (when not NULL) and [`uplift_error_message`]. Free it with
+// [`uplift_emission_free`].
+struct UpliftEmission *uplift_emission_load(const char *path, enum UpliftStatus *status);
+
+// Frees an emission model from [`uplift_emission_load`] (NULL is ignored).
+void uplift_emission_free(struct UpliftEmission *model);
+
+// The emission spectrum of linear RGB radiance `rgb[3]` (the model's space, ≥ 0, unbounded)
+// into `out[UPLIFT_SAMPLES]` (380–780 nm at 5 nm): its RGB is `rgb`, and at a lamp's
+// chromaticity it is the lamp. Zero, negative, NaN or infinite radiance is
+// `UPLIFT_BAD_RGB`, a chromaticity outside the model's domain `UPLIFT_UNMODELLED`; `out` is
+// then left unchanged.
+enum UpliftStatus uplift_emission_spectrum(const struct UpliftEmission *model,
+                                           const double *rgb,
+                                           double *out);
 
 #ifdef __cplusplus
 }  // extern "C"

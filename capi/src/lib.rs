@@ -11,6 +11,10 @@
 //! uplift_model_free(model);
 //! ```
 //!
+//! Emission models (`uplift fit --emission`) have their own three calls:
+//! [`uplift_emission_load`], [`uplift_emission_spectrum`] (linear RGB radiance, unbounded, →
+//! 81 `double` samples whose RGB is the input's) and [`uplift_emission_free`].
+//!
 //! Errors are [`UpliftStatus`] codes, with the message of the last failure on the calling thread
 //! from [`uplift_error_message`]. No entry point panics across the boundary: each catches, and a
 //! caught panic is [`UpliftStatus::UPLIFT_INTERNAL`]. A model is immutable once loaded and may be
@@ -75,6 +79,11 @@ pub enum UpliftStatus {
     UPLIFT_BAD_LOOKUP = 7,
     /// An internal error (a caught panic); please report it.
     UPLIFT_INTERNAL = 8,
+}
+
+/// A loaded emission model (opaque). Immutable; safe to share between threads.
+pub struct UpliftEmission {
+    model: uplift_emission::EmissionModel,
 }
 
 /// A loaded model (opaque). Immutable; safe to share between threads.
@@ -406,3 +415,83 @@ const _: () = {
     shareable::<UpliftModel>();
     assert!(UPLIFT_SAMPLES == N_SAMPLES);
 };
+
+/// Loads an emission model file (`uplift fit --emission`). Returns NULL on failure, with the
+/// reason in `*status` (when not NULL) and [`uplift_error_message`]. Free it with
+/// [`uplift_emission_free`].
+#[no_mangle]
+pub unsafe extern "C" fn uplift_emission_load(
+    path: *const c_char,
+    status: *mut UpliftStatus,
+) -> *mut UpliftEmission {
+    use uplift_emission::EmissionError;
+    let mut model = std::ptr::null_mut();
+    let s = guarded(|| {
+        if path.is_null() {
+            return fail(UpliftStatus::UPLIFT_NULL_ARGUMENT, "path is NULL");
+        }
+        // SAFETY: the caller passes a NUL-terminated string.
+        let Ok(p) = unsafe { CStr::from_ptr(path) }.to_str() else {
+            return fail(UpliftStatus::UPLIFT_IO, "path is not UTF-8");
+        };
+        match uplift_emission::EmissionModel::load(Path::new(p)) {
+            Ok(m) => {
+                model = Box::into_raw(Box::new(UpliftEmission { model: m }));
+                UpliftStatus::UPLIFT_OK
+            }
+            Err(e @ EmissionError::Io { .. }) => fail(UpliftStatus::UPLIFT_IO, &e.to_string()),
+            Err(e) => fail(UpliftStatus::UPLIFT_BAD_FILE, &format!("{p}: {e}")),
+        }
+    });
+    if !status.is_null() {
+        // SAFETY: a non-NULL `status` points to writable storage.
+        unsafe { *status = s };
+    }
+    model
+}
+
+/// Frees an emission model from [`uplift_emission_load`] (NULL is ignored).
+#[no_mangle]
+pub unsafe extern "C" fn uplift_emission_free(model: *mut UpliftEmission) {
+    if !model.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            // SAFETY: `model` came from `uplift_emission_load` and is freed once.
+            drop(unsafe { Box::from_raw(model) })
+        }));
+    }
+}
+
+/// The emission spectrum of linear RGB radiance `rgb[3]` (the model's space, ≥ 0, unbounded)
+/// into `out[UPLIFT_SAMPLES]` (380–780 nm at 5 nm): its RGB is `rgb`, and at a lamp's
+/// chromaticity it is the lamp. Zero, negative, NaN or infinite radiance is
+/// `UPLIFT_BAD_RGB`, a chromaticity outside the model's domain `UPLIFT_UNMODELLED`; `out` is
+/// then left unchanged.
+#[no_mangle]
+pub unsafe extern "C" fn uplift_emission_spectrum(
+    model: *const UpliftEmission,
+    rgb: *const f64,
+    out: *mut f64,
+) -> UpliftStatus {
+    use uplift_emission::EmissionError;
+    guarded(|| {
+        if model.is_null() || rgb.is_null() || out.is_null() {
+            return fail(
+                UpliftStatus::UPLIFT_NULL_ARGUMENT,
+                "model, rgb or out is NULL",
+            );
+        }
+        // SAFETY: `model` came from `uplift_emission_load`; `rgb` points to 3 doubles.
+        let (m, v) = unsafe { (&(*model).model, *(rgb as *const [f64; 3])) };
+        match m.spectrum(v) {
+            Ok(s) => {
+                // SAFETY: `out` points to UPLIFT_SAMPLES writable doubles.
+                unsafe { std::ptr::copy_nonoverlapping(s.as_ptr(), out, N_SAMPLES) };
+                UpliftStatus::UPLIFT_OK
+            }
+            Err(e @ EmissionError::Outside { .. }) => {
+                fail(UpliftStatus::UPLIFT_UNMODELLED, &e.to_string())
+            }
+            Err(e) => fail(UpliftStatus::UPLIFT_BAD_RGB, &e.to_string()),
+        }
+    })
+}
