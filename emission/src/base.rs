@@ -76,6 +76,7 @@ pub fn loci(space: &EmissionSpace) -> Vec<Vertex> {
 /// one does.
 pub fn lattice(space: &EmissionSpace, loci: &[Vertex]) -> Result<Vec<Vertex>, EmissionError> {
     let flat = 1.0 / space.rgb(&[1.0; N_SAMPLES]).element_sum();
+    let white = chroma_of(space.rgb(&[1.0; N_SAMPLES])).map_or([1.0 / 3.0; 2], |c| c.0);
     let mut out = vec![];
     for i in 0..=LATTICE {
         for j in 0..=LATTICE - i {
@@ -84,7 +85,6 @@ pub fn lattice(space: &EmissionSpace, loci: &[Vertex]) -> Result<Vec<Vertex>, Em
             if !edge && loci.iter().any(|v| distance(v.at, p) < LOCUS_BAND) {
                 continue;
             }
-            let white = chroma_of(space.rgb(&[1.0; N_SAMPLES])).map_or([1.0 / 3.0; 2], |c| c.0);
             let mut failure = None;
             for t in [0.0, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5] {
                 let q = [0, 1].map(|k| p[k] + t * (white[k] - p[k]));

@@ -69,7 +69,7 @@ impl EmissionModel {
         let near_lamp = |p: [f64; 2]| exact.iter().any(|l| distance(l.at, p) < RING_RADIUS);
         let mut vertices: Vec<Vertex> = base
             .into_iter()
-            .filter(|v| v.kind == Kind::Smooth && on_edge(v) || !near_lamp(v.at))
+            .filter(|v| (v.kind == Kind::Smooth && on_edge(v)) || !near_lamp(v.at))
             .collect();
         for lamp in &exact {
             for k in 0..RING_POINTS {
