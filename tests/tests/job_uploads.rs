@@ -241,8 +241,10 @@ fn one_client_holds_at_most_its_share_of_the_upload_slots() {
             "3",
             "--max-uploads-per-client",
             "1",
+            // Long enough for the other client's upload on a machine busy with builds (3 s
+            // was not, once, in CI's copy: its 10 kB took longer to be stored).
             "--upload-timeout-ms",
-            "3000",
+            "8000",
             "--min-upload-rate",
             "0",
         ],
