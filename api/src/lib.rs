@@ -9,6 +9,7 @@
 //! - [`compare`]: `GET /v1/models/{id}/compare`: one colour by model, sigmoid and constraint,
 //!   under several lights.
 //! - [`jobs`]: `/v1/jobs`: submission parameters, states, status documents, pages.
+//! - [`lights`]: `/v1/lights…`: emission models, RGB radiance → emission spectra.
 //! - [`health`]: `/healthz` and `/readyz` answers.
 //! - [`problem`]: RFC 9457 problem documents.
 //! - [`retry`]: the retry policy both clients (Rust and Python) follow.
@@ -18,6 +19,7 @@
 pub mod compare;
 pub mod health;
 pub mod jobs;
+pub mod lights;
 pub mod mismatch;
 pub mod models;
 pub mod problem;
@@ -28,6 +30,7 @@ pub use health::{Health, Ready};
 pub use jobs::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
 };
+pub use lights::{LightInfo, LightList, LightQuery, LightRequest, LightResponse};
 pub use models::{ModelBytes, ModelDetail, ModelInfo, ModelList};
 pub use problem::ProblemBody;
 pub use retry::{RetryPolicy, RETRY_STATUSES};

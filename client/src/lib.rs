@@ -13,6 +13,7 @@
 //! - `error`: [`Error`], why a call failed.
 //! - `models`: [`Client::models`], [`Client::model`].
 //! - `uplift`: [`Client::uplift`], [`Client::uplift_binary`] ([`BinarySpectra`]).
+//! - `lights`: [`Client::lights`], [`Client::light_spectra`] (emission models).
 //! - `jobs`: [`Client::submit_job`] ([`JobOptions`], [`UploadProgress`]), status, pages,
 //!   cancel, wait, download.
 
@@ -20,6 +21,7 @@
 
 mod error;
 mod jobs;
+mod lights;
 mod models;
 mod transport;
 mod uplift;
@@ -29,6 +31,7 @@ pub use jobs::{Deleted, JobOptions, UploadProgress};
 pub use transport::Client;
 pub use uplift::BinarySpectra;
 pub use uplift_api::{
-    ArtifactLink, JobList, JobState, JobStatus, JobTimings, ModelInfo, ModelList, ProblemBody,
-    RetryPolicy, RgbForm, Submitted, UpliftResponse, Wavelengths,
+    ArtifactLink, JobList, JobState, JobStatus, JobTimings, LightInfo, LightList, LightResponse,
+    ModelInfo, ModelList, ProblemBody, RetryPolicy, RgbForm, Submitted, UpliftResponse,
+    Wavelengths,
 };

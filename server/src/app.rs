@@ -4,6 +4,7 @@
 use crate::config::Config;
 use crate::domain::compute::Compute;
 use crate::domain::jobs::{self, Backend, Claiming, JobLimits, Retention, TextureJobs, UploadPace};
+use crate::domain::lights::{self, Lights};
 use crate::domain::models::{self, ModelOptions, ModelPlan, ModelSetupError, ModelSource};
 use crate::domain::uplift::UpliftLimits;
 use crate::http;
@@ -83,6 +84,7 @@ pub(crate) fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::O
         .merge(http::uplift::router())
         .merge(http::mismatch::router())
         .merge(http::compare::router())
+        .merge(http::lights::router())
         .route_layer(limits)
         .layer(DefaultBodyLimit::disable());
     let all = OpenApiRouter::with_openapi(ApiDoc::openapi())
@@ -236,8 +238,21 @@ fn model_options(config: &Config) -> ModelOptions {
     }
 }
 
+/// The emission models of `--emission-model`, loaded before binding (they are small, and a bad
+/// file should stop the server at once).
+fn load_lights(config: &Config) -> Result<Lights, ServeError> {
+    if config.emission_models.is_empty() {
+        return Ok(Lights::none());
+    }
+    Ok(lights::load(&lights::plan(&config.emission_models)?)?)
+}
+
 /// The shared state for `config`, with no models loaded yet.
-fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState, ServeError> {
+fn state_for(
+    config: &Config,
+    jobs: Option<Arc<TextureJobs>>,
+    lights: Lights,
+) -> Result<AppState, ServeError> {
     let compute = Compute::new(config.threads())
         .map_err(|e| ServeError::Config(format!("compute pool: {e}")))?;
     let limits = Limits {
@@ -253,6 +268,7 @@ fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState
         limits,
         config.token.clone(),
         Arc::new(ModelSource::default()),
+        Arc::new(lights),
         Arc::new(compute),
         jobs,
     ))
@@ -264,8 +280,9 @@ fn state_for(config: &Config, jobs: Option<Arc<TextureJobs>>) -> Result<AppState
 pub async fn in_process(config: &Config) -> Result<Router, ServeError> {
     config.validate().map_err(ServeError::Config)?;
     let plan = models::plan(&model_options(config))?;
+    let lights = load_lights(config)?;
     let jobs = open_jobs(config).await?;
-    let state = state_for(config, jobs)?;
+    let state = state_for(config, jobs, lights)?;
     let registry = tokio::task::spawn_blocking(move || models::load(&plan))
         .await
         .map_err(|e| ModelSetupError::Load(format!("model loader crashed: {e}")))??;
@@ -309,8 +326,9 @@ async fn bind(listen: &str) -> std::io::Result<tokio::net::TcpListener> {
 pub async fn run(config: Config) -> Result<(), ServeError> {
     config.validate().map_err(ServeError::Config)?;
     let plan: ModelPlan = models::plan(&model_options(&config))?;
+    let lights = load_lights(&config)?;
     let jobs = open_jobs(&config).await?;
-    let state = state_for(&config, jobs.clone())?;
+    let state = state_for(&config, jobs.clone(), lights)?;
     if let Some(j) = jobs {
         jobs::start_retention(j.clone());
         jobs::start(j, state.models.clone());

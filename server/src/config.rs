@@ -26,7 +26,7 @@ pub const TOKEN_ENV: &str = "UPLIFT_TOKEN";
     long_about = None,
     after_help = "Environment: UPLIFT_TOKEN=<token> requires `Authorization: Bearer <token>` on every route \
                   except /healthz and /readyz. RUST_LOG sets the log filter (default info).\n\
-                  Routes: /healthz /readyz /metrics /openapi.json /v1/models /v1/models/{id} /v1/models/{id}/uplift /v1/jobs /v1/jobs/{id} /v1/jobs/{id}/artifacts/{name} (the last three with --jobs)"
+                  Routes: /healthz /readyz /metrics /openapi.json /v1/models /v1/models/{id} /v1/models/{id}/uplift /v1/lights /v1/lights/{id} /v1/lights/{id}/spectrum /v1/jobs /v1/jobs/{id} /v1/jobs/{id}/artifacts/{name} (the last three with --jobs)"
 )]
 pub struct Config {
     /// A model file to serve (repeatable; id = file stem). Env: comma-separated list.
@@ -37,6 +37,15 @@ pub struct Config {
         value_delimiter = ','
     )]
     pub models: Vec<PathBuf>,
+    /// An emission model file to serve at `/v1/lights/{id}` (`uplift fit --emission`;
+    /// repeatable; id = file stem). Env: comma-separated list.
+    #[arg(
+        long = "emission-model",
+        value_name = "FILE",
+        env = "UPLIFT_EMISSION_MODEL",
+        value_delimiter = ','
+    )]
+    pub emission_models: Vec<PathBuf>,
     /// Serve every `*.uplift` file in this directory (id = file stem).
     #[arg(long, value_name = "DIR", env = "UPLIFT_MODELS_DIR")]
     pub models_dir: Option<PathBuf>,
@@ -408,6 +417,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             models: vec![],
+            emission_models: vec![],
             models_dir: None,
             listen: "127.0.0.1:8080".into(),
             cache_dir: None,

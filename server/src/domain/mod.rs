@@ -3,6 +3,7 @@
 //!
 //! - [`models`]: which models to serve, loading them, the registry and its [`models::ModelSource`]
 //!   handle.
+//! - [`lights`]: emission models (`--emission-model`) and their spectrum queries.
 //! - [`uplift`]: reading, checking and answering an uplift query ([`uplift::answer`]).
 //! - [`mismatch`]: the metamer mismatch region of one colour, in the wire form.
 //! - [`compare`]: one colour by the model, the sigmoid baseline and a nearby constraint, under
@@ -14,6 +15,7 @@
 pub mod compare;
 pub mod compute;
 pub mod jobs;
+pub mod lights;
 pub mod mismatch;
 pub mod models;
 pub mod uplift;

@@ -319,6 +319,14 @@ pub enum ModelError {
         /// The ids that exist.
         known: Vec<String>,
     },
+    /// No emission model has this id.
+    #[error("no emission model {id:?}; known: {}", if known.is_empty() { "none (start the server with --emission-model FILE)".to_string() } else { known.join(", ") })]
+    UnknownLight {
+        /// The id asked for (at most 80 characters).
+        id: String,
+        /// The ids that exist.
+        known: Vec<String>,
+    },
 }
 
 /// Where handlers and jobs get models: empty until the background loader installs the registry.

@@ -6,6 +6,7 @@
 //! - [`uplift`]: `/v1/models/{id}/uplift` (`GET`, `POST`).
 //! - [`mismatch`]: the mismatch region, `/v1/models/{id}/mismatch`.
 //! - [`compare`]: one colour by model, sigmoid and constraint, `/v1/models/{id}/compare`.
+//! - [`lights`]: emission models, `/v1/lights`, `/v1/lights/{id}`, `/v1/lights/{id}/spectrum`.
 //! - [`page`]: the browser page, `/` and `/assets/…` (embedded; not in the OpenAPI document).
 //! - [`jobs`]: `/v1/jobs…` (answers 503 unless the server runs with `--jobs`); [`submit_query`]:
 //!   a submission's query checked.
@@ -25,6 +26,7 @@ pub mod extract;
 pub mod file_body;
 pub mod health;
 pub mod jobs;
+pub mod lights;
 pub mod metrics;
 pub mod mismatch;
 pub mod models;

@@ -10,7 +10,8 @@ fn description() -> String {
     format!(
         "RGB → reflectance spectrum uplifting with constrained adaptive-octree models.\n\n\
          Spectra are reflectances sampled on 380–780 nm at 5 nm (81 values) unless `wavelengths` asks \
-         for another grid inside that range (linear interpolation).\n\n\
+         for another grid inside that range (linear interpolation). The `/v1/lights` routes answer emission \
+         spectra instead (unbounded, from linear RGB radiance; servers started with `--emission-model`).\n\n\
          Limits (configurable): body size (`--max-body-bytes`, 413), colours per request (`--max-colours`, 413), \
          requests in flight on /v1 (`--max-concurrent`, 503 `overloaded` with `Retry-After`), time per /v1 \
          request (`--timeout-ms`, 503 `timeout`).\n\n\
@@ -54,6 +55,7 @@ impl Modify for Extras {
         (name = "operations", description = "Metrics and this document"),
         (name = "models", description = "The models served"),
         (name = "uplift", description = "RGB → spectrum queries"),
+        (name = "lights", description = "Emission models: linear RGB radiance → emission spectra"),
         (name = "jobs", description = "Batch texture jobs: spectral EXR, re-lit previews, ΔE2000 heat maps"),
     )
 )]

@@ -188,7 +188,9 @@ impl From<ModelError> for Problem {
     fn from(e: ModelError) -> Problem {
         match e {
             ModelError::NotReady => Problem::not_ready(),
-            ModelError::Unknown { .. } => Problem::new(Kind::UnknownModel, e.to_string()),
+            ModelError::Unknown { .. } | ModelError::UnknownLight { .. } => {
+                Problem::new(Kind::UnknownModel, e.to_string())
+            }
         }
     }
 }

@@ -36,6 +36,16 @@ problems! {
     Unauthorized = 401, "Token required (`unauthorized`)";
     /// 404 on the routes naming a model.
     UnknownModel = 404, "No such model (`unknown-model`)";
+    /// 404 on the routes naming an emission model.
+    UnknownLight = 404, "No such emission model (`unknown-model`)";
+    /// 422 of the light spectrum GET.
+    InvalidRadiance = 422, "A value is wrong (`invalid-value`): rgb not 3 numbers, a radiance that is zero, negative, NaN \
+        or infinite, or a bad wavelength grid";
+    /// 422 of the light spectrum POST.
+    InvalidRadiances = 422, "A value is wrong (`invalid-value`): a radiance that is zero or negative (`detail` names it, \
+        e.g. `rgb[2]: radiance RGB (0, 0, 0) is zero`), an unknown field, or a bad wavelength grid";
+    /// 503 on the light routes (they need no model loaded).
+    BusyLights = 503, "Too many requests in flight (`overloaded`) or timed out (`timeout`)";
     /// 404 on the routes naming a job.
     UnknownJob = 404, "No such job (`unknown-job`)";
     /// 404 on an artifact's route.

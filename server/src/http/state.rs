@@ -3,6 +3,7 @@
 
 use crate::domain::compute::Compute;
 use crate::domain::jobs::TextureJobs;
+use crate::domain::lights::Lights;
 use crate::domain::models::ModelSource;
 use crate::domain::uplift::UpliftLimits;
 use crate::http::metrics::{Metrics, ModelLine};
@@ -37,6 +38,8 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// The models (empty while they load).
     pub models: Arc<ModelSource>,
+    /// The emission models (loaded before the server binds).
+    pub lights: Arc<Lights>,
     /// Pool for large batches.
     pub compute: Arc<Compute>,
     /// The job system, when `--jobs` is on.
@@ -52,6 +55,7 @@ impl AppState {
         limits: Limits,
         token: Option<String>,
         models: Arc<ModelSource>,
+        lights: Arc<Lights>,
         compute: Arc<Compute>,
         jobs: Option<Arc<TextureJobs>>,
     ) -> AppState {
@@ -60,6 +64,7 @@ impl AppState {
             token: token.map(Arc::from),
             metrics: Arc::new(Metrics::default()),
             models,
+            lights,
             compute,
             jobs,
             openapi: Arc::new(OnceLock::new()),

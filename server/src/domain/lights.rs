@@ -1,0 +1,236 @@
+//! Emission models ("lights"): which to serve (`--emission-model`, ids are file stems), loading
+//! them, and answering their spectrum queries: unbounded linear RGB radiance → emission spectra,
+//! refused (zero, negative, NaN, infinite) as `uplift-emission` refuses it.
+
+use crate::domain::models::{ModelError, ModelSetupError};
+use crate::domain::uplift::{UpliftError, UpliftLimits};
+use bytes::Bytes;
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::sync::Arc;
+use uplift_api::{LightInfo, LightList, LightQuery, LightRequest, LightResponse};
+use uplift_emission::EmissionModel;
+use uplift_spectral::spectrum::{sample_at_f64, WavelengthGrid};
+
+/// One served emission model with its precomputed description.
+pub struct ServedLight {
+    /// Id (file stem).
+    pub id: String,
+    /// The model.
+    pub model: EmissionModel,
+    /// `GET /v1/lights/{id}` body.
+    pub info_json: Bytes,
+}
+
+/// Every served emission model, by id (none unless `--emission-model` is given).
+pub struct Lights {
+    lights: Vec<Arc<ServedLight>>,
+    /// `GET /v1/lights` body.
+    pub list_json: Bytes,
+}
+
+/// Resolves `--emission-model` files into ids (file stems), checking they exist and ids are
+/// unique; fast, so bad paths fail before the server binds.
+pub fn plan(files: &[PathBuf]) -> Result<Vec<(String, PathBuf)>, ModelSetupError> {
+    let bad = ModelSetupError::Config;
+    let mut seen = HashSet::new();
+    let mut out = Vec::with_capacity(files.len());
+    for path in files {
+        if !path.is_file() {
+            return Err(bad(format!(
+                "--emission-model {} does not exist or is not a file",
+                path.display()
+            )));
+        }
+        let id = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .filter(|s| !s.is_empty())
+            .ok_or_else(|| {
+                bad(format!(
+                    "--emission-model {} has no UTF-8 file stem to use as its id",
+                    path.display()
+                ))
+            })?
+            .to_string();
+        if !seen.insert(id.clone()) {
+            return Err(bad(format!(
+                "two emission model files have the id {id:?} (ids are file stems); rename one"
+            )));
+        }
+        out.push((id, path.clone()));
+    }
+    Ok(out)
+}
+
+/// Loads every planned emission model (small: milliseconds each) and describes them.
+pub fn load(plan: &[(String, PathBuf)]) -> Result<Lights, ModelSetupError> {
+    let mut lights = Vec::with_capacity(plan.len());
+    let mut infos = Vec::with_capacity(plan.len());
+    for (id, path) in plan {
+        let model = EmissionModel::load(path).map_err(|e| {
+            ModelSetupError::Load(format!("emission model {id:?} ({}): {e}", path.display()))
+        })?;
+        let info = LightInfo {
+            id: id.clone(),
+            file: path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            gamut: model.gamut().name().to_string(),
+            lamps: model.lamps().map(|v| v.name.clone()).collect(),
+            vertices: model.vertices().len(),
+            triangles: model.triangles().len(),
+        };
+        let info_json = serde_json::to_vec(&info)
+            .map_err(|e| ModelSetupError::Load(format!("cannot describe {id:?}: {e}")))?;
+        tracing::info!(light = %id, gamut = %info.gamut, lamps = info.lamps.len(), "emission model loaded");
+        infos.push(info);
+        lights.push(Arc::new(ServedLight {
+            id: id.clone(),
+            model,
+            info_json: Bytes::from(info_json),
+        }));
+    }
+    let list_json = serde_json::to_vec(&LightList { lights: infos })
+        .map_err(|e| ModelSetupError::Load(format!("cannot describe the lights: {e}")))?;
+    Ok(Lights {
+        lights,
+        list_json: Bytes::from(list_json),
+    })
+}
+
+impl Lights {
+    /// No emission models.
+    pub fn none() -> Lights {
+        Lights {
+            lights: vec![],
+            list_json: Bytes::from_static(br#"{"lights":[]}"#),
+        }
+    }
+
+    /// The emission model with this id.
+    pub fn get(&self, id: &str) -> Result<Arc<ServedLight>, ModelError> {
+        self.lights
+            .iter()
+            .find(|l| l.id == id)
+            .cloned()
+            .ok_or_else(|| ModelError::UnknownLight {
+                id: id.chars().take(80).collect(),
+                known: self.lights.iter().map(|l| l.id.clone()).collect(),
+            })
+    }
+}
+
+/// A checked spectrum query: radiances (not yet checked as radiance: the model does that) and
+/// the output grid.
+#[derive(Debug)]
+pub struct LightBatch {
+    /// Linear RGB radiances.
+    pub rgb: Vec<[f64; 3]>,
+    /// Output grid.
+    pub grid: WavelengthGrid,
+}
+
+/// Reads `GET /v1/lights/{id}/spectrum`'s query.
+pub fn parse_query(q: &LightQuery, limits: &UpliftLimits) -> Result<LightBatch, UpliftError> {
+    let parts: Vec<&str> = q.rgb.split(',').collect();
+    if parts.len() != 3 {
+        return Err(UpliftError::Invalid(format!(
+            "rgb must be 3 comma-separated numbers r,g,b; got {} value(s)",
+            parts.len()
+        )));
+    }
+    let mut rgb = [0.0; 3];
+    for (i, p) in parts.iter().enumerate() {
+        rgb[i] = p.trim().parse::<f64>().map_err(|_| {
+            let shown: String = p.chars().take(40).collect();
+            UpliftError::Invalid(format!("rgb[{i}] = {shown:?} is not a number"))
+        })?;
+    }
+    let grid = match &q.wavelengths {
+        None => WavelengthGrid::default(),
+        Some(w) => WavelengthGrid::parse(w)
+            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
+    };
+    checked(
+        LightBatch {
+            rgb: vec![rgb],
+            grid,
+        },
+        limits,
+    )
+}
+
+/// Reads `POST /v1/lights/{id}/spectrum`'s JSON body.
+pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<LightBatch, UpliftError> {
+    let req: LightRequest = serde_json::from_slice(body).map_err(|e| match e.classify() {
+        serde_json::error::Category::Data => UpliftError::Invalid(e.to_string()),
+        _ => UpliftError::MalformedJson(e.to_string()),
+    })?;
+    let grid = match req.wavelengths {
+        None => WavelengthGrid::default(),
+        Some(w) => WavelengthGrid::new(w.start, w.end, w.step)
+            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
+    };
+    checked(LightBatch { rgb: req.rgb, grid }, limits)
+}
+
+/// Refuses more radiances or samples than the limits allow.
+fn checked(batch: LightBatch, limits: &UpliftLimits) -> Result<LightBatch, UpliftError> {
+    let n = batch.rgb.len();
+    if n > limits.max_colours {
+        return Err(UpliftError::TooManyColours(format!(
+            "rgb has {n} radiances; at most {} are allowed per request (--max-colours)",
+            limits.max_colours
+        )));
+    }
+    let samples = n.saturating_mul(batch.grid.len());
+    if samples > limits.max_samples() {
+        return Err(UpliftError::TooManyColours(format!(
+            "{n} radiances × {} wavelengths = {samples} samples; at most {} are allowed per request (--max-colours × 81)",
+            batch.grid.len(),
+            limits.max_samples()
+        )));
+    }
+    Ok(batch)
+}
+
+/// The emission spectra of a checked batch; `in_body` names elements `rgb[i]` (body) or not
+/// (query). A radiance the model refuses fails the whole batch, naming it.
+pub fn spectra(
+    light: &ServedLight,
+    batch: &LightBatch,
+    in_body: bool,
+) -> Result<LightResponse, UpliftError> {
+    let wavelengths = batch.grid.wavelengths();
+    let mut spectra = Vec::with_capacity(batch.rgb.len());
+    let mut luminance = Vec::with_capacity(batch.rgb.len());
+    for (i, rgb) in batch.rgb.iter().enumerate() {
+        let at = if in_body {
+            format!("rgb[{i}]: ")
+        } else {
+            String::new()
+        };
+        let s = light
+            .model
+            .spectrum(*rgb)
+            .map_err(|e| UpliftError::Invalid(format!("{at}{e}")))?;
+        let row: Vec<f64> = wavelengths.iter().map(|l| sample_at_f64(&s, *l)).collect();
+        let y = light.model.space().luminance(glam::DVec3::from_array(*rgb));
+        if !(y.is_finite() && row.iter().all(|v| v.is_finite())) {
+            return Err(UpliftError::Invalid(format!(
+                "{at}radiance RGB ({}, {}, {}) is too large: its spectrum overflows",
+                rgb[0], rgb[1], rgb[2]
+            )));
+        }
+        spectra.push(row);
+        luminance.push(y);
+    }
+    Ok(LightResponse {
+        light: light.id.clone(),
+        wavelengths,
+        spectra,
+        luminance,
+    })
+}
