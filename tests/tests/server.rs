@@ -370,15 +370,19 @@ fn openapi_document(s: &Server) {
         ("/v1/models/{id}/uplift", "post"),
         ("/v1/models/{id}/mismatch", "get"),
         ("/v1/models/{id}/compare", "get"),
+        ("/v1/lights", "get"),
+        ("/v1/lights/{id}", "get"),
+        ("/v1/lights/{id}/spectrum", "get"),
+        ("/v1/lights/{id}/spectrum", "post"),
     ] {
         assert!(
             paths.get(path).and_then(|p| p.get(method)).is_some(),
             "{method} {path} missing from the document"
         );
     }
-    // The 9 paths above; the job paths are served and documented only with --jobs
+    // The 12 paths above; the job paths are served and documented only with --jobs
     // (tests/openapi_contract.rs reads them from such a server).
-    assert_eq!(paths.len(), 9, "{:?}", paths.keys().collect::<Vec<_>>());
+    assert_eq!(paths.len(), 12, "{:?}", paths.keys().collect::<Vec<_>>());
     let post = &paths["/v1/models/{id}/uplift"]["post"];
     for code in [
         "200", "400", "401", "404", "406", "413", "415", "422", "503",

@@ -234,3 +234,54 @@ pub fn spectra(
         luminance,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LIMITS: UpliftLimits = UpliftLimits { max_colours: 4 };
+
+    fn query(rgb: &str, wavelengths: Option<&str>) -> Result<LightBatch, UpliftError> {
+        let q = LightQuery {
+            rgb: rgb.into(),
+            wavelengths: wavelengths.map(Into::into),
+        };
+        parse_query(&q, &LIMITS)
+    }
+
+    #[test]
+    fn queries_are_read_and_bounded() {
+        let b = query("2e4, 1.5e4,9e3", Some("400:700:10")).expect("query");
+        assert_eq!(b.rgb, vec![[2e4, 1.5e4, 9e3]]);
+        assert_eq!(b.grid.len(), 31);
+        // Non-finite values parse: the model refuses them, naming why.
+        assert!(query("nan,1,inf", None).is_ok());
+        for (rgb, grid, needle) in [
+            ("1,1", None, "3 comma-separated"),
+            ("1,x,1", None, "rgb[1]"),
+            ("1,1,1", Some("300:900:5"), "wavelengths"),
+        ] {
+            let e = query(rgb, grid).expect_err(rgb).to_string();
+            assert!(e.contains(needle), "{rgb}: {e}");
+        }
+        let five = br#"{"rgb": [[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1]]}"#;
+        assert!(matches!(
+            parse_body(five, &LIMITS),
+            Err(UpliftError::TooManyColours(_))
+        ));
+        assert!(matches!(
+            parse_body(b"{", &LIMITS),
+            Err(UpliftError::MalformedJson(_))
+        ));
+        assert!(matches!(
+            parse_body(br#"{"rgb": [[1,1,1]], "gain": 2}"#, &LIMITS),
+            Err(UpliftError::Invalid(_))
+        ));
+    }
+
+    #[test]
+    fn an_unknown_light_names_the_flag() {
+        let e = Lights::none().get("lamps").err().expect("unknown");
+        assert!(e.to_string().contains("--emission-model"), "{e}");
+    }
+}
