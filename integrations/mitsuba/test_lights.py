@@ -25,6 +25,7 @@ import uplift_emission  # noqa: E402
 import uplift_mitsuba  # noqa: E402
 
 uplift_mitsuba.register()
+uplift_emission.register()
 
 WAVELENGTHS = [412.5, 500.0, 587.3, 690.0]
 
@@ -104,6 +105,66 @@ def test_envmap_texels_get_the_models_spectra(lights, tmp_path):
     assert (s[0, 1] == 0).all()
     want = lights.spectrum(rgb.astype(np.float64)[[0, 1, 1], [0, 0, 1]]) * mi.MI_CIE_D65_NORMALIZATION
     np.testing.assert_allclose(s[[0, 1, 1], [0, 0, 1]], want, rtol=1e-12)
+
+
+def plane_scene(light: dict, integrator: dict, spp: int = 64) -> dict:
+    """A grey plane (normal +y) seen from above, lit by `light` alone."""
+    return {
+        "type": "scene",
+        "integrator": integrator,
+        "sensor": {
+            "type": "perspective",
+            "to_world": mi.ScalarTransform4f().look_at(origin=[0, 3, 0.01], target=[0, 0, 0], up=[0, 0, 1]),
+            "film": {"type": "hdrfilm", "width": 8, "height": 8, "pixel_format": "rgb"},
+            "sampler": {"type": "independent", "sample_count": spp},
+        },
+        "plane": {
+            "type": "rectangle",
+            "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90),
+            "bsdf": {"type": "diffuse", "reflectance": 0.5},
+        },
+        "light": light,
+    }
+
+
+def test_uplift_envmap_answers_its_texels_spectra_and_samples_consistently(lights, tmp_path):
+    rng = np.random.default_rng(3)
+    rgb = (rng.random((8, 16, 3)) * 0.3 + 0.05).astype(np.float32)
+    rgb[1:3, 2:6] = [4.0, 3.0, 1.5]
+    path = str(tmp_path / "sky.exr")
+    mi.Bitmap(rgb, mi.Bitmap.PixelFormat.RGB).write(path)
+    env = mi.load_dict({"type": "uplift_envmap", "filename": path, "model": _save(lights, tmp_path)})
+    # Straight up is row 0; the direction (u, v) = (0.59375, 0.1875) is the centre of texel (1, 9).
+    phi, theta = 0.59375 * 2 * np.pi, 0.1875 * np.pi
+    d = [np.sin(phi) * np.sin(theta), np.cos(theta), -np.cos(phi) * np.sin(theta)]
+    si = at(WAVELENGTHS)
+    si.wi = mi.Vector3f(*[-x for x in d])
+    want = lights.eval(rgb[1, 9].astype(np.float64), WAVELENGTHS) * mi.MI_CIE_D65_NORMALIZATION
+    np.testing.assert_allclose(np.array(env.eval(si)), want, rtol=1e-5)
+    # Sampling the map and sampling the BSDF see the same light (pdf and samples agree).
+    light = {"type": "uplift_envmap", "filename": path, "model": _save(lights, tmp_path)}
+    by_light = np.array(mi.render(mi.load_dict(plane_scene(light, {"type": "direct", "bsdf_samples": 0}, 256))))
+    by_bsdf = np.array(mi.render(mi.load_dict(plane_scene(light, {"type": "direct", "emitter_samples": 0}, 256))))
+    assert np.isfinite(by_light).all() and by_light.mean() > 0
+    np.testing.assert_allclose(by_light.mean(axis=(0, 1)), by_bsdf.mean(axis=(0, 1)), rtol=0.05)
+
+
+def test_uniform_uplift_envmap_is_the_constant_emitter_of_its_rgb(lights, tmp_path):
+    rgb = np.array([0.9, 0.5, 0.2])
+    path = str(tmp_path / "flat.exr")
+    mi.Bitmap(np.tile(rgb.astype(np.float32), (4, 8, 1)), mi.Bitmap.PixelFormat.RGB).write(path)
+    env = {"type": "uplift_envmap", "filename": path, "model": _save(lights, tmp_path)}
+    const = {"type": "constant", "radiance": uplift_emission.radiance(lights, rgb)}
+    a = np.array(mi.render(mi.load_dict(plane_scene(env, {"type": "path", "max_depth": 2}))))
+    b = np.array(mi.render(mi.load_dict(plane_scene(const, {"type": "path", "max_depth": 2}))))
+    np.testing.assert_allclose(a.mean(axis=(0, 1)), b.mean(axis=(0, 1)), rtol=0.03)
+
+
+def _save(lights, tmp_path) -> str:
+    path = tmp_path / "lights.uplift"
+    if not path.exists():
+        lights.save(path)
+    return str(path)
 
 
 @pytest.fixture(scope="module")
