@@ -93,8 +93,8 @@ def run(model_path: str, emission, width: int, spp: int, patches: int | None, la
     return {"chart": chart, "images": images, "seconds": seconds, "table": table}
 
 
-def picture(chart, images: dict, lamps, path: str, gap: int = 6, width: int = 320) -> None:
-    """The lamps × lights grid of renders as one PNG."""
+def picture(chart, images: dict, lamps, path: str, gap: int = 6, width: int = 160) -> None:
+    """The lamps × lights grid of renders as one PNG, tiles box-filtered to at most `width` px."""
     tiles = [[render_chart.to_display(render_chart.shrink(images[(l, m)], width), chart) for m in LIGHTS] for l in lamps]
     h, w = tiles[0][0].shape[:2]
     grid = np.full((len(lamps) * (h + gap) - gap, len(LIGHTS) * (w + gap) - gap, 3), 255, np.uint8)
@@ -134,7 +134,7 @@ def main() -> int:
     for lamp in lamps:
         r, u = result["table"][lamp]["rgb"], result["table"][lamp]["uplift"]
         rgb = ", ".join(f"{v:.4f}" for v in lamp_rgb(emission, lamp))
-        print(f"| {lamp} | {rgb} | {r['avg']:.3f} / {r['max']:.3f} | {u['avg']:.3f} / {u['max']:.3f} |")
+        print(f"| {lamp} | {rgb} | {r['avg']:.3f} / {r['max']:.3f} | {u['avg']:.2g} / {u['max']:.2g} |")
     if a.docs:
         path = os.path.join(chart_scene.ensure_dir(a.docs), "mitsuba-lights.png")
         picture(chart, result["images"], lamps, path)
