@@ -88,14 +88,23 @@ def run(model_path: str, emission, width: int, spp: int, patches: int | None, la
         truth = chart_scene.patch_lab(chart, images[(lamp, "truth")])
         table[lamp] = {}
         for light in ("rgb", "uplift"):
-            de = np.asarray(uplift.delta_e2000(chart_scene.patch_lab(chart, images[(lamp, light)]), truth))
-            table[lamp][light] = {"avg": float(de.mean()), "max": float(de.max()), "worst": chart.names[int(np.argmax(de))]}
+            de = np.asarray(
+                uplift.delta_e2000(chart_scene.patch_lab(chart, images[(lamp, light)]), truth)
+            )
+            table[lamp][light] = {
+                "avg": float(de.mean()),
+                "max": float(de.max()),
+                "worst": chart.names[int(np.argmax(de))],
+            }
     return {"chart": chart, "images": images, "seconds": seconds, "table": table}
 
 
 def picture(chart, images: dict, lamps, path: str, gap: int = 6, width: int = 160) -> None:
     """The lamps × lights grid of renders as one PNG, tiles box-filtered to at most `width` px."""
-    tiles = [[render_chart.to_display(render_chart.shrink(images[(l, m)], width), chart) for m in LIGHTS] for l in lamps]
+    tiles = [
+        [render_chart.to_display(render_chart.shrink(images[(l, m)], width), chart) for m in LIGHTS]
+        for l in lamps
+    ]
     h, w = tiles[0][0].shape[:2]
     grid = np.full((len(lamps) * (h + gap) - gap, len(LIGHTS) * (w + gap) - gap, 3), 255, np.uint8)
     for i, row in enumerate(tiles):
@@ -128,13 +137,19 @@ def main() -> int:
     t = time.perf_counter()
     result = run(model_path, emission, a.width, a.spp, a.patches or None, lamps, out)
     chart = result["chart"]
-    print(f"{a.variant}, {a.width} px wide, {a.spp} spp, {len(chart.names)} chips, {time.perf_counter() - t:.0f} s")
-    print("| lamp | lamp RGB | Mitsuba RGB emitter ΔE2000 avg / max | uplifted emission avg / max |")
+    print(
+        f"{a.variant}, {a.width} px wide, {a.spp} spp, {len(chart.names)} chips, {time.perf_counter() - t:.0f} s"
+    )
+    print(
+        "| lamp | lamp RGB | Mitsuba RGB emitter ΔE2000 avg / max | uplifted emission avg / max |"
+    )
     print("|---|---|---|---|")
     for lamp in lamps:
         r, u = result["table"][lamp]["rgb"], result["table"][lamp]["uplift"]
         rgb = ", ".join(f"{v:.4f}" for v in lamp_rgb(emission, lamp))
-        print(f"| {lamp} | {rgb} | {r['avg']:.3f} / {r['max']:.3f} | {u['avg']:.2g} / {u['max']:.2g} |")
+        print(
+            f"| {lamp} | {rgb} | {r['avg']:.3f} / {r['max']:.3f} | {u['avg']:.2g} / {u['max']:.2g} |"
+        )
     if a.docs:
         path = os.path.join(chart_scene.ensure_dir(a.docs), "mitsuba-lights.png")
         picture(chart, result["images"], lamps, path)

@@ -57,7 +57,9 @@ def test_the_emitter_gets_the_models_spectrum_at_mitsubas_scale(lights):
 
 def test_white_is_as_bright_as_mitsubas_rgb_white(lights):
     # The model answers D65 (a built-in lamp) for (1, 1, 1); Mitsuba's `d65` is its RGB white.
-    ours = mi.load_dict({"type": "constant", "radiance": uplift_emission.radiance(lights, [1, 1, 1])})
+    ours = mi.load_dict(
+        {"type": "constant", "radiance": uplift_emission.radiance(lights, [1, 1, 1])}
+    )
     d65 = mi.load_dict({"type": "d65"})
     wl = [400.0, 500.0, 560.0, 700.0]
     np.testing.assert_allclose(np.array(ours.eval(at(wl))), np.array(d65.eval(at(wl))), rtol=1e-4)
@@ -67,7 +69,11 @@ def test_scene_dicts_are_rewritten_at_their_rgb_emitters_only(lights):
     scene = {
         "type": "scene",
         "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [0.5, 0.4, 0.3]}},
-        "bulb": {"type": "point", "position": [0, 0, 1], "intensity": {"type": "rgb", "value": 2.0}},
+        "bulb": {
+            "type": "point",
+            "position": [0, 0, 1],
+            "intensity": {"type": "rgb", "value": 2.0},
+        },
         "panel": {
             "type": "rectangle",
             "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [1.0, 0.9, 0.7]}},
@@ -87,7 +93,10 @@ def test_scene_dicts_are_rewritten_at_their_rgb_emitters_only(lights):
 
 
 def test_bad_radiance_is_a_clear_error(lights):
-    bad = {"type": "scene", "l": {"type": "point", "intensity": {"type": "rgb", "value": [1, -1, 1]}}}
+    bad = {
+        "type": "scene",
+        "l": {"type": "point", "intensity": {"type": "rgb", "value": [1, -1, 1]}},
+    }
     with pytest.raises(ValueError, match="point emitter intensity.*negative"):
         uplift_emission.uplift_lights(bad, lights)
     with pytest.raises(ValueError, match="zero"):
@@ -97,13 +106,17 @@ def test_bad_radiance_is_a_clear_error(lights):
 
 
 def test_envmap_texels_get_the_models_spectra(lights, tmp_path):
-    rgb = np.array([[[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]], [[5e4, 2e4, 1e4], [0.2, 0.5, 0.9]]], np.float32)
+    rgb = np.array(
+        [[[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]], [[5e4, 2e4, 1e4], [0.2, 0.5, 0.9]]], np.float32
+    )
     path = str(tmp_path / "sky.exr")
     mi.Bitmap(rgb, mi.Bitmap.PixelFormat.RGB).write(path)
     s = uplift_emission.envmap_spectra(lights, path)
     assert s.shape == (2, 2, 81)
     assert (s[0, 1] == 0).all()
-    want = lights.spectrum(rgb.astype(np.float64)[[0, 1, 1], [0, 0, 1]]) * mi.MI_CIE_D65_NORMALIZATION
+    want = (
+        lights.spectrum(rgb.astype(np.float64)[[0, 1, 1], [0, 0, 1]]) * mi.MI_CIE_D65_NORMALIZATION
+    )
     np.testing.assert_allclose(s[[0, 1, 1], [0, 0, 1]], want, rtol=1e-12)
 
 
@@ -114,7 +127,9 @@ def plane_scene(light: dict, integrator: dict, spp: int = 64) -> dict:
         "integrator": integrator,
         "sensor": {
             "type": "perspective",
-            "to_world": mi.ScalarTransform4f().look_at(origin=[0, 3, 0.01], target=[0, 0, 0], up=[0, 0, 1]),
+            "to_world": mi.ScalarTransform4f().look_at(
+                origin=[0, 3, 0.01], target=[0, 0, 0], up=[0, 0, 1]
+            ),
             "film": {"type": "hdrfilm", "width": 8, "height": 8, "pixel_format": "rgb"},
             "sampler": {"type": "independent", "sample_count": spp},
         },
@@ -133,7 +148,9 @@ def test_uplift_envmap_answers_its_texels_spectra_and_samples_consistently(light
     rgb[1:3, 2:6] = [4.0, 3.0, 1.5]
     path = str(tmp_path / "sky.exr")
     mi.Bitmap(rgb, mi.Bitmap.PixelFormat.RGB).write(path)
-    env = mi.load_dict({"type": "uplift_envmap", "filename": path, "model": _save(lights, tmp_path)})
+    env = mi.load_dict(
+        {"type": "uplift_envmap", "filename": path, "model": _save(lights, tmp_path)}
+    )
     # Straight up is row 0; the direction (u, v) = (0.59375, 0.1875) is the centre of texel (1, 9).
     phi, theta = 0.59375 * 2 * np.pi, 0.1875 * np.pi
     d = [np.sin(phi) * np.sin(theta), np.cos(theta), -np.cos(phi) * np.sin(theta)]
@@ -143,8 +160,12 @@ def test_uplift_envmap_answers_its_texels_spectra_and_samples_consistently(light
     np.testing.assert_allclose(np.array(env.eval(si)), want, rtol=1e-5)
     # Sampling the map and sampling the BSDF see the same light (pdf and samples agree).
     light = {"type": "uplift_envmap", "filename": path, "model": _save(lights, tmp_path)}
-    by_light = np.array(mi.render(mi.load_dict(plane_scene(light, {"type": "direct", "bsdf_samples": 0}, 256))))
-    by_bsdf = np.array(mi.render(mi.load_dict(plane_scene(light, {"type": "direct", "emitter_samples": 0}, 256))))
+    by_light = np.array(
+        mi.render(mi.load_dict(plane_scene(light, {"type": "direct", "bsdf_samples": 0}, 256)))
+    )
+    by_bsdf = np.array(
+        mi.render(mi.load_dict(plane_scene(light, {"type": "direct", "emitter_samples": 0}, 256)))
+    )
     assert np.isfinite(by_light).all() and by_light.mean() > 0
     np.testing.assert_allclose(by_light.mean(axis=(0, 1)), by_bsdf.mean(axis=(0, 1)), rtol=0.05)
 

@@ -164,6 +164,7 @@ def envmap_spectra(model: "uplift.EmissionModel", filename: str) -> np.ndarray:
         out[lit] = np.asarray(model.spectrum(rgb[lit])) * mi.MI_CIE_D65_NORMALIZATION
     return out
 
+
 def _at(table: np.ndarray, wavelengths) -> list:
     """A 5 nm table (81,) at the given wavelengths: linear between samples, zero outside."""
     return np.interp(wavelengths, WAVELENGTHS, table, left=0.0, right=0.0).tolist()
