@@ -2,10 +2,10 @@
 //! them, and answering their spectrum queries: unbounded linear RGB radiance → emission spectra,
 //! refused (zero, negative, NaN, infinite) as `uplift-emission` refuses it.
 
-use crate::domain::models::{ModelError, ModelSetupError};
+use crate::domain::models::{ids_by_stem, ModelError, ModelSetupError};
+use crate::domain::uplift::input::check_size;
 use crate::domain::uplift::{UpliftError, UpliftLimits};
 use bytes::Bytes;
-use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::Arc;
 use uplift_api::{LightInfo, LightList, LightQuery, LightRequest, LightResponse};
@@ -32,35 +32,7 @@ pub struct Lights {
 /// Resolves `--emission-model` files into ids (file stems), checking they exist and ids are
 /// unique; fast, so bad paths fail before the server binds.
 pub fn plan(files: &[PathBuf]) -> Result<Vec<(String, PathBuf)>, ModelSetupError> {
-    let bad = ModelSetupError::Config;
-    let mut seen = HashSet::new();
-    let mut out = Vec::with_capacity(files.len());
-    for path in files {
-        if !path.is_file() {
-            return Err(bad(format!(
-                "--emission-model {} does not exist or is not a file",
-                path.display()
-            )));
-        }
-        let id = path
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .filter(|s| !s.is_empty())
-            .ok_or_else(|| {
-                bad(format!(
-                    "--emission-model {} has no UTF-8 file stem to use as its id",
-                    path.display()
-                ))
-            })?
-            .to_string();
-        if !seen.insert(id.clone()) {
-            return Err(bad(format!(
-                "two emission model files have the id {id:?} (ids are file stems); rename one"
-            )));
-        }
-        out.push((id, path.clone()));
-    }
-    Ok(out)
+    ids_by_stem(files, "--emission-model", "emission model files")
 }
 
 /// Loads every planned emission model (small: milliseconds each) and describes them.
@@ -178,21 +150,7 @@ pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<LightBatch, Upli
 
 /// Refuses more radiances or samples than the limits allow.
 fn checked(batch: LightBatch, limits: &UpliftLimits) -> Result<LightBatch, UpliftError> {
-    let n = batch.rgb.len();
-    if n > limits.max_colours {
-        return Err(UpliftError::TooManyColours(format!(
-            "rgb has {n} radiances; at most {} are allowed per request (--max-colours)",
-            limits.max_colours
-        )));
-    }
-    let samples = n.saturating_mul(batch.grid.len());
-    if samples > limits.max_samples() {
-        return Err(UpliftError::TooManyColours(format!(
-            "{n} radiances × {} wavelengths = {samples} samples; at most {} are allowed per request (--max-colours × 81)",
-            batch.grid.len(),
-            limits.max_samples()
-        )));
-    }
+    check_size(batch.rgb.len(), batch.grid.len(), limits, "radiances")?;
     Ok(batch)
 }
 

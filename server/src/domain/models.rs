@@ -82,12 +82,27 @@ pub fn plan(options: &ModelOptions) -> Result<ModelPlan, ModelSetupError> {
             .unwrap_or_else(uplift_durable::cache::cache_dir);
         return Ok(ModelPlan::Default { cache_dir });
     }
+    Ok(ModelPlan::Files(ids_by_stem(
+        &files,
+        "model file",
+        "model files",
+    )?))
+}
+
+/// Each of `files` with its id, the file stem: checked to exist, to have a UTF-8 stem, and the
+/// ids to be unique. `one` and `many` name the files in errors ("model file", "model files").
+pub fn ids_by_stem<P: AsRef<std::path::Path>>(
+    files: &[P],
+    one: &str,
+    many: &str,
+) -> Result<Vec<(String, PathBuf)>, ModelSetupError> {
+    let bad = ModelSetupError::Config;
     let mut seen = HashSet::new();
     let mut out = Vec::with_capacity(files.len());
-    for path in files {
+    for path in files.iter().map(|p| p.as_ref()) {
         if !path.is_file() {
             return Err(bad(format!(
-                "model file {} does not exist or is not a file",
+                "{one} {} does not exist or is not a file",
                 path.display()
             )));
         }
@@ -97,19 +112,19 @@ pub fn plan(options: &ModelOptions) -> Result<ModelPlan, ModelSetupError> {
             .filter(|s| !s.is_empty())
             .ok_or_else(|| {
                 bad(format!(
-                    "model file {} has no UTF-8 file stem to use as its id",
+                    "{one} {} has no UTF-8 file stem to use as its id",
                     path.display()
                 ))
             })?
             .to_string();
         if !seen.insert(id.clone()) {
             return Err(bad(format!(
-                "two model files have the id {id:?} (ids are file stems); rename one"
+                "two {many} have the id {id:?} (ids are file stems); rename one"
             )));
         }
-        out.push((id, path));
+        out.push((id, path.to_path_buf()));
     }
-    Ok(ModelPlan::Files(out))
+    Ok(out)
 }
 
 /// Logs fitting progress at most once per stage and tenth.

@@ -85,23 +85,33 @@ fn shorten(s: &str) -> String {
     }
 }
 
-/// Checks sizes and every value; `in_body` selects `rgb[i][j]` (body) or `rgb[j]` (query) naming.
-pub fn check(batch: &UpliftBatch, limits: &UpliftLimits, in_body: bool) -> Result<(), UpliftError> {
-    let n = batch.rgb.len();
+/// Refuses `n` values (named `what`: "colours", "radiances") or `n × wavelengths` samples past
+/// the limits.
+pub fn check_size(
+    n: usize,
+    wavelengths: usize,
+    limits: &UpliftLimits,
+    what: &str,
+) -> Result<(), UpliftError> {
     if n > limits.max_colours {
         return Err(UpliftError::TooManyColours(format!(
-            "rgb has {n} colours; at most {} are allowed per request (--max-colours)",
+            "rgb has {n} {what}; at most {} are allowed per request (--max-colours)",
             limits.max_colours
         )));
     }
-    let samples = n.saturating_mul(batch.grid.len());
+    let samples = n.saturating_mul(wavelengths);
     if samples > limits.max_samples() {
         return Err(UpliftError::TooManyColours(format!(
-                "{n} colours × {} wavelengths = {samples} samples; at most {} are allowed per request (--max-colours × 81)",
-                batch.grid.len(),
+            "{n} {what} × {wavelengths} wavelengths = {samples} samples; at most {} are allowed per request (--max-colours × 81)",
             limits.max_samples()
         )));
     }
+    Ok(())
+}
+
+/// Checks sizes and every value; `in_body` selects `rgb[i][j]` (body) or `rgb[j]` (query) naming.
+pub fn check(batch: &UpliftBatch, limits: &UpliftLimits, in_body: bool) -> Result<(), UpliftError> {
+    check_size(batch.rgb.len(), batch.grid.len(), limits, "colours")?;
     let name = |i: usize, j: usize| {
         if in_body {
             format!("rgb[{i}][{j}]")
