@@ -1,5 +1,6 @@
 //! What the handlers share: the domain handles (models, compute pool, jobs), request limits,
-//! the bearer token, metrics, readiness and the OpenAPI document. Cheap to clone (handles only).
+//! the bearer token, metrics, readiness and the OpenAPI document. Cloned for every request (by
+//! each layer holding it and by the `State` extractor), so a clone is one reference count.
 
 use crate::domain::compute::Compute;
 use crate::domain::jobs::TextureJobs;
@@ -27,9 +28,13 @@ pub struct Limits {
     pub max_upload_bytes: usize,
 }
 
-/// Everything the handlers share.
+/// Everything the handlers share: one shared [`Shared`], so a clone is one atomic increment
+/// (a clone per field made the state's reference counts a tenth of a single query's CPU).
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+/// What an [`AppState`] points to.
+pub struct Shared {
     /// Request limits.
     pub limits: Arc<Limits>,
     /// Bearer token, when required.
@@ -45,8 +50,15 @@ pub struct AppState {
     /// The job system, when `--jobs` is on.
     pub jobs: Option<Arc<TextureJobs>>,
     /// The OpenAPI document, set once the routers are assembled.
-    pub openapi: Arc<OnceLock<Bytes>>,
-    draining: Arc<AtomicBool>,
+    pub openapi: OnceLock<Bytes>,
+    draining: AtomicBool,
+}
+
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
 }
 
 impl AppState {
@@ -59,7 +71,7 @@ impl AppState {
         compute: Arc<Compute>,
         jobs: Option<Arc<TextureJobs>>,
     ) -> AppState {
-        AppState {
+        AppState(Arc::new(Shared {
             limits: Arc::new(limits),
             token: token.map(Arc::from),
             metrics: Arc::new(Metrics::default()),
@@ -67,9 +79,9 @@ impl AppState {
             lights,
             compute,
             jobs,
-            openapi: Arc::new(OnceLock::new()),
-            draining: Arc::new(AtomicBool::new(false)),
-        }
+            openapi: OnceLock::new(),
+            draining: AtomicBool::new(false),
+        }))
     }
 
     /// True when the models are loaded and the server is not shutting down.
