@@ -4,6 +4,9 @@
 //! idle keep-alive timeout (`--keep-alive-timeout-ms`), and graceful shutdown (idle connections
 //! close at once, in-flight requests finish).
 
+mod own_answers;
+mod stream;
+
 use axum::body::Body;
 use axum::extract::Request;
 use axum::Router;
@@ -13,11 +16,9 @@ use hyper_util::rt::TokioIo;
 use std::convert::Infallible;
 use std::future::Future;
 use std::io;
-use std::pin::Pin;
-use std::sync::{Arc, Mutex};
-use std::task::{Context, Poll};
+use std::sync::Arc;
 use std::time::Duration;
-use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use stream::{lock, new_activity, Activity, InFlight, Shared, Watched};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{watch, Semaphore};
 use tokio::time::Instant;
@@ -33,98 +34,6 @@ pub struct ConnLimits {
     pub header_read_timeout: Duration,
     /// How long a kept-alive connection may sit idle between requests; zero turns keep-alive off.
     pub keep_alive_timeout: Duration,
-}
-
-/// What one connection is doing, for its watchdog.
-#[derive(Debug)]
-struct Activity {
-    /// Requests whose head has arrived and whose response has not been fully written.
-    in_flight: usize,
-    /// Since when nothing is in flight (accept, or the end of the last response).
-    idle_since: Instant,
-    /// When the first byte of the next request head arrived, if any has.
-    head_started: Option<Instant>,
-    /// Requests answered on this connection.
-    served: u64,
-}
-
-type Shared = Arc<Mutex<Activity>>;
-
-fn lock(a: &Shared) -> std::sync::MutexGuard<'_, Activity> {
-    a.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// Marks one request in flight until dropped (it lives as long as the response body).
-struct InFlight(Shared);
-
-impl InFlight {
-    fn begin(a: &Shared) -> InFlight {
-        let mut s = lock(a);
-        s.in_flight += 1;
-        s.head_started = None;
-        InFlight(a.clone())
-    }
-}
-
-impl Drop for InFlight {
-    fn drop(&mut self) {
-        let mut s = lock(&self.0);
-        s.in_flight = s.in_flight.saturating_sub(1);
-        s.served += 1;
-        if s.in_flight == 0 {
-            s.idle_since = Instant::now();
-        }
-    }
-}
-
-/// The stream, noting when bytes of a request head start to arrive.
-struct Watched {
-    inner: TcpStream,
-    activity: Shared,
-}
-
-impl AsyncRead for Watched {
-    fn poll_read(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &mut ReadBuf<'_>,
-    ) -> Poll<io::Result<()>> {
-        let before = buf.filled().len();
-        let r = Pin::new(&mut self.inner).poll_read(cx, buf);
-        if buf.filled().len() > before {
-            let mut s = lock(&self.activity);
-            if s.in_flight == 0 && s.head_started.is_none() {
-                s.head_started = Some(Instant::now());
-            }
-        }
-        r
-    }
-}
-
-impl AsyncWrite for Watched {
-    fn poll_write(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &[u8],
-    ) -> Poll<io::Result<usize>> {
-        Pin::new(&mut self.inner).poll_write(cx, buf)
-    }
-    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_flush(cx)
-    }
-    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_shutdown(cx)
-    }
-    fn poll_write_vectored(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        bufs: &[io::IoSlice<'_>],
-    ) -> Poll<io::Result<usize>> {
-        Pin::new(&mut self.inner).poll_write_vectored(cx, bufs)
-    }
-    fn is_write_vectored(&self) -> bool {
-        self.inner.is_write_vectored()
-    }
 }
 
 /// When the connection should be closed if nothing changes, or `None` while a request is in
@@ -158,12 +67,12 @@ async fn watchdog(activity: Shared, limits: ConnLimits) {
     }
 }
 
-/// Serves one connection until it ends, times out, or (after `shutdown`) finishes its request.
 /// The address of the client a request came from (its connection's peer), in the request's
 /// extensions for the handlers that share something out per client.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ClientAddr(pub std::net::IpAddr);
 
+/// Serves one connection until it ends, times out, or (after `shutdown`) finishes its request.
 async fn connection(
     peer: std::net::SocketAddr,
     stream: TcpStream,
@@ -171,17 +80,9 @@ async fn connection(
     limits: ConnLimits,
     mut shutdown: watch::Receiver<bool>,
 ) {
-    let activity: Shared = Arc::new(Mutex::new(Activity {
-        in_flight: 0,
-        idle_since: Instant::now(),
-        head_started: None,
-        served: 0,
-    }));
+    let activity = new_activity();
     let _ = stream.set_nodelay(true);
-    let io = TokioIo::new(Watched {
-        inner: stream,
-        activity: activity.clone(),
-    });
+    let io = TokioIo::new(Watched::new(stream, activity.clone()));
     let a = activity.clone();
     let service = hyper::service::service_fn(move |mut req: Request<Incoming>| {
         req.extensions_mut().insert(ClientAddr(peer.ip()));

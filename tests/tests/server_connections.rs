@@ -1,11 +1,12 @@
 //! `uplift-server`'s connections: idle, slowloris and idle keep-alive connections are closed by
 //! the header-read and keep-alive timeouts while the service keeps answering, and connections
-//! past `--max-connections` wait until one closes.
+//! past `--max-connections` wait until one closes; requests hyper cannot parse are answered with
+//! problem documents too.
 
 use std::io::{ErrorKind, Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
-use uplift_tests::http::{connect, request};
+use uplift_tests::http::{connect, parse_response, request};
 use uplift_tests::server::Server;
 
 /// True once the server has closed `s` (end of stream or reset); false while it stays open.
@@ -158,5 +159,92 @@ fn connections_past_the_cap_wait_until_one_closes() {
         String::from_utf8_lossy(&raw)
     );
     drop(idle);
+    assert_eq!(request(s.addr, "GET", "/healthz", &[], None).status, 200);
+}
+
+/// Sends raw bytes on a new connection and reads until the server closes it.
+fn raw_exchange(addr: std::net::SocketAddr, bytes: &[u8]) -> Vec<u8> {
+    let mut s = connect(addr);
+    s.set_read_timeout(Some(Duration::from_secs(20)))
+        .expect("timeout");
+    // A server that answers before reading everything may reset the rest: not an error here.
+    let _ = s.write_all(bytes);
+    let mut raw = Vec::new();
+    let _ = s.read_to_end(&mut raw);
+    raw
+}
+
+#[test]
+fn requests_hyper_cannot_parse_get_problem_documents() {
+    let s = Server::tiny(&[]);
+    let many_headers: String = (0..200).map(|i| format!("X-H{i}: v\r\n")).collect();
+    let cases: Vec<(&str, Vec<u8>, u16, &str)> = vec![
+        (
+            "a NUL byte in a header",
+            b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Bad: a\x00b\r\n\r\n".to_vec(),
+            400,
+            "malformed-request",
+        ),
+        (
+            "two differing Content-Length headers",
+            b"POST /v1/models/default/uplift HTTP/1.1\r\nHost: x\r\nContent-Length: 3\r\nContent-Length: 5\r\n\r\nabc"
+                .to_vec(),
+            400,
+            "malformed-request",
+        ),
+        (
+            "200 headers",
+            format!("GET /healthz HTTP/1.1\r\nHost: x\r\n{many_headers}\r\n").into_bytes(),
+            431,
+            "headers-too-large",
+        ),
+        (
+            "a 2 MB header",
+            format!("GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: {}\r\n\r\n", "a".repeat(2 << 20))
+                .into_bytes(),
+            431,
+            "headers-too-large",
+        ),
+        (
+            "a 70 kB URI",
+            format!("GET /{} HTTP/1.1\r\nHost: x\r\n\r\n", "a".repeat(70_000)).into_bytes(),
+            414,
+            "uri-too-long",
+        ),
+    ];
+    for (what, bytes, status, slug) in cases {
+        let raw = raw_exchange(s.addr, &bytes);
+        assert!(!raw.is_empty(), "{what}: no answer");
+        let r = parse_response(&raw);
+        assert_eq!(r.status, status, "{what}: {}", r.text());
+        assert_eq!(
+            r.header("content-type"),
+            Some("application/problem+json"),
+            "{what}"
+        );
+        assert_eq!(r.header("connection"), Some("close"), "{what}");
+        let p = r.json();
+        assert_eq!(
+            p["type"],
+            format!("urn:uplift:problem:{slug}"),
+            "{what}: {p}"
+        );
+        assert_eq!(p["status"], status, "{what}: {p}");
+        assert!(
+            p["detail"].as_str().is_some_and(|d| !d.is_empty()),
+            "{what}"
+        );
+        assert_eq!(p["request_id"].as_str(), r.header("x-request-id"), "{what}");
+    }
+    // A good request answered before a bad one on the same connection keeps its own answer.
+    let raw = raw_exchange(
+        s.addr,
+        b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\nGET /he\x00 HTTP/1.1\r\n\r\n",
+    );
+    let text = String::from_utf8_lossy(&raw);
+    assert!(text.starts_with("HTTP/1.1 200 OK\r\n"), "{text}");
+    let second = text.find("HTTP/1.1 400").expect("the second answer");
+    let r = parse_response(&raw[second..]);
+    assert_eq!(r.json()["type"], "urn:uplift:problem:malformed-request");
     assert_eq!(request(s.addr, "GET", "/healthz", &[], None).status, 200);
 }

@@ -25,6 +25,12 @@ pub enum Kind {
     MalformedJson,
     /// 400: the query string does not parse or names an unknown parameter.
     MalformedQuery,
+    /// 400: the request head is not HTTP/1.1 (answered for hyper, which parses it).
+    MalformedRequest,
+    /// 431: the request head is larger than the server reads.
+    HeadersTooLarge,
+    /// 414: the request URI is longer than the server reads.
+    UriTooLong,
     /// 401: the bearer token is missing or wrong.
     Unauthorized,
     /// 404: no such model id.
@@ -71,9 +77,12 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, for documentation.
-    pub const ALL: [Kind; 21] = [
+    pub const ALL: [Kind; 24] = [
         Kind::MalformedJson,
         Kind::MalformedQuery,
+        Kind::MalformedRequest,
+        Kind::HeadersTooLarge,
+        Kind::UriTooLong,
         Kind::Unauthorized,
         Kind::UnknownModel,
         Kind::NotFound,
@@ -100,6 +109,9 @@ impl Kind {
         match self {
             Kind::MalformedJson => "malformed-json",
             Kind::MalformedQuery => "malformed-query",
+            Kind::MalformedRequest => "malformed-request",
+            Kind::HeadersTooLarge => "headers-too-large",
+            Kind::UriTooLong => "uri-too-long",
             Kind::Unauthorized => "unauthorized",
             Kind::UnknownModel => "unknown-model",
             Kind::NotFound => "not-found",
@@ -126,7 +138,11 @@ impl Kind {
     /// HTTP status of this kind.
     pub fn status(self) -> StatusCode {
         match self {
-            Kind::MalformedJson | Kind::MalformedQuery => StatusCode::BAD_REQUEST,
+            Kind::MalformedJson | Kind::MalformedQuery | Kind::MalformedRequest => {
+                StatusCode::BAD_REQUEST
+            }
+            Kind::HeadersTooLarge => StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
+            Kind::UriTooLong => StatusCode::URI_TOO_LONG,
             Kind::Unauthorized => StatusCode::UNAUTHORIZED,
             Kind::UnknownModel | Kind::NotFound | Kind::UnknownJob | Kind::UnknownArtifact => {
                 StatusCode::NOT_FOUND
@@ -151,6 +167,9 @@ impl Kind {
         match self {
             Kind::MalformedJson => "Request body is not valid JSON",
             Kind::MalformedQuery => "Query string is malformed",
+            Kind::MalformedRequest => "Request is not valid HTTP/1.1",
+            Kind::HeadersTooLarge => "Request headers too large",
+            Kind::UriTooLong => "Request URI too long",
             Kind::Unauthorized => "Missing or wrong bearer token",
             Kind::UnknownModel => "No such model",
             Kind::NotFound => "No such route",
