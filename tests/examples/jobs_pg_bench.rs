@@ -4,11 +4,15 @@
 //! ```sh
 //! cargo build -p uplift-server -p uplift-cli
 //! DATABASE_URL=postgres://postgres@127.0.0.1:5432/test \
-//!   cargo run -p uplift-tests --example jobs_pg_bench [-- latency|throughput|lease|kill]
+//!   cargo run -p uplift-tests --example jobs_pg_bench [-- latency|throughput|pinned [ROUNDS]|lease|kill]
 //! ```
 //!
 //! - latency: queued → running on an idle 3-replica cluster, 200 jobs one at a time;
 //! - throughput: 1,000 jobs of 64² textures on 1 replica, then on 3;
+//! - pinned: the same 1,000 jobs on 1 replica pinned to core 0 (`taskset`), then on 2 replicas
+//!   pinned to cores 0 and 1 (scale-out as nodes see it: a replica per core), with the queue's
+//!   own cost per job: the gap between a replica's commit and its next claim, and the CPU time
+//!   PostgreSQL spent per job;
 //! - lease: kill -9 of the replica running a job → the re-claim, for 2 s and 5 s leases;
 //! - kill: 10 rounds of kill -9 (and restart) of a busy replica while 3 replicas work through
 //!   jobs; counts jobs lost and jobs finished twice.
@@ -129,18 +133,85 @@ fn latency() {
     );
 }
 
-/// Jobs per second over `n` replicas for 1,000 64² textures: through HTTP (submissions and
-/// processing overlap), and queued all at once (uploads written and rows inserted in one
-/// transaction while the replicas idle: the queue's drain rate alone).
-fn throughput_with(n: usize, prequeued: bool) -> f64 {
+/// What one throughput run measured.
+struct Run {
+    /// Jobs done per second, first submission to last finish.
+    rate: f64,
+    /// Median time from one attempt's end to the same replica's next claim, ms.
+    gap_ms: f64,
+    /// Median time from an attempt's claim to its end (the job's work and its commit), ms.
+    span_ms: f64,
+    /// CPU time PostgreSQL's processes spent per job, ms.
+    db_cpu_ms: f64,
+}
+
+/// Pins the calling thread (and so the processes it starts) to `cpus` (a `taskset` list such as
+/// `0`, `1` or `0-1`).
+fn pin_this_thread(cpus: &str) {
+    let me = std::fs::read_link("/proc/thread-self").expect("/proc/thread-self");
+    let tid = me
+        .file_name()
+        .and_then(|t| t.to_str())
+        .expect("thread id")
+        .to_string();
+    let ok = std::process::Command::new("taskset")
+        .args(["-p", "-c", cpus, &tid])
+        .stdout(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ok,
+        "taskset -p -c {cpus} {tid} failed (util-linux's taskset is needed)"
+    );
+}
+
+/// User + system CPU time of every PostgreSQL process, ms (from `/proc/*/stat`, 100 ticks/s).
+fn db_cpu_ms() -> f64 {
+    let mut ticks = 0u64;
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        let Some((head, rest)) = stat.rsplit_once(") ") else {
+            continue;
+        };
+        if !head.contains("(postgres") {
+            continue;
+        }
+        // Fields after the command: state is the 3rd field of the line, utime the 14th.
+        let f: Vec<&str> = rest.split(' ').collect();
+        ticks += f.get(11).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+        ticks += f.get(12).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+    }
+    ticks as f64 * 10.0
+}
+
+/// Jobs per second for 1,000 64² textures over replicas placed by `cores` (one replica per
+/// entry, pinned to that core when given): through HTTP (submissions and processing overlap),
+/// or queued all at once (uploads written and rows inserted in one transaction while the
+/// replicas idle: the queue's drain rate alone).
+fn throughput_on(cores: &[Option<usize>], prequeued: bool) -> Run {
+    let n = cores.len();
     let db = TestDb::create("throughput").expect("DATABASE_URL");
     let dir = Scratch::new("bench-throughput");
     let data = dir.0.join("data");
-    let rs: Vec<Server> = (0..n)
-        .map(|i| replica(&db, &data, &dir.0, &format!("r{i}"), &[]))
+    let rs: Vec<Server> = cores
+        .iter()
+        .enumerate()
+        .map(|(i, core)| {
+            if let Some(c) = core {
+                pin_this_thread(&c.to_string());
+            }
+            let r = replica(&db, &data, &dir.0, &format!("r{i}"), &[]);
+            if core.is_some() {
+                pin_this_thread(&format!("0-{}", num_cpus() - 1));
+            }
+            r
+        })
         .collect();
     let bodies: Vec<Vec<u8>> = (0..8).map(|k| png(64, 64, k + 10)).collect();
     let started = now_ms();
+    let cpu_before = db_cpu_ms();
     if prequeued {
         let params = r#"{"encoding":null,"wavelengths":[380.0,780.0,5.0],"half":true,"exr":true,"previews":["D65","FL11","A"],"heatmap":null}"#;
         let mut c = db.connect();
@@ -180,6 +251,7 @@ fn throughput_with(n: usize, prequeued: bool) -> f64 {
     }
     let submitted = now_ms();
     wait_all(&db, Duration::from_secs(1200));
+    let db_cpu = db_cpu_ms() - cpu_before;
     let mut c = db.connect();
     let row = c
         .query_one(
@@ -188,29 +260,107 @@ fn throughput_with(n: usize, prequeued: bool) -> f64 {
         )
         .expect("span");
     let (first, last, done): (i64, i64, i64) = (row.get(0), row.get(1), row.get(2));
+    // Commit → next claim, per replica, from the claim log.
+    let gaps = c
+        .query(
+            "SELECT claimed_ms - lag(ended_ms) OVER (PARTITION BY replica ORDER BY claimed_ms)
+             FROM uplift_job_claims",
+            &[],
+        )
+        .expect("claims");
+    let mut gaps: Vec<f64> = gaps
+        .iter()
+        .filter_map(|r| r.get::<_, Option<i64>>(0))
+        .map(|g| g as f64)
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let spans = c
+        .query(
+            "SELECT ended_ms - claimed_ms FROM uplift_job_claims WHERE ended_ms IS NOT NULL",
+            &[],
+        )
+        .expect("claims");
+    let mut spans: Vec<f64> = spans.iter().map(|r| r.get::<_, i64>(0) as f64).collect();
+    spans.sort_by(f64::total_cmp);
     let secs = (last - first) as f64 / 1000.0;
-    let rate = done as f64 / secs;
+    let run = Run {
+        rate: done as f64 / secs,
+        gap_ms: if gaps.is_empty() {
+            0.0
+        } else {
+            percentile(&gaps, 0.5)
+        },
+        span_ms: if spans.is_empty() {
+            0.0
+        } else {
+            percentile(&spans, 0.5)
+        },
+        db_cpu_ms: db_cpu / done.max(1) as f64,
+    };
     let how = if prequeued {
         "queued at once"
     } else {
         "submitted over HTTP"
     };
+    let pins: Vec<String> = cores
+        .iter()
+        .map(|c| c.map_or("any".to_string(), |c| format!("core {c}")))
+        .collect();
     println!(
-        "throughput: {n} replica(s), {done} jobs {how} (submission took {:.1} s) done in {secs:.1} s: {rate:.1} jobs/s",
-        (submitted - started) as f64 / 1000.0
+        "throughput: {n} replica(s) [{}], {done} jobs {how} (submission took {:.1} s) done in {secs:.1} s: {:.1} jobs/s; claim→end median {:.0} ms, end→next claim median {:.0} ms; PostgreSQL CPU {:.2} ms/job",
+        pins.join(", "),
+        (submitted - started) as f64 / 1000.0,
+        run.rate,
+        run.span_ms,
+        run.gap_ms,
+        run.db_cpu_ms,
     );
-    rate
+    run
+}
+
+fn num_cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 fn throughput() {
-    if std::env::var("DATABASE_URL").is_err() {
-        eprintln!("skipped: DATABASE_URL is unset");
-        return;
-    }
     for prequeued in [true, false] {
-        let one = throughput_with(1, prequeued);
-        let three = throughput_with(3, prequeued);
+        let one = throughput_on(&[None], prequeued).rate;
+        let three = throughput_on(&[None, None, None], prequeued).rate;
         println!("throughput: 3 replicas / 1 replica = {:.2}x", three / one);
+    }
+}
+
+/// One replica on core 0 against two on cores 0 and 1, alternating, `rounds` times each way.
+fn pinned(rounds: usize) {
+    assert!(num_cpus() >= 2, "pinned scale-out needs two cores");
+    for prequeued in [true, false] {
+        let mut ratios = Vec::new();
+        for r in 0..rounds {
+            let (one, two) = if r % 2 == 0 {
+                let one = throughput_on(&[Some(0)], prequeued);
+                (one, throughput_on(&[Some(0), Some(1)], prequeued))
+            } else {
+                let two = throughput_on(&[Some(0), Some(1)], prequeued);
+                (throughput_on(&[Some(0)], prequeued), two)
+            };
+            ratios.push(two.rate / one.rate);
+            println!(
+                "pinned: round {r}: 2 replicas (a core each) / 1 replica (one core) = {:.2}x",
+                two.rate / one.rate
+            );
+        }
+        ratios.sort_by(f64::total_cmp);
+        println!(
+            "pinned: {}: median {:.2}x over {rounds} rounds (range {:.2}-{:.2}x)",
+            if prequeued {
+                "queued at once"
+            } else {
+                "over HTTP"
+            },
+            percentile(&ratios, 0.5),
+            ratios[0],
+            ratios[ratios.len() - 1]
+        );
     }
 }
 
@@ -358,6 +508,13 @@ fn main() {
     }
     if matches!(which.as_str(), "all" | "throughput") {
         throughput();
+    }
+    if matches!(which.as_str(), "all" | "pinned") {
+        let rounds = std::env::args()
+            .nth(2)
+            .and_then(|r| r.parse().ok())
+            .unwrap_or(2);
+        pinned(rounds);
     }
     if matches!(which.as_str(), "all" | "lease") {
         lease();
