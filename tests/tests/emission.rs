@@ -244,6 +244,24 @@ fn an_hdr_environment_map_becomes_emissive_spectral_exr() {
             );
         }
     }
+    // Half floats top at 65,504: an emission texture is float, and asking for half is refused.
+    let half = uplift(&[
+        "texture",
+        &input.display().to_string(),
+        "--out",
+        &dir.0.join("half").display().to_string(),
+        "--model",
+        &model,
+        "--pixel-type",
+        "half",
+    ]);
+    assert!(!half.status.success(), "--pixel-type half was accepted");
+    assert!(
+        text(&half.stderr).contains("--pixel-type other than float does not apply"),
+        "{}",
+        text(&half.stderr)
+    );
+    assert!(!dir.0.join("half").join("sky.spectral.exr").exists());
 }
 
 #[test]

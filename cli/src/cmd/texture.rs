@@ -41,9 +41,10 @@ pub struct TextureArgs {
     /// Bands of the spectral EXR as start:end:step (nm, within 380–780).
     #[arg(long, default_value = "380:780:5")]
     wavelengths: String,
-    /// Sample type of the EXR's channels: half (16-bit float, the default) or float (32-bit).
-    #[arg(long, default_value = "half")]
-    pixel_type: String,
+    /// Sample type of the EXR's channels: half (16-bit float, the default for reflectance) or
+    /// float (32-bit; always for an emission model).
+    #[arg(long)]
+    pixel_type: Option<String>,
     /// The same as `--pixel-type float`.
     #[arg(long)]
     float: bool,
@@ -102,7 +103,13 @@ fn options(a: &TextureArgs) -> Result<TextureOptions, Failure> {
             a.compression
         ))
     })?;
-    let half = match a.pixel_type.to_ascii_lowercase().as_str() {
+    let half = match a
+        .pixel_type
+        .as_deref()
+        .unwrap_or("half")
+        .to_ascii_lowercase()
+        .as_str()
+    {
         _ if a.float => false,
         "half" | "f16" => true,
         "float" | "f32" => false,
@@ -298,6 +305,12 @@ fn emission(a: &TextureArgs, model: &uplift_emission::EmissionModel) -> Result<(
                 .as_deref()
                 .is_some_and(|e| Encoding::parse(e) != Some(Encoding::Linear)),
             "--encoding other than linear",
+        ),
+        (
+            a.pixel_type
+                .as_deref()
+                .is_some_and(|p| !matches!(p.to_ascii_lowercase().as_str(), "float" | "f32")),
+            "--pixel-type other than float",
         ),
     ];
     if let Some((_, flag)) = refused.iter().find(|(given, _)| *given) {
