@@ -1,7 +1,7 @@
 //! The figures of docs/emission.md: the model's vertices, how exactly lamps come back, the
 //! chromaticity round trip, non-negativity and continuity over the domain.
 //!
-//! `cargo run --release -p uplift-emission --example figures [gamut]`
+//! `cargo run --release -p uplift-emission --example emission_figures [gamut]`
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
