@@ -110,24 +110,9 @@ fn answer(
     line: &str,
     annotate: bool,
 ) -> Result<Option<String>, String> {
-    let t = line.trim();
-    if t.is_empty() || t.starts_with('#') {
+    let Some(rgb) = crate::cmd::rgb_line::parse(line)? else {
         return Ok(None);
-    }
-    let fields: Vec<&str> = t
-        .split(|c: char| c.is_whitespace() || c == ',')
-        .filter(|s| !s.is_empty())
-        .collect();
-    if fields.len() != 3 {
-        return Err(format!(
-            "expected 3 values `r g b`, found {}: {t:?}",
-            fields.len()
-        ));
-    }
-    let mut rgb = [0.0; 3];
-    for (slot, f) in rgb.iter_mut().zip(&fields) {
-        *slot = f.parse().map_err(|_| format!("{f:?} is not a number"))?;
-    }
+    };
     let blend = model.blend(rgb).map_err(|e| e.to_string())?;
     let s = model.spectrum_of(&blend);
     let mut buf = ryu::Buffer::new();

@@ -7,4 +7,5 @@ pub mod inspect;
 pub mod mismatch;
 pub mod query;
 pub mod remote;
+pub mod rgb_line;
 pub mod texture;

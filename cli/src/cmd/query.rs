@@ -146,28 +146,12 @@ fn answer(
     clamp: bool,
     annotate: bool,
 ) -> Result<Option<Answer>, String> {
-    let t = line.trim();
-    if t.is_empty() || t.starts_with('#') {
+    let Some(mut v) = crate::cmd::rgb_line::parse(line).map_err(|m| format!("line {n}: {m}"))?
+    else {
         return Ok(None);
-    }
-    let fields: Vec<&str> = t
-        .split(|c: char| c.is_whitespace() || c == ',')
-        .filter(|s| !s.is_empty())
-        .collect();
-    if fields.len() != 3 {
-        return Err(format!(
-            "line {n}: expected 3 values `r g b`, found {}: {t:?}",
-            fields.len()
-        ));
-    }
-    let mut v = [0f64; 3];
-    for (slot, f) in v.iter_mut().zip(&fields) {
-        *slot = f
-            .parse::<f64>()
-            .map_err(|_| format!("line {n}: {f:?} is not a number"))?;
-        if slot.is_nan() {
-            return Err(format!("line {n}: NaN is not a colour"));
-        }
+    };
+    if v.iter().any(|c| c.is_nan()) {
+        return Err(format!("line {n}: NaN is not a colour"));
     }
     let mut spectrum = [0f32; 81];
     let mut was_clamped = false;
@@ -203,7 +187,7 @@ fn answer(
         }
         Err(QueryError::Rgb(e)) => return Err(format!("line {n}: {e}")),
         Err(QueryError::Unmodelled(_)) => {
-            return Err(format!("line {n}: {t:?} lies outside the region this scene model covers (it was fitted with --outside error)"))
+            return Err(format!("line {n}: {:?} lies outside the region this scene model covers (it was fitted with --outside error)", line.trim()))
         }
     };
     let mut values = Vec::with_capacity(grid.len());
