@@ -137,6 +137,54 @@ fn guarded(f: impl FnOnce() -> UpliftStatus) -> UpliftStatus {
     })
 }
 
+/// Opens the file named by the C string `path` with `open` and hands the result to C as a box:
+/// NULL on failure, the status in `*status` when `status` is not NULL (and the message in
+/// [`uplift_error_message`]).
+///
+/// # Safety
+/// `path` is NULL or a NUL-terminated string; `status` is NULL or points to writable storage.
+unsafe fn load_with<T>(
+    path: *const c_char,
+    status: *mut UpliftStatus,
+    open: impl FnOnce(&str) -> Result<T, UpliftStatus>,
+) -> *mut T {
+    let mut loaded = std::ptr::null_mut();
+    let s = guarded(|| {
+        if path.is_null() {
+            return fail(UpliftStatus::UPLIFT_NULL_ARGUMENT, "path is NULL");
+        }
+        // SAFETY: the caller passes a NUL-terminated string.
+        let Ok(p) = unsafe { CStr::from_ptr(path) }.to_str() else {
+            return fail(UpliftStatus::UPLIFT_IO, "path is not UTF-8");
+        };
+        match open(p) {
+            Ok(v) => {
+                loaded = Box::into_raw(Box::new(v));
+                UpliftStatus::UPLIFT_OK
+            }
+            Err(s) => s,
+        }
+    });
+    if !status.is_null() {
+        // SAFETY: a non-NULL `status` points to writable storage.
+        unsafe { *status = s };
+    }
+    loaded
+}
+
+/// Frees a box from [`load_with`] (NULL is ignored).
+///
+/// # Safety
+/// `ptr` is NULL or came from [`load_with`] with the same `T`, and is freed once.
+unsafe fn free_boxed<T>(ptr: *mut T) {
+    if !ptr.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            // SAFETY: the caller's promise.
+            drop(unsafe { Box::from_raw(ptr) })
+        }));
+    }
+}
+
 /// The message of the last failed call on this thread (empty if none). Valid until the next
 /// failing call on the same thread; never NULL.
 #[no_mangle]
@@ -151,40 +199,21 @@ pub unsafe extern "C" fn uplift_model_load(
     path: *const c_char,
     status: *mut UpliftStatus,
 ) -> *mut UpliftModel {
-    let mut model = std::ptr::null_mut();
-    let s = guarded(|| {
-        if path.is_null() {
-            return fail(UpliftStatus::UPLIFT_NULL_ARGUMENT, "path is NULL");
-        }
-        // SAFETY: the caller passes a NUL-terminated string.
-        let Ok(p) = unsafe { CStr::from_ptr(path) }.to_str() else {
-            return fail(UpliftStatus::UPLIFT_IO, "path is not UTF-8");
-        };
-        match Model::load(Path::new(p)) {
-            Ok(m) => {
-                model = Box::into_raw(Box::new(UpliftModel { model: m }));
-                UpliftStatus::UPLIFT_OK
-            }
-            Err(e @ ModelError::Io { .. }) => fail(UpliftStatus::UPLIFT_IO, &e.to_string()),
-            Err(e) => fail(UpliftStatus::UPLIFT_BAD_FILE, &format!("{p}: {e}")),
-        }
-    });
-    if !status.is_null() {
-        // SAFETY: a non-NULL `status` points to writable storage.
-        unsafe { *status = s };
+    // SAFETY: the caller's promises on `path` and `status` are load_with's.
+    unsafe {
+        load_with(path, status, |p| match Model::load(Path::new(p)) {
+            Ok(model) => Ok(UpliftModel { model }),
+            Err(e @ ModelError::Io { .. }) => Err(fail(UpliftStatus::UPLIFT_IO, &e.to_string())),
+            Err(e) => Err(fail(UpliftStatus::UPLIFT_BAD_FILE, &format!("{p}: {e}"))),
+        })
     }
-    model
 }
 
 /// Frees a model from [`uplift_model_load`] (NULL is ignored). Lookups of it become invalid.
 #[no_mangle]
 pub unsafe extern "C" fn uplift_model_free(model: *mut UpliftModel) {
-    if !model.is_null() {
-        let _ = catch_unwind(AssertUnwindSafe(|| {
-            // SAFETY: `model` came from `uplift_model_load` and is freed once.
-            drop(unsafe { Box::from_raw(model) })
-        }));
-    }
+    // SAFETY: `model` came from `uplift_model_load` (load_with) and is freed once.
+    unsafe { free_boxed(model) }
 }
 
 /// The checked input of a C triple.
@@ -424,41 +453,22 @@ pub unsafe extern "C" fn uplift_emission_load(
     path: *const c_char,
     status: *mut UpliftStatus,
 ) -> *mut UpliftEmission {
-    use uplift_emission::EmissionError;
-    let mut model = std::ptr::null_mut();
-    let s = guarded(|| {
-        if path.is_null() {
-            return fail(UpliftStatus::UPLIFT_NULL_ARGUMENT, "path is NULL");
-        }
-        // SAFETY: the caller passes a NUL-terminated string.
-        let Ok(p) = unsafe { CStr::from_ptr(path) }.to_str() else {
-            return fail(UpliftStatus::UPLIFT_IO, "path is not UTF-8");
-        };
-        match uplift_emission::EmissionModel::load(Path::new(p)) {
-            Ok(m) => {
-                model = Box::into_raw(Box::new(UpliftEmission { model: m }));
-                UpliftStatus::UPLIFT_OK
-            }
-            Err(e @ EmissionError::Io { .. }) => fail(UpliftStatus::UPLIFT_IO, &e.to_string()),
-            Err(e) => fail(UpliftStatus::UPLIFT_BAD_FILE, &format!("{p}: {e}")),
-        }
-    });
-    if !status.is_null() {
-        // SAFETY: a non-NULL `status` points to writable storage.
-        unsafe { *status = s };
+    use uplift_emission::{EmissionError, EmissionModel};
+    // SAFETY: the caller's promises on `path` and `status` are load_with's.
+    unsafe {
+        load_with(path, status, |p| match EmissionModel::load(Path::new(p)) {
+            Ok(model) => Ok(UpliftEmission { model }),
+            Err(e @ EmissionError::Io { .. }) => Err(fail(UpliftStatus::UPLIFT_IO, &e.to_string())),
+            Err(e) => Err(fail(UpliftStatus::UPLIFT_BAD_FILE, &format!("{p}: {e}"))),
+        })
     }
-    model
 }
 
 /// Frees an emission model from [`uplift_emission_load`] (NULL is ignored).
 #[no_mangle]
 pub unsafe extern "C" fn uplift_emission_free(model: *mut UpliftEmission) {
-    if !model.is_null() {
-        let _ = catch_unwind(AssertUnwindSafe(|| {
-            // SAFETY: `model` came from `uplift_emission_load` and is freed once.
-            drop(unsafe { Box::from_raw(model) })
-        }));
-    }
+    // SAFETY: `model` came from `uplift_emission_load` (load_with) and is freed once.
+    unsafe { free_boxed(model) }
 }
 
 /// The emission spectrum of linear RGB radiance `rgb[3]` (the model's space, ≥ 0, unbounded)
