@@ -20,37 +20,12 @@
 //! Times are the servers' own (`created_ms`, the claim's `claimed_ms`, `finished_ms` in the
 //! database; one machine, one clock).
 
-use std::path::Path;
 use std::time::{Duration, Instant};
 use uplift_tests::http::request;
 use uplift_tests::pg::TestDb;
 use uplift_tests::server::Server;
 use uplift_tests::test_png as png;
-use uplift_tests::{tiny_model, Scratch};
-
-fn replica(db: &TestDb, data: &Path, logs: &Path, name: &str, extra: &[&str]) -> Server {
-    let model = tiny_model().path.to_str().expect("utf-8 path");
-    let data = data.to_str().expect("utf-8 path");
-    let mut args = vec![
-        "--jobs",
-        "--model",
-        model,
-        "--jobs-db",
-        &db.url,
-        "--data-dir",
-        data,
-        "--replica-id",
-        name,
-    ];
-    args.extend_from_slice(extra);
-    let s = Server::start_logging(
-        &args,
-        &[("RUST_LOG", "warn")],
-        &logs.join(format!("{name}.log")),
-    );
-    s.wait_ready(Duration::from_secs(30));
-    s
-}
+use uplift_tests::Scratch;
 
 fn submit(s: &Server, name: &str, body: &[u8]) -> String {
     let r = request(
@@ -98,7 +73,7 @@ fn latency() {
     let dir = Scratch::new("bench-latency");
     let data = dir.0.join("data");
     let rs: Vec<Server> = (0..3)
-        .map(|i| replica(&db, &data, &dir.0, &format!("r{i}"), &[]))
+        .map(|i| db.replica(&data, &dir.0, &format!("r{i}"), &[]))
         .collect();
     let body = png(16, 16, 1);
     for i in 0..200 {
@@ -202,7 +177,7 @@ fn throughput_on(cores: &[Option<usize>], prequeued: bool) -> Run {
             if let Some(c) = core {
                 pin_this_thread(&c.to_string());
             }
-            let r = replica(&db, &data, &dir.0, &format!("r{i}"), &[]);
+            let r = db.replica(&data, &dir.0, &format!("r{i}"), &[]);
             if core.is_some() {
                 pin_this_thread(&format!("0-{}", num_cpus() - 1));
             }
@@ -404,7 +379,7 @@ fn lease() {
         let mut names = ["r0".to_string(), "r1".to_string()];
         let mut rs: Vec<Server> = names
             .iter()
-            .map(|n| replica(&db, &data, &dir.0, n, &flags))
+            .map(|n| db.replica(&data, &dir.0, n, &flags))
             .collect();
         let mut waits = Vec::new();
         for round in 0..5u64 {
@@ -424,7 +399,7 @@ fn lease() {
                 .get(0);
             waits.push(claimed - killed);
             names[k] = format!("r{}", 2 + round);
-            rs[k] = replica(&db, &data, &dir.0, &names[k], &flags);
+            rs[k] = db.replica(&data, &dir.0, &names[k], &flags);
         }
         waits.sort();
         println!(
@@ -444,7 +419,7 @@ fn kills() {
     let mut names: Vec<String> = (0..3).map(|i| format!("r{i}")).collect();
     let mut rs: Vec<Server> = names
         .iter()
-        .map(|n| replica(&db, &data, &dir.0, n, &flags))
+        .map(|n| db.replica(&data, &dir.0, n, &flags))
         .collect();
     let body = png(192, 192, 3);
     let total = 150;
@@ -470,7 +445,7 @@ fn kills() {
         };
         rs[k].kill9();
         names[k] = format!("r{}", 3 + rounds);
-        rs[k] = replica(&db, &data, &dir.0, &names[k], &flags);
+        rs[k] = db.replica(&data, &dir.0, &names[k], &flags);
         rounds += 1;
     }
     wait_all(&db, Duration::from_secs(600));

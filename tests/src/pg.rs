@@ -2,8 +2,11 @@
 //! dropped afterwards, so tests run in parallel and repeatedly; tests skip (with a printed
 //! reason) when the variable is unset.
 
+use crate::server::Server;
 use postgres::{Client, NoTls};
+use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
 
 /// A database created for one test; dropped (its connections terminated) with the value.
 pub struct TestDb {
@@ -61,6 +64,29 @@ impl TestDb {
             admin_url,
             name,
         })
+    }
+
+    /// A job-API replica on this database and the shared `data` directory, serving the tiny
+    /// model, named `name` (`--replica-id`), with `extra` flags; its standard error in
+    /// `logs/<name>.log`; ready.
+    pub fn replica(&self, data: &Path, logs: &Path, name: &str, extra: &[&str]) -> Server {
+        let model = crate::tiny_model().path.to_str().expect("utf-8 path");
+        let data = data.to_str().expect("utf-8 path");
+        let mut args = vec![
+            "--jobs",
+            "--model",
+            model,
+            "--jobs-db",
+            self.url.as_str(),
+            "--data-dir",
+            data,
+            "--replica-id",
+            name,
+        ];
+        args.extend_from_slice(extra);
+        let s = Server::start_logging(&args, &[], &logs.join(format!("{name}.log")));
+        s.wait_ready(Duration::from_secs(30));
+        s
     }
 
     /// A connection to the test database.

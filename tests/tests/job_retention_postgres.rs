@@ -10,28 +10,7 @@ use uplift_tests::http::request;
 use uplift_tests::pg::TestDb;
 use uplift_tests::server::Server;
 use uplift_tests::test_png as png;
-use uplift_tests::{tiny_model, Scratch};
-
-/// Replica `name` on `db` and the shared `data`, with `extra` flags; ready.
-fn replica(db: &TestDb, data: &Path, name: &str, extra: &[&str]) -> Server {
-    let model = tiny_model().path.to_str().expect("utf-8 path");
-    let data = data.to_str().expect("utf-8 path");
-    let mut args = vec![
-        "--jobs",
-        "--model",
-        model,
-        "--jobs-db",
-        db.url.as_str(),
-        "--data-dir",
-        data,
-        "--replica-id",
-        name,
-    ];
-    args.extend_from_slice(extra);
-    let s = Server::start(&args, &[]);
-    s.wait_ready(Duration::from_secs(20));
-    s
-}
+use uplift_tests::Scratch;
 
 fn submit(s: &Server, name: &str) -> String {
     let r = request(
@@ -84,8 +63,8 @@ fn a_delete_through_any_replica_removes_a_finished_job() {
     let dir = Scratch::new("pg-retention-delete");
     let data = dir.0.join("data");
     let rs = [
-        replica(&db, &data, "r0", &[]),
-        replica(&db, &data, "r1", &[]),
+        db.replica(&data, &dir.0, "r0", &[]),
+        db.replica(&data, &dir.0, "r1", &[]),
     ];
     let id = submit(&rs[0], "a.png");
     let v = wait_done(&rs[0], &id);
@@ -117,8 +96,8 @@ fn replicas_sweeping_at_once_expire_each_job_once() {
     let data = dir.0.join("data");
     let flags = ["--job-retention", "1s", "--retention-sweep-ms", "20"];
     let rs = [
-        replica(&db, &data, "r0", &flags),
-        replica(&db, &data, "r1", &flags),
+        db.replica(&data, &dir.0, "r0", &flags),
+        db.replica(&data, &dir.0, "r1", &flags),
     ];
     let ids: Vec<String> = (0..20)
         .map(|i| submit(&rs[i % 2], &format!("{i}.png")))

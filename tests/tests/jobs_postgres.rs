@@ -22,33 +22,11 @@ use uplift_tests::server::Server;
 use uplift_tests::test_png as png;
 use uplift_tests::{binary, tiny_model, Scratch};
 
-/// One replica on `db` and the shared `data` directory, named `name`, with `extra` flags;
-/// its standard error in `logs/<name>.log`; ready.
-fn replica(db: &TestDb, data: &Path, logs: &Path, name: &str, extra: &[&str]) -> Server {
-    let model = tiny_model().path.to_str().expect("utf-8 path");
-    let data = data.to_str().expect("utf-8 path");
-    let mut args = vec![
-        "--jobs",
-        "--model",
-        model,
-        "--jobs-db",
-        db.url.as_str(),
-        "--data-dir",
-        data,
-        "--replica-id",
-        name,
-    ];
-    args.extend_from_slice(extra);
-    let s = Server::start_logging(&args, &[], &logs.join(format!("{name}.log")));
-    s.wait_ready(Duration::from_secs(20));
-    s
-}
-
 /// `n` replicas `r0`, `r1`, … started at the same time (their migrations race).
 fn replicas(db: &TestDb, data: &Path, logs: &Path, n: usize, extra: &[&str]) -> Vec<Server> {
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..n)
-            .map(|i| scope.spawn(move || replica(db, data, logs, &format!("r{i}"), extra)))
+            .map(|i| scope.spawn(move || db.replica(data, logs, &format!("r{i}"), extra)))
             .collect();
         handles
             .into_iter()
@@ -273,8 +251,8 @@ fn a_killed_replica_s_job_is_claimed_again_after_its_lease() {
     // Both replicas up before the submission, so the kill follows the claim within
     // milliseconds (starting a replica after the claim took longer than a small job).
     let mut rs = [
-        replica(&db, &data, &dir.0, "a", &lease),
-        replica(&db, &data, &dir.0, "b", &lease),
+        db.replica(&data, &dir.0, "a", &lease),
+        db.replica(&data, &dir.0, "b", &lease),
     ];
     let input = png(512, 512, 7);
     let id = submit(&rs[0], "noise.png", "exr,previews", &input);
@@ -348,7 +326,7 @@ fn a_stalled_replica_that_lost_its_lease_publishes_nothing() {
     let dir = Scratch::new("pg-stall");
     let data = dir.0.join("data");
     let lease = ["--job-lease-ms", "1500"];
-    let a = replica(&db, &data, &dir.0, "a", &lease);
+    let a = db.replica(&data, &dir.0, "a", &lease);
     let id = submit(&a, "noise.png", "exr,previews", &png(384, 384, 11));
     let start = Instant::now();
     while status(&a, &id)["state"] == "queued" {
@@ -357,7 +335,7 @@ fn a_stalled_replica_that_lost_its_lease_publishes_nothing() {
     }
     // a freezes mid-job (SIGSTOP); b takes the job after the lease and finishes it.
     a.signal("-STOP");
-    let b = replica(&db, &data, &dir.0, "b", &lease);
+    let b = db.replica(&data, &dir.0, "b", &lease);
     let v = wait(&b, &id, Duration::from_secs(240));
     a.signal("-CONT");
     assert_eq!(v["state"], "done", "{v}");
@@ -524,7 +502,7 @@ fn a_replica_with_another_data_directory_refuses_to_start() {
         return;
     };
     let dir = Scratch::new("pg-dirs");
-    let first = replica(&db, &dir.0.join("shared"), &dir.0, "a", &[]);
+    let first = db.replica(&dir.0.join("shared"), &dir.0, "a", &[]);
     drop(first);
     let model = tiny_model().path.to_str().expect("utf-8 path").to_string();
     let other = dir.0.join("local");
