@@ -33,11 +33,12 @@ RUN --mount=type=cache,target=/usr/local/cargo/registry,sharing=locked \
  && install -D -m 0755 target/release/uplift-server /out/bin/uplift-server \
  && install -D -m 0755 target/release/uplift /out/bin/uplift
 
-# Bake the default model (~2 s on 2 cores) so that no replica fits it at start-up: pods are
-# ready in about half a second (the model load) and need no writable cache. The file name
-# carries no format version (unlike the server's cache file): the binaries and the model are
-# built together, and the id stays `munsell`, the same as the farm overlay's fitted model.
-RUN /out/bin/uplift fit --atlas munsell --quiet --out /out/models/munsell.uplift \
+# Bake the default model (~2 s on 2 cores) so that no replica fits it at start-up, with the
+# tables that loading would otherwise build (--with-cache: 90 MB instead of 1.9 MB): pods are
+# ready in about 50 ms and every process on a node shares the mapped file through the page
+# cache. The file name carries no format version (unlike the server's cache file): the binaries
+# and the model are built together, and the id stays `munsell`, the same as the farm overlay's.
+RUN /out/bin/uplift fit --atlas munsell --quiet --with-cache --out /out/models/munsell.uplift \
         --report /out/models/munsell.fit.json
 
 # ---------------------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ spec:
               set -eu
               out=/models/munsell.uplift
               if [ -f "$out" ]; then echo "$out exists; nothing to do"; exit 0; fi
-              uplift fit --atlas munsell --quiet --out "$out" --report /models/munsell.fit.json
+              uplift fit --atlas munsell --quiet --with-cache --out "$out" --report /models/munsell.fit.json
               uplift inspect "$out"
           resources:
             requests:
