@@ -10,6 +10,9 @@ use utoipa::{IntoParams, ToSchema};
 /// The lights compared when the query names none.
 pub const DEFAULT_COMPARE_ILLUMINANTS: &str = "D65,F11,LED-B3,A";
 
+/// Most lights one compare query may name.
+pub const MAX_COMPARE_ILLUMINANTS: usize = 8;
+
 /// Query of `GET /v1/models/{id}/compare`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
@@ -25,6 +28,14 @@ pub struct CompareQuery {
     #[param(example = "D65,F11,LED-B3,A")]
     pub illuminants: Option<String>,
 }
+
+crate::documented!(
+    /// [`CompareQuery`] as documented: `rgb` and `illuminants` with their patterns.
+    CompareQueryParams for CompareQuery {
+        "rgb" => crate::patterns::colour,
+        "illuminants" => crate::patterns::compare_illuminants,
+    }
+);
 
 /// Where a spectrum comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]

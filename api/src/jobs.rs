@@ -114,6 +114,17 @@ pub struct SubmitQuery {
     pub name: Option<String>,
 }
 
+crate::documented!(
+    /// [`SubmitQuery`] as documented: `outputs`, `wavelengths`, `previews` and `heatmap` with
+    /// their patterns.
+    SubmitQueryParams for SubmitQuery {
+        "outputs" => crate::patterns::outputs,
+        "wavelengths" => crate::patterns::grid,
+        "previews" => crate::patterns::illuminant_list,
+        "heatmap" => crate::patterns::illuminant,
+    }
+);
+
 /// Query parameters of `GET /v1/jobs`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]

@@ -13,6 +13,7 @@
 //! - [`health`]: `/healthz` and `/readyz` answers.
 //! - [`problem`]: RFC 9457 problem documents.
 //! - [`retry`]: the retry policy both clients (Rust and Python) follow.
+//! - [`patterns`]: the patterns the document gives query-string parameters.
 
 #![warn(missing_docs)]
 
@@ -22,6 +23,7 @@ pub mod jobs;
 pub mod lights;
 pub mod mismatch;
 pub mod models;
+pub mod patterns;
 pub mod problem;
 pub mod retry;
 pub mod uplift;

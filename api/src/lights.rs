@@ -46,6 +46,14 @@ pub struct LightQuery {
     pub wavelengths: Option<String>,
 }
 
+crate::documented!(
+    /// [`LightQuery`] as documented: `rgb` and `wavelengths` with their patterns.
+    LightQueryParams for LightQuery {
+        "rgb" => crate::patterns::radiance,
+        "wavelengths" => crate::patterns::grid,
+    }
+);
+
 /// `POST /v1/lights/{id}/spectrum` body.
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]

@@ -24,6 +24,14 @@ pub struct MismatchQuery {
     pub directions: Option<usize>,
 }
 
+crate::documented!(
+    /// [`MismatchQuery`] as documented: `rgb` and `illuminant` with their patterns.
+    MismatchQueryParams for MismatchQuery {
+        "rgb" => crate::patterns::colour,
+        "illuminant" => crate::patterns::illuminant,
+    }
+);
+
 /// A CIELAB colour, relative to the light's white.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct LabColour {

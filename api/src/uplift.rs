@@ -176,6 +176,14 @@ pub struct UpliftQuery {
     pub wavelengths: Option<String>,
 }
 
+crate::documented!(
+    /// [`UpliftQuery`] as documented: `rgb` and `wavelengths` with their patterns.
+    UpliftQueryParams for UpliftQuery {
+        "rgb" => crate::patterns::colour,
+        "wavelengths" => crate::patterns::grid,
+    }
+);
+
 /// JSON response of the uplift endpoints (the server writes it directly; this type documents it
 /// and is what clients read it back into).
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]

@@ -102,9 +102,15 @@ pub(crate) fn routers(state: &AppState) -> (Router<AppState>, utoipa::openapi::O
 /// catcher → token), its OpenAPI document installed in `state`.
 pub(crate) fn router(state: AppState) -> Router {
     let (routes, doc) = routers(&state);
-    let _ = state.openapi.set(Bytes::from(
-        doc.to_pretty_json().unwrap_or_else(|_| "{}".into()),
-    ));
+    let served = http::document::Served {
+        token: state.token.is_some(),
+        max_colours: state.limits.uplift.max_colours,
+    };
+    let doc = serde_json::to_value(&doc)
+        .map(|d| http::document::finish(d, served))
+        .and_then(|d| serde_json::to_vec_pretty(&d))
+        .unwrap_or_else(|_| b"{}".to_vec());
+    let _ = state.openapi.set(Bytes::from(doc));
     let ctx = Arc::new(ProblemContext {
         max_body_bytes: state.limits.max_body_bytes,
     });

@@ -16,8 +16,8 @@ use uplift_spectral::colour::{delta_e2000, srgb_encode, Colorimeter, Illuminant,
 use uplift_spectral::spectrum::{wavelengths, Samples, N_SAMPLES};
 use uplift_texture::preview::Relight;
 
-/// Most lights one query may name.
-pub const MAX_COMPARE_ILLUMINANTS: usize = 8;
+/// Most lights one query may name (the document's pattern says the same: one constant).
+pub use uplift_api::compare::MAX_COMPARE_ILLUMINANTS;
 
 /// How far past [0, 1] a display channel may lie before it counts as clipped (rounding noise).
 const CLIP_TOLERANCE: f64 = 1e-6;

@@ -8,7 +8,7 @@ use crate::http::responses;
 use crate::http::state::AppState;
 use axum::extract::State;
 use axum::Json;
-use uplift_api::compare::{CompareQuery, CompareResponse};
+use uplift_api::compare::{CompareQuery, CompareQueryParams, CompareResponse};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -22,7 +22,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// spectrum; under each light asked for, every method's CIELAB and display sRGB, and the
 /// CIEDE2000 difference of each pair.
 #[utoipa::path(get, path = "/v1/models/{id}/compare", tag = "uplift", security((), ("bearer" = [])),
-    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), CompareQuery),
+    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), CompareQueryParams),
     responses(
         (status = 200, description = "The spectra, and the colours under each light", body = CompareResponse),
         responses::MalformedUpliftQuery,

@@ -18,6 +18,7 @@ use axum::Extension;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
+use uplift_api::jobs::SubmitQueryParams;
 use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
 };
@@ -148,7 +149,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
 
 /// Submits a texture (the raw request body) as a job.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs", security((), ("bearer" = [])),
-    params(SubmitQuery),
+    params(SubmitQueryParams),
     request_body(content = Vec<u8>, content_type = "application/octet-stream",
         description = "The texture file: PNG 8/16-bit, TIFF, JPEG or OpenEXR"),
     responses(
@@ -331,6 +332,7 @@ pub async fn status(
     responses(
         (status = 200, description = "The file", content(
             (Vec<u8> = "image/x-exr"), (Vec<u8> = "image/png"))),
+        responses::Unauthorized,
         responses::UnknownArtifact,
         responses::JobNotDone,
     ))]
@@ -395,6 +397,7 @@ pub async fn artifact(
             removes it", body = JobStatus),
         (status = 204, description = "Removed: the job had finished (done, failed or cancelled); \
             its record and artifacts are gone and its id is unknown from now on"),
+        responses::Unauthorized,
         responses::UnknownJob,
     ))]
 pub async fn cancel(

@@ -12,6 +12,7 @@ use axum::extract::State;
 use axum::http::{header, HeaderMap};
 use axum::response::Response;
 use axum::Json;
+use uplift_api::lights::LightQueryParams;
 use uplift_api::{LightInfo, LightList, LightQuery, LightRequest, LightResponse};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -53,7 +54,7 @@ pub async fn get_light(
 
 /// The emission spectrum of one linear RGB radiance given in the query string.
 #[utoipa::path(get, path = "/v1/lights/{id}/spectrum", tag = "lights", security((), ("bearer" = [])),
-    params(("id" = String, Path, description = "Emission model id (file stem)"), LightQuery),
+    params(("id" = String, Path, description = "Emission model id (file stem)"), LightQueryParams),
     responses(
         (status = 200, description = "The spectrum (one row)", body = LightResponse),
         responses::MalformedUpliftQuery,

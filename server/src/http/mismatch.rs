@@ -7,7 +7,7 @@ use crate::http::responses;
 use crate::http::state::AppState;
 use axum::extract::State;
 use axum::Json;
-use uplift_api::mismatch::{MismatchQuery, MismatchResponse};
+use uplift_api::mismatch::{MismatchQuery, MismatchQueryParams, MismatchResponse};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -20,7 +20,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// the reflectance reaching it), its extent in CIELAB, and where this model's and the sigmoid
 /// baseline's answers lie in it.
 #[utoipa::path(get, path = "/v1/models/{id}/mismatch", tag = "uplift", security((), ("bearer" = [])),
-    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), MismatchQuery),
+    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), MismatchQueryParams),
     responses(
         (status = 200, description = "The region and the two answers", body = MismatchResponse),
         responses::MalformedUpliftQuery,

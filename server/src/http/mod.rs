@@ -14,7 +14,8 @@
 //!   [`upload_body`]: an upload's body streamed to disk at its least pace.
 //! - [`extract`]: path ids, query strings, bodies → checked values or a [`problem::Problem`].
 //! - [`problem`]: RFC 9457 problems, and the domain errors' statuses.
-//! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds).
+//! - [`openapi`]: the document's frame (title, tags, bearer scheme, problem kinds);
+//!   [`document`]: the document as served (token, limits).
 //! - [`responses`]: the problem responses the annotations name, each stated once.
 //! - [`state`]: [`state::AppState`], what the handlers share.
 //! - [`auth`]: the bearer token; [`metrics`]: Prometheus; [`request_id`]: `X-Request-Id`;
@@ -22,6 +23,7 @@
 
 pub mod auth;
 pub mod compare;
+pub mod document;
 pub mod extract;
 pub mod file_body;
 pub mod health;

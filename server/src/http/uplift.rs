@@ -12,6 +12,7 @@ use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderName, HeaderValue};
 use axum::response::Response;
 use uplift_api::uplift;
+use uplift_api::uplift::UpliftQueryParams;
 use uplift_api::{UpliftQuery, UpliftRequest, UpliftResponse};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -219,7 +220,7 @@ pub async fn uplift_post(
 
 /// Uplifts one colour given in the query string, for browsers and curl.
 #[utoipa::path(get, path = "/v1/models/{id}/uplift", tag = "uplift", security((), ("bearer" = [])),
-    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), UpliftQuery),
+    params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)"), UpliftQueryParams),
     responses(
         (status = 200, description = "The spectrum (same shapes as the POST form, with one row)",
             content((UpliftResponse = "application/json"), (Vec<u8> = "application/octet-stream"))),
