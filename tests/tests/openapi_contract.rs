@@ -231,3 +231,172 @@ fn every_uplift_body_example_is_accepted_and_srgb8_is_typed_as_integers() {
     );
     r.problem(422, "invalid-value");
 }
+
+/// Each operation of `doc`: (path, method, operation).
+fn operations(doc: &Value) -> Vec<(String, String, Value)> {
+    let mut out = vec![];
+    for (path, item) in doc["paths"].as_object().expect("paths") {
+        for (method, op) in item.as_object().expect("path item") {
+            out.push((path.clone(), method.clone(), op.clone()));
+        }
+    }
+    out
+}
+
+#[test]
+fn with_a_token_the_document_requires_it_and_lists_401() {
+    let dir = Scratch::new("openapi-token");
+    let model = tiny_model().path.to_str().expect("utf-8").to_string();
+    let data = dir.0.join("data").to_str().expect("utf-8").to_string();
+    let args = ["--jobs", "--model", &model, "--data-dir", &data];
+    let auth = [("Authorization", "Bearer s3cret")];
+    for token in [false, true] {
+        let env: &[(&str, &str)] = if token {
+            &[("UPLIFT_TOKEN", "s3cret")]
+        } else {
+            &[]
+        };
+        let s = Server::start(&args, env);
+        s.wait_ready(Duration::from_secs(20));
+        let doc = request(s.addr, "GET", "/openapi.json", &auth, None).json();
+        let ops = operations(&doc);
+        assert!(ops.iter().any(|(p, _, _)| p == "/v1/jobs/{id}"), "{doc}");
+        for (path, method, op) in ops {
+            if path == "/healthz" || path == "/readyz" {
+                assert!(op.get("security").is_none(), "{method} {path}: {op}");
+                continue;
+            }
+            let want = if token {
+                json!([{"bearer": []}])
+            } else {
+                json!([{}, {"bearer": []}])
+            };
+            assert_eq!(op["security"], want, "{method} {path} (token {token})");
+            assert!(
+                op["responses"]["401"].is_object(),
+                "{method} {path}: no 401"
+            );
+        }
+        if token {
+            // And the server does refuse the job routes without it.
+            s.get("/v1/jobs").problem(401, "unauthorized");
+            let r = request(s.addr, "GET", "/v1/jobs", &auth, None);
+            assert_eq!(r.status, 200, "{}", r.text());
+        }
+    }
+}
+
+#[test]
+fn the_document_carries_the_colour_limit_and_non_black_radiances() {
+    let s = Server::tiny(&["--max-colours", "2"]);
+    let doc = s.get("/openapi.json").json();
+    let schemas = &doc["components"]["schemas"];
+    for shape in schemas["UpliftRequest"]["oneOf"]
+        .as_array()
+        .expect("shapes")
+    {
+        assert_eq!(shape["properties"]["rgb"]["maxItems"], 2, "{shape}");
+    }
+    let radiances = &schemas["LightRequest"]["properties"]["rgb"];
+    assert_eq!(radiances["maxItems"], 2, "{radiances}");
+    assert_eq!(
+        radiances["items"]["contains"]["exclusiveMinimum"], 0,
+        "{radiances}"
+    );
+    let two = json!({"rgb": [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]]});
+    assert_eq!(s.post_json("/v1/models/tiny/uplift", &two).status, 200);
+    let three = json!({"rgb": [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6], [0.7, 0.8, 0.9]]});
+    s.post_json("/v1/models/tiny/uplift", &three)
+        .problem(413, "too-many-colours");
+}
+
+/// The pattern of query parameter `name` of `method path`, compiled.
+fn pattern(doc: &Value, path: &str, method: &str, name: &str) -> regex::Regex {
+    let schema = param(doc, path, method, name);
+    let p = schema["pattern"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{method} {path} {name}: no pattern: {schema}"));
+    regex::Regex::new(p).unwrap_or_else(|e| panic!("{p}: {e}"))
+}
+
+#[test]
+fn query_patterns_admit_what_the_server_accepts_and_no_more() {
+    let dir = Scratch::new("openapi-patterns");
+    let s = start(&dir);
+    let doc = s.get("/openapi.json").json();
+    let uplift = "/v1/models/{id}/uplift";
+    let get = |q: &str| s.get(&format!("/v1/models/tiny/uplift?{q}")).status;
+
+    // A colour: fractions (srgb, linear) or bytes (srgb8); the pattern and the server agree.
+    let rgb = pattern(&doc, uplift, "get", "rgb");
+    for (value, encoding, status) in [
+        ("0.2,0.4,0.6", "srgb", 200),
+        ("1,0,1.0", "linear", 200),
+        ("51,102,255", "srgb8", 200),
+        ("1.5,0,0", "srgb", 422),
+        ("256,0,0", "srgb8", 422),
+        ("0.2,0.4", "srgb", 422),
+        ("-0.1,0,0", "linear", 422),
+    ] {
+        assert_eq!(rgb.is_match(value), status == 200, "pattern on {value}");
+        assert_eq!(
+            get(&format!("rgb={value}&encoding={encoding}")),
+            status,
+            "{value} {encoding}"
+        );
+    }
+    let grid = pattern(&doc, uplift, "get", "wavelengths");
+    for (value, status) in [
+        ("400:700:10", 200),
+        ("380:780:0.1", 200),
+        ("380:780:0.09", 422),
+        ("379:780:5", 422),
+        ("380:781:5", 422),
+        ("380:780", 422),
+    ] {
+        assert_eq!(grid.is_match(value), status == 200, "pattern on {value}");
+        assert_eq!(get(&format!("rgb=0.2,0.3,0.4&wavelengths={value}")), status);
+    }
+
+    // Illuminants: every name the pattern lists is one the server takes, from its own list.
+    let one = pattern(&doc, "/v1/models/{id}/mismatch", "get", "illuminant");
+    let names = uplift_api::patterns::illuminant_names();
+    assert!(names.len() > 40, "{names:?}");
+    for n in &names {
+        assert!(one.is_match(n), "{n}");
+        let q = format!("/v1/models/tiny/mismatch?rgb=0.2,0.3,0.4&illuminant={n}&directions=4");
+        assert_eq!(s.get(&q).status, 200, "{n}");
+    }
+    assert!(!one.is_match("D66"));
+    let q = "/v1/models/tiny/mismatch?rgb=0.2,0.3,0.4&illuminant=D66&directions=4";
+    s.get(q).problem(422, "invalid-value");
+    let many = pattern(&doc, "/v1/models/{id}/compare", "get", "illuminants");
+    let nine = names[..9].join(",");
+    assert!(many.is_match(&names[..8].join(",")) && !many.is_match(&nine));
+    let q = format!("/v1/models/tiny/compare?rgb=0.2,0.3,0.4&illuminants={nine}");
+    s.get(&q).problem(422, "invalid-value");
+
+    // A job's outputs, previews and heat-map light.
+    let outputs = pattern(&doc, "/v1/jobs", "post", "outputs");
+    assert!(outputs.is_match("exr,heatmap") && !outputs.is_match("jpeg"));
+    upload(&s, "model=tiny&outputs=jpeg", b"x").problem(422, "invalid-value");
+    let previews = pattern(&doc, "/v1/jobs", "post", "previews");
+    assert!(previews.is_match("D65,FL11") && !previews.is_match("D66"));
+    upload(&s, "model=tiny&previews=D66", b"x").problem(422, "invalid-value");
+    let r = upload(
+        &s,
+        "model=tiny&outputs=exr,heatmap&heatmap=F11&previews=D65,FL11",
+        b"x",
+    );
+    assert_eq!(r.status, 202, "{}", r.text());
+
+    // A compressed upload is refused with 415, which the document lists.
+    let jobs = &doc["paths"]["/v1/jobs"]["post"]["responses"];
+    assert!(jobs["415"].is_object(), "{jobs}");
+    let headers = [
+        ("Content-Type", "application/octet-stream"),
+        ("Content-Encoding", "gzip"),
+    ];
+    request(s.addr, "POST", "/v1/jobs?model=tiny", &headers, Some(b"x"))
+        .problem(415, "unsupported-media-type");
+}

@@ -158,6 +158,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         responses::Unauthorized,
         responses::UnknownModel,
         responses::UploadTooLarge,
+        responses::EncodedUpload,
         responses::InvalidSubmission,
         responses::BusyUploads,
         responses::SlowUpload,
@@ -273,6 +274,7 @@ pub async fn submit(
     responses(
         (status = 200, description = "A page of jobs", body = JobList),
         responses::MalformedListQuery,
+        responses::Unauthorized,
         responses::InvalidPage,
     ))]
 pub async fn list(
@@ -314,6 +316,7 @@ pub async fn list(
     params(("id" = String, Path, description = "Job id")),
     responses(
         (status = 200, description = "The job", body = JobStatus),
+        responses::Unauthorized,
         responses::UnknownJob,
     ))]
 pub async fn status(

@@ -89,6 +89,9 @@ problems! {
     InvalidSubmission = 422, "A parameter value is wrong (`invalid-value`), or the body is empty";
     /// 503 of a job submission.
     BusyUploads = 503, "Too many uploads at once, or from this client (`overloaded`, --max-concurrent-uploads, --max-uploads-per-client)";
+    /// 415 of a job submission.
+    EncodedUpload = 415, "The upload came with a Content-Encoding other than identity (`unsupported-media-type`): \
+        send the file as it is";
     /// 408 of a job submission.
     SlowUpload = 408, "The upload came slower than --min-upload-rate or took longer than --upload-timeout-ms (`upload-too-slow`)";
     /// 400 of the job list.
