@@ -47,11 +47,12 @@ const WAVELENGTH: &str = r"(3[89][0-9]|[4-6][0-9][0-9]|7[0-7][0-9])(\.[0-9]+)?|7
 /// A step of at least [`MIN_GRID_STEP`] nm (0.1, checked by a test).
 const STEP: &str = r"[1-9][0-9]*(\.[0-9]+)?|0?\.[1-9][0-9]*";
 
+// The patterns above are written for these limits: a change to them fails the build here.
+const _: () = assert!(LAMBDA_MIN == 380.0 && LAMBDA_MAX == 780.0 && MIN_GRID_STEP == 0.1);
+
 /// `start:end:step` in nm: start and end within 380–780, the step at least 0.1. That start is
 /// at most end is a rule across the two numbers (the hooks mirror it).
 pub fn grid() -> String {
-    // The constants above are written for these limits.
-    debug_assert!(LAMBDA_MIN == 380.0 && LAMBDA_MAX == 780.0 && MIN_GRID_STEP == 0.1);
     format!("^({WAVELENGTH}):({WAVELENGTH}):({STEP})$")
 }
 
@@ -205,7 +206,6 @@ mod tests {
         ] {
             assert!(!r.is_match(bad), "{bad}");
         }
-        assert_eq!((LAMBDA_MIN, LAMBDA_MAX, MIN_GRID_STEP), (380.0, 780.0, 0.1));
     }
 
     #[test]

@@ -98,8 +98,11 @@ def filter_case(context, case):
             values = _numbers(query.get("rgb"), ",") or []
         else:
             rgb = body.get("rgb")
-            values = [v for c in rgb for v in c] if isinstance(rgb, list) and all(
-                isinstance(c, list) for c in rgb) else []
+            values = (
+                [v for c in rgb for v in c]
+                if isinstance(rgb, list) and all(isinstance(c, list) for c in rgb)
+                else []
+            )
         if not _radiance_fits(values):
             return False
     if path == "/v1/jobs" and method == "POST" and not _job_writes_something(query):

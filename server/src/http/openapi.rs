@@ -18,6 +18,9 @@ fn description() -> String {
          When the server is started with `UPLIFT_TOKEN` set, every route except /healthz and /readyz needs \
          `Authorization: Bearer <token>` (else 401). Every response carries `X-Request-Id` (the caller's, or a \
          generated one).\n\n\
+         Query-string patterns describe plain decimals (`0.25`, `380`); the server also reads \
+         exponent forms (`2.5e-1`). Illuminant names match without regard to case or separators \
+         (`fl-11` is `F11`).\n\n\
          Errors are RFC 9457 `application/problem+json` documents (schema `ProblemBody`) whose `detail` names the \
          element at fault. Their `type`s:\n\n{}",
         problem_kinds_markdown()
