@@ -90,8 +90,10 @@ def filter_case(context, case):
         if method == "GET" and not _colour_matches_encoding(query):
             return False
     if path in ("/v1/models/{id}/uplift", "/v1/lights/{id}/spectrum", "/v1/jobs"):
-        grid = query.get("wavelengths") if method in ("GET",) or path == "/v1/jobs" else None
-        if not _grid_ordered(grid) or not _grid_ordered(body.get("wavelengths")):
+        # In the query string (GET, and the job submission) or the JSON body (POST).
+        if not _grid_ordered(query.get("wavelengths")) or not _grid_ordered(
+            body.get("wavelengths")
+        ):
             return False
     if path == "/v1/lights/{id}/spectrum":
         if method == "GET":
