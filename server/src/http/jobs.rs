@@ -18,6 +18,7 @@ use axum::Extension;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
+use uplift_api::jobs::SubmitQueryParams;
 use uplift_api::{
     ArtifactLink, JobList, JobState, JobStatus, JobTimings, ListQuery, SubmitQuery, Submitted,
 };
@@ -148,7 +149,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
 
 /// Submits a texture (the raw request body) as a job.
 #[utoipa::path(post, path = "/v1/jobs", tag = "jobs", security((), ("bearer" = [])),
-    params(SubmitQuery),
+    params(SubmitQueryParams),
     request_body(content = Vec<u8>, content_type = "application/octet-stream",
         description = "The texture file: PNG 8/16-bit, TIFF, JPEG or OpenEXR"),
     responses(
@@ -157,6 +158,7 @@ fn json_response(status: StatusCode, v: &impl Serialize) -> Response {
         responses::Unauthorized,
         responses::UnknownModel,
         responses::UploadTooLarge,
+        responses::EncodedUpload,
         responses::InvalidSubmission,
         responses::BusyUploads,
         responses::SlowUpload,
@@ -272,6 +274,7 @@ pub async fn submit(
     responses(
         (status = 200, description = "A page of jobs", body = JobList),
         responses::MalformedListQuery,
+        responses::Unauthorized,
         responses::InvalidPage,
     ))]
 pub async fn list(
@@ -313,6 +316,7 @@ pub async fn list(
     params(("id" = String, Path, description = "Job id")),
     responses(
         (status = 200, description = "The job", body = JobStatus),
+        responses::Unauthorized,
         responses::UnknownJob,
     ))]
 pub async fn status(
@@ -331,6 +335,7 @@ pub async fn status(
     responses(
         (status = 200, description = "The file", content(
             (Vec<u8> = "image/x-exr"), (Vec<u8> = "image/png"))),
+        responses::Unauthorized,
         responses::UnknownArtifact,
         responses::JobNotDone,
     ))]
@@ -395,6 +400,7 @@ pub async fn artifact(
             removes it", body = JobStatus),
         (status = 204, description = "Removed: the job had finished (done, failed or cancelled); \
             its record and artifacts are gone and its id is unknown from now on"),
+        responses::Unauthorized,
         responses::UnknownJob,
     ))]
 pub async fn cancel(
