@@ -13,6 +13,11 @@ pub const DEFAULT_COMPARE_ILLUMINANTS: &str = "D65,F11,LED-B3,A";
 /// Most lights one compare query may name.
 pub const MAX_COMPARE_ILLUMINANTS: usize = 8;
 
+/// The pattern of `illuminants`: 1 to [`MAX_COMPARE_ILLUMINANTS`] names.
+fn illuminants_pattern() -> String {
+    crate::patterns::illuminants_up_to(MAX_COMPARE_ILLUMINANTS)
+}
+
 /// Query of `GET /v1/models/{id}/compare`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
@@ -29,11 +34,11 @@ pub struct CompareQuery {
     pub illuminants: Option<String>,
 }
 
-crate::documented!(
+crate::patterns::documented!(
     /// [`CompareQuery`] as documented: `rgb` and `illuminants` with their patterns.
     CompareQueryParams for CompareQuery {
         "rgb" => crate::patterns::colour,
-        "illuminants" => crate::patterns::compare_illuminants,
+        "illuminants" => illuminants_pattern,
     }
 );
 

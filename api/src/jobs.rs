@@ -114,7 +114,7 @@ pub struct SubmitQuery {
     pub name: Option<String>,
 }
 
-crate::documented!(
+crate::patterns::documented!(
     /// [`SubmitQuery`] as documented: `outputs`, `wavelengths`, `previews` and `heatmap` with
     /// their patterns.
     SubmitQueryParams for SubmitQuery {

@@ -46,7 +46,7 @@ pub struct LightQuery {
     pub wavelengths: Option<String>,
 }
 
-crate::documented!(
+crate::patterns::documented!(
     /// [`LightQuery`] as documented: `rgb` and `wavelengths` with their patterns.
     LightQueryParams for LightQuery {
         "rgb" => crate::patterns::radiance,

@@ -24,7 +24,7 @@ pub struct MismatchQuery {
     pub directions: Option<usize>,
 }
 
-crate::documented!(
+crate::patterns::documented!(
     /// [`MismatchQuery`] as documented: `rgb` and `illuminant` with their patterns.
     MismatchQueryParams for MismatchQuery {
         "rgb" => crate::patterns::colour,

@@ -6,7 +6,6 @@
 //! Only ASCII classes (`[0-9]`, never `\d`, which some engines read as any Unicode digit), and
 //! every pattern anchored (`^…$`): JSON Schema patterns are otherwise unanchored.
 
-use crate::compare::MAX_COMPARE_ILLUMINANTS;
 use uplift_spectral::colour::Illuminant;
 use uplift_spectral::spectrum::{LAMBDA_MAX, LAMBDA_MIN, MIN_GRID_STEP};
 use utoipa::openapi::path::Parameter;
@@ -84,11 +83,11 @@ pub fn illuminant() -> String {
     format!("^{}$", name_alternation())
 }
 
-/// 1 to [`MAX_COMPARE_ILLUMINANTS`] illuminant names, comma-separated (a repeated name counts
-/// once, so repeats beyond 8 entries are accepted too; the pattern states the plain form).
-pub fn compare_illuminants() -> String {
+/// 1 to `max` illuminant names, comma-separated (a server that counts a repeated name once
+/// accepts longer lists of repeats too; the pattern states the plain form).
+pub fn illuminants_up_to(max: usize) -> String {
     let n = name_alternation();
-    format!("^{n}(,{n}){{0,{}}}$", MAX_COMPARE_ILLUMINANTS - 1)
+    format!("^{n}(,{n}){{0,{}}}$", max.saturating_sub(1))
 }
 
 /// Illuminant names, comma-separated, or empty (none).
@@ -118,7 +117,6 @@ pub fn set_pattern(params: &mut [Parameter], name: &str, pattern: String) -> boo
 /// `documented!(Doc for Query { "rgb" => colour, … })`: `Doc`'s parameters are `Query`'s (names,
 /// descriptions, examples, required) with these patterns added. Handlers name `Doc` in
 /// `params(…)`; every pattern must find its parameter (a debug assertion and the unit tests).
-#[macro_export]
 macro_rules! documented {
     ($(#[$doc:meta])* $name:ident for $query:ty { $($param:literal => $pattern:path),* $(,)? }) => {
         $(#[$doc])*
@@ -138,6 +136,8 @@ macro_rules! documented {
         }
     };
 }
+
+pub(crate) use documented;
 
 #[cfg(test)]
 mod tests {
@@ -218,7 +218,7 @@ mod tests {
             assert!(one.is_match(n), "{n}");
         }
         assert!(!one.is_match("F3x1") && !one.is_match("D66") && !one.is_match(""));
-        let list = re(&compare_illuminants());
+        let list = re(&illuminants_up_to(8));
         assert!(list.is_match("D65,F11,LED-B3,A"));
         assert!(list.is_match(&["A"; 8].join(",")) && !list.is_match(&["A"; 9].join(",")));
         assert!(!list.is_match("") && !list.is_match("D65,"));

@@ -176,7 +176,7 @@ pub struct UpliftQuery {
     pub wavelengths: Option<String>,
 }
 
-crate::documented!(
+crate::patterns::documented!(
     /// [`UpliftQuery`] as documented: `rgb` and `wavelengths` with their patterns.
     UpliftQueryParams for UpliftQuery {
         "rgb" => crate::patterns::colour,
