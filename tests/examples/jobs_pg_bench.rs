@@ -50,9 +50,13 @@ fn unfinished(db: &TestDb) -> i64 {
         .get(0)
 }
 
+/// Waits until every job is finished, polling every 20 ms on one connection (a new connection
+/// per poll would start a PostgreSQL backend 50 times a second on the cores being measured).
 fn wait_all(db: &TestDb, limit: Duration) {
     let start = Instant::now();
-    while unfinished(db) > 0 {
+    let mut c = db.connect();
+    let count = "SELECT count(*) FROM uplift_jobs WHERE state IN ('queued', 'running')";
+    while c.query_one(count, &[]).expect("count").get::<_, i64>(0) > 0 {
         assert!(
             start.elapsed() < limit,
             "jobs still unfinished after {limit:?}"
@@ -118,6 +122,8 @@ struct Run {
     span_ms: f64,
     /// CPU time PostgreSQL's processes spent per job, ms.
     db_cpu_ms: f64,
+    /// User and system CPU time the replicas spent per job, ms.
+    replica_cpu_ms: (f64, f64),
 }
 
 /// Pins the calling thread (and so the processes it starts) to `cpus` (a `taskset` list such as
@@ -140,25 +146,42 @@ fn pin_this_thread(cpus: &str) {
     );
 }
 
-/// User + system CPU time of every PostgreSQL process, ms (from `/proc/*/stat`, 100 ticks/s).
+/// User and system CPU time of the process whose `/proc/PID/stat` is `stat`, ms (100 ticks/s).
+fn cpu_split_ms(stat: &str) -> (f64, f64) {
+    let Some((_, rest)) = stat.rsplit_once(") ") else {
+        return (0.0, 0.0);
+    };
+    // Fields after the command: state is the 3rd field of the line, utime the 14th, stime the 15th.
+    let f: Vec<&str> = rest.split(' ').collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0) as f64;
+    (tick(11) * 10.0, tick(12) * 10.0)
+}
+
+/// User + system CPU time of the process whose `/proc/PID/stat` is `stat`, ms.
+fn cpu_ms_of(stat: &str) -> f64 {
+    let (user, system) = cpu_split_ms(stat);
+    user + system
+}
+
+/// CPU time of every PostgreSQL process, ms.
 fn db_cpu_ms() -> f64 {
-    let mut ticks = 0u64;
+    let mut ms = 0.0;
     for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
-            continue;
-        };
-        let Some((head, rest)) = stat.rsplit_once(") ") else {
-            continue;
-        };
-        if !head.contains("(postgres") {
-            continue;
+        if let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) {
+            if stat.contains(" (postgres") {
+                ms += cpu_ms_of(&stat);
+            }
         }
-        // Fields after the command: state is the 3rd field of the line, utime the 14th.
-        let f: Vec<&str> = rest.split(' ').collect();
-        ticks += f.get(11).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
-        ticks += f.get(12).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
     }
-    ticks as f64 * 10.0
+    ms
+}
+
+/// User and system CPU time of these replicas, ms.
+fn replicas_cpu_ms(rs: &[Server]) -> (f64, f64) {
+    rs.iter()
+        .filter_map(|r| std::fs::read_to_string(format!("/proc/{}/stat", r.pid())).ok())
+        .map(|stat| cpu_split_ms(&stat))
+        .fold((0.0, 0.0), |(u, s), (a, b)| (u + a, s + b))
 }
 
 /// Jobs per second for 1,000 64² textures over replicas placed by `cores` (one replica per
@@ -187,6 +210,7 @@ fn throughput_on(cores: &[Option<usize>], prequeued: bool) -> Run {
     let bodies: Vec<Vec<u8>> = (0..8).map(|k| png(64, 64, k + 10)).collect();
     let started = now_ms();
     let cpu_before = db_cpu_ms();
+    let replicas_before = replicas_cpu_ms(&rs);
     if prequeued {
         let params = r#"{"encoding":null,"wavelengths":[380.0,780.0,5.0],"half":true,"exr":true,"previews":["D65","FL11","A"],"heatmap":null}"#;
         let mut c = db.connect();
@@ -227,6 +251,7 @@ fn throughput_on(cores: &[Option<usize>], prequeued: bool) -> Run {
     let submitted = now_ms();
     wait_all(&db, Duration::from_secs(1200));
     let db_cpu = db_cpu_ms() - cpu_before;
+    let replicas_after = replicas_cpu_ms(&rs);
     let mut c = db.connect();
     let row = c
         .query_one(
@@ -271,6 +296,10 @@ fn throughput_on(cores: &[Option<usize>], prequeued: bool) -> Run {
             percentile(&spans, 0.5)
         },
         db_cpu_ms: db_cpu / done.max(1) as f64,
+        replica_cpu_ms: (
+            (replicas_after.0 - replicas_before.0) / done.max(1) as f64,
+            (replicas_after.1 - replicas_before.1) / done.max(1) as f64,
+        ),
     };
     let how = if prequeued {
         "queued at once"
@@ -282,12 +311,14 @@ fn throughput_on(cores: &[Option<usize>], prequeued: bool) -> Run {
         .map(|c| c.map_or("any".to_string(), |c| format!("core {c}")))
         .collect();
     println!(
-        "throughput: {n} replica(s) [{}], {done} jobs {how} (submission took {:.1} s) done in {secs:.1} s: {:.1} jobs/s; claim→end median {:.0} ms, end→next claim median {:.0} ms; PostgreSQL CPU {:.2} ms/job",
+        "throughput: {n} replica(s) [{}], {done} jobs {how} (submission took {:.1} s) done in {secs:.1} s: {:.1} jobs/s; claim→end median {:.0} ms, end→next claim median {:.0} ms; CPU per job: replicas {:.2} ms user + {:.2} ms system, PostgreSQL {:.2} ms",
         pins.join(", "),
         (submitted - started) as f64 / 1000.0,
         run.rate,
         run.span_ms,
         run.gap_ms,
+        run.replica_cpu_ms.0,
+        run.replica_cpu_ms.1,
         run.db_cpu_ms,
     );
     run
