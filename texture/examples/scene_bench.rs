@@ -1,9 +1,10 @@
 //! Scene model against the full model, on a generated 2048 × 2048 8-bit texture (a painted wood
 //! grain: a few tens of thousands of distinct colours in one region of the cube), constrained by
-//! the Munsell atlas. Prints fit time, file size and cache size of both, and checks that every
-//! texel uplifts to the same spectrum from both.
+//! the Munsell atlas. Prints fit time (paired rounds, `ROUNDS`, default 5), file size by section
+//! and cache size of both, and checks that every texel uplifts to the same spectrum, bit for
+//! bit, from both (and from the scene model's file); a differing texel is an error.
 //!
-//! `cargo run --release -p uplift-texture --example scene_bench [OUT.png]`
+//! `[ROUNDS=n] cargo run --release -p uplift-texture --example scene_bench [OUT.png]`
 
 use std::time::Instant;
 use uplift_formats::{builtin, merge};
@@ -42,48 +43,75 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (chips, report) = builtin("munsell")?;
     let (chips, _) = merge(vec![(chips, report)]);
     let config = FitConfig::default();
-    let t = Instant::now();
-    let full = Model::fit(&config, &chips, &|_, _, _| {})?;
-    let full_s = t.elapsed().as_secs_f64();
     let scene = Scene {
         colours: &[],
         texels8: &texels,
         keep_all_constraints: false,
         outside: OutsidePolicy::Sigmoid,
     };
-    let t = Instant::now();
-    let part = Model::fit_scene(&config, &chips, &scene, &|_, _, _| {})?;
-    let part_s = t.elapsed().as_secs_f64();
-    let (fb, pb) = (full.to_bytes()?.len(), part.to_bytes()?.len());
+    // Paired rounds (full, then scene), so both meet the same load on a shared machine.
+    let rounds: usize = std::env::var("ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(5);
+    let (mut full_s, mut part_s, mut ratio) = (vec![], vec![], vec![]);
+    let mut models = None;
+    for _ in 0..rounds.max(1) {
+        let t = Instant::now();
+        let full = Model::fit(&config, &chips, &|_, _, _| {})?;
+        let f = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let part = Model::fit_scene(&config, &chips, &scene, &|_, _, _| {})?;
+        let p = t.elapsed().as_secs_f64();
+        full_s.push(f);
+        part_s.push(p);
+        ratio.push(f / p);
+        models = Some((full, part));
+    }
+    let Some((full, part)) = models else {
+        return Ok(());
+    };
+    let (fb, pb) = (full.to_bytes()?, part.to_bytes()?);
     let sc = part.data().report.scene.clone().unwrap_or_default();
-    println!("| model | fit s | file bytes | cached MB | constraints | modelled cells |");
-    println!("|---|---:|---:|---:|---:|---:|");
     println!(
-        "| full | {full_s:.2} | {fb} | {:.1} | {} | {} |",
-        full.cache_bytes() as f64 / 1e6,
-        full.constraints().len(),
-        sc.total_cells
+        "fit seconds, median [range] of {} paired rounds",
+        full_s.len()
     );
+    println!("| model | fit s | file bytes | cached MB | constraints | modelled cells | nodes |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for (name, m, s, b, cells) in [
+        ("full", &full, &full_s, &fb, sc.total_cells),
+        ("scene", &part, &part_s, &pb, sc.modelled_cells),
+    ] {
+        println!(
+            "| {name} | {} | {} | {:.1} | {} | {cells} | {} |",
+            spread(s),
+            b.len(),
+            m.cache_bytes() as f64 / 1e6,
+            m.constraints().len(),
+            m.tree().node_count()
+        );
+    }
     println!(
-        "| scene | {part_s:.2} | {pb} | {:.1} | {} | {} |",
-        part.cache_bytes() as f64 / 1e6,
-        part.constraints().len(),
-        sc.modelled_cells
-    );
-    println!(
-        "ratios: fit {:.1}×, file {:.1}×, cache {:.1}×",
-        full_s / part_s,
-        fb as f64 / pb as f64,
+        "ratios: fit {} (per round), file {:.1}×, cache {:.1}×",
+        spread(&ratio),
+        fb.len() as f64 / pb.len() as f64,
         full.cache_bytes() as f64 / part.cache_bytes() as f64
     );
+    println!("file sections (bytes): full {:?}", sections(&fb));
+    println!("                      scene {:?}", sections(&pb));
 
-    let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
-    let mut worst = 0f32;
-    let mut unmodelled = 0;
+    // Every texel, from the scene model as fitted and as loaded from its file, bit for bit.
+    let loaded = Model::from_bytes(&pb)?;
+    let (mut a, mut b, mut c) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+    let (mut differ, mut worst, mut unmodelled) = (0usize, 0f32, 0usize);
     for q in &texels {
         let hit = part.uplift_srgb8(*q, &mut a);
+        loaded.uplift_srgb8(*q, &mut c);
         full.uplift_srgb8(*q, &mut b);
         unmodelled += !hit.modelled as usize;
+        let same = |x: &[f32], y: &[f32]| x.iter().zip(y).all(|(x, y)| x.to_bits() == y.to_bits());
+        differ += !(same(&a, &b) && same(&c, &b)) as usize;
         worst = worst.max(
             a.iter()
                 .zip(&b)
@@ -91,6 +119,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .fold(0.0, f32::max),
         );
     }
-    println!("every texel: largest difference scene vs full {worst:.2e}; texels outside the region: {unmodelled}");
+    println!(
+        "every texel: {differ} of {} differ in any bit from the full model (largest difference {worst:.2e}); texels outside the region: {unmodelled}",
+        texels.len()
+    );
+    if differ > 0 {
+        return Err("a texel's spectrum differs from the full model's".into());
+    }
     Ok(())
+}
+
+/// `median [min, max]` of `v`.
+fn spread(v: &[f64]) -> String {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    format!("{:.2} [{:.2}, {:.2}]", s[s.len() / 2], s[0], s[s.len() - 1])
+}
+
+/// Each section's tag and length, from a model file's bytes (see `uplift_model::model::file`).
+fn sections(b: &[u8]) -> Vec<(String, usize)> {
+    let mut out = vec![];
+    let mut i = 24; // the header
+    while let (Some(tag), Some(len)) = (b.get(i..i + 4), b.get(i + 4..i + 12)) {
+        let len = u64::from_le_bytes(len.try_into().unwrap_or([0; 8])) as usize;
+        out.push((String::from_utf8_lossy(tag).into_owned(), len));
+        i += 12 + len;
+    }
+    out
 }

@@ -2,12 +2,13 @@
 //! vertex (base, constraint families shared by a partition of unity, seams resolved).
 
 use super::row::{blend8_rows, quantize, quantize_row, Stored};
+use super::seams::{hanging_vertices, seam_weights};
 use super::types::StoredConstraint;
 use crate::family::{bounded_mix, PackedFamily};
 use crate::hash::KeyMap;
 use crate::lattice::{
-    base_cell, box_distance, cell_box, corner_offset, influence_cells, nearest_box_gaps, Lattice,
-    LatticeBox, SCALE,
+    base_cell, box_distance, corner_offset, influence_cells, nearest_box_gaps, Lattice, LatticeBox,
+    SCALE,
 };
 use crate::tree::{trilinear_weights, Octree};
 use glam::DVec3;
@@ -20,30 +21,28 @@ const ROBUST_DISTANCE: f64 = 2.0 / 255.0;
 /// Largest cell size near a constraint, as a multiple of its distance from the constraint's leaf.
 const GRADING: f64 = 1.0;
 
-/// The tree: regular to `base_depth`; around each constraint, cells touching its leaf as small
-/// as the leaf and, when `graded`, cells within [`ROBUST_DISTANCE`] of it no larger than their
-/// distance from it; its own leaf never split.
+/// The tree: regular to `base_depth`; around each constraint (its leaf in `boxes`), cells
+/// touching its leaf as small as the leaf and, when `graded`, cells within [`ROBUST_DISTANCE`]
+/// of it no larger than their distance from it; its own leaf never split. Below the base depth
+/// only the nodes `within` accepts are split (a scene model's region; `|_| true` for all).
 pub(super) fn build_shape(
     base_depth: u32,
-    constraints: &[StoredConstraint],
+    boxes: &[LatticeBox],
     graded: bool,
+    within: &(dyn Fn(LatticeBox) -> bool + Sync),
 ) -> Vec<u8> {
-    let boxes: Vec<LatticeBox> = constraints
-        .iter()
-        .map(|c| cell_box(DVec3::from_array(c.rgb), c.depth as u32))
-        .collect();
     // Grading reaches [`ROBUST_DISTANCE`], or the gap to the nearest other constraint's leaf if
     // that is closer: beyond it the neighbour's own grading samples the field.
     let robust = (ROBUST_DISTANCE * SCALE as f64) as u32;
     let reach: Vec<u32> = if graded {
-        nearest_box_gaps(&boxes)
+        nearest_box_gaps(boxes)
             .into_iter()
             .map(|g| g.min(robust))
             .collect()
     } else {
         vec![0; boxes.len()]
     };
-    let geo: Vec<(LatticeBox, u32)> = boxes.into_iter().zip(reach).collect();
+    let geo: Vec<(LatticeBox, u32)> = boxes.iter().copied().zip(reach).collect();
     // Bucket constraints by the base cells their graded box (at least the cells touching the
     // leaf) overlaps.
     let cells = 1u32 << base_depth;
@@ -74,7 +73,7 @@ pub(super) fn build_shape(
             // the field is sampled finely where its family must hold.
             (dist == 0 && size > bx.1)
                 || (dist < reach && size as f64 > (bx.1.max(dist) as f64) * GRADING)
-        })
+        }) && within(node)
     };
     Octree::shape_of(&split)
 }
@@ -172,13 +171,10 @@ pub(super) fn vertex_spectra(
         let settled: Vec<(u32, Stored)> = part
             .par_iter()
             .map(|&(v, l)| {
-                let pos = verts[v as usize];
                 let leaf = tree.leaves()[l as usize];
-                let o = tree.leaf_origin(l);
-                let size = (SCALE >> tree.leaf_depth(l)) as f64;
-                let t = std::array::from_fn(|a| ((pos[a] - o[a]) as f64 / size) as f32);
                 let mut value = [0f32; N_SAMPLES];
-                blend8_rows(&spectra, &leaf.corners, &trilinear_weights(t), &mut value);
+                let w = seam_weights(tree, v, l);
+                blend8_rows(&spectra, &leaf.corners, &w, &mut value);
                 (v, quantize_row(&value))
             })
             .collect();
@@ -187,35 +183,6 @@ pub(super) fn vertex_spectra(
         }
     }
     spectra
-}
-
-/// The needed vertices that hang on a coarser leaf (lie on its face or edge without being its
-/// corner), each with the coarsest such leaf, ordered by that leaf's depth (coarsest first).
-fn hanging_vertices(tree: &Octree, base_depth: u32, needed: &[bool]) -> Vec<(u32, u32)> {
-    // A vertex's coarsest leaf among those it is a corner of: a vertex of the base grid alone
-    // (every leaf it touches at the base depth) cannot hang.
-    let mut min_depth = vec![u8::MAX; needed.len()];
-    for (l, &depth) in tree.leaves().iter().zip(tree.leaf_depths()) {
-        for &c in &l.corners {
-            min_depth[c as usize] = min_depth[c as usize].min(depth);
-        }
-    }
-    let verts = tree.vertices();
-    let mut hanging: Vec<(u32, u32)> = (0..verts.len() as u32)
-        .into_par_iter()
-        .filter(|&v| needed[v as usize] && min_depth[v as usize] as u32 > base_depth)
-        .filter_map(|v| {
-            let coarse = tree
-                .leaves_around(verts[v as usize])
-                .into_iter()
-                .filter(|&l| !tree.leaves()[l as usize].corners.contains(&v))
-                .min_by_key(|&l| tree.leaf_depth(l))?;
-            Some((v, coarse))
-        })
-        .collect();
-    // Keys are distinct (one entry per vertex), so the unstable sort's order is determined.
-    hanging.par_sort_unstable_by_key(|&(v, l)| (tree.leaf_depth(l), v));
-    hanging
 }
 
 /// `3t² − 2t³` on `t` clamped into `[0, 1]`.
@@ -242,7 +209,7 @@ fn lattice_span(points: impl Iterator<Item = Lattice>) -> [[u32; 2]; 3] {
 }
 
 /// A lattice length as a fraction of the cube's edge (the unit of support radii).
-fn fraction(lattice_units: u32) -> f64 {
+pub(super) fn fraction(lattice_units: u32) -> f64 {
     lattice_units as f64 / SCALE as f64
 }
 

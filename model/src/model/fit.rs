@@ -4,19 +4,18 @@
 use super::build::build_shape;
 use super::config::{FieldKind, FitConfig, Progress, Scene, Stage};
 use super::loaded::{Model, ModelData};
-use super::place::place_constraints;
+use super::place::{place_constraints, Placement};
 use super::report::{FitReport, SceneReport};
+use super::scene;
 use super::types::ModelError;
 use super::uplift::find_rounding_collisions;
 use crate::base_grid::{fit_grid_where, grid_index, with_prior_chains, GridFit};
 use crate::constraints::Constraint;
-use crate::lattice::{
-    base_cell, cell_box, cell_of, corner_offset, influence_cells, Lattice, MAX_DEPTH, SCALE,
-};
+use crate::lattice::{cell_box, corner_offset, LatticeBox, MAX_DEPTH};
 use crate::tree::Octree;
 use glam::DVec3;
 use std::time::Instant;
-use uplift_spectral::colour::{check_rgb, srgb_decode, RgbSpace};
+use uplift_spectral::colour::{check_rgb, RgbSpace};
 use uplift_spectral::solid::ObjectColourSolid;
 
 impl Model {
@@ -29,11 +28,12 @@ impl Model {
         Self::fit_inner(config, constraints, None, progress)
     }
 
-    /// Fits a model of no more than a scene needs: only the base cells its colours fall in, and
-    /// the constraints whose influence reaches them (or all, by flag), are modelled and fitted;
-    /// the rest of the cube stays coarse and unfitted and answers by `scene.outside`. Inside, the
-    /// answers equal the full model's: constraints are placed against the whole set and base
-    /// vertices are fitted along the same prior chains.
+    /// Fits a model of no more than a scene needs: the constraints whose support reaches what
+    /// its colours' lookups read (or all, by flag), and as modelled cells the base cells its
+    /// colours fall in and the kept constraints' own; the rest of the cube stays coarse and
+    /// unfitted and answers by `scene.outside`. Each scene colour answers with the full model's
+    /// bits: constraints are placed against the whole set, the tree around the colours is the
+    /// full model's, and base vertices are fitted along the same prior chains (`scene::plan`).
     pub fn fit_scene(
         config: &FitConfig,
         constraints: &[Constraint],
@@ -66,42 +66,30 @@ impl Model {
             ..Default::default()
         };
 
-        // Base cells the scene's colours fall in.
-        let scene_cells: Option<std::collections::HashSet<u32>> = scene.map(|sc| {
-            let mut set: std::collections::HashSet<u32> = sc
-                .colours
-                .iter()
-                .map(|c| base_cell(depth, cell_of(*c)))
-                .collect();
-            set.extend(
-                sc.texels8
-                    .iter()
-                    .map(|q| base_cell(depth, cell_of(q.map(|v| srgb_decode(v as f64 / 255.0))))),
-            );
-            set
-        });
-        let keep_all = scene.is_none_or(|sc| sc.keep_all_constraints);
-        let keep = |b: (Lattice, u32), r: u32| -> bool {
-            let Some(set) = &scene_cells else { return true };
-            keep_all || influence_cells(depth, b, r, 1).any(|c| set.contains(&c))
+        // A scene model keeps what its colours' answers read (`scene::plan`), decided once
+        // every constraint is placed.
+        let mut plan = None;
+        let mut select = |placed: &[Placement]| -> Vec<bool> {
+            let Some(sc) = scene else {
+                return vec![true; placed.len()];
+            };
+            let p = scene::plan(depth, config.max_depth >= MAX_DEPTH, sc, placed);
+            let keep = p.keep.clone();
+            plan = Some(p);
+            keep
         };
-        let stored = place_constraints(config, &space, constraints, &mut report, progress, &keep);
-
-        // Modelled cells: the scene's, and wherever a kept constraint reaches.
-        let modelled: Option<Vec<u32>> = scene_cells.map(|mut set| {
-            for c in &stored {
-                let b = cell_box(DVec3::from_array(c.rgb), c.depth as u32);
-                set.extend(influence_cells(
-                    depth,
-                    b,
-                    (c.radius * SCALE as f64) as u32,
-                    0,
-                ));
-            }
-            let mut v: Vec<u32> = set.into_iter().collect();
-            v.sort_unstable();
-            v
-        });
+        let stored = place_constraints(
+            config,
+            &space,
+            constraints,
+            &mut report,
+            progress,
+            &mut select,
+        );
+        let (scene_shape, modelled) = match plan {
+            Some(p) => (Some(p.shape), Some(p.modelled)),
+            None => (None, None),
+        };
         let mask = modelled.as_ref().map(|cells_in| {
             let side = cells as usize + 1;
             let mut want = vec![false; side * side * side];
@@ -127,7 +115,7 @@ impl Model {
         report.base_seconds = base_start.elapsed().as_secs_f64();
         if let (Some(sc), Some(m)) = (scene, &modelled) {
             report.scene = Some(SceneReport {
-                colours: sc.colours.len() + sc.texels8.len(),
+                colours: scene::scene_points(sc).len(),
                 modelled_cells: m.len(),
                 total_cells: (cells as usize).pow(3),
                 fitted_vertices: grid.fitted(),
@@ -143,9 +131,16 @@ impl Model {
                 "the direct field is for full models; a scene model caches its field".into(),
             ));
         }
-        let shape = match field {
-            FieldKind::Direct => Octree::uniform(depth).shape(),
-            _ => build_shape(depth, &stored, config.max_depth >= MAX_DEPTH),
+        let shape = match (field, scene_shape) {
+            (FieldKind::Direct, _) => Octree::uniform(depth).shape(),
+            (_, Some(shape)) => shape,
+            _ => {
+                let boxes: Vec<LatticeBox> = stored
+                    .iter()
+                    .map(|c| cell_box(DVec3::from_array(c.rgb), c.depth as u32))
+                    .collect();
+                build_shape(depth, &boxes, config.max_depth >= MAX_DEPTH, &|_| true)
+            }
         };
         let data = ModelData {
             config: FitConfig {

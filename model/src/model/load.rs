@@ -167,7 +167,7 @@ impl Model {
                     &data.constraints[..]
                 };
                 let base: Vec<Samples> = data.base_coeffs.par_iter().map(base_spectrum).collect();
-                let needed = needed_vertices(&tree, &owners);
+                let needed = needed_vertices(&tree, depth, &owners);
                 VertexCache::built(build::vertex_spectra(
                     &tree, depth, &base, cached, &families, &boxes, &needed,
                 ))
@@ -343,8 +343,9 @@ fn check_constraint(c: &StoredConstraint) -> Result<(), ModelError> {
     Ok(())
 }
 
-/// Whether each vertex of `tree` is a corner of a modelled leaf (the others are not built).
-fn needed_vertices(tree: &Octree, owners: &owners::LeafOwners) -> Vec<bool> {
+/// Whether each vertex of `tree` is a corner of a modelled leaf, or one such a corner takes its
+/// value from across a seam (the others are not built).
+fn needed_vertices(tree: &Octree, base_depth: u32, owners: &owners::LeafOwners) -> Vec<bool> {
     let mut needed = vec![false; tree.vertices().len()];
     for (l, leaf) in tree.leaves().iter().enumerate() {
         if owners.of(l as u32, tree.leaf_origin(l as u32)) != UNMODELLED {
@@ -353,6 +354,7 @@ fn needed_vertices(tree: &Octree, owners: &owners::LeafOwners) -> Vec<bool> {
             }
         }
     }
+    super::seams::close_over_seams(tree, base_depth, &mut needed);
     needed
 }
 

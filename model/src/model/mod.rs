@@ -37,6 +37,8 @@
 //! - [`fit`]: the fit pipeline (validate, place, fit the base, shape the tree).
 //! - [`place`]: constraint checks, metamers, leaf depths, support radii, representations.
 //! - [`build`]: the tree's shape and every vertex's spectrum (the field).
+//! - `seams`: vertices hanging on a coarser leaf, and what they read.
+//! - `scene`: what a scene model keeps (constraints, cells, tree) for its colours' answers.
 //! - [`uplift`]: RGB and 8-bit texels → spectra ([`Model::uplift`]), the 8-bit snap table.
 //! - [`mod@file`]: the versioned file layout (sections), reading version 2 too.
 //! - [`row`]: a vertex's cached spectrum, 16-bit samples in hero order.
@@ -56,6 +58,8 @@ mod owners;
 pub mod place;
 pub mod report;
 pub mod row;
+mod scene;
+mod seams;
 #[cfg(test)]
 mod tests;
 pub mod types;

@@ -30,16 +30,30 @@ pub fn placed_spectrum(space: &RgbSpace, stored: &Samples, p: DVec3) -> Samples 
     bounded_mix(stored, &fam.at(p)).0
 }
 
+/// Where a valid constraint was placed: its RGB, its leaf and its support radius.
+#[derive(Clone, Copy, Debug)]
+pub struct Placement {
+    /// Linear RGB of the measurement.
+    pub rgb: DVec3,
+    /// The constraint's leaf.
+    pub leaf: LatticeBox,
+    /// Support radius (a fraction of the cube's edge).
+    pub radius: f64,
+}
+
+/// Which placed constraints to represent and store, given all of them in order.
+pub(super) type Select<'a> = &'a mut dyn FnMut(&[Placement]) -> Vec<bool>;
+
 /// Checks and places the constraints (gamut, duplicates, metamers, leaf depth, radius), then
-/// represents those `keep(box, radius)` accepts. Placement always uses every valid constraint, so
-/// a scene model places the constraints it keeps exactly as the full model does.
+/// represents those `select` keeps. Placement always uses every valid constraint, so a scene
+/// model places the constraints it keeps exactly as the full model does.
 pub(super) fn place_constraints(
     config: &FitConfig,
     space: &RgbSpace,
     constraints: &[Constraint],
     report: &mut FitReport,
     progress: Progress,
-    keep: &(dyn Fn(LatticeBox, u32) -> bool + Sync),
+    select: Select,
 ) -> Vec<StoredConstraint> {
     let mut kept: Vec<Candidate> = vec![];
     for c in constraints {
@@ -175,8 +189,19 @@ pub(super) fn place_constraints(
     // Supports overlap: a constraint's family reaches `influence` whatever its neighbours, and
     // where supports overlap the field shares the point among them (see `blend_families`).
     let radii: Vec<f64> = vec![config.influence; kept.len()];
-    let chosen: Vec<usize> = (0..kept.len())
-        .filter(|&k| keep(boxes[k], (radii[k] * SCALE as f64) as u32))
+    let placed: Vec<Placement> = kept
+        .iter()
+        .zip(boxes.iter().zip(&radii))
+        .map(|(c, (&leaf, &radius))| Placement {
+            rgb: c.p,
+            leaf,
+            radius,
+        })
+        .collect();
+    let chosen: Vec<usize> = select(&placed)
+        .into_iter()
+        .enumerate()
+        .filter_map(|(k, keep)| keep.then_some(k))
         .collect();
 
     // Representation (sufficient moments or samples) of the kept ones.
