@@ -1,5 +1,5 @@
-//! Scene models through the command line: fitted from a texture, they answer its texels exactly
-//! as the full model does and follow their policy outside.
+//! Scene models through the command line: fitted from a texture, they answer its texels with the
+//! full model's bits and follow their policy outside.
 
 use std::process::Output;
 use uplift_tests::{text, uplift_with_input, Scratch};
@@ -45,7 +45,8 @@ fn scene_model_answers_its_texels_like_the_full_model() {
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(
-        text(&out.stderr).contains("base cells modelled"),
+        text(&out.stderr).contains("base cells modelled")
+            && text(&out.stderr).contains("the full model's, bit for bit"),
         "{}",
         text(&out.stderr)
     );
@@ -102,16 +103,12 @@ fn scene_model_answers_its_texels_like_the_full_model() {
         text(&a.stderr),
         text(&b.stderr)
     );
-    let (ra, rb) = (rows(&a), rows(&b));
-    assert_eq!(ra.len(), texels.len());
-    for (x, y) in ra.iter().zip(&rb) {
-        let d = x
-            .iter()
-            .zip(y)
-            .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f32::max);
-        assert!(d <= 1e-4, "scene and full model differ by {d}");
+    // The values are written shortest-round-trip, so equal text is equal bits.
+    assert_eq!(rows(&a).len(), texels.len());
+    for (x, y) in text(&a.stdout).lines().zip(text(&b.stdout).lines()) {
+        assert_eq!(x, y, "scene and full model differ");
     }
+    assert_eq!(sc["full_model"]["colours_differing"].as_u64(), Some(0));
 
     // Outside the region: an error naming the line under `--outside error`…
     let out = uplift_with_input(

@@ -17,6 +17,7 @@ use uplift_model::model::{
     FieldKind, FileForm, FitConfig, FullModelFigures, Model, OutsidePolicy, Scene, SourceFit,
 };
 use uplift_spectral::colour::Gamut;
+use uplift_spectral::spectrum::N_SAMPLES;
 use uplift_texture::{decode, distinct::distinct, Colours};
 
 /// Options of `uplift fit`.
@@ -217,11 +218,15 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
     model.report_mut().sources = source_fits(&model, &constraints, &reports);
     if let (true, Some(scene)) = (a.compare_full, model.report_mut().scene.as_mut()) {
         let full = Model::fit(&config, &constraints, &|_, _, _| {})?;
+        let differing = scene_colours
+            .as_ref()
+            .map_or(0, |(c, t)| differing_colours(&model, &full, c, t));
         scene.full_model = Some(FullModelFigures {
             seconds: full.data().report.seconds,
             file_bytes: full.to_bytes()?.len(),
             nodes: full.tree().node_count(),
             cached_bytes: full.cache_bytes(),
+            colours_differing: differing,
         });
     }
     let form = if a.with_cache {
@@ -290,6 +295,14 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
                 "full model of the same constraints: {:.2} s, {} bytes, {} nodes (scene model: {:.2} s, {} bytes: {:.1}× faster, {:.1}× smaller)",
                 f.seconds, f.file_bytes, f.nodes, r.seconds, bytes, f.seconds / r.seconds.max(1e-9), f.file_bytes as f64 / bytes as f64
             );
+            if f.colours_differing == 0 {
+                eprintln!("every scene colour's spectrum is the full model's, bit for bit");
+            } else {
+                eprintln!(
+                    "warning: {} of {} scene colours' spectra differ from the full model's (a fault: please report it)",
+                    f.colours_differing, sc.colours
+                );
+            }
         }
     }
     if let Some(path) = &a.report {
@@ -416,4 +429,30 @@ fn gather_colours(textures: &[PathBuf], gamut: Gamut) -> Result<SceneColours, Fa
     texels8.sort_unstable();
     texels8.dedup();
     Ok((linear, texels8))
+}
+
+/// How many of the scene's colours (linear RGB, then 8-bit texels) the scene model answers with
+/// a spectrum differing in any bit from the full model's.
+fn differing_colours(
+    scene: &Model,
+    full: &Model,
+    colours: &[[f64; 3]],
+    texels8: &[[u8; 3]],
+) -> usize {
+    let (mut a, mut b) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+    let differ = |a: &[f32; N_SAMPLES], b: &[f32; N_SAMPLES]| {
+        !a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    };
+    let mut n = 0;
+    for c in colours {
+        scene.uplift(*c, &mut a);
+        full.uplift(*c, &mut b);
+        n += differ(&a, &b) as usize;
+    }
+    for q in texels8 {
+        scene.uplift_srgb8(*q, &mut a);
+        full.uplift_srgb8(*q, &mut b);
+        n += differ(&a, &b) as usize;
+    }
+    n
 }

@@ -156,6 +156,10 @@ pub struct FullModelFigures {
     pub nodes: usize,
     /// Cached spectra bytes.
     pub cached_bytes: usize,
+    /// Scene colours whose spectrum from the scene model differs in any bit from the full
+    /// model's (0: each is identical).
+    #[serde(default)]
+    pub colours_differing: usize,
 }
 
 /// Stored and in-memory sizes by kind.

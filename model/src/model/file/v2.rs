@@ -141,6 +141,7 @@ pub(super) fn decode(payload: &[u8]) -> Result<ModelData, ModelError> {
                 file_bytes: f.1,
                 nodes: f.2,
                 cached_bytes: f.3,
+                colours_differing: 0,
             }),
         }),
         rounding_collisions: r
