@@ -216,18 +216,20 @@ pub fn run(a: FitArgs) -> Result<(), Failure> {
         }
     }
     model.report_mut().sources = source_fits(&model, &constraints, &reports);
-    if let (true, Some(scene)) = (a.compare_full, model.report_mut().scene.as_mut()) {
+    if a.compare_full && model.data().report.scene.is_some() {
         let full = Model::fit(&config, &constraints, &|_, _, _| {})?;
-        let differing = scene_colours
-            .as_ref()
-            .map_or(0, |(c, t)| differing_colours(&model, &full, c, t));
-        scene.full_model = Some(FullModelFigures {
+        let figures = FullModelFigures {
             seconds: full.data().report.seconds,
             file_bytes: full.to_bytes()?.len(),
             nodes: full.tree().node_count(),
             cached_bytes: full.cache_bytes(),
-            colours_differing: differing,
-        });
+            colours_differing: scene_colours
+                .as_ref()
+                .map_or(0, |(c, t)| differing_colours(&model, &full, c, t)),
+        };
+        if let Some(scene) = model.report_mut().scene.as_mut() {
+            scene.full_model = Some(figures);
+        }
     }
     let form = if a.with_cache {
         FileForm::WithCache
