@@ -209,67 +209,76 @@ fn scene_model_matches_the_full_model_inside_and_falls_back_outside() {
 
 /// Every texel of a scene answers with the full model's bits (from the fit and from its file),
 /// though the scene model keeps a few of many crowded constraints: texels in a block of
-/// 8-bit colours around one of them, crossing base cells, and texels that snap to a chip.
+/// 8-bit colours around one of them, crossing base cells, and texels that snap to a chip, with
+/// long supports and with supports too short to reach the texels snapping to their chip.
 #[test]
 fn scene_texels_have_the_full_models_bits() {
-    let given: Vec<Constraint> = (0..48)
+    // Chips 48.. are near twins of chips 16..24 (0.4 % darker), so those leaves are far smaller
+    // than an 8-bit step.
+    let given: Vec<Constraint> = (0..56)
         .map(|k| {
-            let (c, w) = (420.0 + 6.5 * k as f64, 18.0 + (k % 5) as f64 * 9.0);
-            let (lo, hi) = (0.05 + 0.01 * (k % 7) as f64, 0.55 + 0.05 * (k % 8) as f64);
+            let (j, dim) = if k < 48 { (k, 1.0) } else { (k - 32, 0.996) };
+            let (c, w) = (420.0 + 6.5 * j as f64, 18.0 + (j % 5) as f64 * 9.0);
+            let (lo, hi) = (0.05 + 0.01 * (j % 7) as f64, 0.55 + 0.05 * (j % 8) as f64);
             chip(&format!("c{k}"), move |l| {
-                lo + (hi - lo) / (1.0 + (-(l - c) / w).exp())
+                dim * (lo + (hi - lo) / (1.0 + (-(l - c) / w).exp()))
             })
         })
         .collect();
-    let config = FitConfig {
-        base_depth: 4,
-        ..Default::default()
-    };
-    let full = Model::fit(&config, &given, &|_, _, _| {}).unwrap();
-    let centre = to_srgb8(full.constraint_rgb(20).unwrap());
-    let mut texels: Vec<[u8; 3]> = (0..full.constraints().len() as u32)
-        .map(|k| to_srgb8(full.constraint_rgb(k).unwrap()))
-        .filter(|q| (0..3).all(|a| q[a].abs_diff(centre[a]) < 40))
-        .collect();
-    for d in 0..1000u32 {
-        let step = |v: u32| (v % 10) as i32 * 7 - 32;
-        let off = [step(d), step(d / 10), step(d / 100)];
-        texels.push(std::array::from_fn(|a| {
-            (centre[a] as i32 + off[a]).clamp(0, 255) as u8
-        }));
-    }
-    let scene = Scene {
-        colours: &[],
-        texels8: &texels,
-        keep_all_constraints: false,
-        outside: OutsidePolicy::Sigmoid,
-    };
-    let m = Model::fit_scene(&config, &given, &scene, &|_, _, _| {}).unwrap();
-    let back = Model::from_bytes(&m.to_bytes().unwrap()).unwrap();
-    let rep = m.data().report.scene.clone().unwrap();
-    assert!(rep.modelled_cells < rep.total_cells / 4, "{rep:?}");
-    assert!(m.constraints().len() < full.constraints().len());
-    let (mut a, mut b, mut c) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES], [0f32; N_SAMPLES]);
-    let mut snapped = 0;
-    for q in &texels {
-        let hit = m.uplift_srgb8(*q, &mut a);
-        back.uplift_srgb8(*q, &mut c);
-        let want = full.uplift_srgb8(*q, &mut b);
-        assert!(hit.modelled);
-        snapped += want.constraint.is_some() as usize;
-        let name = |m: &Model, h: Hit| {
-            h.constraint
-                .and_then(|k| m.constraint_name(k).map(String::from))
+    // The default support, and one too short to reach the texels a chip's 8-bit value decodes
+    // to (they still snap to it).
+    for influence in [FitConfig::default().influence, 0.0005] {
+        let config = FitConfig {
+            base_depth: 4,
+            influence,
+            ..Default::default()
         };
-        assert_eq!(name(&m, hit), name(&full, want), "{q:?}");
-        for (s, t) in [(&a, &b), (&c, &b)] {
-            assert!(
-                s.iter().zip(t).all(|(x, y)| x.to_bits() == y.to_bits()),
-                "{q:?}"
-            );
+        let full = Model::fit(&config, &given, &|_, _, _| {}).unwrap();
+        let centre = to_srgb8(full.constraint_rgb(20).unwrap());
+        let mut texels: Vec<[u8; 3]> = (0..full.constraints().len() as u32)
+            .map(|k| to_srgb8(full.constraint_rgb(k).unwrap()))
+            .filter(|q| (0..3).all(|a| q[a].abs_diff(centre[a]) < 40))
+            .collect();
+        for d in 0..1000u32 {
+            let step = |v: u32| (v % 10) as i32 * 7 - 32;
+            let off = [step(d), step(d / 10), step(d / 100)];
+            texels.push(std::array::from_fn(|a| {
+                (centre[a] as i32 + off[a]).clamp(0, 255) as u8
+            }));
         }
+        let scene = Scene {
+            colours: &[],
+            texels8: &texels,
+            keep_all_constraints: false,
+            outside: OutsidePolicy::Sigmoid,
+        };
+        let m = Model::fit_scene(&config, &given, &scene, &|_, _, _| {}).unwrap();
+        let back = Model::from_bytes(&m.to_bytes().unwrap()).unwrap();
+        let rep = m.data().report.scene.clone().unwrap();
+        assert!(rep.modelled_cells < rep.total_cells / 4, "{rep:?}");
+        assert!(m.constraints().len() < full.constraints().len());
+        let (mut a, mut b, mut c) = ([0f32; N_SAMPLES], [0f32; N_SAMPLES], [0f32; N_SAMPLES]);
+        let mut snapped = 0;
+        for q in &texels {
+            let hit = m.uplift_srgb8(*q, &mut a);
+            back.uplift_srgb8(*q, &mut c);
+            let want = full.uplift_srgb8(*q, &mut b);
+            assert!(hit.modelled);
+            snapped += want.constraint.is_some() as usize;
+            let name = |m: &Model, h: Hit| {
+                h.constraint
+                    .and_then(|k| m.constraint_name(k).map(String::from))
+            };
+            assert_eq!(name(&m, hit), name(&full, want), "{q:?}");
+            for (s, t) in [(&a, &b), (&c, &b)] {
+                assert!(
+                    s.iter().zip(t).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{q:?}"
+                );
+            }
+        }
+        assert!(snapped > 0, "some texels snap to a chip");
     }
-    assert!(snapped > 0, "some texels snap to a chip");
 }
 
 #[test]
