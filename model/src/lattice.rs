@@ -30,6 +30,27 @@ pub fn cell_of(x: [f64; 3]) -> Lattice {
     // Clamped as a float, then truncated: the cell of `floor(v · SCALE)` limited to the lattice,
     // with NaN at 0 (a float→integer `as` maps NaN to 0). Fewer instructions than clamping the
     // integer, on the path of every query.
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SSE2 (the x86-64 baseline), the same steps: `max(v, 0)` gives 0 for a NaN (its second
+        // operand), then `min(v, SCALE − 1)`, then a truncation, in range by then. Two channels
+        // in one vector, the third beside them; no saturating conversion to test for NaN.
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is in the x86-64 baseline; the loads read `x`, three `f64`s.
+        unsafe {
+            let (scale, zero) = (_mm_set1_pd(SCALE as f64), _mm_setzero_pd());
+            let top = _mm_set1_pd((SCALE - 1) as f64);
+            let fit = |v: __m128d| _mm_min_pd(_mm_max_pd(_mm_mul_pd(v, scale), zero), top);
+            let xy = _mm_cvttpd_epi32(fit(_mm_loadu_pd(x.as_ptr())));
+            let z = _mm_cvttsd_si32(fit(_mm_load_sd(x.as_ptr().add(2))));
+            [
+                _mm_cvtsi128_si32(xy) as u32,
+                _mm_cvtsi128_si32(_mm_shuffle_epi32::<1>(xy)) as u32,
+                z as u32,
+            ]
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
     x.map(|v| (v * SCALE as f64).clamp(0.0, (SCALE - 1) as f64) as i32 as u32)
 }
 
@@ -177,10 +198,11 @@ mod tests {
                 cell_of([v, 0.25, v]),
                 [reference(v), SCALE / 4, reference(v)]
             );
+            assert_eq!(cell_of([0.5, v, 0.0]), [SCALE / 2, reference(v), 0]);
         }
         let mut v = -0.01;
         while v < 1.01 {
-            assert_eq!(cell_of([v; 3])[0], reference(v), "{v}");
+            assert_eq!(cell_of([v; 3]), [reference(v); 3], "{v}");
             v += 0.000_731;
         }
     }

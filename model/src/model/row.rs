@@ -177,12 +177,33 @@ pub(super) fn eval_at(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: f32) -> f3
 /// [`eval_at`] at four wavelengths whose lower samples share one hero block (`j + 20 g` for one
 /// `j < 19`, as hero wavelengths do), reading 16 contiguous bytes per corner; the same values,
 /// bit for bit. `None` when the four do not share a block.
+///
+/// On x86-64 the four sample positions, the block test and the final blend run as SSE2 vectors
+/// ([`eval_hero_sse2`]); elsewhere one wavelength at a time ([`eval_hero_scalar`]). Both do the
+/// same operations in the same order on each wavelength, so they give the same bits.
 #[inline(always)]
 pub(super) fn eval_hero(
     c: &[&Stored; 8],
     weight: &[f32; 8],
     lambda_nm: [f32; 4],
 ) -> Option<[f32; 4]> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        eval_hero_sse2(c, weight, lambda_nm)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        eval_hero_scalar(c, weight, lambda_nm)
+    }
+}
+
+/// [`eval_hero`] one wavelength at a time, as [`sample_position`] and [`eval_at`] do.
+#[cfg_attr(
+    target_arch = "x86_64",
+    allow(dead_code, reason = "the reference of the tests")
+)]
+#[inline(always)]
+fn eval_hero_scalar(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: [f32; 4]) -> Option<[f32; 4]> {
     let p = lambda_nm.map(sample_position);
     let j = p[0].0 % HERO_STRIDE;
     if j + 1 == HERO_STRIDE || p.iter().any(|&(i, _)| i % HERO_STRIDE != j) {
@@ -197,7 +218,79 @@ pub(super) fn eval_hero(
     }))
 }
 
+/// [`eval_hero`] in SSE2 vectors (part of every x86-64 CPU), one lane per wavelength, with the
+/// operations of [`sample_position`] and [`eval_hero_scalar`] lane by lane: the clamp as
+/// `max(0, x)` then `min(80, x)` (which keep a NaN, as `f32::clamp` does), the sample below as a
+/// truncation of `x` limited to 0–79 (a NaN at 0), and `i / 20` as `(205 i) >> 12` (exact below
+/// 80). Each lane takes its block sums by its `g` through bit masks, no arithmetic.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn eval_hero_sse2(c: &[&Stored; 8], weight: &[f32; 8], lambda_nm: [f32; 4]) -> Option<[f32; 4]> {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is in the x86-64 baseline. The loads and stores are unaligned, of the four
+    // wavelengths and of `out`; a block of a row is read at `4 j` with `j < 19` (tested before),
+    // so its 8 samples end by the 80th of the row's 81.
+    unsafe {
+        let zero = _mm_setzero_ps();
+        let l = _mm_loadu_ps(lambda_nm.as_ptr());
+        let x = _mm_mul_ps(
+            _mm_sub_ps(l, _mm_set1_ps(LAMBDA_MIN as f32)),
+            _mm_set1_ps(1.0 / LAMBDA_STEP as f32),
+        );
+        // `f32::clamp(0, 80)`: `if x < 0 { 0 }`, then `if x > 80 { 80 }`; NaN passes both.
+        let x = _mm_min_ps(_mm_set1_ps((N_SAMPLES - 1) as f32), _mm_max_ps(zero, x));
+        // The lower sample: NaN → 0 (`max` gives its second operand for a NaN), at most 79.
+        let below = _mm_min_ps(_mm_max_ps(x, zero), _mm_set1_ps((N_SAMPLES - 2) as f32));
+        let i = _mm_cvttps_epi32(below);
+        let f = _mm_sub_ps(x, _mm_cvtepi32_ps(i));
+        // The block of the first wavelength, on the path to the rows' loads: from its own lane,
+        // in scalar steps (shorter than the vector ones).
+        let j = _mm_cvttss_si32(below) as usize % HERO_STRIDE;
+        // i < 80 sits in the low 16 bits of its lane: 16-bit products are the lane's.
+        let g = _mm_srli_epi32::<12>(_mm_mullo_epi16(i, _mm_set1_epi32(205)));
+        let r = _mm_sub_epi32(i, _mm_mullo_epi16(g, _mm_set1_epi32(HERO_STRIDE as i32)));
+        let same = _mm_cmpeq_epi32(r, _mm_shuffle_epi32::<0>(r));
+        if j + 1 == HERO_STRIDE || _mm_movemask_ps(_mm_castsi128_ps(same)) != 0b1111 {
+            return None;
+        }
+        let blocks: [&[u16; 8]; 8] = std::array::from_fn(|k| &*c[k].as_ptr().add(4 * j).cast());
+        let acc = block_sums(&blocks, weight);
+        let (lo, hi) = (
+            _mm_loadu_ps(acc.as_ptr()),
+            _mm_loadu_ps(acc.as_ptr().add(4)),
+        );
+        // Lane k takes lo[g_k] and hi[g_k]: the broadcast of each m where g_k = m.
+        let pick = |v: __m128| {
+            let is = |m: i32| _mm_castsi128_ps(_mm_cmpeq_epi32(g, _mm_set1_epi32(m)));
+            _mm_or_ps(
+                _mm_or_ps(
+                    _mm_and_ps(is(0), _mm_shuffle_ps::<0x00>(v, v)),
+                    _mm_and_ps(is(1), _mm_shuffle_ps::<0x55>(v, v)),
+                ),
+                _mm_or_ps(
+                    _mm_and_ps(is(2), _mm_shuffle_ps::<0xaa>(v, v)),
+                    _mm_and_ps(is(3), _mm_shuffle_ps::<0xff>(v, v)),
+                ),
+            )
+        };
+        let v = _mm_mul_ps(
+            _mm_add_ps(
+                _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(1.0), f), pick(lo)),
+                _mm_mul_ps(f, pick(hi)),
+            ),
+            _mm_set1_ps(1.0 / UNIT),
+        );
+        let mut out = [0f32; 4];
+        _mm_storeu_ps(out.as_mut_ptr(), v);
+        Some(out)
+    }
+}
+
 /// Positions `4j … 4j + 8` of `row` (`j < 19`, checked by the caller: `4j + 8 ≤ 80`).
+#[cfg_attr(
+    target_arch = "x86_64",
+    allow(dead_code, reason = "the reference of the tests")
+)]
 #[inline(always)]
 fn hero_block(row: &Stored, j: usize) -> &[u16; 8] {
     const LAST: usize = 4 * (HERO_STRIDE - 2);
@@ -353,6 +446,66 @@ mod tests {
         assert!(
             taken > 2000 && declined > 400,
             "{taken} taken, {declined} declined"
+        );
+    }
+
+    /// The SSE2 hero path gives the scalar path's answer (`None` or the same bits, NaN for NaN)
+    /// for hero sets, sets that are not, the ends of the range, values outside it and NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_vector_hero_path_gives_the_scalar_bits() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(23);
+        let edges = [
+            380.0,
+            379.9,
+            480.0,
+            475.0,
+            479.99,
+            780.0,
+            779.0,
+            781.0,
+            0.0,
+            -0.0,
+            1e9,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let (mut some, mut none) = (0, 0);
+        for n in 0..20_000 {
+            let rows = random_rows(&mut rng);
+            let c: [&Stored; 8] = std::array::from_fn(|k| &rows[k]);
+            let w: [f32; 8] = std::array::from_fn(|_| rng.random::<f32>() / 8.0);
+            let l0 = 380.0 + 400.0 * rng.random::<f32>();
+            let mut lambda: [f32; 4] =
+                std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0);
+            if n % 3 == 0 {
+                lambda[rng.random_range(0..4)] = edges[rng.random_range(0..edges.len())];
+            }
+            if n % 7 == 0 {
+                lambda.swap(0, rng.random_range(1..4));
+            }
+            let (v, s) = (
+                eval_hero_sse2(&c, &w, lambda),
+                eval_hero_scalar(&c, &w, lambda),
+            );
+            match (v, s) {
+                (Some(v), Some(s)) => {
+                    some += 1;
+                    for k in 0..4 {
+                        assert!(
+                            v[k].to_bits() == s[k].to_bits() || (v[k].is_nan() && s[k].is_nan()),
+                            "{lambda:?}: {v:?} against {s:?}"
+                        );
+                    }
+                }
+                (None, None) => none += 1,
+                _ => panic!("{lambda:?}: {v:?} against {s:?}"),
+            }
+        }
+        assert!(
+            some > 10_000 && none > 1_000,
+            "{some} taken, {none} declined"
         );
     }
 }
