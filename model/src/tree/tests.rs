@@ -191,7 +191,7 @@ fn position_is_the_division_by_the_cell_size() {
         let x = [
             (k >> 11) as f64 / (1u64 << 53) as f64,
             (k % 1000) as f64 / 999.0,
-            1.2,
+            [1.2, -0.3, 1.0, 0.0, -0.0, f64::INFINITY, 1.0 - f64::EPSILON][(k % 7) as usize],
         ];
         let cell = cell_of(x);
         let d = (k >> 7) as u32 % (MAX_DEPTH + 1);
@@ -206,6 +206,8 @@ fn position_is_the_division_by_the_cell_size() {
             divided.map(f32::to_bits)
         );
     }
+    let t = position([f64::NAN, 0.5, 0.5], cell_of([f64::NAN, 0.5, 0.5]), 7);
+    assert!(t[0].is_nan() && t[1] == 0.0 && t[2] == 0.0);
 }
 
 #[test]
