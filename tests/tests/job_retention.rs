@@ -120,14 +120,18 @@ fn finished_jobs_expire_after_job_retention() {
         &data,
         &["--job-retention", "1s", "--retention-sweep-ms", "100"],
     );
-    let v = run(&s, "a.png", &png(24, 16, 1));
-    let id = id_of(&v);
+    // Not `run`: on a loaded machine the job may finish and expire between two polls.
+    let r = upload(&s, "a.png", &png(24, 16, 1));
+    assert_eq!(r.status, 202, "{}", r.text());
+    let id = r.json()["id"].as_str().expect("id").to_string();
     let start = Instant::now();
-    while !gone(&s, id) {
+    while !gone(&s, &id) {
+        let state = s.get(&format!("/v1/jobs/{id}")).json()["state"].clone();
+        assert!(state != "failed" && state != "cancelled", "{state}");
         assert!(start.elapsed() < Duration::from_secs(30), "not expired");
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert!(!data.join("artifacts").join(id).exists());
+    assert!(!data.join("artifacts").join(&id).exists());
     assert_eq!(metric(&s, "uplift_jobs_expired_total"), 1);
     assert_eq!(metric(&s, "uplift_job_artifact_bytes"), 0);
 }
