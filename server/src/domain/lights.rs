@@ -3,7 +3,7 @@
 //! refused (zero, negative, NaN, infinite) as `uplift-emission` refuses it.
 
 use crate::domain::models::{ids_by_stem, ModelError, ModelSetupError};
-use crate::domain::uplift::input::check_size;
+use crate::domain::uplift::input::{body_grid, check_size, json_body, query_grid, query_triple};
 use crate::domain::uplift::{UpliftError, UpliftLimits};
 use bytes::Bytes;
 use std::path::PathBuf;
@@ -106,25 +106,8 @@ pub struct LightBatch {
 
 /// Reads `GET /v1/lights/{id}/spectrum`'s query.
 pub fn parse_query(q: &LightQuery, limits: &UpliftLimits) -> Result<LightBatch, UpliftError> {
-    let parts: Vec<&str> = q.rgb.split(',').collect();
-    if parts.len() != 3 {
-        return Err(UpliftError::Invalid(format!(
-            "rgb must be 3 comma-separated numbers r,g,b; got {} value(s)",
-            parts.len()
-        )));
-    }
-    let mut rgb = [0.0; 3];
-    for (i, p) in parts.iter().enumerate() {
-        rgb[i] = p.trim().parse::<f64>().map_err(|_| {
-            let shown: String = p.chars().take(40).collect();
-            UpliftError::Invalid(format!("rgb[{i}] = {shown:?} is not a number"))
-        })?;
-    }
-    let grid = match &q.wavelengths {
-        None => WavelengthGrid::default(),
-        Some(w) => WavelengthGrid::parse(w)
-            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
-    };
+    let rgb = query_triple(&q.rgb)?;
+    let grid = query_grid(q.wavelengths.as_deref())?;
     checked(
         LightBatch {
             rgb: vec![rgb],
@@ -136,15 +119,8 @@ pub fn parse_query(q: &LightQuery, limits: &UpliftLimits) -> Result<LightBatch, 
 
 /// Reads `POST /v1/lights/{id}/spectrum`'s JSON body.
 pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<LightBatch, UpliftError> {
-    let req: LightRequest = serde_json::from_slice(body).map_err(|e| match e.classify() {
-        serde_json::error::Category::Data => UpliftError::Invalid(e.to_string()),
-        _ => UpliftError::MalformedJson(e.to_string()),
-    })?;
-    let grid = match req.wavelengths {
-        None => WavelengthGrid::default(),
-        Some(w) => WavelengthGrid::new(w.start, w.end, w.step)
-            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
-    };
+    let req: LightRequest = json_body(body)?;
+    let grid = body_grid(req.wavelengths)?;
     checked(LightBatch { rgb: req.rgb, grid }, limits)
 }
 

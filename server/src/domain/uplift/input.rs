@@ -3,25 +3,66 @@
 //! [0, 1]`).
 
 use super::query::{UpliftBatch, UpliftError, UpliftLimits};
-use uplift_api::{RgbForm, UpliftQuery, UpliftRequest};
+use serde::de::DeserializeOwned;
+use uplift_api::{RgbForm, UpliftQuery, UpliftRequest, Wavelengths};
 use uplift_model::model::RgbInput;
 use uplift_spectral::spectrum::WavelengthGrid;
 
-/// Parses a JSON body into a checked job.
-pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<UpliftBatch, UpliftError> {
-    let req: UpliftRequest = serde_json::from_slice(body).map_err(|e| match e.classify() {
+/// Decodes a JSON body: a value of the wrong shape is [`UpliftError::Invalid`], text that is no
+/// JSON [`UpliftError::MalformedJson`].
+pub fn json_body<T: DeserializeOwned>(body: &[u8]) -> Result<T, UpliftError> {
+    serde_json::from_slice(body).map_err(|e| match e.classify() {
         serde_json::error::Category::Data => UpliftError::Invalid(e.to_string()),
         _ => UpliftError::MalformedJson(e.to_string()),
-    })?;
-    let grid = match req.wavelengths {
-        None => WavelengthGrid::default(),
+    })
+}
+
+/// The output grid a body asks for (the standard one when it names none).
+pub fn body_grid(w: Option<Wavelengths>) -> Result<WavelengthGrid, UpliftError> {
+    match w {
+        None => Ok(WavelengthGrid::default()),
         Some(w) => WavelengthGrid::new(w.start, w.end, w.step)
-            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
-    };
+            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}"))),
+    }
+}
+
+/// The output grid a query string asks for as `start:end:step` (the standard one when absent).
+pub fn query_grid(w: Option<&str>) -> Result<WavelengthGrid, UpliftError> {
+    match w {
+        None => Ok(WavelengthGrid::default()),
+        Some(w) => {
+            WavelengthGrid::parse(w).map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))
+        }
+    }
+}
+
+/// A query string's `r,g,b`: three numbers (not yet checked against an encoding or as radiance).
+pub fn query_triple(rgb: &str) -> Result<[f64; 3], UpliftError> {
+    let parts: Vec<&str> = rgb.split(',').collect();
+    if parts.len() != 3 {
+        return Err(UpliftError::Invalid(format!(
+            "rgb must be 3 comma-separated numbers r,g,b; got {} value{} in {:?}",
+            parts.len(),
+            if parts.len() == 1 { "" } else { "s" },
+            shorten(rgb)
+        )));
+    }
+    let mut v = [0.0; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p.trim().parse::<f64>().map_err(|_| {
+            UpliftError::Invalid(format!("rgb[{i}] = {:?} is not a number", shorten(p)))
+        })?;
+    }
+    Ok(v)
+}
+
+/// Parses a JSON body into a checked job.
+pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<UpliftBatch, UpliftError> {
+    let req: UpliftRequest = json_body(body)?;
     let batch = UpliftBatch {
         rgb: req.rgb,
         encoding: req.encoding,
-        grid,
+        grid: body_grid(req.wavelengths)?,
     };
     check(&batch, limits, true)?;
     Ok(batch)
@@ -29,26 +70,8 @@ pub fn parse_body(body: &[u8], limits: &UpliftLimits) -> Result<UpliftBatch, Upl
 
 /// Builds a checked single-colour job from the query string's fields.
 pub fn parse_query(q: UpliftQuery, limits: &UpliftLimits) -> Result<UpliftBatch, UpliftError> {
-    let parts: Vec<&str> = q.rgb.split(',').collect();
-    if parts.len() != 3 {
-        return Err(UpliftError::Invalid(format!(
-            "rgb must be 3 comma-separated numbers r,g,b; got {} value{} in {:?}",
-            parts.len(),
-            if parts.len() == 1 { "" } else { "s" },
-            shorten(&q.rgb)
-        )));
-    }
-    let mut rgb = [0.0; 3];
-    for (i, p) in parts.iter().enumerate() {
-        rgb[i] = p.trim().parse::<f64>().map_err(|_| {
-            UpliftError::Invalid(format!("rgb[{i}] = {:?} is not a number", shorten(p)))
-        })?;
-    }
-    let grid = match &q.wavelengths {
-        None => WavelengthGrid::default(),
-        Some(w) => WavelengthGrid::parse(w)
-            .map_err(|e| UpliftError::Invalid(format!("wavelengths: {e}")))?,
-    };
+    let rgb = query_triple(&q.rgb)?;
+    let grid = query_grid(q.wavelengths.as_deref())?;
     let batch = UpliftBatch {
         rgb: vec![rgb],
         encoding: q.encoding.unwrap_or_default(),
