@@ -7,7 +7,7 @@ use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, FromRequestParts, Path, Query, Request};
 use axum::http::request::Parts;
-use axum::http::StatusCode;
+use axum::http::{header, HeaderMap, StatusCode};
 use serde::de::DeserializeOwned;
 
 /// The `{id}` of a `/v1/models/{id}…` route.
@@ -149,3 +149,29 @@ body_extractor!(
     QueryBody,
     BodyKind::Query
 );
+
+/// Refuses a body whose `Content-Type` is not JSON (`application/json` or `application/*+json`);
+/// a body with none is taken as JSON.
+pub fn require_json(headers: &HeaderMap) -> Result<(), Problem> {
+    let Some(ct) = headers.get(header::CONTENT_TYPE) else {
+        return Ok(());
+    };
+    let media = ct
+        .to_str()
+        .unwrap_or("")
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    if media == "application/json"
+        || (media.starts_with("application/") && media.ends_with("+json"))
+    {
+        Ok(())
+    } else {
+        Err(Problem::new(
+            Kind::UnsupportedMediaType,
+            format!("Content-Type {media:?} is not JSON; send the body as application/json (curl: -H 'Content-Type: application/json')"),
+        ))
+    }
+}

@@ -3,13 +3,13 @@
 
 use crate::domain::lights::{parse_body, parse_query, spectra};
 use crate::domain::uplift::UpliftError;
-use crate::http::extract::{ApiQuery, ModelId, QueryBody};
+use crate::http::extract::{require_json, ApiQuery, ModelId, QueryBody};
 use crate::http::json_bytes;
-use crate::http::problem::{Kind, Problem};
+use crate::http::problem::Problem;
 use crate::http::responses;
 use crate::http::state::AppState;
 use axum::extract::State;
-use axum::http::{header, HeaderMap};
+use axum::http::HeaderMap;
 use axum::response::Response;
 use axum::Json;
 use uplift_api::lights::LightQueryParams;
@@ -96,7 +96,7 @@ pub async fn spectrum_post(
     body: Result<QueryBody, Problem>,
 ) -> Result<Json<LightResponse>, Problem> {
     let light = st.lights.get(&id)?;
-    check_json(&headers)?;
+    require_json(&headers)?;
     let QueryBody(body) = body?;
     let batch = parse_body(&body, &st.limits.uplift)?;
     let answer = st
@@ -104,23 +104,4 @@ pub async fn spectrum_post(
         .run(move |_| -> Result<LightResponse, UpliftError> { spectra(&light, &batch, true) })
         .await?;
     Ok(Json(answer))
-}
-
-/// Refuses a body whose `Content-Type` is not JSON (none is taken as JSON).
-fn check_json(headers: &HeaderMap) -> Result<(), Problem> {
-    let Some(ct) = headers.get(header::CONTENT_TYPE) else {
-        return Ok(());
-    };
-    let media = ct.to_str().unwrap_or("").split(';').next().unwrap_or("");
-    let media = media.trim().to_ascii_lowercase();
-    if media == "application/json"
-        || (media.starts_with("application/") && media.ends_with("+json"))
-    {
-        Ok(())
-    } else {
-        Err(Problem::new(
-            Kind::UnsupportedMediaType,
-            format!("Content-Type {media:?} is not JSON; send the body as application/json"),
-        ))
-    }
 }

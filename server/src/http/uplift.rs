@@ -3,7 +3,7 @@
 
 use crate::domain::models::ServedModel;
 use crate::domain::uplift::{answer, grid_header, parse_query, Format, Input, Output, UpliftBatch};
-use crate::http::extract::{ApiQuery, ModelId, QueryBody};
+use crate::http::extract::{require_json, ApiQuery, ModelId, QueryBody};
 use crate::http::problem::{Kind, Problem};
 use crate::http::responses;
 use crate::http::state::AppState;
@@ -153,30 +153,6 @@ fn respond(served: &ServedModel, batch: &UpliftBatch, out: Output, format: Forma
     res
 }
 
-fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
-    let Some(ct) = headers.get(header::CONTENT_TYPE) else {
-        return Ok(());
-    };
-    let media = ct
-        .to_str()
-        .unwrap_or("")
-        .split(';')
-        .next()
-        .unwrap_or("")
-        .trim()
-        .to_ascii_lowercase();
-    if media == "application/json"
-        || (media.starts_with("application/") && media.ends_with("+json"))
-    {
-        Ok(())
-    } else {
-        Err(Problem::new(
-            Kind::UnsupportedMediaType,
-            format!("Content-Type {media:?} is not JSON; send the body as application/json (curl: -H 'Content-Type: application/json')"),
-        ))
-    }
-}
-
 /// Uplifts a batch of colours.
 #[utoipa::path(post, path = "/v1/models/{id}/uplift", tag = "uplift", security((), ("bearer" = [])),
     params(("id" = String, Path, description = "Model id (file stem; `default` names the default model)")),
@@ -211,7 +187,7 @@ pub async fn uplift_post(
 ) -> Result<Response, Problem> {
     let served = st.models.get(&id)?;
     let format = negotiate(&headers)?;
-    check_content_type(&headers)?;
+    require_json(&headers)?;
     let QueryBody(body) = body?;
     let input = Input::Body(body, st.limits.uplift);
     let (batch, out) = answer(&st.compute, served.clone(), input, format).await?;
