@@ -381,6 +381,16 @@ mod tests {
             .collect()
     }
 
+    /// Eight random corner rows, their weights and a hero set (4 wavelengths 100 nm apart,
+    /// wrapping within 380–780).
+    fn random_hero_case(rng: &mut rand::rngs::StdRng) -> (Vec<Stored>, [f32; 8], [f32; 4]) {
+        let rows = random_rows(rng);
+        let w: [f32; 8] = std::array::from_fn(|_| rng.random::<f32>() / 8.0);
+        let l0 = 380.0 + 400.0 * rng.random::<f32>();
+        let lambda = std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0);
+        (rows, w, lambda)
+    }
+
     /// A row read back in wavelength order is the spectrum it was rounded from (to the step),
     /// and the 81-sample blend and the per-wavelength evaluation agree at the samples.
     #[test]
@@ -417,12 +427,8 @@ mod tests {
         let mut rng = rand::rngs::StdRng::seed_from_u64(11);
         let (mut taken, mut declined) = (0, 0);
         for n in 0..4000 {
-            let rows = random_rows(&mut rng);
+            let (rows, w, mut lambda) = random_hero_case(&mut rng);
             let c: [&Stored; 8] = std::array::from_fn(|k| &rows[k]);
-            let w: [f32; 8] = std::array::from_fn(|_| rng.random::<f32>() / 8.0);
-            let l0 = 380.0 + 400.0 * rng.random::<f32>();
-            let mut lambda: [f32; 4] =
-                std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0);
             match n % 8 {
                 0 => lambda[2] += 7.0,  // not a hero set
                 1 => lambda[3] = 780.0, // the end of the range (sample 79, fraction 1)
@@ -473,12 +479,8 @@ mod tests {
         ];
         let (mut some, mut none) = (0, 0);
         for n in 0..20_000 {
-            let rows = random_rows(&mut rng);
+            let (rows, w, mut lambda) = random_hero_case(&mut rng);
             let c: [&Stored; 8] = std::array::from_fn(|k| &rows[k]);
-            let w: [f32; 8] = std::array::from_fn(|_| rng.random::<f32>() / 8.0);
-            let l0 = 380.0 + 400.0 * rng.random::<f32>();
-            let mut lambda: [f32; 4] =
-                std::array::from_fn(|k| 380.0 + (l0 - 380.0 + 100.0 * k as f32) % 400.0);
             if n % 3 == 0 {
                 lambda[rng.random_range(0..4)] = edges[rng.random_range(0..edges.len())];
             }
