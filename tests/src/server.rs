@@ -68,6 +68,28 @@ impl Server {
         }
     }
 
+    /// A job server (`--jobs --data-dir data`) on the [`crate::tiny_model`] with `extra` flags,
+    /// ready.
+    pub fn tiny_jobs(data: &Path, extra: &[&str]) -> Server {
+        let model = crate::tiny_model().path.to_str().expect("utf-8 path");
+        let data = data.to_str().expect("utf-8 path");
+        let mut args = vec!["--jobs", "--model", model, "--data-dir", data];
+        args.extend_from_slice(extra);
+        let s = Server::start(&args, &[]);
+        s.wait_ready(Duration::from_secs(20));
+        s
+    }
+
+    /// The value of the unlabelled sample `name` in `/metrics` (panics, with the page, without
+    /// one).
+    pub fn metric(&self, name: &str) -> u64 {
+        let text = self.get("/metrics").text();
+        text.lines()
+            .find_map(|l| l.strip_prefix(&format!("{name} ")))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or_else(|| panic!("no {name} in\n{text}"))
+    }
+
     /// A server on the [`crate::tiny_model`] (id `tiny`) with `extra` flags, ready.
     pub fn tiny(extra: &[&str]) -> Server {
         let path = crate::tiny_model()

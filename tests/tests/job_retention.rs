@@ -5,23 +5,11 @@
 //! it all. The PostgreSQL replicas' side is in `job_retention_postgres.rs`.
 
 use serde_json::Value;
-use std::path::Path;
 use std::time::{Duration, Instant};
 use uplift_tests::http::{request, Resp};
 use uplift_tests::server::Server;
 use uplift_tests::test_png as png;
-use uplift_tests::{binary, tiny_model, Scratch};
-
-/// The server on the tiny model with `--jobs --data-dir data` and `extra` flags; ready.
-fn start(data: &Path, extra: &[&str]) -> Server {
-    let model = tiny_model().path.to_str().expect("utf-8 path");
-    let data = data.to_str().expect("utf-8 path");
-    let mut args = vec!["--jobs", "--model", model, "--data-dir", data];
-    args.extend_from_slice(extra);
-    let s = Server::start(&args, &[]);
-    s.wait_ready(Duration::from_secs(20));
-    s
-}
+use uplift_tests::{binary, Scratch};
 
 fn upload(s: &Server, name: &str, body: &[u8]) -> Resp {
     request(
@@ -64,15 +52,6 @@ fn bytes_of(v: &Value) -> u64 {
         .sum()
 }
 
-/// The value of an unlabelled sample in `/metrics`.
-fn metric(s: &Server, name: &str) -> u64 {
-    let text = s.get("/metrics").text();
-    text.lines()
-        .find_map(|l| l.strip_prefix(&format!("{name} ")))
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no {name} in\n{text}"))
-}
-
 fn gone(s: &Server, id: &str) -> bool {
     s.get(&format!("/v1/jobs/{id}")).status == 404
 }
@@ -81,12 +60,12 @@ fn gone(s: &Server, id: &str) -> bool {
 fn deleting_a_finished_job_removes_it_and_its_artifacts() {
     let dir = Scratch::new("retention-delete");
     let data = dir.0.join("data");
-    let s = start(&data, &[]);
+    let s = Server::tiny_jobs(&data, &[]);
     let v = run(&s, "a.png", &png(24, 16, 1));
     let id = id_of(&v);
     let artifacts = data.join("artifacts").join(id);
     assert!(artifacts.is_dir());
-    assert_eq!(metric(&s, "uplift_job_artifact_bytes"), bytes_of(&v));
+    assert_eq!(s.metric("uplift_job_artifact_bytes"), bytes_of(&v));
     let r = s.delete(&format!("/v1/jobs/{id}"));
     assert_eq!(r.status, 204, "{}", r.text());
     assert!(r.body.is_empty());
@@ -95,8 +74,8 @@ fn deleting_a_finished_job_removes_it_and_its_artifacts() {
         .problem(404, "unknown-job");
     assert!(!artifacts.exists(), "the artifacts are left");
     assert_eq!(s.get("/v1/jobs").json()["total"], 0);
-    assert_eq!(metric(&s, "uplift_job_artifact_bytes"), 0);
-    assert_eq!(metric(&s, "uplift_jobs_deleted_total"), 1);
+    assert_eq!(s.metric("uplift_job_artifact_bytes"), 0);
+    assert_eq!(s.metric("uplift_jobs_deleted_total"), 1);
 
     // A failed job is finished too.
     let r = upload(&s, "junk.png", b"not an image");
@@ -108,15 +87,15 @@ fn deleting_a_finished_job_removes_it_and_its_artifacts() {
     }
     assert_eq!(s.delete(&format!("/v1/jobs/{id}")).status, 204);
     assert!(gone(&s, &id));
-    assert_eq!(metric(&s, "uplift_jobs_deleted_total"), 2);
-    assert_eq!(metric(&s, "uplift_jobs_expired_total"), 0);
+    assert_eq!(s.metric("uplift_jobs_deleted_total"), 2);
+    assert_eq!(s.metric("uplift_jobs_expired_total"), 0);
 }
 
 #[test]
 fn finished_jobs_expire_after_job_retention() {
     let dir = Scratch::new("retention-age");
     let data = dir.0.join("data");
-    let s = start(
+    let s = Server::tiny_jobs(
         &data,
         &["--job-retention", "1s", "--retention-sweep-ms", "100"],
     );
@@ -132,8 +111,8 @@ fn finished_jobs_expire_after_job_retention() {
         std::thread::sleep(Duration::from_millis(50));
     }
     assert!(!data.join("artifacts").join(&id).exists());
-    assert_eq!(metric(&s, "uplift_jobs_expired_total"), 1);
-    assert_eq!(metric(&s, "uplift_job_artifact_bytes"), 0);
+    assert_eq!(s.metric("uplift_jobs_expired_total"), 1);
+    assert_eq!(s.metric("uplift_job_artifact_bytes"), 0);
 }
 
 #[test]
@@ -159,12 +138,12 @@ fn the_byte_quota_removes_the_oldest_finished_jobs_first() {
     let data = dir.0.join("data");
     let input = png(24, 16, 1);
     // The size of one job's artifacts, from a server with no quota.
-    let s = start(&data, &[]);
+    let s = Server::tiny_jobs(&data, &[]);
     let first = run(&s, "0.png", &input);
     let one = bytes_of(&first);
     drop(s);
     let quota = (one * 5 / 2).to_string();
-    let s = start(
+    let s = Server::tiny_jobs(
         &data,
         &[
             "--max-artifact-bytes",
@@ -178,7 +157,7 @@ fn the_byte_quota_removes_the_oldest_finished_jobs_first() {
         let v = run(&s, &format!("{i}.png"), &input);
         assert_eq!(bytes_of(&v), one);
         ids.push(id_of(&v).to_string());
-        let held = metric(&s, "uplift_job_artifact_bytes");
+        let held = s.metric("uplift_job_artifact_bytes");
         assert!(held <= one * 5 / 2, "{held} bytes held over {quota}");
     }
     // Two fit: the three oldest made room, oldest first, their files with them.
@@ -187,11 +166,11 @@ fn the_byte_quota_removes_the_oldest_finished_jobs_first() {
     for (id, kept) in ids.iter().zip(&kept) {
         assert_eq!(data.join("artifacts").join(id).exists(), *kept, "{id}");
     }
-    assert_eq!(metric(&s, "uplift_jobs_expired_total"), 3);
+    assert_eq!(s.metric("uplift_jobs_expired_total"), 3);
     drop(s);
 
     // The periodic sweep: a quota lower than what is held, on restart.
-    let s = start(
+    let s = Server::tiny_jobs(
         &data,
         &[
             "--max-artifact-bytes",
@@ -206,14 +185,14 @@ fn the_byte_quota_removes_the_oldest_finished_jobs_first() {
         std::thread::sleep(Duration::from_millis(50));
     }
     assert!(!gone(&s, &ids[4]), "the newest fits and stays");
-    assert_eq!(metric(&s, "uplift_job_artifact_bytes"), one);
+    assert_eq!(s.metric("uplift_job_artifact_bytes"), one);
 }
 
 #[test]
 fn a_job_that_cannot_fit_is_refused_with_507() {
     let dir = Scratch::new("retention-507");
     let data = dir.0.join("data");
-    let s = start(&data, &["--max-artifact-bytes", "1000"]);
+    let s = Server::tiny_jobs(&data, &["--max-artifact-bytes", "1000"]);
     let r = upload(&s, "a.png", &png(24, 16, 1));
     let d = r.problem(507, "insufficient-storage");
     assert!(d.contains("--max-artifact-bytes"), "{d}");
@@ -223,14 +202,11 @@ fn a_job_that_cannot_fit_is_refused_with_507() {
         .expect("uploads")
         .count();
     assert_eq!(uploads, 0, "the refused upload is left");
-    assert_eq!(
-        metric(&s, "uplift_job_submissions_refused_storage_total"),
-        1
-    );
+    assert_eq!(s.metric("uplift_job_submissions_refused_storage_total"), 1);
     drop(s);
 
     // A disk that cannot keep the margin: refused, to be retried later.
-    let s = start(&data, &["--min-free-bytes", "1000000000000000000"]);
+    let s = Server::tiny_jobs(&data, &["--min-free-bytes", "1000000000000000000"]);
     let r = upload(&s, "a.png", &png(24, 16, 1));
     let d = r.problem(507, "insufficient-storage");
     assert!(d.contains("free") && d.contains("--min-free-bytes"), "{d}");
@@ -239,7 +215,7 @@ fn a_job_that_cannot_fit_is_refused_with_507() {
     drop(s);
 
     // With room, the same upload is accepted.
-    let s = start(
+    let s = Server::tiny_jobs(
         &data,
         &["--max-artifact-bytes", "100000000", "--min-free-bytes", "1"],
     );

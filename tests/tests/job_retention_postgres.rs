@@ -36,14 +36,6 @@ fn wait_done(s: &Server, id: &str) -> Value {
     }
 }
 
-fn metric(s: &Server, name: &str) -> u64 {
-    let text = s.get("/metrics").text();
-    text.lines()
-        .find_map(|l| l.strip_prefix(&format!("{name} ")))
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no {name} in\n{text}"))
-}
-
 /// Entries of `data/<sub>`.
 fn entries(data: &Path, sub: &str) -> Vec<String> {
     std::fs::read_dir(data.join(sub))
@@ -84,7 +76,7 @@ fn a_delete_through_any_replica_removes_a_finished_job() {
         .expect("claims")
         .get(0);
     assert_eq!(claims, 0, "the claim log goes with the job");
-    assert_eq!(metric(&rs[0], "uplift_job_artifact_bytes"), 0);
+    assert_eq!(rs[0].metric("uplift_job_artifact_bytes"), 0);
 }
 
 #[test]
@@ -114,8 +106,8 @@ fn replicas_sweeping_at_once_expire_each_job_once() {
         std::thread::sleep(Duration::from_millis(100));
     }
     let (a, b) = (
-        metric(&rs[0], "uplift_jobs_expired_total"),
-        metric(&rs[1], "uplift_jobs_expired_total"),
+        rs[0].metric("uplift_jobs_expired_total"),
+        rs[1].metric("uplift_jobs_expired_total"),
     );
     eprintln!("expired by r0: {a}, by r1: {b}");
     assert_eq!(a + b, 20, "a job expired twice or not at all");

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use uplift_tests::http::request;
 use uplift_tests::server::Server;
 use uplift_tests::test_png as png;
-use uplift_tests::{tiny_model, Scratch};
+use uplift_tests::Scratch;
 
 const JOBS: usize = 1000;
 const CLIENTS: usize = 4;
@@ -36,16 +36,6 @@ fn bytes_under(dir: &Path) -> u64 {
         .sum()
 }
 
-fn start(data: &Path, extra: &[&str]) -> Server {
-    let model = tiny_model().path.to_str().expect("utf-8 path");
-    let data = data.to_str().expect("utf-8 path");
-    let mut args = vec!["--jobs", "--model", model, "--data-dir", data];
-    args.extend_from_slice(extra);
-    let s = Server::start(&args, &[]);
-    s.wait_ready(Duration::from_secs(20));
-    s
-}
-
 fn submit(s: &Server, name: &str, body: &[u8]) -> uplift_tests::http::Resp {
     request(
         s.addr,
@@ -56,14 +46,6 @@ fn submit(s: &Server, name: &str, body: &[u8]) -> uplift_tests::http::Resp {
     )
 }
 
-fn metric(s: &Server, name: &str) -> u64 {
-    let text = s.get("/metrics").text();
-    text.lines()
-        .find_map(|l| l.strip_prefix(&format!("{name} ")))
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no {name} in\n{text}"))
-}
-
 #[test]
 #[ignore = "a soak of 1,000 jobs: run by hand (see the module comment)"]
 fn a_thousand_jobs_hold_the_byte_quota() {
@@ -71,7 +53,7 @@ fn a_thousand_jobs_hold_the_byte_quota() {
     let data = dir.0.join("data");
     let inputs: Vec<Vec<u8>> = vec![png(48, 32, 1), png(32, 32, 2), png(64, 24, 3)];
     // The largest output, from a server with no quota (then removed).
-    let probe = start(&data, &[]);
+    let probe = Server::tiny_jobs(&data, &[]);
     let mut largest = 0;
     for (i, body) in inputs.iter().enumerate() {
         let r = submit(&probe, &format!("probe{i}.png"), body);
@@ -94,7 +76,7 @@ fn a_thousand_jobs_hold_the_byte_quota() {
     }
     drop(probe);
     let quota = largest * 10;
-    let s = Arc::new(start(
+    let s = Arc::new(Server::tiny_jobs(
         &data,
         &[
             "--max-artifact-bytes",
@@ -176,8 +158,8 @@ fn a_thousand_jobs_hold_the_byte_quota() {
     stop.store(true, Ordering::Relaxed);
     watcher.join().expect("watcher");
     let peak = peak.load(Ordering::Relaxed);
-    let expired_total = metric(&s, "uplift_jobs_expired_total");
-    let held = metric(&s, "uplift_job_artifact_bytes");
+    let expired_total = s.metric("uplift_jobs_expired_total");
+    let held = s.metric("uplift_job_artifact_bytes");
     let on_disk = bytes_under(&data.join("artifacts"));
     println!(
         "soak: {} jobs accepted in {:.1} s ({} refused with 507 and retried); {done} kept, \

@@ -8,18 +8,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use uplift_tests::http::{connect, head, read_response, request, start_partial};
 use uplift_tests::server::Server;
-use uplift_tests::{tiny_model, Scratch};
-
-/// The server on the tiny model with `--jobs --data-dir data` and `extra` flags, ready.
-fn start_jobs(data: &Path, extra: &[&str]) -> Server {
-    let model = tiny_model().path.to_str().expect("utf-8 path");
-    let data = data.to_str().expect("utf-8 path");
-    let mut args = vec!["--jobs", "--model", model, "--data-dir", data];
-    args.extend_from_slice(extra);
-    let s = Server::start(&args, &[]);
-    s.wait_ready(Duration::from_secs(20));
-    s
-}
+use uplift_tests::Scratch;
 
 /// The server's peak resident memory (`VmHWM`), bytes.
 fn peak_rss(pid: u32) -> u64 {
@@ -51,7 +40,7 @@ fn concurrent_large_uploads_are_streamed_to_disk() {
     const SIZE: usize = 256 << 20;
     let dir = Scratch::new("jobs-stream");
     let data = dir.0.join("data");
-    let s = start_jobs(
+    let s = Server::tiny_jobs(
         &data,
         &[
             "--max-upload-bytes",
@@ -108,7 +97,7 @@ fn concurrent_large_uploads_are_streamed_to_disk() {
 fn uploads_are_bounded_in_number_and_time() {
     let dir = Scratch::new("jobs-slow");
     let data = dir.0.join("data");
-    let s = start_jobs(
+    let s = Server::tiny_jobs(
         &data,
         &[
             "--max-concurrent-uploads",
@@ -166,7 +155,7 @@ fn a_trickling_upload_is_cut_by_the_least_pace_and_a_steady_one_kept() {
     let dir = Scratch::new("jobs-pace");
     let data = dir.0.join("data");
     // 1,000 bytes/s over windows of 400 ms; the overall limit far away.
-    let s = start_jobs(
+    let s = Server::tiny_jobs(
         &data,
         &[
             "--max-concurrent-uploads",
@@ -234,7 +223,7 @@ fn connect_from(from: &str, addr: std::net::SocketAddr) -> std::net::TcpStream {
 fn one_client_holds_at_most_its_share_of_the_upload_slots() {
     let dir = Scratch::new("jobs-share");
     let data = dir.0.join("data");
-    let s = start_jobs(
+    let s = Server::tiny_jobs(
         &data,
         &[
             "--max-concurrent-uploads",
