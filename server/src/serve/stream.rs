@@ -111,7 +111,13 @@ impl Watched {
 
     /// Takes `buf` as written if it is one of hyper's own answers, queueing its problem form.
     fn took_own_answer(&mut self, buf: &[u8]) -> bool {
-        if !buf.starts_with(b"HTTP/1.") || !self.hyper_speaks() {
+        // A bare head is short and ends the write; check that before taking the lock, so a
+        // response with a body costs two comparisons here.
+        if buf.len() > 1024
+            || !buf.starts_with(b"HTTP/1.")
+            || !buf.ends_with(b"\r\n\r\n")
+            || !self.hyper_speaks()
+        {
             return false;
         }
         match own_answers::rewrite(buf) {
